@@ -1,0 +1,57 @@
+# bakgrasp — set-up, pipeline, tests. Every target installs what it needs first (idempotent).
+SHELL      := /bin/bash
+PYTHON     ?= python3
+VENV       ?= .venv
+PY         := $(VENV)/bin/python
+PROFILE    ?= quick
+# The install stamp is keyed on the lock and the package metadata: change either and `make` reinstalls.
+LOCK_HASH  := $(shell cat requirements.lock pyproject.toml | sha256sum | cut -c1-16)
+STAMP      := $(VENV)/.installed-$(LOCK_HASH)
+export DVC_NO_ANALYTICS := 1
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: setup sysdeps repro test test-fast ui bench lock clean-data
+
+setup: sysdeps $(STAMP)
+
+sysdeps:
+	@bash scripts/ensure_sysdeps.sh
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP): requirements.lock pyproject.toml | $(VENV)/bin/python
+	$(PY) -m pip install -q --upgrade "pip>=24" "setuptools>=68" wheel
+	$(PY) -m pip install -q -r requirements.lock
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	@rm -f $(VENV)/.installed-*
+	@touch $@
+	@echo "[setup] environment ready ($(VENV), lock $(LOCK_HASH))"
+
+## make repro [PROFILE=quick|paper]: compose params.yaml from conf/ for the profile, then dvc repro
+repro: setup
+	$(PY) -m bakgrasp.config compose profile=$(PROFILE) --out params.yaml
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc repro
+
+## make test: the whole suite (tiny configs; a few minutes on 2 cores)
+test: setup
+	$(PY) -m pytest -q
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow"
+
+## make ui: MLflow UI on http://127.0.0.1:5000 over the project's mlflow.db
+ui: setup
+	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlflow.db --host 127.0.0.1 --port 5000
+
+## make bench: every speed benchmark in benchmarks/ (each prints figures, last line JSON)
+bench: setup
+	@set -e; for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f; done
+
+## make lock: refresh requirements.lock from the current venv (after changing pins in pyproject.toml)
+lock: $(VENV)/bin/python
+	$(PY) -m pip install -q -e .
+	$(PY) -m pip freeze --exclude-editable | grep -v '^bakgrasp' > requirements.lock
+
+clean-data:
+	rm -rf data reports/*.json reports/ingest

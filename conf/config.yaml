@@ -1,0 +1,28 @@
+# bakgrasp configuration: the single source of truth. params.yaml is its composition
+# (`make repro PROFILE=...` or `dvc exp run -S key=value` rewrite it); a test keeps them equal.
+defaults:
+  - _self_
+  - profile: quick        # quick (minutes on 2 cores) | paper (the paper's scale)
+  - objects: procedural   # procedural | files (ModelNet40 layout) | shapenet
+  - voxel: default
+  - ingest: default
+  - executor: local       # local process pool | ray
+  - tracking: default
+
+seed: 0
+
+paths:
+  data: data        # DVC outputs (git-ignored)
+  reports: reports  # metrics and plots that dvc repro regenerates
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: outputs/hydra/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  callbacks:
+    mlflow_sweep:
+      _target_: bakgrasp.tracking.MlflowSweepCallback

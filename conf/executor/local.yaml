@@ -1,0 +1,2 @@
+name: local
+workers: null    # null = all cores; 1 = run inline

@@ -1,0 +1,3 @@
+gallery:
+  per_category: 2
+  max_objects: 26

@@ -1,0 +1,7 @@
+# Keys shared by every object source.
+categories: all          # `all` or a list of catalog names, e.g. [mug, pan]
+per_category: ${profile.objects_per_category}
+total: ${profile.objects_total}   # null = no cap; else the sum over categories is capped here
+seed: ${seed}
+max_faces: 500000        # larger meshes are skipped (decimate them first)
+max_file_mb: 200

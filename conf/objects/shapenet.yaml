@@ -1,0 +1,15 @@
+# ShapeNetCore: <root>/<synset>/<model_id>/models/model_normalized.obj (v2) or .../model.obj (v1).
+defaults:
+  - _base
+  - _self_
+source: shapenet
+root: null               # objects.root=/path/to/ShapeNetCore.v2
+per_category: null
+scale: category
+units: m
+size_tolerance: 2.0
+synsets:                 # synset id -> catalog category (add ShapeNetSem/other ids here)
+  "02876657": bottle
+  "02946921": can
+  "03797390": mug
+  "03624134": knife

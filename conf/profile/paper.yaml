@@ -1,0 +1,4 @@
+# The paper's scale (Antonova et al. 2018, Sec. 3.3): 605 objects over 13 categories.
+name: paper
+objects_per_category: 47
+objects_total: 605

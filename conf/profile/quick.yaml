@@ -1,0 +1,4 @@
+# Minutes on a 2-core laptop: the default of `make repro` and of the tests' compositions.
+name: quick
+objects_per_category: 4
+objects_total: null

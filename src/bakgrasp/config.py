@@ -1,0 +1,157 @@
+"""Configuration: ``conf/`` (Hydra) is the source of truth, ``params.yaml`` its composition.
+
+Two ways into a stage, one code path (:func:`stage_main`):
+
+* ``dvc repro`` runs ``python stages/<stage>.py`` without arguments → the stage reads ``params.yaml``
+  (what DVC tracks; DVC's Hydra composition wrote it from ``conf/``).
+* by hand with Hydra overrides, ``python stages/<stage>.py objects.per_category=2`` or with ``-m`` for a
+  multirun sweep → ``@hydra.main`` composes ``conf/`` with the overrides.
+
+Both hand the same kind of ``DictConfig`` to the same library function.
+
+``python -m bakgrasp.config compose [overrides…] --out params.yaml`` writes the composition exactly as
+``dvc exp run -S`` does (it calls DVC's own ``compose_and_dump``), which is how ``make repro
+PROFILE=paper`` switches profile.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import yaml
+from omegaconf import DictConfig, OmegaConf
+
+CONFIG_NAME = "config"
+
+
+def repo_root(start: str | os.PathLike | None = None) -> Path:
+    """The project root: ``$BAKGRASP_ROOT``, else the nearest folder upward holding ``dvc.yaml`` and ``conf/``."""
+    env = os.environ.get("BAKGRASP_ROOT")
+    if env:
+        return Path(env).resolve()
+    here = Path(start or os.getcwd()).resolve()
+    for d in (here, *here.parents):
+        if (d / "conf" / f"{CONFIG_NAME}.yaml").is_file():
+            return d
+    return here
+
+
+def config_dir(root: Path | None = None) -> Path:
+    return (root or repo_root()) / "conf"
+
+
+def compose(overrides: Iterable[str] = (), root: Path | None = None) -> DictConfig:
+    """Compose ``conf/config.yaml`` with Hydra overrides, resolved, as DVC does (version_base=None)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    with initialize_config_dir(str(config_dir(root)), version_base=None):
+        cfg = hydra_compose(config_name=CONFIG_NAME, overrides=list(overrides))
+    OmegaConf.resolve(cfg)
+    return cfg
+
+
+def compose_to_file(out: Path, overrides: Iterable[str] = (), root: Path | None = None) -> None:
+    """Write the composition to ``out`` byte-for-byte as ``dvc exp run -S`` would."""
+    from dvc.utils.hydra import compose_and_dump
+
+    root = root or repo_root()
+    tmp = Path(out).with_name(f".{Path(out).name}.tmp")
+    compose_and_dump(tmp, str(config_dir(root)), None, CONFIG_NAME, str(root), list(overrides))
+    os.replace(tmp, out)
+
+
+def load_params(path: str | os.PathLike) -> DictConfig:
+    """Read a params file (``yaml.safe_load``) into a DictConfig; errors name the file."""
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"{p}: params file not found (run `make repro` or compose it from conf/)")
+    with p.open("r", encoding="utf-8") as f:
+        data = yaml.safe_load(f)
+    if not isinstance(data, dict):
+        raise ValueError(f"{p}: expected a mapping at the top level, got {type(data).__name__}")
+    return OmegaConf.create(data)
+
+
+def require(cfg: DictConfig, key: str) -> Any:
+    """``cfg[key]`` by dotted path; a clear KeyError naming the key when it is absent."""
+    val = OmegaConf.select(cfg, key, default="__missing__")
+    if isinstance(val, str) and val == "__missing__":
+        raise KeyError(f"config key {key!r} is missing (check params.yaml / conf/)")
+    return val
+
+
+def section_hash(cfg: DictConfig, keys: Iterable[str], extra: Any = None) -> str:
+    """A short stable hash of the named config sections (what made an output), for resumable outputs."""
+    payload = {k: OmegaConf.to_container(OmegaConf.select(cfg, k), resolve=True)
+               if isinstance(OmegaConf.select(cfg, k), DictConfig) else OmegaConf.select(cfg, k)
+               for k in keys}
+    if extra is not None:
+        payload["__extra__"] = extra
+    blob = json.dumps(payload, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def code_fingerprint(*relpaths: str) -> str:
+    """Hash of the package sources under ``relpaths`` (relative to ``src/bakgrasp``): outputs made by other
+    code are not reused by a resumed run, even when the params are the same."""
+    pkg = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for rel in relpaths:
+        p = pkg / rel
+        files = sorted(p.rglob("*.py")) if p.is_dir() else [p]
+        for f in files:
+            h.update(f.relative_to(pkg).as_posix().encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def to_dict(cfg: DictConfig) -> dict:
+    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+
+
+def stage_main(stage: str, fn: Callable[[DictConfig], Any]) -> None:
+    """Entry point of ``stages/<stage>.py``: no arguments → ``params.yaml``; arguments → Hydra (``-m`` ok)."""
+    root = repo_root()
+    args = sys.argv[1:]
+    if args == ["--params"] or not args:
+        cfg = load_params(root / "params.yaml")
+        fn(cfg)
+        return
+    if args[0] == "--params" and len(args) == 2:
+        fn(load_params(args[1]))
+        return
+    import hydra
+
+    @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
+    def _main(cfg: DictConfig) -> Any:
+        return fn(cfg)
+
+    _main()
+
+
+def _cli(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m bakgrasp.config", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("compose", help="compose conf/ with overrides (as dvc exp run -S does)")
+    c.add_argument("overrides", nargs="*")
+    c.add_argument("--out", default=None, help="file to write (default: print to stdout)")
+    a = ap.parse_args(argv)
+    if a.cmd == "compose":
+        if a.out:
+            compose_to_file(Path(a.out), a.overrides)
+        else:
+            sys.stdout.write(OmegaConf.to_yaml(compose(a.overrides)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_cli())

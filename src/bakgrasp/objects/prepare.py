@@ -1,0 +1,178 @@
+"""From a raw mesh to a dataset object: validate, repair, align to principal axes, centre, scale.
+
+Steps (every object, generated or imported):
+
+1. **validate** — faces present, finite coordinates, at most ``objects.max_faces`` faces, a plausible raw
+   size; a failure raises :class:`MeshError` whose message says what is wrong.
+2. **repair** — merge duplicate vertices, drop degenerate/duplicate faces, fill small holes, make the
+   winding consistent and outward; each repair done is reported.  Still open → ``MeshError``.
+3. **align** — rotate onto the principal axes of inertia (x: smallest moment, i.e. the long axis;
+   z = x × y), centre of mass at the origin, signs fixed so the third moment of the surface along x and
+   y is non-negative (deterministic for asymmetric objects).
+4. **scale** — ``objects.scale: category``: largest extent := a size drawn from the category's range
+   (the paper's "scaled to real-world size based on the category"); ``source``: keep the file's size in
+   ``objects.units`` and refuse implausible sizes (the usual mm-for-m mistake).
+5. **mass properties** — volume, centre of mass, inertia tensor per unit density (kg m² per kg m⁻³).
+
+Part labels travel with the faces: dropped faces drop their labels, faces added by hole filling take
+the label of the nearest original face.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from .. import catalog
+
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+class MeshError(ValueError):
+    """A mesh that cannot become a dataset object; the message names what is wrong."""
+
+
+@dataclass
+class Prepared:
+    mesh: trimesh.Trimesh
+    face_part: np.ndarray
+    scale: float
+    rotation: np.ndarray
+    repairs: list[str] = field(default_factory=list)
+
+
+def validate(mesh: trimesh.Trimesh, max_faces: int) -> None:
+    if len(mesh.faces) == 0 or len(mesh.vertices) == 0:
+        raise MeshError("empty mesh: no faces")
+    bad = int((~np.isfinite(mesh.vertices)).any(axis=1).sum())
+    if bad:
+        raise MeshError(f"{bad} vertices have non-finite coordinates (NaN/inf)")
+    if len(mesh.faces) > max_faces:
+        raise MeshError(f"{len(mesh.faces):,} faces exceeds objects.max_faces={max_faces:,} "
+                        "(decimate the mesh or raise the limit)")
+    if mesh.faces.max() >= len(mesh.vertices) or mesh.faces.min() < 0:
+        raise MeshError("face indices out of range of the vertex list")
+    ext = float(np.max(mesh.extents))
+    if not (1e-6 < ext < 1e6):
+        raise MeshError(f"absurd size: largest extent {ext:.3g} source units")
+
+
+def _carry_labels(labels: np.ndarray | None, mask: np.ndarray) -> np.ndarray | None:
+    return None if labels is None else labels[mask]
+
+
+def repair(mesh: trimesh.Trimesh, labels: np.ndarray | None) -> tuple[trimesh.Trimesh, np.ndarray | None, list[str]]:
+    """Repairs trimesh can do; returns the repaired mesh, its labels and what was done."""
+    done: list[str] = []
+    mesh = mesh.copy()
+    # Only an open mesh gets its topology touched: merging near-coincident vertices or dropping sliver
+    # faces of a closed one (a CSG result, say) can open it.
+    if not mesh.is_watertight:
+        nv = len(mesh.vertices)
+        mesh.merge_vertices()
+        if len(mesh.vertices) < nv:
+            done.append(f"merged {nv - len(mesh.vertices)} duplicate vertices")
+    if not mesh.is_watertight:
+        mask = mesh.nondegenerate_faces()
+        if not mask.all():
+            labels = _carry_labels(labels, mask)
+            mesh.update_faces(mask)
+            done.append(f"removed {int((~mask).sum())} degenerate faces")
+        uniq = np.zeros(len(mesh.faces), dtype=bool)
+        uniq[mesh.unique_faces()] = True
+        if not uniq.all():
+            labels = _carry_labels(labels, uniq)
+            mesh.update_faces(uniq)
+            done.append(f"removed {int((~uniq).sum())} duplicate faces")
+        mesh.remove_unreferenced_vertices()
+        if len(mesh.faces) == 0:
+            raise MeshError("empty mesh: no faces left after removing degenerate faces")
+    if not mesh.is_watertight:
+        before_faces = mesh.triangles_center.copy()
+        open_edges = _boundary_edges(mesh)
+        trimesh.repair.fill_holes(mesh)
+        if len(mesh.faces) > len(before_faces) and labels is not None:
+            _, nearest = cKDTree(before_faces).query(mesh.triangles_center[len(before_faces):])
+            labels = np.concatenate([labels, labels[nearest]])
+        if mesh.is_watertight:
+            done.append(f"filled holes ({open_edges} open edges)")
+        else:
+            raise MeshError(f"not watertight beyond repair: {_boundary_edges(mesh)} open edges remain "
+                            f"after hole filling (had {open_edges})")
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        done.append("made face winding consistent")
+    if mesh.volume < 0:
+        mesh.invert()
+        done.append("flipped inward-facing normals")
+    return mesh, labels, done
+
+
+def _boundary_edges(mesh: trimesh.Trimesh) -> int:
+    edges = mesh.edges_sorted
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return int((counts != 2).sum())
+
+
+def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
+    """4×4 rigid transform: centre of mass → origin, principal axes (ascending moments) → x, y, z."""
+    com = mesh.center_mass
+    I = mesh.moment_inertia  # about the centre of mass
+    w, V = np.linalg.eigh(I)
+    order = np.argsort(w, kind="stable")
+    V = V[:, order]
+    # deterministic signs: third moment of the (area-weighted) surface positive along x and y
+    c = mesh.triangles_center - com
+    a = mesh.area_faces
+    for k in range(2):
+        m3 = float(np.sum(a * (c @ V[:, k]) ** 3))
+        if m3 < 0:
+            V[:, k] = -V[:, k]
+    V[:, 2] = np.cross(V[:, 0], V[:, 1])
+    T = np.eye(4)
+    T[:3, :3] = V.T
+    T[:3, 3] = -V.T @ com
+    return T
+
+
+def prepare(mesh: trimesh.Trimesh, face_part: np.ndarray | None, category: str, rng: np.random.Generator,
+            *, scale: str = "category", units: str = "m", max_faces: int = 500_000,
+            size_tolerance: float = 2.0) -> Prepared:
+    """Validate, repair, align, scale; raises :class:`MeshError` with the reason when it cannot."""
+    cat = catalog.get(category)
+    if face_part is not None and len(face_part) != len(mesh.faces):
+        raise ValueError(f"{len(face_part)} part labels for {len(mesh.faces)} faces")
+    validate(mesh, max_faces)
+    mesh, face_part, repairs = repair(mesh, face_part)
+    vol = float(mesh.volume)
+    box_vol = float(np.prod(np.maximum(mesh.extents, 1e-12)))
+    if not np.isfinite(vol) or vol <= 1e-9 * box_vol or vol <= 0:
+        raise MeshError(f"zero volume ({vol:.3g} vs bounding box {box_vol:.3g}): a flat or inside-out surface")
+    T = principal_frame(mesh)
+    mesh.apply_transform(T)
+    extent = float(np.max(mesh.extents))
+    lo, hi = cat.size_range
+    if scale == "category":
+        s = float(rng.uniform(lo, hi)) / extent
+    elif scale == "source":
+        if units not in UNITS:
+            raise MeshError(f"objects.units={units!r} is not one of {', '.join(UNITS)}")
+        s = UNITS[units]
+        size = extent * s
+        if not (lo / size_tolerance <= size <= hi * size_tolerance):
+            hint = ""
+            for u, f in UNITS.items():
+                if lo / size_tolerance <= extent * f <= hi * size_tolerance and u != units:
+                    hint = f"; in {u} it would be {extent * f:.3g} m — units in {u}? set objects.units={u}"
+                    break
+            raise MeshError(f"absurd size: largest extent {size:.4g} m is outside the plausible range for "
+                            f"{category} ({lo}–{hi} m, ×{size_tolerance} slack){hint}")
+    else:
+        raise MeshError(f"objects.scale={scale!r} must be 'category' or 'source'")
+    mesh.apply_scale(s)
+    # re-centre exactly (scaling about the origin keeps the CoM there up to round-off)
+    mesh.apply_translation(-mesh.center_mass)
+    labels = face_part if face_part is not None else np.full(len(mesh.faces), -1, dtype=np.int16)
+    return Prepared(mesh=mesh, face_part=labels.astype(np.int16), scale=s, rotation=T[:3, :3], repairs=repairs)

@@ -1,0 +1,139 @@
+"""Executors with one interface: ``imap(fn, items)`` yields ``(index, result)`` as work units finish.
+
+``executor.name`` in ``conf/executor/`` picks one:
+
+* ``local`` (default): a process pool with ``executor.workers`` processes (``null`` = all cores); one
+  worker runs inline in this process (no pool, easiest to debug).
+* ``ray``: Ray tasks; joins the cluster at ``$RAY_ADDRESS`` (or ``executor.address``) when set, else starts
+  a local Ray. The function and items must be picklable; each task reports one result.
+
+Work functions take one picklable item and return a picklable result; domain errors belong in the
+result (a ``skipped`` record), not in an exception, so one bad unit never stops the others. An exception
+that escapes is re-raised here with the item's index attached.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import Any, Callable, Iterator, Sequence
+
+from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
+
+
+class WorkUnitError(RuntimeError):
+    def __init__(self, index: int, item: Any, exc: BaseException):
+        super().__init__(f"work unit #{index} ({item!r:.120}) failed: {type(exc).__name__}: {exc}")
+        self.index, self.item = index, item
+
+
+def cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return os.cpu_count() or 1
+
+
+def _init_worker(threads: int) -> None:
+    # One BLAS/torch thread per process: the pool already uses every core.
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    try:
+        import torch
+
+        torch.set_num_threads(threads)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+class LocalExecutor:
+    name = "local"
+
+    def __init__(self, workers: int | None = None, max_in_flight: int | None = None):
+        self.workers = max(1, int(workers) if workers else cpu_count())
+        self.max_in_flight = max_in_flight or 4 * self.workers
+
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        if self.workers == 1 or len(items) <= 1:
+            for i, item in enumerate(items):
+                try:
+                    yield i, fn(item)
+                except Exception as exc:  # noqa: BLE001
+                    raise WorkUnitError(i, item, exc) from exc
+            return
+        ctx = mp.get_context("spawn")  # no forked torch/pybullet state in workers
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker, initargs=(1,)) as pool:
+            pending: dict[Any, int] = {}
+            it = iter(enumerate(items))
+            exhausted = False
+            while True:
+                while not exhausted and len(pending) < self.max_in_flight:
+                    try:
+                        i, item = next(it)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    pending[pool.submit(fn, item)] = i
+                if not pending:
+                    return
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i = pending.pop(fut)
+                    exc = fut.exception()
+                    if exc is not None:
+                        raise WorkUnitError(i, items[i], exc) from exc
+                    yield i, fut.result()
+
+
+class RayExecutor:
+    name = "ray"
+
+    def __init__(self, address: str | None = None, num_cpus: int | None = None):
+        self.address = os.environ.get("RAY_ADDRESS") or address
+        self.num_cpus = num_cpus
+
+    def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        import ray
+
+        if not ray.is_initialized():
+            kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+            if self.address:
+                ray.init(address=self.address, **kw)
+            else:
+                ray.init(num_cpus=self.num_cpus or cpu_count(), **kw)
+        remote = ray.remote(num_cpus=1)(fn)
+        refs = {remote.remote(item): i for i, item in enumerate(items)}
+        while refs:
+            done, _ = ray.wait(list(refs), num_returns=1)
+            for ref in done:
+                i = refs.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except Exception as exc:  # noqa: BLE001
+                    raise WorkUnitError(i, items[i], exc) from exc
+                yield i, result
+
+
+def make_executor(cfg: DictConfig | None) -> LocalExecutor | RayExecutor:
+    """The executor named by ``executor.name`` (``local`` when the section is absent)."""
+    sec = OmegaConf.select(cfg, "executor", default=None) if cfg is not None else None
+    name = (sec or {}).get("name", "local")
+    if name == "local":
+        return LocalExecutor(workers=(sec or {}).get("workers"))
+    if name == "ray":
+        return RayExecutor(address=sec.get("address"), num_cpus=sec.get("num_cpus"))
+    raise ValueError(f"executor.name={name!r} is not an executor (choose 'local' or 'ray')")
+
+
+def run_map(executor: LocalExecutor | RayExecutor, fn: Callable[[Any], Any], items: Sequence[Any],
+            desc: str = "", on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+    """All results in input order, with a progress bar; ``on_result`` sees each as it finishes."""
+    results: list[Any] = [None] * len(items)
+    with tqdm(total=len(items), desc=desc, unit="obj", dynamic_ncols=True, mininterval=0.5) as bar:
+        for i, res in executor.imap(fn, items):
+            results[i] = res
+            if on_result is not None:
+                on_result(i, res)
+            bar.update(1)
+    return results
