@@ -6,7 +6,7 @@ defaults:
 source: files
 root: null               # objects.root=/path/to/ModelNet40
 per_category: null       # null = every file
-extensions: [obj, off, stl, ply]
+extensions: ["obj", "off", "stl", "ply"]   # quoted: YAML reads a bare off as false
 scale: category          # category: rescale to the category's size range | source: keep file units
 units: m                 # with scale=source: m | cm | mm
 size_tolerance: 2.0      # with scale=source: plausible = category range widened by this factor

@@ -130,3 +130,22 @@ def task_mask(category: str) -> list[bool]:
     """Six booleans in one-hot order: which tasks apply to ``category``."""
     applies = set(get(category).tasks)
     return [t in applies for t in TASKS]
+
+
+def markdown() -> str:
+    """The catalog as Markdown tables (docs/catalog.md is this text; a test keeps them equal)."""
+    lines = ["| category | parts (id order) | size range (m, largest extent) | tasks |", "|---|---|---|---|"]
+    for c in CATEGORIES.values():
+        lines.append(f"| {c.name} | {', '.join(c.parts)} | {c.size_range[0]:.2f}–{c.size_range[1]:.2f} | "
+                     f"{', '.join(c.tasks)} |")
+    lines += ["", "| category | task | suitable parts (grasp point allowed) | avoided parts |", "|---|---|---|---|"]
+    for c in CATEGORIES.values():
+        for t in c.tasks:
+            ok = [p for p in c.parts if p in c.suitable_parts(t)]
+            bad = [p for p in c.parts if p in c.avoid[t]]
+            lines.append(f"| {c.name} | {t} | {', '.join(ok)} | {', '.join(bad) or '—'} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown(), end="")

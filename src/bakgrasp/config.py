@@ -131,6 +131,9 @@ def stage_main(stage: str, fn: Callable[[DictConfig], Any]) -> None:
         return
     import hydra
 
+    if not any(a.startswith("hydra.job.name=") for a in args):
+        sys.argv.append(f"hydra.job.name={stage}")  # else Hydra names the job after this module
+
     @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
     def _main(cfg: DictConfig) -> Any:
         return fn(cfg)

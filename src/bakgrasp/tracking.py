@@ -158,7 +158,13 @@ def stage_run(stage: str, cfg: DictConfig, params_keys: tuple[str, ...] | None =
         yield StageRun(run)
 
 
-class MlflowSweepCallback:
+try:
+    from hydra.experimental.callback import Callback as _HydraCallback
+except ImportError:  # pragma: no cover - hydra is a pinned dependency
+    _HydraCallback = object  # type: ignore[assignment,misc]
+
+
+class MlflowSweepCallback(_HydraCallback):
     """Hydra callback: a parent MLflow run per multirun, its id left in the sweep folder for the jobs."""
 
     def __init__(self) -> None:
@@ -169,19 +175,19 @@ class MlflowSweepCallback:
             return
         import mlflow
 
-        from hydra.core.hydra_config import HydraConfig
-
+        hc = config.hydra  # HydraConfig is not set yet at this point; the config carries its node
         uri = tracking_uri(config)
         ensure_store(uri)  # before the launcher fans out
         client = mlflow.MlflowClient(uri)
-        name = experiment_name(config, HydraConfig.get().job.name)  # the stage script's name
+        name = experiment_name(config, hc.job.name)  # the stage script's name
         exp = client.get_experiment_by_name(name)
         exp_id = exp.experiment_id if exp else client.create_experiment(name)
-        overrides = " ".join(HydraConfig.get().overrides.task)
+        overrides = " ".join(OmegaConf.to_container(hc.overrides.task, resolve=False))  # as typed
         run = client.create_run(exp_id, run_name=f"sweep: {overrides}"[:250],
-                                tags={"bakgrasp.sweep": "true", "bakgrasp.overrides": overrides})
+                                tags={"bakgrasp.sweep": "true", "bakgrasp.overrides": overrides[:5000],
+                                      "bakgrasp.stage": hc.job.name})
         self._run_id = run.info.run_id
-        sweep_dir = Path(HydraConfig.get().sweep.dir)
+        sweep_dir = Path(hc.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         (sweep_dir / PARENT_FILE).write_text(self._run_id)
         os.environ[PARENT_ENV] = self._run_id

@@ -73,6 +73,8 @@ def render_gallery(folder: Path, entries: list[dict[str, Any]], out: Path, per_c
         ax.set_title(f"{rec.category} · {rec.variant} · {max(rec.extents) * 100:.1f} cm", fontsize=8, y=0.98)
         present = sorted(set(int(p) for p in rec.face_part if p >= 0))
         handles = [Patch(color=PART_COLOURS[p % len(PART_COLOURS)], label=rec.part_names[p]) for p in present]
+        if not handles:
+            handles = [Patch(color=UNLABELLED, label="unlabelled (task labels masked)")]
         ax.legend(handles=handles, loc="lower center", fontsize=6, ncol=len(handles), frameon=False,
                   bbox_to_anchor=(0.5, -0.02), handlelength=1.0, columnspacing=0.8)
     fig.suptitle("bakgrasp objects, coloured by part", fontsize=11)

@@ -53,8 +53,17 @@ def _settings(cfg: DictConfig) -> dict[str, Any]:
         size_tolerance=float(OmegaConf.select(o, "size_tolerance", default=2.0)),
         resolution=int(cfg.voxel.resolution),
         padding=int(cfg.voxel.padding),
-        params_hash=section_hash(cfg, ("objects", "voxel"), extra=code_fingerprint("objects", "catalog.py")),
+        params_hash=_content_hash(cfg),
     )
+
+
+COUNT_KEYS = ("categories", "per_category", "total")  # which objects, not what each one is
+
+
+def _content_hash(cfg: DictConfig) -> str:
+    """What makes one object's file: the object and voxel settings except the counts, and the code."""
+    objects = {k: v for k, v in OmegaConf.to_container(cfg.objects, resolve=True).items() if k not in COUNT_KEYS}
+    return section_hash(cfg, ("voxel",), extra=[objects, code_fingerprint("objects", "catalog.py")])
 
 
 def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
@@ -118,7 +127,7 @@ def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
 
 
 def _unit_hash(st: dict, unit: Unit) -> str:
-    return f"{st['params_hash']}:{unit.seed}:{unit.fingerprint}"
+    return f"{st['params_hash']}:{unit.seed}:{unit.path}:{unit.fingerprint}"
 
 
 def _entry(rec: ObjectRecord, path: Path) -> dict[str, Any]:

@@ -7,8 +7,8 @@ Steps (every object, generated or imported):
 2. **repair** — merge duplicate vertices, drop degenerate/duplicate faces, fill small holes, make the
    winding consistent and outward; each repair done is reported.  Still open → ``MeshError``.
 3. **align** — rotate onto the principal axes of inertia (x: smallest moment, i.e. the long axis;
-   z = x × y), centre of mass at the origin, signs fixed so the third moment of the surface along x and
-   y is non-negative (deterministic for asymmetric objects).
+   right-handed), centre of mass at the origin, signs fixed so the surface's skewness is positive along
+   the two most skewed axes (the third follows), so the result does not depend on the input's pose.
 4. **scale** — ``objects.scale: category``: largest extent := a size drawn from the category's range
    (the paper's "scaled to real-world size based on the category"); ``source``: keep the file's size in
    ``objects.units`` and refuse implausible sizes (the usual mm-for-m mistake).
@@ -123,14 +123,17 @@ def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
     w, V = np.linalg.eigh(I)
     order = np.argsort(w, kind="stable")
     V = V[:, order]
-    # deterministic signs: third moment of the (area-weighted) surface positive along x and y
-    c = mesh.triangles_center - com
-    a = mesh.area_faces
-    for k in range(2):
-        m3 = float(np.sum(a * (c @ V[:, k]) ** 3))
-        if m3 < 0:
-            V[:, k] = -V[:, k]
-    V[:, 2] = np.cross(V[:, 0], V[:, 1])
+    # Deterministic signs: the skewness of the (area-weighted) surface is made positive along the two
+    # most skewed axes, the third follows from right-handedness (a mirror-symmetric axis has no sign).
+    c = (mesh.triangles_center - com) @ V
+    a = mesh.area_faces / mesh.area_faces.sum()
+    skew = (a @ c ** 3) / np.maximum(a @ c ** 2, 1e-300) ** 1.5
+    i, j = sorted(np.argsort(-np.abs(skew), kind="stable")[:2])
+    k = 3 - i - j
+    for ax in (i, j):
+        if skew[ax] < 0:
+            V[:, ax] = -V[:, ax]
+    V[:, k] = np.cross(V[:, (k + 1) % 3], V[:, (k + 2) % 3])
     T = np.eye(4)
     T[:3, :3] = V.T
     T[:3, 3] = -V.T @ com

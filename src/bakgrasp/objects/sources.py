@@ -140,8 +140,10 @@ def list_units(cfg: DictConfig) -> tuple[list[Unit], list[Skip]]:
 
 def _scan_files(root: Path, cfg: DictConfig, cats: list[str]) -> tuple[list[tuple[str, Path]], list[Skip]]:
     cmap = dict(OmegaConf.select(cfg, "objects.category_map", default={}) or {})
-    exts = tuple("." + e.lower().lstrip(".") for e in (OmegaConf.select(cfg, "objects.extensions", default=None)
-                                                         or [e[1:] for e in MESH_EXTENSIONS]))
+    raw = OmegaConf.select(cfg, "objects.extensions", default=None) or [e[1:] for e in MESH_EXTENSIONS]
+    if not all(isinstance(e, str) for e in raw):
+        raise ValueError(f"objects.extensions must be strings, got {list(raw)} (quote them: YAML reads off as false)")
+    exts = tuple("." + e.lower().lstrip(".") for e in raw)
     found: list[tuple[str, Path]] = []
     skipped: list[Skip] = []
     for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):

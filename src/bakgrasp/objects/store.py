@@ -24,6 +24,7 @@ Files contain no pickled objects: they load with ``allow_pickle=False``.
 """
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -88,7 +89,7 @@ class ObjectRecord:
                 if missing:
                     raise ValueError(f"{path}: not a bakgrasp object file (missing keys: {', '.join(missing)})")
                 d = {k: z[k] for k in z.files}
-        except (OSError, EOFError) as exc:  # truncated/corrupt zip
+        except (OSError, EOFError, zipfile.BadZipFile) as exc:  # truncated/corrupt zip
             raise ValueError(f"{path}: unreadable object file ({exc})") from exc
         kw = {k: d[k].item() for k in SCALAR_KEYS}
         kw.update({k: d[k] for k in ARRAY_KEYS})

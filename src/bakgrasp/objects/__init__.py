@@ -1,0 +1,1 @@
+"""Objects: procedural library, importers, alignment, voxels, the ingest stage."""

@@ -1,0 +1,51 @@
+"""Shared fixtures: real compositions of conf/, shrunk to tiny sizes, writing under tmp_path."""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+
+os.environ.setdefault("DVC_NO_ANALYTICS", "1")
+os.environ.setdefault("TQDM_DISABLE", "1")
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture
+def tiny_overrides(tmp_path: Path) -> list[str]:
+    """Overrides that make any stage tiny and keep every file it writes under tmp_path."""
+    return [
+        f"paths.data={tmp_path / 'data'}",
+        f"paths.reports={tmp_path / 'reports'}",
+        f"tracking.uri=sqlite:///{tmp_path / 'mlflow.db'}",
+        "tracking.enabled=false",  # tests/test_tracking.py turns it on; a fresh sqlite store costs ~2 s
+        "executor.workers=1",
+    ]
+
+
+@pytest.fixture
+def compose(tiny_overrides):
+    from bakgrasp.config import compose as _compose
+
+    def make(*overrides: str):
+        return _compose([*tiny_overrides, *overrides], root=ROOT)
+
+    return make
+
+
+@pytest.fixture
+def clean_env(tmp_path: Path) -> dict[str, str]:
+    """Environment for subprocesses: no inherited tracking URI, tqdm quiet, the venv first on PATH."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MLFLOW_TRACKING_URI", "BAKGRASP_ROOT")}
+    env["PATH"] = f"{Path(PY).parent}:{env.get('PATH', '')}"
+    env["DVC_NO_ANALYTICS"] = "1"
+    env["TQDM_DISABLE"] = "1"
+    return env

@@ -1,0 +1,62 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bakgrasp import config
+
+
+def test_committed_params_equal_the_composition_of_conf(root, tmp_path):
+    out = tmp_path / "params.yaml"
+    config.compose_to_file(out, [], root=root)
+    assert out.read_text() == (root / "params.yaml").read_text(), \
+        "params.yaml drifted from conf/: run `python -m bakgrasp.config compose --out params.yaml`"
+
+
+def test_profiles_change_the_scale(root):
+    quick = config.compose([], root=root)
+    paper = config.compose(["profile=paper"], root=root)
+    assert quick.profile.name == "quick" and paper.profile.name == "paper"
+    assert paper.objects.total == 605
+    assert paper.objects.per_category * 13 >= 605
+    assert quick.objects.per_category >= 2
+
+
+def test_command_line_override_beats_the_profile(root):
+    cfg = config.compose(["profile=paper", "objects.per_category=3"], root=root)
+    assert cfg.objects.per_category == 3
+
+
+def test_load_params_errors_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="params.yaml"):
+        config.load_params(tmp_path / "params.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- just\n- a list\n")
+    with pytest.raises(ValueError, match="bad.yaml"):
+        config.load_params(bad)
+    evil = tmp_path / "evil.yaml"
+    evil.write_text("x: !!python/object/apply:os.system ['echo pwned']\n")
+    with pytest.raises(yaml.constructor.ConstructorError):
+        config.load_params(evil)
+
+
+def test_require_names_the_missing_key(root):
+    cfg = config.compose([], root=root)
+    assert config.require(cfg, "voxel.resolution") == 50
+    with pytest.raises(KeyError, match="voxel.nope"):
+        config.require(cfg, "voxel.nope")
+
+
+def test_section_hash_follows_the_sections(root):
+    a = config.compose([], root=root)
+    b = config.compose(["objects.per_category=9"], root=root)
+    assert config.section_hash(a, ["voxel"]) == config.section_hash(b, ["voxel"])
+    assert config.section_hash(a, ["objects"]) != config.section_hash(b, ["objects"])
+
+
+def test_compose_cli_prints_yaml(root, clean_env):
+    out = subprocess.run([sys.executable, "-m", "bakgrasp.config", "compose", "voxel.resolution=32"],
+                         cwd=root, env=clean_env, capture_output=True, text=True, check=True).stdout
+    assert yaml.safe_load(out)["voxel"]["resolution"] == 32

@@ -1,0 +1,61 @@
+"""The repository as a DVC project: stage list, repro, no-op second repro, `dvc exp run -S` changing output."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from bakgrasp.io import read_json
+
+pytestmark = pytest.mark.slow
+
+
+def _run(args, cwd, env, check=True):
+    r = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True)
+    if check and r.returncode != 0:
+        raise AssertionError(f"{' '.join(args)} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    return r
+
+
+@pytest.fixture
+def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
+    """A fresh git+DVC checkout of the project's tracked files, limited to three categories for speed."""
+    files = _run(["git", "ls-files", "-co", "--exclude-standard"], root, clean_env).stdout.split()
+    dst = tmp_path / "proj"
+    for f in files:
+        src = root / f
+        if src.is_file() and not f.startswith(("data/", "reports/")):
+            (dst / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst / f)
+    env = dict(clean_env, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
+               GIT_COMMITTER_EMAIL="t@t", BAKGRASP_ROOT=str(dst))
+    # a small pipeline: three categories (the test is about DVC, not about object counts)
+    cfg = dst / "conf" / "objects" / "_base.yaml"
+    cfg.write_text(cfg.read_text().replace("categories: all", "categories: [mug, pan, hammer]"))
+    _run([sys.executable, "-m", "bakgrasp.config", "compose", "--out", "params.yaml"], dst, env)
+    _run(["git", "init", "-q"], dst, env)
+    _run(["git", "add", "-A"], dst, env)
+    _run(["git", "commit", "-qm", "init"], dst, env)
+    return dst, env
+
+
+def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
+    proj, env = project
+    assert "ingest" in _run(["dvc", "stage", "list"], proj, env).stdout
+    _run(["dvc", "repro"], proj, env)
+    rep = read_json(proj / "reports" / "ingest.json")
+    assert rep["categories"] == {"mug": 4, "pan": 4, "hammer": 4}
+    obj = proj / "data" / "objects" / "mug_0000.npz"
+    mtime = obj.stat().st_mtime_ns
+    second = _run(["dvc", "repro"], proj, env)
+    assert "didn't change" in second.stdout or "up to date" in second.stdout, second.stdout
+    assert obj.stat().st_mtime_ns == mtime
+    # dvc exp run -S composes params.yaml from conf/ with the override (hydra.enabled in .dvc/config)
+    _run(["dvc", "exp", "run", "-S", "objects.per_category=2"], proj, env)
+    rep = read_json(proj / "reports" / "ingest.json")
+    assert rep["objects"] == 6 and rep["categories"] == {"mug": 2, "pan": 2, "hammer": 2}
+    assert "per_category: 2" in (proj / "params.yaml").read_text()
+    assert (proj / "mlflow.db").is_file()
