@@ -2,6 +2,24 @@
 # what changed. Stages run `python` from the project venv (`make repro` puts .venv/bin first on PATH).
 metrics:
   - reports/ingest.json
+  - reports/bo/summary.json
+
+plots:
+  - reports/ingest/gallery.png
+  # BO: mean best-so-far cost per trial (95% CI columns lo/hi), one curve per method
+  - bo_curves:
+      template: linear
+      x: trial
+      y:
+        reports/bo/ackley2d.csv: mean
+        reports/bo/ackley2d_far.csv: mean
+        reports/bo/ackley10d.csv: mean
+        reports/bo/rastrigin10d.csv: mean
+  - reports/bo/ackley2d.png
+  - reports/bo/ackley2d_far.png
+  - reports/bo/ackley10d.png
+  - reports/bo/rastrigin10d.png
+  - reports/bo/phi_study.png
 
 stages:
   ingest:
@@ -24,4 +42,19 @@ stages:
           cache: false
     plots:
       - reports/ingest/gallery.png:
+          cache: false
+
+  bo_bench:
+    cmd: python stages/bo_bench.py
+    deps:
+      - stages/bo_bench.py
+      - src/bakgrasp/bo
+    params:
+      - seed
+      - bench
+      - bo
+      - paths
+    outs:
+      - data/bo
+      - reports/bo:        # summary.json, <bench>.png/.csv, phi_study.png/.csv
           cache: false

@@ -2,3 +2,6 @@
 name: paper
 objects_per_category: 47
 objects_total: 605
+bo_runs: 40
+bo_trials: 100
+phi_study_runs: 20

@@ -2,3 +2,6 @@
 name: quick
 objects_per_category: 4
 objects_total: null
+bo_runs: 4
+bo_trials: 30
+phi_study_runs: 3

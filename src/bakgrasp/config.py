@@ -136,9 +136,24 @@ def stage_main(stage: str, fn: Callable[[DictConfig], Any]) -> None:
 
     @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
     def _main(cfg: DictConfig) -> Any:
+        _sweep_paths(cfg)
         return fn(cfg)
 
     _main()
+
+
+def _sweep_paths(cfg: DictConfig) -> None:
+    """In a multirun, each job writes its data and reports into its own job folder unless told otherwise."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    hc = HydraConfig.get()
+    if hc.mode != RunMode.MULTIRUN:
+        return
+    given = {o.split("=", 1)[0].lstrip("+~") for o in hc.overrides.task}
+    for key in ("data", "reports"):
+        if f"paths.{key}" not in given:
+            cfg.paths[key] = str(Path(hc.runtime.output_dir) / key)
 
 
 def _cli(argv: list[str] | None = None) -> int:

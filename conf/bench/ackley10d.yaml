@@ -1,0 +1,2 @@
+# one benchmark: ackley10d
+names: [ackley10d]

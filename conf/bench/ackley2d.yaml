@@ -1,0 +1,2 @@
+# one benchmark: ackley2d
+names: [ackley2d]

@@ -1,0 +1,2 @@
+# one benchmark: ackley2d_far
+names: [ackley2d_far]

@@ -1,0 +1,2 @@
+# one benchmark: rastrigin10d
+names: [rastrigin10d]

@@ -1,0 +1,28 @@
+# BO-BAK (Sec. 3.1, Algorithm 1) and its baselines. Costs are minimised (the engine maximises −cost).
+method: all                  # one method (random|se|phi|sum|bak) or all (= methods)
+methods: [random, se, phi, sum, bak]
+runs: ${profile.bo_runs}     # independent runs per method (paper: 40)
+trials: ${profile.bo_trials} # trials per run, initial points included (paper: 100)
+n_init: 1                    # random initial points (Algorithm 1 starts from one)
+acquisition: logei           # logei | ucb
+ucb_beta: 2.0
+p: 0.5                       # BAK: P(k_SE) at each trial (eq. 2)
+seed: ${seed}
+fit:                         # marginal-likelihood refit every trial, warm-started (Adam)
+  steps_first: 60
+  steps: 10
+  lr: 0.1
+acq_opt:                     # acquisition maximisation per member: random points, best refined by Adam
+  raw_samples: 256
+  restarts: 4
+  steps: 10
+  lr: 0.05
+phi_study:                   # beyond the paper: how the informed kernels cope with a poor phi
+  enabled: true
+  benchmarks: [ackley2d, ackley10d]
+  variants: [exact, noisy, biased, misleading]
+  methods: [se, phi, sum, bak]
+  runs: ${profile.phi_study_runs}
+  trials: ${bo.trials}
+  noise: 0.3                 # noisy: field amplitude as a fraction of phi's spread
+  shift: 0.3                 # biased: centre shift as a fraction of the half-width

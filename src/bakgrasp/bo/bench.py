@@ -1,0 +1,284 @@
+"""The ``bo_bench`` stage: the paper's synthetic BO benchmarks (Sec. 4.1) and a φ-quality study.
+
+For each benchmark in ``bench.names`` every method of ``bo.methods`` (random, se, phi, sum, bak) runs
+``bo.runs`` times for ``bo.trials`` trials, all runs × methods batched in one engine.  The φ study
+repeats the informed methods with degraded φ (``noisy``, ``biased``, ``misleading``); ``se`` and
+``random`` do not see φ, so their curves are shared with the main run.
+
+Outputs: ``reports/bo/summary.json``, per benchmark ``reports/bo/<bench>.png`` (mean best-so-far cost
+per trial with 95 % Student-t bands, as the paper's figure) and ``<bench>.csv`` (long format for
+``dvc plots``), ``reports/bo/phi_study.{png,csv}``, and the raw best-so-far curves
+``data/bo/<bench>.npz``.  MLflow: the stage run with a child per (bench, method, φ variant) whose
+``best_so_far_mean`` is a step metric (step = trial).
+"""
+from __future__ import annotations
+
+import csv
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from scipy import stats
+from tqdm.auto import tqdm
+
+from ..io import atomic_open, atomic_path, write_json, write_npz
+from ..tracking import stage_run
+from .domains import BoxDomain
+from .engine import BatchedBO, BOSettings, Member
+from .functions import NAMES, PHI_VARIANTS, get, make_phi, phi_spread
+from .kernels import GP_METHODS, METHODS, PhiAugment
+
+log = logging.getLogger(__name__)
+PARAMS = ("seed", "bench", "bo", "paths")
+INFORMED = ("phi", "sum", "bak")
+
+
+def settings_from(cfg: DictConfig) -> BOSettings:
+    bo = cfg.bo
+    return BOSettings(trials=int(bo.trials), n_init=int(bo.n_init), acquisition=str(bo.acquisition),
+                      ucb_beta=float(bo.ucb_beta), p=float(bo.p),
+                      fit_steps_first=int(bo.fit.steps_first), fit_steps=int(bo.fit.steps), fit_lr=float(bo.fit.lr),
+                      raw_samples=int(bo.acq_opt.raw_samples), restarts=int(bo.acq_opt.restarts),
+                      opt_steps=int(bo.acq_opt.steps), opt_lr=float(bo.acq_opt.lr))
+
+
+def selected_methods(cfg: DictConfig) -> list[str]:
+    one = OmegaConf.select(cfg, "bo.method", default="all")
+    methods = list(cfg.bo.methods) if one in (None, "all") else [one]
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise ValueError(f"bo.method(s): unknown {', '.join(map(repr, bad))} (known: {', '.join(METHODS)})")
+    return methods
+
+
+def selected_benchmarks(cfg: DictConfig) -> list[str]:
+    names = list(cfg.bench.names)
+    bad = [n for n in names if n not in NAMES]
+    if bad:
+        raise ValueError(f"bench.names: unknown {', '.join(map(repr, bad))} (known: {', '.join(NAMES)})")
+    return names
+
+
+def mean_ci(costs: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over runs (axis 0) and the half-width of its Student-t confidence interval."""
+    n = costs.shape[0]
+    mean = costs.mean(0)
+    if n < 2:
+        return mean, np.zeros_like(mean)
+    half = stats.t.ppf(0.5 + level / 2, n - 1) * costs.std(0, ddof=1) / np.sqrt(n)
+    return mean, half
+
+
+def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings, seed: int,
+                  phi_variant: str = "exact", phi_kw: dict | None = None, desc: str = "") -> dict[str, Any]:
+    """Best-so-far cost curves [runs, trials] per method for one benchmark and φ variant."""
+    bench = get(name)
+    phi = make_phi(bench, phi_variant, seed=seed, **(phi_kw or {}))
+    lo, hi = phi_spread(bench)  # normalise every variant by the exact φ's spread: the kernel sees the same scale
+    transform = PhiAugment(phi, bench.bounds, lo, hi)
+    bench_seed = int(np.random.SeedSequence([seed, NAMES.index(name)]).generate_state(1)[0])
+    members = [Member(m, r, bench_seed) for m in methods for r in range(runs)]
+
+    def objective(u: torch.Tensor) -> torch.Tensor:
+        return -bench(transform.to_domain(u))
+
+    engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings)
+    with tqdm(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
+              mininterval=1.0) as bar:
+        res = engine.run(progress=lambda t: bar.update(1))
+    best = (-res.best_so_far()).numpy()  # costs
+    used = res.kernel_used
+    out: dict[str, Any] = {"curves": {}, "kernel_share": {}, "seconds": res.seconds, "fallbacks": res.fallbacks,
+                           "seconds_per_trial": res.seconds_per_trial}
+    for m in methods:
+        idx = [i for i, mem in enumerate(members) if mem.method == m]
+        out["curves"][m] = best[idx] - bench.optimum
+        if m == "bak":
+            after = used[idx][:, settings.n_init:]
+            out["kernel_share"][m] = float((after == "se").mean())
+    return out
+
+
+def _summary_row(curve: np.ndarray) -> dict[str, Any]:
+    mean, half = mean_ci(curve)
+    return {"final_mean": float(mean[-1]), "ci95": float(half[-1]), "runs": int(curve.shape[0]),
+            "trials": int(curve.shape[1])}
+
+
+def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(5.2, 3.8), dpi=120)
+    colours = {"random": "0.45", "se": "tab:blue", "phi": "tab:orange", "sum": "tab:green", "bak": "tab:red"}
+    labels = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK"}
+    for m, c in curves.items():
+        mean, half = mean_ci(c)
+        t = np.arange(1, len(mean) + 1)
+        ax.plot(t, mean, color=colours.get(m), label=labels.get(m, m), lw=1.6)
+        ax.fill_between(t, mean - half, mean + half, color=colours.get(m), alpha=0.18, lw=0)
+    ax.set_title(title, fontsize=9)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("best cost so far")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, frameon=False)
+    if own:
+        fig.tight_layout()
+        with atomic_path(out) as tmp:
+            fig.savefig(tmp, format="png")
+        plt.close(fig)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def _curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, Any]]:
+    rows = []
+    for m, c in curves.items():
+        mean, half = mean_ci(c)
+        for t in range(len(mean)):
+            rows.append({**extra, "method": m, "trial": t + 1, "mean": round(float(mean[t]), 6),
+                         "lo": round(float(mean[t] - half[t]), 6), "hi": round(float(mean[t] + half[t]), 6)})
+    return rows
+
+
+def run_bo_bench(cfg: DictConfig) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    torch.set_default_dtype(torch.float64)
+    settings = settings_from(cfg)
+    methods = selected_methods(cfg)
+    names = selected_benchmarks(cfg)
+    runs = int(cfg.bo.runs)
+    seed = int(cfg.bo.seed)
+    reports = Path(cfg.paths.reports) / "bo"
+    data = Path(cfg.paths.data) / "bo"
+    summary: dict[str, Any] = {}
+    fallbacks: dict[str, int] = {}
+    main: dict[str, dict[str, np.ndarray]] = {}
+    with stage_run("bo_bench", cfg, PARAMS) as run:
+        for name in names:
+            res = run_benchmark(name, methods, runs, settings, seed)
+            main[name] = res["curves"]
+            summary[name] = {m: _summary_row(c) for m, c in res["curves"].items()}
+            if "bak" in res["kernel_share"]:
+                summary[name]["bak"]["se_share"] = res["kernel_share"]["bak"]
+            for k, v in res["fallbacks"].items():
+                fallbacks[k] = fallbacks.get(k, 0) + v
+            write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()})
+            plot_curves(res["curves"], f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
+            _write_csv(reports / f"{name}.csv", _curve_rows(res["curves"]))
+            _log_children(run, name, "exact", res["curves"])
+            log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
+        study = _phi_study(cfg, settings, seed, main, fallbacks, run)
+        if study:
+            summary["phi_study"] = study
+        summary["seconds"] = round(time.perf_counter() - t0, 2)
+        summary["fallbacks"] = fallbacks
+        write_json(reports / "summary.json", summary)
+        run.log_metrics({"seconds": summary["seconds"], "fallbacks": float(sum(fallbacks.values()))})
+        for name in names:
+            run.log_metrics({f"{name}.{m}.final_mean": v["final_mean"] for m, v in summary[name].items()})
+        run.log_artifact(reports, "bo")
+    return summary
+
+
+def _phi_study(cfg: DictConfig, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run) -> dict:
+    ps = cfg.bo.phi_study
+    if not bool(ps.enabled):
+        return {}
+    variants = [v for v in ps.variants if v != "exact"]
+    bad = [v for v in ps.variants if v not in PHI_VARIANTS]
+    if bad:
+        raise ValueError(f"bo.phi_study.variants: unknown {bad} (known: {', '.join(PHI_VARIANTS)})")
+    methods = [m for m in ps.methods if m in METHODS]
+    runs = int(ps.runs)
+    st = BOSettings(**{**settings.__dict__, "trials": int(ps.trials)})
+    out: dict[str, Any] = {}
+    panels: dict[tuple[str, str], dict[str, np.ndarray]] = {}
+    rows: list[dict[str, Any]] = []
+    for name in ps.benchmarks:
+        if name not in NAMES:
+            raise ValueError(f"bo.phi_study.benchmarks: unknown {name!r} (known: {', '.join(NAMES)})")
+        # exact φ: the main run's curves when it has them at this size, else run them here
+        have = main.get(name, {})
+        exact = {m: have[m][:runs, :st.trials] for m in methods
+                 if m in have and have[m].shape[0] >= runs and have[m].shape[1] >= st.trials}
+        need = [m for m in methods if m not in exact]
+        if need:
+            r = run_benchmark(name, need, runs, st, seed, desc=f"phi-study {name}/exact")
+            exact.update(r["curves"])
+            for k, v in r["fallbacks"].items():
+                fallbacks[k] = fallbacks.get(k, 0) + v
+        exact = {m: exact[m] for m in methods}
+        out[name] = {"exact": {m: _summary_row(c) for m, c in exact.items()}}
+        panels[(name, "exact")] = exact
+        rows += _curve_rows(exact, bench=name, variant="exact")
+        blind = {m: c for m, c in exact.items() if m not in INFORMED}  # se/random never see φ
+        informed = [m for m in methods if m in INFORMED]
+        for v in variants:
+            r = run_benchmark(name, informed, runs, st, seed, phi_variant=v,
+                              phi_kw={"noise": float(ps.noise), "shift": float(ps.shift)},
+                              desc=f"phi-study {name}/{v}")
+            curves = {**blind, **r["curves"]}
+            for k, val in r["fallbacks"].items():
+                fallbacks[k] = fallbacks.get(k, 0) + val
+            out[name][v] = {m: _summary_row(c) for m, c in curves.items()}
+            panels[(name, v)] = curves
+            rows += _curve_rows(curves, bench=name, variant=v)
+            _log_children(run, name, v, r["curves"])
+    reports = Path(cfg.paths.reports) / "bo"
+    _write_csv(reports / "phi_study.csv", rows)
+    _plot_study(panels, reports / "phi_study.png", runs)
+    return out
+
+
+def _plot_study(panels: dict, out: Path, runs: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    benches = sorted({b for b, _ in panels}, key=list(NAMES).index)
+    variants = [v for v in PHI_VARIANTS if any(vv == v for _, vv in panels)]
+    fig, axes = plt.subplots(len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches)),
+                             dpi=110, squeeze=False)
+    for i, b in enumerate(benches):
+        for j, v in enumerate(variants):
+            if (b, v) in panels:
+                plot_curves(panels[(b, v)], f"{b}, φ {v} ({runs} runs)", out, ax=axes[i, j])
+    fig.tight_layout()
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) -> None:
+    """A nested MLflow run per (bench, method, φ variant): mean best-so-far per trial and its CI."""
+    if run.run is None:
+        return
+    import mlflow
+
+    for m, c in curves.items():
+        mean, half = mean_ci(c)
+        with mlflow.start_run(run_name=f"{bench}/{m}/{variant}", nested=True,
+                              tags={"bakgrasp.stage": "bo_bench", "bench": bench, "method": m, "phi_variant": variant}):
+            mlflow.log_params({"bench": bench, "method": m, "phi_variant": variant, "runs": c.shape[0]})
+            from mlflow.entities import Metric
+
+            ts = int(time.time() * 1000)
+            metrics = [Metric("best_so_far_mean", float(mean[t]), ts, t + 1) for t in range(len(mean))]
+            metrics += [Metric("best_so_far_ci95", float(half[t]), ts, t + 1) for t in range(len(mean))]
+            mlflow.MlflowClient().log_batch(mlflow.active_run().info.run_id, metrics=metrics)
+            mlflow.log_metrics({"final_mean": float(mean[-1]), "final_ci95": float(half[-1])})

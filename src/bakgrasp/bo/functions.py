@@ -1,0 +1,140 @@
+"""The paper's synthetic benchmarks (Sec. 4.1) with their warpings φ, on BoTorch's test functions.
+
+Ackley (a = 20, b = 0.2, c = 2π)::
+
+    f_AC(x) = −a·exp(−b·sqrt(mean x²)) − exp(mean cos(c·x)) + a + e
+    φ(x)    = [ −b·sqrt(mean x²),  mean cos(c·x) ]
+
+Rastrigin (a = 10, c = 2)::
+
+    f_RA(x) = Σ x² − Σ a·cos(cπx) + a·d
+    φ(x)    = [ Σ x²,  Σ a·cos(cπx) ]
+
+Both are costs (minimum 0 at x = 0).  The values come from ``botorch.test_functions`` (a test checks
+them against the formulas above).  ``get(name)`` returns a :class:`Benchmark` with bounds, optimum and φ.
+
+φ variants for the quality study (``phi_variant``): ``exact``; ``noisy`` — φ plus a smooth,
+deterministic random field (random Fourier features, amplitude ``noise`` × the spread of φ over the
+domain), a simulator whose error is a fixed function of x; ``biased`` — φ computed about a centre shifted
+by ``shift`` × the half-width, so the simulator's optimum is not reality's; ``misleading`` — φ about a
+centre near a corner (``0.8`` × half-width), where the true cost is high, so φ ranks a wrong region best.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+from botorch.test_functions import Ackley, Rastrigin
+from botorch.test_functions.synthetic import SyntheticTestFunction
+
+Tensor = torch.Tensor
+PHI_VARIANTS = ("exact", "noisy", "biased", "misleading")
+
+
+def ackley_phi(x: Tensor, b: float = 0.2, c: float = 2 * math.pi) -> Tensor:
+    """[−b·sqrt(mean x²), mean cos(c x)] on [..., d] → [..., 2] (sqrt kept differentiable at 0)."""
+    r = torch.sqrt(torch.mean(x * x, dim=-1).clamp_min(1e-18))
+    return torch.stack([-b * r, torch.mean(torch.cos(c * x), dim=-1)], dim=-1)
+
+
+def rastrigin_phi(x: Tensor, a: float = 10.0, c: float = 2.0) -> Tensor:
+    """[Σ x², Σ a·cos(cπx)] on [..., d] → [..., 2]."""
+    return torch.stack([torch.sum(x * x, dim=-1), torch.sum(a * torch.cos(c * math.pi * x), dim=-1)], dim=-1)
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    """A cost to minimise on a box, with its optimum and its informed feature map φ."""
+
+    name: str
+    dim: int
+    lower: float
+    upper: float
+    function: SyntheticTestFunction
+    phi: Callable[[Tensor], Tensor]
+    optimum: float = 0.0
+
+    @property
+    def bounds(self) -> Tensor:
+        """[2, d] lower/upper bounds (float64)."""
+        return torch.tensor([[self.lower] * self.dim, [self.upper] * self.dim], dtype=torch.float64)
+
+    def __call__(self, x: Tensor) -> Tensor:
+        """Cost f(x) for x [..., d] → [...]."""
+        return self.function.evaluate_true(x)
+
+    def regret(self, cost: Tensor) -> Tensor:
+        return cost - self.optimum
+
+
+def _ackley(name: str, dim: int, half: float) -> Benchmark:
+    fn = Ackley(dim=dim, bounds=[(-half, half)] * dim)
+    return Benchmark(name, dim, -half, half, fn, ackley_phi)
+
+
+def _rastrigin(name: str, dim: int, half: float) -> Benchmark:
+    fn = Rastrigin(dim=dim, bounds=[(-half, half)] * dim)
+    return Benchmark(name, dim, -half, half, fn, rastrigin_phi)
+
+
+_REGISTRY: dict[str, Callable[[], Benchmark]] = {
+    "ackley2d": lambda: _ackley("ackley2d", 2, 10.0),
+    "ackley2d_far": lambda: _ackley("ackley2d_far", 2, 100.0),
+    "ackley10d": lambda: _ackley("ackley10d", 10, 10.0),
+    "rastrigin10d": lambda: _rastrigin("rastrigin10d", 10, 5.0),
+}
+NAMES: tuple[str, ...] = tuple(_REGISTRY)
+
+
+def get(name: str) -> Benchmark:
+    """The benchmark called ``name`` (``ackley2d``, ``ackley2d_far``, ``ackley10d``, ``rastrigin10d``)."""
+    try:
+        return _REGISTRY[name]()
+    except KeyError:
+        raise KeyError(f"unknown benchmark {name!r} (known: {', '.join(NAMES)})") from None
+
+
+class FourierField:
+    """A smooth deterministic random field R^d → R^m: sqrt(2/F)·Σ cos(ω·x/ℓ + β) (random Fourier features)."""
+
+    def __init__(self, dim: int, out: int, lengthscale: float, features: int = 64, seed: int = 0):
+        g = torch.Generator().manual_seed(int(seed))
+        self.w = torch.randn(out, features, dim, generator=g, dtype=torch.float64) / lengthscale
+        self.b = 2 * math.pi * torch.rand(out, features, generator=g, dtype=torch.float64)
+        self.scale = math.sqrt(2.0 / features)
+
+    def __call__(self, x: Tensor) -> Tensor:
+        proj = torch.einsum("...d,ofd->...of", x, self.w.to(x)) + self.b.to(x)
+        return self.scale * torch.cos(proj).sum(-1)
+
+
+def phi_spread(bench: Benchmark, n: int = 4096, seed: int = 0) -> tuple[Tensor, Tensor]:
+    """(min, max) of φ over a Sobol sample of the domain: the normalisation of φ to [0, 1]."""
+    from torch.quasirandom import SobolEngine
+
+    u = SobolEngine(bench.dim, scramble=True, seed=seed).draw(n, dtype=torch.float64)
+    x = bench.bounds[0] + u * (bench.bounds[1] - bench.bounds[0])
+    p = bench.phi(x)
+    return p.min(0).values, p.max(0).values
+
+
+def make_phi(bench: Benchmark, variant: str = "exact", *, noise: float = 0.3, shift: float = 0.3,
+             seed: int = 0) -> Callable[[Tensor], Tensor]:
+    """φ for the quality study (module docstring); every variant is a deterministic function of x."""
+    half = (bench.upper - bench.lower) / 2.0
+    if variant == "exact":
+        return bench.phi
+    if variant == "noisy":
+        lo, hi = phi_spread(bench)
+        field = FourierField(bench.dim, lo.numel(), lengthscale=0.1 * half, seed=seed)
+        amp = noise * (hi - lo)
+        return lambda x: bench.phi(x) + amp.to(x) * field(x)
+    if variant in ("biased", "misleading"):
+        k = shift if variant == "biased" else 0.8
+        g = torch.Generator().manual_seed(int(seed))
+        direction = torch.where(torch.rand(bench.dim, generator=g) < 0.5, -1.0, 1.0).double()
+        centre = k * half * direction
+        return lambda x: bench.phi(x - centre.to(x))
+    raise KeyError(f"unknown phi variant {variant!r} (known: {', '.join(PHI_VARIANTS)})")

@@ -1,0 +1,86 @@
+"""The bo_bench stage on tiny configs: summary, plots, CSVs, MLflow step metrics, Hydra sweeps."""
+import json
+import subprocess
+import sys
+
+import mlflow
+import numpy as np
+import pytest
+
+from bakgrasp.bo.bench import mean_ci, run_bo_bench
+
+TINY = ["bo.runs=2", "bo.trials=5", "bo.fit.steps_first=10", "bo.fit.steps=3", "bo.acq_opt.raw_samples=32",
+        "bo.acq_opt.steps=3", "bo.phi_study.runs=2"]
+
+
+def test_mean_ci_is_student_t():
+    x = np.array([[1.0, 2.0], [3.0, 2.0], [5.0, 2.0]])
+    m, h = mean_ci(x)
+    np.testing.assert_allclose(m, [3.0, 2.0])
+    np.testing.assert_allclose(h, [4.302652729911275 * 2.0 / np.sqrt(3), 0.0])
+
+
+def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
+    cfg = compose("bench=ackley2d", "tracking.enabled=true", "bo.phi_study.benchmarks=[ackley2d]",
+                  "bo.phi_study.variants=[exact,misleading]", *TINY)
+    summary = run_bo_bench(cfg)
+    on_disk = json.loads((tmp_path / "reports" / "bo" / "summary.json").read_text())
+    assert on_disk["ackley2d"].keys() == {"random", "se", "phi", "sum", "bak"}
+    row = on_disk["ackley2d"]["bak"]
+    assert {"final_mean", "ci95", "runs", "trials"} <= row.keys() and row["runs"] == 2 and row["trials"] == 5
+    assert 0.0 <= row["se_share"] <= 1.0
+    assert "seconds" in on_disk and "fallbacks" in on_disk
+    assert set(on_disk["phi_study"]["ackley2d"]) == {"exact", "misleading"}
+    # se does not see phi: its curve is shared between variants
+    st = on_disk["phi_study"]["ackley2d"]
+    assert st["exact"]["se"] == st["misleading"]["se"]
+    assert st["exact"]["phi"] == summary["ackley2d"]["phi"]
+    for f in ("ackley2d.png", "ackley2d.csv", "phi_study.png", "phi_study.csv"):
+        assert (tmp_path / "reports" / "bo" / f).stat().st_size > 200, f
+    header = (tmp_path / "reports" / "bo" / "ackley2d.csv").read_text().splitlines()[0]
+    assert header == "method,trial,mean,lo,hi"
+    curves = np.load(tmp_path / "data" / "bo" / "ackley2d.npz")
+    assert curves["bak"].shape == (2, 5) and (np.diff(curves["bak"], axis=1) <= 1e-12).all()  # best so far
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("bakgrasp/bo_bench")
+    runs = client.search_runs([exp.experiment_id])
+    names = {r.info.run_name for r in runs}
+    assert {"bo_bench", "ackley2d/bak/exact", "ackley2d/bak/misleading"} <= names
+    child = next(r for r in runs if r.info.run_name == "ackley2d/bak/exact")
+    hist = client.get_metric_history(child.info.run_id, "best_so_far_mean")
+    assert [m.step for m in hist] == [1, 2, 3, 4, 5]
+    parent = next(r for r in runs if r.info.run_name == "bo_bench")
+    assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
+
+
+def test_same_seed_same_summary(compose, tmp_path):
+    cfg = compose("bench=ackley2d", "bo.phi_study.enabled=false", "bo.methods=[random,bak]", *TINY)
+    a = run_bo_bench(cfg)["ackley2d"]
+    b = run_bo_bench(cfg)["ackley2d"]
+    assert a == b
+
+
+def test_bad_names_are_clear(compose):
+    with pytest.raises(ValueError, match="bo.method"):
+        run_bo_bench(compose("bench=ackley2d", "bo.method=tpe", *TINY))
+    with pytest.raises(ValueError, match="bench.names"):
+        run_bo_bench(compose("bench.names=[sphere]", *TINY))
+
+
+@pytest.mark.slow
+def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
+    over = [o for o in tiny_overrides if not o.startswith(("tracking.enabled", "paths."))]
+    cmd = [sys.executable, "stages/bo_bench.py", "-m", "bench=ackley2d,rastrigin10d", "bo.method=se,bak",
+           "bo.phi_study.enabled=false", f"hydra.sweep.dir={tmp_path}/sweep", *TINY, *over]
+    r = subprocess.run(cmd, cwd=root, env=clean_env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for job in range(4):
+        s = json.loads((tmp_path / "sweep" / str(job) / "reports" / "bo" / "summary.json").read_text())
+        assert len([k for k in s if k not in ("seconds", "fallbacks")]) == 1
+    client = mlflow.MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
+    exp = client.get_experiment_by_name("bakgrasp/bo_bench")
+    runs = client.search_runs([exp.experiment_id])
+    sweep = [x for x in runs if x.data.tags.get("bakgrasp.sweep") == "true"]
+    stage_runs = [x for x in runs if x.info.run_name == "bo_bench"]
+    assert len(sweep) == 1 and len(stage_runs) == 4
+    assert {x.data.tags["mlflow.parentRunId"] for x in stage_runs} == {sweep[0].info.run_id}

@@ -1,0 +1,133 @@
+import numpy as np
+import pytest
+import torch
+from linear_operator.utils.errors import NotPSDError
+
+from bakgrasp.bo import engine as eng
+from bakgrasp.bo.domains import BoxDomain, CandidateDomain
+from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, build_model, standardize
+from bakgrasp.bo.functions import get, phi_spread
+from bakgrasp.bo.kernels import PhiAugment
+
+torch.set_default_dtype(torch.float64)
+TINY = dict(fit_steps_first=20, fit_steps=5, raw_samples=64, restarts=2, opt_steps=5)
+
+
+def _ackley():
+    b = get("ackley2d")
+    lo, hi = phi_spread(b)
+    tr = PhiAugment(b.phi, b.bounds, lo, hi)
+    return b, tr, (lambda u: -b(tr.to_domain(u)))
+
+
+def test_batched_posterior_equals_the_per_run_models():
+    b, tr, obj = _ackley()
+    g = torch.Generator().manual_seed(1)
+    U = torch.rand(3, 9, 2, generator=g)
+    Ys = standardize(obj(U))
+    w = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    batched = build_model(U, Ys, tr, w)
+    eng.fit_adam(batched, 15, 0.1)  # any hyperparameters, as long as both sides use the same
+    X = torch.rand(3, 6, 2, generator=g)
+    post = batched.posterior(X)
+    state = batched.state_dict()
+    for i in range(3):
+        single = build_model(U[i], Ys[i], tr, w[i])
+        single.load_state_dict({k: (v[i] if v.ndim > 0 and v.shape[:1] == (3,) else v) for k, v in state.items()},
+                               strict=False)
+        single.covar_module.set_weights(w[i])
+        single.eval()
+        p1 = single.posterior(X[i])
+        torch.testing.assert_close(post.mean[i], p1.mean, rtol=1e-7, atol=1e-9)
+        torch.testing.assert_close(post.variance[i], p1.variance, rtol=1e-7, atol=1e-9)
+
+
+def test_bo_beats_random_search_on_a_quadratic():
+    """On a 2-D quadratic, mean best-so-far after 15 trials over 6 seeds: SE-BO below random search."""
+    phi = lambda x: torch.stack([x.pow(2).sum(-1), x.sum(-1)], -1)
+    bounds = torch.tensor([[-1.0, -1.0], [1.0, 1.0]])
+    tr = PhiAugment(phi, bounds, torch.tensor([0.0, -2.0]), torch.tensor([2.0, 2.0]))
+    target = torch.tensor([0.3, -0.2])
+    obj = lambda u: -((tr.to_domain(u) - target) ** 2).sum(-1)
+    members = [Member(m, r, 5) for m in ("random", "se") for r in range(6)]
+    res = BatchedBO(obj, BoxDomain(2), tr, members, BOSettings(trials=15, **TINY)).run()
+    cost = -res.best_so_far()[:, -1]
+    assert float(cost[6:].mean()) < 0.5 * float(cost[:6].mean())
+
+
+def test_same_seed_same_curves_and_members_independent_of_batch():
+    b, tr, obj = _ackley()
+    s = BOSettings(trials=6, **TINY)
+    ms = [Member(m, r, 11) for m in ("random", "se", "bak") for r in range(2)]
+    r1 = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
+    r2 = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
+    torch.testing.assert_close(r1.Y, r2.Y, rtol=0, atol=0)
+    assert (r1.kernel_used == r2.kernel_used).all()
+    # all methods of a run share the initial design (common random numbers)
+    torch.testing.assert_close(r1.U[0, 0], r1.U[2, 0])
+    # a BAK member alone reproduces its trajectory in the batch (up to float round-off)
+    alone = BatchedBO(obj, BoxDomain(2), tr, [ms[4]], s).run()
+    torch.testing.assert_close(alone.U[0], r1.U[4], rtol=1e-5, atol=1e-6)
+    assert list(alone.kernel_used[0]) == list(r1.kernel_used[4])
+    assert set(r1.kernel_used[4, 1:]) <= {"se", "phi"}
+
+
+def test_bak_draws_follow_p():
+    b, tr, obj = _ackley()
+    s = BOSettings(trials=12, p=0.0, **TINY)
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("bak", 0, 0)], s).run()
+    assert set(r.kernel_used[0, 1:]) == {"phi"}
+    s = BOSettings(trials=12, p=1.0, **TINY)
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("bak", 0, 0)], s).run()
+    assert set(r.kernel_used[0, 1:]) == {"se"}
+
+
+def test_forced_not_psd_is_survived_and_counted(monkeypatch):
+    b, tr, obj = _ackley()
+    real = eng.fit_adam
+    calls = {"n": 0}
+
+    def flaky(model, steps, lr):
+        calls["n"] += 1
+        if calls["n"] in (2, 4, 5):  # trial 2: jitter retry works; trial 3: both attempts fail
+            raise NotPSDError("forced: matrix not positive definite")
+        return real(model, steps, lr)
+
+    monkeypatch.setattr(eng, "fit_adam", flaky)
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("se", 0, 0), Member("sum", 0, 0)],
+                  BOSettings(trials=6, **TINY)).run()
+    assert r.fallbacks["fit_jitter"] == 2 and r.fallbacks["fit_last_good"] == 1
+    assert torch.isfinite(r.Y).all() and r.Y.shape == (2, 6)
+
+
+def test_candidate_domain_proposals_sit_on_candidate_points():
+    g = torch.Generator().manual_seed(0)
+    pts = torch.rand(20, 3, generator=g)
+    dom = CandidateDomain(pts, continuous=2)
+    phi = lambda x: torch.stack([x[..., 3], x[..., :3].sum(-1)], -1)
+    tr = PhiAugment(phi, torch.stack([torch.zeros(5), torch.ones(5)]), torch.tensor([0.0, 0.0]),
+                    torch.tensor([1.0, 3.0]))
+    good = pts[7]
+    obj = lambda u: -((u[:, :3] - good) ** 2).sum(-1) - (u[:, 3] - 0.5) ** 2
+    r = BatchedBO(obj, dom, tr, [Member("se", 0, 1), Member("bak", 0, 1)], BOSettings(trials=10, **TINY)).run()
+    heads = r.U[..., :3].reshape(-1, 3)
+    d = torch.cdist(heads, pts).min(-1).values
+    assert float(d.max()) < 1e-12
+    assert ((r.U[..., 3:] >= 0) & (r.U[..., 3:] <= 1)).all()
+    with pytest.raises(ValueError, match="unit cube"):
+        CandidateDomain(pts * 3, 2)
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="bo.acquisition"):
+        BOSettings(acquisition="ei")
+    with pytest.raises(ValueError, match="bo.p"):
+        BOSettings(p=1.5)
+    with pytest.raises(ValueError, match="unknown method"):
+        Member("tpe", 0, 0)
+
+
+def test_ucb_runs():
+    b, tr, obj = _ackley()
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("phi", 0, 0)], BOSettings(trials=5, acquisition="ucb", **TINY)).run()
+    assert np.isfinite(r.Y.numpy()).all()
