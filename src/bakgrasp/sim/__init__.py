@@ -1,0 +1,1 @@
+"""Grasp simulation: gripper model, PyBullet world, grasp sampling, closing, stability metrics."""
