@@ -1,6 +1,6 @@
 """Batched BO engine vs the plain per-run BoTorch loop, side by side on one subset.
 
-    python benchmarks/bo_speed.py [--bench ackley2d] [--method se] [--runs 8] [--trials 30]
+    python benchmarks/bo_speed.py [--bench ackley2d] [--method se] [--runs 16] [--trials 30]
 
 Both advance the same runs (same initial points, same kernel and acquisition); the loop is
 SingleTaskGP + fit_gpytorch_mll + optimize_acqf, one run after the other. "Seconds per trial" is the
@@ -25,7 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--bench", default="ackley2d")
     ap.add_argument("--method", default="se")
-    ap.add_argument("--runs", type=int, default=8)
+    ap.add_argument("--runs", type=int, default=16)
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()

@@ -1,0 +1,123 @@
+"""A free-floating parallel-jaw gripper, generated as URDF from ``conf/gripper/``.
+
+Gripper frame (right-handed): **z** is the approach axis (pointing from the palm towards the object),
+**y** the closing axis (the two fingers move towards each other along ±y), **x** the pad width.  The
+palm's front face lies in the plane z = 0; the fingers stick out in front of it, z ∈ [0, L_f].
+Finger *i* ∈ {0: +y side, 1: −y side} has joint position q ∈ [0, stroke]: q = 0 fully open (inner pad
+faces at y = ±opening/2), q = stroke touching the centre line.
+
+The default (``conf/gripper/yumi.yaml``) follows the ABB YuMi smart gripper: rigid plastic fingers,
+25 mm stroke per finger (50 mm maximum opening), 20 N maximum gripping force; palm and finger sizes are
+approximate measurements of the gripper body (see docs/metrics.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    name: str = "yumi_smart_gripper"
+    opening: float = 0.050  # m between the inner pad faces when fully open
+    stroke: float = 0.025  # m per finger
+    finger_length: float = 0.040  # along z
+    finger_width: float = 0.018  # along x
+    finger_thickness: float = 0.008  # along y
+    palm_depth: float = 0.030  # along z (behind z = 0)
+    palm_width: float = 0.090  # along y
+    palm_height: float = 0.036  # along x
+    palm_mass: float = 0.25
+    finger_mass: float = 0.02
+    max_force: float = 20.0  # N per finger
+    max_velocity: float = 0.05  # m/s
+    friction: float = 0.5  # rigid plastic
+
+    def __post_init__(self) -> None:
+        if self.stroke * 2 > self.opening + 1e-9:
+            raise ValueError(f"gripper.stroke={self.stroke} must be at most half of gripper.opening={self.opening}")
+        for k in ("opening", "stroke", "finger_length", "finger_width", "finger_thickness", "palm_depth",
+                  "palm_width", "palm_height", "palm_mass", "finger_mass", "max_force"):
+            if getattr(self, k) <= 0:
+                raise ValueError(f"gripper.{k} must be positive, got {getattr(self, k)}")
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig | dict | None) -> "GripperSpec":
+        if cfg is None:
+            return cls()
+        d = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+        known = set(cls.__dataclass_fields__)
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"gripper: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+        return cls(**d)
+
+    # ------------------------------------------------------------------ geometry in the gripper frame
+
+    def pad_y(self, finger: int, q: np.ndarray | float) -> np.ndarray:
+        """y of finger ``finger``'s inner pad face at joint position q."""
+        sign = 1.0 if finger == 0 else -1.0
+        return sign * (self.opening / 2.0 - np.asarray(q, dtype=np.float64))
+
+    def pad_grid(self, nx: int = 3, nz: int = 5) -> np.ndarray:
+        """(x, z) sample points [nx·nz, 2] on a finger's inner pad face (inset 1 mm from the edges)."""
+        xs = np.linspace(-self.finger_width / 2 + 1e-3, self.finger_width / 2 - 1e-3, nx)
+        zs = np.linspace(1e-3, self.finger_length - 1e-3, nz)
+        X, Z = np.meshgrid(xs, zs, indexing="ij")
+        return np.stack([X.ravel(), Z.ravel()], axis=1)
+
+    def front_points(self, n_palm: tuple[int, int] = (3, 7), n_tip: tuple[int, int] = (2, 2)) -> np.ndarray:
+        """Points [P, 3] on every surface facing +z with the fingers open: the palm's front face between and
+        beside the fingers, and the two fingertips. Rays from them along +z find the first contact."""
+        px = np.linspace(-self.palm_height / 2 + 1e-3, self.palm_height / 2 - 1e-3, n_palm[0])
+        py = np.linspace(-self.palm_width / 2 + 1e-3, self.palm_width / 2 - 1e-3, n_palm[1])
+        X, Y = np.meshgrid(px, py, indexing="ij")
+        palm = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], 1)
+        tips = []
+        for f in (0, 1):
+            y_in = float(self.pad_y(f, 0.0))
+            y_out = y_in + (self.finger_thickness if f == 0 else -self.finger_thickness)
+            tx = np.linspace(-self.finger_width / 2 + 1e-3, self.finger_width / 2 - 1e-3, n_tip[0])
+            ty = np.linspace(y_in, y_out, n_tip[1])
+            TX, TY = np.meshgrid(tx, ty, indexing="ij")
+            tips.append(np.stack([TX.ravel(), TY.ravel(), np.full(TX.size, self.finger_length)], 1))
+        return np.concatenate([palm, *tips])
+
+    # ------------------------------------------------------------------ URDF
+
+    def urdf(self) -> str:
+        """URDF text: palm (base link) and two prismatic fingers with limits, effort and velocity."""
+        def box(name: str, size: tuple[float, float, float], xyz: tuple[float, float, float], mass: float) -> str:
+            sx, sy, sz = size
+            ixx = mass * (sy ** 2 + sz ** 2) / 12
+            iyy = mass * (sx ** 2 + sz ** 2) / 12
+            izz = mass * (sx ** 2 + sy ** 2) / 12
+            geo = f'<geometry><box size="{sx:.6f} {sy:.6f} {sz:.6f}"/></geometry>'
+            org = f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
+            return (f'  <link name="{name}">\n'
+                    f'    <inertial>{org}<mass value="{mass:.6f}"/>'
+                    f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
+                    f'    <visual>{org}{geo}</visual>\n'
+                    f'    <collision>{org}{geo}</collision>\n'
+                    f'  </link>\n')
+
+        ft = self.finger_thickness
+        finger_size = (self.finger_width, ft, self.finger_length)
+        parts = [f'<?xml version="1.0"?>\n<robot name="{self.name}">\n',
+                 box("palm", (self.palm_height, self.palm_width, self.palm_depth), (0, 0, -self.palm_depth / 2),
+                     self.palm_mass)]
+        for i, sign in ((0, 1.0), (1, -1.0)):
+            # the finger link's origin sits at its inner pad face when open; the box extends outwards
+            y0 = sign * self.opening / 2
+            parts.append(box(f"finger_{i}", finger_size, (0, sign * ft / 2, self.finger_length / 2), self.finger_mass))
+            parts.append(
+                f'  <joint name="finger_{i}_joint" type="prismatic">\n'
+                f'    <parent link="palm"/><child link="finger_{i}"/>\n'
+                f'    <origin xyz="0 {y0:.6f} 0" rpy="0 0 0"/><axis xyz="0 {-sign:.0f} 0"/>\n'
+                f'    <limit lower="0" upper="{self.stroke:.6f}" effort="{self.max_force:.3f}" '
+                f'velocity="{self.max_velocity:.3f}"/>\n'
+                f'  </joint>\n')
+        parts.append("</robot>\n")
+        return "".join(parts)

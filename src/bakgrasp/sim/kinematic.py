@@ -1,0 +1,93 @@
+"""Contact-accurate kinematic grasping with ray batches: the fast path of the simulation.
+
+For every grasp (p, n, ψ, d), with the fingers fully open:
+
+1. **approach** — the gripper starts with its palm front at p + n·s_max (z_g = −n, rolled by ψ) and moves
+   along −n.  Rays along −n from points on every surface facing the object (palm front face, fingertips)
+   give the distance each would travel before touching the object; the smallest is where the gripper
+   first touches: palm offset s_c = s_max − min travel.  If the palm stops more than a finger length (plus
+   ``block_tol``) short of p, the target point cannot even be reached by the fingertips: **collision**.
+2. **back off** by the standoff: s_f = s_c + d.
+3. **close** — each finger moves along its closing direction until its pad touches the object or the
+   joint limit: rays from a 3 × 5 grid on each inner pad face, finger position q = min hit distance.
+4. **outcome** — both fingers in contact: **grasp**; one: **one finger**; none: **no contact**.  The
+   contact patch of a finger is every pad ray that hits within ``patch_tol`` of the finger's first hit.
+
+Costs ~60 rays per grasp (29 approach, 2 × 15 pad rays), in ``rayTestBatch`` chunks of 8,192.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .grasps import gripper_rotation, to_world
+from .gripper import GripperSpec
+from .world import SimWorld
+
+OUTCOMES = ("collision", "no_contact", "one_finger", "grasp")
+COLLISION, NO_CONTACT, ONE_FINGER, GRASP = range(4)
+
+
+@dataclass
+class ClosingResult:
+    outcome: np.ndarray  # int8 [N]
+    q: np.ndarray  # [N, 2] finger joint positions at the end of closing
+    palm_offset: np.ndarray  # [N] s_f: palm front distance from p along n while closing
+    contact_points: np.ndarray  # [N, 2, K, 3] pad-ray hit points (NaN where not in the patch)
+    contact_normals: np.ndarray  # [N, 2, K, 3] outward surface normals at the contacts
+    contact_mask: np.ndarray  # bool [N, 2, K]
+
+
+def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
+                    pad_grid: tuple[int, int] = (3, 5), block_tol: float = 0.005,
+                    patch_tol: float = 0.0015) -> ClosingResult:
+    """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``."""
+    N = len(grasps)
+    p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    R = gripper_rotation(n, psi)
+    z = R[:, :, 2]  # approach direction, = −n
+    s_max = 2.0 * radius + spec.finger_length + 0.01
+
+    # 1. approach
+    front = spec.front_points()
+    start = p + n * s_max
+    origins = to_world(R, start, front)  # [N, F, 3]
+    dirs = np.broadcast_to(z[:, None, :], origins.shape)
+    travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
+    travel = travel.reshape(N, -1).min(axis=1)
+    s_c = s_max - np.minimum(travel, s_max + spec.finger_length)
+    blocked = s_c > spec.finger_length + block_tol
+
+    # 2. back off, 3. close
+    s_f = s_c + d
+    palm = p + n * s_f[:, None]
+    grid = spec.pad_grid(*pad_grid)  # [K, 2] (x, z) on a pad
+    K = len(grid)
+    q = np.full((N, 2), spec.stroke)
+    cpts = np.full((N, 2, K, 3), np.nan)
+    cnrm = np.full((N, 2, K, 3), np.nan)
+    mask = np.zeros((N, 2, K), dtype=bool)
+    for f in (0, 1):
+        y0 = float(spec.pad_y(f, 0.0))
+        local = np.stack([grid[:, 0], np.full(K, y0), grid[:, 1]], axis=1)
+        o = to_world(R, palm, local)
+        close_dir = -np.sign(y0) * R[:, :, 1]  # towards the centre line
+        dist, hit, nrm = world.ray_batch(o, np.broadcast_to(close_dir[:, None, :], o.shape), spec.stroke)
+        dist, hit, nrm = dist.reshape(N, K), hit.reshape(N, K, 3), nrm.reshape(N, K, 3)
+        first = dist.min(axis=1)
+        touched = np.isfinite(first) & ~blocked
+        q[touched, f] = first[touched]
+        m = touched[:, None] & (dist <= first[:, None] + patch_tol)
+        # outward normal: the side of the surface the ray came from
+        flip = np.einsum("nkj,nj->nk", nrm, close_dir) > 0
+        nrm = np.where(flip[..., None], -nrm, nrm)
+        mask[:, f] = m
+        cpts[:, f] = np.where(m[..., None], hit, np.nan)
+        cnrm[:, f] = np.where(m[..., None], nrm, np.nan)
+    contacts = mask.any(axis=2)
+    outcome = np.where(contacts.all(axis=1), GRASP, np.where(contacts.any(axis=1), ONE_FINGER, NO_CONTACT))
+    outcome = np.where(blocked, COLLISION, outcome).astype(np.int8)
+    q[blocked] = 0.0
+    return ClosingResult(outcome, q, s_f, cpts, cnrm, mask)

@@ -1,0 +1,127 @@
+"""One PyBullet client per worker process, reused across grasps and objects.
+
+The object is a static body (mass 0) with its exact triangle mesh (``GEOM_FORCE_CONCAVE_TRIMESH``), at the
+origin of the world in its own object frame; the gripper (physics path only) is a dynamic multibody.
+Objects are swapped with ``removeBody`` (never ``resetSimulation``, which would invalidate shape ids).
+Ray batches are split into chunks of at most 8,192 rays (``rayTestBatch`` silently drops rays past
+16,384).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from typing import Any
+
+import numpy as np
+
+RAY_CHUNK = 8192
+
+_WORLD: "SimWorld | None" = None
+
+
+class SimulationError(RuntimeError):
+    """PyBullet refused an object (the message says why); the stage records it and goes on."""
+
+
+class SimWorld:
+    def __init__(self) -> None:
+        import pybullet as p
+
+        self.p = p
+        self.cid = p.connect(p.DIRECT)
+        if self.cid < 0:
+            raise SimulationError("could not start a PyBullet DIRECT client")
+        p.setGravity(0, 0, 0, physicsClientId=self.cid)
+        self.body: int | None = None
+        self._gripper: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ object
+
+    def load_object(self, vertices: np.ndarray, faces: np.ndarray, friction: float = 0.5) -> int:
+        p = self.p
+        self.clear_object()
+        v = np.ascontiguousarray(vertices, dtype=np.float64)
+        f = np.ascontiguousarray(faces, dtype=np.int32).ravel()
+        if len(v) == 0 or len(f) == 0 or not np.isfinite(v).all():
+            raise SimulationError("empty or non-finite mesh")
+        shape = p.createCollisionShape(p.GEOM_MESH, vertices=v.tolist(), indices=f.tolist(),
+                                       flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=self.cid)
+        if shape < 0:
+            raise SimulationError(f"PyBullet could not build a collision shape from {len(v)} vertices / "
+                                  f"{len(f) // 3} faces")
+        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, physicsClientId=self.cid)
+        if body < 0:
+            raise SimulationError("PyBullet could not create the object body")
+        p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.cid)
+        self.body = body
+        return body
+
+    def clear_object(self) -> None:
+        if self.body is not None:
+            self.p.removeBody(self.body, physicsClientId=self.cid)
+            self.body = None
+
+    # ------------------------------------------------------------------ rays
+
+    def ray_batch(self, origins: np.ndarray, directions: np.ndarray, lengths: np.ndarray | float,
+                  points: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """Rays against the object: (hit distance [M] (inf = miss), hit points [M,3], outward-or-inward hit
+        normals [M,3]); ``points=False`` skips the last two (cheaper)."""
+        o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
+        dvec = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        L = np.broadcast_to(np.asarray(lengths, dtype=np.float64), (len(o),))
+        ends = o + dvec * L[:, None]
+        M = len(o)
+        ids = np.empty(M, dtype=np.int64)
+        frac = np.empty(M, dtype=np.float64)
+        pts = np.empty((M, 3)) if points else None
+        nrm = np.empty((M, 3)) if points else None
+        for i in range(0, M, RAY_CHUNK):
+            res = self.p.rayTestBatch(o[i:i + RAY_CHUNK], ends[i:i + RAY_CHUNK],  # numpy in: no list copy
+                                      physicsClientId=self.cid)
+            j = i + len(res)
+            ids[i:j] = [r[0] for r in res]
+            frac[i:j] = [r[2] for r in res]
+            if points:
+                pts[i:j] = [r[3] for r in res]
+                nrm[i:j] = [r[4] for r in res]
+        hit = ids == (self.body if self.body is not None else -2)
+        dist = np.where(hit, frac * L, np.inf)
+        if points:
+            pts[~hit] = np.nan
+            nrm[~hit] = np.nan
+        return dist, pts, nrm
+
+    # ------------------------------------------------------------------ gripper (physics path)
+
+    def gripper(self, urdf: str) -> int:
+        """The gripper body for ``urdf`` (loaded once per client and reused)."""
+        if urdf in self._gripper:
+            return self._gripper[urdf]
+        with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as f:
+            f.write(urdf)
+            path = f.name
+        try:
+            gid = self.p.loadURDF(path, useFixedBase=False, physicsClientId=self.cid)
+        finally:
+            os.unlink(path)
+        self._gripper[urdf] = gid
+        return gid
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect(physicsClientId=self.cid)
+        except Exception:  # noqa: BLE001 — already gone
+            pass
+
+
+def world() -> SimWorld:
+    """This process's client (created on first use)."""
+    global _WORLD
+    if _WORLD is None:
+        _WORLD = SimWorld()
+    return _WORLD
+
+
+def info(w: SimWorld) -> dict[str, Any]:
+    return {"client": w.cid, "body": w.body}

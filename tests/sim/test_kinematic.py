@@ -1,0 +1,102 @@
+"""Gripper model, grasp grid and the kinematic (ray-batch) closing on shapes with known answers."""
+import numpy as np
+import pytest
+import trimesh
+
+from bakgrasp.sim.grasps import grasp_grid, gripper_rotation, sample_surface
+from bakgrasp.sim.gripper import GripperSpec
+from bakgrasp.sim.kinematic import COLLISION, GRASP, NO_CONTACT, close_kinematic
+from bakgrasp.sim.world import SimWorld
+
+SPEC = GripperSpec()
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = SimWorld()
+    yield w
+    w.close()
+
+
+def test_urdf_loads_with_two_limited_prismatic_fingers(world):
+    gid = world.gripper(SPEC.urdf())
+    p = world.p
+    assert p.getNumJoints(gid, physicsClientId=world.cid) == 2
+    for j in range(2):
+        info = p.getJointInfo(gid, j, physicsClientId=world.cid)
+        assert info[2] == p.JOINT_PRISMATIC
+        assert info[8] == pytest.approx(0.0) and info[9] == pytest.approx(SPEC.stroke)
+        assert info[10] == pytest.approx(SPEC.max_force)
+
+
+def test_spec_validation():
+    with pytest.raises(ValueError, match="stroke"):
+        GripperSpec(opening=0.04, stroke=0.03)
+    with pytest.raises(ValueError, match="unknown keys"):
+        GripperSpec.from_config({"opening": 0.05, "colour": "red"})
+
+
+def test_grid_is_the_papers_4500_point_major():
+    box = trimesh.creation.box(extents=(0.1, 0.05, 0.04))
+    pts, nrm, fid = sample_surface(box, 500, seed=1)
+    g = grasp_grid(pts, nrm)
+    assert g.shape == (4500, 8)
+    np.testing.assert_allclose(g[:9, 0:3], np.repeat(pts[:1], 9, 0))
+    assert list(g[:9, 6]) == [0, 0, 0, np.pi / 4, np.pi / 4, np.pi / 4, np.pi / 2, np.pi / 2, np.pi / 2]
+    assert list(g[:3, 7]) == [0.0, 0.02, 0.04]
+    np.testing.assert_allclose(np.linalg.norm(nrm, axis=1), 1.0)
+    a, b = sample_surface(box, 500, seed=1), sample_surface(box, 500, seed=1)
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_gripper_frame_is_orthonormal_with_z_against_the_normal():
+    n = np.random.default_rng(0).normal(size=(50, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    R = gripper_rotation(n, np.linspace(0, np.pi, 50))
+    np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0)
+    np.testing.assert_allclose(R[:, :, 2], -n, atol=1e-12)
+    R0, R90 = gripper_rotation(n[:1], np.array([0.0])), gripper_rotation(n[:1], np.array([np.pi / 2]))
+    assert abs(float(R0[0, :, 1] @ R90[0, :, 1])) < 1e-12  # roll by 90° turns the closing axis
+
+
+def _closing_axis_along(axis: np.ndarray, normal: np.ndarray) -> float:
+    """The roll ψ that puts the gripper's closing axis on ``axis`` (⊥ normal)."""
+    for psi in np.linspace(0, np.pi, 721):
+        y = gripper_rotation(normal[None], np.array([psi]))[0, :, 1]
+        if abs(abs(float(y @ axis)) - 1) < 1e-6:
+            return float(psi)
+    raise AssertionError("no roll found")
+
+
+def test_bar_grasped_across_its_width(world):
+    bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
+    world.load_object(bar.vertices, bar.faces)
+    n = np.array([0.0, 0.0, 1.0])
+    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
+    along = _closing_axis_along(np.array([1.0, 0.0, 0.0]), n)
+    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0], [0, 0, 0.015, *n, across, 0.02]])
+    r = close_kinematic(world, SPEC, g, radius=0.11)
+    assert list(r.outcome) == [GRASP, NO_CONTACT, GRASP]
+    np.testing.assert_allclose(r.q[0], [0.01, 0.01], atol=1e-6)  # (50 mm − 30 mm) / 2 per finger
+    assert r.palm_offset[0] == pytest.approx(0.0, abs=1e-6)  # the palm came down onto the top face
+    assert r.palm_offset[2] == pytest.approx(0.02, abs=1e-6)
+    pts = r.contact_points[0][r.contact_mask[0]]
+    np.testing.assert_allclose(np.abs(pts[:, 1]), 0.015, atol=1e-6)  # contacts on the ±y faces
+    nrm = r.contact_normals[0][r.contact_mask[0]]
+    np.testing.assert_allclose(np.abs(nrm[:, 1]), 1.0, atol=1e-6)
+    assert (np.sign(nrm[:, 1]) == np.sign(pts[:, 1])).all()  # outward
+    # standoff 2 cm: only the fingertip half of the pads (z < 0.015 + ...) still reaches the bar
+    assert r.contact_mask[2].sum() < r.contact_mask[0].sum()
+
+
+def test_point_at_the_bottom_of_a_narrow_slot_is_a_collision(world):
+    block = trimesh.creation.box(extents=(0.1, 0.1, 0.08))
+    slot = trimesh.creation.box(extents=(0.12, 0.01, 0.06))
+    slot.apply_translation((0, 0, 0.04 - 0.03 + 1e-4))
+    u = block.difference(slot, engine="manifold")
+    world.load_object(u.vertices, u.faces)
+    n = np.array([0.0, 0.0, 1.0])
+    g = np.array([[0.0, 0.0, 0.04 - 0.06 + 1e-4, *n, 0.0, 0.0]])  # slot floor, 60 mm deep
+    r = close_kinematic(world, SPEC, g, radius=0.1)
+    assert r.outcome[0] == COLLISION and (r.q[0] == 0).all()
