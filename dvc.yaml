@@ -2,10 +2,13 @@
 # what changed. Stages run `python` from the project venv (`make repro` puts .venv/bin first on PATH).
 metrics:
   - reports/ingest.json
+  - reports/simulate.json
   - reports/bo/summary.json
 
 plots:
   - reports/ingest/gallery.png
+  - reports/simulate/grasps.png
+  - reports/simulate/xi_hist.png
   # BO: mean best-so-far cost per trial (95% CI columns lo/hi), one curve per method
   - bo_curves:
       template: linear
@@ -42,6 +45,27 @@ stages:
           cache: false
     plots:
       - reports/ingest/gallery.png:
+          cache: false
+
+  simulate:
+    cmd: python stages/simulate.py
+    deps:
+      - stages/simulate.py
+      - src/bakgrasp/sim
+      - src/bakgrasp/catalog.py
+      - data/objects
+    params:
+      - seed
+      - sim
+      - gripper
+      - paths
+    outs:
+      - data/grasps:
+          persist: true   # resumable: grasp tables valid for the current params are reused
+      - reports/simulate:
+          cache: false
+    metrics:
+      - reports/simulate.json:
           cache: false
 
   bo_bench:

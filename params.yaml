@@ -25,6 +25,40 @@ ingest:
   gallery:
     per_category: 2
     max_objects: 26
+gripper:
+  name: yumi_smart_gripper
+  opening: 0.05
+  stroke: 0.025
+  finger_length: 0.04
+  finger_width: 0.018
+  finger_thickness: 0.008
+  palm_depth: 0.03
+  palm_width: 0.09
+  palm_height: 0.036
+  palm_mass: 0.25
+  finger_mass: 0.02
+  max_force: 20.0
+  max_velocity: 0.05
+  friction: 0.5
+sim:
+  points: 500
+  rolls:
+  - 0.0
+  - 0.7853981633974483
+  - 1.5707963267948966
+  standoffs:
+  - 0.0
+  - 0.02
+  - 0.04
+  seed: 0
+  pad_grid:
+  - 3
+  - 5
+  block_tol: 0.005
+  patch_tol: 0.0015
+  label_samples: 20000
+  figures:
+    objects: 4
 bench:
   names:
   - ackley2d

@@ -6,6 +6,8 @@ defaults:
   - objects: procedural   # procedural | files (ModelNet40 layout) | shapenet
   - voxel: default
   - ingest: default
+  - gripper: yumi
+  - sim: default
   - bench: suite          # suite (the paper's four) | ackley2d | ackley2d_far | ackley10d | rastrigin10d
   - bo: default
   - executor: local       # local process pool | ray

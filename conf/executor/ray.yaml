@@ -1,3 +1,3 @@
 name: ray
 address: null    # $RAY_ADDRESS wins; null and unset = start a local Ray
-num_cpus: null
+workers: null    # CPUs a local Ray may use (null = all cores); ignored when joining a cluster

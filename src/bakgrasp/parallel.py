@@ -122,7 +122,7 @@ def make_executor(cfg: DictConfig | None) -> LocalExecutor | RayExecutor:
     if name == "local":
         return LocalExecutor(workers=(sec or {}).get("workers"))
     if name == "ray":
-        return RayExecutor(address=sec.get("address"), num_cpus=sec.get("num_cpus"))
+        return RayExecutor(address=sec.get("address"), num_cpus=sec.get("workers"))
     raise ValueError(f"executor.name={name!r} is not an executor (choose 'local' or 'ray')")
 
 

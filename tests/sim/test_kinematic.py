@@ -100,3 +100,20 @@ def test_point_at_the_bottom_of_a_narrow_slot_is_a_collision(world):
     g = np.array([[0.0, 0.0, 0.04 - 0.06 + 1e-4, *n, 0.0, 0.0]])  # slot floor, 60 mm deep
     r = close_kinematic(world, SPEC, g, radius=0.1)
     assert r.outcome[0] == COLLISION and (r.q[0] == 0).all()
+
+
+def test_physics_reference_closes_on_the_bar_like_the_fast_path(world):
+    from bakgrasp.sim.physics import close_physics
+
+    bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
+    world.load_object(bar.vertices, bar.faces)
+    n = np.array([0.0, 0.0, 1.0])
+    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
+    along = _closing_axis_along(np.array([1.0, 0.0, 0.0]), n)
+    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0]])
+    ph = close_physics(world, SPEC, g, radius=0.11)
+    kin = close_kinematic(world, SPEC, g, radius=0.11)
+    assert list(ph.outcome) == list(kin.outcome) == [GRASP, NO_CONTACT]
+    np.testing.assert_allclose(ph.q[0], kin.q[0], atol=1.5e-3)  # motors stall at the faces (±penetration)
+    pts = ph.contact_points[0][ph.contact_mask[0]]
+    np.testing.assert_allclose(np.abs(pts[:, 1]), 0.015, atol=2e-3)

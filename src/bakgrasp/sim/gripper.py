@@ -89,15 +89,17 @@ class GripperSpec:
 
     def urdf(self) -> str:
         """URDF text: palm (base link) and two prismatic fingers with limits, effort and velocity."""
-        def box(name: str, size: tuple[float, float, float], xyz: tuple[float, float, float], mass: float) -> str:
+        def box(name: str, size: tuple[float, float, float], xyz: tuple[float, float, float], mass: float,
+                inertial_at_origin: bool = False) -> str:
             sx, sy, sz = size
             ixx = mass * (sy ** 2 + sz ** 2) / 12
             iyy = mass * (sx ** 2 + sz ** 2) / 12
             izz = mass * (sx ** 2 + sy ** 2) / 12
             geo = f'<geometry><box size="{sx:.6f} {sy:.6f} {sz:.6f}"/></geometry>'
             org = f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
+            iorg = '<origin xyz="0 0 0" rpy="0 0 0"/>' if inertial_at_origin else org
             return (f'  <link name="{name}">\n'
-                    f'    <inertial>{org}<mass value="{mass:.6f}"/>'
+                    f'    <inertial>{iorg}<mass value="{mass:.6f}"/>'
                     f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
                     f'    <visual>{org}{geo}</visual>\n'
                     f'    <collision>{org}{geo}</collision>\n'
@@ -106,8 +108,9 @@ class GripperSpec:
         ft = self.finger_thickness
         finger_size = (self.finger_width, ft, self.finger_length)
         parts = [f'<?xml version="1.0"?>\n<robot name="{self.name}">\n',
+                 # the base's inertial frame at the link origin: PyBullet places a base by its inertial frame
                  box("palm", (self.palm_height, self.palm_width, self.palm_depth), (0, 0, -self.palm_depth / 2),
-                     self.palm_mass)]
+                     self.palm_mass, inertial_at_origin=True)]
         for i, sign in ((0, 1.0), (1, -1.0)):
             # the finger link's origin sits at its inner pad face when open; the box extends outwards
             y0 = sign * self.opening / 2

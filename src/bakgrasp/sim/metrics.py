@@ -48,11 +48,24 @@ def grasp_matrix(points: np.ndarray, normals: np.ndarray, com: np.ndarray, lengt
 
 
 def isotropy_index(points: np.ndarray, normals: np.ndarray, com: np.ndarray, length: float,
-                   ok: np.ndarray | bool = True) -> np.ndarray:
-    """ξ1 = σ_min(G)/σ_max(G) per grasp (batched over leading dims); 0 where not ``ok``."""
-    G = grasp_matrix(points, normals, com, length)
-    s = np.linalg.svd(G, compute_uv=False)
-    xi = s[..., -1] / np.maximum(s[..., 0], 1e-300)
+                   ok: np.ndarray | bool = True, weights: np.ndarray | None = None) -> np.ndarray:
+    """ξ1 = σ_min(G)/σ_max(G) per grasp (batched over leading dims); 0 where not ``ok``.
+
+    ``weights`` [..., k] scale each contact's wrenches by √w (0 drops a padded contact), so a pad with
+    many contacts can be given the same total weight as one with few.  Computed from the eigenvalues of
+    G·diag(w)·Gᵀ (6 × 6), which equal the squared singular values of G·diag(√w).
+    """
+    p = np.nan_to_num(np.asarray(points, dtype=np.float64))
+    nrm = np.asarray(normals, dtype=np.float64)
+    w = np.ones(p.shape[:-1]) if weights is None else np.asarray(weights, dtype=np.float64)
+    w = np.where(np.isfinite(nrm).all(-1), w, 0.0)
+    nrm = np.where(np.isfinite(nrm), nrm, 0.0)
+    nrm = np.where(np.linalg.norm(nrm, axis=-1, keepdims=True) > 0, nrm, np.array([0.0, 0.0, 1.0]))
+    G = grasp_matrix(p, nrm, com, length)  # [..., 6, 4k]
+    cw = np.repeat(w, 4, axis=-1)  # four wrench columns per contact
+    M = np.einsum("...ic,...c,...jc->...ij", G, cw, G)
+    lam = np.clip(np.linalg.eigvalsh(M), 0.0, None)
+    xi = np.sqrt(lam[..., 0] / np.maximum(lam[..., -1], 1e-300))
     return np.where(ok, np.clip(xi, 0.0, 1.0), 0.0)
 
 

@@ -1,0 +1,11 @@
+# The paper's grasp grid (Sec. 3.3): 500 points x 3 rolls x 3 standoffs = 4,500 grasps per object.
+points: 500
+rolls: [0.0, 0.7853981633974483, 1.5707963267948966]   # 0, pi/4, pi/2
+standoffs: [0.0, 0.02, 0.04]                            # m
+seed: ${seed}
+pad_grid: [3, 5]        # pad rays per finger (x, z)
+block_tol: 0.005        # m: the palm may stop this far beyond a finger length short of p
+patch_tol: 0.0015       # m: pad rays within this of a finger's first hit form its contact patch
+label_samples: 20000    # surface samples for labelling contact points by part
+figures:
+  objects: 4            # objects drawn in reports/simulate/grasps.png

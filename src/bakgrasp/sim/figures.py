@@ -1,0 +1,87 @@
+"""Figures of the simulated dataset, as the paper's data-generation figure: grasp points by ξ2 and by task."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .. import catalog
+from ..io import atomic_path
+from ..objects.store import ObjectRecord
+from .kinematic import OUTCOMES
+
+
+PREFERRED = ("mug", "hammer", "spatula", "screwdriver", "knife", "pan", "spoon", "scissors")
+
+
+def _task_for(category: str) -> str:
+    tasks = catalog.get(category).tasks
+    return next((t for t in tasks if t != "handover"), tasks[0])
+
+
+def _equal(ax, v: np.ndarray) -> None:
+    lo, hi = v.min(0), v.max(0)
+    c, r = (lo + hi) / 2, float((hi - lo).max()) / 2
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_box_aspect((1, 1, 1), zoom=1.3)
+    ax.view_init(25, -60)
+    ax.set_axis_off()
+
+
+def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objects: int = 4) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    # a spread of categories with distinct tasks first (the first table of each), up to n_objects
+    by_cat: dict[str, Path] = {}
+    for t in tables:
+        with np.load(t, allow_pickle=False) as z:
+            by_cat.setdefault(str(z["category"]), t)
+    order = [c for c in PREFERRED if c in by_cat] + [c for c in by_cat if c not in PREFERRED]
+    picked = [by_cat[c] for c in order[:n_objects]]
+    fig = plt.figure(figsize=(7.2, 3.2 * len(picked)), dpi=110)
+    for i, t in enumerate(picked):
+        with np.load(t, allow_pickle=False) as z:
+            x, xi, zeta, oid = z["x"], z["xi"], z["zeta"], str(z["object_id"])
+        rec = ObjectRecord.load(objects_dir / f"{oid}.npz")
+        first = slice(0, None, 9)  # ψ = 0, d = 0 of every point
+        p = x[first, :3]
+        task = _task_for(rec.category)
+        z_t = zeta[first, catalog.TASK_INDEX[task]]
+        for j, (vals, cmap, title) in enumerate(((xi[first, 1], "viridis", "ξ2 (distance from CoM)"),
+                                                 (z_t.astype(float), "coolwarm", f"suitable for {task}"))):
+            ax = fig.add_subplot(len(picked), 2, 2 * i + j + 1, projection="3d")
+            sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=vals, cmap=cmap, s=9, vmin=0, vmax=1, depthshade=True)
+            _equal(ax, rec.vertices)
+            ax.set_title(f"{oid}: {title}", fontsize=8)
+            if j == 0:
+                fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out_dir / "grasps.png") as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+    xi_all, oc_all = [], []
+    for t in tables:
+        with np.load(t, allow_pickle=False) as z:
+            oc_all.append(z["outcome"])
+            xi_all.append(z["xi"][z["outcome"] == 3])
+    xi_all = np.concatenate(xi_all) if xi_all else np.zeros((0, 3))
+    oc_all = np.concatenate(oc_all)
+    fig, axes = plt.subplots(1, 4, figsize=(13, 2.8), dpi=110)
+    for k, name in enumerate(("ξ1 isotropy", "ξ2 CoM distance", "ξ3 finger posture")):
+        axes[k].hist(xi_all[:, k], bins=40, range=(0, 1), color=f"C{k}")
+        axes[k].set_title(f"{name} (grasps only)", fontsize=9)
+    counts = np.bincount(oc_all, minlength=len(OUTCOMES))
+    axes[3].bar(range(len(OUTCOMES)), counts, color="0.5")
+    axes[3].set_xticks(range(len(OUTCOMES)), OUTCOMES, fontsize=8)
+    axes[3].set_title(f"outcomes of {len(oc_all):,} grasps", fontsize=9)
+    fig.tight_layout()
+    with atomic_path(out_dir / "xi_hist.png") as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)

@@ -1,0 +1,113 @@
+"""Physics-stepping closing in PyBullet: the reference the kinematic fast path is checked against.
+
+Per grasp, with the gripper URDF as a dynamic multibody and the object static:
+
+1. **approach** by conservative advancement on PyBullet's collision queries: with the fingers open, the
+   gripper is placed at palm offset s on the approach line; ``getClosestPoints`` gives the gap g to the
+   object, and s decreases by g (a safe step: nothing is nearer than g in any direction) until the gap
+   is below 0.1 mm.  Blocked more than a finger length (+ ``block_tol``) short of p: **collision**.
+2. **back off** by d;
+3. **close**: the palm is held by a fixed constraint, both finger joints are driven towards the limit
+   by position motors (force ``max_force``, speed ``max_velocity``) and the world is stepped until both
+   joints stall (speed < 1 mm/s) or reach the limit;
+4. **outcome** from ``getContactPoints`` per finger link, counting pad contacts only (the object surface
+   facing the closing finger); contact points are the points on the object.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .grasps import gripper_rotation
+from .gripper import GripperSpec
+from .kinematic import COLLISION, GRASP, NO_CONTACT, ONE_FINGER, ClosingResult
+from .world import SimWorld
+
+
+def _quat(R: np.ndarray) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat().tolist()  # x, y, z, w as PyBullet wants
+
+
+def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
+                  block_tol: float = 0.005, max_steps: int = 480, dt: float = 1.0 / 240.0) -> ClosingResult:
+    p, cid = world.p, world.cid
+    gid = world.gripper(spec.urdf())
+    body = world.body
+    N = len(grasps)
+    K = 8  # contact slots per finger
+    outcome = np.zeros(N, dtype=np.int8)
+    q = np.zeros((N, 2))
+    s_f_all = np.zeros(N)
+    cpts = np.full((N, 2, K, 3), np.nan)
+    cnrm = np.full((N, 2, K, 3), np.nan)
+    mask = np.zeros((N, 2, K), dtype=bool)
+    R_all = gripper_rotation(grasps[:, 3:6], grasps[:, 6])
+    p.setTimeStep(dt, physicsClientId=cid)
+    p.setGravity(0, 0, 0, physicsClientId=cid)
+    for j in range(2):
+        p.changeDynamics(gid, j, lateralFriction=spec.friction, physicsClientId=cid)
+    for i in range(N):
+        pt, n, d = grasps[i, 0:3], grasps[i, 3:6] / np.linalg.norm(grasps[i, 3:6]), grasps[i, 7]
+        quat = _quat(R_all[i])
+
+        def place(s: float) -> None:
+            p.resetBasePositionAndOrientation(gid, (pt + n * s).tolist(), quat, physicsClientId=cid)
+            for j in range(2):
+                p.resetJointState(gid, j, 0.0, 0.0, physicsClientId=cid)
+
+        s = 2.0 * radius + spec.finger_length + 0.01
+        for _ in range(200):
+            place(s)
+            gap = 0.5
+            for link in (-1, 0, 1):  # per link: without linkIndexA PyBullet reports the base only
+                cps = p.getClosestPoints(gid, body, 0.5, linkIndexA=link, physicsClientId=cid)
+                gap = min(gap, min((c[8] for c in cps), default=0.5))
+            if gap < 1e-4:
+                break
+            s -= gap
+        if s > spec.finger_length + block_tol:
+            outcome[i] = COLLISION
+            continue
+        s_f = s + d
+        s_f_all[i] = s_f
+        place(s_f)
+        pos = (pt + n * s_f).tolist()
+        cons = p.createConstraint(gid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos,
+                                  childFrameOrientation=quat, physicsClientId=cid)
+        p.changeConstraint(cons, pos, quat, maxForce=1e4, physicsClientId=cid)
+        for j in range(2):
+            p.setJointMotorControl2(gid, j, p.POSITION_CONTROL, targetPosition=spec.stroke, force=spec.max_force,
+                                    maxVelocity=spec.max_velocity, physicsClientId=cid)
+        still = 0
+        for _ in range(max_steps):
+            p.stepSimulation(physicsClientId=cid)
+            st = p.getJointStates(gid, [0, 1], physicsClientId=cid)
+            at_limit = all(x[0] >= spec.stroke - 1e-4 for x in st)
+            if at_limit or all(abs(x[1]) < 1e-3 for x in st):
+                still += 1
+                if still >= 5 or at_limit:
+                    break
+            else:
+                still = 0
+        st = p.getJointStates(gid, [0, 1], physicsClientId=cid)
+        q[i] = [min(max(x[0], 0.0), spec.stroke) for x in st]
+        touched = []
+        for f in range(2):
+            # pad contacts only: the object's surface must face the closing finger (a fingertip resting on
+            # a face parallel to the closing direction is not a grasp contact)
+            close_dir = -np.sign(float(spec.pad_y(f, 0.0))) * R_all[i][:, 1]
+            cs = [c for c in p.getContactPoints(gid, body, f, -1, physicsClientId=cid)
+                  if c[8] < 1e-3 and float(np.dot(c[7], close_dir)) < -0.5]  # normal on B: object → finger
+            touched.append(bool(cs))
+            for k, c in enumerate(cs[:K]):
+                cpts[i, f, k] = c[6]  # on the object
+                cnrm[i, f, k] = np.asarray(c[7])  # contact normal on B points B→A: outward of the object
+                mask[i, f, k] = True
+        outcome[i] = GRASP if all(touched) else ONE_FINGER if any(touched) else NO_CONTACT
+        for j in range(2):
+            p.setJointMotorControl2(gid, j, p.VELOCITY_CONTROL, targetVelocity=0, force=0, physicsClientId=cid)
+        p.removeConstraint(cons, physicsClientId=cid)
+    # park the gripper far away so it cannot touch the next object
+    p.resetBasePositionAndOrientation(gid, [100.0, 100.0, 100.0], [0, 0, 0, 1], physicsClientId=cid)
+    return ClosingResult(outcome, q, s_f_all, cpts, cnrm, mask)
