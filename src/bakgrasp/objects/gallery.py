@@ -37,12 +37,17 @@ def draw_mesh(ax: Any, vertices: np.ndarray, faces: np.ndarray, colours: np.ndar
     shade = 0.45 + 0.55 * np.abs(n @ (light / np.linalg.norm(light)))
     fc = np.clip(colours * shade[:, None], 0, 1)
     ax.add_collection3d(Poly3DCollection(tris, facecolors=fc, edgecolors="none", linewidths=0))
-    lo, hi = vertices.min(0), vertices.max(0)
+    equal_axes(ax, vertices, view)
+
+
+def equal_axes(ax: Any, points: np.ndarray, view: tuple[float, float] = (22.0, -60.0), zoom: float = 1.35) -> None:
+    """A cube of axes around ``points`` (equal aspect), the given view, no axis decorations."""
+    lo, hi = points.min(0), points.max(0)
     c, r = (lo + hi) / 2, float((hi - lo).max()) / 2
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1), zoom=1.35)
+    ax.set_box_aspect((1, 1, 1), zoom=zoom)
     ax.view_init(*view)
     ax.set_axis_off()
 

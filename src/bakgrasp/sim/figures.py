@@ -7,6 +7,7 @@ import numpy as np
 
 from .. import catalog
 from ..io import atomic_path
+from ..objects.gallery import equal_axes
 from ..objects.store import ObjectRecord
 from .kinematic import OUTCOMES
 
@@ -17,17 +18,6 @@ PREFERRED = ("mug", "hammer", "spatula", "screwdriver", "knife", "pan", "spoon",
 def _task_for(category: str) -> str:
     tasks = catalog.get(category).tasks
     return next((t for t in tasks if t != "handover"), tasks[0])
-
-
-def _equal(ax, v: np.ndarray) -> None:
-    lo, hi = v.min(0), v.max(0)
-    c, r = (lo + hi) / 2, float((hi - lo).max()) / 2
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1), zoom=1.3)
-    ax.view_init(25, -60)
-    ax.set_axis_off()
 
 
 def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objects: int = 4) -> None:
@@ -56,7 +46,7 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
                                                  (z_t.astype(float), "coolwarm", f"suitable for {task}"))):
             ax = fig.add_subplot(len(picked), 2, 2 * i + j + 1, projection="3d")
             sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=vals, cmap=cmap, s=9, vmin=0, vmax=1, depthshade=True)
-            _equal(ax, rec.vertices)
+            equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.3)
             ax.set_title(f"{oid}: {title}", fontsize=8)
             if j == 0:
                 fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
