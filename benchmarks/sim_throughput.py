@@ -44,11 +44,12 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--objects", type=int, default=6)
     ap.add_argument("--physics-grasps", type=int, default=45, help="grasps per object for the reference path")
+    ap.add_argument("--approach", default="rays", choices=("rays", "surface"))
     a = ap.parse_args()
     torch.set_num_threads(1)
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
     recs = [make_record(c, 0) for c in cats]
-    world, spec, st = SimWorld(), GripperSpec(), SimSettings()
+    world, spec, st = SimWorld(), GripperSpec(), SimSettings(approach=a.approach)
     t0 = time.perf_counter()
     grasps = 0
     for rec in recs:

@@ -117,3 +117,25 @@ def test_physics_reference_closes_on_the_bar_like_the_fast_path(world):
     np.testing.assert_allclose(ph.q[0], kin.q[0], atol=1.5e-3)  # motors stall at the faces (±penetration)
     pts = ph.contact_points[0][ph.contact_mask[0]]
     np.testing.assert_allclose(np.abs(pts[:, 1]), 0.015, atol=2e-3)
+
+
+def test_surface_footprint_approach_matches_rays_on_the_bar_and_catches_a_thin_post(world):
+    bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
+    world.load_object(bar.vertices, bar.faces)
+    n = np.array([0.0, 0.0, 1.0])
+    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
+    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0.05, 0, 0.015, *n, across, 0.02]])
+    S = np.concatenate([bar.vertices, trimesh.sample.sample_surface(bar, 2000, seed=0)[0]])
+    a = close_kinematic(world, SPEC, g, radius=0.11)
+    b = close_kinematic(world, SPEC, g, radius=0.11, surface=S)
+    np.testing.assert_array_equal(a.outcome, b.outcome)
+    np.testing.assert_allclose(a.palm_offset, b.palm_offset, atol=1e-9)
+    # a 3 mm post standing 60 mm above the target, between the palm's ray columns: the footprint test
+    # sees it (the palm would hit it), so the target cannot be reached
+    post = trimesh.creation.box(extents=(0.003, 0.003, 0.06))
+    post.apply_translation((0.0, 0.0075 + 0.02, 0.015 + 0.03))
+    obj = trimesh.util.concatenate([bar, post])
+    world.load_object(obj.vertices, obj.faces)
+    S = np.concatenate([obj.vertices, trimesh.sample.sample_surface(obj, 4000, seed=0)[0]])
+    c = close_kinematic(world, SPEC, g[:1], radius=0.12, surface=S)
+    assert c.outcome[0] == COLLISION

@@ -39,10 +39,40 @@ class ClosingResult:
     contact_mask: np.ndarray  # bool [N, 2, K]
 
 
+def approach_offsets(spec: GripperSpec, p: np.ndarray, R: np.ndarray, surface: np.ndarray,
+                     chunk: int = 256) -> np.ndarray:
+    """Palm offset s_c at first contact for each pose (p [N,3], R [N,3,3]) against surface points [M,3].
+
+    In the gripper frame at palm offset s the palm's front face is the plane z = −s over the palm's
+    footprint and each fingertip is at z = L_f − s over its finger's footprint; an object point u in a
+    footprint is touched at s = −u_z (palm) or s = L_f − u_z (finger).  The first touch is the largest.
+    Exact for the given points (the mesh vertices plus dense surface samples), so thin features between
+    ray columns are not missed.
+    """
+    hx, hy = spec.palm_height / 2, spec.palm_width / 2
+    fx = spec.finger_width / 2
+    y_in, y_out = spec.opening / 2, spec.opening / 2 + spec.finger_thickness
+    out = np.empty(len(p))
+    for i in range(0, len(p), chunk):
+        u = np.einsum("mj,njk->nmk", surface, R[i:i + chunk]) - np.einsum("nj,njk->nk", p[i:i + chunk],
+                                                                              R[i:i + chunk])[:, None, :]
+        ax, ay, z = np.abs(u[..., 0]), np.abs(u[..., 1]), u[..., 2]
+        palm = (ax <= hx) & (ay <= hy)
+        finger = (ax <= fx) & (ay >= y_in) & (ay <= y_out)
+        s_palm = np.where(palm, -z, -np.inf).max(axis=1)
+        s_finger = np.where(finger, spec.finger_length - z, -np.inf).max(axis=1)
+        out[i:i + chunk] = np.maximum(np.maximum(s_palm, s_finger), 0.0)
+    return out
+
+
 def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
                     pad_grid: tuple[int, int] = (3, 5), block_tol: float = 0.005,
-                    patch_tol: float = 0.0015) -> ClosingResult:
-    """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``."""
+                    patch_tol: float = 0.0015, surface: np.ndarray | None = None) -> ClosingResult:
+    """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``.
+
+    ``surface`` [M, 3] (mesh vertices + dense surface samples) switches the approach from palm/fingertip
+    rays to the exact point-footprint test of :func:`approach_offsets`.
+    """
     N = len(grasps)
     p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
@@ -50,14 +80,22 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
     z = R[:, :, 2]  # approach direction, = −n
     s_max = 2.0 * radius + spec.finger_length + 0.01
 
-    # 1. approach
-    front = spec.front_points()
-    start = p + n * s_max
-    origins = to_world(R, start, front)  # [N, F, 3]
-    dirs = np.broadcast_to(z[:, None, :], origins.shape)
-    travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
-    travel = travel.reshape(N, -1).min(axis=1)
-    s_c = s_max - np.minimum(travel, s_max + spec.finger_length)
+    # 1. approach (the standoff does not change where the gripper first touches: once per (p, n, ψ))
+    if surface is not None:
+        key = np.concatenate([p, n, psi[:, None]], axis=1)
+        uniq, inv = np.unique(key, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        first = np.zeros(len(uniq), dtype=np.int64)
+        first[inv[::-1]] = np.arange(N)[::-1]  # the first grasp of each (p, n, ψ)
+        s_c = approach_offsets(spec, p[first], R[first], surface)[inv]
+    else:
+        front = spec.front_points()
+        start = p + n * s_max
+        origins = to_world(R, start, front)  # [N, F, 3]
+        dirs = np.broadcast_to(z[:, None, :], origins.shape)
+        travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
+        travel = travel.reshape(N, -1).min(axis=1)
+        s_c = s_max - np.minimum(travel, s_max + spec.finger_length)
     blocked = s_c > spec.finger_length + block_tol
 
     # 2. back off, 3. close

@@ -4,8 +4,9 @@ Per grasp, with the gripper URDF as a dynamic multibody and the object static:
 
 1. **approach** by conservative advancement on PyBullet's collision queries: with the fingers open, the
    gripper is placed at palm offset s on the approach line; ``getClosestPoints`` gives the gap g to the
-   object, and s decreases by g (a safe step: nothing is nearer than g in any direction) until the gap
-   is below 0.1 mm.  Blocked more than a finger length (+ ``block_tol``) short of p: **collision**.
+   object, and s decreases by g (a safe step: nothing is nearer than g in any direction; at least
+   0.5 mm so a feature grazing the side is slid past) until a touching contact faces the motion (or
+   the gripper penetrates by more than 1 mm).  Blocked more than a finger length (+ ``block_tol``) short of p: **collision**.
 2. **back off** by d;
 3. **close**: the palm is held by a fixed constraint, both finger joints are driven towards the limit
    by position motors (force ``max_force``, speed ``max_velocity``) and the world is stepped until both
@@ -57,15 +58,19 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
                 p.resetJointState(gid, j, 0.0, 0.0, physicsClientId=cid)
 
         s = 2.0 * radius + spec.finger_length + 0.01
-        for _ in range(200):
+        approach = R_all[i][:, 2]
+        for _ in range(400):
             place(s)
-            gap = 0.5
+            gap, blocking = 0.5, False
             for link in (-1, 0, 1):  # per link: without linkIndexA PyBullet reports the base only
-                cps = p.getClosestPoints(gid, body, 0.5, linkIndexA=link, physicsClientId=cid)
-                gap = min(gap, min((c[8] for c in cps), default=0.5))
-            if gap < 1e-4:
+                for c in p.getClosestPoints(gid, body, 0.5, linkIndexA=link, physicsClientId=cid):
+                    gap = min(gap, c[8])
+                    # the object's normal (on B, towards the gripper) against the motion: it is in the way
+                    if c[8] < 1e-4 and float(np.dot(c[7], approach)) < -0.3:
+                        blocking = True
+            if blocking or gap < -1e-3:
                 break
-            s -= gap
+            s -= max(gap, 5e-4)  # conservative advancement; slide past features that only graze the side
         if s > spec.finger_length + block_tol:
             outcome[i] = COLLISION
             continue

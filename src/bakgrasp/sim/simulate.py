@@ -47,6 +47,8 @@ class SimSettings:
     block_tol: float = 0.005
     patch_tol: float = 0.0015
     label_samples: int = 20000
+    approach: str = "rays"  # rays (palm/fingertip ray grid) | surface (exact point-footprint test)
+    approach_samples: int = 3000  # with approach=surface: surface samples added to the vertices
 
 
 def part_lookup(mesh: trimesh.Trimesh, face_part: np.ndarray, n: int, seed: int):
@@ -108,10 +110,16 @@ def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, world
     point_face = np.repeat(fid, per)
     point_part = rec.face_part[point_face].astype(np.int16)
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())
+    surface = None
+    if st.approach == "surface":
+        surface = np.concatenate([rec.vertices, trimesh.sample.sample_surface(mesh, st.approach_samples,
+                                                                              seed=rec.seed + 104729)[0]])
+    elif st.approach != "rays":
+        raise ValueError(f"sim.approach={st.approach!r} must be 'rays' or 'surface'")
     world.load_object(rec.vertices, rec.faces)
     try:
         res = close_kinematic(world, spec, x, radius, pad_grid=st.pad_grid, block_tol=st.block_tol,
-                              patch_tol=st.patch_tol)
+                              patch_tol=st.patch_tol, surface=surface)
     finally:
         world.clear_object()
     xi = score(res, spec, radius)
