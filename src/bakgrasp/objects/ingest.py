@@ -63,7 +63,9 @@ COUNT_KEYS = ("categories", "per_category", "total")  # which objects, not what 
 def _content_hash(cfg: DictConfig) -> str:
     """What makes one object's file: the object and voxel settings except the counts, and the code."""
     objects = {k: v for k, v in OmegaConf.to_container(cfg.objects, resolve=True).items() if k not in COUNT_KEYS}
-    return section_hash(cfg, ("voxel",), extra=[objects, code_fingerprint("objects", "catalog.py")])
+    code = code_fingerprint(*(f"objects/{m}.py" for m in ("generators", "builder", "prepare", "voxels", "sources",
+                                                         "store")), "catalog.py")  # not the gallery
+    return section_hash(cfg, ("voxel",), extra=[objects, code])
 
 
 def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:

@@ -44,7 +44,9 @@ def sim_settings(cfg: DictConfig) -> SimSettings:
 
 
 def table_hash(cfg: DictConfig, object_hash: str) -> str:
-    return section_hash(cfg, ("sim", "gripper"), extra=[object_hash, code_fingerprint("sim")])
+    code = code_fingerprint(*(f"sim/{m}.py" for m in ("simulate", "kinematic", "grasps", "gripper", "metrics",
+                                                      "world")), "catalog.py")  # what shapes a table
+    return section_hash(cfg, ("sim", "gripper"), extra=[object_hash, code])
 
 
 def stored_hash(path: Path) -> str | None:
