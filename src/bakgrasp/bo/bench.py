@@ -30,7 +30,7 @@ from ..tracking import stage_run
 from .domains import BoxDomain
 from .engine import BatchedBO, BOSettings, Member
 from .functions import NAMES, PHI_VARIANTS, get, make_phi, phi_spread
-from .kernels import GP_METHODS, METHODS, PhiAugment
+from .kernels import METHODS, PhiAugment
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "bench", "bo", "paths")

@@ -30,7 +30,7 @@ from ..parallel import make_executor, run_map
 from ..tracking import stage_run
 from .generators import generate
 from .prepare import MeshError, prepare
-from .sources import Skip, Unit, list_units, read_labels
+from .sources import Unit, list_units, read_labels
 from .store import ObjectRecord
 from .voxels import voxelize
 

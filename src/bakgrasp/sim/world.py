@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-from typing import Any
-
 import numpy as np
 
 RAY_CHUNK = 8192
@@ -121,7 +119,3 @@ def world() -> SimWorld:
     if _WORLD is None:
         _WORLD = SimWorld()
     return _WORLD
-
-
-def info(w: SimWorld) -> dict[str, Any]:
-    return {"client": w.cid, "body": w.body}
