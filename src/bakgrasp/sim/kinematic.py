@@ -13,7 +13,8 @@ For every grasp (p, n, ψ, d), with the fingers fully open:
 4. **outcome** — both fingers in contact: **grasp**; one: **one finger**; none: **no contact**.  The
    contact patch of a finger is every pad ray that hits within ``patch_tol`` of the finger's first hit.
 
-Costs ~60 rays per grasp (29 approach, 2 × 15 pad rays), in ``rayTestBatch`` chunks of 8,192.
+Costs ~40 rays per grasp (29 approach rays once per (p, n, ψ), 2 × 15 pad rays), in ``rayTestBatch``
+chunks of 8,192.
 """
 from __future__ import annotations
 
@@ -70,8 +71,9 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
                     patch_tol: float = 0.0015, surface: np.ndarray | None = None) -> ClosingResult:
     """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``.
 
-    ``surface`` [M, 3] (mesh vertices + dense surface samples) switches the approach from palm/fingertip
-    rays to the exact point-footprint test of :func:`approach_offsets`.
+    ``surface`` [M, 3] (mesh vertices + dense surface samples) adds the exact point-footprint test of
+    :func:`approach_offsets` to the approach rays (object points hitting gripper faces, besides gripper
+    points hitting object faces).
     """
     N = len(grasps)
     p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
@@ -81,21 +83,22 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
     s_max = 2.0 * radius + spec.finger_length + 0.01
 
     # 1. approach (the standoff does not change where the gripper first touches: once per (p, n, ψ))
-    if surface is not None:
-        key = np.concatenate([p, n, psi[:, None]], axis=1)
-        uniq, inv = np.unique(key, axis=0, return_inverse=True)
-        inv = inv.reshape(-1)
-        first = np.zeros(len(uniq), dtype=np.int64)
-        first[inv[::-1]] = np.arange(N)[::-1]  # the first grasp of each (p, n, ψ)
-        s_c = approach_offsets(spec, p[first], R[first], surface)[inv]
-    else:
-        front = spec.front_points()
-        start = p + n * s_max
-        origins = to_world(R, start, front)  # [N, F, 3]
-        dirs = np.broadcast_to(z[:, None, :], origins.shape)
-        travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
-        travel = travel.reshape(N, -1).min(axis=1)
-        s_c = s_max - np.minimum(travel, s_max + spec.finger_length)
+    key = np.concatenate([p, n, psi[:, None]], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    first = np.zeros(len(uniq), dtype=np.int64)
+    first[inv[::-1]] = np.arange(N)[::-1]  # the first grasp of each (p, n, ψ)
+    pu, nu, Ru = p[first], n[first], R[first]
+    # gripper points hitting object faces: rays along the approach from the gripper's front faces
+    front = spec.front_points(**({} if surface is None else {"n_tip": (5, 3)}))
+    origins = to_world(Ru, pu + nu * s_max, front)  # [U, F, 3]
+    dirs = np.broadcast_to(Ru[:, None, :, 2], origins.shape)
+    travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
+    travel = travel.reshape(len(pu), -1).min(axis=1)
+    s_u = s_max - np.minimum(travel, s_max + spec.finger_length)
+    if surface is not None:  # object points hitting gripper faces: exact footprint test
+        s_u = np.maximum(s_u, approach_offsets(spec, pu, Ru, surface))
+    s_c = s_u[inv]
     blocked = s_c > spec.finger_length + block_tol
 
     # 2. back off, 3. close
