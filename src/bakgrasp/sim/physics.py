@@ -48,6 +48,9 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
     p.setGravity(0, 0, 0, physicsClientId=cid)
     for j in range(2):
         p.changeDynamics(gid, j, lateralFriction=spec.friction, physicsClientId=cid)
+    for link in (-1, 0, 1):  # Bullet's default margins inflate shapes by ~1 mm: compare like with like
+        p.changeDynamics(gid, link, collisionMargin=1e-4, physicsClientId=cid)
+    p.changeDynamics(body, -1, collisionMargin=1e-4, physicsClientId=cid)
     for i in range(N):
         pt, n, d = grasps[i, 0:3], grasps[i, 3:6] / np.linalg.norm(grasps[i, 3:6]), grasps[i, 7]
         quat = _quat(R_all[i])
