@@ -41,6 +41,8 @@ def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
     assert header == "method,trial,mean,lo,hi"
     curves = np.load(tmp_path / "data" / "bo" / "ackley2d.npz")
     assert curves["bak"].shape == (2, 5) and (np.diff(curves["bak"], axis=1) <= 1e-12).all()  # best so far
+    assert curves["bak_kernel"].shape == (2, 5) and (curves["bak_kernel"][:, 0] == -1).all()
+    assert set(np.unique(curves["bak_kernel"][:, 1:])) <= {0, 1}
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
     exp = client.get_experiment_by_name("bakgrasp/bo_bench")
     runs = client.search_runs([exp.experiment_id])

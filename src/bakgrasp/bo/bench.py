@@ -7,8 +7,8 @@ repeats the informed methods with degraded φ (``noisy``, ``biased``, ``misleadi
 
 Outputs: ``reports/bo/summary.json``, per benchmark ``reports/bo/<bench>.png`` (mean best-so-far cost
 per trial with 95 % Student-t bands, as the paper's figure) and ``<bench>.csv`` (long format for
-``dvc plots``), ``reports/bo/phi_study.{png,csv}``, and the raw best-so-far curves
-``data/bo/<bench>.npz``.  MLflow: the stage run with a child per (bench, method, φ variant) whose
+``dvc plots``), ``reports/bo/phi_study.{png,csv}``, and the raw best-so-far curves ``data/bo/<bench>.npz`` (with
+``bak_kernel`` [runs, trials]: the kernel each BAK trial used, 0 = k_SE, 1 = k_φ, −1 = initial point).  MLflow: the stage run with a child per (bench, method, φ variant) whose
 ``best_so_far_mean`` is a step metric (step = trial).
 """
 from __future__ import annotations
@@ -100,6 +100,7 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
         if m == "bak":
             after = used[idx][:, settings.n_init:]
             out["kernel_share"][m] = float((after == "se").mean())
+            out["bak_kernels"] = np.where(used[idx] == "se", 0, np.where(used[idx] == "phi", 1, -1)).astype(np.int8)
     return out
 
 
@@ -176,7 +177,8 @@ def run_bo_bench(cfg: DictConfig) -> dict[str, Any]:
                 summary[name]["bak"]["se_share"] = res["kernel_share"]["bak"]
             for k, v in res["fallbacks"].items():
                 fallbacks[k] = fallbacks.get(k, 0) + v
-            write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()})
+            extra = {"bak_kernel": res["bak_kernels"]} if "bak_kernels" in res else {}  # 0 k_SE, 1 k_phi, -1 init
+            write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
             plot_curves(res["curves"], f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
             _write_csv(reports / f"{name}.csv", _curve_rows(res["curves"]))
             _log_children(run, name, "exact", res["curves"])
