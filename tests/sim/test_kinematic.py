@@ -69,12 +69,16 @@ def _closing_axis_along(axis: np.ndarray, normal: np.ndarray) -> float:
     raise AssertionError("no roll found")
 
 
-def test_bar_grasped_across_its_width(world):
+def _bar(world):
+    """A 200 × 30 × 30 mm bar in the world; grasps from the top face: (top normal, roll across, roll along)."""
     bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
     world.load_object(bar.vertices, bar.faces)
     n = np.array([0.0, 0.0, 1.0])
-    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
-    along = _closing_axis_along(np.array([1.0, 0.0, 0.0]), n)
+    return bar, n, _closing_axis_along(np.array([0.0, 1.0, 0.0]), n), _closing_axis_along(np.array([1.0, 0.0, 0.0]), n)
+
+
+def test_bar_grasped_across_its_width(world):
+    _, n, across, along = _bar(world)
     g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0], [0, 0, 0.015, *n, across, 0.02]])
     r = close_kinematic(world, SPEC, g, radius=0.11)
     assert list(r.outcome) == [GRASP, NO_CONTACT, GRASP]
@@ -105,11 +109,7 @@ def test_point_at_the_bottom_of_a_narrow_slot_is_a_collision(world):
 def test_physics_reference_closes_on_the_bar_like_the_fast_path(world):
     from bakgrasp.sim.physics import close_physics
 
-    bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
-    world.load_object(bar.vertices, bar.faces)
-    n = np.array([0.0, 0.0, 1.0])
-    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
-    along = _closing_axis_along(np.array([1.0, 0.0, 0.0]), n)
+    _, n, across, along = _bar(world)
     g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0]])
     ph = close_physics(world, SPEC, g, radius=0.11)
     kin = close_kinematic(world, SPEC, g, radius=0.11)
@@ -120,10 +120,7 @@ def test_physics_reference_closes_on_the_bar_like_the_fast_path(world):
 
 
 def test_surface_footprint_approach_matches_rays_on_the_bar_and_catches_a_thin_post(world):
-    bar = trimesh.creation.box(extents=(0.2, 0.03, 0.03))
-    world.load_object(bar.vertices, bar.faces)
-    n = np.array([0.0, 0.0, 1.0])
-    across = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)
+    bar, n, across, _ = _bar(world)
     g = np.array([[0, 0, 0.015, *n, across, 0.0], [0.05, 0, 0.015, *n, across, 0.02]])
     S = np.concatenate([bar.vertices, trimesh.sample.sample_surface(bar, 2000, seed=0)[0]])
     a = close_kinematic(world, SPEC, g, radius=0.11)
