@@ -58,7 +58,7 @@ sim:
   patch_tol: 0.0015
   label_samples: 20000
   approach: rays
-  approach_samples: 3000
+  approach_samples: 20000
   figures:
     objects: 4
 bench:

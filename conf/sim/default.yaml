@@ -7,7 +7,7 @@ pad_grid: [3, 5]        # pad rays per finger (x, z)
 block_tol: 0.005        # m: the palm may stop this far beyond a finger length short of p
 patch_tol: 0.0015       # m: pad rays within this of a finger's first hit form its contact patch
 label_samples: 20000    # surface samples for labelling contact points by part
-approach: rays          # rays: palm/fingertip ray grid (fast) | surface: exact footprint test on samples
-approach_samples: 3000  # approach=surface: surface samples added to the mesh vertices
+approach: rays          # rays: ray grids (fast, default) | surface: exact point tests (~12x slower)
+approach_samples: 20000 # approach=surface: surface samples added to the mesh vertices
 figures:
   objects: 4            # objects drawn in reports/simulate/grasps.png

@@ -136,3 +136,17 @@ def test_surface_footprint_approach_matches_rays_on_the_bar_and_catches_a_thin_p
     S = np.concatenate([obj.vertices, trimesh.sample.sample_surface(obj, 4000, seed=0)[0]])
     c = close_kinematic(world, SPEC, g[:1], radius=0.12, surface=S)
     assert c.outcome[0] == COLLISION
+
+
+def test_surface_mode_closing_finds_the_bar_faces_and_ignores_faces_the_tips_rest_on(world):
+    bar, n, across, along = _bar(world)
+    pts, fid = trimesh.sample.sample_surface(bar, 4000, seed=0)
+    S = np.concatenate([bar.vertices, pts])
+    SN = np.concatenate([bar.vertex_normals, bar.face_normals[fid]])
+    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0], [0, 0, 0.015, *n, across, 0.02]])
+    r = close_kinematic(world, SPEC, g, radius=0.11, surface=S, surface_normals=SN)
+    assert list(r.outcome) == [GRASP, NO_CONTACT, GRASP]
+    np.testing.assert_allclose(r.q[0], [0.01, 0.01], atol=1e-6)
+    c = r.contact_points[0][r.contact_mask[0]]
+    np.testing.assert_allclose(np.abs(c[:, 1]), 0.015, atol=1e-6)
+    assert r.contact_mask[0].sum(axis=1).min() >= 4

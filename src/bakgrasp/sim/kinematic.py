@@ -68,12 +68,14 @@ def approach_offsets(spec: GripperSpec, p: np.ndarray, R: np.ndarray, surface: n
 
 def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
                     pad_grid: tuple[int, int] = (3, 5), block_tol: float = 0.005,
-                    patch_tol: float = 0.0015, surface: np.ndarray | None = None) -> ClosingResult:
+                    patch_tol: float = 0.0015, surface: np.ndarray | None = None,
+                    surface_normals: np.ndarray | None = None) -> ClosingResult:
     """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``.
 
     ``surface`` [M, 3] (mesh vertices + dense surface samples) adds the exact point-footprint test of
     :func:`approach_offsets` to the approach rays (object points hitting gripper faces, besides gripper
-    points hitting object faces).
+    points hitting object faces); with their outward ``surface_normals`` the fingers close by the same
+    kind of test (:func:`close_footprint`) instead of pad rays.
     """
     N = len(grasps)
     p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
@@ -103,6 +105,10 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
 
     # 2. back off, 3. close
     s_f = s_c + d
+    if surface is not None and surface_normals is not None:
+        q, cpts, cnrm, mask = close_footprint(spec, p, n, R, s_f, blocked, surface, surface_normals,
+                                              patch_tol=patch_tol)
+        return _result(blocked, q, s_f, cpts, cnrm, mask)
     palm = p + n * s_f[:, None]
     grid = spec.pad_grid(*pad_grid)  # [K, 2] (x, z) on a pad
     K = len(grid)
@@ -127,8 +133,63 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
         mask[:, f] = m
         cpts[:, f] = np.where(m[..., None], hit, np.nan)
         cnrm[:, f] = np.where(m[..., None], nrm, np.nan)
+    return _result(blocked, q, s_f, cpts, cnrm, mask)
+
+
+def _result(blocked, q, s_f, cpts, cnrm, mask) -> ClosingResult:
     contacts = mask.any(axis=2)
     outcome = np.where(contacts.all(axis=1), GRASP, np.where(contacts.any(axis=1), ONE_FINGER, NO_CONTACT))
     outcome = np.where(blocked, COLLISION, outcome).astype(np.int8)
+    q = q.copy()
     q[blocked] = 0.0
     return ClosingResult(outcome, q, s_f, cpts, cnrm, mask)
+
+
+def close_footprint(spec: GripperSpec, p: np.ndarray, n: np.ndarray, R: np.ndarray, s_f: np.ndarray,
+                    blocked: np.ndarray, surface: np.ndarray, normals: np.ndarray, patch_tol: float = 0.0015,
+                    K: int = 16, tip_eps: float = 2e-4):
+    """Closing by an exact test on object points: finger f touches the points inside its x–z footprint
+    (strictly below the fingertip plane by ``tip_eps``, so a face the tips merely rest on does not count)
+    whose outward normal faces the finger; q_f = opening/2 − the largest outward y among them.  The contact
+    patch is the K points nearest the first touch within ``patch_tol``."""
+    N = len(p)
+    q = np.full((N, 2), spec.stroke)
+    cpts = np.full((N, 2, K, 3), np.nan)
+    cnrm = np.full((N, 2, K, 3), np.nan)
+    mask = np.zeros((N, 2, K), dtype=bool)
+    reach = float(np.hypot(spec.finger_width / 2, spec.opening / 2)) + 1e-3
+    fx, o2 = spec.finger_width / 2, spec.opening / 2
+    # candidates per surface point p: object points within reach of the approach line (shared by ψ, d)
+    key = np.concatenate([p, n], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    near: list[np.ndarray] = []
+    for k in range(len(uniq)):
+        rel = surface - uniq[k, :3]
+        along = rel @ uniq[k, 3:]
+        off2 = (rel * rel).sum(1) - along ** 2
+        near.append(np.nonzero(off2 <= reach * reach)[0])
+    for i in range(N):
+        if blocked[i]:
+            continue
+        idx = near[inv[i]]
+        if len(idx) == 0:
+            continue
+        u = (surface[idx] - p[i]) @ R[i]
+        un = normals[idx] @ R[i]
+        z = u[:, 2]
+        inz = (np.abs(u[:, 0]) <= fx) & (z > -s_f[i]) & (z < -s_f[i] + spec.finger_length - tip_eps)
+        for f, sign in ((0, 1.0), (1, -1.0)):
+            yy = sign * u[:, 1]  # along the finger's outward axis
+            cand = inz & (yy <= o2 + 1e-9) & (yy >= o2 - spec.stroke) & (sign * un[:, 1] > 0.5)
+            if not cand.any():
+                continue
+            qi = o2 - yy[cand]
+            q[i, f] = qi.min()
+            sel = np.nonzero(qi <= q[i, f] + patch_tol)[0]
+            sel = sel[np.argsort(qi[sel], kind="stable")[:K]]
+            pts_i = surface[idx][cand][sel]
+            cpts[i, f, :len(sel)] = pts_i
+            cnrm[i, f, :len(sel)] = normals[idx][cand][sel]
+            mask[i, f, :len(sel)] = True
+    return q, cpts, cnrm, mask

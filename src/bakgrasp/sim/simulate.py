@@ -48,7 +48,7 @@ class SimSettings:
     patch_tol: float = 0.0015
     label_samples: int = 20000
     approach: str = "rays"  # rays (palm/fingertip ray grid) | surface (exact point-footprint test)
-    approach_samples: int = 3000  # with approach=surface: surface samples added to the vertices
+    approach_samples: int = 20000  # with approach=surface: surface samples added to the vertices
 
 
 def part_lookup(mesh: trimesh.Trimesh, face_part: np.ndarray, n: int, seed: int):
@@ -110,16 +110,17 @@ def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, world
     point_face = np.repeat(fid, per)
     point_part = rec.face_part[point_face].astype(np.int16)
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())
-    surface = None
+    surface = surface_normals = None
     if st.approach == "surface":
-        surface = np.concatenate([rec.vertices, trimesh.sample.sample_surface(mesh, st.approach_samples,
-                                                                              seed=rec.seed + 104729)[0]])
+        sp, sf = trimesh.sample.sample_surface(mesh, st.approach_samples, seed=rec.seed + 104729)
+        surface = np.concatenate([rec.vertices, sp])
+        surface_normals = np.concatenate([mesh.vertex_normals, mesh.face_normals[sf]])
     elif st.approach != "rays":
         raise ValueError(f"sim.approach={st.approach!r} must be 'rays' or 'surface'")
     world.load_object(rec.vertices, rec.faces)
     try:
         res = close_kinematic(world, spec, x, radius, pad_grid=st.pad_grid, block_tol=st.block_tol,
-                              patch_tol=st.patch_tol, surface=surface)
+                              patch_tol=st.patch_tol, surface=surface, surface_normals=surface_normals)
     finally:
         world.clear_object()
     xi = score(res, spec, radius)

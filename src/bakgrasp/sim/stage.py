@@ -40,7 +40,7 @@ def sim_settings(cfg: DictConfig) -> SimSettings:
                        pad_grid=(int(s.pad_grid[0]), int(s.pad_grid[1])), block_tol=float(s.block_tol),
                        patch_tol=float(s.patch_tol), label_samples=int(s.label_samples),
                        approach=str(OmegaConf.select(s, "approach", default="rays")),
-                       approach_samples=int(OmegaConf.select(s, "approach_samples", default=3000)))
+                       approach_samples=int(OmegaConf.select(s, "approach_samples", default=20000)))
 
 
 def table_hash(cfg: DictConfig, object_hash: str) -> str:
