@@ -57,6 +57,18 @@ def write_npz(path: str | os.PathLike, **arrays: Any) -> None:
             np.savez_compressed(f, **arrays)
 
 
+def prune(folder: str | os.PathLike, keep: set[str], pattern: str = "*.npz") -> None:
+    """Remove the outputs in ``folder`` no longer asked for (names not in ``keep``) and the temporary
+    files a killed run left behind."""
+    folder = Path(folder)
+    for f in folder.glob(pattern):
+        if f.name not in keep:
+            f.unlink()
+    for f in folder.glob(".*.tmp"):
+        with contextlib.suppress(FileNotFoundError):
+            f.unlink()
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, np.generic):
         return o.item()

@@ -25,7 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from .. import catalog
 from ..config import code_fingerprint, section_hash
-from ..io import write_json
+from ..io import prune, write_json
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
 from .generators import generate
@@ -180,7 +180,7 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
                 skipped.append(res["skip"])
                 log.warning("skipped %s: %s", res["skip"]["path"], res["skip"]["reason"])
         made = [e for e in entries if e is not None]
-        _remove_stale(out_dir, {e["file"] for e in made})
+        prune(out_dir, {e["file"] for e in made})
         write_json(out_dir / "manifest.json", {"params_hash": st["params_hash"], "objects": made})
         counts = {c: 0 for c in catalog.CATEGORY_NAMES}
         for e in made:
@@ -212,11 +212,3 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
         raise NoObjectsError(f"ingest: no usable mesh among {len(units) + len(pre_skipped)} inputs "
                              f"({len(skipped)} skipped{': ' + first if first else ''}). See {reports / 'ingest.json'}.")
     return report
-
-
-def _remove_stale(out_dir: Path, keep: set[str]) -> None:
-    for f in out_dir.glob("*.npz"):
-        if f.name not in keep:
-            f.unlink()
-    for f in out_dir.glob(".*.tmp"):  # leftovers of a killed run
-        f.unlink()

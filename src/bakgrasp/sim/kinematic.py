@@ -81,7 +81,6 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
     p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     R = gripper_rotation(n, psi)
-    z = R[:, :, 2]  # approach direction, = −n
     s_max = 2.0 * radius + spec.finger_length + 0.01
 
     # 1. approach (the standoff does not change where the gripper first touches: once per (p, n, ψ))

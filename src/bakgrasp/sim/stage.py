@@ -21,7 +21,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from ..config import code_fingerprint, section_hash
-from ..io import read_json, write_json, write_npz
+from ..io import prune, read_json, write_json, write_npz
 from ..objects.store import ObjectRecord
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
@@ -108,10 +108,7 @@ def run_simulate(cfg: DictConfig) -> dict[str, Any]:
         failed = unreadable + [{"object_id": r["object_id"], "reason": r["failed"]} for r in results if "failed" in r]
         for f in failed:
             log.warning("simulate: %s failed: %s", f["object_id"], f["reason"])
-        keep = {f"{e['object_id']}.npz" for e in entries}
-        for f in out_dir.glob("*.npz"):
-            if f.name not in keep:
-                f.unlink()
+        prune(out_dir, {f"{e['object_id']}.npz" for e in entries})
         done = [r for r in results if "failed" not in r]
         outcomes = np.zeros(len(OUTCOMES), dtype=np.int64)
         grasps_per_object = 0
