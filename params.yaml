@@ -57,8 +57,6 @@ sim:
   block_tol: 0.005
   patch_tol: 0.0015
   label_samples: 20000
-  approach: rays
-  approach_samples: 20000
   figures:
     objects: 4
 bench:

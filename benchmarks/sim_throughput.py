@@ -2,7 +2,7 @@
 
     python benchmarks/sim_throughput.py [--objects 6] [--physics-grasps 45]
 
-Fast path: kinematic ray-batch approach + closing + metrics ξ1–ξ3 + task labels (everything the stage
+Fast path: exact kinematic approach + closing (prism sweeps) + pad-ray contact patches + metrics ξ1–ξ3 + task labels (everything the stage
 does per object). Reference: the physics-stepping closing on a subset of the same grasps. Objects come
 from the procedural library (generated here, no ingest needed). Last line: JSON.
 """
@@ -16,11 +16,7 @@ import numpy as np
 import torch
 
 from bakgrasp import catalog
-from bakgrasp.objects.generators import generate
-from bakgrasp.objects.prepare import prepare
-from bakgrasp.objects.sources import object_seed
-from bakgrasp.objects.store import ObjectRecord
-from bakgrasp.objects.voxels import voxelize
+from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.gripper import GripperSpec
 from bakgrasp.sim.grasps import grasp_grid, sample_surface
 from bakgrasp.sim.physics import close_physics
@@ -28,28 +24,15 @@ from bakgrasp.sim.simulate import SimSettings, simulate_object
 from bakgrasp.sim.world import SimWorld
 
 
-def make_record(cat: str, i: int) -> ObjectRecord:
-    seed = object_seed(0, cat, i)
-    rng = np.random.default_rng(seed)
-    g = generate(cat, rng)
-    p = prepare(g.mesh, g.face_part, cat, rng)
-    vox, T = voxelize(p.mesh.vertices, p.mesh.faces)
-    m = p.mesh
-    return ObjectRecord(f"{cat}_{i:04d}", cat, "procedural", g.variant, "", m.vertices, m.faces, p.face_part,
-                        catalog.get(cat).parts, True, p.scale, float(m.volume), m.center_mass, m.moment_inertia,
-                        vox, T, seed=seed)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--objects", type=int, default=6)
     ap.add_argument("--physics-grasps", type=int, default=45, help="grasps per object for the reference path")
-    ap.add_argument("--approach", default="rays", choices=("rays", "surface"))
     a = ap.parse_args()
     torch.set_num_threads(1)
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
-    recs = [make_record(c, 0) for c in cats]
-    world, spec, st = SimWorld(), GripperSpec(), SimSettings(approach=a.approach)
+    recs = [procedural_record(c, 0) for c in cats]
+    world, spec, st = SimWorld(), GripperSpec(), SimSettings()
     t0 = time.perf_counter()
     grasps = 0
     for rec in recs:
@@ -68,7 +51,7 @@ def main() -> None:
     out = {"objects": len(recs), "categories": cats, "grasps": grasps, "seconds": fast,
            "grasps_per_s_per_core": grasps / fast, "physics_grasps": ref,
            "physics_grasps_per_s_per_core": ref / phys, "fast_over_physics": (grasps / fast) / (ref / phys)}
-    print(f"fast path (rays + metrics + labels): {grasps} grasps on {len(recs)} objects in {fast:.2f} s "
+    print(f"fast path (exact sweeps + metrics + labels): {grasps} grasps on {len(recs)} objects in {fast:.2f} s "
           f"= {grasps / fast:,.0f} grasps/s on one core")
     print(f"physics reference (motorised fingers): {ref} grasps in {phys:.2f} s = {ref / phys:,.1f} grasps/s")
     print(f"fast / physics: {out['fast_over_physics']:,.0f}x")

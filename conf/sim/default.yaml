@@ -3,11 +3,9 @@ points: 500
 rolls: [0.0, 0.7853981633974483, 1.5707963267948966]   # 0, pi/4, pi/2
 standoffs: [0.0, 0.02, 0.04]                            # m
 seed: ${seed}
-pad_grid: [3, 5]        # pad rays per finger (x, z)
+pad_grid: [3, 5]        # pad rays per finger (x, z) sampling each contact patch
 block_tol: 0.005        # m: the palm may stop this far beyond a finger length short of p
 patch_tol: 0.0015       # m: pad rays within this of a finger's first hit form its contact patch
 label_samples: 20000    # surface samples for labelling contact points by part
-approach: rays          # rays: ray grids (fast, default) | surface: exact point tests (~12x slower)
-approach_samples: 20000 # approach=surface: surface samples added to the mesh vertices
 figures:
   objects: 4            # objects drawn in reports/simulate/grasps.png

@@ -119,34 +119,49 @@ def test_physics_reference_closes_on_the_bar_like_the_fast_path(world):
     np.testing.assert_allclose(np.abs(pts[:, 1]), 0.015, atol=2e-3)
 
 
-def test_surface_footprint_approach_matches_rays_on_the_bar_and_catches_a_thin_post(world):
+def test_a_thin_post_between_any_ray_columns_blocks_the_approach(world):
+    """A 3 mm post standing 60 mm above the target beside the centre line: the palm's exact sweep meets it."""
     bar, n, across, _ = _bar(world)
-    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0.05, 0, 0.015, *n, across, 0.02]])
-    S = np.concatenate([bar.vertices, trimesh.sample.sample_surface(bar, 2000, seed=0)[0]])
-    a = close_kinematic(world, SPEC, g, radius=0.11)
-    b = close_kinematic(world, SPEC, g, radius=0.11, surface=S)
-    np.testing.assert_array_equal(a.outcome, b.outcome)
-    np.testing.assert_allclose(a.palm_offset, b.palm_offset, atol=1e-9)
-    # a 3 mm post standing 60 mm above the target, between the palm's ray columns: the footprint test
-    # sees it (the palm would hit it), so the target cannot be reached
     post = trimesh.creation.box(extents=(0.003, 0.003, 0.06))
     post.apply_translation((0.0, 0.0075 + 0.02, 0.015 + 0.03))
     obj = trimesh.util.concatenate([bar, post])
     world.load_object(obj.vertices, obj.faces)
-    S = np.concatenate([obj.vertices, trimesh.sample.sample_surface(obj, 4000, seed=0)[0]])
-    c = close_kinematic(world, SPEC, g[:1], radius=0.12, surface=S)
+    g = np.array([[0, 0, 0.015, *n, across, 0.0]])
+    c = close_kinematic(world, SPEC, g, radius=0.12)
     assert c.outcome[0] == COLLISION
 
 
-def test_surface_mode_closing_finds_the_bar_faces_and_ignores_faces_the_tips_rest_on(world):
+def test_fingers_close_on_thin_posts_between_the_pad_rays(world):
+    """Two 2 mm posts at x = ±4 mm (between the pad's ray columns at −8, 0, 8 mm): the exact pad sweep touches
+    their faces at y = ±1 mm, q = 25 − 1 = 24 mm; the physics reference agrees."""
+    from bakgrasp.sim.physics import close_physics
+
+    bar, n, across, _ = _bar(world)
+    parts = [bar]
+    for x in (-0.004, 0.004):
+        post = trimesh.creation.box(extents=(0.002, 0.002, 0.04))  # the palm stops on them 40 mm up,
+        post.apply_translation((x, 0.0, 0.015 + 0.02))  # so the fingertips end level with the bar
+        parts.append(post)
+    obj = trimesh.util.concatenate(parts)
+    world.load_object(obj.vertices, obj.faces)
+    psi = _closing_axis_along(np.array([0.0, 1.0, 0.0]), n)  # closing along world y, pad width along x
+    g = np.array([[0.0, 0.0, 0.015, *n, psi, 0.0]])
+    r = close_kinematic(world, SPEC, g, radius=0.11)
+    assert r.outcome[0] == GRASP
+    assert r.palm_offset[0] == pytest.approx(0.04, abs=1e-9)
+    np.testing.assert_allclose(r.q[0], [0.024, 0.024], atol=1e-9)
+    first = r.contact_points[0, :, 0]
+    np.testing.assert_allclose(np.abs(first[:, 1]), 0.001, atol=1e-9)
+    assert (np.abs(np.abs(first[:, 0]) - 0.004) <= 0.001 + 1e-9).all()
+    ph = close_physics(world, SPEC, g, radius=0.11)
+    assert ph.outcome[0] == GRASP
+    np.testing.assert_allclose(ph.q[0], r.q[0], atol=1.5e-3)
+
+
+def test_faces_the_fingertips_rest_on_are_not_pad_contacts(world):
+    """Grasped along the bar's length the fingertips end level with the top face: no contact."""
     bar, n, across, along = _bar(world)
-    pts, fid = trimesh.sample.sample_surface(bar, 4000, seed=0)
-    S = np.concatenate([bar.vertices, pts])
-    SN = np.concatenate([bar.vertex_normals, bar.face_normals[fid]])
-    g = np.array([[0, 0, 0.015, *n, across, 0.0], [0, 0, 0.015, *n, along, 0.0], [0, 0, 0.015, *n, across, 0.02]])
-    r = close_kinematic(world, SPEC, g, radius=0.11, surface=S, surface_normals=SN)
-    assert list(r.outcome) == [GRASP, NO_CONTACT, GRASP]
-    np.testing.assert_allclose(r.q[0], [0.01, 0.01], atol=1e-6)
-    c = r.contact_points[0][r.contact_mask[0]]
-    np.testing.assert_allclose(np.abs(c[:, 1]), 0.015, atol=1e-6)
-    assert r.contact_mask[0].sum(axis=1).min() >= 4
+    g = np.array([[0, 0, 0.015, *n, along, 0.0], [0, 0, 0.015, *n, across, 0.04]])
+    r = close_kinematic(world, SPEC, g, radius=0.11)
+    assert list(r.outcome) == [NO_CONTACT, NO_CONTACT]  # at d = 4 cm the fingertips are level with the top
+    assert (r.q == SPEC.stroke).all()

@@ -30,7 +30,7 @@ from ..parallel import make_executor, run_map
 from ..tracking import stage_run
 from .generators import generate
 from .prepare import MeshError, prepare
-from .sources import Unit, list_units, read_labels
+from .sources import Unit, list_units, object_seed, read_labels
 from .store import ObjectRecord
 from .voxels import voxelize
 
@@ -85,32 +85,27 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
     return loaded
 
 
-def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
-    """Worker: one unit → an object file; returns ``{"ok": entry}`` or ``{"skip": {path, reason}}``."""
-    unit_d, st = job
-    unit = Unit(**unit_d)
-    out = Path(st["out_dir"]) / f"{unit.object_id}.npz"
-    where = unit.path or f"procedural:{unit.object_id}"
+DEFAULT_BUILD = dict(scale="category", units="m", max_faces=500_000, max_file_mb=200.0, size_tolerance=2.0,
+                     resolution=50, padding=1, params_hash="")
+
+
+def build_object(unit: Unit, st: dict[str, Any]) -> tuple[ObjectRecord, float]:
+    """One unit → its object record (mesh generated or read, repaired, aligned, scaled, voxelised) and the
+    voxelisation time.  Raises :class:`MeshError` for a mesh it cannot use."""
     rng = np.random.default_rng(unit.seed)
     notes: list[str] = []
-    t0 = time.perf_counter()
-    try:
-        if unit.source == "procedural":
-            g = generate(unit.category, rng)
-            mesh, labels, variant = g.mesh, g.face_part, g.variant
-        else:
-            path = Path(unit.path)
-            mesh = _load_mesh(path, st["max_file_mb"])
-            labels, why = read_labels(path, unit.category, len(mesh.faces))
-            if why:
-                notes.append(why)
-            variant = path.stem
-        prep = prepare(mesh, labels, unit.category, rng, scale=st["scale"] if unit.source != "procedural" else "category",
-                       units=st["units"], max_faces=st["max_faces"], size_tolerance=st["size_tolerance"])
-    except MeshError as exc:
-        return {"skip": {"path": where, "reason": str(exc)}}
-    except Exception as exc:  # noqa: BLE001 — a bug or an exotic file must not stop the other objects
-        return {"skip": {"path": where, "reason": f"unexpected {type(exc).__name__}: {exc}"}}
+    if unit.source == "procedural":
+        g = generate(unit.category, rng)
+        mesh, labels, variant = g.mesh, g.face_part, g.variant
+    else:
+        path = Path(unit.path)
+        mesh = _load_mesh(path, st["max_file_mb"])
+        labels, why = read_labels(path, unit.category, len(mesh.faces))
+        if why:
+            notes.append(why)
+        variant = path.stem
+    prep = prepare(mesh, labels, unit.category, rng, scale=st["scale"] if unit.source != "procedural" else "category",
+                   units=st["units"], max_faces=st["max_faces"], size_tolerance=st["size_tolerance"])
     t1 = time.perf_counter()
     m = prep.mesh
     grid, T = voxelize(m.vertices, m.faces, st["resolution"], st["padding"])
@@ -124,6 +119,30 @@ def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
         center_mass=m.center_mass, inertia=m.moment_inertia, voxels=grid, voxel_transform=T,
         params_hash=_unit_hash(st, unit), seed=unit.seed, repairs=tuple(prep.repairs + notes),
     )
+    return rec, t_vox
+
+
+def procedural_record(category: str, index: int = 0, seed: int = 0, **settings: Any) -> ObjectRecord:
+    """The procedural object ``<category>_<index>`` exactly as ``ingest`` builds it with the default
+    settings, in memory (for tests, benchmarks and the emulated cell)."""
+    unit = Unit(object_id=f"{category}_{index:04d}", category=category, source="procedural",
+                seed=object_seed(seed, category, index), index=index)
+    return build_object(unit, {**DEFAULT_BUILD, **settings})[0]
+
+
+def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
+    """Worker: one unit → an object file; returns ``{"ok": entry}`` or ``{"skip": {path, reason}}``."""
+    unit_d, st = job
+    unit = Unit(**unit_d)
+    out = Path(st["out_dir"]) / f"{unit.object_id}.npz"
+    where = unit.path or f"procedural:{unit.object_id}"
+    t0 = time.perf_counter()
+    try:
+        rec, t_vox = build_object(unit, st)
+    except MeshError as exc:
+        return {"skip": {"path": where, "reason": str(exc)}}
+    except Exception as exc:  # noqa: BLE001 — a bug or an exotic file must not stop the other objects
+        return {"skip": {"path": where, "reason": f"unexpected {type(exc).__name__}: {exc}"}}
     rec.save(out)
     return {"ok": _entry(rec, out), "seconds": time.perf_counter() - t0, "voxel_seconds": t_vox}
 

@@ -1,20 +1,21 @@
-"""Contact-accurate kinematic grasping with ray batches: the fast path of the simulation.
+"""Contact-exact kinematic grasping: the fast path of the simulation.
 
-For every grasp (p, n, ψ, d), with the fingers fully open:
+For every grasp (p, n, ψ, d), with the fingers fully open, in the gripper frame (z_g = −n rolled by ψ):
 
-1. **approach** — the gripper starts with its palm front at p + n·s_max (z_g = −n, rolled by ψ) and moves
-   along −n.  Rays along −n from points on every surface facing the object (palm front face, fingertips)
-   give the distance each would travel before touching the object; the smallest is where the gripper
-   first touches: palm offset s_c = s_max − min travel.  If the palm stops more than a finger length (plus
-   ``block_tol``) short of p, the target point cannot even be reached by the fingertips: **collision**.
+1. **approach** — the gripper starts with its palm front at p + n·s_max and moves along −n.  Each link
+   (palm, two fingers) is a box whose leading face sweeps a prism; :func:`bakgrasp.sim.sweep.prism_max`
+   gives, exactly for the triangle mesh, where each link first touches: palm offset s_c.  If the palm stops
+   more than a finger length (plus ``block_tol``) short of p the target cannot be reached: **collision**.
 2. **back off** by the standoff: s_f = s_c + d.
-3. **close** — each finger moves along its closing direction until its pad touches the object or the
-   joint limit: rays from a 3 × 5 grid on each inner pad face, finger position q = min hit distance.
-4. **outcome** — both fingers in contact: **grasp**; one: **one finger**; none: **no contact**.  The
-   contact patch of a finger is every pad ray that hits within ``patch_tol`` of the finger's first hit.
+3. **close** — each finger's pad face sweeps along its closing direction over the pad rectangle; the exact
+   first touch within the stroke gives the joint position q (the limit when nothing is met).  A finger is
+   in contact when a triangle whose outward normal faces the pad (within 60°) is within ``touch_tol`` of
+   where it stopped — the same rule the physics reference applies to its contact points.
+4. **outcome** — both fingers in contact: **grasp**; one: **one finger**; none: **no contact**.
 
-Costs ~40 rays per grasp (29 approach rays once per (p, n, ψ), 2 × 15 pad rays), in ``rayTestBatch``
-chunks of 8,192.
+The contact patch of a finger (for ξ1, ξ2 and part labels) is the exact first-touch point plus every ray
+of a 3 × 5 grid on the pad that hits within ``patch_tol`` of it (``rayTestBatch`` in chunks ≤ 8,192).
+Only triangles whose bounding box meets a footprint are tested.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ import numpy as np
 
 from .grasps import gripper_rotation, to_world
 from .gripper import GripperSpec
+from .sweep import overlaps, prism_max
 from .world import SimWorld
 
 OUTCOMES = ("collision", "no_contact", "one_finger", "grasp")
@@ -40,98 +42,119 @@ class ClosingResult:
     contact_mask: np.ndarray  # bool [N, 2, K]
 
 
-def approach_offsets(spec: GripperSpec, p: np.ndarray, R: np.ndarray, surface: np.ndarray,
-                     chunk: int = 256) -> np.ndarray:
-    """Palm offset s_c at first contact for each pose (p [N,3], R [N,3,3]) against surface points [M,3].
-
-    In the gripper frame at palm offset s the palm's front face is the plane z = −s over the palm's
-    footprint and each fingertip is at z = L_f − s over its finger's footprint; an object point u in a
-    footprint is touched at s = −u_z (palm) or s = L_f − u_z (finger).  The first touch is the largest.
-    Exact for the given points (the mesh vertices plus dense surface samples), so thin features between
-    ray columns are not missed.
-    """
-    hx, hy = spec.palm_height / 2, spec.palm_width / 2
-    fx = spec.finger_width / 2
-    y_in, y_out = spec.opening / 2, spec.opening / 2 + spec.finger_thickness
-    out = np.empty(len(p))
-    for i in range(0, len(p), chunk):
-        u = np.einsum("mj,njk->nmk", surface, R[i:i + chunk]) - np.einsum("nj,njk->nk", p[i:i + chunk],
-                                                                              R[i:i + chunk])[:, None, :]
-        ax, ay, z = np.abs(u[..., 0]), np.abs(u[..., 1]), u[..., 2]
-        palm = (ax <= hx) & (ay <= hy)
-        finger = (ax <= fx) & (ay >= y_in) & (ay <= y_out)
-        s_palm = np.where(palm, -z, -np.inf).max(axis=1)
-        s_finger = np.where(finger, spec.finger_length - z, -np.inf).max(axis=1)
-        out[i:i + chunk] = np.maximum(np.maximum(s_palm, s_finger), 0.0)
-    return out
-
-
 def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
                     pad_grid: tuple[int, int] = (3, 5), block_tol: float = 0.005,
-                    patch_tol: float = 0.0015, surface: np.ndarray | None = None,
-                    surface_normals: np.ndarray | None = None) -> ClosingResult:
-    """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world``.
-
-    ``surface`` [M, 3] (mesh vertices + dense surface samples) adds the exact point-footprint test of
-    :func:`approach_offsets` to the approach rays (object points hitting gripper faces, besides gripper
-    points hitting object faces); with their outward ``surface_normals`` the fingers close by the same
-    kind of test (:func:`close_footprint`) instead of pad rays.
-    """
+                    patch_tol: float = 0.0015, touch_tol: float = 1e-3, chunk: int = 64) -> ClosingResult:
+    """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world`` (module docstring)."""
     N = len(grasps)
     p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
     n = n / np.linalg.norm(n, axis=1, keepdims=True)
     R = gripper_rotation(n, psi)
-    s_max = 2.0 * radius + spec.finger_length + 0.01
+    tris, normals = world.triangles, world.face_normals
+    verts, faces = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
+    faces = faces.reshape(-1, 3)
+    T = len(tris)
+    o2, L, fx = spec.opening / 2, spec.finger_length, spec.finger_width / 2
+    eps = 2e-4  # faces the palm front or the fingertips merely rest on are not pad contacts
 
-    # 1. approach (the standoff does not change where the gripper first touches: once per (p, n, ψ))
+    # the standoff does not change the frame: local coordinates once per (p, n, ψ)
     key = np.concatenate([p, n, psi[:, None]], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
-    first = np.zeros(len(uniq), dtype=np.int64)
-    first[inv[::-1]] = np.arange(N)[::-1]  # the first grasp of each (p, n, ψ)
-    pu, nu, Ru = p[first], n[first], R[first]
-    # gripper points hitting object faces: rays along the approach from the gripper's front faces
-    front = spec.front_points(**({} if surface is None else {"n_tip": (5, 3)}))
-    origins = to_world(Ru, pu + nu * s_max, front)  # [U, F, 3]
-    dirs = np.broadcast_to(Ru[:, None, :, 2], origins.shape)
-    travel, _, _ = world.ray_batch(origins, dirs, s_max + spec.finger_length, points=False)
-    travel = travel.reshape(len(pu), -1).min(axis=1)
-    s_u = s_max - np.minimum(travel, s_max + spec.finger_length)
-    if surface is not None:  # object points hitting gripper faces: exact footprint test
-        s_u = np.maximum(s_u, approach_offsets(spec, pu, Ru, surface))
-    s_c = s_u[inv]
+    order = np.argsort(inv, kind="stable")
+    bounds = np.searchsorted(inv[order], np.arange(len(uniq) + 1))
+    s_c = np.zeros(N)
+    q = np.full((N, 2), spec.stroke)
+    touched = np.zeros((N, 2), dtype=bool)
+    first = np.full((N, 2, 3), np.nan)
+    first_n = np.full((N, 2, 3), np.nan)
+    links = [((-spec.palm_height / 2, -spec.palm_width / 2), (spec.palm_height / 2, spec.palm_width / 2), 0.0),
+             ((-fx, o2), (fx, o2 + spec.finger_thickness), L),
+             ((-fx, -o2 - spec.finger_thickness), (fx, -o2), L)]
+    for u0 in range(0, len(uniq), chunk):
+        u1 = min(u0 + chunk, len(uniq))
+        rows = order[bounds[u0]:bounds[u1]]  # grasps of these poses
+        Ru = R[rows[np.searchsorted(inv[rows], np.arange(u0, u1))]]  # one rotation per pose
+        lv = np.matmul(Ru.transpose(0, 2, 1), (verts[None] - uniq[u0:u1, None, :3]).transpose(0, 2, 1))  # [U, 3, V]
+        C = [[lv[:, c, faces[:, i]] for i in range(3)] for c in range(3)]  # C[coord][corner]: [U, T]
+        mn = [np.minimum(np.minimum(*C[c][:2]), C[c][2]) for c in range(3)]
+        mx = [np.maximum(np.maximum(*C[c][:2]), C[c][2]) for c in range(3)]
+        ny = Ru[:, :, 1] @ normals.T  # outward normals' closing-axis component
+        # 1. approach along +z: a link's leading face at z = L_link − s touches u at s = L_link − u_z
+        s_u = np.zeros(u1 - u0)
+        for lo, hi, tip in links:
+            ok = (mx[0] >= lo[0]) & (mn[0] <= hi[0]) & (mx[1] >= lo[1]) & (mn[1] <= hi[1])
+            inside = (mn[0] >= lo[0]) & (mx[0] <= hi[0]) & (mn[1] >= lo[1]) & (mx[1] <= hi[1])
+            s_u = np.maximum(s_u, np.where(inside, tip - mn[2], -np.inf).max(axis=1))  # whole triangle in
+            ui, ti = np.nonzero(ok & ~inside)
+            if len(ui):
+                ab = np.stack([np.stack([C[0][i][ui, ti], C[1][i][ui, ti], tip - C[2][i][ui, ti]], -1)
+                               for i in range(3)], axis=1)
+                h, _ = prism_max(ab, lo, hi)
+                np.maximum.at(s_u, ui, h)
+        k = inv[rows] - u0  # pose of each grasp within the chunk
+        s_c[rows] = s_u[k]
+        # 3. closing: finger f moves along sign·y; coordinates (x, z, sign·y), pad rectangle over x × z
+        s_f = s_u[k] + d[rows]
+        zlo, zhi = -s_f + eps, -s_f + L - eps
+        lo = np.stack([np.full(len(rows), -fx), zlo], axis=1)
+        hi = np.stack([np.full(len(rows), fx), zhi], axis=1)
+        x_ok = (mx[0] >= -fx) & (mn[0] <= fx)
+        for f, sign in ((0, 1.0), (1, -1.0)):
+            h_mn, h_mx = (mn[1], mx[1]) if sign > 0 else (-mx[1], -mn[1])
+            pose_ok = x_ok & (h_mx >= o2 - spec.stroke) & (h_mn <= o2 + touch_tol)
+            ok = pose_ok[k] & (mx[2][k] >= zlo[:, None]) & (mn[2][k] <= zhi[:, None])
+            gi, ti = np.nonzero(ok)
+            hv = np.full((len(rows), T), -np.inf)
+            pts = np.zeros((len(rows), T, 3))
+            if len(gi):
+                ui = k[gi]
+                ab = np.stack([np.stack([C[0][i][ui, ti], C[2][i][ui, ti], sign * C[1][i][ui, ti]], -1)
+                               for i in range(3)], axis=1)
+                h, arg = prism_max(ab, lo[gi], hi[gi])
+                h = np.where(h > o2 + touch_tol, -np.inf, h)  # beyond the pad: outside the gripper
+                hv[gi, ti], pts[gi, ti] = h, arg
+            stop = hv.max(axis=1)
+            reach = stop >= o2 - spec.stroke
+            facing = (sign * ny[k] > 0.5) & (hv >= stop[:, None] - touch_tol)
+            j = np.where(facing, hv, -np.inf).argmax(axis=1)
+            t_ok = reach & facing.any(axis=1)
+            q[rows[reach], f] = np.clip(o2 - stop[reach], 0.0, spec.stroke)
+            g = rows[t_ok]
+            touched[g, f] = True
+            a = pts[np.nonzero(t_ok)[0], j[t_ok]]  # (x, z, sign·y) → gripper frame → world
+            local = np.stack([a[:, 0], sign * a[:, 2], a[:, 1]], axis=1)
+            first[g, f] = p[g] + np.einsum("nij,nj->ni", R[g], local)
+            first_n[g, f] = normals[j[t_ok]]
     blocked = s_c > spec.finger_length + block_tol
-
-    # 2. back off, 3. close
     s_f = s_c + d
-    if surface is not None and surface_normals is not None:
-        q, cpts, cnrm, mask = close_footprint(spec, p, n, R, s_f, blocked, surface, surface_normals,
-                                              patch_tol=patch_tol)
-        return _result(blocked, q, s_f, cpts, cnrm, mask)
+    touched &= ~blocked[:, None]
+
+    # contact patches: the exact first touch + pad rays that hit within patch_tol of it
     palm = p + n * s_f[:, None]
     grid = spec.pad_grid(*pad_grid)  # [K, 2] (x, z) on a pad
-    K = len(grid)
-    q = np.full((N, 2), spec.stroke)
+    K = len(grid) + 1
     cpts = np.full((N, 2, K, 3), np.nan)
     cnrm = np.full((N, 2, K, 3), np.nan)
     mask = np.zeros((N, 2, K), dtype=bool)
     for f in (0, 1):
+        mask[:, f, 0], cpts[:, f, 0], cnrm[:, f, 0] = touched[:, f], first[:, f], first_n[:, f]
+        g = np.nonzero(touched[:, f])[0]  # rays only where the finger touches
+        if not len(g):
+            continue
         y0 = float(spec.pad_y(f, 0.0))
-        local = np.stack([grid[:, 0], np.full(K, y0), grid[:, 1]], axis=1)
-        o = to_world(R, palm, local)
-        close_dir = -np.sign(y0) * R[:, :, 1]  # towards the centre line
-        dist, hit, nrm = world.ray_batch(o, np.broadcast_to(close_dir[:, None, :], o.shape), spec.stroke)
-        dist, hit, nrm = dist.reshape(N, K), hit.reshape(N, K, 3), nrm.reshape(N, K, 3)
-        first = dist.min(axis=1)
-        touched = np.isfinite(first) & ~blocked
-        q[touched, f] = first[touched]
-        m = touched[:, None] & (dist <= first[:, None] + patch_tol)
-        # outward normal: the side of the surface the ray came from
-        flip = np.einsum("nkj,nj->nk", nrm, close_dir) > 0
+        local = np.stack([grid[:, 0], np.full(len(grid), y0), grid[:, 1]], axis=1)
+        o = to_world(R[g], palm[g], local)
+        close_dir = -np.sign(y0) * R[g, :, 1]  # towards the centre line
+        reach = np.repeat(q[g, f] + patch_tol, len(grid))
+        dist, hit, nrm = world.ray_batch(o, np.broadcast_to(close_dir[:, None, :], o.shape), reach)
+        dist, hit, nrm = dist.reshape(len(g), -1), hit.reshape(len(g), -1, 3), nrm.reshape(len(g), -1, 3)
+        m = np.isfinite(dist)
+        flip = np.einsum("nkj,nj->nk", nrm, close_dir) > 0  # outward: the side the ray came from
         nrm = np.where(flip[..., None], -nrm, nrm)
-        mask[:, f] = m
-        cpts[:, f] = np.where(m[..., None], hit, np.nan)
-        cnrm[:, f] = np.where(m[..., None], nrm, np.nan)
+        mask[g, f, 1:] = m
+        cpts[g, f, 1:] = np.where(m[..., None], hit, np.nan)
+        cnrm[g, f, 1:] = np.where(m[..., None], nrm, np.nan)
     return _result(blocked, q, s_f, cpts, cnrm, mask)
 
 
@@ -142,53 +165,3 @@ def _result(blocked, q, s_f, cpts, cnrm, mask) -> ClosingResult:
     q = q.copy()
     q[blocked] = 0.0
     return ClosingResult(outcome, q, s_f, cpts, cnrm, mask)
-
-
-def close_footprint(spec: GripperSpec, p: np.ndarray, n: np.ndarray, R: np.ndarray, s_f: np.ndarray,
-                    blocked: np.ndarray, surface: np.ndarray, normals: np.ndarray, patch_tol: float = 0.0015,
-                    K: int = 16, tip_eps: float = 2e-4):
-    """Closing by an exact test on object points: finger f touches the points inside its x–z footprint
-    (strictly below the fingertip plane by ``tip_eps``, so a face the tips merely rest on does not count)
-    whose outward normal faces the finger; q_f = opening/2 − the largest outward y among them.  The contact
-    patch is the K points nearest the first touch within ``patch_tol``."""
-    N = len(p)
-    q = np.full((N, 2), spec.stroke)
-    cpts = np.full((N, 2, K, 3), np.nan)
-    cnrm = np.full((N, 2, K, 3), np.nan)
-    mask = np.zeros((N, 2, K), dtype=bool)
-    reach = float(np.hypot(spec.finger_width / 2, spec.opening / 2)) + 1e-3
-    fx, o2 = spec.finger_width / 2, spec.opening / 2
-    # candidates per surface point p: object points within reach of the approach line (shared by ψ, d)
-    key = np.concatenate([p, n], axis=1)
-    uniq, inv = np.unique(key, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    near: list[np.ndarray] = []
-    for k in range(len(uniq)):
-        rel = surface - uniq[k, :3]
-        along = rel @ uniq[k, 3:]
-        off2 = (rel * rel).sum(1) - along ** 2
-        near.append(np.nonzero(off2 <= reach * reach)[0])
-    for i in range(N):
-        if blocked[i]:
-            continue
-        idx = near[inv[i]]
-        if len(idx) == 0:
-            continue
-        u = (surface[idx] - p[i]) @ R[i]
-        un = normals[idx] @ R[i]
-        z = u[:, 2]
-        inz = (np.abs(u[:, 0]) <= fx) & (z > -s_f[i]) & (z < -s_f[i] + spec.finger_length - tip_eps)
-        for f, sign in ((0, 1.0), (1, -1.0)):
-            yy = sign * u[:, 1]  # along the finger's outward axis
-            cand = inz & (yy <= o2 + 1e-9) & (yy >= o2 - spec.stroke) & (sign * un[:, 1] > 0.5)
-            if not cand.any():
-                continue
-            qi = o2 - yy[cand]
-            q[i, f] = qi.min()
-            sel = np.nonzero(qi <= q[i, f] + patch_tol)[0]
-            sel = sel[np.argsort(qi[sel], kind="stable")[:K]]
-            pts_i = surface[idx][cand][sel]
-            cpts[i, f, :len(sel)] = pts_i
-            cnrm[i, f, :len(sel)] = normals[idx][cand][sel]
-            mask[i, f, :len(sel)] = True
-    return q, cpts, cnrm, mask

@@ -11,8 +11,10 @@ Per grasp, with the gripper URDF as a dynamic multibody and the object static:
 3. **close**: the palm is held by a fixed constraint, both finger joints are driven towards the limit
    by position motors (force ``max_force``, speed ``max_velocity``) and the world is stepped until both
    joints stall (speed < 1 mm/s) or reach the limit;
-4. **outcome** from ``getContactPoints`` per finger link, counting pad contacts only (the object surface
-   facing the closing finger); contact points are the points on the object.
+4. **outcome** from ``getContactPoints`` per finger link, counting pad contacts only: the object's surface
+   faces the closing finger (within 60°) and the contact carries a normal force above ``min_force`` (the
+   stalled motor presses with up to ``max_force``; a fingertip grazing a ridge as it reaches its limit
+   does not); contact points are the points on the object.
 """
 from __future__ import annotations
 
@@ -31,7 +33,8 @@ def _quat(R: np.ndarray) -> list[float]:
 
 
 def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
-                  block_tol: float = 0.005, max_steps: int = 480, dt: float = 1.0 / 240.0) -> ClosingResult:
+                  block_tol: float = 0.005, max_steps: int = 480, dt: float = 1.0 / 240.0,
+                  min_force: float = 0.5) -> ClosingResult:
     p, cid = world.p, world.cid
     gid = world.gripper(spec.urdf())
     body = world.body
@@ -106,7 +109,8 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
             # a face parallel to the closing direction is not a grasp contact)
             close_dir = -np.sign(float(spec.pad_y(f, 0.0))) * R_all[i][:, 1]
             cs = [c for c in p.getContactPoints(gid, body, f, -1, physicsClientId=cid)
-                  if c[8] < 1e-3 and float(np.dot(c[7], close_dir)) < -0.5]  # normal on B: object → finger
+                  if c[8] < 1e-3 and float(np.dot(c[7], close_dir)) < -0.5  # normal on B: object → finger
+                  and c[9] > min_force]  # it carries load: a graze at the end of the stroke does not
             touched.append(bool(cs))
             for k, c in enumerate(cs[:K]):
                 cpts[i, f, k] = c[6]  # on the object

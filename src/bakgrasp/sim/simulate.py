@@ -47,8 +47,6 @@ class SimSettings:
     block_tol: float = 0.005
     patch_tol: float = 0.0015
     label_samples: int = 20000
-    approach: str = "rays"  # rays (palm/fingertip ray grid) | surface (exact point-footprint test)
-    approach_samples: int = 20000  # with approach=surface: surface samples added to the vertices
 
 
 def part_lookup(mesh: trimesh.Trimesh, face_part: np.ndarray, n: int, seed: int):
@@ -77,7 +75,8 @@ def score(res: ClosingResult, spec: GripperSpec, length: float) -> np.ndarray:
     pts = res.contact_points.reshape(N, F * K, 3)
     nrm_in = -res.contact_normals.reshape(N, F * K, 3)  # the force a finger applies points into the object
     com = np.zeros(3)
-    xi1 = isotropy_index(pts, nrm_in, com, length, ok=ok, weights=w)
+    xi1 = np.zeros(N)
+    xi1[ok] = isotropy_index(pts[ok], nrm_in[ok], com, length, weights=w[ok])  # the costly one: grasps only
     xi2 = com_distance_score(np.nan_to_num(pts), com, length, ok=ok, weights=w)
     xi3 = finger_posture_score(res.q, 0.0, spec.stroke, ok=ok)
     return np.stack([xi1, xi2, xi3], axis=1)
@@ -110,17 +109,10 @@ def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, world
     point_face = np.repeat(fid, per)
     point_part = rec.face_part[point_face].astype(np.int16)
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())
-    surface = surface_normals = None
-    if st.approach == "surface":
-        sp, sf = trimesh.sample.sample_surface(mesh, st.approach_samples, seed=rec.seed + 104729)
-        surface = np.concatenate([rec.vertices, sp])
-        surface_normals = np.concatenate([mesh.vertex_normals, mesh.face_normals[sf]])
-    elif st.approach != "rays":
-        raise ValueError(f"sim.approach={st.approach!r} must be 'rays' or 'surface'")
     world.load_object(rec.vertices, rec.faces)
     try:
         res = close_kinematic(world, spec, x, radius, pad_grid=st.pad_grid, block_tol=st.block_tol,
-                              patch_tol=st.patch_tol, surface=surface, surface_normals=surface_normals)
+                              patch_tol=st.patch_tol)
     finally:
         world.clear_object()
     xi = score(res, spec, radius)

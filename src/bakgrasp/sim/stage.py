@@ -38,14 +38,12 @@ def sim_settings(cfg: DictConfig) -> SimSettings:
     return SimSettings(points=int(s.points), rolls=tuple(float(r) for r in s.rolls),
                        standoffs=tuple(float(d) for d in s.standoffs), seed=int(s.seed),
                        pad_grid=(int(s.pad_grid[0]), int(s.pad_grid[1])), block_tol=float(s.block_tol),
-                       patch_tol=float(s.patch_tol), label_samples=int(s.label_samples),
-                       approach=str(OmegaConf.select(s, "approach", default="rays")),
-                       approach_samples=int(OmegaConf.select(s, "approach_samples", default=20000)))
+                       patch_tol=float(s.patch_tol), label_samples=int(s.label_samples))
 
 
 def table_hash(cfg: DictConfig, object_hash: str) -> str:
     code = code_fingerprint(*(f"sim/{m}.py" for m in ("simulate", "kinematic", "grasps", "gripper", "metrics",
-                                                      "world")), "catalog.py")  # what shapes a table
+                                                      "world", "sweep")), "catalog.py")  # what shapes a table
     return section_hash(cfg, ("sim", "gripper"), extra=[object_hash, code])
 
 

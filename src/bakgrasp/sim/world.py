@@ -31,6 +31,8 @@ class SimWorld:
             raise SimulationError("could not start a PyBullet DIRECT client")
         p.setGravity(0, 0, 0, physicsClientId=self.cid)
         self.body: int | None = None
+        self.triangles: np.ndarray | None = None  # [T, 3, 3] of the loaded object
+        self.face_normals: np.ndarray | None = None  # [T, 3]
         self._gripper: dict[str, int] = {}
 
     # ------------------------------------------------------------------ object
@@ -52,12 +54,17 @@ class SimWorld:
             raise SimulationError("PyBullet could not create the object body")
         p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.cid)
         self.body = body
+        # the same geometry for the exact sweep tests of the kinematic path (outward normals by winding)
+        self.triangles = v[f.reshape(-1, 3)]
+        cross = np.cross(self.triangles[:, 1] - self.triangles[:, 0], self.triangles[:, 2] - self.triangles[:, 0])
+        self.face_normals = cross / np.maximum(np.linalg.norm(cross, axis=1, keepdims=True), 1e-300)
         return body
 
     def clear_object(self) -> None:
         if self.body is not None:
             self.p.removeBody(self.body, physicsClientId=self.cid)
             self.body = None
+            self.triangles = self.face_normals = None
 
     # ------------------------------------------------------------------ rays
 
