@@ -3,12 +3,17 @@
 metrics:
   - reports/ingest.json
   - reports/simulate.json
+  - reports/shard.json
+  - reports/train.json
+  - reports/synthetic_eval.json
   - reports/bo/summary.json
 
 plots:
   - reports/ingest/gallery.png
   - reports/simulate/grasps.png
   - reports/simulate/xi_hist.png
+  - reports/eval/pr_curves.png
+  - reports/eval/objects.png
   # BO: mean best-so-far cost per trial (95% CI columns lo/hi), one curve per method
   - bo_curves:
       template: linear
@@ -66,6 +71,66 @@ stages:
           cache: false
     metrics:
       - reports/simulate.json:
+          cache: false
+
+  shard:
+    cmd: python stages/shard.py
+    deps:
+      - stages/shard.py
+      - src/bakgrasp/learn/shard.py
+      - data/objects
+      - data/grasps
+    params:
+      - seed
+      - shard
+      - paths
+    outs:
+      - data/shards
+    metrics:
+      - reports/shard.json:
+          cache: false
+
+  train:
+    cmd: python stages/train.py
+    deps:
+      - stages/train.py
+      - src/bakgrasp/model.py
+      - src/bakgrasp/learn/train.py
+      - src/bakgrasp/learn/dataset.py
+      - data/shards
+    params:
+      - seed
+      - model
+      - train
+      - paths
+    outs:
+      - data/model:
+          persist: true   # checkpoint.pt: a killed run resumes from its last epoch
+    metrics:
+      - reports/train.json:
+          cache: false
+
+  evaluate:
+    cmd: python stages/evaluate.py
+    deps:
+      - stages/evaluate.py
+      - src/bakgrasp/model.py
+      - src/bakgrasp/learn/evaluate.py
+      - src/bakgrasp/learn/figures.py
+      - src/bakgrasp/learn/dataset.py
+      - data/model
+      - data/shards
+    params:
+      - seed
+      - evaluate
+      - paths
+    outs:
+      - reports/eval:
+          cache: false
+      - reports/synthetic_eval.md:
+          cache: false
+    metrics:
+      - reports/synthetic_eval.json:
           cache: false
 
   bo_bench:

@@ -9,6 +9,10 @@ profile:
   bo_runs: 4
   bo_trials: 30
   phi_study_runs: 3
+  train_epochs: 12
+  train_grasps: 512
+  train_patience: 10
+  train_repeats: 8
 objects:
   categories: all
   per_category: 4
@@ -59,6 +63,44 @@ sim:
   label_samples: 20000
   figures:
     objects: 4
+shard:
+  fractions:
+  - 0.7
+  - 0.15
+  - 0.15
+  seed: 0
+model:
+  channels:
+  - 16
+  - 32
+  - 64
+  - 64
+  global_dim: 128
+  grasp_dim: 64
+  hidden: 256
+  task_hidden: 64
+  dropout: 0.5
+train:
+  epochs: 12
+  batch_objects: 4
+  grasps_per_object: 512
+  repeats: 8
+  val_grasps: 1024
+  lr: 0.003
+  weight_decay: 0.0001
+  patience: 10
+  rotation: vertical
+  d_scale: 25.0
+  xi_weight: 1.0
+  zeta_weight: 1.0
+  seed: 0
+  device: auto
+  threads: 0
+evaluate:
+  split: test
+  precision_at: 100
+  figure_objects: 4
+  device: auto
 bench:
   names:
   - ackley2d

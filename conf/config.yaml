@@ -8,6 +8,10 @@ defaults:
   - ingest: default
   - gripper: yumi
   - sim: default
+  - shard: default
+  - model: togcnn
+  - train: default
+  - evaluate: default
   - bench: suite          # suite (the paper's four) | ackley2d | ackley2d_far | ackley10d | rastrigin10d
   - bo: default
   - executor: local       # local process pool | ray

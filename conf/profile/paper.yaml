@@ -5,3 +5,7 @@ objects_total: 605
 bo_runs: 40
 bo_trials: 100
 phi_study_runs: 20
+train_epochs: 40
+train_grasps: 1024
+train_patience: 6
+train_repeats: 1

@@ -5,3 +5,7 @@ objects_total: null
 bo_runs: 4
 bo_trials: 30
 phi_study_runs: 3
+train_epochs: 12
+train_grasps: 512
+train_patience: 10
+train_repeats: 8

@@ -1,0 +1,7 @@
+# TOG-CNN (docs/model.md): 3D-conv voxel encoder + grasp encoder + task head.
+channels: [16, 32, 64, 64]   # conv widths (5^3/2, 3^3/2, 3^3/2, 3^3/2)
+global_dim: 128              # global object code
+grasp_dim: 64                # grasp encoder width
+hidden: 256                  # trunk width (once per grasp)
+task_hidden: 64              # task head width (per grasp x task)
+dropout: 0.5                 # the paper's dropout in the first layer

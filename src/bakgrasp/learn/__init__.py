@@ -1,0 +1,1 @@
+"""Learning: dataset shards, training of the TOG-CNN, the synthetic evaluation."""

@@ -1,0 +1,139 @@
+"""Training samples from the shards: per object, its voxels and a sample of its grasps, randomly rotated.
+
+Network frame.  A grasp (p, n, ψ, d) of an object becomes the feature vector (paper Sec. 3.2: "we scale
+an object mesh to fit inside 50³ … we also scale the grasping points")
+
+    f = ( (u − c)/c,  n,  ψ/π,  d·d_scale ) ∈ R⁸,     u = T·p (voxel coordinates),  c = D/2
+
+with T the object's voxel transform.  A rotation R about the grid centre (``rotation``: ``vertical`` —
+about the object's z axis, the default; ``so3`` — uniform; ``none``) maps every quantity consistently:
+u' = R(u − c) + c, n' = R n, the gripper's closing axis y' = R y so ψ' = atan2(y'·t²(n'), y'·t¹(n')) mod π
+(t¹, t² the deterministic tangent frame that defines ψ = 0), d unchanged; the grid is resampled by nearest
+neighbour: cell j of the rotated grid takes the cell at Rᵀ(j + ½ − c) + c of the original.  The grid
+is fitted to the object's bounding box, so an elongated object rotated away from the axes loses its
+extreme tips past the grid's faces (their grasps keep features outside [−1, 1]; the network sees the
+border there).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from ..sim.metrics import tangent_frame
+from .shard import load_index
+
+ROTATIONS = ("vertical", "so3", "none")
+
+
+def random_rotation(kind: str, rng: np.random.Generator) -> np.ndarray:
+    if kind == "none":
+        return np.eye(3)
+    if kind == "vertical":
+        a = rng.uniform(0.0, 2.0 * np.pi)
+        c, s = np.cos(a), np.sin(a)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    if kind == "so3":
+        return Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    raise ValueError(f"train.rotation={kind!r} must be one of {ROTATIONS}")
+
+
+def rotate_voxels(vox: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Nearest-neighbour resampling of a cubic grid [D, D, D] rotated by R about its centre."""
+    D = vox.shape[0]
+    if np.allclose(R, np.eye(3)):
+        return vox.copy()
+    c = D / 2.0
+    idx = np.indices(vox.shape).reshape(3, -1).T + 0.5 - c  # cell centres, centred
+    src = np.floor(idx @ R + c).astype(np.int64)  # Rᵀ·j for row vectors
+    ok = ((src >= 0) & (src < D)).all(axis=1)
+    out = np.zeros(D ** 3, dtype=vox.dtype)
+    out[ok] = vox[src[ok, 0], src[ok, 1], src[ok, 2]]
+    return out.reshape(vox.shape)
+
+
+def rotated_roll(n: np.ndarray, psi: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The roll ψ' of the same physical gripper pose after rotating the object by R (in [0, π))."""
+    t1, t2 = tangent_frame(n)
+    y = np.cos(psi)[:, None] * t1 + np.sin(psi)[:, None] * t2
+    n2, y2 = n @ R.T, y @ R.T
+    u1, u2 = tangent_frame(n2)
+    return np.mod(np.arctan2((y2 * u2).sum(1), (y2 * u1).sum(1)), np.pi)
+
+
+def grasp_features(x: np.ndarray, T: np.ndarray, resolution: int, d_scale: float,
+                   R: np.ndarray | None = None) -> np.ndarray:
+    """[G, 8] network inputs of grasps ``x`` [G, 8] (module docstring), optionally rotated by R."""
+    x = np.asarray(x, dtype=np.float64)
+    T = np.asarray(T, dtype=np.float64)
+    c = resolution / 2.0
+    u = x[:, 0:3] @ T[:3, :3].T + T[:3, 3] - c
+    n = x[:, 3:6] / np.linalg.norm(x[:, 3:6], axis=1, keepdims=True)
+    psi = np.mod(x[:, 6], np.pi)
+    if R is not None:
+        psi = rotated_roll(n, psi, R)
+        u, n = u @ R.T, n @ R.T
+    return np.concatenate([u / c, n, psi[:, None] / np.pi, x[:, 7:8] * d_scale], axis=1).astype(np.float32)
+
+
+class Shards:
+    """The shard folder, memory-mapped."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        self.index = load_index(self.folder)
+        self.objects: list[dict[str, Any]] = self.index["objects"]
+        self.voxels = np.load(self.folder / "voxels.npy", mmap_mode="r")
+        self.x = np.load(self.folder / "x.npy", mmap_mode="r")
+        self.xi = np.load(self.folder / "xi.npy", mmap_mode="r")
+        self.zeta = np.load(self.folder / "zeta.npy", mmap_mode="r")
+        self.outcome = np.load(self.folder / "outcome.npy", mmap_mode="r")
+        self.contact_unsuitable = np.load(self.folder / "contact_unsuitable.npy", mmap_mode="r")
+        self.resolution = int(self.voxels.shape[1])
+
+    def split(self, name: str) -> list[int]:
+        return [i for i, o in enumerate(self.objects) if o["split"] == name]
+
+    def rows(self, i: int) -> slice:
+        o = self.objects[i]
+        return slice(o["start"], o["stop"])
+
+
+class GraspDataset(torch.utils.data.Dataset):
+    """Map-style: item k = object ``ids[k mod len(ids)]`` (``repeats`` passes per epoch): voxels [1, D, D, D], ``grasps`` sampled grasps' features [G, 8],
+    ξ [G, 3], ζ [G, 6] (float; 0 where masked) and the task mask [G, 6].  Deterministic per
+    (seed, epoch, item) — call :meth:`set_epoch` each epoch."""
+
+    def __init__(self, shards: Shards, ids: list[int], grasps: int, rotation: str = "vertical", seed: int = 0,
+                 d_scale: float = 25.0, repeats: int = 1):
+        if rotation not in ROTATIONS:
+            raise ValueError(f"train.rotation={rotation!r} must be one of {ROTATIONS}")
+        self.s, self.ids, self.grasps, self.rotation = shards, list(ids), int(grasps), rotation
+        self.seed, self.d_scale, self.epoch, self.repeats = int(seed), float(d_scale), 0, max(int(repeats), 1)
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.ids) * self.repeats
+
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        i = self.ids[k % len(self.ids)]
+        rng = np.random.default_rng([self.seed, self.epoch, k])
+        rows = self.s.rows(i)
+        n = rows.stop - rows.start
+        pick = np.sort(rng.choice(n, size=min(self.grasps, n), replace=False)) + rows.start
+        if len(pick) < self.grasps:  # small tables: pad by repeating (same shapes in a batch)
+            pick = np.concatenate([pick, rng.choice(pick, self.grasps - len(pick))])
+        R = random_rotation(self.rotation, rng)
+        vox = rotate_voxels(np.asarray(self.s.voxels[i]), R)
+        T = np.asarray(self.s.objects[i]["transform"])
+        feats = grasp_features(self.s.x[pick], T, self.s.resolution, self.d_scale, R)
+        zeta = np.asarray(self.s.zeta[pick])
+        return dict(voxels=torch.from_numpy(vox[None].astype(np.float32)), grasps=torch.from_numpy(feats),
+                    xi=torch.from_numpy(np.asarray(self.s.xi[pick], dtype=np.float32)),
+                    zeta=torch.from_numpy(np.clip(zeta, 0, 1).astype(np.float32)),
+                    mask=torch.from_numpy(zeta >= 0))

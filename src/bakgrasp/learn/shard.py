@@ -1,0 +1,148 @@
+"""The ``shard`` stage: the dataset split by object and stored once, for memory-mapped training.
+
+Split: per category, the objects (sorted by id) are shuffled with a seeded generator and cut into
+train / val / test by ``shard.fractions`` (default 70/15/15), every split getting at least one object of
+every category that has three or more — never a grasp of one object in two splits.
+
+Folder ``data/shards/`` (every file written atomically):
+
+=====================  ==============  ====================================================
+file                   dtype / shape   meaning
+=====================  ==============  ====================================================
+voxels.npy             uint8 [M,D,D,D] each object's occupancy grid, once (``np.load(mmap_mode="r")``)
+x.npy                  float32 [N,8]   all grasps (p, n, ψ, d) in the object frame, object-major
+xi.npy                 float32 [N,3]   ξ1–ξ3
+zeta.npy               int8 [N,6]      task suitability (−1 = task does not apply)
+outcome.npy            int8 [N]        simulation outcome code
+contact_unsuitable.npy int8 [N,6]      a contact on a part the task must avoid (−1 masked)
+index.json             —               objects [{object_id, category, split, start, stop, transform}],
+                                       tasks, splits {name: count}, params_hash
+=====================  ==============  ====================================================
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig
+
+from .. import catalog
+from ..config import code_fingerprint, section_hash
+from ..io import atomic_path, read_json, write_json
+from ..objects.store import ObjectRecord
+from ..tracking import stage_run
+
+log = logging.getLogger(__name__)
+SPLITS = ("train", "val", "test")
+ARRAYS = {"x": np.float32, "xi": np.float32, "zeta": np.int8, "outcome": np.int8, "contact_unsuitable": np.int8}
+PARAMS = ("seed", "shard", "paths")
+
+
+class ShardError(RuntimeError):
+    pass
+
+
+def split_objects(object_ids: list[str], categories: list[str], fractions: tuple[float, float, float],
+                  seed: int) -> dict[str, str]:
+    """object_id → split, stratified by category (seeded; see the module docstring)."""
+    f = np.asarray(fractions, dtype=float)
+    if f.shape != (3,) or (f < 0).any() or not np.isclose(f.sum(), 1.0):
+        raise ShardError(f"shard.fractions={list(fractions)} must be three non-negative numbers summing to 1")
+    by_cat: dict[str, list[str]] = defaultdict(list)
+    for oid, cat in zip(object_ids, categories):
+        by_cat[cat].append(oid)
+    out: dict[str, str] = {}
+    for cat in sorted(by_cat):
+        ids = sorted(by_cat[cat])
+        rng = np.random.default_rng([int(seed), catalog.CATEGORY_NAMES.index(cat) if cat in catalog.CATEGORY_NAMES
+                                     else len(catalog.CATEGORY_NAMES)])
+        ids = [ids[i] for i in rng.permutation(len(ids))]
+        n = len(ids)
+        n_val, n_test = int(round(f[1] * n)), int(round(f[2] * n))
+        if n >= 3:  # every split gets one of the category
+            n_val, n_test = max(n_val, 1 if f[1] > 0 else 0), max(n_test, 1 if f[2] > 0 else 0)
+            while n - n_val - n_test < 1:
+                if n_val >= n_test and n_val > 1:
+                    n_val -= 1
+                else:
+                    n_test -= 1
+        n_train = n - n_val - n_test
+        for k, oid in enumerate(ids):
+            out[oid] = "train" if k < n_train else "val" if k < n_train + n_val else "test"
+    return out
+
+
+def shard_hash(cfg: DictConfig, inputs: list[str]) -> str:
+    return section_hash(cfg, ("shard",), extra=[inputs, int(cfg.seed), code_fingerprint("learn/shard.py")])
+
+
+def _save_npy(path: Path, arr: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.save(fh, arr)
+
+
+def run_shard(cfg: DictConfig) -> dict[str, Any]:
+    data = Path(cfg.paths.data)
+    obj_dir, grasp_dir, out = data / "objects", data / "grasps", data / "shards"
+    t0 = time.perf_counter()
+    tables = sorted(grasp_dir.glob("*.npz"))
+    if not tables:
+        raise ShardError(f"no grasp tables in {grasp_dir}: run the simulate stage first")
+    recs, arrays, skipped = [], {k: [] for k in ARRAYS}, []
+    for path in tables:
+        oid = path.stem
+        try:
+            rec = ObjectRecord.load(obj_dir / f"{oid}.npz")
+            with np.load(path, allow_pickle=False) as z:
+                arr = {k: np.asarray(z[k], dtype=dt) for k, dt in ARRAYS.items()}
+        except Exception as exc:  # noqa: BLE001 — one unreadable file must not lose the dataset
+            skipped.append({"object_id": oid, "reason": f"{type(exc).__name__}: {exc}"})
+            log.warning("shard: skipping %s (%s)", oid, exc)
+            continue
+        n = len(arr["x"])
+        bad = [k for k, v in arr.items() if len(v) != n]
+        if bad or arr["zeta"].shape[1:] != (len(catalog.TASKS),):
+            skipped.append({"object_id": oid, "reason": f"inconsistent arrays in {path}: {bad or 'zeta'}"})
+            continue
+        recs.append(rec)
+        for k in ARRAYS:
+            arrays[k].append(arr[k])
+    if not recs:
+        raise ShardError(f"no usable grasp table in {grasp_dir} (skipped: {skipped})")
+    fr = cfg.shard.fractions
+    split = split_objects([r.object_id for r in recs], [r.category for r in recs],
+                          (float(fr[0]), float(fr[1]), float(fr[2])), int(cfg.shard.seed))
+    starts = np.cumsum([0] + [len(a) for a in arrays["x"]])
+    objects = [dict(object_id=r.object_id, category=r.category, split=split[r.object_id], start=int(starts[i]),
+                    stop=int(starts[i + 1]), transform=np.asarray(r.voxel_transform).tolist(),
+                    labelled=bool(r.labelled), radius=float(np.linalg.norm(r.vertices, axis=1).max()))
+               for i, r in enumerate(recs)]
+    out.mkdir(parents=True, exist_ok=True)
+    _save_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
+    for k in ARRAYS:
+        _save_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
+    counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
+    index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts,
+                 params_hash=shard_hash(cfg, [r.params_hash for r in recs]), skipped=skipped)
+    write_json(out / "index.json", index)
+    report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts,
+                  categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
+                  skipped=skipped, seconds=time.perf_counter() - t0)
+    write_json(Path(cfg.paths.reports) / "shard.json", report)
+    with stage_run("shard", cfg, PARAMS) as run:
+        run.log_metrics({"objects": len(objects), "grasps": int(starts[-1]),
+                         **{f"objects_{s}": c for s, c in counts.items()}})
+    log.info("shard: %d objects (%s), %d grasps", len(objects), counts, starts[-1])
+    return report
+
+
+def load_index(folder: str | Path) -> dict[str, Any]:
+    path = Path(folder) / "index.json"
+    if not path.exists():
+        raise ShardError(f"{path} is missing: run the shard stage first")
+    return read_json(path)

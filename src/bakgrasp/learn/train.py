@@ -1,0 +1,227 @@
+"""The ``train`` stage: the TOG-CNN on the train split, early stopping on the validation loss.
+
+Loss per batch (objects × grasps):  L = w_ξ · mean‖ξ̂ − ξ‖² (all grasps; ξ = 0 for failed grasps)
++ w_ζ · BCE(ζ̂, ζ) over the (grasp, task) pairs whose task applies to the object.
+Adam with decoupled weight decay (AdamW: the usual choice for a small CNN with few hyper-parameters to
+tune), a cosine learning-rate decay over ``train.epochs``.  Seeded: epoch e samples its batches, grasps,
+rotations and dropout masks from seeds (seed, e), so a run resumed from its epoch-e checkpoint continues
+exactly as an uninterrupted one.  CPU by default, CUDA when present (bf16 autocast there).
+
+``data/model/``: ``checkpoint.pt`` after every epoch (model, optimiser, scheduler, early-stopping state,
+history; resumed when its params hash matches) and ``model.pt`` (best-validation weights + architecture,
+``torch.load(..., weights_only=True)``).  Report ``reports/train.json``; per-epoch losses and validation
+metrics go to MLflow with step = epoch.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from ..config import code_fingerprint, section_hash
+from ..io import atomic_path, write_json
+from ..model import ModelConfig, TOGCNN, save_model
+from ..tracking import stage_run
+from .dataset import GraspDataset, Shards
+
+log = logging.getLogger(__name__)
+PARAMS = ("seed", "model", "train", "paths")
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    epochs: int = 40
+    batch_objects: int = 4
+    grasps_per_object: int = 512
+    repeats: int = 1  # passes over the training objects per epoch (fresh grasps and rotations each)
+    val_grasps: int = 1024
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    patience: int = 8
+    rotation: str = "vertical"
+    d_scale: float = 25.0
+    xi_weight: float = 1.0
+    zeta_weight: float = 1.0
+    seed: int = 0
+    device: str = "auto"
+    threads: int = 0  # torch CPU threads (0: torch's default)
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig) -> "TrainSettings":
+        d = OmegaConf.to_container(cfg.train, resolve=True)
+        assert isinstance(d, dict)
+        unknown = set(d) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise ValueError(f"train: unknown keys {sorted(unknown)} in the train config")
+        return cls(**d)
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def model_config(cfg: DictConfig, resolution: int) -> ModelConfig:
+    d = OmegaConf.to_container(cfg.model, resolve=True)
+    assert isinstance(d, dict)
+    return ModelConfig.from_dict({**d, "resolution": resolution})
+
+
+def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings) -> dict[str, torch.Tensor]:
+    xi_hat, z = model(batch["voxels"], batch["grasps"])
+    mse = F.mse_loss(xi_hat.float(), batch["xi"])
+    m = batch["mask"]
+    bce = (F.binary_cross_entropy_with_logits(z.float()[m], batch["zeta"][m]) if m.any()
+           else torch.zeros((), device=z.device))
+    return {"loss": st.xi_weight * mse + st.zeta_weight * bce, "xi_mse": mse, "zeta_bce": bce}
+
+
+def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def _autocast(device: torch.device):
+    if device.type == "cuda":
+        return torch.autocast("cuda", dtype=torch.bfloat16)
+    return torch.autocast("cpu", enabled=False)
+
+
+@torch.no_grad()
+def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> dict[str, float]:
+    model.eval()
+    tot: dict[str, float] = {}
+    n = 0
+    correct, count = 0.0, 0
+    for batch in loader:
+        batch = _to(batch, device)
+        with _autocast(device):
+            out = losses(model, batch, st)
+            _, z = model(batch["voxels"], batch["grasps"])
+        for k, v in out.items():
+            tot[k] = tot.get(k, 0.0) + float(v)
+        m = batch["mask"]
+        correct += float(((z.float()[m] > 0) == (batch["zeta"][m] > 0.5)).sum())
+        count += int(m.sum())
+        n += 1
+    res = {f"val_{k}": v / max(n, 1) for k, v in tot.items()}
+    res["val_zeta_accuracy"] = correct / max(count, 1)
+    return res
+
+
+def train_hash(cfg: DictConfig, shards: Shards) -> str:
+    """What a checkpoint must match to be resumed (not ``train.epochs``: a longer run continues)."""
+    tr = {k: v for k, v in OmegaConf.to_container(cfg.train, resolve=True).items() if k != "epochs"}
+    code = code_fingerprint("model.py", "learn/train.py", "learn/dataset.py")
+    return section_hash(cfg, ("model",), extra=[tr, shards.index["params_hash"], code])
+
+
+def _after_epoch(epoch: int) -> None:
+    """Hook between epochs (tests interrupt a run here)."""
+
+
+def run_train(cfg: DictConfig) -> dict[str, Any]:
+    st = TrainSettings.from_config(cfg)
+    if st.threads > 0:
+        torch.set_num_threads(st.threads)
+    device = pick_device(st.device)
+    shards = Shards(Path(cfg.paths.data) / "shards")
+    train_ids, val_ids = shards.split("train"), shards.split("val")
+    if not train_ids:
+        raise ValueError(f"no training objects in {shards.folder} (splits {shards.index['splits']})")
+    out = Path(cfg.paths.data) / "model"
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / "checkpoint.pt"
+    want = train_hash(cfg, shards)
+
+    torch.manual_seed(st.seed)
+    model = TOGCNN(model_config(cfg, shards.resolution)).to(device)
+    opt = torch.optim.AdamW(model.parameters(), lr=st.lr, weight_decay=st.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(st.epochs, 1))
+    state = dict(epoch=0, best=float("inf"), best_epoch=-1, bad=0, history=[], seconds=0.0, samples=0)
+    best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    if ckpt_path.exists():
+        try:
+            ck = torch.load(ckpt_path, map_location=device, weights_only=True)
+            if ck.get("params_hash") == want:
+                model.load_state_dict(ck["model"])
+                opt.load_state_dict(ck["optimizer"])
+                sched.load_state_dict(ck["scheduler"])
+                best_state = ck["best_model"]
+                state = ck["state"]
+                log.info("train: resuming after epoch %d", state["epoch"])
+            else:
+                log.info("train: checkpoint made with other params; starting over")
+        except Exception as exc:  # noqa: BLE001 — a truncated checkpoint: start over, say why
+            log.warning("train: cannot read %s (%s); starting over", ckpt_path, exc)
+
+    train_set = GraspDataset(shards, train_ids, st.grasps_per_object, st.rotation, st.seed, st.d_scale, st.repeats)
+    val_set = GraspDataset(shards, val_ids or train_ids, st.val_grasps, "none", st.seed + 1, st.d_scale)
+    val_loader = torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects, shuffle=False)
+    with stage_run("train", cfg, PARAMS) as run:
+        for h in state["history"]:  # a resumed run shows the whole curve
+            run.log_metrics({k: v for k, v in h.items() if k != "epoch"}, step=int(h["epoch"]))
+        bar = tqdm(range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"],
+                   total=st.epochs)
+        for epoch in bar:
+            if state["bad"] >= st.patience:
+                break
+            t0 = time.perf_counter()
+            model.train()
+            torch.manual_seed(st.seed * 100_003 + epoch)  # dropout masks of this epoch
+            train_set.set_epoch(epoch)
+            gen = torch.Generator().manual_seed(st.seed * 100_003 + epoch)
+            loader = torch.utils.data.DataLoader(train_set, batch_size=st.batch_objects, shuffle=True, generator=gen)
+            tot, nb = {}, 0
+            for batch in loader:
+                batch = _to(batch, device)
+                with _autocast(device):
+                    out_l = losses(model, batch, st)
+                opt.zero_grad(set_to_none=True)
+                out_l["loss"].backward()
+                opt.step()
+                for k, v in out_l.items():
+                    tot[k] = tot.get(k, 0.0) + float(v.detach())
+                nb += 1
+                state["samples"] += int(batch["grasps"].shape[0] * batch["grasps"].shape[1])
+            sched.step()
+            row = {"epoch": epoch, **{f"train_{k}": v / max(nb, 1) for k, v in tot.items()},
+                   **validate(model, val_loader, st, device), "lr": float(opt.param_groups[0]["lr"])}
+            state["seconds"] += time.perf_counter() - t0
+            if row["val_loss"] < state["best"] - 1e-5:
+                state["best"], state["best_epoch"], state["bad"] = row["val_loss"], epoch, 0
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            else:
+                state["bad"] += 1
+            state["epoch"] = epoch + 1
+            state["history"].append(row)
+            with atomic_path(ckpt_path) as tmp:
+                torch.save(dict(model=model.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(),
+                                best_model=best_state, state=state, params_hash=want), tmp)
+            run.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
+            bar.set_postfix(train=f"{row['train_loss']:.4f}", val=f"{row['val_loss']:.4f}")
+            _after_epoch(epoch)
+        model.load_state_dict(best_state)
+        meta = dict(params_hash=want, best_epoch=int(state["best_epoch"]), best_val_loss=float(state["best"]),
+                    d_scale=st.d_scale, shards_hash=shards.index["params_hash"])
+        save_model(out / "model.pt", model, meta)
+        report = dict(epochs=int(state["epoch"]), best_epoch=int(state["best_epoch"]),
+                      best_val_loss=float(state["best"]), early_stopped=bool(state["bad"] >= st.patience),
+                      train_objects=len(train_ids), val_objects=len(val_ids), device=str(device),
+                      seconds=float(state["seconds"]),
+                      train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
+                      final=state["history"][-1] if state["history"] else {})
+        write_json(Path(cfg.paths.reports) / "train.json", report)
+        run.log_metrics({"best_val_loss": report["best_val_loss"], "best_epoch": report["best_epoch"],
+                         "train_samples_per_s": report["train_samples_per_s"]})
+        run.log_artifact(out / "model.pt")
+    log.info("train: best val loss %.4f at epoch %d", state["best"], state["best_epoch"])
+    return report
+

@@ -1,0 +1,10 @@
+"""DVC stage `shard`: the dataset split by object (train/val/test, stratified by category), stored once.
+
+    python stages/shard.py                  # reads params.yaml (dvc repro)
+    python stages/shard.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
+"""
+from bakgrasp.config import stage_main
+from bakgrasp.learn.shard import run_shard
+
+if __name__ == "__main__":
+    stage_main("shard", run_shard)

@@ -1,0 +1,10 @@
+"""DVC stage `train`: the TOG-CNN, early stopping, a checkpoint per epoch (resumed).
+
+    python stages/train.py                  # reads params.yaml (dvc repro)
+    python stages/train.py train.lr=0.001 model.hidden=128   # Hydra overrides (also -m sweeps)
+"""
+from bakgrasp.config import stage_main
+from bakgrasp.learn.train import run_train
+
+if __name__ == "__main__":
+    stage_main("train", run_train)

@@ -1,0 +1,81 @@
+"""The train and evaluate stages on the tiny dataset: resume = uninterrupted, reports, metric arithmetic."""
+import numpy as np
+import pytest
+import torch
+
+from bakgrasp.io import read_json
+from bakgrasp.learn import train as train_mod
+from bakgrasp.learn.evaluate import max_f1, precision_at, run_evaluate, suitability
+from bakgrasp.learn.train import run_train
+
+
+def _weights(path):
+    return torch.load(path, weights_only=True)["state_dict"]
+
+
+def test_resume_from_a_checkpoint_gives_the_uninterrupted_weights(learn_cfg, tmp_path, monkeypatch):
+    cfg = learn_cfg()
+    rep = run_train(cfg)
+    assert rep["epochs"] == 3 and rep["train_samples_per_s"] > 0 and rep["device"] == "cpu"
+    full = _weights(tmp_path / "data" / "model" / "model.pt")
+    ck = torch.load(tmp_path / "data" / "model" / "checkpoint.pt", weights_only=True)
+    assert len(ck["state"]["history"]) == 3 and "val_zeta_accuracy" in ck["state"]["history"][0]
+    # again from scratch, interrupted after epoch 1 (its checkpoint written), then resumed
+    for f in (tmp_path / "data" / "model").iterdir():
+        f.unlink()
+
+    def stop(epoch):
+        if epoch == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_mod, "_after_epoch", stop)
+    with pytest.raises(KeyboardInterrupt):
+        run_train(cfg)
+    assert not (tmp_path / "data" / "model" / "model.pt").exists()
+    assert torch.load(tmp_path / "data" / "model" / "checkpoint.pt", weights_only=True)["state"]["epoch"] == 2
+    monkeypatch.setattr(train_mod, "_after_epoch", lambda epoch: None)
+    run_train(cfg)
+    resumed = _weights(tmp_path / "data" / "model" / "model.pt")
+    for k in full:
+        assert torch.equal(full[k], resumed[k]), k
+    # other training params do not resume the old checkpoint
+    other = run_train(learn_cfg("train.lr=0.01"))
+    assert other["epochs"] == 3
+    assert any(not torch.equal(full[k], v) for k, v in _weights(tmp_path / "data" / "model" / "model.pt").items())
+
+
+def test_evaluate_writes_the_table_curves_and_figures(learn_cfg, tmp_path):
+    cfg = learn_cfg()
+    run_train(cfg)
+    res = run_evaluate(cfg)
+    saved = read_json(tmp_path / "reports" / "synthetic_eval.json")
+    assert set(saved["task"]) >= {"handover", "pound", "pour", "cut", "overall", "mean"}
+    for t in ("handover", "overall"):
+        assert 0.0 <= saved["task"][t]["maxF1"] <= 1.0 and 0.0 <= saved["task"][t]["MAP"] <= 1.0
+    for x in ("xi1", "xi2", "xi3"):
+        assert 0.0 <= saved["stability"][x]["RMSE"] <= 1.0 and "P@100" in saved["stability"][x]
+    assert saved["test"]["objects"] == 3 and res["task"]["overall"] == saved["task"]["overall"]
+    md = (tmp_path / "reports" / "synthetic_eval.md").read_text()
+    assert "| **overall** |" in md and "0.909" in md
+    for f in ("pr_curves.png", "objects.png"):
+        assert (tmp_path / "reports" / "eval" / f).stat().st_size > 5000
+
+
+def test_metrics_match_hand_computed_values():
+    y = np.array([1, 0, 1, 1, 0, 0])
+    s = np.array([0.9, 0.8, 0.7, 0.3, 0.2, 0.1])
+    # thresholds: 0.9 → P 1 R 1/3 F .5; 0.8 → P .5 R 1/3; 0.7 → P 2/3 R 2/3 F 2/3; 0.3 → P 3/4 R 1 F 6/7
+    assert max_f1(y, s) == pytest.approx(6 / 7)
+    # AP = Σ (R_k − R_{k−1}) P_k = 1/3·1 + 1/3·2/3 + 1/3·3/4
+    assert suitability(y, s)["MAP"] == pytest.approx((1 + 2 / 3 + 3 / 4) / 3)
+    assert np.isnan(suitability(np.ones(3), np.ones(3))["maxF1"])
+    # P@k: relevant = grasp (outcome 3) with ξ ≥ the median of the object's grasps (here 0.5)
+    true = np.array([0.9, 0.5, 0.1, 0.0, 0.7, 0.2])
+    outcome = np.array([3, 3, 3, 1, 3, 3])
+    pred = np.array([0.1, 0.9, 0.8, 0.95, 0.3, 0.2])
+    zeta_hat = np.array([0.9, 0.9, 0.9, 0.9, 0.1, 0.9])  # grasp 4 not task-appropriate
+    p, chance = precision_at(2, pred, true, outcome, zeta_hat)
+    # candidates 0,1,2,3,5; top-2 by prediction: 3 (not a grasp), 1 (ξ .5 ≥ median .5) → 1/2
+    assert p == pytest.approx(0.5)
+    assert chance == pytest.approx(2 / 5)  # relevant candidates: 0, 1
+    assert precision_at(2, pred, true, outcome, np.zeros(6)) is None
