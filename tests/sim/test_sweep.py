@@ -1,7 +1,7 @@
 """The exact prism sweep against dense brute force, and its edge–edge case."""
 import numpy as np
 
-from bakgrasp.sim.sweep import overlaps, prism_max
+from bakgrasp.sim.sweep import prism_max
 
 
 def _brute(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray, n: int = 160) -> float:
@@ -32,7 +32,9 @@ def test_prism_max_is_an_upper_bound_within_the_grid_error_of_brute_force():
         elif np.isfinite(h[k]):  # a sliver the grid missed: the point must still be in the triangle ∩ box
             assert (arg[k, :2] >= lo[k] - 1e-9).all() and (arg[k, :2] <= hi[k] + 1e-9).all()
     assert met > 100
-    assert np.isneginf(h[~overlaps(tri, lo, hi)]).all()  # the prefilter never drops a touching triangle
+    mn, mx = tri[..., :2].min(axis=1), tri[..., :2].max(axis=1)
+    apart = ((mx < lo) | (mn > hi)).any(axis=1)  # bounding boxes apart: the kinematic path's prefilter
+    assert np.isneginf(h[apart]).all()
 
 
 def test_edge_crossing_the_footprint_without_any_vertex_or_corner_inside():

@@ -25,7 +25,7 @@ import numpy as np
 
 from .grasps import gripper_rotation, to_world
 from .gripper import GripperSpec
-from .sweep import overlaps, prism_max
+from .sweep import prism_max
 from .world import SimWorld
 
 OUTCOMES = ("collision", "no_contact", "one_finger", "grasp")

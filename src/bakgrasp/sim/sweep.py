@@ -59,8 +59,3 @@ def prism_max(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
     rows = np.arange(T)
     return v[rows, j], pts[rows, j]
 
-
-def overlaps(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Bounding-box prefilter: whether each triangle [..., 3, (a, b, h)] can meet the footprint lo..hi."""
-    mn, mx = tri[..., :2].min(axis=-2), tri[..., :2].max(axis=-2)
-    return ((mx >= lo - _EPS) & (mn <= hi + _EPS)).all(axis=-1)
