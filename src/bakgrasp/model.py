@@ -79,13 +79,14 @@ class TOGCNN(nn.Module):
         self.xi_head = nn.Linear(cfg.hidden, 3)
         self.task_head = nn.Sequential(nn.Linear(cfg.hidden + N_TASKS, cfg.task_hidden), nn.ReLU(),
                                        nn.Linear(cfg.task_hidden, 1))
+        self.float()  # float32 whatever torch's default dtype is (BoTorch code sets float64 globally)
 
     # ------------------------------------------------------------------ stages of the forward pass
 
     def encode(self, voxels: torch.Tensor) -> VoxelEncoding:
         """voxels [B, 1, D, D, D] → global code and feature maps (once per object)."""
         n1, n2, n3, n4 = self.norms
-        f1 = F.relu(n1(self.conv1(voxels)))
+        f1 = F.relu(n1(self.conv1(voxels.float())))
         f2 = F.relu(n2(self.conv2(self.drop1(f1))))
         f3 = F.relu(n3(self.conv3(f2)))
         f4 = F.relu(n4(self.conv4(f3)))
@@ -94,6 +95,7 @@ class TOGCNN(nn.Module):
 
     def grasp_code(self, enc: VoxelEncoding, grasps: torch.Tensor) -> torch.Tensor:
         """grasps [B, G, 8] (features of :mod:`bakgrasp.learn.dataset`) → trunk h [B, G, hidden]."""
+        grasps = grasps.float()
         B, G, _ = grasps.shape
         # grid_sample wants (x, y, z) = (W, H, D) order; our voxel index order is (D, H, W) = (u0, u1, u2)
         loc = grasps[..., [2, 1, 0]].reshape(B, G, 1, 1, 3)
