@@ -2,7 +2,8 @@
 
 Split: per category, the objects (sorted by id) are shuffled with a seeded generator and cut into
 train / val / test by ``shard.fractions`` (default 70/15/15), every split getting at least one object of
-every category that has three or more — never a grasp of one object in two splits.
+every category that has three or more (with two: one train, one test) — never a grasp of one object in
+two splits.
 
 Folder ``data/shards/`` (every file written atomically):
 
@@ -70,6 +71,8 @@ def split_objects(object_ids: list[str], categories: list[str], fractions: tuple
                     n_val -= 1
                 else:
                     n_test -= 1
+        elif n == 2 and f[2] > 0:  # too few for three splits: one to train, one held out for testing
+            n_val, n_test = 0, 1
         n_train = n - n_val - n_test
         for k, oid in enumerate(ids):
             out[oid] = "train" if k < n_train else "val" if k < n_train + n_val else "test"
