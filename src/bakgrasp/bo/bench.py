@@ -25,7 +25,8 @@ from omegaconf import DictConfig, OmegaConf
 from scipy import stats
 from tqdm.auto import tqdm
 
-from ..io import atomic_open, atomic_path, write_json, write_npz
+from ..io import atomic_open, write_json, write_npz
+from ..plotting import pyplot, save_png
 from ..tracking import stage_run
 from .domains import BoxDomain
 from .engine import BatchedBO, BOSettings, Member
@@ -111,10 +112,7 @@ def _summary_row(curve: np.ndarray) -> dict[str, Any]:
 
 
 def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     own = ax is None
     if own:
@@ -133,9 +131,7 @@ def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -
     ax.legend(fontsize=7, frameon=False)
     if own:
         fig.tight_layout()
-        with atomic_path(out) as tmp:
-            fig.savefig(tmp, format="png")
-        plt.close(fig)
+        save_png(fig, out)
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
@@ -247,10 +243,7 @@ def _phi_study(cfg: DictConfig, settings: BOSettings, seed: int, main: dict, fal
 
 
 def _plot_study(panels: dict, out: Path, runs: int) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     benches = sorted({b for b, _ in panels}, key=list(NAMES).index)
     variants = [v for v in PHI_VARIANTS if any(vv == v for _, vv in panels)]
@@ -261,9 +254,7 @@ def _plot_study(panels: dict, out: Path, runs: int) -> None:
             if (b, v) in panels:
                 plot_curves(panels[(b, v)], f"{b}, φ {v} ({runs} runs)", out, ax=axes[i, j])
     fig.tight_layout()
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_png(fig, out)
 
 
 def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) -> None:

@@ -7,28 +7,13 @@ import numpy as np
 from sklearn.metrics import precision_recall_curve
 
 from .. import catalog
-from ..io import atomic_path
 from ..objects.gallery import equal_axes
+from ..plotting import pyplot, save_png
 from ..sim.figures import PREFERRED, _task_for
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", bbox_inches="tight")
-
-
 def pr_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> None:
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 4.4), dpi=110)
     for name, (y, s) in curves.items():
         if y.min() == y.max():
@@ -43,15 +28,14 @@ def pr_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) -> N
            title="Task suitability ζ̂ on the test objects")
     ax.legend(fontsize=7, loc="lower left")
     ax.grid(alpha=0.3)
-    _save(fig, path)
-    plt.close(fig)
+    save_png(fig, path, bbox_inches="tight")
 
 
 def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], path: Path, n: int = 4,
                    k: int = 100) -> None:
     """Per test object: grasp points coloured by ζ̂ for its main task, and the top-k grasps by ξ̂2 among
     those with ζ̂ > 0.5 (as the paper's figure of its everyday objects)."""
-    plt = _plt()
+    plt = pyplot()
     by_cat: dict[str, tuple[int, np.ndarray, np.ndarray]] = {}
     for item in scored:
         by_cat.setdefault(shards.objects[item[0]]["category"], item)
@@ -78,5 +62,4 @@ def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], pat
             fig.colorbar(sc, ax=ax, shrink=0.6)
         equal_axes(ax, p)
         ax.set_title(f"top {len(top)} by ξ̂2 with ζ̂ > 0.5", fontsize=8)
-    _save(fig, path)
-    plt.close(fig)
+    save_png(fig, path, bbox_inches="tight")

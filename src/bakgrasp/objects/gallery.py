@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..io import atomic_path
+from ..plotting import pyplot, save_png
 from .store import ObjectRecord
 
 PART_COLOURS = np.array([
@@ -61,10 +61,7 @@ def part_colours(face_part: np.ndarray) -> np.ndarray:
 
 def render_gallery(folder: Path, entries: list[dict[str, Any]], out: Path, per_category: int = 2,
                    max_objects: int = 26, cols: int = 6) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.patches import Patch
 
     picked = _pick(entries, per_category, max_objects)
@@ -84,7 +81,4 @@ def render_gallery(folder: Path, entries: list[dict[str, Any]], out: Path, per_c
                   bbox_to_anchor=(0.5, -0.02), handlelength=1.0, columnspacing=0.8)
     fig.suptitle("bakgrasp objects, coloured by part", fontsize=11)
     fig.subplots_adjust(left=0.01, right=0.99, bottom=0.02, top=1 - 0.5 / (rows * 3.1 + 0.6), wspace=0.02, hspace=0.12)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return out
+    return save_png(fig, out)

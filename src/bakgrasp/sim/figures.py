@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import catalog
-from ..io import atomic_path
+from ..plotting import pyplot, save_png
 from ..objects.gallery import equal_axes
 from ..objects.store import ObjectRecord
 from .kinematic import OUTCOMES
@@ -21,10 +21,7 @@ def _task_for(category: str) -> str:
 
 
 def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objects: int = 4) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     # a spread of categories with distinct tasks first (the first table of each), up to n_objects
     by_cat: dict[str, Path] = {}
@@ -51,10 +48,7 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
             if j == 0:
                 fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
     fig.tight_layout()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out_dir / "grasps.png") as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_png(fig, out_dir / "grasps.png")
 
     xi_all, oc_all = [], []
     for t in tables:
@@ -72,6 +66,4 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
     axes[3].set_xticks(range(len(OUTCOMES)), OUTCOMES, fontsize=8)
     axes[3].set_title(f"outcomes of {len(oc_all):,} grasps", fontsize=9)
     fig.tight_layout()
-    with atomic_path(out_dir / "xi_hist.png") as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_png(fig, out_dir / "xi_hist.png")
