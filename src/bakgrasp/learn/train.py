@@ -75,8 +75,10 @@ def model_config(cfg: DictConfig, resolution: int) -> ModelConfig:
     return ModelConfig.from_dict({**d, "resolution": resolution})
 
 
-def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings) -> dict[str, torch.Tensor]:
-    xi_hat, z = model(batch["voxels"], batch["grasps"])
+def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings,
+           outputs: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+    """The loss terms of a batch; ``outputs`` = (ξ̂, ζ logits) when the caller already ran the network."""
+    xi_hat, z = outputs if outputs is not None else model(batch["voxels"], batch["grasps"])
     mse = F.mse_loss(xi_hat.float(), batch["xi"])
     m = batch["mask"]
     bce = (F.binary_cross_entropy_with_logits(z.float()[m], batch["zeta"][m]) if m.any()
@@ -103,8 +105,8 @@ def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> 
     for batch in loader:
         batch = _to(batch, device)
         with _autocast(device):
-            out = losses(model, batch, st)
-            _, z = model(batch["voxels"], batch["grasps"])
+            xi_hat, z = model(batch["voxels"], batch["grasps"])
+            out = losses(model, batch, st, (xi_hat, z))
         for k, v in out.items():
             tot[k] = tot.get(k, 0.0) + float(v)
         m = batch["mask"]
