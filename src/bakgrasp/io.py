@@ -57,6 +57,13 @@ def write_npz(path: str | os.PathLike, **arrays: Any) -> None:
             np.savez_compressed(f, **arrays)
 
 
+def write_npy(path: str | os.PathLike, arr: np.ndarray) -> None:
+    """``np.save`` atomically (loadable with ``mmap_mode="r"``)."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            np.save(f, np.asarray(arr))
+
+
 def prune(folder: str | os.PathLike, keep: set[str], pattern: str = "*.npz") -> None:
     """Remove the outputs in ``folder`` no longer asked for (names not in ``keep``) and the temporary
     files a killed run left behind."""

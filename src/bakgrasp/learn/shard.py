@@ -33,7 +33,7 @@ from omegaconf import DictConfig
 
 from .. import catalog
 from ..config import code_fingerprint, section_hash
-from ..io import atomic_path, read_json, write_json
+from ..io import read_json, write_json, write_npy
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 
@@ -83,12 +83,6 @@ def shard_hash(cfg: DictConfig, inputs: list[str]) -> str:
     return section_hash(cfg, ("shard",), extra=[inputs, int(cfg.seed), code_fingerprint("learn/shard.py")])
 
 
-def _save_npy(path: Path, arr: np.ndarray) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as fh:
-            np.save(fh, arr)
-
-
 def run_shard(cfg: DictConfig) -> dict[str, Any]:
     data = Path(cfg.paths.data)
     obj_dir, grasp_dir, out = data / "objects", data / "grasps", data / "shards"
@@ -126,9 +120,9 @@ def run_shard(cfg: DictConfig) -> dict[str, Any]:
                     labelled=bool(r.labelled), radius=float(np.linalg.norm(r.vertices, axis=1).max()))
                for i, r in enumerate(recs)]
     out.mkdir(parents=True, exist_ok=True)
-    _save_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
+    write_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
     for k in ARRAYS:
-        _save_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
+        write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
     counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
     index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts,
                  params_hash=shard_hash(cfg, [r.params_hash for r in recs]), skipped=skipped)
