@@ -7,6 +7,7 @@ metrics:
   - reports/train.json
   - reports/synthetic_eval.json
   - reports/bo/summary.json
+  - reports/emulate.json
 
 plots:
   - reports/ingest/gallery.png
@@ -28,6 +29,7 @@ plots:
   - reports/bo/ackley10d.png
   - reports/bo/rastrigin10d.png
   - reports/bo/phi_study.png
+  - reports/emulate/bo_curves.png
 
 stages:
   ingest:
@@ -146,4 +148,27 @@ stages:
     outs:
       - data/bo
       - reports/bo:        # summary.json, <bench>.png/.csv, phi_study.png/.csv
+          cache: false
+
+  emulate:
+    cmd: python stages/emulate.py
+    deps:
+      - stages/emulate.py
+      - src/bakgrasp/emulate
+      - src/bakgrasp/bo
+      - src/bakgrasp/model.py
+      - data/model
+    params:
+      - seed
+      - emulate
+      - gripper
+      - bo
+      - paths
+    outs:
+      - data/emulate:
+          persist: true   # per-pair results valid for the current params are reused (resume)
+      - reports/emulate:
+          cache: false
+    metrics:
+      - reports/emulate.json:
           cache: false

@@ -13,6 +13,11 @@ profile:
   train_grasps: 512
   train_patience: 10
   train_repeats: 8
+  emulate_pairs:
+  - red_hammer/pound
+  - knife/cut
+  - spatula/handover
+  emulate_runs: 2
 objects:
   categories: all
   per_category: 4
@@ -150,6 +155,70 @@ bo:
     trials: 30
     noise: 0.3
     shift: 0.3
+emulate:
+  pairs:
+  - red_hammer/pound
+  - knife/cut
+  - spatula/handover
+  snapshots: 4
+  device: auto
+  truth:
+    friction:
+    - 0.4
+    - 0.8
+    mass_scale: 1.0
+    com_shift:
+    - 0.3
+    - 0.6
+  camera:
+    intrinsics:
+      width: 640
+      height: 480
+      fx: 525.0
+      fy: 525.0
+      cx: 319.5
+      cy: 239.5
+    eye:
+    - 0.55
+    - 0.0
+    - 0.6
+    target:
+    - 0.0
+    - 0.0
+    - 0.0
+    near: 0.5
+    far: 4.0
+    noise_scale: 1.0
+    quantization: 0.00285
+    grazing: 80.0
+    dropout: 0.005
+  cell:
+    arm_urdf: kuka_iiwa/model.urdf
+    arm_base:
+    - -0.58
+    - 0.0
+    - 0.0
+    mount: 0.06
+    pregrasp: 0.1
+    lift: 0.1
+    standoff_slip: 0.5
+    standoff_max: 0.04
+    finger_friction: 1.0
+  perception:
+    cells: 32
+    max_faces: 1500
+    points: 500
+  experiments:
+    topk: 10
+    trials: 10
+    n_init: 3
+    runs: 2
+    methods:
+    - se
+    - phi
+    - bak
+    - random
+    min_candidates: 20
 executor:
   name: local
   workers:

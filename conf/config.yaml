@@ -14,6 +14,7 @@ defaults:
   - evaluate: default
   - bench: suite          # suite (the paper's four) | ackley2d | ackley2d_far | ackley10d | rastrigin10d
   - bo: default
+  - emulate: default
   - executor: local       # local process pool | ray
   - tracking: default
 

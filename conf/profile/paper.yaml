@@ -9,3 +9,5 @@ train_epochs: 40
 train_grasps: 1024
 train_patience: 6
 train_repeats: 1
+emulate_pairs: all
+emulate_runs: 5

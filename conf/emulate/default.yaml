@@ -1,0 +1,38 @@
+# Hardware-emulated robot experiments (paper Sec. 4.2-4.4; docs/emulate.md). Sizes come from the profile.
+pairs: ${profile.emulate_pairs}   # all (the paper's 16 object-task pairs) or a list of <object>/<task>
+snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
+device: auto
+truth:                             # hidden physical truth per object (sim-to-real dials)
+  friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
+  mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)
+  com_shift: [0.3, 0.6]            # CoM moved this fraction towards the heavy part (hammer head, pan body)
+camera:                            # Kinect-like depth camera (bakgrasp.emulate.camera)
+  intrinsics: {width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5}
+  eye: [0.55, 0.0, 0.60]
+  target: [0.0, 0.0, 0.0]
+  near: 0.5
+  far: 4.0
+  noise_scale: 1.0                 # x sigma_z(z) = 0.0012 + 0.0019 (z - 0.4)^2 m
+  quantization: 2.85e-3            # depth step q z^2
+  grazing: 80.0                    # degrees: pixels seen more obliquely are missing
+  dropout: 0.005
+cell:
+  arm_urdf: kuka_iiwa/model.urdf   # 7-DoF stand-in for one YuMi arm (pybullet_data)
+  arm_base: [-0.58, 0.0, 0.0]
+  mount: 0.06
+  pregrasp: 0.10
+  lift: 0.10
+  standoff_slip: 0.5               # finger friction x (1 - standoff_slip d / standoff_max): fingertip grasps slip
+  standoff_max: 0.04
+  finger_friction: 1.0
+perception:
+  cells: 32
+  max_faces: 1500
+  points: 500                      # x 3 rolls x 3 standoffs = 4,500 candidates
+experiments:
+  topk: 10
+  trials: 10
+  n_init: 3                        # the top choices of xi1, xi2, xi3
+  runs: ${profile.emulate_runs}
+  methods: [se, phi, bak, random]
+  min_candidates: 20

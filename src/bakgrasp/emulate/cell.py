@@ -1,0 +1,514 @@
+"""The emulated robot cell: table, a 7-DoF arm carrying the parallel gripper, the true object; planning and
+execution of one grasp, scored like the paper's robot trials.
+
+World frame: z up, the table top is the plane z = 0 (a static box), the arm's base stands on it at
+``arm_base``.  The arm is the KUKA LBR iiwa 7 R800 of ``pybullet_data`` (7 revolute joints with their
+limits, no hand of its own) standing in for one YuMi arm; the YuMi-like gripper of ``conf/gripper/``
+(:mod:`bakgrasp.sim.gripper`) is mounted on its flange, ``mount`` metres out along the flange axis.
+
+**Planning** (the perceived scene: table + the *reconstructed* mesh): the waypoints are pre-grasp (palm
+``pregrasp`` back along the approach axis), ``approach_steps`` poses down to the grasp pose, then
+``lift_steps`` poses up to ``lift`` above it.  Each waypoint needs an inverse-kinematics solution
+(PyBullet's damped least squares with the joint limits, seeded from the previous waypoint) that reaches
+the pose within 3 mm / 3°, a joint step from the previous one below 1 rad, no arm link or gripper link in
+collision with the table, and no arm link in collision with the object.  The plan fraction is the share
+of waypoints reached before the first failure; a failed plan scores ``0.99 × fraction`` (No plan).
+
+**Execution** (the *true* object: convex decomposition for contacts, hidden mass, friction and centre of
+mass): the gripper, held by a force-limited constraint that follows the planned Cartesian path (the arm is
+kinematic: its path was checked in planning), moves pre-grasp → grasp, closes both fingers with the
+gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3):
+
+====  ==============  ====================================================================
+0–.99 No plan         planning failed (fraction of the plan that succeeded)
+1     No lift         the object never rose ``rise`` metres
+2     Lift failed     it rose but slipped or dropped before the end of the hold
+3     Wrong grasp     held, but a finger contact lies on a part unsuitable for the task
+4     Success         held on suitable parts only
+====  ==============  ====================================================================
+
+Sim-to-real dials (``conf/emulate/``): the fingers' friction falls with the standoff,
+``μ_finger = μ_0 · (1 − standoff_slip · d / d_max)`` (grasps held by the fingertips slip, as the paper
+saw), and the table — absent from the training data — is here.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .. import catalog
+from ..sim.grasps import gripper_rotation
+from ..sim.gripper import GripperSpec
+from ..sim.simulate import part_lookup
+from .camera import CameraSettings, render
+from .eod import Physics
+
+NO_LIFT, LIFT_FAILED, WRONG_GRASP, SUCCESS = 1.0, 2.0, 3.0, 4.0
+SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
+
+
+@dataclass(frozen=True)
+class CellSettings:
+    arm_urdf: str = "kuka_iiwa/model.urdf"
+    arm_base: tuple[float, float, float] = (-0.58, 0.0, 0.0)
+    arm_home: tuple[float, ...] = (0.0, 0.6, 0.0, -1.5, 0.0, 1.0, 0.0)
+    mount: float = 0.06  # flange → palm front along the flange axis (m): adapter + palm depth
+    table_size: tuple[float, float] = (1.4, 1.0)
+    table_friction: float = 0.6
+    pregrasp: float = 0.10
+    lift: float = 0.10
+    rise: float = 0.02  # m the object must rise to count as lifted at all
+    approach_steps: int = 4
+    lift_steps: int = 4
+    ik_tol: float = 0.003
+    ik_angle_tol: float = 3.0  # degrees
+    finger_friction: float = 1.0  # μ_0: Bullet multiplies it with the object's μ
+    standoff_slip: float = 0.5
+    standoff_max: float = 0.04
+    constraint_force: float = 200.0
+    dt: float = 1.0 / 240.0
+    approach_s: float = 0.5
+    close_s: float = 1.0
+    lift_s: float = 1.0
+    hold_s: float = 1.0
+    vhacd_resolution: int = 50_000
+
+
+@dataclass
+class TrueObject:
+    name: str
+    category: str
+    body: int
+    vertices: np.ndarray  # object frame
+    faces: np.ndarray
+    face_part: np.ndarray
+    part_names: tuple[str, ...]
+    physics: Physics
+    pose: tuple[np.ndarray, np.ndarray]  # settled world pose of the object frame (position, quaternion xyzw)
+    lookup: object = None
+
+    def world_vertices(self) -> np.ndarray:
+        R = Rotation.from_quat(self.pose[1]).as_matrix()
+        return self.vertices @ R.T + self.pose[0]
+
+
+@dataclass
+class Attempt:
+    score: float
+    plan_fraction: float
+    rise: float = 0.0
+    contact_parts: list[str] = field(default_factory=list)
+    reason: str = ""
+    joints: np.ndarray | None = None  # arm configuration at the grasp waypoint (for snapshots)
+
+
+def judge(rose: float, held: float, fingers: set[int], parts: list[str], avoid: set[str], st: CellSettings,
+          joints: np.ndarray | None = None) -> Attempt:
+    """The 1–4 score of an executed (planned) grasp from the object's rise at the end of the lift (``rose``)
+    and of the hold (``held``), the fingers touching it at the end and the parts under those contacts."""
+    top = max(rose, held)
+    if top < st.rise:
+        return Attempt(NO_LIFT, 1.0, float(top), reason="never lifted", joints=joints)
+    if held < 0.5 * st.lift or set(fingers) != {0, 1}:
+        return Attempt(LIFT_FAILED, 1.0, float(held), reason="slipped or dropped during lift/hold", joints=joints)
+    bad = sorted(set(parts) & set(avoid))
+    if bad:
+        return Attempt(WRONG_GRASP, 1.0, float(held), list(parts), reason=f"contacts on {', '.join(bad)}",
+                       joints=joints)
+    return Attempt(SUCCESS, 1.0, float(held), list(parts), joints=joints)
+
+
+def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    tmp = path.with_suffix(".tmp.obj")
+    with open(tmp, "w") as f:
+        f.writelines(f"v {x:.7f} {y:.7f} {z:.7f}\n" for x, y, z in vertices)
+        f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
+    os.replace(tmp, path)
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def pose_matrix(pos, quat) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_quat(quat).as_matrix()
+    T[:3, 3] = pos
+    return T
+
+
+class Cell:
+    """One PyBullet client with the table, the arm and the gripper; objects are swapped in and out."""
+
+    def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike):
+        import pybullet as p
+        import pybullet_data
+
+        self.p, self.spec, self.st = p, spec, st
+        self.cache = Path(cache)
+        self.cache.mkdir(parents=True, exist_ok=True)
+        self.cid = p.connect(p.DIRECT)
+        cid = self.cid
+        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        p.setTimeStep(st.dt, physicsClientId=cid)
+        p.setPhysicsEngineParameter(numSolverIterations=80, deterministicOverlappingPairs=1, physicsClientId=cid)
+        hx, hy = st.table_size[0] / 2, st.table_size[1] / 2
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, 0.02], physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[hx, hy, 0.02], rgbaColor=[0.55, 0.4, 0.3, 1],
+                                  physicsClientId=cid)
+        self.table = p.createMultiBody(0, col, vis, basePosition=[0, 0, -0.02], physicsClientId=cid)
+        p.changeDynamics(self.table, -1, lateralFriction=st.table_friction, physicsClientId=cid)
+        self.arm = p.loadURDF(os.path.join(pybullet_data.getDataPath(), st.arm_urdf), basePosition=st.arm_base,
+                              useFixedBase=True, physicsClientId=cid)
+        self.joints = [j for j in range(p.getNumJoints(self.arm, physicsClientId=cid))
+                       if p.getJointInfo(self.arm, j, physicsClientId=cid)[2] == p.JOINT_REVOLUTE]
+        if len(self.joints) != 7:
+            raise ValueError(f"emulate.cell.arm_urdf={st.arm_urdf}: expected a 7-DoF arm, found "
+                             f"{len(self.joints)} revolute joints")
+        info = [p.getJointInfo(self.arm, j, physicsClientId=cid) for j in self.joints]
+        self.lower = np.array([i[8] for i in info])
+        self.upper = np.array([i[9] for i in info])
+        self.ee = self.joints[-1]
+        for link in range(-1, p.getNumJoints(self.arm, physicsClientId=cid)):  # kinematic during execution
+            p.setCollisionFilterGroupMask(self.arm, link, 0, 0, physicsClientId=cid)
+        self.set_arm(np.asarray(st.arm_home))
+        path = self.cache / f"{spec.name}.urdf"
+        if not path.exists():
+            tmp = path.with_suffix(".tmp")
+            tmp.write_text(spec.urdf())
+            os.replace(tmp, path)
+        self.gripper = p.loadURDF(str(path), basePosition=[0, 0, 2], useFixedBase=False, physicsClientId=cid)
+        for link in (-1, 0, 1):
+            p.changeDynamics(self.gripper, link, lateralFriction=st.finger_friction, spinningFriction=0.002,
+                             physicsClientId=cid)
+        self._park_gripper()
+        self.obj: TrueObject | None = None
+        self.planning_body: int | None = None
+
+    # ------------------------------------------------------------------ scene
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect(physicsClientId=self.cid)
+        except Exception:  # noqa: BLE001 — already gone
+            pass
+
+    def set_arm(self, q: np.ndarray) -> None:
+        for j, v in zip(self.joints, q):
+            self.p.resetJointState(self.arm, j, float(v), 0.0, physicsClientId=self.cid)
+
+    def _park_gripper(self) -> None:
+        p = self.p
+        p.resetBasePositionAndOrientation(self.gripper, [0, 2.0, 1.0], [0, 0, 0, 1], physicsClientId=self.cid)
+        p.resetBaseVelocity(self.gripper, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+        for j in (0, 1):
+            p.resetJointState(self.gripper, j, 0.0, 0.0, physicsClientId=self.cid)
+            p.setJointMotorControl2(self.gripper, j, p.VELOCITY_CONTROL, targetVelocity=0, force=0,
+                                    physicsClientId=self.cid)
+
+    def _decomposition(self, name: str, vertices: np.ndarray, faces: np.ndarray) -> tuple[Path, Path]:
+        """(exact mesh .obj, convex decomposition .obj), cached by mesh content."""
+        key = hashlib.sha256(np.ascontiguousarray(vertices, np.float64).tobytes()
+                             + np.ascontiguousarray(faces, np.int64).tobytes()
+                             + str(self.st.vhacd_resolution).encode()).hexdigest()[:12]
+        exact = self.cache / f"{name}-{key}.obj"
+        hulls = self.cache / f"{name}-{key}-vhacd.obj"
+        if not exact.exists():
+            _write_obj(exact, vertices, faces)
+        if not hulls.exists():
+            tmp = hulls.with_suffix(".tmp.obj")
+            with _quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
+                self.p.vhacd(str(exact), str(tmp), str(self.cache / "vhacd.log"),
+                             resolution=self.st.vhacd_resolution, physicsClientId=self.cid)
+            if not tmp.exists() or tmp.stat().st_size == 0:
+                raise RuntimeError(f"V-HACD produced no decomposition for {name} ({exact})")
+            os.replace(tmp, hulls)
+        return exact, hulls
+
+    def load_object(self, name: str, category: str, vertices: np.ndarray, faces: np.ndarray,
+                    face_part: np.ndarray, part_names: tuple[str, ...], physics: Physics,
+                    rng: np.random.Generator, rgba=(0.7, 0.7, 0.7, 1), settle_s: float = 3.0) -> TrueObject:
+        """Put the true object on the table: its canonical frame turned by a seeded yaw, dropped from 1 cm
+        above the table at a seeded spot near the centre, stepped until it rests."""
+        p, cid = self.p, self.cid
+        self.remove_object()
+        exact, hulls = self._decomposition(name, vertices, faces)
+        col = p.createCollisionShape(p.GEOM_MESH, fileName=str(hulls), physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=str(exact), rgbaColor=list(rgba), physicsClientId=cid)
+        if col < 0 or vis < 0:
+            raise RuntimeError(f"PyBullet could not load the shapes of {name} ({hulls})")
+        yaw = float(rng.uniform(0, 2 * np.pi))
+        R = Rotation.from_euler("z", yaw).as_matrix()
+        lowest = float((vertices @ R.T)[:, 2].min())
+        xy = rng.uniform(-0.04, 0.04, size=2)
+        com = np.asarray(physics.com, dtype=np.float64)
+        # the body's base frame is its inertial frame (the centre of mass); the shapes sit at −com in it
+        body = p.createMultiBody(physics.mass, col, vis, basePosition=[0, 0, 0],
+                                 baseInertialFramePosition=com.tolist(), physicsClientId=cid)
+        pos = np.array([xy[0], xy[1], 0.01 - lowest])
+        quat = Rotation.from_matrix(R).as_quat()
+        self._set_object_pose(body, com, pos, quat)
+        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.001, rollingFriction=1e-4,
+                         physicsClientId=cid)
+        for step in range(int(settle_s / self.st.dt)):
+            p.stepSimulation(physicsClientId=cid)
+            if step > 30:
+                v, w = p.getBaseVelocity(body, physicsClientId=cid)
+                if np.linalg.norm(v) < 1e-3 and np.linalg.norm(w) < 1e-2:
+                    break
+        pose = self._object_pose(body, com)
+        self.obj = TrueObject(name, category, body, np.asarray(vertices), np.asarray(faces), np.asarray(face_part),
+                              tuple(part_names), physics, pose)
+        import trimesh
+
+        self.obj.lookup = part_lookup(trimesh.Trimesh(vertices, faces, process=False), np.asarray(face_part),
+                                      20000, seed=0)
+        self.reset_object()
+        return self.obj
+
+    def _set_object_pose(self, body: int, com: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
+        R = Rotation.from_quat(quat).as_matrix()
+        self.p.resetBasePositionAndOrientation(body, (pos + R @ com).tolist(), quat.tolist(),
+                                               physicsClientId=self.cid)
+        self.p.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+
+    def _object_pose(self, body: int, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, q = self.p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+        R = Rotation.from_quat(q).as_matrix()
+        return np.asarray(c) - R @ com, np.asarray(q)
+
+    def reset_object(self) -> None:
+        o = self.obj
+        self._set_object_pose(o.body, o.physics.com, *o.pose)
+
+    def remove_object(self) -> None:
+        if self.obj is not None:
+            self.p.removeBody(self.obj.body, physicsClientId=self.cid)
+            self.obj = None
+        self.set_planning_mesh(None)
+
+    def set_planning_mesh(self, vertices: np.ndarray | None, faces: np.ndarray | None = None) -> None:
+        """The perceived object (world frame) that planning checks the arm against; None removes it."""
+        p, cid = self.p, self.cid
+        if self.planning_body is not None:
+            p.removeBody(self.planning_body, physicsClientId=cid)
+            self.planning_body = None
+        if vertices is None:
+            return
+        col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(vertices, np.float64).tolist(),
+                                     indices=np.asarray(faces, np.int32).ravel().tolist(),
+                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        # planning only: it meets nothing during execution (its collision mask is empty)
+        self.planning_body = p.createMultiBody(0, col, basePosition=[0, 0, 0], physicsClientId=cid)
+        p.setCollisionFilterGroupMask(self.planning_body, -1, 0, 0, physicsClientId=cid)
+
+    # ------------------------------------------------------------------ grasp geometry
+
+    def grasp_pose(self, grasp: np.ndarray, palm_offset: float) -> tuple[np.ndarray, np.ndarray]:
+        """(palm origin [3], rotation [3,3]) of a world-frame grasp (p, n, ψ, d) at palm offset s_f."""
+        n = grasp[3:6] / np.linalg.norm(grasp[3:6])
+        R = gripper_rotation(n[None], np.array([grasp[6]]))[0]
+        return grasp[0:3] + n * palm_offset, R
+
+    def waypoints(self, grasp: np.ndarray, palm_offset: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        st = self.st
+        pos, R = self.grasp_pose(grasp, palm_offset)
+        back = -R[:, 2]  # out of the object along the approach axis
+        out = [(pos + back * st.pregrasp * (1 - k / st.approach_steps), R) for k in range(st.approach_steps + 1)]
+        out += [(pos + np.array([0, 0, st.lift * k / st.lift_steps]), R) for k in range(1, st.lift_steps + 1)]
+        return out
+
+    # ------------------------------------------------------------------ planning
+
+    def _ik(self, pos: np.ndarray, R: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """Joint solution for the palm pose (pos, R) and its (position, angle°) error: PyBullet's damped
+        least squares with the joint limits, restarted from ``seed`` and from the home pose turned towards the
+        target (base joint at the target's azimuth); the best wins."""
+        p, cid = self.p, self.cid
+        flange = pos - R[:, 2] * self.st.mount
+        quat = Rotation.from_matrix(R).as_quat()
+        best = (np.asarray(seed), np.inf, np.inf)
+        home = np.asarray(self.st.arm_home, dtype=np.float64).copy()
+        home[0] = np.clip(np.arctan2(flange[1] - self.st.arm_base[1], flange[0] - self.st.arm_base[0]),
+                          self.lower[0], self.upper[0])
+        starts = [np.asarray(seed, dtype=np.float64), home]
+        for start in starts:
+            self.set_arm(start)
+            for _ in range(6):
+                sol = p.calculateInverseKinematics(
+                    self.arm, self.ee, flange.tolist(), quat.tolist(), lowerLimits=self.lower.tolist(),
+                    upperLimits=self.upper.tolist(), jointRanges=(self.upper - self.lower).tolist(),
+                    restPoses=start.tolist(), maxNumIterations=100, residualThreshold=1e-5, physicsClientId=cid)
+                q = np.clip(np.asarray(sol[:7]), self.lower, self.upper)
+                self.set_arm(q)
+            ls = p.getLinkState(self.arm, self.ee, computeForwardKinematics=True, physicsClientId=cid)
+            err = float(np.linalg.norm(np.asarray(ls[4]) - flange))
+            ang = float(np.degrees((Rotation.from_quat(ls[5]).inv() * Rotation.from_quat(quat)).magnitude()))
+            if err + 0.001 * ang < best[1] + 0.001 * best[2]:
+                best = (q, err, ang)
+            if err <= self.st.ik_tol and ang <= self.st.ik_angle_tol:
+                break
+        self.set_arm(best[0])
+        return best
+
+    def _in_collision(self, pos: np.ndarray, R: np.ndarray) -> str:
+        """'' when the arm (as set) and the gripper at (pos, R) are clear, else what collides."""
+        p, cid = self.p, self.cid
+        self._place_gripper(pos, R)
+        for link in range(1, p.getNumJoints(self.arm, physicsClientId=cid)):  # link 0 stands on the table
+            if p.getClosestPoints(self.arm, self.table, 0.0, linkIndexA=link, physicsClientId=cid):
+                return "arm-table"
+            if self.planning_body is not None and p.getClosestPoints(self.arm, self.planning_body, 0.0,
+                                                                      linkIndexA=link, physicsClientId=cid):
+                return "arm-object"
+        for link in (-1, 0, 1):
+            if p.getClosestPoints(self.gripper, self.table, 0.0, linkIndexA=link, physicsClientId=cid):
+                return "gripper-table"
+        return ""
+
+    def _place_gripper(self, pos: np.ndarray, R: np.ndarray, q: float = 0.0) -> None:
+        p, cid = self.p, self.cid
+        p.resetBasePositionAndOrientation(self.gripper, pos.tolist(), Rotation.from_matrix(R).as_quat().tolist(),
+                                          physicsClientId=cid)
+        p.resetBaseVelocity(self.gripper, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+        for j in (0, 1):
+            p.resetJointState(self.gripper, j, q, 0.0, physicsClientId=cid)
+
+    def plan(self, grasp: np.ndarray, palm_offset: float) -> tuple[float, str, np.ndarray | None]:
+        """(fraction of waypoints reached, why it stopped ('' = complete), arm configuration at the grasp)."""
+        wps = self.waypoints(grasp, palm_offset)
+        q = np.asarray(self.st.arm_home, dtype=np.float64)
+        at_grasp = None
+        why = ""
+        done = 0
+        for k, (pos, R) in enumerate(wps):
+            q_new, err, ang = self._ik(pos, R, q)
+            if err > self.st.ik_tol or ang > self.st.ik_angle_tol:
+                why = f"no IK solution at waypoint {k} ({err * 1000:.1f} mm, {ang:.1f}°)"
+                break
+            if k > 0 and float(np.abs(q_new - q).max()) > 1.0:
+                why = f"joint jump at waypoint {k}"
+                break
+            hit = self._in_collision(pos, R)
+            if hit:
+                why = f"{hit} collision at waypoint {k}"
+                break
+            q = q_new
+            done += 1
+            if k == self.st.approach_steps:
+                at_grasp = q.copy()
+        self.set_arm(np.asarray(self.st.arm_home))
+        self._park_gripper()
+        return done / len(wps), why, at_grasp
+
+    # ------------------------------------------------------------------ execution
+
+    def _finger_contacts(self) -> list[tuple[int, np.ndarray]]:
+        """(finger, point on the object in world coordinates) of every finger–object contact now."""
+        out = []
+        for f in (0, 1):
+            for c in self.p.getContactPoints(self.gripper, self.obj.body, f, -1, physicsClientId=self.cid):
+                out.append((f, np.asarray(c[6])))
+        return out
+
+    def execute(self, grasp: np.ndarray, palm_offset: float, task: str) -> Attempt:
+        """Plan, then run the grasp on the true object; the paper's 0–4 score (module docstring)."""
+        if self.obj is None:
+            raise RuntimeError("Cell.execute: no object loaded")
+        frac, why, q_grasp = self.plan(grasp, palm_offset)
+        if frac < 1.0:
+            return Attempt(score=round(0.99 * frac, 4), plan_fraction=frac, reason=why, joints=q_grasp)
+        p, cid, st, spec = self.p, self.cid, self.st, self.spec
+        self.reset_object()
+        wps = self.waypoints(grasp, palm_offset)
+        pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
+        R = wps[0][1]
+        quat = Rotation.from_matrix(R).as_quat().tolist()
+        d = float(grasp[7])
+        mu = st.finger_friction * max(0.05, 1.0 - st.standoff_slip * d / st.standoff_max)
+        for link in (0, 1):
+            p.changeDynamics(self.gripper, link, lateralFriction=mu, physicsClientId=cid)
+        self._place_gripper(pre, R)
+        cons = p.createConstraint(self.gripper, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pre.tolist(),
+                                  childFrameOrientation=quat, physicsClientId=cid)
+        try:
+            z0 = self._object_pose(self.obj.body, self.obj.physics.com)[0][2]
+
+            def move(a: np.ndarray, b: np.ndarray, seconds: float) -> None:
+                n = max(1, int(seconds / st.dt))
+                for k in range(1, n + 1):
+                    target = a + (b - a) * k / n
+                    p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
+                    p.stepSimulation(physicsClientId=cid)
+
+            for j in (0, 1):
+                p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0,
+                                        force=spec.max_force, physicsClientId=cid)
+            move(pre, grasp_pos, st.approach_s)
+            for j in (0, 1):
+                p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=spec.stroke,
+                                        force=spec.max_force, maxVelocity=spec.max_velocity, physicsClientId=cid)
+            still = 0
+            for k in range(int(st.close_s / st.dt)):
+                p.stepSimulation(physicsClientId=cid)
+                js = p.getJointStates(self.gripper, [0, 1], physicsClientId=cid)
+                if k * st.dt > 0.15 and all(abs(x[1]) < 1e-3 for x in js) or all(x[0] >= spec.stroke - 1e-4 for x in js):
+                    still += 1
+                    if still >= 10:
+                        break
+                else:
+                    still = 0
+            top = grasp_pos + np.array([0.0, 0.0, st.lift])
+            move(grasp_pos, top, st.lift_s)
+            rose = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
+            move(top, top, st.hold_s)
+            held = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
+            contacts = self._finger_contacts()
+            fingers = {f for f, _ in contacts}
+            parts = self.contact_parts(np.stack([c for _, c in contacts])) if contacts else []
+        finally:
+            p.removeConstraint(cons, physicsClientId=cid)
+            self._park_gripper()
+            self.reset_object()
+        bad = set(catalog.get(self.obj.category).avoid[task])
+        return judge(rose, held, fingers, parts, bad, st, q_grasp)
+
+    def contact_parts(self, world_points: np.ndarray) -> list[str]:
+        """Names of the true parts under world points on the object, taken relative to where it is now."""
+        o = self.obj
+        now = self._object_pose(o.body, o.physics.com)
+        T = pose_matrix(*now)
+        local = (world_points - T[:3, 3]) @ T[:3, :3]
+        ids = o.lookup(local)
+        return sorted({o.part_names[i] for i in ids if i >= 0})
+
+    # ------------------------------------------------------------------ pictures
+
+    def snapshot(self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None,
+                 q_fingers: float) -> np.ndarray:
+        """RGB image [H, W, 3] of the arm and the gripper at the grasp pose on the resting object."""
+        pos, R = self.grasp_pose(grasp, palm_offset)
+        if q_arm is not None:
+            self.set_arm(q_arm)
+        self._place_gripper(pos, R, q_fingers)
+        _, rgb = render(self.p, self.cid, cam, rgb=True)
+        self.set_arm(np.asarray(self.st.arm_home))
+        self._park_gripper()
+        return rgb

@@ -1,0 +1,96 @@
+"""The paper's everyday-object dataset (EOD) as novel procedural instances with hidden physical truth.
+
+Ten objects (paper Sec. 4.2): black and white pan, knife, red and black screwdriver, spatula, red and
+black hammer, pen, mug.  Each is a procedural instance with an index far outside any training set
+(``10_000 + k``), so the network never saw its shape.  What the robot cannot see is drawn per object
+from documented ranges (``conf/emulate/``):
+
+* mass m ~ U(mass range of the object) × ``mass_scale`` (the paper's YuMi lifts at most 0.5 kg);
+* friction μ ~ U(``friction``) (object side; the fingers' coefficient multiplies it, Bullet's rule);
+* centre of mass: the uniform-density centroid moved towards the heavy part's centroid by a fraction
+  α ~ U(``com_shift``) — heavy hammer heads and pan bodies; objects without a heavy part keep it.
+
+Object-task pairs follow the paper's experiments.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import catalog
+
+EOD_INDEX = 10_000  # procedural index offset: never used by a training set
+
+
+@dataclass(frozen=True)
+class EODObject:
+    name: str
+    category: str
+    tasks: tuple[str, ...]
+    mass: tuple[float, float]  # kg
+    heavy_part: str | None
+    rgba: tuple[float, float, float, float]
+
+
+EOD: dict[str, EODObject] = {o.name: o for o in (
+    EODObject("black_pan", "pan", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1)),
+    EODObject("white_pan", "pan", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1)),
+    EODObject("knife", "knife", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
+    EODObject("red_screwdriver", "screwdriver", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
+    EODObject("black_screwdriver", "screwdriver", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
+    EODObject("spatula", "spatula", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
+    EODObject("red_hammer", "hammer", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
+    EODObject("black_hammer", "hammer", ("handover", "pound"), (0.30, 0.45), "head", (0.15, 0.15, 0.15, 1)),
+    EODObject("pen", "pen", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
+    EODObject("mug", "mug", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1)),
+)}
+
+ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
+
+
+def parse_pairs(spec: str | list[str]) -> list[tuple[str, str]]:
+    """``"all"`` or a list of ``"<object>/<task>"`` → [(object, task)], checked against the EOD table."""
+    items = list(ALL_PAIRS) if spec == "all" else list(spec)
+    out = []
+    for item in items:
+        name, _, task = str(item).partition("/")
+        if name not in EOD:
+            raise ValueError(f"emulate.pairs: unknown object {name!r} in {item!r} (known: {', '.join(EOD)})")
+        if task not in EOD[name].tasks:
+            raise ValueError(f"emulate.pairs: {item!r}: the paper pairs {name} with {', '.join(EOD[name].tasks)}")
+        catalog.get(EOD[name].category).suitable_parts(task)  # raises if the catalog disagrees
+        out.append((name, task))
+    if not out:
+        raise ValueError("emulate.pairs is empty")
+    return out
+
+
+@dataclass(frozen=True)
+class Physics:
+    """The hidden physical truth of one object (object frame: the dataset's principal frame)."""
+
+    mass: float
+    friction: float
+    com: np.ndarray  # [3]
+
+
+def sample_physics(obj: EODObject, vertices: np.ndarray, faces: np.ndarray, face_part: np.ndarray,
+                   part_names: tuple[str, ...], rng: np.random.Generator, friction: tuple[float, float],
+                   mass_scale: float, com_shift: tuple[float, float]) -> Physics:
+    import trimesh
+
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    com = np.asarray(mesh.center_mass if mesh.is_volume else mesh.centroid, dtype=np.float64)
+    mass = float(rng.uniform(*obj.mass)) * float(mass_scale)
+    mu = float(rng.uniform(*friction))
+    alpha = float(rng.uniform(*com_shift))
+    if obj.heavy_part is not None:
+        pid = part_names.index(obj.heavy_part)
+        sel = face_part == pid
+        if sel.any():
+            tri = vertices[faces[sel]]
+            area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+            part_c = (tri.mean(axis=1) * area[:, None]).sum(0) / max(area.sum(), 1e-12)
+            com = com + alpha * (part_c - com)
+    return Physics(mass=mass, friction=mu, com=com)

@@ -1,0 +1,152 @@
+"""The paper's two robot experiments on one perceived object-task pair.
+
+**Top-10** (paper Table 3): the candidates left after the table filter with ζ̂ > 0.5 (if fewer than
+``min_candidates`` pass, the ``min_candidates`` with the highest ζ̂), the 10 with the highest ξ̂2,
+executed in that order.
+
+**BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π/2] and
+d ∈ [0, 4 cm] continuous; objective = the execution score; the first three trials are the candidates
+with the highest ξ̂1, ξ̂2 and ξ̂3; then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
+the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
+runs — on the batched engine of :mod:`bakgrasp.bo.engine` with a :class:`~bakgrasp.bo.domains.CandidateDomain`.
+A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
+candidate.  Executions are memoised: the same grasp on the same scene gives the same score.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ..bo.domains import CandidateDomain
+from ..bo.engine import BatchedBO, BOSettings, Member
+from ..bo.kernels import PhiAugment
+from ..sim.gripper import GripperSpec
+from ..sim.kinematic import close_kinematic
+from ..sim.world import SimWorld
+from .cell import Attempt, Cell
+from .perception import Perception, grasp_features_torch
+
+
+@dataclass(frozen=True)
+class ExperimentSettings:
+    topk: int = 10
+    min_candidates: int = 20
+    trials: int = 10
+    n_init: int = 3
+    runs: int = 2
+    methods: tuple[str, ...] = ("se", "phi", "bak", "random")
+    roll_range: tuple[float, float] = (0.0, np.pi / 2)
+    standoff_range: tuple[float, float] = (0.0, 0.04)
+    seed: int = 0
+    bo: BOSettings | None = None
+
+
+def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
+    """Indices of the candidates BO and top-10 may use: kept, ζ̂ > 0.5 (or the best ``min_candidates``)."""
+    kept = np.nonzero(per.keep)[0]
+    if len(kept) == 0:
+        return kept
+    good = kept[per.zeta[kept] > 0.5]
+    if len(good) >= min(min_candidates, len(kept)):
+        return good
+    return kept[np.argsort(-per.zeta[kept], kind="stable")[:min_candidates]]
+
+
+def top_k(per: Perception, cand: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` candidates of ``cand`` with the highest ξ̂2 (ties by index)."""
+    return cand[np.argsort(-per.xi[cand, 1], kind="stable")[:k]]
+
+
+class PairRunner:
+    """Executes grasps of one perceived pair on the cell, memoised."""
+
+    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld):
+        self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
+        self.cache: dict[tuple, Attempt] = {}
+        self.log: list[tuple[np.ndarray, float, Attempt]] = []
+        self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
+
+    def palm_offset(self, x_local: np.ndarray) -> float:
+        """s_f of one object-frame grasp from the kinematic approach on the reconstruction."""
+        self.world.load_object(self.per.mesh.vertices, self.per.mesh.faces)
+        try:
+            return float(close_kinematic(self.world, self.spec, x_local[None], self.radius).palm_offset[0])
+        finally:
+            self.world.clear_object()
+
+    def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
+        key = tuple(np.round(x_local, 6).tolist())
+        if key not in self.cache:
+            s = self.palm_offset(x_local) if palm_offset is None else float(palm_offset)
+            xw = x_local.copy()
+            xw[0:3] += self.per.origin
+            self.cache[key] = self.cell.execute(xw, s, self.task)
+            self.log.append((xw, s, self.cache[key]))
+        return self.cache[key]
+
+
+def run_topk(runner: PairRunner, cand: np.ndarray, k: int) -> list[float]:
+    per = runner.per
+    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in top_k(per, cand, k)]
+
+
+def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, d_scale: float,
+           pair_seed: int) -> dict[str, np.ndarray]:
+    """{method: best score so far per trial [runs, trials]} (module docstring)."""
+    per = runner.per
+    pts = per.candidates[cand]
+    lo = per.mesh.bounds[0] - 1e-6
+    hi = per.mesh.bounds[1] + 1e-6
+    upoints = np.concatenate([(pts[:, 0:3] - lo) / (hi - lo), (pts[:, 3:6] + 1) / 2], axis=1).clip(0, 1)
+    domain = CandidateDomain(torch.from_numpy(upoints), continuous=2)
+    bounds = torch.tensor([[*lo, -1, -1, -1, st.roll_range[0], st.standoff_range[0]],
+                           [*hi, 1, 1, 1, st.roll_range[1], st.standoff_range[1]]], dtype=torch.float64)
+    T = torch.from_numpy(per.transform).float()
+    dev = next(model.parameters()).device
+    with torch.no_grad():
+        enc = model.encode(torch.from_numpy(per.voxels.astype(np.float32))[None, None].to(dev))
+
+    def phi(x: torch.Tensor) -> torch.Tensor:
+        """The CNN's [ξ̂1, ξ̂2, ξ̂3] at grasps x [..., 8] (domain units), differentiable in x."""
+        shape = x.shape[:-1]
+        feats = grasp_features_torch(x.reshape(1, -1, 8).float(), T.to(x.device), per.voxels.shape[0], d_scale)
+        xi, _ = model.heads(model.grasp_code(enc, feats.to(dev)), torch.zeros(1, dtype=torch.long, device=dev))
+        return xi.reshape(*shape, 3).to(x)
+
+    transform = PhiAugment(phi, bounds, torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64))
+    members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
+    firsts = [int(cand[np.argmax(per.xi[cand, j])]) for j in range(3)]
+
+    def encode(i: int) -> torch.Tensor:
+        x = per.candidates[i]
+        u_pt = np.concatenate([(x[0:3] - lo) / (hi - lo), (x[3:6] + 1) / 2]).clip(0, 1)
+        u_c = [(x[6] - st.roll_range[0]) / (st.roll_range[1] - st.roll_range[0]),
+               (x[7] - st.standoff_range[0]) / (st.standoff_range[1] - st.standoff_range[0])]
+        return torch.tensor([*u_pt, *np.clip(u_c, 0, 1)], dtype=torch.float64)
+
+    initial_u = [encode(i) for i in firsts]
+
+    def objective(U: torch.Tensor) -> torch.Tensor:
+        out = torch.zeros(len(U), dtype=torch.float64)
+        idx = domain.index_of(U).numpy()
+        for b, u in enumerate(U.numpy()):
+            i = int(cand[idx[b]])
+            x = per.candidates[i].copy()
+            x[6] = st.roll_range[0] + u[6] * (st.roll_range[1] - st.roll_range[0])
+            x[7] = st.standoff_range[0] + u[7] * (st.standoff_range[1] - st.standoff_range[0])
+            same = np.isclose(x[6], per.candidates[i, 6]) and np.isclose(x[7], per.candidates[i, 7])
+            out[b] = runner.run(x, per.palm_offset[i] if same else None).score
+        return out
+
+    bo_st = st.bo or BOSettings()
+    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init})
+    res = BatchedBO(objective, domain, transform, members, settings,
+                    initial=lambda b, t: initial_u[t]).run()
+    best = res.best_so_far().numpy()
+    out: dict[str, np.ndarray] = {}
+    for m in st.methods:
+        rows = [b for b, mem in enumerate(members) if mem.method == m]
+        out[m] = best[rows]
+    return out

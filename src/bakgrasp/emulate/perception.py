@@ -1,0 +1,282 @@
+"""Perception of the emulated cell, with open3d: depth image → object mesh → scored grasp candidates.
+
+1. **cloud** — back-project the noisy depth image (:mod:`.camera`) and crop it to the workspace above the
+   table;
+2. **table** — open3d ``segment_plane`` (RANSAC, seeded) on a 2 mm voxel-downsampled cloud; its inliers
+   and everything below the plane go;
+3. **object** — open3d ``cluster_dbscan``; the largest cluster is the object;
+4. **mesh** — a closed *height field over the table*: the object's top surface seen by the camera, its
+   footprint extruded down to the table plane (cell size = largest extent / ``cells``, within
+   [``cell_min``, ``cell_max``]).  One camera sees neither the bottom nor the far side; a tabletop object
+   is closer to a height field than to anything a surface mesher makes of a partial view: measured on the
+   EOD objects (``benchmarks/perception.py``), open3d's alpha shape took 0.1–21 s and was rarely
+   watertight, Poisson 1–2.6 s and never watertight, the height field ≈ 10 ms and always closed;
+5. **frame** — origin at the mesh's bounding-box centre, axes those of the world (the paper's footnote);
+6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
+7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)
+   × the training grid of rolls and standoffs = 4,500 grasps; the approach of each is run kinematically on
+   the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a candidate whose
+   gripper (palm and open fingers at that pose) reaches below the table plane is removed;
+8. **scores** — the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for the task, all candidates in one call.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import trimesh
+from scipy import ndimage
+
+from .. import catalog
+from ..learn.dataset import grasp_features
+from ..objects.voxels import voxelize
+from ..sim.grasps import grasp_grid, gripper_rotation, to_world
+from ..sim.gripper import GripperSpec
+from ..sim.kinematic import COLLISION, close_kinematic
+from ..sim.world import SimWorld
+from .camera import CameraSettings, backproject, camera_pose
+
+
+class PerceptionError(RuntimeError):
+    """The scene could not be perceived (no table plane, no object); the message says which step failed."""
+
+
+@dataclass(frozen=True)
+class PerceptionSettings:
+    workspace: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
+        (-0.35, 0.35), (-0.35, 0.35), (-0.03, 0.40))
+    downsample: float = 0.002
+    plane_threshold: float = 0.004
+    plane_iterations: int = 200
+    min_plane_normal_z: float = 0.95
+    above_plane: float = 0.003  # points nearer the plane than this are table
+    cluster_eps: float = 0.012
+    cluster_min_points: int = 15
+    cells: int = 32
+    cell_min: float = 0.003
+    cell_max: float = 0.008
+    max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
+    points: int = 500
+    rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
+    standoffs: tuple[float, ...] = (0.0, 0.02, 0.04)
+    resolution: int = 50
+    padding: int = 1
+
+
+@dataclass
+class Perception:
+    origin: np.ndarray  # object frame origin in the world (bounding-box centre)
+    mesh: trimesh.Trimesh  # reconstruction in the object frame
+    plane: np.ndarray  # table plane (a, b, c, d), world, unit upward normal
+    voxels: np.ndarray
+    transform: np.ndarray
+    candidates: np.ndarray  # [N, 8] object frame (p, n, ψ, d)
+    palm_offset: np.ndarray  # [N]
+    keep: np.ndarray  # bool [N]: clear of the table and reachable on the reconstruction
+    outcome: np.ndarray  # int8 [N]: the kinematic outcome on the reconstruction (sim.kinematic codes)
+    xi: np.ndarray | None = None  # [N, 3]
+    zeta: np.ndarray | None = None  # [N]
+    cloud_points: int = 0
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def world_grasps(self) -> np.ndarray:
+        g = self.candidates.copy()
+        g[:, 0:3] += self.origin
+        return g
+
+
+def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(object points [M, 3], table plane [4] with a unit upward normal) from a world-frame cloud."""
+    import open3d as o3d
+
+    (x0, x1), (y0, y1), (z0, z1) = st.workspace
+    m = ((points[:, 0] > x0) & (points[:, 0] < x1) & (points[:, 1] > y0) & (points[:, 1] < y1)
+         & (points[:, 2] > z0) & (points[:, 2] < z1))
+    if m.sum() < 100:
+        raise PerceptionError(f"only {int(m.sum())} depth points inside the workspace {st.workspace}")
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[m])).voxel_down_sample(st.downsample)
+    o3d.utility.random.seed(int(seed) % (2**31))
+    plane, inliers = pc.segment_plane(st.plane_threshold, 3, st.plane_iterations)
+    plane = np.asarray(plane, dtype=np.float64)
+    plane /= np.linalg.norm(plane[:3])
+    if plane[2] < 0:
+        plane = -plane
+    if plane[2] < st.min_plane_normal_z:
+        raise PerceptionError(f"the dominant plane is not a table (normal {plane[:3].round(3).tolist()})")
+    P = np.asarray(pc.points)
+    above = P @ plane[:3] + plane[3] > st.above_plane
+    above[np.asarray(inliers, dtype=np.int64)] = False
+    if above.sum() < st.cluster_min_points:
+        raise PerceptionError("nothing stands on the table")
+    rest = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P[above]))
+    labels = np.asarray(rest.cluster_dbscan(st.cluster_eps, st.cluster_min_points))
+    if (labels >= 0).sum() == 0:
+        raise PerceptionError("no object cluster above the table")
+    big = np.bincount(labels[labels >= 0]).argmax()
+    return P[above][labels == big], plane
+
+
+def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettings
+                     ) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """(closed mesh in the world, bool [F] bottom faces) of the height field of ``points`` over ``plane``.
+
+    Heights h = n·x + d above the plane; per cell of the xy grid the highest point; holes of the footprint
+    closed morphologically and filled with the nearest cell's height.  Corner heights are the highest of the
+    adjacent cells; each occupied cell gives a top and a bottom quad, each boundary edge a vertical wall.
+    """
+    n, d = plane[:3], plane[3]
+    h = points @ n + d
+    xy = points[:, :2]
+    ext = float(max(np.ptp(xy, axis=0).max(), h.max()))
+    cell = float(np.clip(ext / st.cells, st.cell_min, st.cell_max))
+    lo = xy.min(0) - 2 * cell
+    ij = np.floor((xy - lo) / cell).astype(np.int64)
+    nx, ny = ij.max(0) + 3
+    top = np.full((nx, ny), -np.inf)
+    np.maximum.at(top, (ij[:, 0], ij[:, 1]), h)
+    occ = np.isfinite(top)
+    filled = ndimage.binary_fill_holes(ndimage.binary_closing(occ, iterations=1) | occ)
+    if (filled & ~occ).any():
+        _, (ii, jj) = ndimage.distance_transform_edt(~occ, return_indices=True)
+        top = np.where(occ, top, top[ii, jj])
+    occ = filled
+    top = np.where(occ, np.maximum(top, cell), -np.inf)
+    # corner (a, b) is shared by cells (a-1..a, b-1..b)
+    pad = np.pad(top, 1, constant_values=-np.inf)
+    corner = np.maximum.reduce([pad[:-1, :-1], pad[1:, :-1], pad[:-1, 1:], pad[1:, 1:]])  # [nx+1, ny+1]
+    used = np.isfinite(corner)
+    idx = -np.ones(corner.shape, dtype=np.int64)
+    idx[used] = np.arange(int(used.sum()))
+    A, B = np.nonzero(used)
+    nv = len(A)
+    cx, cy = lo[0] + A * cell, lo[1] + B * cell
+    top_v = np.stack([cx, cy, corner[A, B]], 1)
+    bot_v = np.stack([cx, cy, np.zeros(nv)], 1)
+    verts_h = np.concatenate([top_v, bot_v])  # (x, y, height)
+    I, J = np.nonzero(occ)
+    c00, c10, c11, c01 = idx[I, J], idx[I + 1, J], idx[I + 1, J + 1], idx[I, J + 1]
+    faces = [np.stack([c00, c10, c11], 1), np.stack([c00, c11, c01], 1)]  # top, CCW from above
+    bottom = [np.stack([c00, c11, c10], 1) + nv, np.stack([c00, c01, c11], 1) + nv]
+    walls = []
+    occ_p = np.pad(occ, 1)
+    # boundary edges: (cell, neighbour) with the neighbour empty; the edge's corners ordered so the wall
+    # faces outward
+    for di, dj, e0, e1 in ((1, 0, (1, 0), (1, 1)), (-1, 0, (0, 1), (0, 0)), (0, 1, (1, 1), (0, 1)),
+                           (0, -1, (0, 0), (1, 0))):
+        nb = occ_p[1 + I + di, 1 + J + dj]
+        sel = ~nb
+        a = idx[I[sel] + e0[0], J[sel] + e0[1]]
+        b = idx[I[sel] + e1[0], J[sel] + e1[1]]
+        walls += [np.stack([a, a + nv, b + nv], 1), np.stack([a, b + nv, b], 1)]
+    F = np.concatenate(faces + bottom + walls)
+    is_bottom = np.zeros(len(F), dtype=bool)
+    n_top = 2 * len(I)
+    is_bottom[n_top:2 * n_top] = True
+    # (x, y, height) → world: lift each vertex from its plane foot along the normal
+    foot_z = -(d + n[0] * verts_h[:, 0] + n[1] * verts_h[:, 1]) / n[2]
+    world = np.stack([verts_h[:, 0], verts_h[:, 1], foot_z], 1) + verts_h[:, 2:3] * n
+    mesh = trimesh.Trimesh(world, F, process=False)
+    return mesh, is_bottom
+
+
+def simplify(mesh: trimesh.Trimesh, bottom: np.ndarray, max_faces: int) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """Quadric decimation (open3d) to at most ``max_faces`` faces; bottom faces are those facing down
+    within 1 mm of the lowest vertex."""
+    if len(mesh.faces) <= max_faces:
+        return mesh, bottom
+    import open3d as o3d
+
+    m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces))
+    m = m.simplify_quadric_decimation(target_number_of_triangles=int(max_faces))
+    out = trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=False)
+    low = out.vertices[:, 2].min()
+    bottom = (out.face_normals[:, 2] < -0.9) & (out.triangles[:, :, 2].max(axis=1) < low + 1e-3)
+    return out, bottom
+
+
+def gripper_boxes(spec: GripperSpec) -> np.ndarray:
+    """Corners [24, 3] (gripper frame) of the palm and the two open fingers."""
+    def corners(lo, hi):
+        g = np.stack(np.meshgrid(*[[a, b] for a, b in zip(lo, hi)], indexing="ij"), -1)
+        return g.reshape(-1, 3)
+
+    o2, ft, fw, fl = spec.opening / 2, spec.finger_thickness, spec.finger_width / 2, spec.finger_length
+    palm = corners((-spec.palm_height / 2, -spec.palm_width / 2, -spec.palm_depth),
+                   (spec.palm_height / 2, spec.palm_width / 2, 0.0))
+    f0 = corners((-fw, o2, 0.0), (fw, o2 + ft, fl))
+    f1 = corners((-fw, -o2 - ft, 0.0), (fw, -o2, fl))
+    return np.concatenate([palm, f0, f1])
+
+
+def table_clear(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec, plane: np.ndarray,
+                margin: float = 0.0) -> np.ndarray:
+    """bool [N]: the gripper (palm + open fingers, boxes) at each grasp's palm pose stays above the table
+    plane (every corner's height ≥ ``margin``); boxes are convex, so their corners decide."""
+    n = grasps_world[:, 3:6] / np.linalg.norm(grasps_world[:, 3:6], axis=1, keepdims=True)
+    R = gripper_rotation(n, grasps_world[:, 6])
+    palm = grasps_world[:, 0:3] + n * palm_offset[:, None]
+    pts = to_world(R, palm, gripper_boxes(spec))  # [N, 24, 3]
+    height = pts @ plane[:3] + plane[3]
+    return height.min(axis=1) >= margin
+
+
+def grasp_features_torch(x: torch.Tensor, T: torch.Tensor, resolution: int, d_scale: float) -> torch.Tensor:
+    """Differentiable :func:`bakgrasp.learn.dataset.grasp_features` (no rotation) for BO's φ(x)."""
+    c = resolution / 2.0
+    u = x[..., 0:3] @ T[:3, :3].T + T[:3, 3] - c
+    n = x[..., 3:6] / x[..., 3:6].norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    psi = torch.remainder(x[..., 6:7], torch.pi)
+    return torch.cat([u / c, n, psi / torch.pi, x[..., 7:8] * d_scale], dim=-1)
+
+
+def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spec: GripperSpec,
+             world: SimWorld, seed: int, model=None, task: str | None = None, d_scale: float = 25.0,
+             device: str | torch.device = "cpu") -> Perception:
+    """The whole pipeline of the module docstring on one depth image; ``model`` scores the candidates."""
+    secs: dict[str, float] = {}
+    t0 = time.perf_counter()
+    cloud = backproject(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
+    obj, plane = segment(cloud, st, seed)
+    t1 = time.perf_counter()
+    secs["segment"] = t1 - t0
+    mesh_w, bottom = heightfield_mesh(obj, plane, st)
+    mesh_w, bottom = simplify(mesh_w, bottom, st.max_faces)
+    origin = mesh_w.bounds.mean(axis=0)
+    mesh = trimesh.Trimesh(mesh_w.vertices - origin, mesh_w.faces, process=False)
+    vox, T = voxelize(mesh.vertices, mesh.faces, st.resolution, st.padding)
+    t2 = time.perf_counter()
+    secs["mesh_voxels"] = t2 - t1
+    rng = np.random.default_rng(seed)
+    area = mesh.area_faces * ~bottom
+    fid = rng.choice(len(area), size=st.points, p=area / area.sum())
+    r1, r2 = rng.random(st.points), rng.random(st.points)
+    s1 = np.sqrt(r1)
+    tri = mesh.triangles[fid]
+    pts = (1 - s1)[:, None] * tri[:, 0] + (s1 * (1 - r2))[:, None] * tri[:, 1] + (s1 * r2)[:, None] * tri[:, 2]
+    x = grasp_grid(pts, mesh.face_normals[fid], st.rolls, st.standoffs)
+    world.load_object(mesh.vertices, mesh.faces)
+    try:
+        radius = float(np.linalg.norm(mesh.vertices, axis=1).max())
+        res = close_kinematic(world, spec, x, radius)
+    finally:
+        world.clear_object()
+    xw = x.copy()
+    xw[:, 0:3] += origin
+    # feasible: clear of the table, and the gripper reaches the point on the perceived object (a blocked
+    # approach is a pose no planner would send the robot to)
+    keep = table_clear(xw, res.palm_offset, spec, plane) & (res.outcome != COLLISION)
+    t3 = time.perf_counter()
+    secs["candidates"] = t3 - t2
+    out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,
+                     palm_offset=res.palm_offset, keep=keep, outcome=res.outcome, cloud_points=len(obj), seconds=secs)
+    if model is not None:
+        feats = torch.from_numpy(grasp_features(x, T, st.resolution, d_scale)).to(device)
+        v = torch.from_numpy(vox.astype(np.float32))[None, None].to(device)
+        tasks = torch.tensor([catalog.TASK_INDEX[task]], device=device)
+        xi, z = model.score(v, feats, tasks)
+        out.xi, out.zeta = xi.cpu().numpy().astype(np.float64), z[:, 0].cpu().numpy().astype(np.float64)
+        secs["cnn"] = time.perf_counter() - t3
+    secs["total"] = time.perf_counter() - t0
+    return out

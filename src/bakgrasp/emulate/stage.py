@@ -1,0 +1,282 @@
+"""The ``emulate`` stage: the paper's robot experiments (Sec. 4.2–4.4) in the emulated cell.
+
+Per object of the chosen pairs (``emulate.pairs``): the EOD instance with its hidden physics is dropped on
+the table; per pair: one noisy depth image, perception + CNN scoring (timed), the top-10 experiment, and
+BO with each method over ``emulate.runs`` seeded runs.  Each pair's result is written atomically to
+``data/emulate/pairs/<object>__<task>.json`` with the hash of everything that made it; a rerun reuses
+valid ones (a killed stage resumes).  Reports:
+
+* ``reports/emulate.json`` — ``{topk{pair:[scores]}, bo{pair:{method:[mean best so far per trial]}},
+  success_rate{topk, se, phi, bak, random}, perception_seconds{...}}``; success = a 4 within the trials;
+* ``reports/emulate/topk.md`` — the paper's table layout, scores per trial;
+* ``reports/emulate/bo_curves.png`` (+ ``bo_curves.csv``) — best score so far vs trial per method;
+* ``reports/emulate/snapshots/`` — RGB renders of executed grasps.
+"""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from .. import config as bconfig
+from ..bo.engine import BOSettings
+from ..io import atomic_open, read_json, write_json
+from ..learn.train import pick_device
+from ..model import load_model
+from ..objects.ingest import procedural_record
+from ..plotting import pyplot, save_png
+from ..sim.gripper import GripperSpec
+from ..sim.world import world as sim_world
+from ..tracking import stage_run
+from .camera import CameraSettings, add_noise, render
+from .cell import SCORE_NAMES, Cell, CellSettings
+from .eod import EOD, EOD_INDEX, parse_pairs, sample_physics
+from .experiments import ExperimentSettings, PairRunner, candidate_set, run_bo, run_topk
+from .perception import PerceptionSettings, perceive, segment
+
+log = logging.getLogger(__name__)
+PARAMS = ("seed", "emulate", "gripper", "bo", "paths")
+CODE = ("emulate", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")
+
+
+def _section(cfg: DictConfig, key: str) -> dict:
+    node = OmegaConf.select(cfg, key, default=None)
+    return {} if node is None else dict(OmegaConf.to_container(node, resolve=True))
+
+
+def _dataclass(cls, d: dict, where: str):
+    known = set(cls.__dataclass_fields__)
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+    out = {}
+    for k, v in d.items():
+        out[k] = tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+    return cls(**out)
+
+
+def settings(cfg: DictConfig) -> dict[str, Any]:
+    """Every settings object of the stage from ``cfg.emulate`` (errors name the key)."""
+    e = _section(cfg, "emulate")
+    if not e:
+        raise KeyError("params: no 'emulate' section (compose conf/ with emulate: default)")
+    bo = _section(cfg, "bo")
+    bo_st = BOSettings(acquisition=bo.get("acquisition", "logei"), ucb_beta=bo.get("ucb_beta", 2.0),
+                       p=bo.get("p", 0.5), **{k: v for k, v in {
+                           "fit_steps_first": bo.get("fit", {}).get("steps_first"),
+                           "fit_steps": bo.get("fit", {}).get("steps"), "fit_lr": bo.get("fit", {}).get("lr"),
+                           "raw_samples": bo.get("acq_opt", {}).get("raw_samples"),
+                           "restarts": bo.get("acq_opt", {}).get("restarts"),
+                           "opt_steps": bo.get("acq_opt", {}).get("steps"),
+                           "opt_lr": bo.get("acq_opt", {}).get("lr")}.items() if v is not None})
+    exp = dict(e.get("experiments", {}))
+    exp["bo"] = bo_st
+    exp["seed"] = int(cfg.seed)
+    return dict(
+        pairs=parse_pairs(e.get("pairs", "all")),
+        cell=_dataclass(CellSettings, e.get("cell", {}), "emulate.cell"),
+        camera=CameraSettings.from_dict(e.get("camera", {})),
+        perception=_dataclass(PerceptionSettings, e.get("perception", {}), "emulate.perception"),
+        experiments=ExperimentSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in exp.items()}),
+        truth=e.get("truth", {}),
+        snapshots=int(e.get("snapshots", 4)),
+        device=str(e.get("device", "auto")),
+    )
+
+
+def _pair_seed(seed: int, name: str, task: str = "") -> int:
+    return int(np.random.SeedSequence([seed, *map(ord, name), 0, *map(ord, task)]).generate_state(1)[0])
+
+
+def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.ndarray, st: dict,
+                 spec: GripperSpec, device) -> tuple[dict[str, Any], list]:
+    """Perception, top-10 and BO for one pair on the scene already in ``cell``."""
+    seed = _pair_seed(st["experiments"].seed, name, task)
+    per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, model, task,
+                   float(meta.get("d_scale", 25.0)), device)
+    runner = PairRunner(cell, per, task, spec, sim_world())
+    cand = candidate_set(per, st["experiments"].min_candidates)
+    out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
+                           "kept": int(per.keep.sum()), "suitable": int(len(cand)),
+                           "cloud_points": per.cloud_points}
+    if len(cand) == 0:
+        out.update(topk=[0.0] * st["experiments"].topk, bo={m: [[0.0] * st["experiments"].trials]
+                                                             * st["experiments"].runs
+                                                             for m in st["experiments"].methods},
+                   note="every candidate collides with the table")
+        return out, []
+    out["topk"] = run_topk(runner, cand, st["experiments"].topk)
+    bo = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
+    out["bo"] = {m: v.tolist() for m, v in bo.items()}
+    out["executions"] = len(runner.log)
+    out["reasons"] = {}
+    for _, _, a in runner.log:
+        key = SCORE_NAMES[int(np.floor(a.score))] + (f": {a.reason.split(' at ')[0]}" if a.reason else "")
+        out["reasons"][key] = out["reasons"].get(key, 0) + 1
+    return out, runner.log
+
+
+def _warm_up(ps: PerceptionSettings) -> None:
+    """Import open3d and run its plane fit once, so the timed perception excludes one-off start-up."""
+    rng = np.random.default_rng(0)
+    pts = np.concatenate([np.c_[rng.uniform(-0.3, 0.3, (2000, 2)), np.zeros(2000)],
+                          rng.uniform(-0.02, 0.02, (200, 3)) + [0, 0, 0.05]])
+    segment(pts, ps, 0)
+
+
+def run_emulate(cfg: DictConfig) -> dict[str, Any]:
+    data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
+    st = settings(cfg)
+    spec = GripperSpec.from_config(OmegaConf.select(cfg, "gripper", default=None))
+    device = pick_device(st["device"])
+    model, meta = load_model(data / "model" / "model.pt", device)
+    model.requires_grad_(False)
+    want = bconfig.section_hash(cfg, ("seed", "emulate", "gripper", "bo"),
+                                extra=[bconfig.code_fingerprint(*CODE), meta.get("params_hash", "")])
+    out_dir = data / "emulate" / "pairs"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    truth = st["truth"]
+    results: dict[str, dict] = {}
+    shots: list[tuple[str, Any]] = []
+    by_object: dict[str, list[str]] = {}
+    for name, task in st["pairs"]:
+        by_object.setdefault(name, []).append(task)
+    _warm_up(st["perception"])
+    cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
+    try:
+        bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
+        for k, (name, tasks) in enumerate(by_object.items()):
+            todo = []
+            for task in tasks:
+                path = out_dir / f"{name}__{task}.json"
+                if path.exists():
+                    try:
+                        prev = read_json(path)
+                        if prev.get("params_hash") == want:
+                            results[f"{name}/{task}"] = prev
+                            bar.update(1)
+                            continue
+                    except ValueError:
+                        log.warning("emulate: %s is unreadable; redoing it", path)
+                todo.append(task)
+            if not todo:
+                continue
+            obj = EOD[name]
+            index = EOD_INDEX + list(EOD).index(name)
+            rec = procedural_record(obj.category, index, seed=int(cfg.seed))
+            rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
+            phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
+                                  tuple(truth.get("friction", (0.4, 0.8))), float(truth.get("mass_scale", 1.0)),
+                                  tuple(truth.get("com_shift", (0.3, 0.6))))
+            cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
+                             rng, rgba=obj.rgba)
+            depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
+            for task in todo:
+                res, runlog = emulate_pair(cell, model, meta, name, task, depth, st, spec, device)
+                res.update(params_hash=want, object=name, task=task, category=obj.category,
+                           physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
+                write_json(out_dir / f"{name}__{task}.json", res)
+                results[f"{name}/{task}"] = res
+                if len(shots) < st["snapshots"]:
+                    done = [(x, s, a) for x, s, a in runlog if a.score >= 1.0]
+                    done.sort(key=lambda r: -r[2].score)
+                    if done:
+                        x, s, a = done[0]
+                        img = cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6)
+                        shots.append((f"{name}__{task}__score{a.score:.0f}", img))
+                bar.update(1)
+        bar.close()
+    finally:
+        cell.close()
+    summary = summarise(results, st["experiments"])
+    write_reports(reports, summary, results, shots, st)
+    with stage_run("emulate", cfg, PARAMS) as run:
+        run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
+        run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
+        for t, val in enumerate(summary["mean_best"].get("bak", [])):
+            run.log_metrics({f"best_{m}": summary["mean_best"][m][t] for m in summary["mean_best"]}, step=t + 1)
+        for f in ("emulate.json", "emulate/topk.md", "emulate/bo_curves.png"):
+            run.log_artifact(reports / f)
+    log.info("emulate: success rates %s", summary["success_rate"])
+    return summary
+
+
+def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, Any]:
+    topk = {k: v["topk"] for k, v in results.items()}
+    bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
+          for k, v in results.items()}
+    rate = {"topk": float(np.mean([max(s) >= 4.0 for s in topk.values()])) if topk else 0.0}
+    mean_best = {}
+    for m in exp.methods:
+        runs = [np.asarray(v["bo"][m]) for v in results.values()]
+        if runs:
+            allr = np.concatenate(runs)
+            rate[m] = float(np.mean(allr[:, -1] >= 4.0))
+            mean_best[m] = allr.mean(axis=0).tolist()
+    secs = [v["perception_seconds"]["total"] for v in results.values()]
+    return {"topk": topk, "bo": bo, "success_rate": rate, "mean_best": mean_best,
+            "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
+                                   "max": float(np.max(secs)) if secs else 0.0},
+            "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
+
+
+def write_reports(reports: Path, summary: dict, results: dict[str, dict], shots: list, st: dict) -> None:
+    write_json(reports / "emulate.json", summary)
+    folder = reports / "emulate"
+    k = st["experiments"].topk
+    lines = ["# Emulated robot experiments: top-10 CNN grasps (paper Table 3 layout)", "",
+             "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
+             "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2.", "",
+             "| object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success |",
+             "|---|---|" + "---|" * k + "---|"]
+    for key, r in results.items():
+        obj, task = key.split("/")
+        cells = " | ".join(f"{s:.2f}".rstrip("0").rstrip(".") if s < 1 else f"{s:.0f}" for s in r["topk"])
+        lines.append(f"| {obj} | {task} | {cells} | {'yes' if max(r['topk']) >= 4 else 'no'} |")
+    rate = summary["success_rate"]
+    lines += ["", "| method | pairs with a Success within 10 trials |", "|---|---|"]
+    lines += [f"| {m} | {v:.0%} |" for m, v in rate.items()]
+    lines += ["", f"Perception + scoring: {summary['perception_seconds']['mean']:.2f} s per object on average "
+                  f"(max {summary['perception_seconds']['max']:.2f} s)."]
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_open(folder / "topk.md", "w", encoding="utf-8") as f:
+        f.write("\n".join(lines) + "\n")
+    # BO curves
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    trials = summary["trials"]
+    rows = ["trial," + ",".join(summary["mean_best"])]
+    for m, curve in summary["mean_best"].items():
+        allr = np.concatenate([np.asarray(v["bo"][m]) for v in results.values()])
+        t = np.arange(1, trials + 1)
+        se = allr.std(axis=0, ddof=1) / np.sqrt(len(allr)) if len(allr) > 1 else np.zeros(trials)
+        ax.plot(t, curve, label=f"{m} ({rate.get(m, 0):.0%} success)")
+        ax.fill_between(t, np.asarray(curve) - 1.96 * se, np.asarray(curve) + 1.96 * se, alpha=0.15)
+    for t in range(trials):
+        rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
+    topk_best = np.asarray([np.maximum.accumulate(v["topk"]) for v in results.values()])
+    if len(topk_best):
+        ax.plot(np.arange(1, topk_best.shape[1] + 1), topk_best.mean(0), "k--", label=f"top-10 ({rate['topk']:.0%})")
+    ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8)
+    ax.set_xlabel("trial")
+    ax.set_ylabel("best score so far (0–4)")
+    ax.set_ylim(0, 4.1)
+    ax.set_title(f"Emulated BO: {summary['pairs']} pairs × {summary['runs']} runs (95% CI)")
+    ax.legend(fontsize=8, loc="lower right")
+    save_png(fig, folder / "bo_curves.png", dpi=120, bbox_inches="tight")
+    with atomic_open(folder / "bo_curves.csv", "w") as f:
+        f.write("\n".join(rows) + "\n")
+    snap = folder / "snapshots"
+    snap.mkdir(parents=True, exist_ok=True)
+    for old in snap.glob("*.png"):
+        old.unlink()
+    for name, img in shots:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        ax.imshow(img)
+        ax.set_axis_off()
+        ax.set_title(name.replace("__", " / "))
+        save_png(fig, snap / f"{name}.png", dpi=100, bbox_inches="tight")

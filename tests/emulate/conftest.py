@@ -1,0 +1,37 @@
+"""One emulated cell with the red hammer on the table, shared by the module's tests (PyBullet, ~3 s)."""
+import numpy as np
+import pytest
+
+from bakgrasp.emulate.cell import Cell, CellSettings
+from bakgrasp.emulate.eod import EOD, EOD_INDEX, Physics, sample_physics
+from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.sim.gripper import GripperSpec
+
+
+@pytest.fixture(scope="session")
+def hammer_cell(tmp_path_factory):
+    spec = GripperSpec()
+    cell = Cell(spec, CellSettings(), tmp_path_factory.mktemp("emulate-meshes"))
+    obj = EOD["red_hammer"]
+    rec = procedural_record(obj.category, EOD_INDEX, seed=0)
+
+    def load(friction=None):
+        rng = np.random.default_rng(0)
+        ph = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng, (0.4, 0.8), 1.0,
+                            (0.3, 0.6))
+        if friction is not None:
+            ph = Physics(ph.mass, friction, ph.com)
+        return cell.load_object("red_hammer", obj.category, rec.vertices, rec.faces, rec.face_part,
+                                rec.part_names, ph, rng)
+
+    yield cell, rec, load
+    cell.close()
+
+
+def part_top_grasp(true_obj, rec, part: str, psi: float, d: float) -> np.ndarray:
+    """A top-down world grasp at the centroid of ``part``'s vertices, on that part's top."""
+    wv = true_obj.world_vertices()
+    pid = rec.part_names.index(part)
+    pv = wv[np.unique(rec.faces[rec.face_part == pid])]
+    c = pv.mean(axis=0)
+    return np.array([c[0], c[1], pv[:, 2].max(), 0.0, 0.0, 1.0, psi, d])

@@ -1,0 +1,44 @@
+"""A full tiny run of the emulate stage on one pair, twice: same seed, same report."""
+import json
+
+import torch
+
+from bakgrasp.config import compose
+from bakgrasp.emulate.stage import run_emulate
+from bakgrasp.model import ModelConfig, TOGCNN, save_model
+
+TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.experiments.trials=5",
+        "emulate.experiments.topk=3", "emulate.perception.points=40", "emulate.snapshots=1",
+        "tracking.enabled=false", "bo.fit.steps_first=10", "bo.acq_opt.raw_samples=32", "bo.acq_opt.steps=2"]
+
+
+def _run(tmp_path, name):
+    data, reports = tmp_path / name / "data", tmp_path / name / "reports"
+    torch.manual_seed(0)
+    save_model(data / "model" / "model.pt", TOGCNN(ModelConfig()), {"d_scale": 25.0, "params_hash": "tiny"})
+    cfg = compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"])
+    summary = run_emulate(cfg)
+    return summary, data, reports
+
+
+def test_tiny_emulate_run_on_one_pair(tmp_path):
+    s1, data, reports = _run(tmp_path, "a")
+    rep = json.loads((reports / "emulate.json").read_text())
+    assert set(rep["topk"]) == {"knife/cut"} and len(rep["topk"]["knife/cut"]) == 3
+    assert set(rep["bo"]["knife/cut"]) == {"se", "phi", "bak", "random"}
+    assert all(len(v) == 5 for v in rep["bo"]["knife/cut"].values())
+    assert set(rep["success_rate"]) == {"topk", "se", "phi", "bak", "random"}
+    for curve in rep["bo"]["knife/cut"].values():  # best so far never decreases, scores within 0–4
+        assert all(0.0 <= a <= b <= 4.0 for a, b in zip(curve, curve[1:]))
+    assert (reports / "emulate" / "topk.md").read_text().count("| knife | cut |") == 1
+    assert (reports / "emulate" / "bo_curves.png").stat().st_size > 1000
+    assert len(list((reports / "emulate" / "snapshots").glob("*.png"))) <= 1
+    assert rep["perception_seconds"]["mean"] > 0
+    # a rerun reuses the pair's file (resume) and a fresh run with the same seed gives the same report
+    pair = data / "emulate" / "pairs" / "knife__cut.json"
+    mtime = pair.stat().st_mtime_ns
+    run_emulate(compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"]))
+    assert pair.stat().st_mtime_ns == mtime
+    s2, _, _ = _run(tmp_path, "b")
+    strip = lambda s: {k: v for k, v in s.items() if k != "perception_seconds"}  # noqa: E731 — timings differ
+    assert strip(s1) == strip(s2)
