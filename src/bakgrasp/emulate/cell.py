@@ -34,6 +34,7 @@ saw), and the table — absent from the training data — is here.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import os
 import sys
@@ -503,8 +504,12 @@ class Cell:
 
     def snapshot(self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None,
                  q_fingers: float) -> np.ndarray:
-        """RGB image [H, W, 3] of the arm and the gripper at the grasp pose on the resting object."""
+        """RGB image [H, W, 3] of the arm and the gripper at the grasp pose on the resting object, seen from
+        ``cam``'s direction but 0.45 m from the grasp point."""
         pos, R = self.grasp_pose(grasp, palm_offset)
+        view = np.asarray(cam.eye) - np.asarray(cam.target)
+        eye = grasp[0:3] + 0.45 * view / np.linalg.norm(view)
+        cam = dataclasses.replace(cam, eye=tuple(eye), target=tuple(grasp[0:3]), near=0.2)
         if q_arm is not None:
             self.set_arm(q_arm)
         self._place_gripper(pos, R, q_fingers)
