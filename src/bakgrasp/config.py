@@ -114,6 +114,16 @@ def code_fingerprint(*relpaths: str) -> str:
     return h.hexdigest()[:16]
 
 
+def settings_from(cls: Any, d: dict, where: str) -> Any:
+    """Dataclass ``cls`` from a config mapping; unknown keys raise naming ``where``; lists become tuples."""
+    known = set(cls.__dataclass_fields__)
+    unknown = set(d) - known
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+    return cls(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+                  for k, v in d.items()})
+
+
 def to_dict(cfg: DictConfig) -> dict:
     return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
 

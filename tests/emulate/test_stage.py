@@ -42,3 +42,19 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     s2, _, _ = _run(tmp_path, "b")
     strip = lambda s: {k: v for k, v in s.items() if k != "perception_seconds"}  # noqa: E731 — timings differ
     assert strip(s1) == strip(s2)
+
+
+def test_bad_emulate_config_names_the_key():
+    import pytest
+
+    from bakgrasp.emulate.stage import settings
+
+    with pytest.raises(ValueError, match="unknown object 'teapot'"):
+        settings(compose(["emulate.pairs=[teapot/pour]"]))
+    with pytest.raises(ValueError, match="pairs mug with handover, pour"):
+        settings(compose(["emulate.pairs=[mug/cut]"]))
+    with pytest.raises(ValueError, match=r"emulate.cell: unknown keys \['armbase'\]"):
+        settings(compose(["+emulate.cell.armbase=[0,0,0]"]))
+    st = settings(compose([]))
+    assert st["pairs"] == [("red_hammer", "pound"), ("knife", "cut"), ("spatula", "handover")]
+    assert st["experiments"].runs == 2 and st["experiments"].trials == 10

@@ -15,6 +15,7 @@ Noise (``conf/emulate/`` ``camera.noise``; Nguyen, Izadi & Lovell 2012, Khoshelh
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,16 +49,11 @@ class CameraSettings:
 
     @classmethod
     def from_dict(cls, d: dict) -> "CameraSettings":
+        from ..config import settings_from
+
         d = dict(d)
-        intr = Intrinsics(**d.pop("intrinsics", {}))
-        known = set(cls.__dataclass_fields__)
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"emulate.camera: unknown keys {sorted(unknown)} (known: {sorted(known)})")
-        for k in ("eye", "target"):
-            if k in d:
-                d[k] = tuple(float(v) for v in d[k])
-        return cls(intrinsics=intr, **d)
+        intr = settings_from(Intrinsics, d.pop("intrinsics", {}), "emulate.camera.intrinsics")
+        return dataclasses.replace(settings_from(cls, d, "emulate.camera"), intrinsics=intr)
 
 
 def camera_pose(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

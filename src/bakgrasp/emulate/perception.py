@@ -34,7 +34,7 @@ from ..learn.dataset import grasp_features
 from ..objects.voxels import voxelize
 from ..sim.grasps import grasp_grid, gripper_rotation, to_world
 from ..sim.gripper import GripperSpec
-from ..sim.kinematic import COLLISION, close_kinematic
+from ..sim.kinematic import COLLISION, GRASP, close_kinematic
 from ..sim.world import SimWorld
 from .camera import CameraSettings, backproject, camera_pose
 
@@ -54,9 +54,11 @@ class PerceptionSettings:
     above_plane: float = 0.003  # points nearer the plane than this are table
     cluster_eps: float = 0.012
     cluster_min_points: int = 15
-    cells: int = 32
-    cell_min: float = 0.003
-    cell_max: float = 0.008
+    cells: int = 64
+    cell_min: float = 0.002
+    cell_max: float = 0.005
+    table_margin: float = 0.005  # clearance a candidate's gripper keeps from the table plane
+    require_grasp: bool = True  # keep only candidates whose closing on the reconstruction touches with both fingers
     max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
     points: int = 500
     rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
@@ -266,7 +268,9 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     xw[:, 0:3] += origin
     # feasible: clear of the table, and the gripper reaches the point on the perceived object (a blocked
     # approach is a pose no planner would send the robot to)
-    keep = table_clear(xw, res.palm_offset, spec, plane) & (res.outcome != COLLISION)
+    keep = table_clear(xw, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
+    if st.require_grasp:  # a geometric grasp check on the perceived mesh, as candidate generators do
+        keep &= res.outcome == GRASP
     t3 = time.perf_counter()
     secs["candidates"] = t3 - t2
     out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,

@@ -48,17 +48,6 @@ def _section(cfg: DictConfig, key: str) -> dict:
     return {} if node is None else dict(OmegaConf.to_container(node, resolve=True))
 
 
-def _dataclass(cls, d: dict, where: str):
-    known = set(cls.__dataclass_fields__)
-    unknown = set(d) - known
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
-    out = {}
-    for k, v in d.items():
-        out[k] = tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
-    return cls(**out)
-
-
 def settings(cfg: DictConfig) -> dict[str, Any]:
     """Every settings object of the stage from ``cfg.emulate`` (errors name the key)."""
     e = _section(cfg, "emulate")
@@ -78,9 +67,9 @@ def settings(cfg: DictConfig) -> dict[str, Any]:
     exp["seed"] = int(cfg.seed)
     return dict(
         pairs=parse_pairs(e.get("pairs", "all")),
-        cell=_dataclass(CellSettings, e.get("cell", {}), "emulate.cell"),
+        cell=bconfig.settings_from(CellSettings, e.get("cell", {}), "emulate.cell"),
         camera=CameraSettings.from_dict(e.get("camera", {})),
-        perception=_dataclass(PerceptionSettings, e.get("perception", {}), "emulate.perception"),
+        perception=bconfig.settings_from(PerceptionSettings, e.get("perception", {}), "emulate.perception"),
         experiments=ExperimentSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in exp.items()}),
         truth=e.get("truth", {}),
         snapshots=int(e.get("snapshots", 4)),
