@@ -24,7 +24,7 @@ def _run(tmp_path, name):
 def test_tiny_emulate_run_on_one_pair(tmp_path):
     s1, data, reports = _run(tmp_path, "a")
     rep = json.loads((reports / "emulate.json").read_text())
-    assert set(rep["topk"]) == {"knife/cut"} and len(rep["topk"]["knife/cut"]) == 3
+    assert set(rep["topk"]) == {"knife/cut"} and 1 <= len(rep["topk"]["knife/cut"]) <= 3  # <3: few feasible
     assert set(rep["bo"]["knife/cut"]) == {"se", "phi", "bak", "random"}
     assert all(len(v) == 5 for v in rep["bo"]["knife/cut"].values())
     assert set(rep["success_rate"]) == {"topk", "se", "phi", "bak", "random"}

@@ -44,8 +44,11 @@ class ExperimentSettings:
 
 
 def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
-    """Indices of the candidates BO and top-10 may use: kept, ζ̂ > 0.5 (or the best ``min_candidates``)."""
+    """Indices of the candidates BO and top-10 may use: kept, ζ̂ > 0.5 (or the best ``min_candidates``).
+    When no candidate passes the grasp check, those clear of the table are used."""
     kept = np.nonzero(per.keep)[0]
+    if len(kept) == 0:
+        kept = np.nonzero(per.clear)[0]
     if len(kept) == 0:
         return kept
     good = kept[per.zeta[kept] > 0.5]

@@ -57,8 +57,9 @@ class PerceptionSettings:
     cells: int = 64
     cell_min: float = 0.002
     cell_max: float = 0.005
-    table_margin: float = 0.005  # clearance a candidate's gripper keeps from the table plane
-    require_grasp: bool = True  # keep only candidates whose closing on the reconstruction touches with both fingers
+    table_margin: float = 0.002  # clearance a candidate's gripper keeps from the table plane
+    require_grasp: bool = True  # keep only candidates whose closing on the reconstruction touches with both pads
+    min_pad_hits: int = 1  # of the 3 x 5 pad rays per finger
     max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
     points: int = 500
     rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
@@ -78,6 +79,7 @@ class Perception:
     palm_offset: np.ndarray  # [N]
     keep: np.ndarray  # bool [N]: clear of the table and reachable on the reconstruction
     outcome: np.ndarray  # int8 [N]: the kinematic outcome on the reconstruction (sim.kinematic codes)
+    clear: np.ndarray  # bool [N]: clear of the table and reachable (``keep`` without the grasp check)
     xi: np.ndarray | None = None  # [N, 3]
     zeta: np.ndarray | None = None  # [N]
     cloud_points: int = 0
@@ -99,6 +101,10 @@ def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.n
     if m.sum() < 100:
         raise PerceptionError(f"only {int(m.sum())} depth points inside the workspace {st.workspace}")
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[m])).voxel_down_sample(st.downsample)
+    # open3d's multithreaded voxel grid returns its points in no fixed order: sort them, so the seeded
+    # RANSAC sees the same sequence every time (same seed → same plane → same object)
+    D = np.asarray(pc.points)
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(D[np.lexsort(D.T[::-1])]))
     o3d.utility.random.seed(int(seed) % (2**31))
     plane, inliers = pc.segment_plane(st.plane_threshold, 3, st.plane_iterations)
     plane = np.asarray(plane, dtype=np.float64)
@@ -125,7 +131,7 @@ def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettin
     """(closed mesh in the world, bool [F] bottom faces) of the height field of ``points`` over ``plane``.
 
     Heights h = n·x + d above the plane; per cell of the xy grid the highest point; holes of the footprint
-    closed morphologically and filled with the nearest cell's height.  Corner heights are the highest of the
+    closed morphologically (cells meeting only at a corner joined) and filled with the nearest cell's height.  Corner heights are the highest of the
     adjacent cells; each occupied cell gives a top and a bottom quad, each boundary edge a vertical wall.
     """
     n, d = plane[:3], plane[3]
@@ -140,6 +146,13 @@ def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettin
     np.maximum.at(top, (ij[:, 0], ij[:, 1]), h)
     occ = np.isfinite(top)
     filled = ndimage.binary_fill_holes(ndimage.binary_closing(occ, iterations=1) | occ)
+    for _ in range(4):  # cells touching only at a corner would make a non-manifold vertex: join them
+        a, b, c, e = filled[:-1, :-1], filled[1:, :-1], filled[:-1, 1:], filled[1:, 1:]
+        d1, d2 = a & e & ~b & ~c, b & c & ~a & ~e
+        if not (d1.any() or d2.any()):
+            break
+        filled[1:, :-1] |= d1
+        filled[:-1, :-1] |= d2
     if (filled & ~occ).any():
         _, (ii, jj) = ndimage.distance_transform_edt(~occ, return_indices=True)
         top = np.where(occ, top, top[ii, jj])
@@ -268,13 +281,16 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     xw[:, 0:3] += origin
     # feasible: clear of the table, and the gripper reaches the point on the perceived object (a blocked
     # approach is a pose no planner would send the robot to)
-    keep = table_clear(xw, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
-    if st.require_grasp:  # a geometric grasp check on the perceived mesh, as candidate generators do
-        keep &= res.outcome == GRASP
+    clear = table_clear(xw, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
+    keep = clear.copy()
+    if st.require_grasp:  # a geometric grasp check on the perceived mesh, as candidate generators do:
+        # both pads touch it (pad rays in each contact patch, not only a fingertip edge)
+        pad_hits = res.contact_mask[:, :, 1:].sum(axis=2)
+        keep &= (res.outcome == GRASP) & (pad_hits >= st.min_pad_hits).all(axis=1)
     t3 = time.perf_counter()
     secs["candidates"] = t3 - t2
     out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,
-                     palm_offset=res.palm_offset, keep=keep, outcome=res.outcome, cloud_points=len(obj), seconds=secs)
+                     palm_offset=res.palm_offset, keep=keep, clear=clear, outcome=res.outcome, cloud_points=len(obj), seconds=secs)
     if model is not None:
         feats = torch.from_numpy(grasp_features(x, T, st.resolution, d_scale)).to(device)
         v = torch.from_numpy(vox.astype(np.float32))[None, None].to(device)

@@ -4,7 +4,7 @@ Per object of the chosen pairs (``emulate.pairs``): the EOD instance with its hi
 the table; per pair: one noisy depth image, perception + CNN scoring (timed), the top-10 experiment, and
 BO with each method over ``emulate.runs`` seeded runs.  Each pair's result is written atomically to
 ``data/emulate/pairs/<object>__<task>.json`` with the hash of everything that made it; a rerun reuses
-valid ones (a killed stage resumes).  Reports:
+valid ones (a killed stage resumes).  Reports (:mod:`.report`):
 
 * ``reports/emulate.json`` — ``{topk{pair:[scores]}, bo{pair:{method:[mean best so far per trial]}},
   success_rate{topk, se, phi, bak, random}, perception_seconds{...}}``; success = a 4 within the trials;
@@ -24,11 +24,10 @@ from tqdm import tqdm
 
 from .. import config as bconfig
 from ..bo.engine import BOSettings
-from ..io import atomic_open, read_json, write_json
+from ..io import read_json, write_json
 from ..learn.train import pick_device
 from ..model import load_model
 from ..objects.ingest import procedural_record
-from ..plotting import pyplot, save_png
 from ..sim.gripper import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
@@ -37,10 +36,12 @@ from .cell import SCORE_NAMES, Cell, CellSettings
 from .eod import EOD, EOD_INDEX, parse_pairs, sample_physics
 from .experiments import ExperimentSettings, PairRunner, candidate_set, run_bo, run_topk
 from .perception import PerceptionSettings, perceive, segment
+from .report import summarise, write_reports
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "emulate", "gripper", "bo", "paths")
-CODE = ("emulate", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")
+CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "perception", "stage")),
+        "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
 
 
 def _section(cfg: DictConfig, key: str) -> dict:
@@ -192,80 +193,3 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
             run.log_artifact(reports / f)
     log.info("emulate: success rates %s", summary["success_rate"])
     return summary
-
-
-def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, Any]:
-    topk = {k: v["topk"] for k, v in results.items()}
-    bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
-          for k, v in results.items()}
-    rate = {"topk": float(np.mean([max(s) >= 4.0 for s in topk.values()])) if topk else 0.0}
-    mean_best = {}
-    for m in exp.methods:
-        runs = [np.asarray(v["bo"][m]) for v in results.values()]
-        if runs:
-            allr = np.concatenate(runs)
-            rate[m] = float(np.mean(allr[:, -1] >= 4.0))
-            mean_best[m] = allr.mean(axis=0).tolist()
-    secs = [v["perception_seconds"]["total"] for v in results.values()]
-    return {"topk": topk, "bo": bo, "success_rate": rate, "mean_best": mean_best,
-            "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
-                                   "max": float(np.max(secs)) if secs else 0.0},
-            "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
-
-
-def write_reports(reports: Path, summary: dict, results: dict[str, dict], shots: list, st: dict) -> None:
-    write_json(reports / "emulate.json", summary)
-    folder = reports / "emulate"
-    k = st["experiments"].topk
-    lines = ["# Emulated robot experiments: top-10 CNN grasps (paper Table 3 layout)", "",
-             "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
-             "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2.", "",
-             "| object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success |",
-             "|---|---|" + "---|" * k + "---|"]
-    for key, r in results.items():
-        obj, task = key.split("/")
-        cells = " | ".join(f"{s:.2f}".rstrip("0").rstrip(".") if s < 1 else f"{s:.0f}" for s in r["topk"])
-        lines.append(f"| {obj} | {task} | {cells} | {'yes' if max(r['topk']) >= 4 else 'no'} |")
-    rate = summary["success_rate"]
-    lines += ["", "| method | pairs with a Success within 10 trials |", "|---|---|"]
-    lines += [f"| {m} | {v:.0%} |" for m, v in rate.items()]
-    lines += ["", f"Perception + scoring: {summary['perception_seconds']['mean']:.2f} s per object on average "
-                  f"(max {summary['perception_seconds']['max']:.2f} s)."]
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_open(folder / "topk.md", "w", encoding="utf-8") as f:
-        f.write("\n".join(lines) + "\n")
-    # BO curves
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    trials = summary["trials"]
-    rows = ["trial," + ",".join(summary["mean_best"])]
-    for m, curve in summary["mean_best"].items():
-        allr = np.concatenate([np.asarray(v["bo"][m]) for v in results.values()])
-        t = np.arange(1, trials + 1)
-        se = allr.std(axis=0, ddof=1) / np.sqrt(len(allr)) if len(allr) > 1 else np.zeros(trials)
-        ax.plot(t, curve, label=f"{m} ({rate.get(m, 0):.0%} success)")
-        ax.fill_between(t, np.asarray(curve) - 1.96 * se, np.asarray(curve) + 1.96 * se, alpha=0.15)
-    for t in range(trials):
-        rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
-    topk_best = np.asarray([np.maximum.accumulate(v["topk"]) for v in results.values()])
-    if len(topk_best):
-        ax.plot(np.arange(1, topk_best.shape[1] + 1), topk_best.mean(0), "k--", label=f"top-10 ({rate['topk']:.0%})")
-    ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8)
-    ax.set_xlabel("trial")
-    ax.set_ylabel("best score so far (0–4)")
-    ax.set_ylim(0, 4.1)
-    ax.set_title(f"Emulated BO: {summary['pairs']} pairs × {summary['runs']} runs (95% CI)")
-    ax.legend(fontsize=8, loc="lower right")
-    save_png(fig, folder / "bo_curves.png", dpi=120, bbox_inches="tight")
-    with atomic_open(folder / "bo_curves.csv", "w") as f:
-        f.write("\n".join(rows) + "\n")
-    snap = folder / "snapshots"
-    snap.mkdir(parents=True, exist_ok=True)
-    for old in snap.glob("*.png"):
-        old.unlink()
-    for name, img in shots:
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
-        ax.imshow(img)
-        ax.set_axis_off()
-        ax.set_title(name.replace("__", " / "))
-        save_png(fig, snap / f"{name}.png", dpi=100, bbox_inches="tight")
