@@ -14,9 +14,9 @@ profile:
   train_patience: 10
   train_repeats: 8
   emulate_pairs:
+  - red_screwdriver/screw
   - red_hammer/pound
-  - knife/cut
-  - spatula/handover
+  - mug/handover
   emulate_runs: 2
 objects:
   categories: all
@@ -157,9 +157,9 @@ bo:
     shift: 0.3
 emulate:
   pairs:
+  - red_screwdriver/screw
   - red_hammer/pound
-  - knife/cut
-  - spatula/handover
+  - mug/handover
   snapshots: 4
   device: auto
   truth:

@@ -9,5 +9,5 @@ train_epochs: 12
 train_grasps: 512
 train_patience: 10
 train_repeats: 8
-emulate_pairs: [red_hammer/pound, knife/cut, spatula/handover]
+emulate_pairs: [red_screwdriver/screw, red_hammer/pound, mug/handover]
 emulate_runs: 2

@@ -56,5 +56,5 @@ def test_bad_emulate_config_names_the_key():
     with pytest.raises(ValueError, match=r"emulate.cell: unknown keys \['armbase'\]"):
         settings(compose(["+emulate.cell.armbase=[0,0,0]"]))
     st = settings(compose([]))
-    assert st["pairs"] == [("red_hammer", "pound"), ("knife", "cut"), ("spatula", "handover")]
+    assert st["pairs"] == [("red_screwdriver", "screw"), ("red_hammer", "pound"), ("mug", "handover")]
     assert st["experiments"].runs == 2 and st["experiments"].trials == 10

@@ -463,9 +463,9 @@ class Cell:
                 p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0,
                                         force=spec.max_force, physicsClientId=cid)
             move(pre, grasp_pos, st.approach_s)
-            for j in (0, 1):
-                p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=spec.stroke,
-                                        force=spec.max_force, maxVelocity=spec.max_velocity, physicsClientId=cid)
+            for j in (0, 1):  # force-limited closing: full speed until blocked, then the full gripping force
+                p.setJointMotorControl2(self.gripper, j, p.VELOCITY_CONTROL, targetVelocity=spec.max_velocity,
+                                        force=spec.max_force, physicsClientId=cid)
             still = 0
             for k in range(int(st.close_s / st.dt)):
                 p.stepSimulation(physicsClientId=cid)
