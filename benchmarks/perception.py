@@ -21,6 +21,7 @@ from bakgrasp.emulate.camera import CameraSettings, add_noise, backproject, came
 from bakgrasp.emulate.cell import Cell, CellSettings
 from bakgrasp.emulate.eod import EOD, EOD_INDEX, sample_physics
 from bakgrasp.emulate.perception import PerceptionSettings, heightfield_mesh, perceive, segment
+from bakgrasp.emulate.stage import warm_up
 from bakgrasp.model import TOGCNN, ModelConfig
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.gripper import GripperSpec
@@ -63,7 +64,7 @@ def main() -> None:
     spec, cam, st = GripperSpec(), CameraSettings(), PerceptionSettings()
     cell = Cell(spec, CellSettings(), "/tmp/bakgrasp-bench-meshes")
     model = TOGCNN(ModelConfig()).eval()
-    segment(np.c_[np.random.default_rng(0).uniform(-0.3, 0.3, (3000, 2)), np.zeros(3000)], st, 0)  # warm-up
+    warm_up(st)
     per_obj, mesh_cmp = {}, {}
     for k, name in enumerate(args.objects):
         o = EOD[name]

@@ -8,9 +8,10 @@
 4. **mesh** — a closed *height field over the table*: the object's top surface seen by the camera, its
    footprint extruded down to the table plane (cell size = largest extent / ``cells``, within
    [``cell_min``, ``cell_max``]).  One camera sees neither the bottom nor the far side; a tabletop object
-   is closer to a height field than to anything a surface mesher makes of a partial view: measured on the
-   EOD objects (``benchmarks/perception.py``), open3d's alpha shape took 0.1–21 s and was rarely
-   watertight, Poisson 1–2.6 s and never watertight, the height field ≈ 10 ms and always closed;
+   is closer to a height field than to anything a surface mesher makes of a partial view: measured on six
+   EOD objects (``benchmarks/perception.py``), open3d's alpha shape took 0.04–25 s (the pan: 25 s) and was
+   watertight on 3 of 6, Poisson 0.75–1.0 s and watertight on 2 of 6, the height field 3–8 ms and always
+   closed (its volume is 1.4–10× the truth: cavities and overhangs are filled);
 5. **frame** — origin at the mesh's bounding-box centre, axes those of the world (the paper's footnote);
 6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
 7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)

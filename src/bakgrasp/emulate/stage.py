@@ -110,7 +110,7 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
     return out, runner.log
 
 
-def _warm_up(ps: PerceptionSettings) -> None:
+def warm_up(ps: PerceptionSettings) -> None:
     """Import open3d and run its plane fit once, so the timed perception excludes one-off start-up."""
     rng = np.random.default_rng(0)
     pts = np.concatenate([np.c_[rng.uniform(-0.3, 0.3, (2000, 2)), np.zeros(2000)],
@@ -135,7 +135,7 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
     by_object: dict[str, list[str]] = {}
     for name, task in st["pairs"]:
         by_object.setdefault(name, []).append(task)
-    _warm_up(st["perception"])
+    warm_up(st["perception"])
     cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
     try:
         bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
