@@ -219,6 +219,7 @@ emulate:
     - bak
     - random
     min_candidates: 20
+    reject_infeasible: false
 executor:
   name: local
   workers:

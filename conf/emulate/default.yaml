@@ -36,3 +36,4 @@ experiments:
   runs: ${profile.emulate_runs}
   methods: [se, phi, bak, random]
   min_candidates: 20
+  reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

@@ -58,3 +58,19 @@ def test_bad_emulate_config_names_the_key():
     st = settings(compose([]))
     assert st["pairs"] == [("red_screwdriver", "screw"), ("red_hammer", "pound"), ("mug", "handover")]
     assert st["experiments"].runs == 2 and st["experiments"].trials == 10
+
+
+def test_pair_result_does_not_depend_on_the_pairs_before_it(tmp_path):
+    """A fresh cell per pair: knife/cut alone equals knife/cut after pen/handover (a resumed run = a full one)."""
+    torch.manual_seed(0)
+    blob = tmp_path / "model.pt"
+    save_model(blob, TOGCNN(ModelConfig()), {"d_scale": 25.0, "params_hash": "tiny"})
+    out = {}
+    for name, pairs in (("alone", "[knife/cut]"), ("after", "[pen/handover,knife/cut]")):
+        data = tmp_path / name / "data"
+        (data / "model").mkdir(parents=True)
+        (data / "model" / "model.pt").write_bytes(blob.read_bytes())
+        cfg = compose([*TINY, f"emulate.pairs={pairs}", f"paths.data={data}", f"paths.reports={tmp_path / name / 'r'}"])
+        out[name] = run_emulate(cfg)
+    assert out["alone"]["topk"]["knife/cut"] == out["after"]["topk"]["knife/cut"]
+    assert out["alone"]["bo"]["knife/cut"] == out["after"]["bo"]["knife/cut"]

@@ -26,7 +26,7 @@ from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell
-from .perception import Perception, grasp_features_torch
+from .perception import Perception, PerceptionSettings, feasible, grasp_features_torch
 
 
 @dataclass(frozen=True)
@@ -40,6 +40,7 @@ class ExperimentSettings:
     roll_range: tuple[float, float] = (0.0, np.pi / 2)
     standoff_range: tuple[float, float] = (0.0, 0.04)
     seed: int = 0
+    reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
     bo: BOSettings | None = None
 
 
@@ -65,26 +66,39 @@ def top_k(per: Perception, cand: np.ndarray, k: int) -> np.ndarray:
 class PairRunner:
     """Executes grasps of one perceived pair on the cell, memoised."""
 
-    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld):
+    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld,
+                 checks: PerceptionSettings | None = None):
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
+        self.checks = checks  # when given, a new grasp failing the candidates' checks is not executed
         self.cache: dict[tuple, Attempt] = {}
         self.log: list[tuple[np.ndarray, float, Attempt]] = []
         self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
 
-    def palm_offset(self, x_local: np.ndarray) -> float:
-        """s_f of one object-frame grasp from the kinematic approach on the reconstruction."""
+    def close(self, x_local: np.ndarray):
+        """The kinematic approach + closing of one object-frame grasp on the reconstruction."""
         self.world.load_object(self.per.mesh.vertices, self.per.mesh.faces)
         try:
-            return float(close_kinematic(self.world, self.spec, x_local[None], self.radius).palm_offset[0])
+            return close_kinematic(self.world, self.spec, x_local[None], self.radius)
         finally:
             self.world.clear_object()
 
     def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
+        """Execute (memoised) one grasp; a new one (``palm_offset`` None) gets its palm pose from the
+        reconstruction and, with ``checks``, is rejected unexecuted (score 0, no plan) when it fails the
+        candidates' checks — the robot does not run what its own planner flags."""
         key = tuple(np.round(x_local, 6).tolist())
         if key not in self.cache:
-            s = self.palm_offset(x_local) if palm_offset is None else float(palm_offset)
             xw = x_local.copy()
             xw[0:3] += self.per.origin
+            if palm_offset is None:
+                res = self.close(x_local)
+                s = float(res.palm_offset[0])
+                if self.checks is not None and not feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0]:
+                    self.cache[key] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
+                    self.log.append((xw, s, self.cache[key]))
+                    return self.cache[key]
+            else:
+                s = float(palm_offset)
             self.cache[key] = self.cell.execute(xw, s, self.task)
             self.log.append((xw, s, self.cache[key]))
         return self.cache[key]

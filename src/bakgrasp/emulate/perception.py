@@ -238,6 +238,21 @@ def table_clear(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: Gripper
     return height.min(axis=1) >= margin
 
 
+def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray, st: PerceptionSettings
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(clear, keep) bool [N] from the kinematic result on the reconstruction: *clear* = the gripper keeps
+    ``table_margin`` from the table and the approach is not blocked before the fingers reach the point (no
+    planner sends the gripper into the object); *keep* = clear and, with ``require_grasp``, both pads touch
+    the reconstruction (outcome grasp with ≥ ``min_pad_hits`` pad rays per finger, not only a fingertip
+    edge) — the geometric check grasp-candidate generators make."""
+    clear = table_clear(grasps_world, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
+    keep = clear.copy()
+    if st.require_grasp:
+        pad_hits = res.contact_mask[:, :, 1:].sum(axis=2)
+        keep &= (res.outcome == GRASP) & (pad_hits >= st.min_pad_hits).all(axis=1)
+    return clear, keep
+
+
 def grasp_features_torch(x: torch.Tensor, T: torch.Tensor, resolution: int, d_scale: float) -> torch.Tensor:
     """Differentiable :func:`bakgrasp.learn.dataset.grasp_features` (no rotation) for BO's φ(x)."""
     c = resolution / 2.0
@@ -280,14 +295,7 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
         world.clear_object()
     xw = x.copy()
     xw[:, 0:3] += origin
-    # feasible: clear of the table, and the gripper reaches the point on the perceived object (a blocked
-    # approach is a pose no planner would send the robot to)
-    clear = table_clear(xw, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
-    keep = clear.copy()
-    if st.require_grasp:  # a geometric grasp check on the perceived mesh, as candidate generators do:
-        # both pads touch it (pad rays in each contact patch, not only a fingertip edge)
-        pad_hits = res.contact_mask[:, :, 1:].sum(axis=2)
-        keep &= (res.outcome == GRASP) & (pad_hits >= st.min_pad_hits).all(axis=1)
+    clear, keep = feasible(res, xw, spec, plane, st)
     t3 = time.perf_counter()
     secs["candidates"] = t3 - t2
     out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,

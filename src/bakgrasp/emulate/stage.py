@@ -1,8 +1,9 @@
 """The ``emulate`` stage: the paper's robot experiments (Sec. 4.2–4.4) in the emulated cell.
 
-Per object of the chosen pairs (``emulate.pairs``): the EOD instance with its hidden physics is dropped on
-the table; per pair: one noisy depth image, perception + CNN scoring (timed), the top-10 experiment, and
-BO with each method over ``emulate.runs`` seeded runs.  Each pair's result is written atomically to
+Per pair of ``emulate.pairs``, in a fresh cell (so a pair's result does not depend on what ran before
+it): the EOD instance with its hidden physics is dropped on the table (seeded by the object's name, so
+both tasks of an object see the same scene), one noisy depth image, perception + CNN scoring (timed),
+the top-10 experiment, and BO with each method over ``emulate.runs`` seeded runs.  Each pair's result is written atomically to
 ``data/emulate/pairs/<object>__<task>.json`` with the hash of everything that made it; a rerun reuses
 valid ones (a killed stage resumes).  Reports (:mod:`.report`):
 
@@ -88,7 +89,8 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
     seed = _pair_seed(st["experiments"].seed, name, task)
     per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, model, task,
                    float(meta.get("d_scale", 25.0)), device)
-    runner = PairRunner(cell, per, task, spec, sim_world())
+    runner = PairRunner(cell, per, task, spec, sim_world(),
+                        st["perception"] if st["experiments"].reject_infeasible else None)
     cand = candidate_set(per, st["experiments"].min_candidates)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
                            "kept": int(per.keep.sum()), "suitable": int(len(cand)),
@@ -132,56 +134,47 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
     truth = st["truth"]
     results: dict[str, dict] = {}
     shots: list[tuple[str, Any]] = []
-    by_object: dict[str, list[str]] = {}
-    for name, task in st["pairs"]:
-        by_object.setdefault(name, []).append(task)
     warm_up(st["perception"])
-    cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
-    try:
-        bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
-        for k, (name, tasks) in enumerate(by_object.items()):
-            todo = []
-            for task in tasks:
-                path = out_dir / f"{name}__{task}.json"
-                if path.exists():
-                    try:
-                        prev = read_json(path)
-                        if prev.get("params_hash") == want:
-                            results[f"{name}/{task}"] = prev
-                            bar.update(1)
-                            continue
-                    except ValueError:
-                        log.warning("emulate: %s is unreadable; redoing it", path)
-                todo.append(task)
-            if not todo:
-                continue
-            obj = EOD[name]
-            index = EOD_INDEX + list(EOD).index(name)
-            rec = procedural_record(obj.category, index, seed=int(cfg.seed))
-            rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
-            phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
-                                  tuple(truth.get("friction", (0.4, 0.8))), float(truth.get("mass_scale", 1.0)),
-                                  tuple(truth.get("com_shift", (0.3, 0.6))))
+    bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
+    for name, task in st["pairs"]:
+        path = out_dir / f"{name}__{task}.json"
+        if path.exists():
+            try:
+                prev = read_json(path)
+                if prev.get("params_hash") == want:
+                    results[f"{name}/{task}"] = prev
+                    bar.update(1)
+                    continue
+            except ValueError:
+                log.warning("emulate: %s is unreadable; redoing it", path)
+        # a fresh cell per pair: a pair's result never depends on what ran before it (resume = rerun),
+        # and both tasks of an object see the same drop, hidden physics and depth image (seeded by name)
+        obj = EOD[name]
+        rec = procedural_record(obj.category, EOD_INDEX + list(EOD).index(name), seed=int(cfg.seed))
+        rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
+        phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
+                              tuple(truth.get("friction", (0.4, 0.8))), float(truth.get("mass_scale", 1.0)),
+                              tuple(truth.get("com_shift", (0.3, 0.6))))
+        cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
+        try:
             cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
                              rng, rgba=obj.rgba)
             depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
-            for task in todo:
-                res, runlog = emulate_pair(cell, model, meta, name, task, depth, st, spec, device)
-                res.update(params_hash=want, object=name, task=task, category=obj.category,
-                           physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
-                write_json(out_dir / f"{name}__{task}.json", res)
-                results[f"{name}/{task}"] = res
-                if len(shots) < st["snapshots"]:
-                    done = [(x, s, a) for x, s, a in runlog if a.score >= 1.0]
-                    done.sort(key=lambda r: -r[2].score)
-                    if done:
-                        x, s, a = done[0]
-                        img = cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6)
-                        shots.append((f"{name}__{task}__score{a.score:.0f}", img))
-                bar.update(1)
-        bar.close()
-    finally:
-        cell.close()
+            res, runlog = emulate_pair(cell, model, meta, name, task, depth, st, spec, device)
+            res.update(params_hash=want, object=name, task=task, category=obj.category,
+                       physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
+            write_json(path, res)
+            results[f"{name}/{task}"] = res
+            if len(shots) < st["snapshots"]:
+                done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
+                if done:
+                    x, s, a = done[0]
+                    shots.append((f"{name}__{task}__score{a.score:.0f}",
+                                  cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6)))
+        finally:
+            cell.close()
+        bar.update(1)
+    bar.close()
     summary = summarise(results, st["experiments"])
     write_reports(reports, summary, results, shots, st)
     with stage_run("emulate", cfg, PARAMS) as run:
