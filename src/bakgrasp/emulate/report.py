@@ -5,12 +5,13 @@ Kept apart from the experiments so that changing a figure does not invalidate th
 """
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..io import atomic_open, write_json
+from ..io import atomic_open, atomic_path, write_json
 from ..plotting import pyplot, save_png
 from .experiments import ExperimentSettings
 
@@ -34,7 +35,7 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
             "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
 
 
-def write_reports(reports: Path, summary: dict, results: dict[str, dict], shots: list, st: dict) -> None:
+def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_dir: Path, st: dict) -> None:
     write_json(reports / "emulate.json", summary)
     folder = reports / "emulate"
     k = st["experiments"].topk
@@ -88,9 +89,20 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], shots:
     snap.mkdir(parents=True, exist_ok=True)
     for old in snap.glob("*.png"):
         old.unlink()
-    for name, img in shots:
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
-        ax.imshow(img)
-        ax.set_axis_off()
-        ax.set_title(name.replace("__", " / "))
-        save_png(fig, snap / f"{name}.png", dpi=100, bbox_inches="tight")
+    # the best-scoring pairs' snapshots (successes first), from the per-pair files
+    best = sorted((r for r in results.values() if "snapshot" in r), key=lambda r: -r["snapshot"]["score"])
+    for r in best[:st["snapshots"]]:
+        src = snap_dir / r["snapshot"]["file"]
+        if src.exists():
+            with atomic_path(snap / f"{src.stem}__score{r['snapshot']['score']:.0f}.png") as tmp:
+                shutil.copyfile(src, tmp)
+
+
+def save_snapshot(img: np.ndarray, path: Path, title: str) -> None:
+    """An RGB render [H, W, 3] as a titled PNG."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.imshow(img)
+    ax.set_axis_off()
+    ax.set_title(title)
+    save_png(fig, path, dpi=100, bbox_inches="tight")

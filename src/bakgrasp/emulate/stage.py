@@ -37,7 +37,7 @@ from .cell import SCORE_NAMES, Cell, CellSettings
 from .eod import EOD, EOD_INDEX, parse_pairs, sample_physics
 from .experiments import ExperimentSettings, PairRunner, candidate_set, run_bo, run_topk
 from .perception import PerceptionSettings, perceive, segment
-from .report import summarise, write_reports
+from .report import save_snapshot, summarise, write_reports
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "emulate", "gripper", "bo", "paths")
@@ -133,7 +133,7 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
     out_dir.mkdir(parents=True, exist_ok=True)
     truth = st["truth"]
     results: dict[str, dict] = {}
-    shots: list[tuple[str, Any]] = []
+    snap_dir = data / "emulate" / "snapshots"
     warm_up(st["perception"])
     bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
     for name, task in st["pairs"]:
@@ -163,20 +163,22 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
             res, runlog = emulate_pair(cell, model, meta, name, task, depth, st, spec, device)
             res.update(params_hash=want, object=name, task=task, category=obj.category,
                        physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
+            # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
+            done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
+            if done and st["snapshots"] > 0:
+                x, s, a = done[0]
+                shot = snap_dir / f"{name}__{task}.png"
+                save_snapshot(cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6), shot,
+                              f"{name} / {task} / score {a.score:.0f}")
+                res["snapshot"] = {"file": shot.name, "score": float(a.score)}
             write_json(path, res)
             results[f"{name}/{task}"] = res
-            if len(shots) < st["snapshots"]:
-                done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
-                if done:
-                    x, s, a = done[0]
-                    shots.append((f"{name}__{task}__score{a.score:.0f}",
-                                  cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6)))
         finally:
             cell.close()
         bar.update(1)
     bar.close()
     summary = summarise(results, st["experiments"])
-    write_reports(reports, summary, results, shots, st)
+    write_reports(reports, summary, results, snap_dir, st)
     with stage_run("emulate", cfg, PARAMS) as run:
         run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
         run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
