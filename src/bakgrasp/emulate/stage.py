@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from .. import config as bconfig
-from ..bo.engine import BOSettings
+from ..bo.bench import settings_from as bo_settings_from
 from ..io import read_json, write_json
 from ..learn.train import pick_device
 from ..model import load_model
@@ -55,24 +55,15 @@ def settings(cfg: DictConfig) -> dict[str, Any]:
     e = _section(cfg, "emulate")
     if not e:
         raise KeyError("params: no 'emulate' section (compose conf/ with emulate: default)")
-    bo = _section(cfg, "bo")
-    bo_st = BOSettings(acquisition=bo.get("acquisition", "logei"), ucb_beta=bo.get("ucb_beta", 2.0),
-                       p=bo.get("p", 0.5), **{k: v for k, v in {
-                           "fit_steps_first": bo.get("fit", {}).get("steps_first"),
-                           "fit_steps": bo.get("fit", {}).get("steps"), "fit_lr": bo.get("fit", {}).get("lr"),
-                           "raw_samples": bo.get("acq_opt", {}).get("raw_samples"),
-                           "restarts": bo.get("acq_opt", {}).get("restarts"),
-                           "opt_steps": bo.get("acq_opt", {}).get("steps"),
-                           "opt_lr": bo.get("acq_opt", {}).get("lr")}.items() if v is not None})
     exp = dict(e.get("experiments", {}))
-    exp["bo"] = bo_st
+    exp["bo"] = bo_settings_from(cfg)  # the bo section, read as bo_bench reads it (trials set per pair)
     exp["seed"] = int(cfg.seed)
     return dict(
         pairs=parse_pairs(e.get("pairs", "all")),
         cell=bconfig.settings_from(CellSettings, e.get("cell", {}), "emulate.cell"),
         camera=CameraSettings.from_dict(e.get("camera", {})),
         perception=bconfig.settings_from(PerceptionSettings, e.get("perception", {}), "emulate.perception"),
-        experiments=ExperimentSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in exp.items()}),
+        experiments=bconfig.settings_from(ExperimentSettings, exp, "emulate.experiments"),
         truth=e.get("truth", {}),
         snapshots=int(e.get("snapshots", 4)),
         device=str(e.get("device", "auto")),
