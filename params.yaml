@@ -208,6 +208,10 @@ emulate:
     cells: 32
     max_faces: 1500
     points: 500
+    standoffs:
+    - 0.0
+    - 0.015
+    - 0.03
   experiments:
     topk: 10
     trials: 10
@@ -219,6 +223,10 @@ emulate:
     - bak
     - random
     min_candidates: 20
+    standoff_range:
+    - 0.0
+    - 0.03
+    plan_filter: true
     reject_infeasible: false
 executor:
   name: local

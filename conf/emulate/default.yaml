@@ -29,6 +29,7 @@ perception:
   cells: 32
   max_faces: 1500
   points: 500                      # x 3 rolls x 3 standoffs = 4,500 candidates
+  standoffs: [0.0, 0.015, 0.03]    # m; the paper cut the max standoff from 4 to 3 cm on the robot (tabletop)
 experiments:
   topk: 10
   trials: 10
@@ -36,4 +37,6 @@ experiments:
   runs: ${profile.emulate_runs}
   methods: [se, phi, bak, random]
   min_candidates: 20
+  standoff_range: [0.0, 0.03]      # BO's continuous d (m)
+  plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper)
   reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 
 from bakgrasp.emulate.cell import Cell, CellSettings
-from bakgrasp.emulate.eod import EOD, EOD_INDEX, Physics, sample_physics
-from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.emulate.eod import EOD, Physics, instance, sample_physics
 from bakgrasp.sim.gripper import GripperSpec
 
 
@@ -13,7 +12,7 @@ def hammer_cell(tmp_path_factory):
     spec = GripperSpec()
     cell = Cell(spec, CellSettings(), tmp_path_factory.mktemp("emulate-meshes"))
     obj = EOD["red_hammer"]
-    rec = procedural_record(obj.category, EOD_INDEX, seed=0)
+    rec = instance("red_hammer", seed=0)
 
     def load(friction=None):
         rng = np.random.default_rng(0)
@@ -29,9 +28,9 @@ def hammer_cell(tmp_path_factory):
 
 
 def part_top_grasp(true_obj, rec, part: str, psi: float, d: float) -> np.ndarray:
-    """A top-down world grasp at the centroid of ``part``'s vertices, on that part's top."""
+    """A top-down world grasp at the centre of ``part``'s bounding box, on that part's top."""
     wv = true_obj.world_vertices()
     pid = rec.part_names.index(part)
     pv = wv[np.unique(rec.faces[rec.face_part == pid])]
-    c = pv.mean(axis=0)
+    c = (pv.min(axis=0) + pv.max(axis=0)) / 2
     return np.array([c[0], c[1], pv[:, 2].max(), 0.0, 0.0, 1.0, psi, d])

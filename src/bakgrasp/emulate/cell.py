@@ -9,7 +9,8 @@ limits, no hand of its own) standing in for one YuMi arm; the YuMi-like gripper 
 **Planning** (the perceived scene: table + the *reconstructed* mesh): the waypoints are pre-grasp (palm
 ``pregrasp`` back along the approach axis), ``approach_steps`` poses down to the grasp pose, then
 ``lift_steps`` poses up to ``lift`` above it.  Each waypoint needs an inverse-kinematics solution
-(PyBullet's damped least squares with the joint limits, seeded from the previous waypoint) that reaches
+(PyBullet's damped least squares with the joint limits, seeded from the previous waypoint, restarted
+from the turned home pose and a few fixed random configurations) that reaches
 the pose within 3 mm / 3°, a joint step from the previous one below 1 rad, no arm link or gripper link in
 collision with the table, and no arm link in collision with the object.  The plan fraction is the share
 of waypoints reached before the first failure; a failed plan scores ``0.99 × fraction`` (No plan).
@@ -70,6 +71,7 @@ class CellSettings:
     lift_steps: int = 4
     ik_tol: float = 0.003
     ik_angle_tol: float = 3.0  # degrees
+    ik_restarts: int = 4  # random starting configurations after the seed and the turned home pose
     finger_friction: float = 1.0  # μ_0: Bullet multiplies it with the object's μ
     standoff_slip: float = 0.5
     standoff_max: float = 0.04
@@ -340,16 +342,22 @@ class Cell:
 
     def _ik(self, pos: np.ndarray, R: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Joint solution for the palm pose (pos, R) and its (position, angle°) error: PyBullet's damped
-        least squares with the joint limits, restarted from ``seed`` and from the home pose turned towards the
-        target (base joint at the target's azimuth); the best wins."""
+        least squares with the joint limits, started from ``seed``, from the home pose turned towards the
+        target (base joint at the target's azimuth) and from ``ik_restarts`` random configurations (a fixed
+        generator: the same pose always gets the same answer); the first within tolerance, else the best."""
         p, cid = self.p, self.cid
         flange = pos - R[:, 2] * self.st.mount
         quat = Rotation.from_matrix(R).as_quat()
         best = (np.asarray(seed), np.inf, np.inf)
+        azimuth = np.arctan2(flange[1] - self.st.arm_base[1], flange[0] - self.st.arm_base[0])
         home = np.asarray(self.st.arm_home, dtype=np.float64).copy()
-        home[0] = np.clip(np.arctan2(flange[1] - self.st.arm_base[1], flange[0] - self.st.arm_base[0]),
-                          self.lower[0], self.upper[0])
+        home[0] = np.clip(azimuth, self.lower[0], self.upper[0])
         starts = [np.asarray(seed, dtype=np.float64), home]
+        rng = np.random.default_rng(0)
+        for _ in range(self.st.ik_restarts):
+            q = 0.8 * rng.uniform(self.lower, self.upper)
+            q[0] = np.clip(azimuth + rng.normal(0.0, 0.3), self.lower[0], self.upper[0])
+            starts.append(q)
         for start in starts:
             self.set_arm(start)
             for _ in range(6):

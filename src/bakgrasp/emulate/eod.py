@@ -2,8 +2,13 @@
 
 Ten objects (paper Sec. 4.2): black and white pan, knife, red and black screwdriver, spatula, red and
 black hammer, pen, mug.  Each is a procedural instance with an index far outside any training set
-(``10_000 + k``), so the network never saw its shape.  What the robot cannot see is drawn per object
-from documented ranges (``conf/emulate/``):
+(``10_000 + k``), so the network never saw its shape.  Like the paper's real objects, and unlike the
+training set (scaled to random sizes across the category's range), each has one declared variant at the
+generator's own metric size — a 19 cm screwdriver with a 26 mm handle, a 41 cm frying pan — so the
+parts a person would grasp fit the YuMi-like gripper's 50 mm opening (tested).  Mugs and pans stand
+upright (the generator's axis up); the others lie in their principal frame (flat side down); the cell
+then drops each at a seeded yaw and lets it settle.  What the robot cannot see is drawn per object from
+documented ranges (``conf/emulate/``):
 
 * mass m ~ U(mass range of the object) × ``mass_scale`` (the paper's YuMi lifts at most 0.5 kg);
 * friction μ ~ U(``friction``) (object side; the fingers' coefficient multiplies it, Bullet's rule);
@@ -27,24 +32,64 @@ EOD_INDEX = 10_000  # procedural index offset: never used by a training set
 class EODObject:
     name: str
     category: str
+    variant: str  # the generator variant (objects.generators.VARIANTS)
     tasks: tuple[str, ...]
     mass: tuple[float, float]  # kg
     heavy_part: str | None
     rgba: tuple[float, float, float, float]
+    upright: bool = False  # stands on its base (mugs, pans) rather than lying flat
 
 
 EOD: dict[str, EODObject] = {o.name: o for o in (
-    EODObject("black_pan", "pan", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1)),
-    EODObject("white_pan", "pan", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1)),
-    EODObject("knife", "knife", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
-    EODObject("red_screwdriver", "screwdriver", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
-    EODObject("black_screwdriver", "screwdriver", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
-    EODObject("spatula", "spatula", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
-    EODObject("red_hammer", "hammer", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
-    EODObject("black_hammer", "hammer", ("handover", "pound"), (0.30, 0.45), "head", (0.15, 0.15, 0.15, 1)),
-    EODObject("pen", "pen", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
-    EODObject("mug", "mug", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1)),
+    EODObject("black_pan", "pan", "frying", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1), True),
+    EODObject("white_pan", "pan", "frying", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1), True),
+    EODObject("knife", "knife", "chef", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
+    EODObject("red_screwdriver", "screwdriver", "phillips", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
+    EODObject("black_screwdriver", "screwdriver", "flat", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
+    EODObject("spatula", "spatula", "turner", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
+    EODObject("red_hammer", "hammer", "claw", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
+    EODObject("black_hammer", "hammer", "ball_peen", ("handover", "pound"), (0.30, 0.45), "head",
+              (0.15, 0.15, 0.15, 1)),
+    EODObject("pen", "pen", "click", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
+    EODObject("mug", "mug", "round", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1), True),
 )}
+
+
+@dataclass(frozen=True)
+class Instance:
+    """The true shape of one EOD object in its resting frame (origin at the uniform-density centroid)."""
+
+    name: str
+    category: str
+    variant: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_part: np.ndarray
+    part_names: tuple[str, ...]
+
+
+def instance(name: str, seed: int) -> Instance:
+    """The EOD object ``name``: its variant generated with index ``EOD_INDEX + k`` at the generator's
+    metric size, repaired and put in its principal frame like every ingested object
+    (:func:`bakgrasp.objects.prepare.prepare` with ``scale="source"``), then, for upright objects, turned so
+    the generator's z axis (a mug's or pan's axis of revolution, base at the bottom) points up."""
+    from scipy.spatial.transform import Rotation
+
+    from ..objects.generators import generate
+    from ..objects.prepare import prepare
+    from ..objects.sources import object_seed
+
+    obj = EOD[name]
+    rng = np.random.default_rng(object_seed(seed, obj.category, EOD_INDEX + list(EOD).index(name)))
+    g = generate(obj.category, rng, obj.variant)
+    prep = prepare(g.mesh, g.face_part, obj.category, rng, scale="source", units="m")
+    V = np.asarray(prep.mesh.vertices, dtype=np.float64)
+    if obj.upright:
+        axis = prep.rotation @ np.array([0.0, 0.0, 1.0])
+        R, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [axis])
+        V = R.apply(V)
+    return Instance(name, obj.category, obj.variant, V, np.asarray(prep.mesh.faces), np.asarray(prep.face_part),
+                    catalog.get(obj.category).parts)
 
 ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
 

@@ -1,12 +1,15 @@
 """The paper's two robot experiments on one perceived object-task pair.
 
 **Top-10** (paper Table 3): the candidates left after the table filter with ζ̂ > 0.5 (if fewer than
-``min_candidates`` pass, the ``min_candidates`` with the highest ζ̂), the 10 with the highest ξ̂2,
-executed in that order.
+``min_candidates`` pass, the ``min_candidates`` with the highest ζ̂), the 10 with the highest ξ̂2 among
+those the robot's planner can plan on the perceived scene (``plan_filter``; the paper's table has no
+No-plan entries: planning failures were not executed), executed in that order.
 
 **BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π/2] and
-d ∈ [0, 4 cm] continuous; objective = the execution score; the first three trials are the candidates
-with the highest ξ̂1, ξ̂2 and ξ̂3; then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
+d ∈ [0, 3 cm] continuous (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
+execution score (a proposal the planner cannot plan scores its No-plan fraction); the first three trials
+are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
+failures"); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
 runs — on the batched engine of :mod:`bakgrasp.bo.engine` with a :class:`~bakgrasp.bo.domains.CandidateDomain`.
 A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
@@ -38,7 +41,8 @@ class ExperimentSettings:
     runs: int = 2
     methods: tuple[str, ...] = ("se", "phi", "bak", "random")
     roll_range: tuple[float, float] = (0.0, np.pi / 2)
-    standoff_range: tuple[float, float] = (0.0, 0.04)
+    standoff_range: tuple[float, float] = (0.0, 0.03)
+    plan_filter: bool = True  # top-10 and the first BO trials skip candidates the planner cannot plan
     seed: int = 0
     reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
     bo: BOSettings | None = None
@@ -58,9 +62,19 @@ def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
     return kept[np.argsort(-per.zeta[kept], kind="stable")[:min_candidates]]
 
 
-def top_k(per: Perception, cand: np.ndarray, k: int) -> np.ndarray:
-    """The ``k`` candidates of ``cand`` with the highest ξ̂2 (ties by index)."""
-    return cand[np.argsort(-per.xi[cand, 1], kind="stable")[:k]]
+def top_k(per: Perception, cand: np.ndarray, k: int, score: int = 1, keep=None) -> np.ndarray:
+    """The ``k`` candidates of ``cand`` with the highest ξ̂_{score+1} (ties by index) for which ``keep(i)``
+    holds (all when None); ``keep`` is called in rank order only until ``k`` are found."""
+    order = cand[np.argsort(-per.xi[cand, score], kind="stable")]
+    if keep is None:
+        return order[:k]
+    out = []
+    for i in order:
+        if len(out) == k:
+            break
+        if keep(int(i)):
+            out.append(int(i))
+    return np.asarray(out, dtype=np.int64)
 
 
 class PairRunner:
@@ -71,6 +85,7 @@ class PairRunner:
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
         self.checks = checks  # when given, a new grasp failing the candidates' checks is not executed
         self.cache: dict[tuple, Attempt] = {}
+        self.plans: dict[int, bool] = {}
         self.log: list[tuple[np.ndarray, float, Attempt]] = []
         self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
 
@@ -81,6 +96,14 @@ class PairRunner:
             return close_kinematic(self.world, self.spec, x_local[None], self.radius)
         finally:
             self.world.clear_object()
+
+    def plannable(self, i: int) -> bool:
+        """Whether the planner finds a complete plan for candidate ``i`` (perceived scene only), memoised."""
+        if i not in self.plans:
+            xw = self.per.candidates[i].copy()
+            xw[0:3] += self.per.origin
+            self.plans[i] = self.cell.plan(xw, float(self.per.palm_offset[i]))[0] >= 1.0
+        return self.plans[i]
 
     def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
         """Execute (memoised) one grasp; a new one (``palm_offset`` None) gets its palm pose from the
@@ -104,9 +127,23 @@ class PairRunner:
         return self.cache[key]
 
 
-def run_topk(runner: PairRunner, cand: np.ndarray, k: int) -> list[float]:
+def first_choices(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool, score: int = 1) -> np.ndarray:
+    """The top ``k`` candidates by ξ̂_{score+1}, plannable ones only when ``plan_filter``; when fewer than
+    ``k`` can be planned the best unplannable ones fill the list (they score No plan)."""
     per = runner.per
-    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in top_k(per, cand, k)]
+    if not plan_filter:
+        return top_k(per, cand, k, score)
+    good = top_k(per, cand, k, score, runner.plannable)
+    if len(good) < k:
+        rest = [i for i in top_k(per, cand, len(cand), score) if i not in set(good.tolist())]
+        good = np.concatenate([good, np.asarray(rest[:k - len(good)], dtype=np.int64)])
+    return good
+
+
+def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = True) -> list[float]:
+    per = runner.per
+    return [runner.run(per.candidates[i], per.palm_offset[i]).score
+            for i in first_choices(runner, cand, k, plan_filter)]
 
 
 def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, d_scale: float,
@@ -134,7 +171,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
 
     transform = PhiAugment(phi, bounds, torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64))
     members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
-    firsts = [int(cand[np.argmax(per.xi[cand, j])]) for j in range(3)]
+    firsts = [int(first_choices(runner, cand, 1, st.plan_filter, j)[0]) for j in range(3)]
 
     def encode(i: int) -> torch.Tensor:
         x = per.candidates[i]

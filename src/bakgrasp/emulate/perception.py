@@ -15,7 +15,8 @@
 5. **frame** — origin at the mesh's bounding-box centre, axes those of the world (the paper's footnote);
 6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
 7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)
-   × the training grid of rolls and standoffs = 4,500 grasps; the approach of each is run kinematically on
+   × the training rolls × the hardware standoffs (0, 1.5, 3 cm: the paper cut 4 cm to 3 on the robot) =
+   4,500 grasps; the approach of each is run kinematically on
    the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a candidate whose
    gripper (palm and open fingers at that pose) reaches below the table plane is removed;
 8. **scores** — the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for the task, all candidates in one call.
@@ -64,7 +65,7 @@ class PerceptionSettings:
     max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
     points: int = 500
     rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
-    standoffs: tuple[float, ...] = (0.0, 0.02, 0.04)
+    standoffs: tuple[float, ...] = (0.0, 0.015, 0.03)  # the paper's hardware runs: max standoff 3 cm, not 4
     resolution: int = 50
     padding: int = 1
 

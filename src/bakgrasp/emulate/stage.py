@@ -28,13 +28,12 @@ from ..bo.bench import settings_from as bo_settings_from
 from ..io import read_json, write_json
 from ..learn.train import pick_device
 from ..model import load_model
-from ..objects.ingest import procedural_record
 from ..sim.gripper import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
 from .camera import CameraSettings, add_noise, render
 from .cell import SCORE_NAMES, Cell, CellSettings
-from .eod import EOD, EOD_INDEX, parse_pairs, sample_physics
+from .eod import EOD, instance, parse_pairs, sample_physics
 from .experiments import ExperimentSettings, PairRunner, candidate_set, run_bo, run_topk
 from .perception import PerceptionSettings, perceive, segment
 from .report import save_snapshot, summarise, write_reports
@@ -92,7 +91,7 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
                                                              for m in st["experiments"].methods},
                    note="every candidate collides with the table")
         return out, []
-    out["topk"] = run_topk(runner, cand, st["experiments"].topk)
+    out["topk"] = run_topk(runner, cand, st["experiments"].topk, st["experiments"].plan_filter)
     bo = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["executions"] = len(runner.log)
@@ -141,7 +140,7 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
         # a fresh cell per pair: a pair's result never depends on what ran before it (resume = rerun),
         # and both tasks of an object see the same drop, hidden physics and depth image (seeded by name)
         obj = EOD[name]
-        rec = procedural_record(obj.category, EOD_INDEX + list(EOD).index(name), seed=int(cfg.seed))
+        rec = instance(name, int(cfg.seed))
         rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
         phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
                               tuple(truth.get("friction", (0.4, 0.8))), float(truth.get("mass_scale", 1.0)),
