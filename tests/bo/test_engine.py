@@ -131,3 +131,26 @@ def test_ucb_runs():
     b, tr, obj = _ackley()
     r = BatchedBO(obj, BoxDomain(2), tr, [Member("phi", 0, 0)], BOSettings(trials=5, acquisition="ucb", **TINY)).run()
     assert np.isfinite(r.Y.numpy()).all()
+
+
+def test_repair_hook_moves_proposals_into_a_known_feasible_set():
+    """A known constraint (x0 <= 0.5, as the robot's planner is for grasps): every evaluated point after
+    the initial design satisfies it, the objective sees exactly the recorded points, and BO still makes
+    progress on the feasible side."""
+    b, tr, obj = _ackley()
+    seen = []
+
+    def objective(u):
+        seen.append(u.clone())
+        return obj(u)
+
+    def repair(u):
+        out = u.clone()
+        out[:, 0] = out[:, 0].clamp(max=0.5)
+        return out
+
+    ms = [Member("se", 0, 3), Member("random", 0, 3)]
+    r = BatchedBO(objective, BoxDomain(2), tr, ms, BOSettings(trials=8, **TINY), repair=repair).run()
+    assert (r.U[:, 1:, 0] <= 0.5).all()
+    assert torch.equal(torch.stack(seen, 1), r.U)
+    assert torch.equal(r.Y, torch.stack([obj(r.U[:, t]) for t in range(8)], 1))

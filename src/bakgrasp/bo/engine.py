@@ -201,13 +201,17 @@ class BatchedBO:
 
     def __init__(self, objective: Callable[[torch.Tensor], torch.Tensor], domain, transform: PhiAugment,
                  members: Sequence[Member], settings: BOSettings,
-                 initial: Callable[[int, int], torch.Tensor] | None = None):
+                 initial: Callable[[int, int], torch.Tensor] | None = None,
+                 repair: Callable[[torch.Tensor], torch.Tensor] | None = None):
         self.objective = objective
         self.domain = domain
         self.transform = transform
         self.members = list(members)
         self.settings = settings
         self.initial = initial  # optional (member index, trial) → fixed initial point, e.g. CNN top choices
+        # optional proposals [B, d] → the points actually evaluated [B, d] (a known constraint: e.g. the robot's
+        # planner moves a grasp it cannot plan to the nearest one it can); the GP sees the evaluated points
+        self.repair = repair
         self.fallbacks = {"fit_jitter": 0, "fit_last_good": 0, "acq_random": 0}
 
     def run(self, progress: Callable[[int], None] | None = None) -> BOResult:
@@ -241,6 +245,8 @@ class BatchedBO:
                     used[b, t] = k
                 x_next[gp], state = self._propose(U[gp, :t], Y[gp, :t], w, state, [gens[b][1] for b in gp],
                                                   steps=s.fit_steps_first if state is None else s.fit_steps)
+            if self.repair is not None:
+                x_next = self.repair(x_next).to(torch.float64)
             U[:, t] = x_next
             Y[:, t] = self._evaluate(x_next)
             if progress:

@@ -7,12 +7,14 @@ No-plan entries: planning failures were not executed), executed in that order.
 
 **BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π/2] and
 d ∈ [0, 3 cm] continuous (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
-execution score (a proposal the planner cannot plan scores its No-plan fraction); the first three trials
-are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
+execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
 failures"); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
 runs — on the batched engine of :mod:`bakgrasp.bo.engine` with a :class:`~bakgrasp.bo.domains.CandidateDomain`.
-A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
+With ``plan_filter`` the robot's planner is a known constraint: a proposal it rejects (it sees only the
+perceived scene) is moved to the nearest grasp it accepts before execution, and the GP is told the grasp
+actually run — a departure from the paper, whose BO spent trials on No-plan proposals (``plan_filter:
+false`` reproduces that).  A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
 candidate.  Executions are memoised: the same grasp on the same scene gives the same score.
 """
 from __future__ import annotations
@@ -42,7 +44,8 @@ class ExperimentSettings:
     methods: tuple[str, ...] = ("se", "phi", "bak", "random")
     roll_range: tuple[float, float] = (0.0, np.pi / 2)
     standoff_range: tuple[float, float] = (0.0, 0.03)
-    plan_filter: bool = True  # top-10 and the first BO trials skip candidates the planner cannot plan
+    plan_filter: bool = True  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
+    plan_checks: int = 30  # to the nearest plannable grasp (at most this many plans per proposal)
     seed: int = 0
     reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
     bo: BOSettings | None = None
@@ -81,11 +84,12 @@ class PairRunner:
     """Executes grasps of one perceived pair on the cell, memoised."""
 
     def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld,
-                 checks: PerceptionSettings | None = None):
+                 checks: PerceptionSettings | None = None, reject_infeasible: bool = False):
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
-        self.checks = checks  # when given, a new grasp failing the candidates' checks is not executed
+        self.checks = checks  # the candidates' checks on the reconstruction (table clearance, pad contact)
+        self.reject = reject_infeasible and checks is not None  # run(): a new grasp failing them is not executed
         self.cache: dict[tuple, Attempt] = {}
-        self.plans: dict[int, bool] = {}
+        self.plans: dict[tuple, bool] = {}
         self.log: list[tuple[np.ndarray, float, Attempt]] = []
         self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
 
@@ -97,13 +101,26 @@ class PairRunner:
         finally:
             self.world.clear_object()
 
-    def plannable(self, i: int) -> bool:
-        """Whether the planner finds a complete plan for candidate ``i`` (perceived scene only), memoised."""
-        if i not in self.plans:
-            xw = self.per.candidates[i].copy()
+    def plannable(self, x_local: np.ndarray, palm_offset: float | None = None) -> bool:
+        """Whether the robot would run the object-frame grasp: a new one (``palm_offset`` None) must pass
+        the candidates' checks on the reconstruction (with ``checks``), and the planner must find a complete
+        plan — all on the perceived scene and the robot model, never the hidden truth.  Memoised."""
+        key = tuple(np.round(x_local, 6).tolist())
+        if key not in self.plans:
+            xw = x_local.copy()
             xw[0:3] += self.per.origin
-            self.plans[i] = self.cell.plan(xw, float(self.per.palm_offset[i]))[0] >= 1.0
-        return self.plans[i]
+            if palm_offset is None:
+                res = self.close(x_local)
+                palm_offset = float(res.palm_offset[0])
+                if self.checks is not None and not feasible(res, xw[None], self.spec, self.per.plane,
+                                                            self.checks)[1][0]:
+                    self.plans[key] = False
+                    return False
+            self.plans[key] = self.cell.plan(xw, float(palm_offset))[0] >= 1.0
+        return self.plans[key]
+
+    def candidate_plannable(self, i: int) -> bool:
+        return self.plannable(self.per.candidates[i], self.per.palm_offset[i])
 
     def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
         """Execute (memoised) one grasp; a new one (``palm_offset`` None) gets its palm pose from the
@@ -116,7 +133,7 @@ class PairRunner:
             if palm_offset is None:
                 res = self.close(x_local)
                 s = float(res.palm_offset[0])
-                if self.checks is not None and not feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0]:
+                if self.reject and not feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0]:
                     self.cache[key] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
                     self.log.append((xw, s, self.cache[key]))
                     return self.cache[key]
@@ -133,7 +150,7 @@ def first_choices(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: boo
     per = runner.per
     if not plan_filter:
         return top_k(per, cand, k, score)
-    good = top_k(per, cand, k, score, runner.plannable)
+    good = top_k(per, cand, k, score, runner.candidate_plannable)
     if len(good) < k:
         rest = [i for i in top_k(per, cand, len(cand), score) if i not in set(good.tolist())]
         good = np.concatenate([good, np.asarray(rest[:k - len(good)], dtype=np.int64)])
@@ -173,12 +190,53 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
     members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
     firsts = [int(first_choices(runner, cand, 1, st.plan_filter, j)[0]) for j in range(3)]
 
+    where = {int(i): k for k, i in enumerate(cand)}
+
     def encode(i: int) -> torch.Tensor:
         x = per.candidates[i]
-        u_pt = np.concatenate([(x[0:3] - lo) / (hi - lo), (x[3:6] + 1) / 2]).clip(0, 1)
         u_c = [(x[6] - st.roll_range[0]) / (st.roll_range[1] - st.roll_range[0]),
                (x[7] - st.standoff_range[0]) / (st.standoff_range[1] - st.standoff_range[0])]
-        return torch.tensor([*u_pt, *np.clip(u_c, 0, 1)], dtype=torch.float64)
+        return torch.tensor([*upoints[where[i]], *np.clip(u_c, 0, 1)], dtype=torch.float64)
+
+    def decode(u: np.ndarray, k: int) -> tuple[np.ndarray, float | None]:
+        """(object-frame grasp, palm offset or None: compute it) of domain point u on candidate cand[k]."""
+        i = int(cand[k])
+        x = per.candidates[i].copy()
+        x[6] = st.roll_range[0] + u[6] * (st.roll_range[1] - st.roll_range[0])
+        x[7] = st.standoff_range[0] + u[7] * (st.standoff_range[1] - st.standoff_range[0])
+        same = np.isclose(x[6], per.candidates[i, 6]) and np.isclose(x[7], per.candidates[i, 7])
+        return x, (per.palm_offset[i] if same else None)
+
+    u_cand = torch.stack([encode(int(i)) for i in cand]).numpy()
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
+
+    seen: dict[int, set] = {}  # member row → grasps it has run
+
+    def key(x: np.ndarray) -> tuple:
+        return tuple(np.round(x, 6).tolist())
+
+    def ok(b: int, u: np.ndarray, k: int) -> bool:
+        x, s = decode(u, k)
+        return key(x) not in seen.get(b, ()) and runner.plannable(x, s)
+
+    def repair(U: torch.Tensor) -> torch.Tensor:
+        """A proposal the robot would not run (the planner rejects it, or a new grasp fails the candidates'
+        checks on the reconstruction), or one this run has already tried, → the nearest (unit-cube
+        distance) acceptable grasp among its own (p, n) with ψ, d on a 5 × 5 grid and the candidates as
+        perceived; at most ``plan_checks`` checks, else the proposal stands (and scores what it scores)."""
+        out = U.clone()
+        idx = domain.index_of(U).numpy()
+        for b, u in enumerate(U.numpy()):
+            if ok(b, u, int(idx[b])):
+                continue
+            alts = np.concatenate([np.c_[np.repeat(u[None, :6], len(grid), 0), grid], u_cand])
+            ks = np.r_[np.full(len(grid), idx[b]), np.arange(len(cand))]
+            order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:st.plan_checks]
+            for j in order:
+                if ok(b, alts[j], int(ks[j])):
+                    out[b] = torch.from_numpy(alts[j])
+                    break
+        return out
 
     initial_u = [encode(i) for i in firsts]
 
@@ -186,18 +244,15 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         out = torch.zeros(len(U), dtype=torch.float64)
         idx = domain.index_of(U).numpy()
         for b, u in enumerate(U.numpy()):
-            i = int(cand[idx[b]])
-            x = per.candidates[i].copy()
-            x[6] = st.roll_range[0] + u[6] * (st.roll_range[1] - st.roll_range[0])
-            x[7] = st.standoff_range[0] + u[7] * (st.standoff_range[1] - st.standoff_range[0])
-            same = np.isclose(x[6], per.candidates[i, 6]) and np.isclose(x[7], per.candidates[i, 7])
-            out[b] = runner.run(x, per.palm_offset[i] if same else None).score
+            x, s = decode(u, int(idx[b]))
+            seen.setdefault(b, set()).add(key(x))
+            out[b] = runner.run(x, s).score
         return out
 
     bo_st = st.bo or BOSettings()
     settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init})
     res = BatchedBO(objective, domain, transform, members, settings,
-                    initial=lambda b, t: initial_u[t]).run()
+                    initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()
     out: dict[str, np.ndarray] = {}
     for m in st.methods:

@@ -79,8 +79,7 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
     seed = _pair_seed(st["experiments"].seed, name, task)
     per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, model, task,
                    float(meta.get("d_scale", 25.0)), device)
-    runner = PairRunner(cell, per, task, spec, sim_world(),
-                        st["perception"] if st["experiments"].reject_infeasible else None)
+    runner = PairRunner(cell, per, task, spec, sim_world(), st["perception"], st["experiments"].reject_infeasible)
     cand = candidate_set(per, st["experiments"].min_candidates)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
                            "kept": int(per.keep.sum()), "suitable": int(len(cand)),
