@@ -54,3 +54,17 @@ def test_judge_scores_slip_and_outcomes():
     assert judge(0.1, 0.1, {0}, ["handle"], {"head"}, st).score == LIFT_FAILED
     assert judge(0.1, 0.1, {0, 1}, ["head", "handle"], {"head"}, st).score == WRONG_GRASP
     assert judge(0.1, 0.1, {0, 1}, ["handle"], {"head"}, st).score == SUCCESS
+
+
+def test_an_execution_does_not_depend_on_the_executions_before_it(hammer_cell):
+    """Bullet warm-starts contacts from a body's history; the cell re-creates the object and the gripper
+    before each execution, so a grasp scores the same, to the last bit, whatever ran before it."""
+    cell, rec, load = hammer_cell
+    obj = load()
+    a = part_top_grasp(obj, rec, "handle", 0.0, 0.02)
+    b = part_top_grasp(obj, rec, "head", np.pi / 4, 0.02)
+    first = cell.execute(a, 0.02, "pound")
+    cell.execute(b, 0.02, "pound")
+    cell.execute(b, 0.015, "pound")
+    again = cell.execute(a, 0.02, "pound")
+    assert (first.score, first.rise, first.contact_parts) == (again.score, again.rise, again.contact_parts)

@@ -96,6 +96,7 @@ class TrueObject:
     physics: Physics
     pose: tuple[np.ndarray, np.ndarray]  # settled world pose of the object frame (position, quaternion xyzw)
     lookup: object = None
+    shapes: tuple[int, int] = (-1, -1)  # (collision, visual) shape ids: the body is re-created from them
 
     def world_vertices(self) -> np.ndarray:
         R = Rotation.from_quat(self.pose[1]).as_matrix()
@@ -192,16 +193,13 @@ class Cell:
         for link in range(-1, p.getNumJoints(self.arm, physicsClientId=cid)):  # kinematic during execution
             p.setCollisionFilterGroupMask(self.arm, link, 0, 0, physicsClientId=cid)
         self.set_arm(np.asarray(st.arm_home))
-        path = self.cache / f"{spec.name}.urdf"
-        if not path.exists():
-            tmp = path.with_suffix(".tmp")
+        self.gripper_urdf = self.cache / f"{spec.name}.urdf"
+        if not self.gripper_urdf.exists():
+            tmp = self.gripper_urdf.with_suffix(".tmp")
             tmp.write_text(spec.urdf())
-            os.replace(tmp, path)
-        self.gripper = p.loadURDF(str(path), basePosition=[0, 0, 2], useFixedBase=False, physicsClientId=cid)
-        for link in (-1, 0, 1):
-            p.changeDynamics(self.gripper, link, lateralFriction=st.finger_friction, spinningFriction=0.002,
-                             physicsClientId=cid)
-        self._park_gripper()
+            os.replace(tmp, self.gripper_urdf)
+        self.gripper = -1
+        self._load_gripper()
         self.obj: TrueObject | None = None
         self.planning_body: int | None = None
 
@@ -216,6 +214,18 @@ class Cell:
     def set_arm(self, q: np.ndarray) -> None:
         for j, v in zip(self.joints, q):
             self.p.resetJointState(self.arm, j, float(v), 0.0, physicsClientId=self.cid)
+
+    def _load_gripper(self) -> None:
+        """(Re)create the gripper body, parked: a fresh body carries no contact history."""
+        p, cid = self.p, self.cid
+        if self.gripper >= 0:
+            p.removeBody(self.gripper, physicsClientId=cid)
+        self.gripper = p.loadURDF(str(self.gripper_urdf), basePosition=[0, 0, 2], useFixedBase=False,
+                                  physicsClientId=cid)
+        for link in (-1, 0, 1):
+            p.changeDynamics(self.gripper, link, lateralFriction=self.st.finger_friction, spinningFriction=0.002,
+                             physicsClientId=cid)
+        self._park_gripper()
 
     def _park_gripper(self) -> None:
         p = self.p
@@ -262,14 +272,9 @@ class Cell:
         lowest = float((vertices @ R.T)[:, 2].min())
         xy = rng.uniform(-0.04, 0.04, size=2)
         com = np.asarray(physics.com, dtype=np.float64)
-        # the body's base frame is its inertial frame (the centre of mass); the shapes sit at −com in it
-        body = p.createMultiBody(physics.mass, col, vis, basePosition=[0, 0, 0],
-                                 baseInertialFramePosition=com.tolist(), physicsClientId=cid)
         pos = np.array([xy[0], xy[1], 0.01 - lowest])
         quat = Rotation.from_matrix(R).as_quat()
-        self._set_object_pose(body, com, pos, quat)
-        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.001, rollingFriction=1e-4,
-                         physicsClientId=cid)
+        body = self._spawn(col, vis, physics, pos, quat)
         for step in range(int(settle_s / self.st.dt)):
             p.stepSimulation(physicsClientId=cid)
             if step > 30:
@@ -278,7 +283,7 @@ class Cell:
                     break
         pose = self._object_pose(body, com)
         self.obj = TrueObject(name, category, body, np.asarray(vertices), np.asarray(faces), np.asarray(face_part),
-                              tuple(part_names), physics, pose)
+                              tuple(part_names), physics, pose, shapes=(col, vis))
         import trimesh
 
         self.obj.lookup = part_lookup(trimesh.Trimesh(vertices, faces, process=False), np.asarray(face_part),
@@ -297,9 +302,26 @@ class Cell:
         R = Rotation.from_quat(q).as_matrix()
         return np.asarray(c) - R @ com, np.asarray(q)
 
+    def _spawn(self, col: int, vis: int, physics: Physics, pos: np.ndarray, quat: np.ndarray) -> int:
+        """A body of the true object (hidden mass, friction, CoM) with its object frame at (pos, quat)."""
+        p, cid = self.p, self.cid
+        com = np.asarray(physics.com, dtype=np.float64)
+        # the body's base frame is its inertial frame (the centre of mass); the shapes sit at −com in it
+        body = p.createMultiBody(physics.mass, col, vis, basePosition=[0, 0, 0],
+                                 baseInertialFramePosition=com.tolist(), physicsClientId=cid)
+        self._set_object_pose(body, com, pos, quat)
+        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.001, rollingFriction=1e-4,
+                         physicsClientId=cid)
+        return body
+
     def reset_object(self) -> None:
+        """The object back at its settled pose as a fresh body, and a fresh gripper: Bullet warm-starts
+        contacts from the bodies' history, so re-created bodies make every execution a function of its
+        grasp alone (the order of executions does not matter; tested)."""
         o = self.obj
-        self._set_object_pose(o.body, o.physics.com, *o.pose)
+        self.p.removeBody(o.body, physicsClientId=self.cid)
+        o.body = self._spawn(*o.shapes, o.physics, *o.pose)
+        self._load_gripper()
 
     def remove_object(self) -> None:
         if self.obj is not None:
