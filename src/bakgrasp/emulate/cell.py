@@ -46,6 +46,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
+from ..io import atomic_open, atomic_path
 from ..sim.grasps import gripper_rotation
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
@@ -130,11 +131,9 @@ def judge(rose: float, held: float, fingers: set[int], parts: list[str], avoid: 
 
 
 def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
-    tmp = path.with_suffix(".tmp.obj")
-    with open(tmp, "w") as f:
+    with atomic_open(path) as f:  # a unique temporary name: concurrent runs may share the cache
         f.writelines(f"v {x:.7f} {y:.7f} {z:.7f}\n" for x, y, z in vertices)
         f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
-    os.replace(tmp, path)
 
 
 @contextlib.contextmanager
@@ -195,9 +194,8 @@ class Cell:
         self.set_arm(np.asarray(st.arm_home))
         self.gripper_urdf = self.cache / f"{spec.name}.urdf"
         if not self.gripper_urdf.exists():
-            tmp = self.gripper_urdf.with_suffix(".tmp")
-            tmp.write_text(spec.urdf())
-            os.replace(tmp, self.gripper_urdf)
+            with atomic_open(self.gripper_urdf) as f:
+                f.write(spec.urdf())
         self.gripper = -1
         self._load_gripper()
         self.obj: TrueObject | None = None
@@ -246,13 +244,14 @@ class Cell:
         if not exact.exists():
             _write_obj(exact, vertices, faces)
         if not hulls.exists():
-            tmp = hulls.with_suffix(".tmp.obj")
-            with _quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
-                self.p.vhacd(str(exact), str(tmp), str(self.cache / "vhacd.log"),
-                             resolution=self.st.vhacd_resolution, physicsClientId=self.cid)
-            if not tmp.exists() or tmp.stat().st_size == 0:
-                raise RuntimeError(f"V-HACD produced no decomposition for {name} ({exact})")
-            os.replace(tmp, hulls)
+            with atomic_path(hulls) as tmp:  # unique per process: concurrent runs may share the cache
+                with _quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
+                    self.p.vhacd(str(exact), str(tmp), str(tmp) + ".log",
+                                 resolution=self.st.vhacd_resolution, physicsClientId=self.cid)
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(str(tmp) + ".log")
+                if not tmp.exists() or tmp.stat().st_size == 0:
+                    raise RuntimeError(f"V-HACD produced no decomposition for {name} ({exact})")
         return exact, hulls
 
     def load_object(self, name: str, category: str, vertices: np.ndarray, faces: np.ndarray,
