@@ -227,6 +227,7 @@ emulate:
     - 0.0
     - 0.03
     plan_filter: true
+    lengthscale: 0.1
     reject_infeasible: false
 executor:
   name: local

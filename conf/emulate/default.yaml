@@ -38,5 +38,7 @@ experiments:
   methods: [se, phi, bak, random]
   min_candidates: 20
   standoff_range: [0.0, 0.03]      # BO's continuous d (m)
-  plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper)
+  plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
+                                   # BO proposals it rejects move to the nearest grasp it accepts
+  lengthscale: 0.1                 # GP lengthscale prior median (unit cube): grasp outcomes change within ~1 cm of d
   reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

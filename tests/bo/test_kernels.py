@@ -61,3 +61,15 @@ def test_bak_draw_frequency_and_reproducibility():
         rng2 = np.random.default_rng(123)
         assert seq == [bak_draw(rng2, p) for _ in range(4000)]
         assert draws[0] in ("se", "phi")
+
+
+def test_lengthscale_prior_median_is_configurable():
+    """Default: BoTorch's dimension-scaled prior (median e^√2·√d); a problem scale: LogNormal at that median."""
+    default = SwitchKernel(8, 3)
+    prior = default.k_se.base_kernel.lengthscale_prior
+    assert np.isclose(float(prior.loc), np.sqrt(2) + 0.5 * np.log(8))
+    k = SwitchKernel(8, 3, lengthscale=0.2)
+    for part in (k.k_se, k.k_phi):
+        base = part.base_kernel
+        assert np.isclose(float(torch.exp(base.lengthscale_prior.loc)), 0.2)
+        assert torch.allclose(base.lengthscale, torch.full_like(base.lengthscale, 0.2))

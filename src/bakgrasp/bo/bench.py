@@ -44,7 +44,8 @@ def settings_from(cfg: DictConfig) -> BOSettings:
                       ucb_beta=float(bo.ucb_beta), p=float(bo.p),
                       fit_steps_first=int(bo.fit.steps_first), fit_steps=int(bo.fit.steps), fit_lr=float(bo.fit.lr),
                       raw_samples=int(bo.acq_opt.raw_samples), restarts=int(bo.acq_opt.restarts),
-                      opt_steps=int(bo.acq_opt.steps), opt_lr=float(bo.acq_opt.lr))
+                      opt_steps=int(bo.acq_opt.steps), opt_lr=float(bo.acq_opt.lr),
+                      lengthscale=float(OmegaConf.select(cfg, "bo.lengthscale", default=0.0) or 0.0))
 
 
 def selected_methods(cfg: DictConfig) -> list[str]:

@@ -54,6 +54,7 @@ class BOSettings:
     restarts: int = 4
     opt_steps: int = 10
     opt_lr: float = 0.05
+    lengthscale: float = 0.0  # 0: BoTorch's dimension-scaled lengthscale prior; > 0: LogNormal with this median
 
     def __post_init__(self) -> None:
         if self.acquisition not in ("logei", "ucb"):
@@ -107,11 +108,11 @@ def standardize(Y: torch.Tensor) -> torch.Tensor:
 
 
 def build_model(U: torch.Tensor, Ys: torch.Tensor, transform: PhiAugment, weights: torch.Tensor,
-                state: dict | None = None) -> SingleTaskGP:
+                state: dict | None = None, lengthscale: float = 0.0) -> SingleTaskGP:
     """A batched SingleTaskGP on u [G, n, d] → standardised y [G, n]; warm-started from ``state``."""
     G = U.shape[0]
     bs = torch.Size([G]) if U.ndim == 3 else torch.Size()
-    kernel = SwitchKernel(U.shape[-1], transform.phi_lo.numel(), bs)
+    kernel = SwitchKernel(U.shape[-1], transform.phi_lo.numel(), bs, lengthscale=lengthscale)
     model = SingleTaskGP(U, Ys.unsqueeze(-1), likelihood=get_gaussian_likelihood_with_lognormal_prior(bs),
                          covar_module=kernel, input_transform=transform, outcome_transform=None)
     model = model.to(U)
@@ -264,14 +265,14 @@ class BatchedBO:
                  gens: list[torch.Generator], steps: int) -> tuple[torch.Tensor, dict | None]:
         s = self.settings
         Ys = standardize(Y)
-        model = build_model(U, Ys, self.transform, w, state)
+        model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
         try:
             fit_adam(model, steps, s.fit_lr)
         except RuntimeError as exc:  # NotPSDError is one
             if not _numerical(exc):
                 raise
             self.fallbacks["fit_jitter"] += 1
-            model = build_model(U, Ys, self.transform, w, state)
+            model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
             try:
                 with gpytorch.settings.cholesky_jitter(float_value=1e-4, double_value=1e-6):
                     fit_adam(model, steps, s.fit_lr)
@@ -279,7 +280,7 @@ class BatchedBO:
                 if not _numerical(exc2):
                     raise
                 self.fallbacks["fit_last_good"] += 1
-                model = build_model(U, Ys, self.transform, w, state)
+                model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
                 model.eval()
         new_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         best_f = Ys.max(-1).values

@@ -22,9 +22,9 @@ import numpy as np
 import torch
 from botorch.models.transforms.input import InputTransform
 from botorch.models.utils.gpytorch_modules import get_covar_module_with_dim_scaled_prior
-from gpytorch.constraints import Interval
-from gpytorch.kernels import Kernel, ScaleKernel
-from gpytorch.priors import GammaPrior
+from gpytorch.constraints import GreaterThan, Interval
+from gpytorch.kernels import Kernel, RBFKernel, ScaleKernel
+from gpytorch.priors import GammaPrior, LogNormalPrior
 
 METHODS = ("random", "se", "phi", "sum", "bak")
 GP_METHODS = ("se", "phi", "sum", "bak")
@@ -48,9 +48,18 @@ class _ScaleKernel(_FixedBatchShape, ScaleKernel):
     pass
 
 
-def _scaled(dims: list[int], batch_shape: torch.Size) -> ScaleKernel:
-    base = get_covar_module_with_dim_scaled_prior(ard_num_dims=len(dims), batch_shape=batch_shape,
-                                                  active_dims=dims)
+def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float = 0.0) -> ScaleKernel:
+    """σ²·RBF with ARD over ``dims``.  Lengthscale prior: BoTorch's dimension-scaled LogNormal (Hvarfner
+    et al. 2024; median e^√2·√d ≈ 4.1·√d in unit-cube units) when ``lengthscale`` is 0, else LogNormal with
+    median ``lengthscale`` and log-σ 0.5 (a problem-informed scale; it starts at the median)."""
+    if lengthscale > 0:
+        prior = LogNormalPrior(loc=float(np.log(lengthscale)), scale=0.5)
+        base = RBFKernel(ard_num_dims=len(dims), batch_shape=batch_shape, lengthscale_prior=prior,
+                         lengthscale_constraint=GreaterThan(2.5e-2, transform=None, initial_value=lengthscale),
+                         active_dims=dims)
+    else:
+        base = get_covar_module_with_dim_scaled_prior(ard_num_dims=len(dims), batch_shape=batch_shape,
+                                                      active_dims=dims)
     return _ScaleKernel(base, batch_shape=batch_shape, outputscale_prior=GammaPrior(2.0, 2.0),
                         outputscale_constraint=Interval(1e-3, 20.0, initial_value=1.0))
 
@@ -58,11 +67,12 @@ def _scaled(dims: list[int], batch_shape: torch.Size) -> ScaleKernel:
 class SwitchKernel(_FixedBatchShape, Kernel):
     """k(z, z′) = w_se·k_SE(u, u′) + w_φ·k_SE(φ̃, φ̃′); weights are a buffer [*batch, 2], set per trial."""
 
-    def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(), weights: torch.Tensor | None = None):
+    def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(), weights: torch.Tensor | None = None,
+                 lengthscale: float = 0.0):
         super().__init__(batch_shape=batch_shape)
         self.d, self.m = d, m
-        self.k_se = _scaled(list(range(d)), batch_shape)
-        self.k_phi = _scaled(list(range(d, d + m)), batch_shape)
+        self.k_se = _scaled(list(range(d)), batch_shape, lengthscale)
+        self.k_phi = _scaled(list(range(d, d + m)), batch_shape, lengthscale)
         w = torch.ones(*batch_shape, 2) if weights is None else weights
         self.register_buffer("weights", w.to(torch.get_default_dtype()).expand(*batch_shape, 2).clone())
 

@@ -46,6 +46,7 @@ class ExperimentSettings:
     standoff_range: tuple[float, float] = (0.0, 0.03)
     plan_filter: bool = True  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
     plan_checks: int = 30  # to the nearest plannable grasp (at most this many plans per proposal)
+    lengthscale: float = 0.0  # GP lengthscale prior median (unit cube) for this experiment; 0: the bo section's
     seed: int = 0
     reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
     bo: BOSettings | None = None
@@ -250,7 +251,8 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         return out
 
     bo_st = st.bo or BOSettings()
-    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init})
+    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init,
+                             "lengthscale": st.lengthscale or bo_st.lengthscale})
     res = BatchedBO(objective, domain, transform, members, settings,
                     initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()
