@@ -30,9 +30,25 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
     return {"topk": topk, "bo": bo, "success_rate": rate, "mean_best": mean_best,
+            "by_standoff": by_standoff(results, exp.standoff_range[1]),
             "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
                                    "max": float(np.max(secs)) if secs else 0.0},
             "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
+
+
+def by_standoff(results: dict[str, dict], d_max: float, bins: int = 3) -> list[dict[str, Any]]:
+    """Outcomes of the executed (planned) grasps of every pair by standoff d: the paper saw large
+    standoffs slip.  Shares of No lift, Lift failed, Wrong grasp and Success per d bin."""
+    rows = [(e["grasp"][7], e["score"]) for r in results.values() for e in r.get("log", []) if e["score"] >= 1.0]
+    edges = np.linspace(0.0, d_max, bins + 1)
+    out = []
+    for b in range(bins):
+        sc = np.asarray([s for d, s in rows if edges[b] <= d < edges[b + 1] or (b == bins - 1 and d >= edges[-1])])
+        n = len(sc)
+        out.append({"d_cm": [round(edges[b] * 100, 2), round(edges[b + 1] * 100, 2)], "executed": n,
+                    **{name: float(np.mean(sc == v)) if n else 0.0
+                       for name, v in (("no_lift", 1.0), ("lift_failed", 2.0), ("wrong_grasp", 3.0), ("success", 4.0))}})
+    return out
 
 
 def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_dir: Path, st: dict) -> None:
@@ -41,8 +57,9 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     k = st["experiments"].topk
     lines = ["# Emulated robot experiments: top-10 CNN grasps (paper Table 3 layout)", "",
              "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
-             "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2; "
-             "– where fewer candidates were left.", "",
+             "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2"
+             + (", skipping those the planner rejects on the perceived scene" if st["experiments"].plan_filter else "")
+             + "; – where fewer candidates were left.", "",
              "| object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success |",
              "|---|---|" + "---|" * k + "---|"]
     for key, r in results.items():
@@ -53,6 +70,11 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     rate = summary["success_rate"]
     lines += ["", "| method | pairs with a Success within 10 trials |", "|---|---|"]
     lines += [f"| {m} | {v:.0%} |" for m, v in rate.items()]
+    if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
+        lines += ["", "Executed grasps of all pairs by standoff d (the paper: large standoffs slip):", "",
+                  "| d (cm) | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
+        lines += [f"| {b['d_cm'][0]:g}–{b['d_cm'][1]:g} | {b['executed']} | {b['no_lift']:.0%} | {b['lift_failed']:.0%} "
+                  f"| {b['wrong_grasp']:.0%} | {b['success']:.0%} |" for b in summary["by_standoff"]]
     lines += ["", f"Perception + scoring: {summary['perception_seconds']['mean']:.2f} s per object on average "
                   f"(max {summary['perception_seconds']['max']:.2f} s)."]
     folder.mkdir(parents=True, exist_ok=True)
@@ -89,8 +111,12 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     snap.mkdir(parents=True, exist_ok=True)
     for old in snap.glob("*.png"):
         old.unlink()
-    # the best-scoring pairs' snapshots (successes first), from the per-pair files
-    best = sorted((r for r in results.values() if "snapshot" in r), key=lambda r: -r["snapshot"]["score"])
+    # the best-scoring pairs' snapshots (successes first, one per object), from the per-pair files
+    best, shown = [], set()
+    for r in sorted((r for r in results.values() if "snapshot" in r), key=lambda r: -r["snapshot"]["score"]):
+        if r.get("object") not in shown:
+            best.append(r)
+            shown.add(r.get("object"))
     for r in best[:st["snapshots"]]:
         src = snap_dir / r["snapshot"]["file"]
         if src.exists():

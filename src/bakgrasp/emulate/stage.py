@@ -94,6 +94,9 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
     bo = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["executions"] = len(runner.log)
+    # every distinct execution: world-frame grasp (p, n, ψ, d), palm offset, score, why
+    out["log"] = [{"grasp": np.round(x, 5).tolist(), "palm_offset": round(float(s), 5), "score": float(a.score),
+                   "reason": a.reason} for x, s, a in runner.log]
     out["reasons"] = {}
     for _, _, a in runner.log:
         key = SCORE_NAMES[int(np.floor(a.score))] + (f": {a.reason.split(' at ')[0]}" if a.reason else "")

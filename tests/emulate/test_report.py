@@ -1,0 +1,18 @@
+"""The emulate report's outcome-by-standoff table on constructed execution logs."""
+from bakgrasp.emulate.report import by_standoff
+
+
+def _e(d, score):
+    return {"grasp": [0, 0, 0, 0, 0, 1, 0, d], "palm_offset": 0.0, "score": score, "reason": ""}
+
+
+def test_outcomes_by_standoff_bins_only_executed_grasps():
+    results = {"a/t": {"log": [_e(0.0, 4.0), _e(0.005, 1.0), _e(0.012, 2.0), _e(0.03, 2.0), _e(0.029, 4.0),
+                               _e(0.02, 0.5)]},  # the No-plan one is not an executed grasp
+               "b/t": {"log": [_e(0.025, 3.0)]}, "c/t": {}}
+    rows = by_standoff(results, 0.03)
+    assert [r["executed"] for r in rows] == [2, 1, 3]
+    assert rows[0]["success"] == 0.5 and rows[0]["no_lift"] == 0.5
+    assert rows[1]["lift_failed"] == 1.0
+    assert abs(rows[2]["lift_failed"] - 1 / 3) < 1e-12 and abs(rows[2]["wrong_grasp"] - 1 / 3) < 1e-12
+    assert rows[2]["d_cm"] == [2.0, 3.0]
