@@ -200,6 +200,7 @@ class Cell:
         self._load_gripper()
         self.obj: TrueObject | None = None
         self.planning_body: int | None = None
+        self._plans: dict[tuple, tuple[float, str, np.ndarray | None]] = {}  # plan() memo for this scene
 
     # ------------------------------------------------------------------ scene
 
@@ -331,6 +332,7 @@ class Cell:
     def set_planning_mesh(self, vertices: np.ndarray | None, faces: np.ndarray | None = None) -> None:
         """The perceived object (world frame) that planning checks the arm against; None removes it."""
         p, cid = self.p, self.cid
+        self._plans.clear()  # plans are valid for one perceived scene
         if self.planning_body is not None:
             p.removeBody(self.planning_body, physicsClientId=cid)
             self.planning_body = None
@@ -422,7 +424,15 @@ class Cell:
             p.resetJointState(self.gripper, j, q, 0.0, physicsClientId=cid)
 
     def plan(self, grasp: np.ndarray, palm_offset: float) -> tuple[float, str, np.ndarray | None]:
-        """(fraction of waypoints reached, why it stopped ('' = complete), arm configuration at the grasp)."""
+        """(fraction of waypoints reached, why it stopped ('' = complete), arm configuration at the grasp);
+        memoised per scene (the experiments ask the planner before they execute, and execute plans again)."""
+        key = (*np.round(grasp, 7).tolist(), round(float(palm_offset), 7))
+        if key not in self._plans:
+            self._plans[key] = self._plan(grasp, palm_offset)
+        frac, why, q = self._plans[key]
+        return frac, why, None if q is None else q.copy()
+
+    def _plan(self, grasp: np.ndarray, palm_offset: float) -> tuple[float, str, np.ndarray | None]:
         wps = self.waypoints(grasp, palm_offset)
         q = np.asarray(self.st.arm_home, dtype=np.float64)
         at_grasp = None

@@ -52,6 +52,11 @@ class ExperimentSettings:
     bo: BOSettings | None = None
 
 
+def grasp_key(x: np.ndarray) -> tuple:
+    """Memo key of a grasp (p, n, ψ, d): the same grasp to 1e-6 is the same execution."""
+    return tuple(np.round(x, 6).tolist())
+
+
 def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
     """Indices of the candidates BO and top-10 may use: kept, ζ̂ > 0.5 (or the best ``min_candidates``).
     When no candidate passes the grasp check, those clear of the table are used."""
@@ -91,6 +96,7 @@ class PairRunner:
         self.reject = reject_infeasible and checks is not None  # run(): a new grasp failing them is not executed
         self.cache: dict[tuple, Attempt] = {}
         self.plans: dict[tuple, bool] = {}
+        self.prepared: dict[tuple, tuple] = {}
         self.log: list[tuple[np.ndarray, float, Attempt]] = []
         self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
 
@@ -102,22 +108,30 @@ class PairRunner:
         finally:
             self.world.clear_object()
 
+    def _prepare(self, x_local: np.ndarray, palm_offset: float | None) -> tuple[tuple, np.ndarray, float, bool]:
+        """(memo key, world-frame grasp, palm offset, passes the candidates' checks) of one grasp, memoised:
+        a new one (``palm_offset`` None) gets its palm pose from the kinematic approach on the
+        reconstruction, which is also where the checks run (once per grasp, shared by planning and runs)."""
+        key = grasp_key(x_local)
+        if key not in self.prepared:
+            xw = x_local.copy()
+            xw[0:3] += self.per.origin
+            ok = True
+            if palm_offset is None:
+                res = self.close(x_local)
+                palm_offset = float(res.palm_offset[0])
+                if self.checks is not None:
+                    ok = bool(feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0])
+            self.prepared[key] = (key, xw, float(palm_offset), ok)
+        return self.prepared[key]
+
     def plannable(self, x_local: np.ndarray, palm_offset: float | None = None) -> bool:
         """Whether the robot would run the object-frame grasp: a new one (``palm_offset`` None) must pass
         the candidates' checks on the reconstruction (with ``checks``), and the planner must find a complete
         plan — all on the perceived scene and the robot model, never the hidden truth.  Memoised."""
-        key = tuple(np.round(x_local, 6).tolist())
+        key, xw, s, ok = self._prepare(x_local, palm_offset)
         if key not in self.plans:
-            xw = x_local.copy()
-            xw[0:3] += self.per.origin
-            if palm_offset is None:
-                res = self.close(x_local)
-                palm_offset = float(res.palm_offset[0])
-                if self.checks is not None and not feasible(res, xw[None], self.spec, self.per.plane,
-                                                            self.checks)[1][0]:
-                    self.plans[key] = False
-                    return False
-            self.plans[key] = self.cell.plan(xw, float(palm_offset))[0] >= 1.0
+            self.plans[key] = ok and self.cell.plan(xw, s)[0] >= 1.0
         return self.plans[key]
 
     def candidate_plannable(self, i: int) -> bool:
@@ -125,22 +139,14 @@ class PairRunner:
 
     def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
         """Execute (memoised) one grasp; a new one (``palm_offset`` None) gets its palm pose from the
-        reconstruction and, with ``checks``, is rejected unexecuted (score 0, no plan) when it fails the
-        candidates' checks — the robot does not run what its own planner flags."""
-        key = tuple(np.round(x_local, 6).tolist())
+        reconstruction and, with ``reject_infeasible``, is rejected unexecuted (score 0, no plan) when it
+        fails the candidates' checks — the robot does not run what its own planner flags."""
+        key, xw, s, ok = self._prepare(x_local, palm_offset)
         if key not in self.cache:
-            xw = x_local.copy()
-            xw[0:3] += self.per.origin
-            if palm_offset is None:
-                res = self.close(x_local)
-                s = float(res.palm_offset[0])
-                if self.reject and not feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0]:
-                    self.cache[key] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
-                    self.log.append((xw, s, self.cache[key]))
-                    return self.cache[key]
+            if self.reject and not ok:
+                self.cache[key] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
             else:
-                s = float(palm_offset)
-            self.cache[key] = self.cell.execute(xw, s, self.task)
+                self.cache[key] = self.cell.execute(xw, s, self.task)
             self.log.append((xw, s, self.cache[key]))
         return self.cache[key]
 
@@ -213,12 +219,9 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
 
     seen: dict[int, set] = {}  # member row → grasps it has run
 
-    def key(x: np.ndarray) -> tuple:
-        return tuple(np.round(x, 6).tolist())
-
     def ok(b: int, u: np.ndarray, k: int) -> bool:
         x, s = decode(u, k)
-        return key(x) not in seen.get(b, ()) and runner.plannable(x, s)
+        return grasp_key(x) not in seen.get(b, ()) and runner.plannable(x, s)
 
     def repair(U: torch.Tensor) -> torch.Tensor:
         """A proposal the robot would not run (the planner rejects it, or a new grasp fails the candidates'
@@ -246,7 +249,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         idx = domain.index_of(U).numpy()
         for b, u in enumerate(U.numpy()):
             x, s = decode(u, int(idx[b]))
-            seen.setdefault(b, set()).add(key(x))
+            seen.setdefault(b, set()).add(grasp_key(x))
             out[b] = runner.run(x, s).score
         return out
 
