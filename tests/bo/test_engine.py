@@ -154,3 +154,8 @@ def test_repair_hook_moves_proposals_into_a_known_feasible_set():
     assert (r.U[:, 1:, 0] <= 0.5).all()
     assert torch.equal(torch.stack(seen, 1), r.U)
     assert torch.equal(r.Y, torch.stack([obj(r.U[:, t]) for t in range(8)], 1))
+
+
+def test_negative_lengthscale_prior_is_refused():
+    with pytest.raises(ValueError, match="bo.lengthscale"):
+        BOSettings(lengthscale=-0.1)

@@ -61,6 +61,8 @@ class BOSettings:
             raise ValueError(f"bo.acquisition={self.acquisition!r} must be 'logei' or 'ucb'")
         if not 0.0 <= self.p <= 1.0:
             raise ValueError(f"bo.p={self.p} must lie in [0, 1]")
+        if self.lengthscale < 0:
+            raise ValueError(f"bo.lengthscale={self.lengthscale} must be >= 0 (0: BoTorch's default prior)")
         if self.trials < self.n_init or self.n_init < 1:
             raise ValueError(f"need 1 <= bo.n_init ({self.n_init}) <= bo.trials ({self.trials})")
 
