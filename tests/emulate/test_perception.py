@@ -91,3 +91,16 @@ def test_perception_is_deterministic_and_fast_enough(hammer_cell):
     # the reconstruction sits where the hammer is
     true = cell.obj.world_vertices()
     assert np.abs(a.origin[:2] - (true.min(0)[:2] + true.max(0)[:2]) / 2).max() < 0.01
+
+
+def test_plane_refit_lands_different_ransac_starts_on_one_plane():
+    """Two slightly different RANSAC planes of the same table cloud refit to the identical plane."""
+    from bakgrasp.emulate.perception import refine_plane
+
+    rng = np.random.default_rng(3)
+    P = np.c_[rng.uniform(-0.3, 0.3, (3000, 2)), rng.normal(0, 0.001, 3000)]
+    P = np.concatenate([P, rng.uniform(-0.03, 0.03, (300, 3)) + [0, 0, 0.06]])
+    a = refine_plane(P, np.array([0.003, -0.002, 1.0, 0.0005]), 0.004)
+    b = refine_plane(P, np.array([-0.002, 0.004, -1.0, 0.001]), 0.004)
+    assert np.array_equal(a, b)
+    assert a[2] > 0.999 and abs(a[3]) < 5e-4

@@ -2,7 +2,8 @@
 
 1. **cloud** — back-project the noisy depth image (:mod:`.camera`) and crop it to the workspace above the
    table;
-2. **table** — open3d ``segment_plane`` (RANSAC, seeded) on a 2 mm voxel-downsampled cloud; its inliers
+2. **table** — open3d ``segment_plane`` (RANSAC, seeded) on a 2 mm voxel-downsampled cloud, refitted by
+   least squares on its inliers (:func:`refine_plane`: the same cloud always gives the same plane); the inliers
    and everything below the plane go;
 3. **object** — open3d ``cluster_dbscan``; the largest cluster is the object;
 4. **mesh** — a closed *height field over the table*: the object's top surface seen by the camera, its
@@ -93,6 +94,25 @@ class Perception:
         return g
 
 
+def refine_plane(P: np.ndarray, plane: np.ndarray, threshold: float, rounds: int = 5) -> np.ndarray:
+    """Least-squares refit of a RANSAC plane on its inliers (|n·x + d| < threshold), repeated until the
+    inlier set stops changing; unit normal pointing up.  open3d's multithreaded ``segment_plane`` can
+    return another sample's plane when the machine is loaded, even seeded (isl-org/Open3D#7270; measured
+    here: one mug scene's cloud changed by 8 points between two runs); the refit brings such starts to
+    the same inlier set, so the same cloud gives the same plane."""
+    plane = plane / np.linalg.norm(plane[:3])
+    keep = None
+    for _ in range(rounds):
+        inl = np.abs(P @ plane[:3] + plane[3]) < threshold
+        if keep is not None and np.array_equal(inl, keep) or inl.sum() < 3:
+            break
+        keep = inl
+        c = P[inl].mean(axis=0)
+        n = np.linalg.svd(P[inl] - c, full_matrices=False)[2][-1]
+        plane = np.r_[n, -n @ c]
+    return -plane if plane[2] < 0 else plane
+
+
 def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(object points [M, 3], table plane [4] with a unit upward normal) from a world-frame cloud."""
     import open3d as o3d
@@ -108,16 +128,13 @@ def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.n
     D = np.asarray(pc.points)
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(D[np.lexsort(D.T[::-1])]))
     o3d.utility.random.seed(int(seed) % (2**31))
-    plane, inliers = pc.segment_plane(st.plane_threshold, 3, st.plane_iterations)
-    plane = np.asarray(plane, dtype=np.float64)
-    plane /= np.linalg.norm(plane[:3])
-    if plane[2] < 0:
-        plane = -plane
+    plane, _ = pc.segment_plane(st.plane_threshold, 3, st.plane_iterations)
+    P = np.asarray(pc.points)
+    plane = refine_plane(P, np.asarray(plane, dtype=np.float64), st.plane_threshold)
     if plane[2] < st.min_plane_normal_z:
         raise PerceptionError(f"the dominant plane is not a table (normal {plane[:3].round(3).tolist()})")
-    P = np.asarray(pc.points)
-    above = P @ plane[:3] + plane[3] > st.above_plane
-    above[np.asarray(inliers, dtype=np.int64)] = False
+    dist = P @ plane[:3] + plane[3]
+    above = (dist > st.above_plane) & (np.abs(dist) >= st.plane_threshold)
     if above.sum() < st.cluster_min_points:
         raise PerceptionError("nothing stands on the table")
     rest = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P[above]))
