@@ -1,5 +1,8 @@
-"""Camera geometry, noise, the table filter and perception determinism."""
+"""Camera geometry, noise, the table filter and stop, the height field and perception determinism."""
+import dataclasses
+
 import numpy as np
+import pytest
 
 from bakgrasp.emulate.camera import CameraSettings, Intrinsics, add_noise, backproject, camera_pose, render
 from bakgrasp.emulate.perception import PerceptionSettings, gripper_boxes, heightfield_mesh, perceive, table_clear
@@ -104,3 +107,71 @@ def test_plane_refit_lands_different_ransac_starts_on_one_plane():
     b = refine_plane(P, np.array([-0.002, 0.004, -1.0, 0.001]), 0.004)
     assert np.array_equal(a, b)
     assert a[2] > 0.999 and abs(a[3]) < 5e-4
+
+
+def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
+    """A top-down grasp on a 12 mm tall box would put the 40 mm fingers through the table; stopped at the
+    table its standoff grows to exactly what clears ``table_margin``, and it still closes on the box.
+    A side grasp is left alone."""
+    import trimesh
+
+    from bakgrasp.emulate.perception import gripper_clearance, stop_at_table
+    from bakgrasp.sim.kinematic import GRASP, close_kinematic
+
+    spec, st = GripperSpec(), PerceptionSettings()
+    box = trimesh.creation.box((0.025, 0.08, 0.012))  # centred at the object-frame origin
+    origin = np.array([0.0, 0.0, 0.006])  # resting on the table z = 0
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    w = world()
+    w.load_object(box.vertices, box.faces)
+    try:
+        x = np.array([[0, 0, 0.006, 0, 0, 1.0, psi, 0.0] for psi in (0.0, np.pi / 2)]
+                     + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]])  # two top-down rolls, one side grasp
+        res = close_kinematic(w, spec, x, 0.05)
+        x2, res2 = stop_at_table(w, spec, x, res, origin, plane, st, 0.05)
+    finally:
+        w.clear_object()
+    xw = x.copy()
+    xw[:, 0:3] += origin
+    top = [i for i in (0, 1) if res.outcome[i] == GRASP]
+    assert len(top) == 1  # the roll whose fingers span the 25 mm side (the other lands on the box)
+    i = top[0]
+    assert not table_clear(xw, res.palm_offset, spec, plane, st.table_margin)[i]
+    # palm on the box top (z = 12 mm), fingertips 40 mm below it: Δ = 28 mm + the margin
+    assert x2[i, 7] == pytest.approx(spec.finger_length - 0.012 + st.table_margin, abs=1e-4)
+    xw2 = x2.copy()
+    xw2[:, 0:3] += origin
+    h = gripper_clearance(xw2, res2.palm_offset, spec, plane)
+    assert h[i] == pytest.approx(st.table_margin, abs=1e-4)
+    assert res2.outcome[i] == GRASP and res2.contact_mask[i, :, 1:].any(axis=1).all()
+    np.testing.assert_array_equal(x2[2], x[2])  # the side grasp cannot be helped by backing off
+    assert res2.palm_offset[2] == res.palm_offset[2]
+    off = dataclasses.replace(st, table_stop=False)
+    x3, _ = stop_at_table(w, spec, x, res, origin, plane, off, 0.05)
+    np.testing.assert_array_equal(x3, x)
+
+
+def test_height_field_keeps_a_cup_open_where_the_camera_looked_in():
+    """A cup seen obliquely: its inner far wall is visible, the bottom is not.  Filled blindly, the opening
+    gets a lid at rim height; capped by the camera's lines of sight it stays at least 2 cm deep."""
+    eye = np.array([0.55, 0.0, 0.60])
+    a = np.linspace(0, 2 * np.pi, 180, endpoint=False)
+    rim = np.concatenate([np.c_[r * np.cos(a), r * np.sin(a), np.full_like(a, 0.09)] for r in (0.031, 0.034, 0.037)])
+    far = a[np.cos(a) < -0.3]  # the inner wall facing the camera
+    inner = np.concatenate([np.c_[0.03 * np.cos(far), 0.03 * np.sin(far), np.full_like(far, z)]
+                            for z in np.linspace(0.03, 0.088, 20)])
+    near = a[np.cos(a) > 0.0]  # the outside the camera sees
+    outer = np.concatenate([np.c_[0.038 * np.cos(near), 0.038 * np.sin(near), np.full_like(near, z)]
+                            for z in np.linspace(0.005, 0.088, 25)])
+    pts = np.concatenate([rim, inner, outer])
+    plane, st = np.array([0.0, 0.0, 1.0, 0.0]), PerceptionSettings()
+
+    def depth_at_centre(mesh):
+        locs, _, _ = mesh.ray.intersects_location([[0.0, 0.0, 1.0]], [[0.0, 0.0, -1.0]])
+        return 0.09 - locs[:, 2].max()
+
+    lidded, _ = heightfield_mesh(pts, plane, st)
+    open_, _ = heightfield_mesh(pts, plane, st, eye)
+    assert depth_at_centre(lidded) < 0.005
+    assert depth_at_centre(open_) > 0.02
+    assert open_.is_watertight and open_.volume < lidded.volume

@@ -16,3 +16,11 @@ def test_outcomes_by_standoff_bins_only_executed_grasps():
     assert rows[1]["lift_failed"] == 1.0
     assert abs(rows[2]["lift_failed"] - 1 / 3) < 1e-12 and abs(rows[2]["wrong_grasp"] - 1 / 3) < 1e-12
     assert rows[2]["d_cm"] == [2.0, 3.0]
+
+
+def test_grown_standoffs_get_their_own_bin():
+    """Grasps stopped above the table have standoffs beyond the requested range: a 3–4 cm bin appears."""
+    results = {"a/t": {"log": [_e(0.0, 4.0), _e(0.034, 1.0), _e(0.0399, 4.0)]}}
+    rows = by_standoff(results, 0.03)
+    assert [r["d_cm"] for r in rows] == [[0.0, 1.0], [1.0, 2.0], [2.0, 3.0], [3.0, 4.0]]
+    assert [r["executed"] for r in rows] == [1, 0, 0, 2] and rows[3]["success"] == 0.5

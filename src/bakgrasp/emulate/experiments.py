@@ -31,7 +31,7 @@ from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell
-from .perception import Perception, PerceptionSettings, feasible, grasp_features_torch
+from .perception import Perception, PerceptionSettings, feasible, grasp_features_torch, stop_at_table
 
 
 @dataclass(frozen=True)
@@ -101,10 +101,18 @@ class PairRunner:
         self.radius = float(np.linalg.norm(per.mesh.vertices, axis=1).max())
 
     def close(self, x_local: np.ndarray):
-        """The kinematic approach + closing of one object-frame grasp on the reconstruction."""
-        self.world.load_object(self.per.mesh.vertices, self.per.mesh.faces)
+        """(grasp, kinematic result) of one object-frame grasp approached and closed on the reconstruction,
+        stopped above the table like the candidates (:func:`~.perception.stop_at_table`: its standoff may
+        grow) when ``checks`` are given."""
+        per = self.per
+        self.world.load_object(per.mesh.vertices, per.mesh.faces)
         try:
-            return close_kinematic(self.world, self.spec, x_local[None], self.radius)
+            x = x_local[None].copy()
+            res = close_kinematic(self.world, self.spec, x, self.radius)
+            if self.checks is not None:
+                x, res = stop_at_table(self.world, self.spec, x, res, per.origin, per.plane, self.checks,
+                                       self.radius)
+            return x[0], res
         finally:
             self.world.clear_object()
 
@@ -114,14 +122,13 @@ class PairRunner:
         reconstruction, which is also where the checks run (once per grasp, shared by planning and runs)."""
         key = grasp_key(x_local)
         if key not in self.prepared:
-            xw = x_local.copy()
-            xw[0:3] += self.per.origin
-            ok = True
+            xw, res, ok = x_local.copy(), None, True
             if palm_offset is None:
-                res = self.close(x_local)
+                xw, res = self.close(x_local)  # the standoff may grow (stopped above the table)
                 palm_offset = float(res.palm_offset[0])
-                if self.checks is not None:
-                    ok = bool(feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0])
+            xw[0:3] += self.per.origin
+            if res is not None and self.checks is not None:
+                ok = bool(feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0])
             self.prepared[key] = (key, xw, float(palm_offset), ok)
         return self.prepared[key]
 

@@ -18,12 +18,16 @@
 7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)
    × the training rolls × the hardware standoffs (0, 1.5, 3 cm: the paper cut 4 cm to 3 on the robot) =
    4,500 grasps; the approach of each is run kinematically on
-   the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a candidate whose
-   gripper (palm and open fingers at that pose) reaches below the table plane is removed;
+   the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a downward
+   approach whose gripper would reach into the table stops ``table_margin`` above it instead (its standoff
+   grows, up to ``max_standoff``: :func:`stop_at_table`, what a robot's grasp planner does for flat objects);
+   a candidate whose gripper (palm and open fingers at that pose) still reaches below the table plane is
+   removed;
 8. **scores** — the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for the task, all candidates in one call.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -61,8 +65,12 @@ class PerceptionSettings:
     cell_min: float = 0.002
     cell_max: float = 0.005
     table_margin: float = 0.002  # clearance a candidate's gripper keeps from the table plane
+    table_stop: bool = True  # a downward approach that would reach into the table stops above it (the standoff grows)
+    table_stop_min_up: float = 0.5  # ... when the approach axis points at least this much down (cos of the angle)
+    max_standoff: float = 0.04  # ... and the grown standoff stays within the training range
     require_grasp: bool = True  # keep only candidates whose closing on the reconstruction touches with both pads
     min_pad_hits: int = 1  # of the 3 x 5 pad rays per finger
+    carve: bool = True  # holes of the height field are capped by the camera's lines of sight (free_space_bound)
     max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
     points: int = 500
     rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
@@ -145,12 +153,44 @@ def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.n
     return P[above][labels == big], plane
 
 
-def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettings
-                     ) -> tuple[trimesh.Trimesh, np.ndarray]:
+def free_space_bound(points: np.ndarray, eye: np.ndarray, plane: np.ndarray, lo: np.ndarray, cell: float,
+                     shape: tuple[int, int], keep_off: float = 1.5, chunk: int = 4096) -> np.ndarray:
+    """[nx, ny] upper bound on the surface height of each xy cell from what the camera saw through it: the
+    segment from the eye to an observed point crosses free space, so a cell it passes over at height z has
+    its surface below z.  Sampled every half cell from where the ray comes below the highest point to
+    ``keep_off`` cells (in xy) before the point; +inf where no ray passes low."""
+    n, d = plane[:3], plane[3]
+    h = points @ n + d
+    h_eye = float(eye @ n + d)
+    ceiling = float(h.max()) + cell
+    bound = np.full(shape, np.inf)
+    for a in range(0, len(points), chunk):
+        P, hp = points[a:a + chunk], h[a:a + chunk]
+        V = P - eye
+        lxy = np.linalg.norm(V[:, :2], axis=1)
+        t0 = np.clip((h_eye - ceiling) / np.maximum(h_eye - hp, 1e-9), 0.0, 1.0)
+        t1 = 1.0 - keep_off * cell / np.maximum(lxy, 1e-9)
+        ok = t1 > t0
+        if not ok.any():
+            continue
+        P, V, lxy, t0, t1 = P[ok], V[ok], lxy[ok], t0[ok], t1[ok]
+        k = int(np.ceil(((t1 - t0) * lxy).max() / (0.5 * cell))) + 1
+        t = t0[:, None] + (t1 - t0)[:, None] * np.linspace(0.0, 1.0, k)[None]  # [M, k]
+        Q = eye + t[..., None] * V[:, None, :]
+        ij = np.floor((Q[..., :2] - lo) / cell).astype(np.int64)
+        inside = (ij[..., 0] >= 0) & (ij[..., 0] < shape[0]) & (ij[..., 1] >= 0) & (ij[..., 1] < shape[1])
+        np.minimum.at(bound, (ij[..., 0][inside], ij[..., 1][inside]), (Q @ n + d)[inside])
+    return bound
+
+
+def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettings,
+                     eye: np.ndarray | None = None) -> tuple[trimesh.Trimesh, np.ndarray]:
     """(closed mesh in the world, bool [F] bottom faces) of the height field of ``points`` over ``plane``.
 
     Heights h = n·x + d above the plane; per cell of the xy grid the highest point; holes of the footprint
-    closed morphologically (cells meeting only at a corner joined) and filled with the nearest cell's height.  Corner heights are the highest of the
+    closed morphologically (cells meeting only at a corner joined) and filled with the nearest cell's height,
+    capped, when the camera ``eye`` is given, by what it saw through the hole (:func:`free_space_bound`: a
+    mug's opening stays open instead of getting a lid at rim height).  Corner heights are the highest of the
     adjacent cells; each occupied cell gives a top and a bottom quad, each boundary edge a vertical wall.
     """
     n, d = plane[:3], plane[3]
@@ -174,7 +214,10 @@ def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettin
         filled[:-1, :-1] |= d2
     if (filled & ~occ).any():
         _, (ii, jj) = ndimage.distance_transform_edt(~occ, return_indices=True)
-        top = np.where(occ, top, top[ii, jj])
+        fill = top[ii, jj]
+        if eye is not None:
+            fill = np.minimum(fill, free_space_bound(points, np.asarray(eye, np.float64), plane, lo, cell, top.shape))
+        top = np.where(occ, top, fill)
     occ = filled
     top = np.where(occ, np.maximum(top, cell), -np.inf)
     # corner (a, b) is shared by cells (a-1..a, b-1..b)
@@ -248,12 +291,47 @@ def table_clear(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: Gripper
                 margin: float = 0.0) -> np.ndarray:
     """bool [N]: the gripper (palm + open fingers, boxes) at each grasp's palm pose stays above the table
     plane (every corner's height ≥ ``margin``); boxes are convex, so their corners decide."""
+    return gripper_clearance(grasps_world, palm_offset, spec, plane) >= margin
+
+
+def gripper_clearance(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec,
+                      plane: np.ndarray) -> np.ndarray:
+    """[N] height above the table plane of the gripper's lowest corner (palm + open fingers) at each pose."""
     n = grasps_world[:, 3:6] / np.linalg.norm(grasps_world[:, 3:6], axis=1, keepdims=True)
     R = gripper_rotation(n, grasps_world[:, 6])
     palm = grasps_world[:, 0:3] + n * palm_offset[:, None]
     pts = to_world(R, palm, gripper_boxes(spec))  # [N, 24, 3]
-    height = pts @ plane[:3] + plane[3]
-    return height.min(axis=1) >= margin
+    return (pts @ plane[:3] + plane[3]).min(axis=1)
+
+
+def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin: np.ndarray, plane: np.ndarray,
+                  st: PerceptionSettings, radius: float):
+    """(grasps, kinematic result) with the approach stopped above the table: a grasp whose gripper would
+    reach below ``table_margin`` at the contact pose and whose approach axis −n points down (n·up ≥
+    ``table_stop_min_up``) is moved back along n by Δ = (margin − h_min) / (n·up) — its standoff grows
+    d → d + Δ while d + Δ ≤ ``max_standoff`` — and closed again on the reconstruction.  The training data had
+    no table; a robot grasps a knife lying flat with its fingertips just above the table, not through it.
+    ``x`` and ``res`` are object-frame grasps [N, 8] and their :func:`close_kinematic` result; both are
+    returned updated (copies) where a grasp moved."""
+    if not st.table_stop or len(x) == 0:
+        return x, res
+    xw = x.copy()
+    xw[:, 0:3] += origin
+    h = gripper_clearance(xw, res.palm_offset, spec, plane)
+    up = (xw[:, 3:6] / np.linalg.norm(xw[:, 3:6], axis=1, keepdims=True)) @ plane[:3]
+    delta = (st.table_margin - h) / np.maximum(up, 1e-9) + 1e-5
+    move = (h < st.table_margin) & (res.outcome != COLLISION) & (up >= st.table_stop_min_up) \
+        & (x[:, 7] + delta <= st.max_standoff)
+    if not move.any():
+        return x, res
+    idx = np.nonzero(move)[0]
+    x = x.copy()
+    x[idx, 7] += delta[idx]
+    again = close_kinematic(world, spec, x[idx], radius)
+    res = dataclasses.replace(res, **{f.name: getattr(res, f.name).copy() for f in dataclasses.fields(res)})
+    for f in dataclasses.fields(res):
+        getattr(res, f.name)[idx] = getattr(again, f.name)
+    return x, res
 
 
 def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray, st: PerceptionSettings
@@ -290,7 +368,7 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     obj, plane = segment(cloud, st, seed)
     t1 = time.perf_counter()
     secs["segment"] = t1 - t0
-    mesh_w, bottom = heightfield_mesh(obj, plane, st)
+    mesh_w, bottom = heightfield_mesh(obj, plane, st, np.asarray(cam.eye, np.float64) if st.carve else None)
     mesh_w, bottom = simplify(mesh_w, bottom, st.max_faces)
     origin = mesh_w.bounds.mean(axis=0)
     mesh = trimesh.Trimesh(mesh_w.vertices - origin, mesh_w.faces, process=False)
@@ -309,6 +387,7 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     try:
         radius = float(np.linalg.norm(mesh.vertices, axis=1).max())
         res = close_kinematic(world, spec, x, radius)
+        x, res = stop_at_table(world, spec, x, res, origin, plane, st, radius)
     finally:
         world.clear_object()
     xw = x.copy()

@@ -36,11 +36,14 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
             "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
 
 
-def by_standoff(results: dict[str, dict], d_max: float, bins: int = 3) -> list[dict[str, Any]]:
-    """Outcomes of the executed (planned) grasps of every pair by standoff d: the paper saw large
-    standoffs slip.  Shares of No lift, Lift failed, Wrong grasp and Success per d bin."""
+def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> list[dict[str, Any]]:
+    """Outcomes of the executed (planned) grasps of every pair by standoff d in bins of ``width`` up to
+    ``d_max`` or the largest d executed (grasps stopped above the table have grown ones): the paper saw
+    large standoffs slip.  Shares of No lift, Lift failed, Wrong grasp and Success per d bin."""
     rows = [(e["grasp"][7], e["score"]) for r in results.values() for e in r.get("log", []) if e["score"] >= 1.0]
-    edges = np.linspace(0.0, d_max, bins + 1)
+    top = max([d_max, *(d for d, _ in rows)])
+    bins = max(1, int(np.ceil(round(top / width, 6))))
+    edges = width * np.arange(bins + 1)
     out = []
     for b in range(bins):
         sc = np.asarray([s for d, s in rows if edges[b] <= d < edges[b + 1] or (b == bins - 1 and d >= edges[-1])])
