@@ -226,6 +226,9 @@ emulate:
     standoff_range:
     - 0.0
     - 0.03
+    roll_range:
+    - 0.0
+    - 3.141592653589793
     plan_filter: true
     lengthscale: 0.1
     reject_infeasible: false

@@ -38,6 +38,8 @@ experiments:
   methods: [se, phi, bak, random]
   min_candidates: 20
   standoff_range: [0.0, 0.03]      # BO's continuous d (m)
+  roll_range: [0.0, 3.141592653589793]  # BO's continuous roll ψ: [0, π) is every distinct roll of a parallel
+                                   # gripper; the candidates keep the training rolls 0, π/4, π/2
   plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
                                    # BO proposals it rejects move to the nearest grasp it accepts
   lengthscale: 0.1                 # GP lengthscale prior median (unit cube): grasp outcomes change within ~1 cm of d

@@ -24,3 +24,14 @@ def test_grown_standoffs_get_their_own_bin():
     rows = by_standoff(results, 0.03)
     assert [r["d_cm"] for r in rows] == [[0.0, 1.0], [1.0, 2.0], [2.0, 3.0], [3.0, 4.0]]
     assert [r["executed"] for r in rows] == [1, 0, 0, 2] and rows[3]["success"] == 0.5
+
+
+def test_per_pair_table_counts_runs_with_a_success():
+    from bakgrasp.emulate.report import per_pair_table
+
+    results = {"mug/pour": {"topk": [1.0, 2.0, 4.0], "bo": {"se": [[1, 4, 4], [1, 1, 2]], "bak": [[4, 4, 4], [1, 4, 4]]}},
+               "pen/handover": {"topk": [1.0, 0.5], "bo": {"se": [[1, 1, 1], [1, 1, 3]], "bak": [[1, 1, 1], [2, 2, 2]]}}}
+    rows = per_pair_table(results, ["se", "bak"])
+    assert rows[0] == "| object | task | top-10 | se | bak |"
+    assert rows[2] == "| mug | pour | trial 3 | 1/2 | 2/2 |"
+    assert rows[3] == "| pen | handover | – | 0/2 | 0/2 |"

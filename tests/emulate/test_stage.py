@@ -1,5 +1,6 @@
 """A full tiny run of the emulate stage on one pair, twice: same seed, same report."""
 import json
+import re
 
 import torch
 
@@ -30,7 +31,9 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     assert set(rep["success_rate"]) == {"topk", "se", "phi", "bak", "random"}
     for curve in rep["bo"]["knife/cut"].values():  # best so far never decreases, scores within 0–4
         assert all(0.0 <= a <= b <= 4.0 for a, b in zip(curve, curve[1:]))
-    assert (reports / "emulate" / "topk.md").read_text().count("| knife | cut |") == 1
+    md = (reports / "emulate" / "topk.md").read_text()
+    assert md.count("| knife | cut |") == 2  # its row of the top-10 table and of the per-pair BO table
+    assert re.search(r"\| knife \| cut \| (trial \d+|–)( \| [01]/1){4} \|", md)  # 1 run per method
     assert (reports / "emulate" / "bo_curves.png").stat().st_size > 1000
     assert len(list((reports / "emulate" / "snapshots").glob("*.png"))) <= 1
     assert rep["perception_seconds"]["mean"] > 0

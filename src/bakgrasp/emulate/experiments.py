@@ -5,7 +5,8 @@
 those the robot's planner can plan on the perceived scene (``plan_filter``; the paper's table has no
 No-plan entries: planning failures were not executed), executed in that order.
 
-**BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π/2] and
+**BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π) — every
+distinct roll of a parallel gripper; the training grid's rolls 0, π/4, π/2 cover half of them — and
 d ∈ [0, 3 cm] continuous (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
 execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
 failures"); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
@@ -42,7 +43,7 @@ class ExperimentSettings:
     n_init: int = 3
     runs: int = 2
     methods: tuple[str, ...] = ("se", "phi", "bak", "random")
-    roll_range: tuple[float, float] = (0.0, np.pi / 2)
+    roll_range: tuple[float, float] = (0.0, np.pi)
     standoff_range: tuple[float, float] = (0.0, 0.03)
     plan_filter: bool = True  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
     plan_checks: int = 30  # to the nearest plannable grasp (at most this many plans per proposal)

@@ -12,7 +12,9 @@
    is closer to a height field than to anything a surface mesher makes of a partial view: measured on six
    EOD objects (``benchmarks/perception.py``), open3d's alpha shape took 0.04–25 s (the pan: 25 s) and was
    watertight on 3 of 6, Poisson 0.75–1.0 s and watertight on 2 of 6, the height field 3–8 ms and always
-   closed (its volume is 1.4–10× the truth: cavities and overhangs are filled);
+   closed (its volume is 1.4–10× the truth: overhangs are filled); cells nothing was seen in are filled
+   from their neighbours but kept below the camera's lines of sight (:func:`free_space_bound`), so a
+   mug's opening stays open;
 5. **frame** — origin at the mesh's bounding-box centre, axes those of the world (the paper's footnote);
 6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
 7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)

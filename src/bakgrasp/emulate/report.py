@@ -54,6 +54,20 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
     return out
 
 
+def per_pair_table(results: dict[str, dict], methods: list[str]) -> list[str]:
+    """Markdown rows: per pair, top-10's first Success (trial, or –) and each method's runs with a Success."""
+    lines = ["| object | task | top-10 | " + " | ".join(methods) + " |", "|---|---|---|" + "---|" * len(methods)]
+    for key, r in results.items():
+        obj, task = key.split("/")
+        first = next((i + 1 for i, s in enumerate(r["topk"]) if s >= 4.0), None)
+        cells = [f"trial {first}" if first else "–"]
+        for m in methods:
+            runs = np.asarray(r["bo"][m])
+            cells.append(f"{int((runs[:, -1] >= 4.0).sum())}/{len(runs)}")
+        lines.append(f"| {obj} | {task} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_dir: Path, st: dict) -> None:
     write_json(reports / "emulate.json", summary)
     folder = reports / "emulate"
@@ -73,6 +87,8 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     rate = summary["success_rate"]
     lines += ["", "| method | pairs with a Success within 10 trials |", "|---|---|"]
     lines += [f"| {m} | {v:.0%} |" for m, v in rate.items()]
+    lines += ["", "Per pair: BO runs with a Success within the trials (of the runs), and the top-10 trial of the "
+                  "first Success:", ""] + per_pair_table(results, list(summary["mean_best"]))
     if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
         lines += ["", "Executed grasps of all pairs by standoff d (the paper: large standoffs slip):", "",
                   "| d (cm) | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
