@@ -112,10 +112,12 @@ def test_plane_refit_lands_different_ransac_starts_on_one_plane():
 def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     """A top-down grasp on a 12 mm tall box would put the 40 mm fingers through the table; stopped at the
     table its standoff grows to exactly what clears ``table_margin``, and it still closes on the box.
-    A side grasp is left alone."""
+    Requested standoffs below the stop become one grasp (one execution for BO).  A side grasp is left
+    alone."""
     import trimesh
 
-    from bakgrasp.emulate.perception import gripper_clearance, stop_at_table
+    from bakgrasp.emulate.experiments import PairRunner
+    from bakgrasp.emulate.perception import Perception, first_occurrence, gripper_clearance, stop_at_table
     from bakgrasp.sim.kinematic import GRASP, close_kinematic
 
     spec, st = GripperSpec(), PerceptionSettings()
@@ -126,7 +128,8 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     w.load_object(box.vertices, box.faces)
     try:
         x = np.array([[0, 0, 0.006, 0, 0, 1.0, psi, 0.0] for psi in (0.0, np.pi / 2)]
-                     + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]])  # two top-down rolls, one side grasp
+                     + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]]  # two top-down rolls, one side grasp
+                     + [[0, 0, 0.006, 0, 0, 1.0, psi, 0.013] for psi in (0.0, np.pi / 2)])  # larger d
         res = close_kinematic(w, spec, x, 0.05)
         x2, res2 = stop_at_table(w, spec, x, res, origin, plane, st, 0.05)
     finally:
@@ -146,6 +149,18 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     assert res2.outcome[i] == GRASP and res2.contact_mask[i, :, 1:].any(axis=1).all()
     np.testing.assert_array_equal(x2[2], x[2])  # the side grasp cannot be helped by backing off
     assert res2.palm_offset[2] == res.palm_offset[2]
+    # both requested standoffs stop at one height: one grasp, exactly; perception keeps its first copy
+    np.testing.assert_array_equal(x2[i + 3], x2[i])
+    assert res2.palm_offset[i + 3] == res2.palm_offset[i]
+    first = first_occurrence(x2)
+    assert first[:3].all() and not first[i + 3]
+    # a BO request at either standoff (palm pose from the approach) is one execution, at the stopped d
+    runner = PairRunner(None, Perception(origin, box, plane, None, None, x2, res2.palm_offset,
+                                         first, res2.outcome, first), "handover", spec, w, st)
+    k0, d0 = runner.executed(x[i])
+    k1, d1 = runner.executed(x[i + 3])
+    assert k0 == k1 and d0 == d1 == pytest.approx(x2[i, 7])
+    assert runner.executed(x[2])[0] != k0
     off = dataclasses.replace(st, table_stop=False)
     x3, _ = stop_at_table(w, spec, x, res, origin, plane, off, 0.05)
     np.testing.assert_array_equal(x3, x)

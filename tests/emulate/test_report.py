@@ -35,3 +35,19 @@ def test_per_pair_table_counts_runs_with_a_success():
     assert rows[0] == "| object | task | top-10 | se | bak |"
     assert rows[2] == "| mug | pour | trial 3 | 1/2 | 2/2 |"
     assert rows[3] == "| pen | handover | – | 0/2 | 0/2 |"
+
+
+def test_success_intervals_resample_pairs():
+    """Pair-level bootstrap: a method that succeeds on every run of every pair has the interval [1, 1];
+    top-10 succeeding on half the pairs has an interval around 0.5 that excludes neither 0.5 nor both ends;
+    the difference is taken on the same resampled pairs, so 'always' minus top-10 stays in [0, 1]."""
+    from bakgrasp.emulate.report import success_intervals
+
+    results = {f"o{i}/t": {"topk": [4.0] if i % 2 else [1.0], "bo": {"bak": [[1, 4], [4, 4]], "se": [[1, 1], [1, 1]]}}
+               for i in range(20)}
+    ci, diff = success_intervals(results, ["bak", "se"], seed=0)
+    assert ci["bak"] == [1.0, 1.0] and ci["se"] == [0.0, 0.0]
+    assert 0.2 < ci["topk"][0] < 0.5 < ci["topk"][1] < 0.8
+    assert 0.2 < diff["bak"][0] <= diff["bak"][1] < 0.8
+    assert diff["se"] == [-ci["topk"][1], -ci["topk"][0]]
+    assert success_intervals(results, ["bak", "se"], seed=0) == (ci, diff)

@@ -16,7 +16,9 @@ With ``plan_filter`` the robot's planner is a known constraint: a proposal it re
 perceived scene) is moved to the nearest grasp it accepts before execution, and the GP is told the grasp
 actually run — a departure from the paper, whose BO spent trials on No-plan proposals (``plan_filter:
 false`` reproduces that).  A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
-candidate.  Executions are memoised: the same grasp on the same scene gives the same score.
+candidate.  Executions are memoised by the grasp *executed* (world pose and palm offset), not the one
+requested: requested standoffs that the table stop moves to one height are one execution, and BO's "already
+tried" check and the GP both see the executed standoff.
 """
 from __future__ import annotations
 
@@ -118,11 +120,13 @@ class PairRunner:
             self.world.clear_object()
 
     def _prepare(self, x_local: np.ndarray, palm_offset: float | None) -> tuple[tuple, np.ndarray, float, bool]:
-        """(memo key, world-frame grasp, palm offset, passes the candidates' checks) of one grasp, memoised:
-        a new one (``palm_offset`` None) gets its palm pose from the kinematic approach on the
-        reconstruction, which is also where the checks run (once per grasp, shared by planning and runs)."""
-        key = grasp_key(x_local)
-        if key not in self.prepared:
+        """(execution key, world-frame grasp, palm offset, passes the candidates' checks) of one requested
+        grasp, memoised: a new one (``palm_offset`` None) gets its palm pose from the kinematic approach on
+        the reconstruction, which is also where the checks run (once per grasp, shared by planning and runs).
+        The execution key is that of the grasp the robot would run — (world grasp, palm offset) to 1e-6 —
+        so requests the table stop maps onto one grasp share one plan and one execution."""
+        req = grasp_key(x_local) + (None if palm_offset is None else round(float(palm_offset), 6),)
+        if req not in self.prepared:
             xw, res, ok = x_local.copy(), None, True
             if palm_offset is None:
                 xw, res = self.close(x_local)  # the standoff may grow (stopped above the table)
@@ -130,8 +134,13 @@ class PairRunner:
             xw[0:3] += self.per.origin
             if res is not None and self.checks is not None:
                 ok = bool(feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0])
-            self.prepared[key] = (key, xw, float(palm_offset), ok)
-        return self.prepared[key]
+            self.prepared[req] = (grasp_key(np.r_[xw, palm_offset]), xw, float(palm_offset), ok)
+        return self.prepared[req]
+
+    def executed(self, x_local: np.ndarray, palm_offset: float | None = None) -> tuple[tuple, float]:
+        """(execution key, executed standoff) of one requested object-frame grasp (:meth:`_prepare`)."""
+        key, xw, _, _ = self._prepare(x_local, palm_offset)
+        return key, float(xw[7])
 
     def plannable(self, x_local: np.ndarray, palm_offset: float | None = None) -> bool:
         """Whether the robot would run the object-frame grasp: a new one (``palm_offset`` None) must pass
@@ -229,7 +238,16 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
 
     def ok(b: int, u: np.ndarray, k: int) -> bool:
         x, s = decode(u, k)
-        return grasp_key(x) not in seen.get(b, ()) and runner.plannable(x, s)
+        return runner.executed(x, s)[0] not in seen.get(b, ()) and runner.plannable(x, s)
+
+    def as_executed(u: np.ndarray, k: int) -> np.ndarray:
+        """u with its standoff coordinate moved to the standoff the robot runs (grown by the table stop;
+        clipped to the range), so the GP is told the grasp executed."""
+        x, s = decode(u, k)
+        d = runner.executed(x, s)[1]
+        out = u.copy()
+        out[7] = np.clip((d - st.standoff_range[0]) / (st.standoff_range[1] - st.standoff_range[0]), 0, 1)
+        return out
 
     def repair(U: torch.Tensor) -> torch.Tensor:
         """A proposal the robot would not run (the planner rejects it, or a new grasp fails the candidates'
@@ -239,15 +257,16 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         out = U.clone()
         idx = domain.index_of(U).numpy()
         for b, u in enumerate(U.numpy()):
-            if ok(b, u, int(idx[b])):
-                continue
-            alts = np.concatenate([np.c_[np.repeat(u[None, :6], len(grid), 0), grid], u_cand])
-            ks = np.r_[np.full(len(grid), idx[b]), np.arange(len(cand))]
-            order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:st.plan_checks]
-            for j in order:
-                if ok(b, alts[j], int(ks[j])):
-                    out[b] = torch.from_numpy(alts[j])
-                    break
+            k = int(idx[b])
+            if not ok(b, u, k):
+                alts = np.concatenate([np.c_[np.repeat(u[None, :6], len(grid), 0), grid], u_cand])
+                ks = np.r_[np.full(len(grid), k), np.arange(len(cand))]
+                order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:st.plan_checks]
+                for j in order:
+                    if ok(b, alts[j], int(ks[j])):
+                        u, k = alts[j], int(ks[j])
+                        break
+            out[b] = torch.from_numpy(as_executed(u, k))
         return out
 
     initial_u = [encode(i) for i in firsts]
@@ -257,7 +276,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         idx = domain.index_of(U).numpy()
         for b, u in enumerate(U.numpy()):
             x, s = decode(u, int(idx[b]))
-            seen.setdefault(b, set()).add(grasp_key(x))
+            seen.setdefault(b, set()).add(runner.executed(x, s)[0])
             out[b] = runner.run(x, s).score
         return out
 

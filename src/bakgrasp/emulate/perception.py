@@ -90,7 +90,7 @@ class Perception:
     transform: np.ndarray
     candidates: np.ndarray  # [N, 8] object frame (p, n, ψ, d)
     palm_offset: np.ndarray  # [N]
-    keep: np.ndarray  # bool [N]: clear of the table and reachable on the reconstruction
+    keep: np.ndarray  # bool [N]: clear of the table and reachable on the reconstruction (first copy only)
     outcome: np.ndarray  # int8 [N]: the kinematic outcome on the reconstruction (sim.kinematic codes)
     clear: np.ndarray  # bool [N]: clear of the table and reachable (``keep`` without the grasp check)
     xi: np.ndarray | None = None  # [N, 3]
@@ -314,7 +314,8 @@ def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin
     d → d + Δ while d + Δ ≤ ``max_standoff`` — and closed again on the reconstruction.  The training data had
     no table; a robot grasps a knife lying flat with its fingertips just above the table, not through it.
     ``x`` and ``res`` are object-frame grasps [N, 8] and their :func:`close_kinematic` result; both are
-    returned updated (copies) where a grasp moved."""
+    returned updated (copies) where a grasp moved.  Grasps differing only in a standoff below the stop
+    become one grasp (:func:`first_occurrence` marks the copies)."""
     if not st.table_stop or len(x) == 0:
         return x, res
     xw = x.copy()
@@ -328,12 +329,21 @@ def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin
         return x, res
     idx = np.nonzero(move)[0]
     x = x.copy()
-    x[idx, 7] += delta[idx]
+    # every requested d below the stop lands on the same d + Δ; rounding to 1 µm makes them equal exactly
+    x[idx, 7] = np.round(x[idx, 7] + delta[idx], 6)
     again = close_kinematic(world, spec, x[idx], radius)
     res = dataclasses.replace(res, **{f.name: getattr(res, f.name).copy() for f in dataclasses.fields(res)})
     for f in dataclasses.fields(res):
         getattr(res, f.name)[idx] = getattr(again, f.name)
     return x, res
+
+
+def first_occurrence(x: np.ndarray) -> np.ndarray:
+    """bool [N]: row i of ``x`` is not an exact copy of an earlier row."""
+    first = np.zeros(len(x), dtype=bool)
+    if len(x):
+        first[np.unique(x, axis=0, return_index=True)[1]] = True
+    return first
 
 
 def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray, st: PerceptionSettings
@@ -395,6 +405,9 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     xw = x.copy()
     xw[:, 0:3] += origin
     clear, keep = feasible(res, xw, spec, plane, st)
+    first = first_occurrence(x)  # the table stop can map several grid standoffs onto one grasp
+    clear &= first
+    keep &= first
     t3 = time.perf_counter()
     secs["candidates"] = t3 - t2
     out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,

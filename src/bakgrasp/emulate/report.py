@@ -29,11 +29,35 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
             rate[m] = float(np.mean(allr[:, -1] >= 4.0))
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
-    return {"topk": topk, "bo": bo, "success_rate": rate, "mean_best": mean_best,
+    ci, diff = success_intervals(results, list(mean_best), exp.seed)
+    return {"topk": topk, "bo": bo, "success_rate": rate, "success_ci95": ci, "minus_topk_ci95": diff,
+            "mean_best": mean_best,
             "by_standoff": by_standoff(results, exp.standoff_range[1]),
             "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
                                    "max": float(np.max(secs)) if secs else 0.0},
             "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
+
+
+def success_intervals(results: dict[str, dict], methods: list[str], seed: int, draws: int = 4000
+                      ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """95 % percentile-bootstrap intervals, resampling *pairs* (a pair's runs share its scene, so they are
+    not independent): per method the success rate, and per BO method its rate minus top-10's on the same
+    resampled pairs.  Per pair, top-10 succeeds or not; a BO method counts the fraction of its runs with
+    a Success.  Seeded: the same results give the same intervals."""
+    if not results:
+        return {}, {}
+    vals = list(results.values())
+    per = {"topk": np.asarray([float(max(v["topk"], default=0.0) >= 4.0) for v in vals])}
+    for m in methods:
+        per[m] = np.asarray([float(np.mean(np.asarray(v["bo"][m])[:, -1] >= 4.0)) for v in vals])
+    idx = np.random.default_rng(seed).integers(0, len(vals), size=(draws, len(vals)))
+    means = {m: x[idx].mean(axis=1) for m, x in per.items()}
+
+    def q(a: np.ndarray) -> list[float]:
+        return [round(float(v), 4) for v in np.quantile(a, [0.025, 0.975])]
+
+    return ({m: q(a) for m, a in means.items()},
+            {m: q(means[m] - means["topk"]) for m in methods})
 
 
 def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> list[dict[str, Any]]:
@@ -85,8 +109,16 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
         cells += ["–"] * (k - len(cells))  # fewer candidates than k
         lines.append(f"| {obj} | {task} | {' | '.join(cells)} | {'yes' if max(r['topk'], default=0) >= 4 else 'no'} |")
     rate = summary["success_rate"]
-    lines += ["", "| method | pairs with a Success within 10 trials |", "|---|---|"]
-    lines += [f"| {m} | {v:.0%} |" for m, v in rate.items()]
+    ci, diff = summary.get("success_ci95", {}), summary.get("minus_topk_ci95", {})
+
+    def pct(v) -> str:
+        return f"{v[0]:+.0%} … {v[1]:+.0%}" if v else "–"
+
+    lines += ["", "| method | pairs with a Success within 10 trials | 95 % CI | minus top-10, 95 % CI |",
+              "|---|---|---|---|"]
+    lines += [f"| {m} | {v:.0%} | {ci[m][0]:.0%} … {ci[m][1]:.0%} | {pct(diff.get(m))} |" if m in ci
+              else f"| {m} | {v:.0%} | – | – |" for m, v in rate.items()]
+    lines += ["", "Intervals: bootstrap over pairs (a pair's runs share one scene)."]
     lines += ["", "Per pair: BO runs with a Success within the trials (of the runs), and the top-10 trial of the "
                   "first Success:", ""] + per_pair_table(results, list(summary["mean_best"]))
     if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
