@@ -9,7 +9,7 @@ No-plan entries: planning failures were not executed), executed in that order.
 distinct roll of a parallel gripper; the training grid's rolls 0, π/4, π/2 cover half of them — and
 d ∈ [0, 3 cm] continuous (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
 execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
-failures"); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
+failures"; three distinct grasps: where one tops two scores the next best is taken); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
 runs — on the batched engine of :mod:`bakgrasp.bo.engine` with a :class:`~bakgrasp.bo.domains.CandidateDomain`.
 With ``plan_filter`` the robot's planner is a known constraint: a proposal it rejects (it sees only the
@@ -181,6 +181,17 @@ def first_choices(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: boo
     return good
 
 
+def initial_choices(runner: PairRunner, cand: np.ndarray, n: int, plan_filter: bool) -> list[int]:
+    """BO's first ``n`` trials: the top candidate by ξ̂1, ξ̂2, ξ̂3 (cycling), each distinct from the earlier
+    picks — where one grasp tops two of the scores, the next-best of the later score is taken (a repeated
+    trial tells the GP nothing).  Repeats only when ``cand`` has fewer than ``n`` candidates."""
+    out: list[int] = []
+    for j in range(n):
+        ranked = first_choices(runner, cand, min(len(cand), n), plan_filter, j % 3)
+        out.append(next((int(i) for i in ranked if int(i) not in out), int(ranked[0])))
+    return out
+
+
 def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = True) -> list[float]:
     per = runner.per
     return [runner.run(per.candidates[i], per.palm_offset[i]).score
@@ -212,7 +223,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
 
     transform = PhiAugment(phi, bounds, torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64))
     members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
-    firsts = [int(first_choices(runner, cand, 1, st.plan_filter, j)[0]) for j in range(3)]
+    firsts = initial_choices(runner, cand, st.n_init, st.plan_filter)
 
     where = {int(i): k for k, i in enumerate(cand)}
 
