@@ -2,6 +2,7 @@
 import json
 import re
 
+import numpy as np
 import torch
 
 from bakgrasp.config import compose
@@ -39,6 +40,15 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     assert rep["perception_seconds"]["mean"] > 0
     # a rerun reuses the pair's file (resume) and a fresh run with the same seed gives the same report
     pair = data / "emulate" / "pairs" / "knife__cut.json"
+    # the pair's BO traces: per trial the kernel, the grasp and its score, agreeing with the curves
+    res = json.loads(pair.read_text())
+    for m, runs in res["bo_trace"].items():
+        for tr, best in zip(runs, res["bo"][m]):
+            assert len(tr["score"]) == len(tr["grasp"]) == len(tr["kernel"]) == len(best) == 5
+            np.testing.assert_allclose(np.maximum.accumulate(tr["score"]), best)
+            assert tr["kernel"][:3] == ["init"] * 3
+            assert set(tr["kernel"][3:]) <= ({"random"} if m == "random" else {"se", "phi"})
+            assert m != "se" or set(tr["kernel"][3:]) == {"se"}
     mtime = pair.stat().st_mtime_ns
     run_emulate(compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"]))
     assert pair.stat().st_mtime_ns == mtime

@@ -199,8 +199,10 @@ def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = T
 
 
 def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, d_scale: float,
-           pair_seed: int) -> dict[str, np.ndarray]:
-    """{method: best score so far per trial [runs, trials]} (module docstring)."""
+           pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
+    """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
+    docstring); a trace lists per trial the kernel used ("init", "random", "se", "phi"), the candidate
+    index of its (p, n), the object-frame grasp run (p, n, ψ, d; the executed standoff) and the score."""
     per = runner.per
     pts = per.candidates[cand]
     lo = per.mesh.bounds[0] - 1e-6
@@ -298,7 +300,16 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
                     initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()
     out: dict[str, np.ndarray] = {}
+    traces: dict[str, list[dict]] = {}
     for m in st.methods:
         rows = [b for b, mem in enumerate(members) if mem.method == m]
         out[m] = best[rows]
-    return out
+        traces[m] = []
+        for b in rows:
+            U = res.U[b].numpy()
+            idx = domain.index_of(res.U[b]).numpy()
+            traces[m].append({"kernel": [str(k) for k in res.kernel_used[b]],
+                              "candidate": [int(cand[k]) for k in idx],
+                              "grasp": [np.round(decode(u, int(k))[0], 5).tolist() for u, k in zip(U, idx)],
+                              "score": [float(y) for y in res.Y[b].numpy()]})
+    return out, traces

@@ -91,8 +91,9 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
                    note="every candidate collides with the table")
         return out, []
     out["topk"] = run_topk(runner, cand, st["experiments"].topk, st["experiments"].plan_filter)
-    bo = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
+    bo, traces = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
+    out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)
     # every distinct execution: world-frame grasp (p, n, ψ, d), palm offset, score, why
     out["log"] = [{"grasp": np.round(x, 5).tolist(), "palm_offset": round(float(s), 5), "score": float(a.score),
