@@ -51,3 +51,18 @@ def test_success_intervals_resample_pairs():
     assert 0.2 < diff["bak"][0] <= diff["bak"][1] < 0.8
     assert diff["se"] == [-ci["topk"][1], -ci["topk"][0]]
     assert success_intervals(results, ["bak", "se"], seed=0) == (ci, diff)
+
+
+def test_bo_locality_measures_distance_to_the_incumbent():
+    """Trial 4 sits on the incumbent (trial 2, the first of the two best), trial 5 is 10 cm away from the
+    new incumbent (trial 4 ties trial 2, so trial 2 stays the incumbent)."""
+    from bakgrasp.emulate.report import bo_locality
+
+    def g(x):
+        return [x, 0, 0, 0, 0, 1, 0, 0.01]
+
+    tr = {"kernel": ["init"] * 3 + ["se"] * 2, "candidate": [0] * 5,
+          "grasp": [g(0.0), g(0.05), g(0.2), g(0.05), g(0.15)], "score": [1.0, 2.0, 1.0, 2.0, 4.0]}
+    loc = bo_locality({"a/t": {"bo_trace": {"se": [tr]}}, "b/t": {}}, n_init=3)
+    assert set(loc) == {"se"} and loc["se"]["trials"] == 2
+    assert loc["se"]["within"] == 0.5 and abs(loc["se"]["mean_cm"] - 5.0) < 1e-9

@@ -31,7 +31,7 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
     secs = [v["perception_seconds"]["total"] for v in results.values()]
     ci, diff = success_intervals(results, list(mean_best), exp.seed)
     return {"topk": topk, "bo": bo, "success_rate": rate, "success_ci95": ci, "minus_topk_ci95": diff,
-            "mean_best": mean_best,
+            "mean_best": mean_best, "bo_locality": bo_locality(results, exp.n_init),
             "by_standoff": by_standoff(results, exp.standoff_range[1]),
             "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
                                    "max": float(np.max(secs)) if secs else 0.0},
@@ -58,6 +58,27 @@ def success_intervals(results: dict[str, dict], methods: list[str], seed: int, d
 
     return ({m: q(a) for m, a in means.items()},
             {m: q(means[m] - means["topk"]) for m in methods})
+
+
+def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> dict[str, dict[str, float]]:
+    """Where each method's BO trials (after the ``n_init`` shared ones) go relative to the run's incumbent
+    (the best grasp so far, the earliest on ties), from the pairs' ``bo_trace``: the mean distance (cm)
+    of the trial's grasp point p from the incumbent's, and the share within ``radius`` of it —
+    exploitation of the incumbent's neighbourhood vs exploration.  Methods without traces are left out."""
+    out: dict[str, dict[str, float]] = {}
+    dist: dict[str, list[float]] = {}
+    for r in results.values():
+        for m, runs in r.get("bo_trace", {}).items():
+            for tr in runs:
+                g, y = np.asarray(tr["grasp"], dtype=np.float64), np.asarray(tr["score"], dtype=np.float64)
+                for t in range(n_init, len(y)):
+                    inc = int(np.argmax(y[:t]))
+                    dist.setdefault(m, []).append(float(np.linalg.norm(g[t, 0:3] - g[inc, 0:3])))
+    for m, d in dist.items():
+        a = np.asarray(d)
+        out[m] = {"trials": int(len(a)), "mean_cm": round(float(a.mean()) * 100, 2),
+                  "within": round(float(np.mean(a < radius)), 4), "radius_cm": radius * 100}
+    return out
 
 
 def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> list[dict[str, Any]]:
@@ -121,6 +142,13 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     lines += ["", "Intervals: bootstrap over pairs (a pair's runs share one scene)."]
     lines += ["", "Per pair: BO runs with a Success within the trials (of the runs), and the top-10 trial of the "
                   "first Success:", ""] + per_pair_table(results, list(summary["mean_best"]))
+    loc = summary.get("bo_locality", {})
+    if loc:
+        r = next(iter(loc.values()))["radius_cm"]
+        lines += ["", f"Where BO's own trials go (after the {st['experiments'].n_init} shared ones): distance of the "
+                      "grasp point from the run's incumbent (best so far):", "",
+                  f"| method | trials | mean distance (cm) | within {r:g} cm |", "|---|---|---|---|"]
+        lines += [f"| {m} | {v['trials']} | {v['mean_cm']:.1f} | {v['within']:.0%} |" for m, v in loc.items()]
     if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
         lines += ["", "Executed grasps of all pairs by standoff d (the paper: large standoffs slip):", "",
                   "| d (cm) | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
