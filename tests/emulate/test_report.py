@@ -54,15 +54,15 @@ def test_success_intervals_resample_pairs():
 
 
 def test_bo_locality_measures_distance_to_the_incumbent():
-    """Trial 4 sits on the incumbent (trial 2, the first of the two best), trial 5 is 10 cm away from the
-    new incumbent (trial 4 ties trial 2, so trial 2 stays the incumbent)."""
+    """Trial 4 sits on the incumbent (trial 2), trial 5 is 10 cm from it (trial 4 ties trial 2, which stays
+    the incumbent); trial 6 follows a Success and is not searching any more."""
     from bakgrasp.emulate.report import bo_locality
 
     def g(x):
         return [x, 0, 0, 0, 0, 1, 0, 0.01]
 
-    tr = {"kernel": ["init"] * 3 + ["se"] * 2, "candidate": [0] * 5,
-          "grasp": [g(0.0), g(0.05), g(0.2), g(0.05), g(0.15)], "score": [1.0, 2.0, 1.0, 2.0, 4.0]}
+    tr = {"kernel": ["init"] * 3 + ["se"] * 3, "candidate": [0] * 6,
+          "grasp": [g(0.0), g(0.05), g(0.2), g(0.05), g(0.15), g(0.3)], "score": [1.0, 2.0, 1.0, 2.0, 4.0, 1.0]}
     loc = bo_locality({"a/t": {"bo_trace": {"se": [tr]}}, "b/t": {}}, n_init=3)
-    assert set(loc) == {"se"} and loc["se"]["trials"] == 2
+    assert set(loc) == {"se"} and loc["se"]["trials"] == 2  # trial 6 comes after the Success: not counted
     assert loc["se"]["within"] == 0.5 and abs(loc["se"]["mean_cm"] - 5.0) < 1e-9

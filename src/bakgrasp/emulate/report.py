@@ -61,10 +61,11 @@ def success_intervals(results: dict[str, dict], methods: list[str], seed: int, d
 
 
 def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> dict[str, dict[str, float]]:
-    """Where each method's BO trials (after the ``n_init`` shared ones) go relative to the run's incumbent
-    (the best grasp so far, the earliest on ties), from the pairs' ``bo_trace``: the mean distance (cm)
-    of the trial's grasp point p from the incumbent's, and the share within ``radius`` of it —
-    exploitation of the incumbent's neighbourhood vs exploration.  Methods without traces are left out."""
+    """Where each method's BO trials go while it is still searching (after the ``n_init`` shared ones,
+    before the run's first Success) relative to the run's incumbent (the best grasp so far, the earliest
+    on ties), from the pairs' ``bo_trace``: the mean distance (cm) of the trial's grasp point p from the
+    incumbent's, and the share within ``radius`` of it — exploitation of the incumbent's neighbourhood
+    vs exploration.  Methods without traces are left out."""
     out: dict[str, dict[str, float]] = {}
     dist: dict[str, list[float]] = {}
     for r in results.values():
@@ -72,6 +73,8 @@ def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> 
             for tr in runs:
                 g, y = np.asarray(tr["grasp"], dtype=np.float64), np.asarray(tr["score"], dtype=np.float64)
                 for t in range(n_init, len(y)):
+                    if y[:t].max() >= 4.0:
+                        break
                     inc = int(np.argmax(y[:t]))
                     dist.setdefault(m, []).append(float(np.linalg.norm(g[t, 0:3] - g[inc, 0:3])))
     for m, d in dist.items():
@@ -145,8 +148,8 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     loc = summary.get("bo_locality", {})
     if loc:
         r = next(iter(loc.values()))["radius_cm"]
-        lines += ["", f"Where BO's own trials go (after the {st['experiments'].n_init} shared ones): distance of the "
-                      "grasp point from the run's incumbent (best so far):", "",
+        lines += ["", f"Where BO's own trials go while searching (after the {st['experiments'].n_init} shared ones, "
+                      "before a Success): distance of the grasp point from the run's incumbent (best so far):", "",
                   f"| method | trials | mean distance (cm) | within {r:g} cm |", "|---|---|---|---|"]
         lines += [f"| {m} | {v['trials']} | {v['mean_cm']:.1f} | {v['within']:.0%} |" for m, v in loc.items()]
     if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
