@@ -284,12 +284,16 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
 
     initial_u = [encode(i) for i in firsts]
 
+    ran: dict[int, list[tuple[int, list[float]]]] = {}  # member row → (candidate, grasp executed) per trial
+
     def objective(U: torch.Tensor) -> torch.Tensor:
         out = torch.zeros(len(U), dtype=torch.float64)
         idx = domain.index_of(U).numpy()
         for b, u in enumerate(U.numpy()):
             x, s = decode(u, int(idx[b]))
-            seen.setdefault(b, set()).add(runner.executed(x, s)[0])
+            key, d = runner.executed(x, s)
+            seen.setdefault(b, set()).add(key)
+            ran.setdefault(b, []).append((int(cand[idx[b]]), np.round(np.r_[x[:7], d], 5).tolist()))
             out[b] = runner.run(x, s).score
         return out
 
@@ -306,10 +310,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         out[m] = best[rows]
         traces[m] = []
         for b in rows:
-            U = res.U[b].numpy()
-            idx = domain.index_of(res.U[b]).numpy()
             traces[m].append({"kernel": [str(k) for k in res.kernel_used[b]],
-                              "candidate": [int(cand[k]) for k in idx],
-                              "grasp": [np.round(decode(u, int(k))[0], 5).tolist() for u, k in zip(U, idx)],
+                              "candidate": [c for c, _ in ran[b]], "grasp": [g for _, g in ran[b]],
                               "score": [float(y) for y in res.Y[b].numpy()]})
     return out, traces
