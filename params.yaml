@@ -228,9 +228,11 @@ emulate:
     - 0.03
     roll_range:
     - 0.0
-    - 3.141592653589793
+    - 1.5707963267948966
     plan_filter: true
     lengthscale: 0.1
+    lengthscales:
+    phi_lengthscale: 0.0
     reject_infeasible: false
 executor:
   name: local

@@ -38,9 +38,13 @@ experiments:
   methods: [se, phi, bak, random]
   min_candidates: 20
   standoff_range: [0.0, 0.03]      # BO's continuous d (m)
-  roll_range: [0.0, 3.141592653589793]  # BO's continuous roll ψ: [0, π) is every distinct roll of a parallel
-                                   # gripper; the candidates keep the training rolls 0, π/4, π/2
+  roll_range: [0.0, 1.5707963267948966]  # BO's continuous roll ψ: the candidates' [min, max] (rolls 0, π/4, π/2,
+                                   # the training grid: φ = the CNN's ξ̂ is only informed there)
   plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
                                    # BO proposals it rejects move to the nearest grasp it accepts
-  lengthscale: 0.1                 # GP lengthscale prior median (unit cube): grasp outcomes change within ~1 cm of d
+  lengthscale: 0.1                 # GP lengthscale prior median, unit cube, every dim of k_SE and k_φ: 3 mm of d,
+                                   # 9° of roll, ~11° of approach, 10 % of the object's box along it
+  lengthscales: null               # k_SE's in physical units instead, e.g. {point: 0.02, normal: 0.5, roll: 0.5,
+                                   # standoff: 0.01} (m, unit-normal component, rad, m); README: measured, no gain
+  phi_lengthscale: 0.0             # k_φ's (ξ̂ units); 0: lengthscale
   reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

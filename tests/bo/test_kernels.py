@@ -73,3 +73,21 @@ def test_lengthscale_prior_median_is_configurable():
         base = part.base_kernel
         assert np.isclose(float(torch.exp(base.lengthscale_prior.loc)), 0.2)
         assert torch.allclose(base.lengthscale, torch.full_like(base.lengthscale, 0.2))
+
+
+def test_per_dim_lengthscale_priors_and_a_separate_phi_scale():
+    """One median per u dim for k_SE (prior and start), k_φ its own; a wrong count or a zero is refused."""
+    import pytest
+
+    k = SwitchKernel(3, 2, lengthscale=(0.1, 0.2, 0.4), phi_lengthscale=0.3)
+    se, phi = k.k_se.base_kernel, k.k_phi.base_kernel
+    torch.testing.assert_close(torch.exp(se.lengthscale_prior.loc), torch.tensor([0.1, 0.2, 0.4]))
+    torch.testing.assert_close(se.lengthscale.flatten(), torch.tensor([0.1, 0.2, 0.4]))
+    assert torch.allclose(phi.lengthscale, torch.full_like(phi.lengthscale, 0.3))
+    # per-dim k_SE without a φ scale: k_φ keeps BoTorch's default prior
+    default = SwitchKernel(3, 2, lengthscale=(0.1, 0.2, 0.4)).k_phi.base_kernel.lengthscale_prior
+    assert np.isclose(float(default.loc), np.sqrt(2) + 0.5 * np.log(2))
+    with pytest.raises(ValueError, match="2 values for 3 dims"):
+        SwitchKernel(3, 2, lengthscale=(0.1, 0.2))
+    with pytest.raises(ValueError, match="must be > 0"):
+        SwitchKernel(3, 2, lengthscale=(0.1, 0.0, 0.2))

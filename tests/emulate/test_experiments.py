@@ -19,3 +19,20 @@ def test_initial_trials_are_the_score_tops_and_distinct():
     assert initial_choices(_runner(xi, lambda i: i != 2), cand, 3, plan_filter=True) == [3, 0, 1]
     # fewer candidates than trials: the only one repeats
     assert initial_choices(_runner(xi[:1]), np.arange(1), 3, plan_filter=False) == [0, 0, 0]
+
+
+def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
+    """2 cm along a 20 cm and a 40 cm box: 0.1 and 0.05 of the unit cube; n over [−1, 1]; ψ, d over their ranges."""
+    import pytest
+
+    from bakgrasp.emulate.experiments import unit_lengthscales
+
+    scales = {"point": 0.02, "normal": 0.5, "roll": 0.5, "standoff": 0.01}
+    ls = unit_lengthscales(scales, np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]),
+                           (0.0, np.pi / 2), (0.0, 0.03))
+    np.testing.assert_allclose(ls, [0.1, 0.05, 0.4, 0.25, 0.25, 0.25, 0.5 / (np.pi / 2), 1 / 3])
+    with pytest.raises(ValueError, match="lengthscales.*missing \\['standoff'\\]"):
+        unit_lengthscales({k: v for k, v in scales.items() if k != "standoff"}, np.zeros(3), np.ones(3),
+                          (0, 1), (0, 1))
+    with pytest.raises(ValueError, match="lengthscales.*'roll'.*> 0"):
+        unit_lengthscales({**scales, "roll": 0.0}, np.zeros(3), np.ones(3), (0, 1), (0, 1))

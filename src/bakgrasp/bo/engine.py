@@ -54,15 +54,21 @@ class BOSettings:
     restarts: int = 4
     opt_steps: int = 10
     opt_lr: float = 0.05
-    lengthscale: float = 0.0  # 0: BoTorch's dimension-scaled lengthscale prior; > 0: LogNormal with this median
+    lengthscale: float | tuple[float, ...] = 0.0  # k_SE prior median: 0 BoTorch's dimension-scaled prior; > 0
+    # LogNormal with this median (one number, or one per dim)
+    phi_lengthscale: float | None = None  # k_φ's; None: ``lengthscale`` when one number, else BoTorch's prior
 
     def __post_init__(self) -> None:
         if self.acquisition not in ("logei", "ucb"):
             raise ValueError(f"bo.acquisition={self.acquisition!r} must be 'logei' or 'ucb'")
         if not 0.0 <= self.p <= 1.0:
             raise ValueError(f"bo.p={self.p} must lie in [0, 1]")
-        if self.lengthscale < 0:
-            raise ValueError(f"bo.lengthscale={self.lengthscale} must be >= 0 (0: BoTorch's default prior)")
+        ls = np.atleast_1d(np.asarray(self.lengthscale, dtype=float))
+        if (ls < 0).any() or (len(ls) > 1 and (ls == 0).any()):
+            raise ValueError(f"bo.lengthscale={self.lengthscale} must be >= 0 (0: BoTorch's default prior; "
+                             "per-dim values > 0)")
+        if self.phi_lengthscale is not None and self.phi_lengthscale < 0:
+            raise ValueError(f"bo.phi_lengthscale={self.phi_lengthscale} must be >= 0 (0: BoTorch's default prior)")
         if self.trials < self.n_init or self.n_init < 1:
             raise ValueError(f"need 1 <= bo.n_init ({self.n_init}) <= bo.trials ({self.trials})")
 
@@ -110,11 +116,13 @@ def standardize(Y: torch.Tensor) -> torch.Tensor:
 
 
 def build_model(U: torch.Tensor, Ys: torch.Tensor, transform: PhiAugment, weights: torch.Tensor,
-                state: dict | None = None, lengthscale: float = 0.0) -> SingleTaskGP:
+                state: dict | None = None, lengthscale: float | tuple[float, ...] = 0.0,
+                phi_lengthscale: float | None = None) -> SingleTaskGP:
     """A batched SingleTaskGP on u [G, n, d] → standardised y [G, n]; warm-started from ``state``."""
     G = U.shape[0]
     bs = torch.Size([G]) if U.ndim == 3 else torch.Size()
-    kernel = SwitchKernel(U.shape[-1], transform.phi_lo.numel(), bs, lengthscale=lengthscale)
+    kernel = SwitchKernel(U.shape[-1], transform.phi_lo.numel(), bs, lengthscale=lengthscale,
+                          phi_lengthscale=phi_lengthscale)
     model = SingleTaskGP(U, Ys.unsqueeze(-1), likelihood=get_gaussian_likelihood_with_lognormal_prior(bs),
                          covar_module=kernel, input_transform=transform, outcome_transform=None)
     model = model.to(U)
@@ -267,14 +275,14 @@ class BatchedBO:
                  gens: list[torch.Generator], steps: int) -> tuple[torch.Tensor, dict | None]:
         s = self.settings
         Ys = standardize(Y)
-        model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
+        model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
         try:
             fit_adam(model, steps, s.fit_lr)
         except RuntimeError as exc:  # NotPSDError is one
             if not _numerical(exc):
                 raise
             self.fallbacks["fit_jitter"] += 1
-            model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
+            model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
             try:
                 with gpytorch.settings.cholesky_jitter(float_value=1e-4, double_value=1e-6):
                     fit_adam(model, steps, s.fit_lr)
@@ -282,7 +290,7 @@ class BatchedBO:
                 if not _numerical(exc2):
                     raise
                 self.fallbacks["fit_last_good"] += 1
-                model = build_model(U, Ys, self.transform, w, state, s.lengthscale)
+                model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
                 model.eval()
         new_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         best_f = Ys.max(-1).values

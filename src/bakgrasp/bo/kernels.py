@@ -16,7 +16,7 @@ with weight 0 gets no gradient, so a BAK run's k_φ keeps the values of the last
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -48,15 +48,24 @@ class _ScaleKernel(_FixedBatchShape, ScaleKernel):
     pass
 
 
-def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float = 0.0) -> ScaleKernel:
+def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float | Sequence[float] = 0.0) -> ScaleKernel:
     """σ²·RBF with ARD over ``dims``.  Lengthscale prior: BoTorch's dimension-scaled LogNormal (Hvarfner
     et al. 2024; median e^√2·√d ≈ 4.1·√d in unit-cube units) when ``lengthscale`` is 0, else LogNormal with
-    median ``lengthscale`` and log-σ 0.5 (a problem-informed scale; it starts at the median)."""
-    if lengthscale > 0:
-        prior = LogNormalPrior(loc=float(np.log(lengthscale)), scale=0.5)
+    median ``lengthscale`` (one for all dims, or one per dim) and log-σ 0.5 (a problem-informed scale; it
+    starts at the median)."""
+    ls = torch.as_tensor(lengthscale, dtype=torch.get_default_dtype()).flatten()
+    if ls.numel() not in (1, len(dims)):
+        raise ValueError(f"lengthscale: {ls.numel()} values for {len(dims)} dims (give one, or one per dim)")
+    if bool((ls < 0).any()) or (ls.numel() > 1 and bool((ls == 0).any())):
+        raise ValueError(f"lengthscale: {ls.tolist()} must be > 0 (or one 0: BoTorch's default prior)")
+    if bool((ls > 0).all()):
+        floor = min(2.5e-2, 0.5 * float(ls.min()))
+        prior = (LogNormalPrior(loc=float(ls.log()), scale=0.5) if ls.numel() == 1 else
+                 LogNormalPrior(loc=ls.log(), scale=torch.full_like(ls, 0.5)))
+        ls = ls.expand(len(dims)).clone()
         base = RBFKernel(ard_num_dims=len(dims), batch_shape=batch_shape, lengthscale_prior=prior,
-                         lengthscale_constraint=GreaterThan(2.5e-2, transform=None, initial_value=lengthscale),
-                         active_dims=dims)
+                         lengthscale_constraint=GreaterThan(floor, transform=None), active_dims=dims)
+        base.lengthscale = ls.expand(*batch_shape, 1, len(dims))
     else:
         base = get_covar_module_with_dim_scaled_prior(ard_num_dims=len(dims), batch_shape=batch_shape,
                                                       active_dims=dims)
@@ -68,11 +77,15 @@ class SwitchKernel(_FixedBatchShape, Kernel):
     """k(z, z′) = w_se·k_SE(u, u′) + w_φ·k_SE(φ̃, φ̃′); weights are a buffer [*batch, 2], set per trial."""
 
     def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(), weights: torch.Tensor | None = None,
-                 lengthscale: float = 0.0):
+                 lengthscale: float | Sequence[float] = 0.0, phi_lengthscale: float | None = None):
+        """``lengthscale``: prior median(s) of k_SE (one, or one per u dim; 0: BoTorch's prior);
+        ``phi_lengthscale``: that of k_φ (None: ``lengthscale`` when it is one number, else BoTorch's)."""
         super().__init__(batch_shape=batch_shape)
         self.d, self.m = d, m
         self.k_se = _scaled(list(range(d)), batch_shape, lengthscale)
-        self.k_phi = _scaled(list(range(d, d + m)), batch_shape, lengthscale)
+        if phi_lengthscale is None:
+            phi_lengthscale = lengthscale if np.ndim(lengthscale) == 0 else 0.0
+        self.k_phi = _scaled(list(range(d, d + m)), batch_shape, phi_lengthscale)
         w = torch.ones(*batch_shape, 2) if weights is None else weights
         self.register_buffer("weights", w.to(torch.get_default_dtype()).expand(*batch_shape, 2).clone())
 

@@ -5,9 +5,10 @@
 those the robot's planner can plan on the perceived scene (``plan_filter``; the paper's table has no
 No-plan entries: planning failures were not executed), executed in that order.
 
-**BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ ∈ [0, π) — every
-distinct roll of a parallel gripper; the training grid's rolls 0, π/4, π/2 cover half of them — and
-d ∈ [0, 3 cm] continuous (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
+**BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ and d continuous
+within the candidates' [min, max] — ψ ∈ [0, π/2] (the training grid's rolls 0, π/4, π/2: φ, the CNN's
+scores, is informed only there; ``roll_range`` up to [0, π) covers every distinct roll of a parallel
+gripper) and d ∈ [0, 3 cm] (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
 execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
 failures"; three distinct grasps: where one tops two scores the next best is taken); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
@@ -45,11 +46,15 @@ class ExperimentSettings:
     n_init: int = 3
     runs: int = 2
     methods: tuple[str, ...] = ("se", "phi", "bak", "random")
-    roll_range: tuple[float, float] = (0.0, np.pi)
+    roll_range: tuple[float, float] = (0.0, np.pi / 2)
     standoff_range: tuple[float, float] = (0.0, 0.03)
     plan_filter: bool = True  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
     plan_checks: int = 30  # to the nearest plannable grasp (at most this many plans per proposal)
-    lengthscale: float = 0.0  # GP lengthscale prior median (unit cube) for this experiment; 0: the bo section's
+    lengthscale: float = 0.0  # GP lengthscale prior median (unit cube, every dim, both kernels); 0: the bo section's
+    # k_SE's instead in physical units, turned into unit-cube ones per pair (unit_lengthscales); keys point (m),
+    # normal (unit-vector component), roll (rad), standoff (m)
+    lengthscales: dict | None = None
+    phi_lengthscale: float = 0.0  # k_φ's (ξ̂ units); 0: ``lengthscale``
     seed: int = 0
     reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
     bo: BOSettings | None = None
@@ -58,6 +63,28 @@ class ExperimentSettings:
 def grasp_key(x: np.ndarray) -> tuple:
     """Memo key of a grasp (p, n, ψ, d): the same grasp to 1e-6 is the same execution."""
     return tuple(np.round(x, 6).tolist())
+
+
+LENGTHSCALE_KEYS = ("point", "normal", "roll", "standoff")
+
+
+def unit_lengthscales(scales: dict, lo: np.ndarray, hi: np.ndarray, roll_range, standoff_range) -> tuple[float, ...]:
+    """Per-dim unit-cube lengthscales of u = (p, n, ψ, d) from physical ones: ℓ_u = ℓ / (max − min) of that
+    coordinate (p over the reconstruction's box, n over [−1, 1]) — one physical scale for every object, so
+    a 2 cm scale along a pen and along a pan stays 2 cm."""
+    missing = [k for k in LENGTHSCALE_KEYS if k not in scales]
+    extra = sorted(set(scales) - set(LENGTHSCALE_KEYS))
+    if missing or extra:
+        raise ValueError(f"emulate.experiments.lengthscales: needs keys {list(LENGTHSCALE_KEYS)} "
+                         f"(missing {missing}, unknown {extra})")
+    bad = [k for k in LENGTHSCALE_KEYS if not float(scales[k]) > 0]
+    if bad:
+        raise ValueError(f"emulate.experiments.lengthscales: {bad} must be > 0")
+    span = np.r_[np.asarray(hi, float) - np.asarray(lo, float), [2.0] * 3,
+                 roll_range[1] - roll_range[0], standoff_range[1] - standoff_range[0]]
+    phys = np.r_[[float(scales["point"])] * 3, [float(scales["normal"])] * 3, float(scales["roll"]),
+                 float(scales["standoff"])]
+    return tuple((phys / span).tolist())
 
 
 def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
@@ -298,8 +325,11 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         return out
 
     bo_st = st.bo or BOSettings()
-    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init,
-                             "lengthscale": st.lengthscale or bo_st.lengthscale})
+    scalar = st.lengthscale or bo_st.lengthscale
+    ls = unit_lengthscales(st.lengthscales, lo, hi, st.roll_range, st.standoff_range) if st.lengthscales else scalar
+    phi_ls = st.phi_lengthscale or (scalar if np.ndim(scalar) == 0 and st.lengthscales else None)
+    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init, "lengthscale": ls,
+                             "phi_lengthscale": phi_ls if phi_ls is not None else bo_st.phi_lengthscale})
     res = BatchedBO(objective, domain, transform, members, settings,
                     initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()
