@@ -62,7 +62,6 @@ def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float | Seque
         floor = min(2.5e-2, 0.5 * float(ls.min()))
         prior = (LogNormalPrior(loc=float(ls.log()), scale=0.5) if ls.numel() == 1 else
                  LogNormalPrior(loc=ls.log(), scale=torch.full_like(ls, 0.5)))
-        ls = ls.expand(len(dims)).clone()
         base = RBFKernel(ard_num_dims=len(dims), batch_shape=batch_shape, lengthscale_prior=prior,
                          lengthscale_constraint=GreaterThan(floor, transform=None), active_dims=dims)
         base.lengthscale = ls.expand(*batch_shape, 1, len(dims))

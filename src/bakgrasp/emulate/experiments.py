@@ -327,9 +327,8 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
     bo_st = st.bo or BOSettings()
     scalar = st.lengthscale or bo_st.lengthscale
     ls = unit_lengthscales(st.lengthscales, lo, hi, st.roll_range, st.standoff_range) if st.lengthscales else scalar
-    phi_ls = st.phi_lengthscale or (scalar if np.ndim(scalar) == 0 and st.lengthscales else None)
     settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init, "lengthscale": ls,
-                             "phi_lengthscale": phi_ls if phi_ls is not None else bo_st.phi_lengthscale})
+                             "phi_lengthscale": st.phi_lengthscale or scalar})
     res = BatchedBO(objective, domain, transform, members, settings,
                     initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()

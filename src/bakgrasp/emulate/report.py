@@ -13,20 +13,26 @@ import numpy as np
 
 from ..io import atomic_open, atomic_path, write_json
 from ..plotting import pyplot, save_png
+from .cell import SUCCESS
 from .experiments import ExperimentSettings
+
+
+def succeeded(scores) -> np.ndarray:
+    """bool per run of ``scores`` ([runs, trials], or one run [trials]): a Success within the trials."""
+    return np.atleast_2d(np.asarray(scores, dtype=np.float64)).max(axis=-1, initial=0.0) >= SUCCESS
 
 
 def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, Any]:
     topk = {k: v["topk"] for k, v in results.items()}
     bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
           for k, v in results.items()}
-    rate = {"topk": float(np.mean([max(s, default=0.0) >= 4.0 for s in topk.values()])) if topk else 0.0}
+    rate = {"topk": float(np.mean([succeeded(s)[0] for s in topk.values()])) if topk else 0.0}
     mean_best = {}
     for m in exp.methods:
         runs = [np.asarray(v["bo"][m]) for v in results.values()]
         if runs:
             allr = np.concatenate(runs)
-            rate[m] = float(np.mean(allr[:, -1] >= 4.0))
+            rate[m] = float(np.mean(succeeded(allr)))
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
     ci, diff = success_intervals(results, list(mean_best), exp.seed)
@@ -47,9 +53,9 @@ def success_intervals(results: dict[str, dict], methods: list[str], seed: int, d
     if not results:
         return {}, {}
     vals = list(results.values())
-    per = {"topk": np.asarray([float(max(v["topk"], default=0.0) >= 4.0) for v in vals])}
+    per = {"topk": np.asarray([float(succeeded(v["topk"])[0]) for v in vals])}
     for m in methods:
-        per[m] = np.asarray([float(np.mean(np.asarray(v["bo"][m])[:, -1] >= 4.0)) for v in vals])
+        per[m] = np.asarray([float(np.mean(succeeded(v["bo"][m]))) for v in vals])
     idx = np.random.default_rng(seed).integers(0, len(vals), size=(draws, len(vals)))
     means = {m: x[idx].mean(axis=1) for m, x in per.items()}
 
@@ -73,7 +79,7 @@ def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> 
             for tr in runs:
                 g, y = np.asarray(tr["grasp"], dtype=np.float64), np.asarray(tr["score"], dtype=np.float64)
                 for t in range(n_init, len(y)):
-                    if y[:t].max() >= 4.0:
+                    if y[:t].max() >= SUCCESS:
                         break
                     inc = int(np.argmax(y[:t]))
                     dist.setdefault(m, []).append(float(np.linalg.norm(g[t, 0:3] - g[inc, 0:3])))
@@ -107,11 +113,11 @@ def per_pair_table(results: dict[str, dict], methods: list[str]) -> list[str]:
     lines = ["| object | task | top-10 | " + " | ".join(methods) + " |", "|---|---|---|" + "---|" * len(methods)]
     for key, r in results.items():
         obj, task = key.split("/")
-        first = next((i + 1 for i, s in enumerate(r["topk"]) if s >= 4.0), None)
+        first = next((i + 1 for i, s in enumerate(r["topk"]) if s >= SUCCESS), None)
         cells = [f"trial {first}" if first else "–"]
         for m in methods:
-            runs = np.asarray(r["bo"][m])
-            cells.append(f"{int((runs[:, -1] >= 4.0).sum())}/{len(runs)}")
+            ok = succeeded(r["bo"][m])
+            cells.append(f"{int(ok.sum())}/{len(ok)}")
         lines.append(f"| {obj} | {task} | " + " | ".join(cells) + " |")
     return lines
 
@@ -131,7 +137,7 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
         obj, task = key.split("/")
         cells = [f"{s:.2f}".rstrip("0").rstrip(".") if s < 1 else f"{s:.0f}" for s in r["topk"]]
         cells += ["–"] * (k - len(cells))  # fewer candidates than k
-        lines.append(f"| {obj} | {task} | {' | '.join(cells)} | {'yes' if max(r['topk'], default=0) >= 4 else 'no'} |")
+        lines.append(f"| {obj} | {task} | {' | '.join(cells)} | {'yes' if succeeded(r['topk'])[0] else 'no'} |")
     rate = summary["success_rate"]
     ci, diff = summary.get("success_ci95", {}), summary.get("minus_topk_ci95", {})
 
