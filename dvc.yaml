@@ -32,12 +32,29 @@ plots:
   - reports/emulate/bo_curves.png
 
 stages:
+  # the inputs ingest reads, with content hashes: runs every time (a dataset folder outside the repo can
+  # change under DVC), rewrites data/sources.json only when an input changed, so ingest reruns exactly then
+  sources:
+    cmd: python stages/sources.py
+    always_changed: true
+    deps:
+      - stages/sources.py
+      - src/bakgrasp/objects/sources.py
+    params:
+      - seed
+      - objects
+      - paths
+    outs:
+      - data/sources.json:
+          cache: false
+
   ingest:
     cmd: python stages/ingest.py
     deps:
       - stages/ingest.py
       - src/bakgrasp/catalog.py
       - src/bakgrasp/objects
+      - data/sources.json
     params:
       - seed
       - objects

@@ -5,7 +5,7 @@ paths:
 profile:
   name: quick
   objects_per_category: 4
-  objects_total:
+  objects_total: null
   bo_runs: 4
   bo_trials: 30
   phi_study_runs: 3
@@ -21,10 +21,11 @@ profile:
 objects:
   categories: all
   per_category: 4
-  total:
+  total: null
   seed: 0
   max_faces: 500000
   max_file_mb: 200
+  max_failed_fraction: 0.0
   source: procedural
   scale: category
 voxel:
@@ -66,6 +67,7 @@ sim:
   block_tol: 0.005
   patch_tol: 0.0015
   label_samples: 20000
+  max_failed_fraction: 0.0
   figures:
     objects: 4
 shard:
@@ -85,6 +87,7 @@ model:
   hidden: 256
   task_hidden: 64
   dropout: 0.5
+  resolution: 50
 train:
   epochs: 12
   batch_objects: 4
@@ -127,6 +130,8 @@ bo:
   ucb_beta: 2.0
   p: 0.5
   seed: 0
+  lengthscale: 0.0
+  phi_lengthscale: null
   fit:
     steps_first: 60
     steps: 10
@@ -198,20 +203,74 @@ emulate:
     - -0.58
     - 0.0
     - 0.0
+    arm_home:
+    - 0.0
+    - 0.6
+    - 0.0
+    - -1.5
+    - 0.0
+    - 1.0
+    - 0.0
     mount: 0.06
+    table_size:
+    - 1.4
+    - 1.0
+    table_friction: 0.6
     pregrasp: 0.1
     lift: 0.1
+    rise: 0.02
+    approach_steps: 4
+    lift_steps: 4
+    ik_tol: 0.003
+    ik_angle_tol: 3.0
+    ik_restarts: 4
     standoff_slip: 0.5
     standoff_max: 0.04
     finger_friction: 1.0
+    constraint_force: 200.0
+    dt: 0.004166666666666667
+    approach_s: 0.5
+    close_s: 1.0
+    lift_s: 1.0
+    hold_s: 1.0
+    vhacd_resolution: 50000
   perception:
+    workspace:
+    - - -0.35
+      - 0.35
+    - - -0.35
+      - 0.35
+    - - -0.03
+      - 0.4
+    downsample: 0.002
+    plane_threshold: 0.004
+    plane_iterations: 200
+    min_plane_normal_z: 0.95
+    above_plane: 0.003
+    cluster_eps: 0.012
+    cluster_min_points: 15
     cells: 32
+    cell_min: 0.002
+    cell_max: 0.005
+    table_margin: 0.002
+    table_stop: true
+    table_stop_min_up: 0.5
+    max_standoff: 0.04
+    require_grasp: true
+    min_pad_hits: 1
+    carve: true
     max_faces: 1500
     points: 500
+    rolls:
+    - 0.0
+    - 0.7853981633974483
+    - 1.5707963267948966
     standoffs:
     - 0.0
     - 0.015
     - 0.03
+    resolution: 50
+    padding: 1
   experiments:
     topk: 10
     trials: 10
@@ -229,15 +288,16 @@ emulate:
     roll_range:
     - 0.0
     - 1.5707963267948966
+    plan_checks: 30
     plan_filter: true
     lengthscale: 0.1
-    lengthscales:
+    lengthscales: null
     phi_lengthscale: 0.0
     reject_infeasible: false
 executor:
   name: local
-  workers:
+  workers: null
 tracking:
   enabled: true
-  uri:
+  uri: null
   experiment_prefix: bakgrasp

@@ -23,8 +23,8 @@ def test_failure_names_the_unit():
         run_map(LocalExecutor(1), boom, list(range(5)))
 
 
-def test_unknown_executor_is_a_clear_error():
-    from omegaconf import OmegaConf
+def test_unknown_executor_is_a_clear_error(compose):
+    from bakgrasp.config import ConfigError, settings
 
-    with pytest.raises(ValueError, match="executor.name='dask'"):
-        make_executor(OmegaConf.create({"executor": {"name": "dask"}}))
+    with pytest.raises(ConfigError, match="executor.*'dask'"):
+        make_executor(settings(compose("executor.name=dask")))

@@ -19,17 +19,53 @@ camera:                            # Kinect-like depth camera (bakgrasp.emulate.
 cell:
   arm_urdf: kuka_iiwa/model.urdf   # 7-DoF stand-in for one YuMi arm (pybullet_data)
   arm_base: [-0.58, 0.0, 0.0]
-  mount: 0.06
+  arm_home: [0.0, 0.6, 0.0, -1.5, 0.0, 1.0, 0.0]   # rad, the arm's rest and first IK seed
+  mount: 0.06                      # flange -> palm front along the flange axis (m): adapter + palm depth
+  table_size: [1.4, 1.0]
+  table_friction: 0.6
   pregrasp: 0.10
   lift: 0.10
+  rise: 0.02                       # m the object must rise to count as lifted at all
+  approach_steps: 4
+  lift_steps: 4
+  ik_tol: 0.003                    # m
+  ik_angle_tol: 3.0                # degrees
+  ik_restarts: 4                   # random starting configurations after the seed and the turned home pose
   standoff_slip: 0.5               # finger friction x (1 - standoff_slip d / standoff_max): fingertip grasps slip
   standoff_max: 0.04
-  finger_friction: 1.0
+  finger_friction: 1.0              # mu_0: Bullet multiplies it with the object's mu
+  constraint_force: 200.0
+  dt: 0.004166666666666667         # 1/240 s
+  approach_s: 0.5
+  close_s: 1.0
+  lift_s: 1.0
+  hold_s: 1.0
+  vhacd_resolution: 50000
 perception:
-  cells: 32
+  workspace: [[-0.35, 0.35], [-0.35, 0.35], [-0.03, 0.40]]   # m, world box the object is looked for in
+  downsample: 0.002                # voxel size of the cloud (m)
+  plane_threshold: 0.004           # RANSAC inlier distance (m)
+  plane_iterations: 200
+  min_plane_normal_z: 0.95
+  above_plane: 0.003               # points nearer the plane than this are table
+  cluster_eps: 0.012               # DBSCAN
+  cluster_min_points: 15
+  cells: 32                        # height-field cells along the longer side
+  cell_min: 0.002
+  cell_max: 0.005
+  table_margin: 0.002              # clearance a candidate's gripper keeps from the table plane
+  table_stop: true                 # a downward approach that would reach into the table stops above it
+  table_stop_min_up: 0.5           # ... when the approach points at least this much down (cos of the angle)
+  max_standoff: 0.04               # ... and the grown standoff stays within the training range
+  require_grasp: true              # keep only candidates whose closing on the reconstruction touches both pads
+  min_pad_hits: 1                  # of the pad rays per finger
+  carve: true                      # height-field holes capped by the camera's lines of sight
   max_faces: 1500
   points: 500                      # x 3 rolls x 3 standoffs = 4,500 candidates
+  rolls: [0.0, 0.7853981633974483, 1.5707963267948966]
   standoffs: [0.0, 0.015, 0.03]    # m; the paper cut the max standoff from 4 to 3 cm on the robot (tabletop)
+  resolution: ${voxel.resolution}
+  padding: ${voxel.padding}
 experiments:
   topk: 10
   trials: 10
@@ -40,6 +76,7 @@ experiments:
   standoff_range: [0.0, 0.03]      # BO's continuous d (m)
   roll_range: [0.0, 1.5707963267948966]  # BO's continuous roll ψ: the candidates' [min, max] (rolls 0, π/4, π/2,
                                    # the training grid: φ = the CNN's ξ̂ is only informed there)
+  plan_checks: 30                  # at most this many plans tried per BO proposal the planner rejects
   plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
                                    # BO proposals it rejects move to the nearest grasp it accepts
   lengthscale: 0.1                 # GP lengthscale prior median, unit cube, every dim of k_SE and k_φ: 3 mm of d,

@@ -5,3 +5,4 @@ grasp_dim: 64                # grasp encoder width
 hidden: 256                  # trunk width (once per grasp)
 task_hidden: 64              # task head width (per grasp x task)
 dropout: 0.5                 # the paper's dropout in the first layer
+resolution: ${voxel.resolution}   # input grid side (the voxel section's)

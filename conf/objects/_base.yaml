@@ -5,3 +5,4 @@ total: ${profile.objects_total}   # null = no cap; else the sum over categories 
 seed: ${seed}
 max_faces: 500000        # larger meshes are skipped (decimate them first)
 max_file_mb: 200
+max_failed_fraction: 0.0   # ingest exits non-zero when more of the inputs than this are skipped

@@ -9,7 +9,8 @@ per_category: null       # null = every file
 extensions: ["obj", "off", "stl", "ply"]   # quoted: YAML reads a bare off as false
 scale: category          # category: rescale to the category's size range | source: keep file units
 units: m                 # with scale=source: m | cm | mm
-size_tolerance: 2.0      # with scale=source: plausible = category range widened by this factor
+size_tolerance: 2.0
+max_failed_fraction: 0.5   # real datasets hold bad files: each is listed under skipped in reports/ingest.json      # with scale=source: plausible = category range widened by this factor
 category_map:            # folder name -> catalog category
   cup: mug
   glass: wine_glass

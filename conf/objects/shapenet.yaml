@@ -8,6 +8,7 @@ per_category: null
 scale: category
 units: m
 size_tolerance: 2.0
+max_failed_fraction: 0.5   # real datasets hold bad files: each is listed under skipped in reports/ingest.json
 synsets:                 # synset id -> catalog category (add ShapeNetSem/other ids here)
   "02876657": bottle
   "02946921": can

@@ -63,10 +63,13 @@ def compose_to_file(out: Path, overrides: Iterable[str] = (), root: Path | None 
     """Write the composition to ``out`` byte-for-byte as ``dvc exp run -S`` would."""
     from dvc.utils.hydra import compose_and_dump
 
+    from .io import atomic_path
+
     root = root or repo_root()
-    tmp = Path(out).with_name(f".{Path(out).name}.tmp")
-    compose_and_dump(tmp, str(config_dir(root)), None, CONFIG_NAME, str(root), list(overrides))
-    os.replace(tmp, out)
+    # the temporary file keeps the target's suffix: DVC picks its dumper by suffix, and only the .yaml one
+    # quotes YAML 1.1 words (a bare `off` would read back as false)
+    with atomic_path(out, suffix=Path(out).suffix) as tmp:
+        compose_and_dump(tmp, str(config_dir(root)), None, CONFIG_NAME, str(root), list(overrides))
 
 
 def load_params(path: str | os.PathLike) -> DictConfig:
@@ -81,6 +84,79 @@ def load_params(path: str | os.PathLike) -> DictConfig:
     return OmegaConf.create(data)
 
 
+from .errors import ConfigError  # noqa: E402 — re-exported: the error of a bad configuration
+
+
+def settings(cfg: "DictConfig | dict | Any", where: str = "the configuration") -> Any:
+    """The validated, typed :class:`bakgrasp.schema.Config` of a composition (``params.yaml`` or Hydra's).
+
+    Idempotent (a ``Config`` is returned as it is).  Raises :class:`ConfigError` naming every key that is
+    unknown, of the wrong type or out of range, with its value and what is allowed."""
+    from pydantic import ValidationError
+
+    from .schema import Config
+
+    if isinstance(cfg, Config):
+        return cfg
+    data = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else cfg
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping at the top level, got {type(data).__name__}")
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        lines = [_explain(e, data) for e in exc.errors(include_url=False)]
+        raise ConfigError(f"invalid configuration in {where}:\n  " + "\n  ".join(dict.fromkeys(lines))) from None
+
+
+_UNION_TAGS = {"procedural", "files", "shapenet", "local", "ray"}
+
+
+def _explain(err: dict, data: dict) -> str:
+    """One line per pydantic error: ``key=value: what is wrong``."""
+    loc = [str(p) for p in err["loc"]]
+    # pydantic puts the discriminator's value (objects.files…) and union branch names into the path
+    loc = [p for i, p in enumerate(loc) if not (i > 0 and p in _UNION_TAGS and loc[0] in ("objects", "executor"))]
+    loc = [p for p in loc if not p.startswith(("literal[", "tuple[", "function-after[", "constrained-"))
+           and p not in ("float", "int", "str")]
+    key = "".join(f"[{p}]" if p.isdigit() else f".{p}" for p in loc).lstrip(".") or "(top level)"
+    kind, msg = err["type"], err["msg"]
+    if kind == "extra_forbidden":
+        return f"{key}: unknown key (value {err['input']!r}); {_known_keys(loc[:-1])}"
+    if kind == "missing":
+        return f"{key}: missing (add it to conf/, or compose params.yaml again)"
+    value = err.get("input")
+    msg = msg.removeprefix("Value error, ")
+    if kind == "string_type" and isinstance(value, bool):
+        msg += " (YAML reads a bare yes/no/on/off as a boolean: quote it)"
+    return f"{key}={value!r}: {msg}"
+
+
+def _known_keys(parent: list[str]) -> str:
+    from .schema import Config
+
+    model: Any = Config
+    try:
+        for p in parent:
+            ann = model.model_fields[p].annotation
+            model = next(a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields"))
+    except (KeyError, StopIteration):
+        return "see conf/ for the keys"
+    where = ".".join(parent) or "the top level"
+    return f"{where} takes: {', '.join(model.model_fields)}"
+
+
+def defaults(overrides: Iterable[str] = ()) -> Any:
+    """The validated composition of ``conf/`` (with Hydra ``overrides``): where code and tests that need a
+    section's defaults get them (``defaults().gripper``), since the models themselves hold none."""
+    key = tuple(overrides)
+    if key not in _DEFAULTS:
+        _DEFAULTS[key] = settings(compose(key), where="conf/")
+    return _DEFAULTS[key]
+
+
+_DEFAULTS: dict[tuple[str, ...], Any] = {}
+
+
 def require(cfg: DictConfig, key: str) -> Any:
     """``cfg[key]`` by dotted path; a clear KeyError naming the key when it is absent."""
     val = OmegaConf.select(cfg, key, default="__missing__")
@@ -89,15 +165,20 @@ def require(cfg: DictConfig, key: str) -> Any:
     return val
 
 
-def section_hash(cfg: DictConfig, keys: Iterable[str], extra: Any = None) -> str:
+def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
     """A short stable hash of the named config sections (what made an output), for resumable outputs."""
-    payload = {k: OmegaConf.to_container(OmegaConf.select(cfg, k), resolve=True)
-               if isinstance(OmegaConf.select(cfg, k), DictConfig) else OmegaConf.select(cfg, k)
-               for k in keys}
+    cfg = settings(cfg)
+    payload = {k: _plain(cfg.section(k)) for k in keys}
     if extra is not None:
         payload["__extra__"] = extra
     blob = json.dumps(payload, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def _plain(v: Any) -> Any:
+    from .settings import Section
+
+    return v.to_dict() if isinstance(v, Section) else v
 
 
 def code_fingerprint(*relpaths: str) -> str:
@@ -114,30 +195,22 @@ def code_fingerprint(*relpaths: str) -> str:
     return h.hexdigest()[:16]
 
 
-def settings_from(cls: Any, d: dict, where: str) -> Any:
-    """Dataclass ``cls`` from a config mapping; unknown keys raise naming ``where``; lists become tuples."""
-    known = set(cls.__dataclass_fields__)
-    unknown = set(d) - known
-    if unknown:
-        raise ValueError(f"{where}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
-    return cls(**{k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
-                  for k, v in d.items()})
+def to_dict(cfg: Any) -> dict:
+    return settings(cfg).to_dict()
 
 
-def to_dict(cfg: DictConfig) -> dict:
-    return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
+    """Entry point of ``stages/<stage>.py``: no arguments → ``params.yaml``; arguments → Hydra (``-m`` ok).
 
-
-def stage_main(stage: str, fn: Callable[[DictConfig], Any]) -> None:
-    """Entry point of ``stages/<stage>.py``: no arguments → ``params.yaml``; arguments → Hydra (``-m`` ok)."""
+    The configuration is validated (:func:`settings`) before the stage does any work; a bad value, an
+    unknown key or a missing input ends the process with one message naming the key or file."""
     root = repo_root()
     args = sys.argv[1:]
     if args == ["--params"] or not args:
-        cfg = load_params(root / "params.yaml")
-        fn(cfg)
+        _run_checked(stage, fn, lambda: settings(load_params(root / "params.yaml"), where="params.yaml"))
         return
     if args[0] == "--params" and len(args) == 2:
-        fn(load_params(args[1]))
+        _run_checked(stage, fn, lambda: settings(load_params(args[1]), where=args[1]))
         return
     import hydra
 
@@ -147,9 +220,21 @@ def stage_main(stage: str, fn: Callable[[DictConfig], Any]) -> None:
     @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
     def _main(cfg: DictConfig) -> Any:
         _sweep_paths(cfg)
-        return fn(cfg)
+        return _run_checked(stage, fn, lambda: settings(cfg, where="the composition of conf/ with the overrides"))
 
     _main()
+
+
+def _run_checked(stage: str, fn: Callable[[Any], Any], load: Callable[[], Any]) -> Any:
+    """Run the stage; input errors (config, missing or corrupt files) exit with status 2 and one message."""
+    from .errors import InputError
+
+    try:
+        cfg = load()
+        return fn(cfg)
+    except (InputError, FileNotFoundError) as exc:
+        sys.stderr.write(f"{stage}: error: {exc}\n")
+        raise SystemExit(2) from None
 
 
 def _sweep_paths(cfg: DictConfig) -> None:

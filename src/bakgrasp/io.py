@@ -1,7 +1,9 @@
 """Atomic file output: write to a temporary file in the target folder, then ``os.replace``.
 
 A reader (or a resumed run after SIGKILL) sees either the old file or the complete new one, never a
-partial write.
+partial write.  Files get the permissions the process's umask gives a new file (``mkstemp`` would leave
+them 0600).  JSON is strict: NaN or infinity is refused where it is written (``allow_nan=False``), and the
+readers name the file they could not read.
 """
 from __future__ import annotations
 
@@ -15,15 +17,28 @@ from typing import IO, Any, Iterator
 import numpy as np
 
 
+def _umask() -> int:
+    try:  # Linux: read it without changing it (os.umask would, for a moment, for every thread)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it replaces ``path``, on error it is removed."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -40,14 +55,79 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", **kw: Any) -> Iterator
 
 
 def write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> None:
+    """Strict JSON, atomically: a NaN or infinity anywhere in ``data`` raises naming the file (write
+    ``None`` for an undefined value instead)."""
+    try:
+        text = json.dumps(data, indent=indent, sort_keys=False, default=_json_default, allow_nan=False)
+    except ValueError as exc:
+        raise ValueError(f"{path}: refusing to write a non-finite number ({exc}); "
+                         f"first at {_first_nonfinite(data) or '?'}") from None
     with atomic_open(path, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=indent, sort_keys=False, default=_json_default)
-        f.write("\n")
+        f.write(text + "\n")
+
+
+def _first_nonfinite(d: Any, where: str = "") -> str | None:
+    if isinstance(d, float) and not np.isfinite(d):
+        return where or "(top level)"
+    if isinstance(d, dict):
+        items = d.items()
+    elif isinstance(d, (list, tuple)):
+        items = enumerate(d)
+    else:
+        return None
+    for k, v in items:
+        hit = _first_nonfinite(v, f"{where}.{k}" if where else str(k))
+        if hit:
+            return hit
+    return None
 
 
 def read_json(path: str | os.PathLike) -> Any:
-    with open(path, "r", encoding="utf-8") as f:
-        return json.load(f)
+    """Parse a JSON file; a missing, truncated or foreign file raises naming it."""
+    from .errors import BadData, MissingInput
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissingInput(f"{p} is missing")
+    try:
+        return json.loads(p.read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise BadData(f"{p}: not valid JSON ({exc})") from None
+
+
+def _no_constant(name: str) -> Any:
+    raise json.JSONDecodeError(f"non-finite number {name}", name, 0)
+
+
+def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
+    """``np.load`` of one array (memory-mapped by default); a missing, truncated or foreign file raises an
+    error naming it instead of numpy's ``mmap length is greater than file size``."""
+    from .errors import BadData, MissingInput
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissingInput(f"{p} is missing")
+    try:
+        arr = np.load(p, mmap_mode="r" if mmap else None, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise BadData(f"{p}: unreadable array file — truncated or not a .npy file ({exc})") from None
+    if not isinstance(arr, np.ndarray):
+        raise BadData(f"{p}: expected one array, found an archive")
+    return arr
+
+
+def require_finite(name: str, arr: np.ndarray, lo: float | None = None, hi: float | None = None) -> None:
+    """Refuse NaN/inf (and values outside [lo, hi]) in ``arr``; the message names ``name`` and the count."""
+    from .errors import BadData
+
+    a = np.asarray(arr)
+    if not np.issubdtype(a.dtype, np.floating):
+        return
+    bad = ~np.isfinite(a)
+    if bad.any():
+        raise BadData(f"{name}: {int(bad.sum()):,} of {a.size:,} values are NaN or infinite")
+    if lo is not None and (a < lo).any() or hi is not None and (a > hi).any():
+        raise BadData(f"{name}: values outside [{lo}, {hi}] (min {float(a.min()):.4g}, max {float(a.max()):.4g})")
 
 
 def write_npz(path: str | os.PathLike, **arrays: Any) -> None:

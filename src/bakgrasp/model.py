@@ -17,39 +17,13 @@ local question.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .schema import ModelConfig
+
 N_TASKS = 6
-
-
-@dataclass(frozen=True)
-class ModelConfig:
-    channels: tuple[int, int, int, int] = (16, 32, 64, 64)
-    global_dim: int = 128
-    grasp_dim: int = 64
-    hidden: int = 256
-    task_hidden: int = 64
-    dropout: float = 0.5
-    resolution: int = 50
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "ModelConfig":
-        d = dict(d)
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError(f"model: unknown keys {sorted(unknown)}")
-        if "channels" in d:
-            d["channels"] = tuple(int(c) for c in d["channels"])
-            if len(d["channels"]) != 4:
-                raise ValueError(f"model.channels={list(d['channels'])} must list 4 conv widths")
-        return cls(**d)
 
 
 class VoxelEncoding(dict):
@@ -57,7 +31,7 @@ class VoxelEncoding(dict):
 
 
 class TOGCNN(nn.Module):
-    def __init__(self, cfg: ModelConfig = ModelConfig()):
+    def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
         c1, c2, c3, c4 = cfg.channels
@@ -147,8 +121,19 @@ def save_model(path, model: TOGCNN, meta: dict) -> None:
 
 
 def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
-    blob = torch.load(path, map_location=device, weights_only=True)
-    model = TOGCNN(ModelConfig.from_dict(blob["config"])).to(device)
-    model.load_state_dict(blob["state_dict"])
+    """A trained model and its metadata; a missing, truncated or foreign file raises naming it."""
+    from pathlib import Path
+
+    from .errors import BadData, MissingInput
+
+    p = Path(path)
+    if not p.is_file():
+        raise MissingInput(f"{p} is missing: run the train stage first (or point at a trained model)")
+    try:
+        blob = torch.load(p, map_location=device, weights_only=True)
+        model = TOGCNN(ModelConfig.model_validate(blob["config"])).to(device)
+        model.load_state_dict(blob["state_dict"])
+    except Exception as exc:  # noqa: BLE001 — truncated zip, foreign pickle, other architecture
+        raise BadData(f"{p}: not a loadable bakgrasp model ({type(exc).__name__}: {str(exc)[:200]})") from None
     model.eval()
     return model, blob.get("meta", {})

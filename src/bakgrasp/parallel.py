@@ -13,12 +13,12 @@ that escapes is re-raised here with the item's index attached.
 """
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
 
-from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 
@@ -35,7 +35,32 @@ def cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def _init_worker(threads: int) -> None:
+def die_with_parent(parent: int) -> None:
+    """Make this (worker) process end when its parent does, however the parent ends (``kill -9`` too):
+    Linux's parent-death signal, and a watchdog thread for the case the parent died before it was set."""
+    import signal
+    import threading
+    import time
+
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            time.sleep(1.0)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def _init_worker(threads: int, parent: int) -> None:
+    die_with_parent(parent)
     # One BLAS/torch thread per process: the pool already uses every core.
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[var] = str(threads)
@@ -63,7 +88,8 @@ class LocalExecutor:
                     raise WorkUnitError(i, item, exc) from exc
             return
         ctx = mp.get_context("spawn")  # no forked torch/pybullet state in workers
-        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker, initargs=(1,)) as pool:
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(1, os.getpid())) as pool:
             pending: dict[Any, int] = {}
             it = iter(enumerate(items))
             exhausted = False
@@ -115,15 +141,12 @@ class RayExecutor:
                 yield i, result
 
 
-def make_executor(cfg: DictConfig | None) -> LocalExecutor | RayExecutor:
-    """The executor named by ``executor.name`` (``local`` when the section is absent)."""
-    sec = OmegaConf.select(cfg, "executor", default=None) if cfg is not None else None
-    name = (sec or {}).get("name", "local")
-    if name == "local":
-        return LocalExecutor(workers=(sec or {}).get("workers"))
-    if name == "ray":
-        return RayExecutor(address=sec.get("address"), num_cpus=sec.get("workers"))
-    raise ValueError(f"executor.name={name!r} is not an executor (choose 'local' or 'ray')")
+def make_executor(cfg: Any) -> LocalExecutor | RayExecutor:
+    """The executor named by ``executor.name`` of a typed config (:mod:`bakgrasp.schema`)."""
+    sec = cfg.executor
+    if sec.name == "ray":
+        return RayExecutor(address=sec.address, num_cpus=sec.workers)
+    return LocalExecutor(workers=sec.workers)
 
 
 def run_map(executor: LocalExecutor | RayExecutor, fn: Callable[[Any], Any], items: Sequence[Any],

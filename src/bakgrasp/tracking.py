@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import socket
 import subprocess
 from pathlib import Path
 from typing import Any, Iterator, Mapping
@@ -21,39 +22,60 @@ from typing import Any, Iterator, Mapping
 from omegaconf import DictConfig, OmegaConf
 
 from .config import repo_root
+from .schema import Tracking
 
 log = logging.getLogger(__name__)
 PARENT_ENV = "BAKGRASP_MLFLOW_PARENT_RUN_ID"
 PARENT_FILE = "mlflow_parent_run_id"
 
 
-def tracking_uri(cfg: DictConfig | None = None) -> str:
+def _tracking(cfg: Any) -> Any:
+    """The tracking section of a typed config or of a raw one (Hydra's callbacks get raw ones)."""
+    if cfg is None:
+        return None
+    if isinstance(cfg, DictConfig):
+        node = OmegaConf.select(cfg, "tracking", default=None)
+        return None if node is None else Tracking.model_validate(OmegaConf.to_container(node, resolve=True))
+    return cfg.tracking
+
+
+def tracking_uri(cfg: Any = None) -> str:
     env = os.environ.get("MLFLOW_TRACKING_URI")
     if env:
         return env
-    uri = OmegaConf.select(cfg, "tracking.uri", default=None) if cfg is not None else None
-    if uri:
-        return str(uri)
+    t = _tracking(cfg)
+    if t is not None and t.uri:
+        return str(t.uri)
     return f"sqlite:///{repo_root() / 'mlflow.db'}"
 
 
-def enabled(cfg: DictConfig | None) -> bool:
-    return bool(OmegaConf.select(cfg, "tracking.enabled", default=True)) if cfg is not None else True
+def enabled(cfg: Any) -> bool:
+    t = _tracking(cfg)
+    return True if t is None else t.enabled
 
 
 def ensure_store(uri: str) -> None:
-    """Create/migrate the tracking store now (in this process), so parallel writers later find it ready."""
+    """Create/migrate the tracking store now, under a file lock beside a SQLite database, so that two
+    processes starting on a fresh store never race through MLflow's schema migration (alembic's "Online
+    migration expected to match one row"), and parallel writers later find it ready."""
     import mlflow
 
     if uri.startswith("sqlite:///"):
-        Path(uri[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
+        db = Path(uri[len("sqlite:///"):])
+        db.parent.mkdir(parents=True, exist_ok=True)
+        from filelock import FileLock
+
+        with FileLock(str(db) + ".lock", timeout=120):
+            mlflow.set_tracking_uri(uri)
+            mlflow.MlflowClient(uri).search_experiments(max_results=1)
+        return
     mlflow.set_tracking_uri(uri)
     mlflow.MlflowClient(uri).search_experiments(max_results=1)
 
 
-def experiment_name(cfg: DictConfig | None, stage: str) -> str:
-    prefix = OmegaConf.select(cfg, "tracking.experiment_prefix", default="bakgrasp") if cfg is not None else "bakgrasp"
-    return f"{prefix}/{stage}"
+def experiment_name(cfg: Any, stage: str) -> str:
+    t = _tracking(cfg)
+    return f"{t.experiment_prefix if t is not None else 'bakgrasp'}/{stage}"
 
 
 def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -131,31 +153,98 @@ class StageRun:
 
 
 @contextlib.contextmanager
-def stage_run(stage: str, cfg: DictConfig, params_keys: tuple[str, ...] | None = None) -> Iterator[StageRun]:
-    """An MLflow run in experiment ``<prefix>/<stage>`` with the stage's params; child of a sweep's parent."""
+def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) -> Iterator[StageRun]:
+    """An MLflow run in experiment ``<prefix>/<stage>`` with the stage's params; child of a sweep's parent.
+
+    Opened before the stage's work, so a crash leaves a trace: an exception marks it FAILED, an interrupt
+    (Ctrl-C, SIGTERM) KILLED; a run left RUNNING by a process that was killed outright (SIGKILL) is marked
+    KILLED by the next start of the same stage on the same host (its pid is a tag of the run)."""
     if not enabled(cfg):
-        yield StageRun(None)
+        with _terminate_as_interrupt():
+            yield StageRun(None)
         return
     import mlflow
 
     uri = tracking_uri(cfg)
     ensure_store(uri)
-    mlflow.set_experiment(experiment_name(cfg, stage))
-    container = OmegaConf.to_container(cfg, resolve=True)
-    assert isinstance(container, dict)
+    exp = mlflow.set_experiment(experiment_name(cfg, stage))
+    _reap_dead_runs(mlflow.MlflowClient(uri), exp.experiment_id)
+    container = cfg.to_dict()
     if params_keys is not None:
         container = {k: container[k] for k in params_keys if k in container}
     params = {k: str(v)[:6000] for k, v in flatten(container).items()}
     parent = _parent_run_id()
-    tags = {"bakgrasp.stage": stage, "bakgrasp.profile": OmegaConf.select(cfg, "profile.name", default="")}
+    tags = {"bakgrasp.stage": stage, "bakgrasp.profile": cfg.profile.name, "bakgrasp.pid": str(os.getpid()),
+            "bakgrasp.host": socket.gethostname()}
     commit = _git_commit()
     if commit:
         tags["mlflow.source.git.commit"] = commit
-    with mlflow.start_run(run_name=stage, parent_run_id=parent, nested=parent is not None, tags=tags) as run:
+    run = mlflow.start_run(run_name=stage, parent_run_id=parent, nested=parent is not None, tags=tags)
+    status = "FINISHED"
+    try:
         items = list(params.items())
         for i in range(0, len(items), 100):  # MLflow's batch limit
             mlflow.log_params(dict(items[i:i + 100]))
-        yield StageRun(run)
+        with _terminate_as_interrupt():
+            yield StageRun(run)
+    except (KeyboardInterrupt, _Terminated):
+        status = "KILLED"
+        raise
+    except BaseException:
+        status = "FAILED"
+        raise
+    finally:
+        mlflow.end_run(status)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an interrupt so the stage's run is closed (KILLED) and temporary files removed."""
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):  # noqa: ARG001
+        raise _Terminated(f"signal {signum}")
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _reap_dead_runs(client: Any, experiment_id: str) -> None:
+    """Mark KILLED the runs of this experiment left RUNNING by processes of this host that no longer exist."""
+    host = socket.gethostname()
+    try:
+        runs = client.search_runs([experiment_id], "attributes.status = 'RUNNING'", max_results=200)
+    except Exception:  # noqa: BLE001 — tracking must never stop a stage
+        return
+    for r in runs:
+        pid = r.data.tags.get("bakgrasp.pid")
+        if r.data.tags.get("bakgrasp.host") != host or not pid or not pid.isdigit() or _alive(int(pid)):
+            continue
+        client.set_terminated(r.info.run_id, "KILLED")
+        log.info("tracking: run %s of a process that died (pid %s) marked KILLED", r.info.run_id, pid)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 try:

@@ -6,11 +6,17 @@ from linear_operator.utils.errors import NotPSDError
 from bakgrasp.bo import engine as eng
 from bakgrasp.bo.domains import BoxDomain, CandidateDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, build_model, standardize
+from bakgrasp.config import ConfigError, defaults, settings
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 
 torch.set_default_dtype(torch.float64)
-TINY = dict(fit_steps_first=20, fit_steps=5, raw_samples=64, restarts=2, opt_steps=5)
+TINY = dict(fit=dict(steps_first=20, steps=5, lr=0.1), acq_opt=dict(raw_samples=64, restarts=2, steps=5, lr=0.05))
+
+
+def S(**kw) -> BOSettings:
+    """The engine settings of conf/ with the tiny sizes and ``kw``."""
+    return BOSettings.of(defaults().bo, **{**TINY, **kw})
 
 
 def _ackley():
@@ -50,14 +56,14 @@ def test_bo_beats_random_search_on_a_quadratic():
     target = torch.tensor([0.3, -0.2])
     obj = lambda u: -((tr.to_domain(u) - target) ** 2).sum(-1)
     members = [Member(m, r, 5) for m in ("random", "se") for r in range(6)]
-    res = BatchedBO(obj, BoxDomain(2), tr, members, BOSettings(trials=15, **TINY)).run()
+    res = BatchedBO(obj, BoxDomain(2), tr, members, S(trials=15)).run()
     cost = -res.best_so_far()[:, -1]
     assert float(cost[6:].mean()) < 0.5 * float(cost[:6].mean())
 
 
 def test_same_seed_same_curves_and_members_independent_of_batch():
     b, tr, obj = _ackley()
-    s = BOSettings(trials=6, **TINY)
+    s = S(trials=6)
     ms = [Member(m, r, 11) for m in ("random", "se", "bak") for r in range(2)]
     r1 = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
     r2 = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
@@ -74,10 +80,10 @@ def test_same_seed_same_curves_and_members_independent_of_batch():
 
 def test_bak_draws_follow_p():
     b, tr, obj = _ackley()
-    s = BOSettings(trials=12, p=0.0, **TINY)
+    s = S(trials=12, p=0.0)
     r = BatchedBO(obj, BoxDomain(2), tr, [Member("bak", 0, 0)], s).run()
     assert set(r.kernel_used[0, 1:]) == {"phi"}
-    s = BOSettings(trials=12, p=1.0, **TINY)
+    s = S(trials=12, p=1.0)
     r = BatchedBO(obj, BoxDomain(2), tr, [Member("bak", 0, 0)], s).run()
     assert set(r.kernel_used[0, 1:]) == {"se"}
 
@@ -95,7 +101,7 @@ def test_forced_not_psd_is_survived_and_counted(monkeypatch):
 
     monkeypatch.setattr(eng, "fit_adam", flaky)
     r = BatchedBO(obj, BoxDomain(2), tr, [Member("se", 0, 0), Member("sum", 0, 0)],
-                  BOSettings(trials=6, **TINY)).run()
+                  S(trials=6)).run()
     assert r.fallbacks["fit_jitter"] == 2 and r.fallbacks["fit_last_good"] == 1
     assert torch.isfinite(r.Y).all() and r.Y.shape == (2, 6)
 
@@ -109,7 +115,7 @@ def test_candidate_domain_proposals_sit_on_candidate_points():
                     torch.tensor([1.0, 3.0]))
     good = pts[7]
     obj = lambda u: -((u[:, :3] - good) ** 2).sum(-1) - (u[:, 3] - 0.5) ** 2
-    r = BatchedBO(obj, dom, tr, [Member("se", 0, 1), Member("bak", 0, 1)], BOSettings(trials=10, **TINY)).run()
+    r = BatchedBO(obj, dom, tr, [Member("se", 0, 1), Member("bak", 0, 1)], S(trials=10)).run()
     heads = r.U[..., :3].reshape(-1, 3)
     d = torch.cdist(heads, pts).min(-1).values
     assert float(d.max()) < 1e-12
@@ -118,18 +124,18 @@ def test_candidate_domain_proposals_sit_on_candidate_points():
         CandidateDomain(pts * 3, 2)
 
 
-def test_settings_are_validated():
-    with pytest.raises(ValueError, match="bo.acquisition"):
-        BOSettings(acquisition="ei")
-    with pytest.raises(ValueError, match="bo.p"):
-        BOSettings(p=1.5)
+def test_settings_are_validated(compose):
+    with pytest.raises(ConfigError, match="bo.acquisition='ei'"):
+        settings(compose("bo.acquisition=ei"))
+    with pytest.raises(ConfigError, match="bo.p=1.5"):
+        settings(compose("bo.p=1.5"))
     with pytest.raises(ValueError, match="unknown method"):
         Member("tpe", 0, 0)
 
 
 def test_ucb_runs():
     b, tr, obj = _ackley()
-    r = BatchedBO(obj, BoxDomain(2), tr, [Member("phi", 0, 0)], BOSettings(trials=5, acquisition="ucb", **TINY)).run()
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("phi", 0, 0)], S(trials=5, acquisition="ucb")).run()
     assert np.isfinite(r.Y.numpy()).all()
 
 
@@ -150,12 +156,12 @@ def test_repair_hook_moves_proposals_into_a_known_feasible_set():
         return out
 
     ms = [Member("se", 0, 3), Member("random", 0, 3)]
-    r = BatchedBO(objective, BoxDomain(2), tr, ms, BOSettings(trials=8, **TINY), repair=repair).run()
+    r = BatchedBO(objective, BoxDomain(2), tr, ms, S(trials=8), repair=repair).run()
     assert (r.U[:, 1:, 0] <= 0.5).all()
     assert torch.equal(torch.stack(seen, 1), r.U)
     assert torch.equal(r.Y, torch.stack([obj(r.U[:, t]) for t in range(8)], 1))
 
 
-def test_negative_lengthscale_prior_is_refused():
-    with pytest.raises(ValueError, match="bo.lengthscale"):
-        BOSettings(lengthscale=-0.1)
+def test_negative_lengthscale_prior_is_refused(compose):
+    with pytest.raises(ConfigError, match="bo.lengthscale"):
+        settings(compose("bo.lengthscale=-0.1"))

@@ -2,15 +2,15 @@
 import numpy as np
 import pytest
 
-from bakgrasp.emulate.cell import Cell, CellSettings
+from bakgrasp.emulate.cell import Cell
 from bakgrasp.emulate.eod import EOD, Physics, instance, sample_physics
-from bakgrasp.sim.gripper import GripperSpec
+from bakgrasp.config import defaults
 
 
 @pytest.fixture(scope="session")
 def hammer_cell(tmp_path_factory):
-    spec = GripperSpec()
-    cell = Cell(spec, CellSettings(), tmp_path_factory.mktemp("emulate-meshes"))
+    spec = defaults().gripper
+    cell = Cell(spec, defaults().emulate.cell, tmp_path_factory.mktemp("emulate-meshes"))
     obj = EOD["red_hammer"]
     rec = instance("red_hammer", seed=0)
 

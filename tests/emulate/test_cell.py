@@ -1,7 +1,8 @@
 """The paper's 0–4 scoring on constructed grasps in the emulated cell."""
 import numpy as np
 
-from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, CellSettings, judge
+from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, judge
+from bakgrasp.config import defaults
 
 from .conftest import part_top_grasp
 
@@ -46,7 +47,7 @@ def test_low_friction_object_is_not_lifted(hammer_cell):
 
 
 def test_judge_scores_slip_and_outcomes():
-    st = CellSettings()
+    st = defaults().emulate.cell
     assert judge(0.0, 0.0, set(), [], set(), st).score == NO_LIFT
     # rose with the gripper, then slipped out during the hold: Lift failed
     assert judge(0.06, 0.01, {0, 1}, ["handle"], {"head"}, st).score == LIFT_FAILED

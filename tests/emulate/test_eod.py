@@ -5,7 +5,7 @@ import pytest
 from bakgrasp import catalog
 from bakgrasp.emulate.eod import EOD, instance
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.sim.gripper import GripperSpec
+from bakgrasp.config import defaults
 
 
 def thinnest_suitable(obj, task: str) -> float:
@@ -28,7 +28,7 @@ def test_every_task_has_a_suitable_part_the_gripper_can_span(name):
     lo, hi = catalog.get(inst.category).size_range
     assert lo / 2 <= ext.max() <= hi * 1.5, f"{name}: largest extent {ext.max():.3f} m"
     for task in EOD[name].tasks:
-        assert thinnest_suitable(inst, task) < GripperSpec().opening, f"{name}/{task}"
+        assert thinnest_suitable(inst, task) < defaults().gripper.opening, f"{name}/{task}"
 
 
 def test_the_span_check_rejects_a_category_scaled_stubby_screwdriver():
@@ -36,7 +36,7 @@ def test_the_span_check_rejects_a_category_scaled_stubby_screwdriver():
     for screwing (shaft and tip are off limits), which the EOD check would catch."""
     rec = procedural_record("screwdriver", 10_004, seed=0)
     assert rec.variant == "stubby"
-    assert thinnest_suitable(rec, "screw") > GripperSpec().opening
+    assert thinnest_suitable(rec, "screw") > defaults().gripper.opening
 
 
 @pytest.mark.parametrize("name", [n for n, o in EOD.items() if o.upright])

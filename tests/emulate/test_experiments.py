@@ -25,14 +25,15 @@ def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
     """2 cm along a 20 cm and a 40 cm box: 0.1 and 0.05 of the unit cube; n over [−1, 1]; ψ, d over their ranges."""
     import pytest
 
+    from bakgrasp.config import ConfigError, compose, settings
     from bakgrasp.emulate.experiments import unit_lengthscales
 
-    scales = {"point": 0.02, "normal": 0.5, "roll": 0.5, "standoff": 0.01}
+    ls_keys = "emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}"
+    scales = settings(compose([ls_keys])).emulate.experiments.lengthscales
     ls = unit_lengthscales(scales, np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]),
                            (0.0, np.pi / 2), (0.0, 0.03))
     np.testing.assert_allclose(ls, [0.1, 0.05, 0.4, 0.25, 0.25, 0.25, 0.5 / (np.pi / 2), 1 / 3])
-    with pytest.raises(ValueError, match="lengthscales.*missing \\['standoff'\\]"):
-        unit_lengthscales({k: v for k, v in scales.items() if k != "standoff"}, np.zeros(3), np.ones(3),
-                          (0, 1), (0, 1))
-    with pytest.raises(ValueError, match="lengthscales.*'roll'.*> 0"):
-        unit_lengthscales({**scales, "roll": 0.0}, np.zeros(3), np.ones(3), (0, 1), (0, 1))
+    with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.standoff: missing"):
+        settings(compose(["emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5}"]))
+    with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.roll=0.0: Input should be greater than 0"):
+        settings(compose([ls_keys.replace("roll: 0.5", "roll: 0.0")]))

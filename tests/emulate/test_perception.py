@@ -1,17 +1,16 @@
 """Camera geometry, noise, the table filter and stop, the height field and perception determinism."""
-import dataclasses
 
 import numpy as np
 import pytest
 
-from bakgrasp.emulate.camera import CameraSettings, Intrinsics, add_noise, backproject, camera_pose, render
-from bakgrasp.emulate.perception import PerceptionSettings, gripper_boxes, heightfield_mesh, perceive, table_clear
-from bakgrasp.sim.gripper import GripperSpec
+from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
+from bakgrasp.emulate.perception import gripper_boxes, heightfield_mesh, perceive, table_clear
 from bakgrasp.sim.world import world
+from bakgrasp.config import defaults
 
 
 def test_backprojection_exact_on_a_known_plane():
-    intr = Intrinsics()
+    intr = defaults().emulate.camera.intrinsics
     # the plane Z = 0.8 + 0.1·X (optical frame): depth per pixel solves z = 0.8 + 0.1·(u − cx)·z/fx
     u, v = np.meshgrid(np.arange(intr.width), np.arange(intr.height))
     depth = 0.8 / (1 - 0.1 * (u - intr.cx) / intr.fx)
@@ -26,7 +25,7 @@ def test_backprojection_exact_on_a_known_plane():
 
 def test_rendered_table_backprojects_onto_its_plane(hammer_cell):
     cell, _, _ = hammer_cell
-    cam = CameraSettings(target=(-0.4, 0.3, 0.0))  # look beside the object: table only
+    cam = defaults().emulate.camera.replace(target=(-0.4, 0.3, 0.0))  # look beside the object: table only
     depth = render(cell.p, cell.cid, cam)
     pts = backproject(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
     on_table = (np.abs(pts[:, 0]) < 0.6) & (np.abs(pts[:, 1]) < 0.45) & (pts[:, 2] < 0.01)
@@ -37,7 +36,7 @@ def test_rendered_table_backprojects_onto_its_plane(hammer_cell):
 
 
 def test_noise_model_is_seeded_and_depth_dependent():
-    cam = CameraSettings(grazing=90.0, dropout=0.0, quantization=0.0)
+    cam = defaults().emulate.camera.replace(grazing=90.0, dropout=0.0, quantization=0.0)
     depth = np.full((60, 80), 1.0)
     depth[:, 40:] = 3.0
     a = add_noise(depth, cam, np.random.default_rng(3))
@@ -45,14 +44,14 @@ def test_noise_model_is_seeded_and_depth_dependent():
     np.testing.assert_array_equal(a, b)
     s1, s3 = (a[:, :40] - 1.0).std(), (a[:, 40:] - 3.0).std()
     assert abs(s1 - (0.0012 + 0.0019 * 0.36)) < 3e-4 and s3 > 5 * s1
-    q = add_noise(depth, CameraSettings(noise_scale=0.0, grazing=90.0, dropout=0.0), np.random.default_rng(0))
+    q = add_noise(depth, defaults().emulate.camera.replace(noise_scale=0.0, grazing=90.0, dropout=0.0), np.random.default_rng(0))
     step = 2.85e-3 * 9.0
     np.testing.assert_allclose(np.round(q[:, 40:] / step) * step, q[:, 40:])
     assert (add_noise(np.full((10, 10), 0.3), cam, np.random.default_rng(0)) == 0).all()  # nearer than 0.5 m
 
 
 def test_table_filter_removes_exactly_the_grasps_below_the_table():
-    spec = GripperSpec()
+    spec = defaults().gripper
     plane = np.array([0.0, 0.0, 1.0, 0.0])
     z = np.linspace(0.0, 0.08, 33)
     g = np.zeros((len(z), 8))
@@ -73,7 +72,7 @@ def test_table_filter_removes_exactly_the_grasps_below_the_table():
 def test_heightfield_mesh_is_closed_and_covers_the_points():
     rng = np.random.default_rng(0)
     top = np.c_[rng.uniform(-0.05, 0.05, (3000, 2)), np.full(3000, 0.03)]
-    mesh, bottom = heightfield_mesh(top, np.array([0, 0, 1.0, 0]), PerceptionSettings())
+    mesh, bottom = heightfield_mesh(top, np.array([0, 0, 1.0, 0]), defaults().emulate.perception)
     assert mesh.is_watertight and mesh.volume > 0
     assert abs(mesh.volume - 0.1 * 0.1 * 0.03) / (0.1 * 0.1 * 0.03) < 0.25
     assert np.allclose(mesh.triangles[bottom][:, :, 2], 0.0)
@@ -82,9 +81,9 @@ def test_heightfield_mesh_is_closed_and_covers_the_points():
 def test_perception_is_deterministic_and_fast_enough(hammer_cell):
     cell, _, load = hammer_cell
     load()
-    cam = CameraSettings()
-    spec = GripperSpec()
-    st = PerceptionSettings(points=100)
+    cam = defaults().emulate.camera
+    spec = defaults().gripper
+    st = defaults().emulate.perception.replace(points=100)
     depth = add_noise(render(cell.p, cell.cid, cam), cam, np.random.default_rng(0))
     a = perceive(depth, cam, st, spec, world(), seed=5)
     b = perceive(depth, cam, st, spec, world(), seed=5)
@@ -120,7 +119,7 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     from bakgrasp.emulate.perception import Perception, first_occurrence, gripper_clearance, stop_at_table
     from bakgrasp.sim.kinematic import GRASP, close_kinematic
 
-    spec, st = GripperSpec(), PerceptionSettings()
+    spec, st = defaults().gripper, defaults().emulate.perception
     box = trimesh.creation.box((0.025, 0.08, 0.012))  # centred at the object-frame origin
     origin = np.array([0.0, 0.0, 0.006])  # resting on the table z = 0
     plane = np.array([0.0, 0.0, 1.0, 0.0])
@@ -161,7 +160,7 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     k1, d1 = runner.executed(x[i + 3])
     assert k0 == k1 and d0 == d1 == pytest.approx(x2[i, 7])
     assert runner.executed(x[2])[0] != k0
-    off = dataclasses.replace(st, table_stop=False)
+    off = st.replace(table_stop=False)
     x3, _ = stop_at_table(w, spec, x, res, origin, plane, off, 0.05)
     np.testing.assert_array_equal(x3, x)
 
@@ -179,7 +178,7 @@ def test_height_field_keeps_a_cup_open_where_the_camera_looked_in():
     outer = np.concatenate([np.c_[0.038 * np.cos(near), 0.038 * np.sin(near), np.full_like(near, z)]
                             for z in np.linspace(0.005, 0.088, 25)])
     pts = np.concatenate([rim, inner, outer])
-    plane, st = np.array([0.0, 0.0, 1.0, 0.0]), PerceptionSettings()
+    plane, st = np.array([0.0, 0.0, 1.0, 0.0]), defaults().emulate.perception
 
     def depth_at_centre(mesh):
         locs, _, _ = mesh.ray.intersects_location([[0.0, 0.0, 1.0]], [[0.0, 0.0, -1.0]])

@@ -5,9 +5,9 @@ import re
 import numpy as np
 import torch
 
-from bakgrasp.config import compose
+from bakgrasp.config import compose, defaults
 from bakgrasp.emulate.stage import run_emulate
-from bakgrasp.model import ModelConfig, TOGCNN, save_model
+from bakgrasp.model import TOGCNN, save_model
 
 TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.experiments.trials=5",
         "emulate.experiments.topk=3", "emulate.perception.points=40", "emulate.snapshots=1",
@@ -17,7 +17,7 @@ TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.expe
 def _run(tmp_path, name):
     data, reports = tmp_path / name / "data", tmp_path / name / "reports"
     torch.manual_seed(0)
-    save_model(data / "model" / "model.pt", TOGCNN(ModelConfig()), {"d_scale": 25.0, "params_hash": "tiny"})
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), {"d_scale": 25.0, "params_hash": "tiny"})
     cfg = compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"])
     summary = run_emulate(cfg)
     return summary, data, reports
@@ -60,15 +60,16 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
 def test_bad_emulate_config_names_the_key():
     import pytest
 
-    from bakgrasp.emulate.stage import settings
+    from bakgrasp.config import ConfigError, settings
+    from bakgrasp.emulate.stage import stage_settings
 
-    with pytest.raises(ValueError, match="unknown object 'teapot'"):
+    with pytest.raises(ConfigError, match="unknown object 'teapot'"):
         settings(compose(["emulate.pairs=[teapot/pour]"]))
-    with pytest.raises(ValueError, match="pairs mug with handover, pour"):
+    with pytest.raises(ConfigError, match="pairs mug with handover, pour"):
         settings(compose(["emulate.pairs=[mug/cut]"]))
-    with pytest.raises(ValueError, match=r"emulate.cell: unknown keys \['armbase'\]"):
+    with pytest.raises(ConfigError, match=r"emulate.cell.armbase: unknown key"):
         settings(compose(["+emulate.cell.armbase=[0,0,0]"]))
-    st = settings(compose([]))
+    st = stage_settings(settings(compose([])))
     assert st["pairs"] == [("red_screwdriver", "screw"), ("red_hammer", "pound"), ("mug", "handover")]
     assert st["experiments"].runs == 2 and st["experiments"].trials == 10
 
@@ -77,7 +78,7 @@ def test_pair_result_does_not_depend_on_the_pairs_before_it(tmp_path):
     """A fresh cell per pair: knife/cut alone equals knife/cut after pen/handover (a resumed run = a full one)."""
     torch.manual_seed(0)
     blob = tmp_path / "model.pt"
-    save_model(blob, TOGCNN(ModelConfig()), {"d_scale": 25.0, "params_hash": "tiny"})
+    save_model(blob, TOGCNN(defaults().model), {"d_scale": 25.0, "params_hash": "tiny"})
     out = {}
     for name, pairs in (("alone", "[knife/cut]"), ("after", "[pen/handover,knife/cut]")):
         data = tmp_path / name / "data"

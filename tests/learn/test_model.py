@@ -1,9 +1,10 @@
 """TOG-CNN shapes, ranges, encode-once = per-pair network, learning on a fixed batch, weights-only loading."""
 import torch
 
-from bakgrasp.model import ModelConfig, TOGCNN, load_model, save_model
+from bakgrasp.model import TOGCNN, load_model, save_model
+from bakgrasp.config import defaults
 
-SMALL = ModelConfig(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
+SMALL = defaults().model.replace(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
 
 
 def _batch(B=2, G=32, seed=0):
@@ -41,7 +42,7 @@ def test_encode_once_scores_equal_the_network_run_per_grasp_task_pair():
 
 
 def test_a_few_adam_steps_reduce_the_loss_on_a_fixed_batch():
-    from bakgrasp.learn.train import TrainSettings, losses
+    from bakgrasp.learn.train import losses
 
     torch.manual_seed(0)
     m = TOGCNN(SMALL)
@@ -52,7 +53,7 @@ def test_a_few_adam_steps_reduce_the_loss_on_a_fixed_batch():
     batch = dict(voxels=vox, grasps=grasps, xi=(grasps[..., :3] + 1) / 2, zeta=zeta,
                  mask=torch.rand(2, 64, 6, generator=g) > 0.3)
     opt = torch.optim.Adam(m.parameters(), lr=3e-3)
-    st = TrainSettings()
+    st = defaults().train
     m.eval()  # no dropout noise in the comparison
     with torch.no_grad():
         first = float(losses(m, batch, st)["loss"])

@@ -68,7 +68,7 @@ def test_metrics_match_hand_computed_values():
     assert max_f1(y, s) == pytest.approx(6 / 7)
     # AP = Σ (R_k − R_{k−1}) P_k = 1/3·1 + 1/3·2/3 + 1/3·3/4
     assert suitability(y, s)["MAP"] == pytest.approx((1 + 2 / 3 + 3 / 4) / 3)
-    assert np.isnan(suitability(np.ones(3), np.ones(3))["maxF1"])
+    assert suitability(np.ones(3), np.ones(3))["maxF1"] is None  # undefined: null in the JSON report
     # P@k: relevant = grasp (outcome 3) with ξ ≥ the median of the object's grasps (here 0.5)
     true = np.array([0.9, 0.5, 0.1, 0.0, 0.7, 0.2])
     outcome = np.array([3, 3, 3, 1, 3, 3])

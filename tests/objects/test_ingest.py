@@ -12,7 +12,8 @@ import trimesh
 from bakgrasp import catalog
 from bakgrasp.io import read_json
 from bakgrasp.objects.generators import generate
-from bakgrasp.objects.ingest import NoObjectsError, run_ingest
+from bakgrasp.errors import StageFailed
+from bakgrasp.objects.ingest import run_ingest
 from bakgrasp.objects.store import ObjectRecord, load_objects
 
 
@@ -117,20 +118,20 @@ def _reasons(rep: dict) -> dict[str, str]:
 
 
 def test_bad_inputs_are_skipped_with_reasons_and_good_ones_kept(compose, dataset, tmp_path):
-    cfg = compose("objects=files", f"objects.root={dataset}", "objects.max_faces=10000")
+    cfg = compose("objects=files", f"objects.root={dataset}", "objects.max_faces=10000",
+                  "objects.max_failed_fraction=1.0")
     rep = run_ingest(cfg)
     why = _reasons(rep)
-    assert "cannot read" in why["truncated.ply"]
+    assert "unreadable" in why["truncated.ply"]
     assert "unsupported extension '.xyz'" in why["notes.xyz"]
     assert "empty file" in why["empty.obj"]
     assert "non-finite" in why["nan.obj"]
     assert "zero volume" in why["flat.obj"]
-    assert "not watertight beyond repair" in why["open_tube.stl"]
     assert "objects.max_faces=10,000" in why["dense_pen.off"]
     assert "unknown category folder 'chair'" in why["chair"]
     for s in rep["skipped"]:
         assert s["path"].startswith(str(dataset)), "the reason names the file"
-    assert rep["objects"] == 3 and rep["categories"] == {"mug": 1, "hammer": 2}
+    assert rep["objects"] == 4 and rep["categories"] == {"mug": 1, "hammer": 3}
     recs = {r.object_id: r for r in load_objects(tmp_path / "data" / "objects")}
     mug = recs["mug_train_good_mug"]
     assert mug.labelled and (mug.face_part >= 0).all()
@@ -138,6 +139,8 @@ def test_bad_inputs_are_skipped_with_reasons_and_good_ones_kept(compose, dataset
     assert not plain.labelled and (plain.face_part == -1).all()
     holed = recs["hammer_holed_box"]
     assert any("filled holes" in r for r in holed.repairs)
+    tube = recs["hammer_open_tube"]  # both caps missing: MeshFix closes it
+    assert tube.mesh.is_watertight and any("MeshFix" in r for r in tube.repairs)
     assert any(e["object_id"] == "hammer_holed_box" for e in rep["repaired"])
 
 
@@ -146,7 +149,7 @@ def test_source_units_catch_millimetre_files(compose, tmp_path):
     box = trimesh.creation.box(extents=(250.0, 30.0, 20.0))  # a knife in millimetres
     _mesh_file(root / "knife" / "mm_knife.stl", box)
     cfg = compose("objects=files", f"objects.root={root}", "objects.scale=source")
-    with pytest.raises(NoObjectsError):
+    with pytest.raises(StageFailed):
         run_ingest(cfg)
     rep = read_json(tmp_path / "reports" / "ingest.json")
     assert "set objects.units=mm" in rep["skipped"][0]["reason"]
@@ -186,14 +189,14 @@ def test_folder_without_any_usable_mesh_exits_non_zero_with_a_message(root, tmp_
     r = subprocess.run([sys.executable, "stages/ingest.py", "objects=files", f"objects.root={bad}", *tiny_overrides],
                        cwd=root, env=clean_env, capture_output=True, text=True)
     assert r.returncode != 0
-    assert "no usable mesh" in r.stderr and "a.obj" in r.stderr
+    assert r.returncode == 2 and "0 usable meshes among 2 inputs" in r.stderr and "a.obj" in r.stderr
     assert read_json(tmp_path / "reports" / "ingest.json")["objects"] == 0
 
 
 def test_config_errors_name_the_key(compose, tmp_path):
     with pytest.raises(ValueError, match="objects.root is not set"):
         run_ingest(compose("objects=files"))
-    with pytest.raises(ValueError, match="objects.categories: unknown 'chairs'"):
+    with pytest.raises(ValueError, match=r"objects.categories\[0\]='chairs': 'chairs' is not a catalog category"):
         run_ingest(compose("objects.categories=[chairs]"))
     with pytest.raises(ValueError, match="is not a folder"):
         run_ingest(compose("objects=files", f"objects.root={tmp_path / 'nope'}"))

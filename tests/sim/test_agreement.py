@@ -10,10 +10,10 @@ import pytest
 
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.grasps import grasp_grid, gripper_rotation, sample_surface
-from bakgrasp.sim.gripper import GripperSpec
 from bakgrasp.sim.kinematic import GRASP, close_kinematic
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.world import SimWorld
+from bakgrasp.config import defaults
 
 CATEGORIES = ("mug", "knife", "screwdriver", "pan", "fork", "hammer", "pen")
 
@@ -30,7 +30,7 @@ def _pad_distance(spec, grasps, res, i, f, pts):
 
 @pytest.mark.slow
 def test_fast_path_agrees_with_the_physics_reference():
-    spec, world = GripperSpec(), SimWorld()
+    spec, world = defaults().gripper, SimWorld()
     same, total, dist, grasps_both = 0, 0, [], 0
     try:
         for k, cat in enumerate(CATEGORIES):

@@ -4,11 +4,11 @@ import pytest
 import trimesh
 
 from bakgrasp.sim.grasps import grasp_grid, gripper_rotation, sample_surface
-from bakgrasp.sim.gripper import GripperSpec
 from bakgrasp.sim.kinematic import COLLISION, GRASP, NO_CONTACT, close_kinematic
 from bakgrasp.sim.world import SimWorld
+from bakgrasp.config import defaults
 
-SPEC = GripperSpec()
+SPEC = defaults().gripper
 
 
 @pytest.fixture(scope="module")
@@ -31,9 +31,9 @@ def test_urdf_loads_with_two_limited_prismatic_fingers(world):
 
 def test_spec_validation():
     with pytest.raises(ValueError, match="stroke"):
-        GripperSpec(opening=0.04, stroke=0.03)
-    with pytest.raises(ValueError, match="unknown keys"):
-        GripperSpec.from_config({"opening": 0.05, "colour": "red"})
+        SPEC.replace(opening=0.04, stroke=0.03)
+    with pytest.raises(ValueError, match="colour"):
+        type(SPEC).model_validate({**SPEC.model_dump(), "colour": "red"})
 
 
 def test_grid_is_the_papers_4500_point_major():

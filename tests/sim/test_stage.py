@@ -63,7 +63,7 @@ def test_same_seed_same_bytes_and_rerun_reuses(compose, objects, tmp_path):
 def test_a_broken_object_is_recorded_and_the_rest_go_on(compose, objects, tmp_path):
     bad = tmp_path / "data" / "objects" / "mug_0000.npz"
     bad.write_bytes(bad.read_bytes()[:200])
-    rep = run_simulate(compose(*TINY))
+    rep = run_simulate(compose(*TINY, "sim.max_failed_fraction=0.5"))
     assert rep["objects"] == 2 and [f["object_id"] for f in rep["failed"]] == ["mug_0000"]
     assert "unreadable" in rep["failed"][0]["reason"]
 

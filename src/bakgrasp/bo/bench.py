@@ -21,48 +21,26 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from scipy import stats
 from tqdm.auto import tqdm
 
+from ..config import settings as load_settings
 from ..io import atomic_open, write_json, write_npz
 from ..plotting import pyplot, save_png
 from ..tracking import stage_run
 from .domains import BoxDomain
-from .engine import BatchedBO, BOSettings, Member
+from ..schema import BOSettings
+from .engine import BatchedBO, Member
 from .functions import NAMES, PHI_VARIANTS, get, make_phi, phi_spread
-from .kernels import METHODS, PhiAugment
+from .kernels import PhiAugment
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "bench", "bo", "paths")
 INFORMED = ("phi", "sum", "bak")
 
 
-def settings_from(cfg: DictConfig) -> BOSettings:
-    bo = cfg.bo
-    return BOSettings(trials=int(bo.trials), n_init=int(bo.n_init), acquisition=str(bo.acquisition),
-                      ucb_beta=float(bo.ucb_beta), p=float(bo.p),
-                      fit_steps_first=int(bo.fit.steps_first), fit_steps=int(bo.fit.steps), fit_lr=float(bo.fit.lr),
-                      raw_samples=int(bo.acq_opt.raw_samples), restarts=int(bo.acq_opt.restarts),
-                      opt_steps=int(bo.acq_opt.steps), opt_lr=float(bo.acq_opt.lr),
-                      lengthscale=float(OmegaConf.select(cfg, "bo.lengthscale", default=0.0) or 0.0))
-
-
-def selected_methods(cfg: DictConfig) -> list[str]:
-    one = OmegaConf.select(cfg, "bo.method", default="all")
-    methods = list(cfg.bo.methods) if one in (None, "all") else [one]
-    bad = [m for m in methods if m not in METHODS]
-    if bad:
-        raise ValueError(f"bo.method(s): unknown {', '.join(map(repr, bad))} (known: {', '.join(METHODS)})")
-    return methods
-
-
-def selected_benchmarks(cfg: DictConfig) -> list[str]:
-    names = list(cfg.bench.names)
-    bad = [n for n in names if n not in NAMES]
-    if bad:
-        raise ValueError(f"bench.names: unknown {', '.join(map(repr, bad))} (known: {', '.join(NAMES)})")
-    return names
+def selected_methods(cfg: Any) -> list[str]:
+    return list(cfg.bo.methods) if cfg.bo.method == "all" else [cfg.bo.method]
 
 
 def mean_ci(costs: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
@@ -152,14 +130,15 @@ def _curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, A
     return rows
 
 
-def run_bo_bench(cfg: DictConfig) -> dict[str, Any]:
+def run_bo_bench(cfg: Any) -> dict[str, Any]:
+    cfg = load_settings(cfg)
     t0 = time.perf_counter()
     torch.set_default_dtype(torch.float64)
-    settings = settings_from(cfg)
+    settings: BOSettings = cfg.bo
     methods = selected_methods(cfg)
-    names = selected_benchmarks(cfg)
-    runs = int(cfg.bo.runs)
-    seed = int(cfg.bo.seed)
+    names = list(cfg.bench.names)
+    runs = cfg.bo.runs
+    seed = cfg.bo.seed
     reports = Path(cfg.paths.reports) / "bo"
     data = Path(cfg.paths.data) / "bo"
     summary: dict[str, Any] = {}
@@ -193,23 +172,18 @@ def run_bo_bench(cfg: DictConfig) -> dict[str, Any]:
     return summary
 
 
-def _phi_study(cfg: DictConfig, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run) -> dict:
+def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run) -> dict:
     ps = cfg.bo.phi_study
-    if not bool(ps.enabled):
+    if not ps.enabled:
         return {}
     variants = [v for v in ps.variants if v != "exact"]
-    bad = [v for v in ps.variants if v not in PHI_VARIANTS]
-    if bad:
-        raise ValueError(f"bo.phi_study.variants: unknown {bad} (known: {', '.join(PHI_VARIANTS)})")
-    methods = [m for m in ps.methods if m in METHODS]
-    runs = int(ps.runs)
-    st = BOSettings(**{**settings.__dict__, "trials": int(ps.trials)})
+    methods = list(ps.methods)
+    runs = ps.runs
+    st = settings.replace(trials=ps.trials)
     out: dict[str, Any] = {}
     panels: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     rows: list[dict[str, Any]] = []
     for name in ps.benchmarks:
-        if name not in NAMES:
-            raise ValueError(f"bo.phi_study.benchmarks: unknown {name!r} (known: {', '.join(NAMES)})")
         # exact φ: the main run's curves when it has them at this size, else run them here
         have = main.get(name, {})
         exact = {m: have[m][:runs, :st.trials] for m in methods
@@ -228,7 +202,7 @@ def _phi_study(cfg: DictConfig, settings: BOSettings, seed: int, main: dict, fal
         informed = [m for m in methods if m in INFORMED]
         for v in variants:
             r = run_benchmark(name, informed, runs, st, seed, phi_variant=v,
-                              phi_kw={"noise": float(ps.noise), "shift": float(ps.shift)},
+                              phi_kw={"noise": ps.noise, "shift": ps.shift},
                               desc=f"phi-study {name}/{v}")
             curves = {**blind, **r["curves"]}
             for k, val in r["fallbacks"].items():

@@ -35,42 +35,10 @@ from botorch.models.utils.gpytorch_modules import get_gaussian_likelihood_with_l
 from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
 
+from ..schema import BOSettings
 from .kernels import GP_METHODS, METHODS, PhiAugment, SwitchKernel, bak_draw, method_weights
 
 METHOD_CODE = {m: i for i, m in enumerate(METHODS)}
-
-
-@dataclass
-class BOSettings:
-    trials: int = 100
-    n_init: int = 1
-    acquisition: str = "logei"  # logei | ucb
-    ucb_beta: float = 2.0
-    p: float = 0.5  # BAK: probability of k_SE
-    fit_steps_first: int = 60  # Adam steps of the first fit (no warm start yet)
-    fit_steps: int = 8  # Adam steps per later trial, warm-started
-    fit_lr: float = 0.1
-    raw_samples: int = 256
-    restarts: int = 4
-    opt_steps: int = 10
-    opt_lr: float = 0.05
-    lengthscale: float | tuple[float, ...] = 0.0  # k_SE prior median: 0 BoTorch's dimension-scaled prior; > 0
-    # LogNormal with this median (one number, or one per dim)
-    phi_lengthscale: float | None = None  # k_φ's; None: ``lengthscale`` when one number, else BoTorch's prior
-
-    def __post_init__(self) -> None:
-        if self.acquisition not in ("logei", "ucb"):
-            raise ValueError(f"bo.acquisition={self.acquisition!r} must be 'logei' or 'ucb'")
-        if not 0.0 <= self.p <= 1.0:
-            raise ValueError(f"bo.p={self.p} must lie in [0, 1]")
-        ls = np.atleast_1d(np.asarray(self.lengthscale, dtype=float))
-        if (ls < 0).any() or (len(ls) > 1 and (ls == 0).any()):
-            raise ValueError(f"bo.lengthscale={self.lengthscale} must be >= 0 (0: BoTorch's default prior; "
-                             "per-dim values > 0)")
-        if self.phi_lengthscale is not None and self.phi_lengthscale < 0:
-            raise ValueError(f"bo.phi_lengthscale={self.phi_lengthscale} must be >= 0 (0: BoTorch's default prior)")
-        if self.trials < self.n_init or self.n_init < 1:
-            raise ValueError(f"need 1 <= bo.n_init ({self.n_init}) <= bo.trials ({self.trials})")
 
 
 @dataclass(frozen=True)
@@ -177,17 +145,17 @@ def acquisition(model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, sett
 def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens: Sequence[torch.Generator],
                          settings: BOSettings) -> torch.Tensor:
     """Per member: best of ``raw_samples`` random points, ``restarts`` of them refined by Adam → [G, d]."""
-    raw = torch.stack([domain.sample(settings.raw_samples, g) for g in gens])  # [G, R, d]
+    raw = torch.stack([domain.sample(settings.acq_opt.raw_samples, g) for g in gens])  # [G, R, d]
     with torch.no_grad():
         a = acquisition(model, raw, best_f, settings)
-    k = min(settings.restarts, raw.shape[1])
+    k = min(settings.acq_opt.restarts, raw.shape[1])
     top = a.topk(k, dim=-1).indices
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
     free = domain.free.to(starts.device)
-    if settings.opt_steps > 0 and bool(free.any()):
+    if settings.acq_opt.steps > 0 and bool(free.any()):
         x = starts.clone().requires_grad_(True)
-        opt = torch.optim.Adam([x], lr=settings.opt_lr)
-        for _ in range(settings.opt_steps):
+        opt = torch.optim.Adam([x], lr=settings.acq_opt.lr)
+        for _ in range(settings.acq_opt.steps):
             opt.zero_grad()
             (-acquisition(model, x, best_f, settings).sum()).backward()
             x.grad[..., ~free] = 0.0
@@ -255,7 +223,7 @@ class BatchedBO:
                     w[i] = torch.tensor(method_weights(k))
                     used[b, t] = k
                 x_next[gp], state = self._propose(U[gp, :t], Y[gp, :t], w, state, [gens[b][1] for b in gp],
-                                                  steps=s.fit_steps_first if state is None else s.fit_steps)
+                                                  steps=s.fit.steps_first if state is None else s.fit.steps)
             if self.repair is not None:
                 x_next = self.repair(x_next).to(torch.float64)
             U[:, t] = x_next
@@ -277,7 +245,7 @@ class BatchedBO:
         Ys = standardize(Y)
         model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
         try:
-            fit_adam(model, steps, s.fit_lr)
+            fit_adam(model, steps, s.fit.lr)
         except RuntimeError as exc:  # NotPSDError is one
             if not _numerical(exc):
                 raise
@@ -285,7 +253,7 @@ class BatchedBO:
             model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
             try:
                 with gpytorch.settings.cholesky_jitter(float_value=1e-4, double_value=1e-6):
-                    fit_adam(model, steps, s.fit_lr)
+                    fit_adam(model, steps, s.fit.lr)
             except RuntimeError as exc2:
                 if not _numerical(exc2):
                     raise

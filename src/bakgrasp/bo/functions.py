@@ -30,7 +30,7 @@ from botorch.test_functions import Ackley, Rastrigin
 from botorch.test_functions.synthetic import SyntheticTestFunction
 
 Tensor = torch.Tensor
-PHI_VARIANTS = ("exact", "noisy", "biased", "misleading")
+from ..schema import BENCHMARKS, PHI_VARIANTS  # noqa: F401 — the names config may use
 
 
 def ackley_phi(x: Tensor, b: float = 0.2, c: float = 2 * math.pi) -> Tensor:
@@ -86,6 +86,7 @@ _REGISTRY: dict[str, Callable[[], Benchmark]] = {
     "rastrigin10d": lambda: _rastrigin("rastrigin10d", 10, 5.0),
 }
 NAMES: tuple[str, ...] = tuple(_REGISTRY)
+assert NAMES == BENCHMARKS, "bakgrasp.schema.BENCHMARKS must list the registry"
 
 
 def get(name: str) -> Benchmark:

@@ -26,8 +26,7 @@ from gpytorch.constraints import GreaterThan, Interval
 from gpytorch.kernels import Kernel, RBFKernel, ScaleKernel
 from gpytorch.priors import GammaPrior, LogNormalPrior
 
-METHODS = ("random", "se", "phi", "sum", "bak")
-GP_METHODS = ("se", "phi", "sum", "bak")
+from ..schema import BO_METHODS as METHODS, GP_METHODS  # noqa: F401 — the names config may use
 WEIGHTS = {"se": (1.0, 0.0), "phi": (0.0, 1.0), "sum": (1.0, 1.0)}
 
 

@@ -49,7 +49,7 @@ def reference_run(objective: Callable[[torch.Tensor], torch.Tensor], domain, tra
             else:
                 acq = LogExpectedImprovement(model, best_f=Ys.max())
             torch.manual_seed(int(torch.randint(2 ** 31 - 1, (1,), generator=g_acq)))  # optimize_acqf's own draws
-            x, _ = optimize_acqf(acq, bounds=bounds, q=1, num_restarts=s.restarts, raw_samples=s.raw_samples)
+            x, _ = optimize_acqf(acq, bounds=bounds, q=1, num_restarts=s.acq_opt.restarts, raw_samples=s.acq_opt.raw_samples)
         U[0, t] = x.reshape(-1)
         Y[0, t] = objective(U[:, t])[0]
     secs = time.perf_counter() - t0

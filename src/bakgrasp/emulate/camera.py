@@ -15,45 +15,9 @@ Noise (``conf/emulate/`` ``camera.noise``; Nguyen, Izadi & Lovell 2012, Khoshelh
 """
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
-
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Intrinsics:
-    width: int = 640
-    height: int = 480
-    fx: float = 525.0
-    fy: float = 525.0
-    cx: float = 319.5
-    cy: float = 239.5
-
-    @property
-    def K(self) -> np.ndarray:
-        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
-
-
-@dataclass(frozen=True)
-class CameraSettings:
-    intrinsics: Intrinsics = Intrinsics()
-    eye: tuple[float, float, float] = (0.55, 0.0, 0.60)  # world position (m)
-    target: tuple[float, float, float] = (0.0, 0.0, 0.0)  # looked-at point
-    near: float = 0.5
-    far: float = 4.0
-    noise_scale: float = 1.0  # multiplies σ_z (0 = exact depth)
-    quantization: float = 2.85e-3  # q in Δz = q·z² (0 = none)
-    grazing: float = 80.0  # degrees
-    dropout: float = 0.005
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "CameraSettings":
-        from ..config import settings_from
-
-        d = dict(d)
-        intr = settings_from(Intrinsics, d.pop("intrinsics", {}), "emulate.camera.intrinsics")
-        return dataclasses.replace(settings_from(cls, d, "emulate.camera"), intrinsics=intr)
+from ..schema import CameraSettings, Intrinsics  # noqa: F401 — the camera's settings (conf/emulate/)
 
 
 def camera_pose(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

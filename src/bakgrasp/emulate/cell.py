@@ -35,7 +35,6 @@ saw), and the table — absent from the training data — is here.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import hashlib
 import os
 import sys
@@ -50,39 +49,12 @@ from ..io import atomic_open, atomic_path
 from ..sim.grasps import gripper_rotation
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
+from ..schema import CellSettings
 from .camera import CameraSettings, render
 from .eod import Physics
 
 NO_LIFT, LIFT_FAILED, WRONG_GRASP, SUCCESS = 1.0, 2.0, 3.0, 4.0
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
-
-
-@dataclass(frozen=True)
-class CellSettings:
-    arm_urdf: str = "kuka_iiwa/model.urdf"
-    arm_base: tuple[float, float, float] = (-0.58, 0.0, 0.0)
-    arm_home: tuple[float, ...] = (0.0, 0.6, 0.0, -1.5, 0.0, 1.0, 0.0)
-    mount: float = 0.06  # flange → palm front along the flange axis (m): adapter + palm depth
-    table_size: tuple[float, float] = (1.4, 1.0)
-    table_friction: float = 0.6
-    pregrasp: float = 0.10
-    lift: float = 0.10
-    rise: float = 0.02  # m the object must rise to count as lifted at all
-    approach_steps: int = 4
-    lift_steps: int = 4
-    ik_tol: float = 0.003
-    ik_angle_tol: float = 3.0  # degrees
-    ik_restarts: int = 4  # random starting configurations after the seed and the turned home pose
-    finger_friction: float = 1.0  # μ_0: Bullet multiplies it with the object's μ
-    standoff_slip: float = 0.5
-    standoff_max: float = 0.04
-    constraint_force: float = 200.0
-    dt: float = 1.0 / 240.0
-    approach_s: float = 0.5
-    close_s: float = 1.0
-    lift_s: float = 1.0
-    hold_s: float = 1.0
-    vhacd_resolution: int = 50_000
 
 
 @dataclass
@@ -548,7 +520,7 @@ class Cell:
         pos, R = self.grasp_pose(grasp, palm_offset)
         view = np.asarray(cam.eye) - np.asarray(cam.target)
         eye = grasp[0:3] + 0.45 * view / np.linalg.norm(view)
-        cam = dataclasses.replace(cam, eye=tuple(eye), target=tuple(grasp[0:3]), near=0.2)
+        cam = cam.replace(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in grasp[0:3]), near=0.2)
         if q_arm is not None:
             self.set_arm(q_arm)
         self._place_gripper(pos, R, q_fingers)

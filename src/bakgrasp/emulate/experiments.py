@@ -23,13 +23,13 @@ tried" check and the GP both see the executed standoff.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from ..bo.domains import CandidateDomain
-from ..bo.engine import BatchedBO, BOSettings, Member
+from ..bo.engine import BatchedBO, Member
+from ..schema import BOSettings, ExperimentSettings, Lengthscales
 from ..bo.kernels import PhiAugment
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
@@ -38,52 +38,22 @@ from .cell import Attempt, Cell
 from .perception import Perception, PerceptionSettings, feasible, grasp_features_torch, stop_at_table
 
 
-@dataclass(frozen=True)
-class ExperimentSettings:
-    topk: int = 10
-    min_candidates: int = 20
-    trials: int = 10
-    n_init: int = 3
-    runs: int = 2
-    methods: tuple[str, ...] = ("se", "phi", "bak", "random")
-    roll_range: tuple[float, float] = (0.0, np.pi / 2)
-    standoff_range: tuple[float, float] = (0.0, 0.03)
-    plan_filter: bool = True  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
-    plan_checks: int = 30  # to the nearest plannable grasp (at most this many plans per proposal)
-    lengthscale: float = 0.0  # GP lengthscale prior median (unit cube, every dim, both kernels); 0: the bo section's
-    # k_SE's instead in physical units, turned into unit-cube ones per pair (unit_lengthscales); keys point (m),
-    # normal (unit-vector component), roll (rad), standoff (m)
-    lengthscales: dict | None = None
-    phi_lengthscale: float = 0.0  # k_φ's (ξ̂ units); 0: ``lengthscale``
-    seed: int = 0
-    reject_infeasible: bool = False  # BO proposals failing the candidates' checks are not executed (score 0)
-    bo: BOSettings | None = None
-
-
 def grasp_key(x: np.ndarray) -> tuple:
     """Memo key of a grasp (p, n, ψ, d): the same grasp to 1e-6 is the same execution."""
     return tuple(np.round(x, 6).tolist())
 
 
-LENGTHSCALE_KEYS = ("point", "normal", "roll", "standoff")
 
 
-def unit_lengthscales(scales: dict, lo: np.ndarray, hi: np.ndarray, roll_range, standoff_range) -> tuple[float, ...]:
+def unit_lengthscales(scales: Lengthscales, lo: np.ndarray, hi: np.ndarray, roll_range, standoff_range
+                      ) -> tuple[float, ...]:
     """Per-dim unit-cube lengthscales of u = (p, n, ψ, d) from physical ones: ℓ_u = ℓ / (max − min) of that
     coordinate (p over the reconstruction's box, n over [−1, 1]) — one physical scale for every object, so
     a 2 cm scale along a pen and along a pan stays 2 cm."""
-    missing = [k for k in LENGTHSCALE_KEYS if k not in scales]
-    extra = sorted(set(scales) - set(LENGTHSCALE_KEYS))
-    if missing or extra:
-        raise ValueError(f"emulate.experiments.lengthscales: needs keys {list(LENGTHSCALE_KEYS)} "
-                         f"(missing {missing}, unknown {extra})")
-    bad = [k for k in LENGTHSCALE_KEYS if not float(scales[k]) > 0]
-    if bad:
-        raise ValueError(f"emulate.experiments.lengthscales: {bad} must be > 0")
     span = np.r_[np.asarray(hi, float) - np.asarray(lo, float), [2.0] * 3,
                  roll_range[1] - roll_range[0], standoff_range[1] - standoff_range[0]]
-    phys = np.r_[[float(scales["point"])] * 3, [float(scales["normal"])] * 3, float(scales["roll"]),
-                 float(scales["standoff"])]
+    phys = np.r_[[scales.point] * 3, [scales.normal] * 3, scales.roll,
+                 scales.standoff]
     return tuple((phys / span).tolist())
 
 
@@ -225,7 +195,7 @@ def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = T
             for i in first_choices(runner, cand, k, plan_filter)]
 
 
-def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, d_scale: float,
+def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, bo: BOSettings, d_scale: float,
            pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
     """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
     docstring); a trace lists per trial the kernel used ("init", "random", "se", "phi"), the candidate
@@ -324,11 +294,10 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
             out[b] = runner.run(x, s).score
         return out
 
-    bo_st = st.bo or BOSettings()
-    scalar = st.lengthscale or bo_st.lengthscale
+    scalar = st.lengthscale or bo.lengthscale
     ls = unit_lengthscales(st.lengthscales, lo, hi, st.roll_range, st.standoff_range) if st.lengthscales else scalar
-    settings = BOSettings(**{**bo_st.__dict__, "trials": st.trials, "n_init": st.n_init, "lengthscale": ls,
-                             "phi_lengthscale": st.phi_lengthscale or scalar})
+    settings = BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
+                             phi_lengthscale=st.phi_lengthscale or scalar)
     res = BatchedBO(objective, domain, transform, members, settings,
                     initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
     best = res.best_so_far().numpy()

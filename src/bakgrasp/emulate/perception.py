@@ -45,40 +45,12 @@ from ..sim.grasps import grasp_grid, gripper_rotation, to_world
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import COLLISION, GRASP, close_kinematic
 from ..sim.world import SimWorld
+from ..schema import PerceptionSettings
 from .camera import CameraSettings, backproject, camera_pose
 
 
 class PerceptionError(RuntimeError):
     """The scene could not be perceived (no table plane, no object); the message says which step failed."""
-
-
-@dataclass(frozen=True)
-class PerceptionSettings:
-    workspace: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] = (
-        (-0.35, 0.35), (-0.35, 0.35), (-0.03, 0.40))
-    downsample: float = 0.002
-    plane_threshold: float = 0.004
-    plane_iterations: int = 200
-    min_plane_normal_z: float = 0.95
-    above_plane: float = 0.003  # points nearer the plane than this are table
-    cluster_eps: float = 0.012
-    cluster_min_points: int = 15
-    cells: int = 64
-    cell_min: float = 0.002
-    cell_max: float = 0.005
-    table_margin: float = 0.002  # clearance a candidate's gripper keeps from the table plane
-    table_stop: bool = True  # a downward approach that would reach into the table stops above it (the standoff grows)
-    table_stop_min_up: float = 0.5  # ... when the approach axis points at least this much down (cos of the angle)
-    max_standoff: float = 0.04  # ... and the grown standoff stays within the training range
-    require_grasp: bool = True  # keep only candidates whose closing on the reconstruction touches with both pads
-    min_pad_hits: int = 1  # of the 3 x 5 pad rays per finger
-    carve: bool = True  # holes of the height field are capped by the camera's lines of sight (free_space_bound)
-    max_faces: int = 1500  # quadric decimation of the height field (the kinematic approach's cost)
-    points: int = 500
-    rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
-    standoffs: tuple[float, ...] = (0.0, 0.015, 0.03)  # the paper's hardware runs: max standoff 3 cm, not 4
-    resolution: int = 50
-    padding: int = 1
 
 
 @dataclass

@@ -22,7 +22,7 @@ def succeeded(scores) -> np.ndarray:
     return np.atleast_2d(np.asarray(scores, dtype=np.float64)).max(axis=-1, initial=0.0) >= SUCCESS
 
 
-def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, Any]:
+def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int) -> dict[str, Any]:
     topk = {k: v["topk"] for k, v in results.items()}
     bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
           for k, v in results.items()}
@@ -35,7 +35,7 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings) -> dict[str, An
             rate[m] = float(np.mean(succeeded(allr)))
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
-    ci, diff = success_intervals(results, list(mean_best), exp.seed)
+    ci, diff = success_intervals(results, list(mean_best), seed)
     return {"topk": topk, "bo": bo, "success_rate": rate, "success_ci95": ci, "minus_topk_ci95": diff,
             "mean_best": mean_best, "bo_locality": bo_locality(results, exp.n_init),
             "by_standoff": by_standoff(results, exp.standoff_range[1]),

@@ -20,21 +20,20 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from .. import config as bconfig
-from ..bo.bench import settings_from as bo_settings_from
+from ..errors import StaleInput
 from ..io import read_json, write_json
 from ..learn.train import pick_device
 from ..model import load_model
-from ..sim.gripper import GripperSpec
+from ..schema import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
-from .camera import CameraSettings, add_noise, render
-from .cell import SCORE_NAMES, Cell, CellSettings
+from .camera import add_noise, render
+from .cell import SCORE_NAMES, Cell
 from .eod import EOD, instance, parse_pairs, sample_physics
-from .experiments import ExperimentSettings, PairRunner, candidate_set, run_bo, run_topk
+from .experiments import PairRunner, candidate_set, run_bo, run_topk
 from .perception import PerceptionSettings, perceive, segment
 from .report import save_snapshot, summarise, write_reports
 
@@ -44,29 +43,12 @@ CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "p
         "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
 
 
-def _section(cfg: DictConfig, key: str) -> dict:
-    node = OmegaConf.select(cfg, key, default=None)
-    return {} if node is None else dict(OmegaConf.to_container(node, resolve=True))
-
-
-def settings(cfg: DictConfig) -> dict[str, Any]:
-    """Every settings object of the stage from ``cfg.emulate`` (errors name the key)."""
-    e = _section(cfg, "emulate")
-    if not e:
-        raise KeyError("params: no 'emulate' section (compose conf/ with emulate: default)")
-    exp = dict(e.get("experiments", {}))
-    exp["bo"] = bo_settings_from(cfg)  # the bo section, read as bo_bench reads it (trials set per pair)
-    exp["seed"] = int(cfg.seed)
-    return dict(
-        pairs=parse_pairs(e.get("pairs", "all")),
-        cell=bconfig.settings_from(CellSettings, e.get("cell", {}), "emulate.cell"),
-        camera=CameraSettings.from_dict(e.get("camera", {})),
-        perception=bconfig.settings_from(PerceptionSettings, e.get("perception", {}), "emulate.perception"),
-        experiments=bconfig.settings_from(ExperimentSettings, exp, "emulate.experiments"),
-        truth=e.get("truth", {}),
-        snapshots=int(e.get("snapshots", 4)),
-        device=str(e.get("device", "auto")),
-    )
+def stage_settings(cfg: Any) -> dict[str, Any]:
+    """The stage's typed sections, and the pairs it runs (checked against the EOD table)."""
+    e = cfg.emulate
+    return dict(pairs=parse_pairs(e.pairs), cell=e.cell, camera=e.camera, perception=e.perception,
+                experiments=e.experiments, bo=cfg.bo, seed=cfg.seed, truth=e.truth, snapshots=e.snapshots,
+                device=e.device)
 
 
 def _pair_seed(seed: int, name: str, task: str = "") -> int:
@@ -76,9 +58,9 @@ def _pair_seed(seed: int, name: str, task: str = "") -> int:
 def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.ndarray, st: dict,
                  spec: GripperSpec, device) -> tuple[dict[str, Any], list]:
     """Perception, top-10 and BO for one pair on the scene already in ``cell``."""
-    seed = _pair_seed(st["experiments"].seed, name, task)
+    seed = _pair_seed(st["seed"], name, task)
     per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, model, task,
-                   float(meta.get("d_scale", 25.0)), device)
+                   float(meta["d_scale"]), device)
     runner = PairRunner(cell, per, task, spec, sim_world(), st["perception"], st["experiments"].reject_infeasible)
     cand = candidate_set(per, st["experiments"].min_candidates)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
@@ -91,7 +73,7 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
                    note="every candidate collides with the table")
         return out, []
     out["topk"] = run_topk(runner, cand, st["experiments"].topk, st["experiments"].plan_filter)
-    bo, traces = run_bo(runner, model, cand, st["experiments"], float(meta.get("d_scale", 25.0)), seed)
+    bo, traces = run_bo(runner, model, cand, st["experiments"], st["bo"], float(meta["d_scale"]), seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)
@@ -113,12 +95,23 @@ def warm_up(ps: PerceptionSettings) -> None:
     segment(pts, ps, 0)
 
 
-def run_emulate(cfg: DictConfig) -> dict[str, Any]:
+def run_emulate(cfg: Any) -> dict[str, Any]:
+    cfg = bconfig.settings(cfg)
+    with stage_run("emulate", cfg, PARAMS) as run:
+        summary = emulate(cfg, run)
+    log.info("emulate: success rates %s", summary["success_rate"])
+    return summary
+
+
+def emulate(cfg: Any, run) -> dict[str, Any]:
     data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
-    st = settings(cfg)
-    spec = GripperSpec.from_config(OmegaConf.select(cfg, "gripper", default=None))
+    st = stage_settings(cfg)
+    spec = cfg.gripper
     device = pick_device(st["device"])
     model, meta = load_model(data / "model" / "model.pt", device)
+    if model.cfg.resolution != cfg.emulate.perception.resolution:
+        raise StaleInput(f"{data / 'model' / 'model.pt'} takes {model.cfg.resolution}³ grids, "
+                         f"emulate.perception.resolution={cfg.emulate.perception.resolution}")
     model.requires_grad_(False)
     want = bconfig.section_hash(cfg, ("seed", "emulate", "gripper", "bo"),
                                 extra=[bconfig.code_fingerprint(*CODE), meta.get("params_hash", "")])
@@ -138,7 +131,7 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
                     results[f"{name}/{task}"] = prev
                     bar.update(1)
                     continue
-            except ValueError:
+            except ValueError:  # BadData: a truncated or foreign pair file
                 log.warning("emulate: %s is unreadable; redoing it", path)
         # a fresh cell per pair: a pair's result never depends on what ran before it (resume = rerun),
         # and both tasks of an object see the same drop, hidden physics and depth image (seeded by name)
@@ -146,8 +139,7 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
         rec = instance(name, int(cfg.seed))
         rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
         phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
-                              tuple(truth.get("friction", (0.4, 0.8))), float(truth.get("mass_scale", 1.0)),
-                              tuple(truth.get("com_shift", (0.3, 0.6))))
+                              truth.friction, truth.mass_scale, truth.com_shift)
         cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
         try:
             cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
@@ -170,14 +162,12 @@ def run_emulate(cfg: DictConfig) -> dict[str, Any]:
             cell.close()
         bar.update(1)
     bar.close()
-    summary = summarise(results, st["experiments"])
+    summary = summarise(results, st["experiments"], st["seed"])
     write_reports(reports, summary, results, snap_dir, st)
-    with stage_run("emulate", cfg, PARAMS) as run:
-        run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
-        run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
-        for t, val in enumerate(summary["mean_best"].get("bak", [])):
-            run.log_metrics({f"best_{m}": summary["mean_best"][m][t] for m in summary["mean_best"]}, step=t + 1)
-        for f in ("emulate.json", "emulate/topk.md", "emulate/bo_curves.png"):
-            run.log_artifact(reports / f)
-    log.info("emulate: success rates %s", summary["success_rate"])
+    run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
+    run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
+    for t, val in enumerate(summary["mean_best"].get("bak", [])):
+        run.log_metrics({f"best_{m}": summary["mean_best"][m][t] for m in summary["mean_best"]}, step=t + 1)
+    for f in ("emulate.json", "emulate/topk.md", "emulate/bo_curves.png"):
+        run.log_artifact(reports / f)
     return summary

@@ -24,6 +24,8 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from ..sim.metrics import tangent_frame
+from ..errors import BadData
+from ..io import load_npy, require_finite
 from .shard import load_index
 
 ROTATIONS = ("vertical", "so3", "none")
@@ -80,18 +82,26 @@ def grasp_features(x: np.ndarray, T: np.ndarray, resolution: int, d_scale: float
 
 
 class Shards:
-    """The shard folder, memory-mapped."""
+    """The shard folder, memory-mapped and checked: every array present and readable, the lengths the index
+    says, x and ξ finite (ξ in [0, 1]); a problem raises naming the file."""
+
+    ARRAYS = ("voxels", "x", "xi", "zeta", "outcome", "contact_unsuitable")
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
         self.index = load_index(self.folder)
         self.objects: list[dict[str, Any]] = self.index["objects"]
-        self.voxels = np.load(self.folder / "voxels.npy", mmap_mode="r")
-        self.x = np.load(self.folder / "x.npy", mmap_mode="r")
-        self.xi = np.load(self.folder / "xi.npy", mmap_mode="r")
-        self.zeta = np.load(self.folder / "zeta.npy", mmap_mode="r")
-        self.outcome = np.load(self.folder / "outcome.npy", mmap_mode="r")
-        self.contact_unsuitable = np.load(self.folder / "contact_unsuitable.npy", mmap_mode="r")
+        for name in self.ARRAYS:
+            setattr(self, name, load_npy(self.folder / f"{name}.npy"))
+        n = self.objects[-1]["stop"] if self.objects else 0
+        for name in self.ARRAYS[1:]:
+            if len(getattr(self, name)) != n:
+                raise BadData(f"{self.folder / (name + '.npy')}: {len(getattr(self, name))} rows where index.json "
+                              f"lists {n} grasps: run the shard stage again")
+        if len(self.voxels) != len(self.objects):
+            raise BadData(f"{self.folder / 'voxels.npy'}: {len(self.voxels)} grids for {len(self.objects)} objects")
+        require_finite(str(self.folder / "x.npy"), self.x)
+        require_finite(str(self.folder / "xi.npy"), self.xi, 0.0, 1.0)
         self.resolution = int(self.voxels.shape[1])
 
     def split(self, name: str) -> list[int]:
@@ -133,7 +143,8 @@ class GraspDataset(torch.utils.data.Dataset):
         T = np.asarray(self.s.objects[i]["transform"])
         feats = grasp_features(self.s.x[pick], T, self.s.resolution, self.d_scale, R)
         zeta = np.asarray(self.s.zeta[pick])
-        return dict(voxels=torch.from_numpy(vox[None].astype(np.float32)), grasps=torch.from_numpy(feats),
+        return dict(object=torch.tensor(i), voxels=torch.from_numpy(vox[None].astype(np.float32)),
+                    grasps=torch.from_numpy(feats),
                     xi=torch.from_numpy(np.asarray(self.s.xi[pick], dtype=np.float32)),
                     zeta=torch.from_numpy(np.clip(zeta, 0, 1).astype(np.float32)),
                     mask=torch.from_numpy(zeta >= 0))

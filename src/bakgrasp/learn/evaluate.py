@@ -20,11 +20,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
 from .. import catalog
-from ..io import atomic_open, write_json
+from ..config import settings
+from ..errors import MissingInput, StaleInput
+from ..io import atomic_open, require_finite, write_json
 from ..model import load_model
 from ..tracking import stage_run
 from .dataset import Shards, grasp_features
@@ -46,8 +47,8 @@ def max_f1(y: np.ndarray, s: np.ndarray) -> float:
 
 
 def suitability(y: np.ndarray, s: np.ndarray) -> dict[str, float]:
-    if len(y) == 0 or y.min() == y.max():  # undefined without both classes
-        return {"maxF1": float("nan"), "MAP": float("nan"), "pairs": int(len(y)), "positives": int(y.sum())}
+    if len(y) == 0 or y.min() == y.max():  # undefined without both classes (null in the JSON report)
+        return {"maxF1": None, "MAP": None, "pairs": int(len(y)), "positives": int(y.sum())}
     return {"maxF1": max_f1(y, s), "MAP": float(average_precision_score(y, s)), "pairs": int(len(y)),
             "positives": int(y.sum())}
 
@@ -78,16 +79,34 @@ def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: f
     return xi.float().cpu().numpy(), z.float().cpu().numpy()
 
 
-def run_evaluate(cfg: DictConfig) -> dict[str, Any]:
+def run_evaluate(cfg: Any) -> dict[str, Any]:
+    cfg = settings(cfg)
     data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
-    device = pick_device(str(OmegaConf.select(cfg, "evaluate.device", default="auto")))
+    with stage_run("evaluate", cfg, PARAMS) as run:
+        result = evaluate(cfg, data, reports)
+        task, stability, k = result["task"], result["stability"], cfg.evaluate.precision_at
+        flat = {f"{t}_{m}": v[m] for t, v in task.items() for m in ("maxF1", "MAP") if v[m] is not None}
+        flat.update({f"{x}_{m}": v[m] for x, v in stability.items() for m in ("RMSE", f"P@{k}") if v[m] is not None})
+        run.log_metrics({key.replace("@", "_at_"): val for key, val in flat.items()})
+        for f in ("synthetic_eval.json", "synthetic_eval.md", "eval/pr_curves.png", "eval/objects.png"):
+            run.log_artifact(reports / f)
+    log.info("evaluate: overall maxF1 %.3f MAP %.3f; RMSE %s", task["overall"]["maxF1"], task["overall"]["MAP"],
+             [round(v["RMSE"], 3) for v in stability.values()])
+    return result
+
+
+def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
+    device = pick_device(cfg.evaluate.device)
     model, meta = load_model(data / "model" / "model.pt", device)
-    d_scale = float(meta.get("d_scale", 25.0))
+    d_scale = float(meta["d_scale"])
     shards = Shards(data / "shards")
-    test = shards.split(str(OmegaConf.select(cfg, "evaluate.split", default="test")))
+    if meta.get("shards_hash") not in (None, shards.index["params_hash"]):
+        raise StaleInput(f"{data / 'model' / 'model.pt'} was trained on other shards than {shards.folder} "
+                         f"({meta['shards_hash']} vs {shards.index['params_hash']}): run the train stage again")
+    test = shards.split(cfg.evaluate.split)
     if not test:
-        raise ValueError(f"no objects in the evaluation split of {shards.folder}")
-    k = int(OmegaConf.select(cfg, "evaluate.precision_at", default=100))
+        raise MissingInput(f"no objects in the {cfg.evaluate.split!r} split of {shards.folder}")
+    k = cfg.evaluate.precision_at
     per_task: dict[str, tuple[list, list]] = {t: ([], []) for t in catalog.TASKS}
     sq = np.zeros(3)
     n_grasps = 0
@@ -95,6 +114,8 @@ def run_evaluate(cfg: DictConfig) -> dict[str, Any]:
     scored = []
     for i in test:
         xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
+        require_finite(f"predictions of {data / 'model' / 'model.pt'} on {shards.objects[i]['object_id']}",
+                       np.concatenate([xi_hat, z_hat], axis=1))
         rows = shards.rows(i)
         xi, zeta, outcome = np.asarray(shards.xi[rows]), np.asarray(shards.zeta[rows]), np.asarray(shards.outcome[rows])
         sq += ((xi_hat - xi) ** 2).sum(axis=0)
@@ -117,18 +138,21 @@ def run_evaluate(cfg: DictConfig) -> dict[str, Any]:
             y, s = np.concatenate(ys), np.concatenate(ss)
             task[name] = suitability(y, s)
             curves[name] = (y, s)
+    if not curves:
+        raise MissingInput(f"no test object of {shards.folder} has task labels (all masked)")
     y_all = np.concatenate([c[0] for c in curves.values()])
     s_all = np.concatenate([c[1] for c in curves.values()])
     task["overall"] = suitability(y_all, s_all)
-    named = [task[t] for t in catalog.TASKS if t in task and np.isfinite(task[t]["maxF1"])]
-    task["mean"] = {"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
+    named = [task[t] for t in catalog.TASKS if t in task and task[t]["maxF1"] is not None]
+    task["mean"] = ({"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
+                    if named else {"maxF1": None, "MAP": None})
     rmse = np.sqrt(sq / max(n_grasps, 1))
     stability = {}
     for j in range(3):
         key = f"xi{j + 1}"
-        pr = np.asarray(prec[key]) if prec[key] else np.full((1, 2), np.nan)
-        stability[key] = {"RMSE": float(rmse[j]), f"P@{k}": float(pr[:, 0].mean()),
-                          f"P@{k}_random": float(pr[:, 1].mean()), "pairs": len(prec[key])}
+        pr = np.asarray(prec[key]) if prec[key] else None
+        stability[key] = {"RMSE": float(rmse[j]), f"P@{k}": None if pr is None else float(pr[:, 0].mean()),
+                          f"P@{k}_random": None if pr is None else float(pr[:, 1].mean()), "pairs": len(prec[key])}
     result = {"task": task, "stability": stability,
               "test": {"objects": len(test), "grasps": n_grasps,
                        "categories": sorted({shards.objects[i]["category"] for i in test})}}
@@ -137,17 +161,7 @@ def run_evaluate(cfg: DictConfig) -> dict[str, Any]:
     from .figures import objects_figure, pr_figure
 
     pr_figure(curves, reports / "eval" / "pr_curves.png")
-    objects_figure(shards, scored, reports / "eval" / "objects.png",
-                   n=int(OmegaConf.select(cfg, "evaluate.figure_objects", default=4)), k=k)
-    with stage_run("evaluate", cfg, PARAMS) as run:
-        flat = {f"{t}_{m}": v[m] for t, v in task.items() for m in ("maxF1", "MAP") if np.isfinite(v[m])}
-        flat.update({f"{x}_{m}": v[m] for x, v in stability.items() for m in ("RMSE", f"P@{k}")
-                     if np.isfinite(v[m])})
-        run.log_metrics({key.replace("@", "_at_"): val for key, val in flat.items()})
-        for f in ("synthetic_eval.json", "synthetic_eval.md", "eval/pr_curves.png", "eval/objects.png"):
-            run.log_artifact(reports / f)
-    log.info("evaluate: overall maxF1 %.3f MAP %.3f; RMSE %s", task["overall"]["maxF1"], task["overall"]["MAP"],
-             np.round(rmse, 3).tolist())
+    objects_figure(shards, scored, reports / "eval" / "objects.png", n=cfg.evaluate.figure_objects, k=k)
     return result
 
 
@@ -163,13 +177,17 @@ def write_table(path: Path, r: dict[str, Any], k: int) -> None:
         v = r["task"][t]
         p = PAPER["task"].get(t, ("–", "–"))
         name = f"**{t}**" if t in ("overall", "mean") else t
-        lines.append(f"| {name} | {v['maxF1']:.3f} | {v['MAP']:.3f} | {p[0]} | {p[1]} |")
+        lines.append(f"| {name} | {_f(v['maxF1'])} | {_f(v['MAP'])} | {p[0]} | {p[1]} |")
     lines += ["", f"| Stability | RMSE | P@{k} | P@{k} random ranking | paper RMSE | paper P@100 |",
               "|---|---|---|---|---|---|"]
     for x, v in r["stability"].items():
         p = PAPER["stability"][x]
-        lines.append(f"| ξ{x[-1]} | {v['RMSE']:.3f} | {v[f'P@{k}']:.3f} | {v[f'P@{k}_random']:.3f} | {p[0]} | {p[1]} |")
+        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])} | {_f(v[f'P@{k}'])} | {_f(v[f'P@{k}_random'])} | {p[0]} | {p[1]} |")
     lines += ["", f"P@{k}: among grasps predicted task-appropriate (ζ̂ > 0.5), the top {k} by ξ̂; relevant = a real "
               "grasp whose true ξ is at least the object's median over its grasps (docs/metrics.md)."]
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
+
+
+def _f(v: float | None) -> str:
+    return "–" if v is None else f"{v:.3f}"

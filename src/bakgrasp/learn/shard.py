@@ -16,9 +16,14 @@ xi.npy                 float32 [N,3]   ξ1–ξ3
 zeta.npy               int8 [N,6]      task suitability (−1 = task does not apply)
 outcome.npy            int8 [N]        simulation outcome code
 contact_unsuitable.npy int8 [N,6]      a contact on a part the task must avoid (−1 masked)
-index.json             —               objects [{object_id, category, split, start, stop, transform}],
-                                       tasks, splits {name: count}, params_hash
+index.json             —               objects [{object_id, category, variant, split, start, stop,
+                                       transform}], tasks, splits {name: count}, params_hash,
+                                       grasps_settings_hash, resolution
 =====================  ==============  ====================================================
+
+Every table is checked against ``data/grasps/manifest.json`` (:func:`read_table`): one made with other
+sim settings, for another version of its object, with another grasp count, or holding NaN/inf or ξ
+outside [0, 1] stops the stage with the file named — tables are never mixed.
 """
 from __future__ import annotations
 
@@ -29,11 +34,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig
-
 from .. import catalog
-from ..config import code_fingerprint, section_hash
-from ..io import read_json, write_json, write_npy
+from ..config import code_fingerprint, section_hash, settings
+from ..errors import BadData, MissingInput, StaleInput
+from ..io import read_json, require_finite, write_json, write_npy
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 
@@ -43,7 +47,7 @@ ARRAYS = {"x": np.float32, "xi": np.float32, "zeta": np.int8, "outcome": np.int8
 PARAMS = ("seed", "shard", "paths")
 
 
-class ShardError(RuntimeError):
+class ShardError(ValueError):
     pass
 
 
@@ -79,59 +83,76 @@ def split_objects(object_ids: list[str], categories: list[str], fractions: tuple
     return out
 
 
-def shard_hash(cfg: DictConfig, inputs: list[str]) -> str:
-    return section_hash(cfg, ("shard",), extra=[inputs, int(cfg.seed), code_fingerprint("learn/shard.py")])
+def shard_hash(cfg: Any, inputs: list[str]) -> str:
+    return section_hash(cfg, ("shard", "seed"), extra=[inputs, code_fingerprint("learn/shard.py")])
 
 
-def run_shard(cfg: DictConfig) -> dict[str, Any]:
+def read_table(path: Path, settings_hash: str, object_hash: str, grasps: int) -> dict[str, np.ndarray]:
+    """One grasp table, checked against the simulate manifest: made with the run's settings, for the object
+    file on disk, with the run's grasp count, every array the same length, finite and in range."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            got = (str(z["settings_hash"]), str(z["object_hash"]))
+            arr = {k: np.asarray(z[k], dtype=dt) for k, dt in ARRAYS.items()}
+    except Exception as exc:  # noqa: BLE001 — truncated, foreign, a key missing
+        raise BadData(f"{path}: unreadable grasp table ({type(exc).__name__}: {exc}); run the simulate stage again")
+    if got[0] != settings_hash:
+        raise StaleInput(f"{path}: made with other sim/gripper settings than the simulate run's "
+                         f"({got[0]} vs {settings_hash}); run the simulate stage again")
+    if got[1] != object_hash:
+        raise StaleInput(f"{path}: made for another version of its object file ({got[1]} vs {object_hash}); "
+                         "run the simulate stage again")
+    n = len(arr["x"])
+    if n != grasps:
+        raise StaleInput(f"{path}: {n} grasps where the simulate run made {grasps} per object")
+    bad = [k for k, v in arr.items() if len(v) != n]
+    if bad or arr["zeta"].shape[1:] != (len(catalog.TASKS),) or arr["x"].shape[1:] != (8,):
+        raise BadData(f"{path}: inconsistent arrays {bad or ['zeta' if arr['x'].shape[1:] == (8,) else 'x']}")
+    require_finite(f"{path}: x", arr["x"])
+    require_finite(f"{path}: xi", arr["xi"], 0.0, 1.0)
+    return arr
+
+
+def run_shard(cfg: Any) -> dict[str, Any]:
+    cfg = settings(cfg)
     data = Path(cfg.paths.data)
     obj_dir, grasp_dir, out = data / "objects", data / "grasps", data / "shards"
     t0 = time.perf_counter()
-    tables = sorted(grasp_dir.glob("*.npz"))
-    if not tables:
-        raise ShardError(f"no grasp tables in {grasp_dir}: run the simulate stage first")
-    recs, arrays, skipped = [], {k: [] for k in ARRAYS}, []
-    for path in tables:
-        oid = path.stem
-        try:
-            rec = ObjectRecord.load(obj_dir / f"{oid}.npz")
-            with np.load(path, allow_pickle=False) as z:
-                arr = {k: np.asarray(z[k], dtype=dt) for k, dt in ARRAYS.items()}
-        except Exception as exc:  # noqa: BLE001 — one unreadable file must not lose the dataset
-            skipped.append({"object_id": oid, "reason": f"{type(exc).__name__}: {exc}"})
-            log.warning("shard: skipping %s (%s)", oid, exc)
-            continue
-        n = len(arr["x"])
-        bad = [k for k, v in arr.items() if len(v) != n]
-        if bad or arr["zeta"].shape[1:] != (len(catalog.TASKS),):
-            skipped.append({"object_id": oid, "reason": f"inconsistent arrays in {path}: {bad or 'zeta'}"})
-            continue
-        recs.append(rec)
-        for k in ARRAYS:
-            arrays[k].append(arr[k])
-    if not recs:
-        raise ShardError(f"no usable grasp table in {grasp_dir} (skipped: {skipped})")
-    fr = cfg.shard.fractions
-    split = split_objects([r.object_id for r in recs], [r.category for r in recs],
-                          (float(fr[0]), float(fr[1]), float(fr[2])), int(cfg.shard.seed))
-    starts = np.cumsum([0] + [len(a) for a in arrays["x"]])
-    objects = [dict(object_id=r.object_id, category=r.category, split=split[r.object_id], start=int(starts[i]),
-                    stop=int(starts[i + 1]), transform=np.asarray(r.voxel_transform).tolist(),
-                    labelled=bool(r.labelled), radius=float(np.linalg.norm(r.vertices, axis=1).max()))
-               for i, r in enumerate(recs)]
-    out.mkdir(parents=True, exist_ok=True)
-    write_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
-    for k in ARRAYS:
-        write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
-    counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
-    index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts,
-                 params_hash=shard_hash(cfg, [r.params_hash for r in recs]), skipped=skipped)
-    write_json(out / "index.json", index)
-    report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts,
-                  categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
-                  skipped=skipped, seconds=time.perf_counter() - t0)
-    write_json(Path(cfg.paths.reports) / "shard.json", report)
     with stage_run("shard", cfg, PARAMS) as run:
+        manifest = read_json(grasp_dir / "manifest.json") if (grasp_dir / "manifest.json").is_file() else None
+        if manifest is None or not manifest["tables"]:
+            raise MissingInput(f"no grasp tables listed in {grasp_dir / 'manifest.json'}: run the simulate stage first")
+        recs, arrays = [], {k: [] for k in ARRAYS}
+        for t in manifest["tables"]:
+            rec = ObjectRecord.load(obj_dir / f"{t['object_id']}.npz")
+            arr = read_table(grasp_dir / t["file"], manifest["settings_hash"], rec.params_hash,
+                             int(manifest["grasps_per_object"]))
+            recs.append(rec)
+            for k in ARRAYS:
+                arrays[k].append(arr[k])
+        fr = cfg.shard.fractions
+        split = split_objects([r.object_id for r in recs], [r.category for r in recs],
+                              (float(fr[0]), float(fr[1]), float(fr[2])), int(cfg.shard.seed))
+        starts = np.cumsum([0] + [len(a) for a in arrays["x"]])
+        objects = [dict(object_id=r.object_id, category=r.category, variant=r.variant, split=split[r.object_id],
+                        start=int(starts[i]), stop=int(starts[i + 1]),
+                        transform=np.asarray(r.voxel_transform).tolist(), labelled=bool(r.labelled),
+                        radius=float(np.linalg.norm(r.vertices, axis=1).max()))
+                   for i, r in enumerate(recs)]
+        out.mkdir(parents=True, exist_ok=True)
+        write_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
+        for k in ARRAYS:
+            write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
+        counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
+        index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts,
+                     params_hash=shard_hash(cfg, [manifest["settings_hash"], *(r.params_hash for r in recs)]),
+                     grasps_settings_hash=manifest["settings_hash"], resolution=int(recs[0].voxels.shape[0]),
+                     failed_upstream=manifest.get("failed", []))
+        write_json(out / "index.json", index)
+        report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts,
+                      categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
+                      seconds=time.perf_counter() - t0)
+        write_json(Path(cfg.paths.reports) / "shard.json", report)
         run.log_metrics({"objects": len(objects), "grasps": int(starts[-1]),
                          **{f"objects_{s}": c for s, c in counts.items()}})
     log.info("shard: %d objects (%s), %d grasps", len(objects), counts, starts[-1])
@@ -141,5 +162,5 @@ def run_shard(cfg: DictConfig) -> dict[str, Any]:
 def load_index(folder: str | Path) -> dict[str, Any]:
     path = Path(folder) / "index.json"
     if not path.exists():
-        raise ShardError(f"{path} is missing: run the shard stage first")
+        raise MissingInput(f"{path} is missing: run the shard stage first")
     return read_json(path)

@@ -16,51 +16,23 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import torch
 import torch.nn.functional as F
-from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from ..config import code_fingerprint, section_hash
+from ..config import code_fingerprint, section_hash, settings
+from ..errors import BadData, MissingInput, StaleInput
 from ..io import atomic_path, write_json
-from ..model import ModelConfig, TOGCNN, save_model
+from ..model import TOGCNN, save_model
+from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
 from .dataset import GraspDataset, Shards
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "model", "train", "paths")
-
-
-@dataclass(frozen=True)
-class TrainSettings:
-    epochs: int = 40
-    batch_objects: int = 4
-    grasps_per_object: int = 512
-    repeats: int = 1  # passes over the training objects per epoch (fresh grasps and rotations each)
-    val_grasps: int = 1024
-    lr: float = 3e-3
-    weight_decay: float = 1e-4
-    patience: int = 8
-    rotation: str = "vertical"
-    d_scale: float = 25.0
-    xi_weight: float = 1.0
-    zeta_weight: float = 1.0
-    seed: int = 0
-    device: str = "auto"
-    threads: int = 0  # torch CPU threads (0: torch's default)
-
-    @classmethod
-    def from_config(cls, cfg: DictConfig) -> "TrainSettings":
-        d = OmegaConf.to_container(cfg.train, resolve=True)
-        assert isinstance(d, dict)
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise ValueError(f"train: unknown keys {sorted(unknown)} in the train config")
-        return cls(**d)
 
 
 def pick_device(name: str) -> torch.device:
@@ -69,10 +41,12 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
-def model_config(cfg: DictConfig, resolution: int) -> ModelConfig:
-    d = OmegaConf.to_container(cfg.model, resolve=True)
-    assert isinstance(d, dict)
-    return ModelConfig.from_dict({**d, "resolution": resolution})
+def model_config(cfg: Any, resolution: int) -> ModelConfig:
+    """The model section, checked against the shards' grid (a network is built for one input size)."""
+    if cfg.model.resolution != resolution:
+        raise StaleInput(f"model.resolution={cfg.model.resolution} but the shards hold {resolution}³ voxel grids "
+                         "(made with another voxel.resolution): run ingest and its successors again")
+    return cfg.model
 
 
 def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings,
@@ -118,9 +92,9 @@ def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> 
     return res
 
 
-def train_hash(cfg: DictConfig, shards: Shards) -> str:
+def train_hash(cfg: Any, shards: Shards) -> str:
     """What a checkpoint must match to be resumed (not ``train.epochs``: a longer run continues)."""
-    tr = {k: v for k, v in OmegaConf.to_container(cfg.train, resolve=True).items() if k != "epochs"}
+    tr = {k: v for k, v in cfg.train.to_dict().items() if k != "epochs"}
     code = code_fingerprint("model.py", "learn/train.py", "learn/dataset.py")
     return section_hash(cfg, ("model",), extra=[tr, shards.index["params_hash"], code])
 
@@ -129,15 +103,25 @@ def _after_epoch(epoch: int) -> None:
     """Hook between epochs (tests interrupt a run here)."""
 
 
-def run_train(cfg: DictConfig) -> dict[str, Any]:
-    st = TrainSettings.from_config(cfg)
+def check_finite_loss(out: dict[str, torch.Tensor], batch: dict[str, Any], names: list[str], epoch: int) -> None:
+    """Stop on a NaN/inf loss, naming the batch's objects (a bad input, or a learning rate that diverged)."""
+    if not bool(torch.isfinite(out["loss"].detach())):
+        terms = {k: float(v.detach()) for k, v in out.items()}
+        objs = sorted({names[int(i)] for i in batch["object"].tolist()})
+        raise BadData(f"train: non-finite loss {terms} at epoch {epoch} on a batch of objects {objs} "
+                      f"(check their grasp tables, or lower train.lr={float(batch['lr'])})")
+
+
+def run_train(cfg: Any) -> dict[str, Any]:
+    cfg = settings(cfg)
+    st = cfg.train
     if st.threads > 0:
         torch.set_num_threads(st.threads)
     device = pick_device(st.device)
     shards = Shards(Path(cfg.paths.data) / "shards")
     train_ids, val_ids = shards.split("train"), shards.split("val")
     if not train_ids:
-        raise ValueError(f"no training objects in {shards.folder} (splits {shards.index['splits']})")
+        raise MissingInput(f"no training objects in {shards.folder} (splits {shards.index['splits']})")
     out = Path(cfg.paths.data) / "model"
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / "checkpoint.pt"
@@ -167,6 +151,7 @@ def run_train(cfg: DictConfig) -> dict[str, Any]:
     train_set = GraspDataset(shards, train_ids, st.grasps_per_object, st.rotation, st.seed, st.d_scale, st.repeats)
     val_set = GraspDataset(shards, val_ids or train_ids, st.val_grasps, "none", st.seed + 1, st.d_scale)
     val_loader = torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects, shuffle=False)
+    names = [o["object_id"] for o in shards.objects]
     with stage_run("train", cfg, PARAMS) as run:
         for h in state["history"]:  # a resumed run shows the whole curve
             run.log_metrics({k: v for k, v in h.items() if k != "epoch"}, step=int(h["epoch"]))
@@ -186,6 +171,7 @@ def run_train(cfg: DictConfig) -> dict[str, Any]:
                 batch = _to(batch, device)
                 with _autocast(device):
                     out_l = losses(model, batch, st)
+                check_finite_loss(out_l, {**batch, "lr": opt.param_groups[0]["lr"]}, names, epoch)
                 opt.zero_grad(set_to_none=True)
                 out_l["loss"].backward()
                 opt.step()

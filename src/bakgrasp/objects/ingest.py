@@ -7,25 +7,36 @@ Outputs (all written atomically):
 * ``reports/ingest.json`` — ``{objects, categories{name: n}, skipped[{path, reason}], repaired[...], ...}``;
 * ``reports/ingest/gallery.png`` — objects coloured by part, for a person to look at.
 
-Resumable: an object file whose ``params_hash`` matches the current config is reused, so an interrupted
-run continues where it stopped; files of objects no longer asked for are removed.  A bad mesh never
-stops the stage: it lands in ``skipped`` with the reason, and the stage exits non-zero only when no
-object at all could be made.
+Inputs: the procedural library, or the mesh files of ``objects.root`` as :func:`scan_sources` finds them
+(symbolic links resolved; loops, links outside the root, hidden entries, FIFOs and second copies of a
+file listed under ``skipped``), each with a content hash.  The ``sources`` stage writes that list to
+``data/sources.json`` on every ``dvc repro`` (``always_changed``), so DVC reruns ingest exactly when a
+mesh was added, removed or edited.
+
+Resumable: an object file whose ``params_hash`` matches the current config and input is reused, so an
+interrupted run continues where it stopped; files of objects no longer asked for are removed.  A bad
+mesh never stops the other objects: it lands in ``skipped`` with the reason; the stage exits non-zero
+when no object could be made or more than ``objects.max_failed_fraction`` of the inputs were skipped
+(everything made is kept).  Each repaired mesh lists its repairs under ``repaired``.
 """
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import trimesh
-from omegaconf import DictConfig, OmegaConf
 
 from .. import catalog
-from ..config import code_fingerprint, section_hash
-from ..io import prune, write_json
+from ..config import code_fingerprint, defaults, section_hash, settings
+from ..errors import StageFailed
+from ..io import prune, read_json, write_json
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
 from .generators import generate
@@ -36,39 +47,23 @@ from .voxels import voxelize
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "objects", "voxel", "ingest", "paths")  # what dvc.yaml declares for the stage
+SOURCES = "sources.json"  # data/sources.json: what the sources stage found (DVC watches its content)
 
 
-class NoObjectsError(SystemExit):
-    pass
-
-
-def _settings(cfg: DictConfig) -> dict[str, Any]:
-    o = cfg.objects
-    return dict(
-        out_dir=str(Path(cfg.paths.data) / "objects"),
-        scale=str(OmegaConf.select(o, "scale", default="category")),
-        units=str(OmegaConf.select(o, "units", default="m")),
-        max_faces=int(OmegaConf.select(o, "max_faces", default=500_000)),
-        max_file_mb=float(OmegaConf.select(o, "max_file_mb", default=200)),
-        size_tolerance=float(OmegaConf.select(o, "size_tolerance", default=2.0)),
-        resolution=int(cfg.voxel.resolution),
-        padding=int(cfg.voxel.padding),
-        params_hash=_content_hash(cfg),
-    )
-
-
-COUNT_KEYS = ("categories", "per_category", "total")  # which objects, not what each one is
-
-
-def _content_hash(cfg: DictConfig) -> str:
+def content_hash(objects: Any, voxel: Any) -> str:
     """What makes one object's file: the object and voxel settings except the counts, and the code."""
-    objects = {k: v for k, v in OmegaConf.to_container(cfg.objects, resolve=True).items() if k not in COUNT_KEYS}
+    o = {k: v for k, v in objects.to_dict().items() if k not in COUNT_KEYS}
     code = code_fingerprint(*(f"objects/{m}.py" for m in ("generators", "builder", "prepare", "voxels", "sources",
                                                          "store")), "catalog.py")  # not the gallery
-    return section_hash(cfg, ("voxel",), extra=[objects, code])
+    blob = json.dumps([voxel.to_dict(), o, code], sort_keys=True).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+COUNT_KEYS = ("categories", "per_category", "total", "max_failed_fraction")  # which objects, not what each is
 
 
 def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
+    """Read one mesh file; every way it can be unreadable is a :class:`MeshError` saying so."""
     if not path.is_file():
         raise MeshError("file not found")
     size = path.stat().st_size
@@ -79,36 +74,47 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # noqa: BLE001 — any parser error means an unreadable file
-        raise MeshError(f"cannot read {path.suffix} file: {type(exc).__name__}: {str(exc)[:200]}") from None
+        raise MeshError(f"unreadable {path.suffix} file: {type(exc).__name__}: {str(exc)[:200]}") from None
     if not isinstance(loaded, trimesh.Trimesh):
-        raise MeshError(f"no triangle mesh in the file (got {type(loaded).__name__})")
+        raise MeshError(f"unreadable {path.suffix} file: no triangle mesh in it (got {type(loaded).__name__})")
+    if len(loaded.faces) == 0:
+        raise MeshError(f"unreadable {path.suffix} file: no faces parsed from {size:,} bytes "
+                        "(corrupt, or another format under this extension)")
     return loaded
 
 
-DEFAULT_BUILD = dict(scale="category", units="m", max_faces=500_000, max_file_mb=200.0, size_tolerance=2.0,
-                     resolution=50, padding=1, params_hash="")
+@dataclass(frozen=True)
+class BuildSettings:
+    """What a worker needs to make one object (picklable)."""
+    objects: Any  # the typed objects section
+    voxel: Any  # the typed voxel section
+    out_dir: str = ""
+    params_hash: str = ""
 
 
-def build_object(unit: Unit, st: dict[str, Any]) -> tuple[ObjectRecord, float]:
+def build_object(unit: Unit, st: BuildSettings) -> tuple[ObjectRecord, float]:
     """One unit → its object record (mesh generated or read, repaired, aligned, scaled, voxelised) and the
     voxelisation time.  Raises :class:`MeshError` for a mesh it cannot use."""
     rng = np.random.default_rng(unit.seed)
     notes: list[str] = []
+    o = st.objects
     if unit.source == "procedural":
         g = generate(unit.category, rng)
         mesh, labels, variant = g.mesh, g.face_part, g.variant
+        scale, units, tol = "category", "m", 1.0
     else:
         path = Path(unit.path)
-        mesh = _load_mesh(path, st["max_file_mb"])
+        mesh = _load_mesh(path, o.max_file_mb)
         labels, why = read_labels(path, unit.category, len(mesh.faces))
         if why:
             notes.append(why)
         variant = path.stem
-    prep = prepare(mesh, labels, unit.category, rng, scale=st["scale"] if unit.source != "procedural" else "category",
-                   units=st["units"], max_faces=st["max_faces"], size_tolerance=st["size_tolerance"])
+        scale, units, tol = o.scale, o.units, o.size_tolerance
+    prep = prepare(mesh, labels, unit.category, rng, scale=scale, units=units, max_faces=o.max_faces,
+                   size_tolerance=tol)
     t1 = time.perf_counter()
     m = prep.mesh
-    grid, T = voxelize(m.vertices, m.faces, st["resolution"], st["padding"])
+    grid, T = voxelize(m.vertices, m.faces, st.voxel.resolution, st.voxel.padding)
     t_vox = time.perf_counter() - t1
     cat = catalog.get(unit.category)
     labelled = bool((prep.face_part >= 0).all())
@@ -122,19 +128,20 @@ def build_object(unit: Unit, st: dict[str, Any]) -> tuple[ObjectRecord, float]:
     return rec, t_vox
 
 
-def procedural_record(category: str, index: int = 0, seed: int = 0, **settings: Any) -> ObjectRecord:
-    """The procedural object ``<category>_<index>`` exactly as ``ingest`` builds it with the default
-    settings, in memory (for tests, benchmarks and the emulated cell)."""
+def procedural_record(category: str, index: int = 0, seed: int = 0) -> ObjectRecord:
+    """The procedural object ``<category>_<index>`` exactly as ``ingest`` builds it with the settings of
+    ``conf/``, in memory (for tests, benchmarks and the emulated cell)."""
+    cfg = defaults()
     unit = Unit(object_id=f"{category}_{index:04d}", category=category, source="procedural",
                 seed=object_seed(seed, category, index), index=index)
-    return build_object(unit, {**DEFAULT_BUILD, **settings})[0]
+    return build_object(unit, BuildSettings(cfg.objects, cfg.voxel))[0]
 
 
-def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
+def make_object(job: tuple[dict, BuildSettings]) -> dict[str, Any]:
     """Worker: one unit → an object file; returns ``{"ok": entry}`` or ``{"skip": {path, reason}}``."""
     unit_d, st = job
     unit = Unit(**unit_d)
-    out = Path(st["out_dir"]) / f"{unit.object_id}.npz"
+    out = Path(st.out_dir) / f"{unit.object_id}.npz"
     where = unit.path or f"procedural:{unit.object_id}"
     t0 = time.perf_counter()
     try:
@@ -147,15 +154,16 @@ def make_object(job: tuple[dict, dict]) -> dict[str, Any]:
     return {"ok": _entry(rec, out), "seconds": time.perf_counter() - t0, "voxel_seconds": t_vox}
 
 
-def _unit_hash(st: dict, unit: Unit) -> str:
-    return f"{st['params_hash']}:{unit.seed}:{unit.path}:{unit.fingerprint}"
+def _unit_hash(st: BuildSettings, unit: Unit) -> str:
+    return f"{st.params_hash}:{unit.seed}:{unit.path}:{unit.fingerprint}"
 
 
 def _entry(rec: ObjectRecord, path: Path) -> dict[str, Any]:
     return dict(object_id=rec.object_id, file=path.name, category=rec.category, variant=rec.variant,
                 source=rec.source, source_path=rec.source_path, faces=int(len(rec.faces)),
                 extent_m=[round(float(x), 5) for x in rec.extents], volume_m3=float(rec.volume),
-                labelled=rec.labelled, occupied_voxels=int(rec.voxels.sum()), repairs=list(rec.repairs))
+                labelled=rec.labelled, occupied_voxels=int(rec.voxels.sum()), repairs=list(rec.repairs),
+                params_hash=rec.params_hash)
 
 
 def _reusable(path: Path, want_hash: str) -> dict[str, Any] | None:
@@ -168,15 +176,60 @@ def _reusable(path: Path, want_hash: str) -> dict[str, Any] | None:
     return _entry(rec, path) if rec.params_hash == want_hash else None
 
 
-def run_ingest(cfg: DictConfig) -> dict[str, Any]:
+def sources_hash(cfg: Any) -> str:
+    """What the list of inputs depends on: the objects section and the top-level seed."""
+    return section_hash(cfg, ("seed", "objects"))
+
+
+def scan_sources(cfg: Any) -> dict[str, Any]:
+    """The inputs ``cfg.objects`` asks for, with content hashes (the previous manifest's where a file's
+    size and modification time are unchanged), and what was passed over with the reason."""
+    cfg = settings(cfg)
+    path = Path(cfg.paths.data) / SOURCES
+    previous: dict[str, str] = {}
+    if path.is_file():
+        with contextlib.suppress(Exception):
+            previous = dict(read_json(path).get("hash_cache", {}))
+    units, skipped = list_units(cfg.objects, previous)
+    return {"sources_hash": sources_hash(cfg), "source": cfg.objects.source,
+            "root": str(Path(cfg.objects.root).expanduser().resolve()) if getattr(cfg.objects, "root", None) else None,
+            "units": [u.to_dict() for u in units], "skipped": [dict(path=s.path, reason=s.reason) for s in skipped],
+            "hash_cache": previous}
+
+
+def run_sources(cfg: Any) -> dict[str, Any]:
+    """The ``sources`` stage: write ``data/sources.json`` (rewritten only when its content changes), so DVC
+    sees a dataset folder's added, removed or edited meshes (the stage is ``always_changed``)."""
+    cfg = settings(cfg)
+    found = scan_sources(cfg)
+    path = Path(cfg.paths.data) / SOURCES
+    old = None
+    with contextlib.suppress(Exception):
+        old = read_json(path)
+    if old != found:
+        write_json(path, found)
+    log.info("sources: %d inputs, %d passed over (%s)", len(found["units"]), len(found["skipped"]), path)
+    return found
+
+
+def _inputs(cfg: Any) -> tuple[list[Unit], list[dict]]:
+    """The inputs, scanned afresh (the sources stage's hashes are reused for unchanged files), so a run by
+    hand never works from a stale list."""
+    found = scan_sources(cfg)
+    return [Unit(**u) for u in found["units"]], list(found["skipped"])
+
+
+def run_ingest(cfg: Any) -> dict[str, Any]:
     """Run the stage for ``cfg``; returns the report (also written to ``reports/ingest.json``)."""
+    cfg = settings(cfg)
     t0 = time.perf_counter()
-    st = _settings(cfg)
-    out_dir = Path(st["out_dir"])
+    out_dir = Path(cfg.paths.data) / "objects"
+    st = BuildSettings(cfg.objects, cfg.voxel, str(out_dir), content_hash(cfg.objects, cfg.voxel))
     reports = Path(cfg.paths.reports)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    units, pre_skipped = list_units(cfg)
     with stage_run("ingest", cfg, PARAMS) as run:
+        units, skipped = _inputs(cfg)
+        n_inputs = len(units)  # meshes tried (files passed over by the scan are listed, not counted)
+        out_dir.mkdir(parents=True, exist_ok=True)
         entries: list[dict | None] = [None] * len(units)
         todo: list[int] = []
         for i, u in enumerate(units):
@@ -187,7 +240,6 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
                 entries[i] = e
         if len(todo) < len(units):
             log.info("ingest: reusing %d object files made with the same params", len(units) - len(todo))
-        skipped: list[dict] = [dict(path=s.path, reason=s.reason) for s in pre_skipped]
         timings: list[tuple[float, float]] = []
         jobs = [(units[i].to_dict(), st) for i in todo]
         results = run_map(make_executor(cfg), make_object, jobs, desc="ingest") if jobs else []
@@ -200,7 +252,7 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
                 log.warning("skipped %s: %s", res["skip"]["path"], res["skip"]["reason"])
         made = [e for e in entries if e is not None]
         prune(out_dir, {e["file"] for e in made})
-        write_json(out_dir / "manifest.json", {"params_hash": st["params_hash"], "objects": made})
+        write_json(out_dir / "manifest.json", {"params_hash": st.params_hash, "objects": made})
         counts = {c: 0 for c in catalog.CATEGORY_NAMES}
         for e in made:
             counts[e["category"]] += 1
@@ -208,7 +260,8 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
             "objects": len(made),
             "categories": {c: n for c, n in counts.items() if n > 0},
             "skipped": skipped,
-            "repaired": [{"object_id": e["object_id"], "repairs": e["repairs"]} for e in made if e["repairs"]],
+            "repaired": [{"object_id": e["object_id"], "source_path": e["source_path"], "repairs": e["repairs"]}
+                         for e in made if e["repairs"]],
             "labelled": sum(1 for e in made if e["labelled"]),
             "reused": len(units) - len(todo),
             "seconds": round(time.perf_counter() - t0, 3),
@@ -220,14 +273,15 @@ def run_ingest(cfg: DictConfig) -> dict[str, Any]:
             from .gallery import render_gallery
 
             render_gallery(out_dir, made, reports / "ingest" / "gallery.png",
-                           per_category=int(OmegaConf.select(cfg, "ingest.gallery.per_category", default=2)),
-                           max_objects=int(OmegaConf.select(cfg, "ingest.gallery.max_objects", default=26)))
+                           per_category=cfg.ingest.gallery.per_category, max_objects=cfg.ingest.gallery.max_objects)
         run.log_metrics({"objects": len(made), "skipped": len(skipped), "seconds": report["seconds"],
                          **{f"category.{c}": n for c, n in report["categories"].items()}})
         run.log_artifact(reports / "ingest.json")
         run.log_artifact(reports / "ingest" / "gallery.png", "ingest")
-    if not made:
-        first = "; ".join(f"{s['path']}: {s['reason']}" for s in skipped[:3])
-        raise NoObjectsError(f"ingest: no usable mesh among {len(units) + len(pre_skipped)} inputs "
-                             f"({len(skipped)} skipped{': ' + first if first else ''}). See {reports / 'ingest.json'}.")
+        failed = n_inputs - len(made)
+        if not made or failed > cfg.objects.max_failed_fraction * n_inputs:
+            first = "; ".join(f"{s['path']}: {s['reason']}" for s in skipped[:3])
+            raise StageFailed(f"ingest: {len(made)} usable meshes among {n_inputs} inputs, {failed} failed — over "
+                              f"objects.max_failed_fraction={cfg.objects.max_failed_fraction:g}"
+                              f"{': ' + first if first else ''}. Every skip is listed in {reports / 'ingest.json'}.")
     return report

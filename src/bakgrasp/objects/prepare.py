@@ -63,51 +63,159 @@ def _carry_labels(labels: np.ndarray | None, mask: np.ndarray) -> np.ndarray | N
     return None if labels is None else labels[mask]
 
 
+def _nearest_labels(labels: np.ndarray | None, old_centres: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray | None:
+    """Labels of ``mesh``'s faces from the nearest face of the mesh before a repair changed its faces."""
+    if labels is None:
+        return None
+    _, nearest = cKDTree(old_centres).query(mesh.triangles_center)
+    return labels[nearest]
+
+
+MIN_PART_AREA = 1e-3  # open fragments with less than this share of the surface are dropped, not repaired
+
+
 def repair(mesh: trimesh.Trimesh, labels: np.ndarray | None) -> tuple[trimesh.Trimesh, np.ndarray | None, list[str]]:
-    """Repairs trimesh can do; returns the repaired mesh, its labels and what was done."""
+    """Make a mesh a closed, consistently wound solid; returns it, its labels and every repair done.
+
+    A ladder, each rung only for what the one before left open (a closed mesh is never touched):
+
+    1. merge vertices split at texture/normal seams, drop degenerate and duplicate faces;
+    2. per connected part: fill small holes (trimesh), else MeshFix (Attene 2010, ``pymeshfix``) on that
+       part alone — MeshFix on a whole multi-part mesh keeps only its largest part; open fragments with
+       under 0.1 % of the surface are dropped;
+    3. if a part is still open: the whole mesh remeshed watertight by Manifold (Huang et al. 2018, as
+       ACRONYM does for ShapeNet; ``point-cloud-utils``), refused when it changes the size by over 5 %;
+    4. closed parts that overlap (a handle inside a body) are united (boolean union, manifold3d), so the
+       volume, centre of mass and inertia count every point of the solid once.
+
+    Labels follow the faces: dropped faces drop theirs, new faces take the nearest original face's."""
     done: list[str] = []
     mesh = mesh.copy()
-    # Only an open mesh gets its topology touched: merging near-coincident vertices or dropping sliver
-    # faces of a closed one (a CSG result, say) can open it.
+    if mesh.is_watertight and mesh.is_winding_consistent:
+        return _orient(mesh, labels, done)
+    nv = len(mesh.vertices)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    if len(mesh.vertices) < nv:
+        done.append(f"merged {nv - len(mesh.vertices)} duplicate vertices (seams)")
+    mask = mesh.nondegenerate_faces()
+    if not mask.all():
+        labels = _carry_labels(labels, mask)
+        mesh.update_faces(mask)
+        done.append(f"removed {int((~mask).sum())} degenerate faces")
+    uniq = np.zeros(len(mesh.faces), dtype=bool)
+    uniq[mesh.unique_faces()] = True
+    if not uniq.all():
+        labels = _carry_labels(labels, uniq)
+        mesh.update_faces(uniq)
+        done.append(f"removed {int((~uniq).sum())} duplicate faces")
+    mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) == 0:
+        raise MeshError("empty mesh: no faces left after removing degenerate faces")
     if not mesh.is_watertight:
-        nv = len(mesh.vertices)
-        mesh.merge_vertices()
-        if len(mesh.vertices) < nv:
-            done.append(f"merged {nv - len(mesh.vertices)} duplicate vertices")
-    if not mesh.is_watertight:
-        mask = mesh.nondegenerate_faces()
-        if not mask.all():
-            labels = _carry_labels(labels, mask)
-            mesh.update_faces(mask)
-            done.append(f"removed {int((~mask).sum())} degenerate faces")
-        uniq = np.zeros(len(mesh.faces), dtype=bool)
-        uniq[mesh.unique_faces()] = True
-        if not uniq.all():
-            labels = _carry_labels(labels, uniq)
-            mesh.update_faces(uniq)
-            done.append(f"removed {int((~uniq).sum())} duplicate faces")
-        mesh.remove_unreferenced_vertices()
-        if len(mesh.faces) == 0:
-            raise MeshError("empty mesh: no faces left after removing degenerate faces")
-    if not mesh.is_watertight:
-        before_faces = mesh.triangles_center.copy()
-        open_edges = _boundary_edges(mesh)
-        trimesh.repair.fill_holes(mesh)
-        if len(mesh.faces) > len(before_faces) and labels is not None:
-            _, nearest = cKDTree(before_faces).query(mesh.triangles_center[len(before_faces):])
-            labels = np.concatenate([labels, labels[nearest]])
-        if mesh.is_watertight:
-            done.append(f"filled holes ({open_edges} open edges)")
-        else:
-            raise MeshError(f"not watertight beyond repair: {_boundary_edges(mesh)} open edges remain "
-                            f"after hole filling (had {open_edges})")
+        mesh, labels = _close_parts(mesh, labels, done)
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
         done.append("made face winding consistent")
+    return _orient(mesh, labels, done)
+
+
+def _orient(mesh: trimesh.Trimesh, labels, done: list[str]):
     if mesh.volume < 0:
         mesh.invert()
         done.append("flipped inward-facing normals")
     return mesh, labels, done
+
+
+def _parts(mesh: trimesh.Trimesh) -> list[np.ndarray]:
+    """Face indices of each connected part (sharing edges), largest first."""
+    groups = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(mesh.faces)))
+    return sorted((np.sort(g) for g in groups), key=len, reverse=True)
+
+
+def _close_parts(mesh: trimesh.Trimesh, labels, done: list[str]):
+    open_edges = _boundary_edges(mesh)
+    area = mesh.area
+    pieces, piece_labels, filled, fixed, dropped = [], [], 0, 0, 0
+    for faces in _parts(mesh):
+        part = mesh.submesh([faces], append=True, repair=False)
+        lab = None if labels is None else labels[faces]
+        if part.is_watertight:
+            pieces.append(part), piece_labels.append(lab)
+            continue
+        if part.area < MIN_PART_AREA * area:
+            dropped += 1
+            continue
+        centres = part.triangles_center.copy()
+        trimesh.repair.fill_holes(part)
+        if part.is_watertight:
+            filled += 1
+        else:
+            part = _meshfix(mesh.submesh([faces], append=True, repair=False))
+            if part is None:
+                return _remesh(mesh, labels, done, open_edges)
+            fixed += 1
+        pieces.append(part), piece_labels.append(_nearest_labels(lab, centres, part))
+    if dropped:
+        done.append(f"dropped {dropped} open fragments (under {MIN_PART_AREA:.1%} of the surface each)")
+    if filled:
+        done.append(f"filled holes in {filled} part(s) ({open_edges} open edges)")
+    if fixed:
+        done.append(f"closed {fixed} part(s) with MeshFix")
+    if not pieces:
+        raise MeshError(f"not watertight beyond repair: only open fragments ({open_edges} open edges)")
+    out = trimesh.util.concatenate(pieces) if len(pieces) > 1 else pieces[0]
+    lab = None if labels is None else np.concatenate(piece_labels)
+    if len(pieces) > 1:
+        out, lab = _unite(out, lab, len(pieces), done)
+    return out, lab
+
+
+def _meshfix(part: trimesh.Trimesh) -> trimesh.Trimesh | None:
+    import pymeshfix
+
+    try:
+        v, f = pymeshfix.clean_from_arrays(np.ascontiguousarray(part.vertices, np.float64),
+                                           np.ascontiguousarray(part.faces, np.int32),
+                                           remove_smallest_components=False)
+    except Exception:  # noqa: BLE001 — MeshFix gives up on some inputs: the next rung takes over
+        return None
+    if len(f) == 0:
+        return None
+    out = trimesh.Trimesh(v, f, process=False)
+    ext0, ext1 = part.extents, out.extents
+    if not out.is_watertight or np.abs(ext1 - ext0).max() > 0.05 * ext0.max():
+        return None  # MeshFix dropped or changed too much of the part
+    return out
+
+
+def _remesh(mesh: trimesh.Trimesh, labels, done: list[str], open_edges: int):
+    import point_cloud_utils as pcu
+
+    v, f = pcu.make_mesh_watertight(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int32),
+                                    resolution=20_000)
+    out = trimesh.Trimesh(v, f, process=True)
+    ext0 = mesh.extents
+    change = float(np.abs(out.extents - ext0).max() / ext0.max())
+    if not out.is_watertight or change > 0.05:
+        raise MeshError(f"not watertight beyond repair: {open_edges} open edges; the Manifold remesh "
+                        f"{'is still open' if not out.is_watertight else f'changed the size by {change:.0%}'}")
+    lab = _nearest_labels(labels, mesh.triangles_center, out)
+    done.append(f"remeshed watertight with Manifold ({open_edges} open edges; size changed {change:.1%})")
+    return out, lab
+
+
+def _unite(mesh: trimesh.Trimesh, labels, n: int, done: list[str]):
+    """Boolean union of closed parts that overlap (their summed volume exceeds the union's)."""
+    parts = [mesh.submesh([g], append=True, repair=False) for g in _parts(mesh)]
+    try:
+        union = trimesh.boolean.union(parts, engine="manifold")
+    except Exception:  # noqa: BLE001 — keep the parts; say so
+        done.append(f"kept {n} closed parts as they are (boolean union failed)")
+        return mesh, labels
+    if abs(union.volume - sum(p.volume for p in parts)) <= 1e-6 * abs(union.volume):
+        return mesh, labels  # disjoint parts: the mass properties already count each point once
+    done.append(f"united {n} overlapping closed parts (boolean union)")
+    return union, _nearest_labels(labels, mesh.triangles_center, union)
 
 
 def _boundary_edges(mesh: trimesh.Trimesh) -> int:

@@ -18,15 +18,18 @@ stability learning and its task labels are masked (``labelled = False``).
 """
 from __future__ import annotations
 
+import hashlib
+import os
 import re
+import stat
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
 
 from .. import catalog
+from ..errors import ConfigError
 
 MESH_EXTENSIONS = (".obj", ".off", ".stl", ".ply")
 LABEL_SUFFIX = ".parts.txt"
@@ -43,7 +46,7 @@ class Unit:
     index: int = 0
     path: str = ""
     variant: str = ""
-    fingerprint: str = ""  # size + mtime of a source file: a changed file is re-ingested
+    fingerprint: str = ""  # content hash of a source file (and its labels): a changed file is re-ingested
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -55,18 +58,9 @@ class Skip:
     reason: str
 
 
-def selected_categories(cfg: DictConfig) -> list[str]:
-    cats = OmegaConf.select(cfg, "objects.categories", default="all")
-    if cats in (None, "all"):
-        return list(catalog.CATEGORY_NAMES)
-    if isinstance(cats, str):
-        cats = [cats]
-    names = list(cats)
-    unknown = [c for c in names if c not in catalog.CATEGORIES]
-    if unknown:
-        raise ValueError(f"objects.categories: unknown {', '.join(map(repr, unknown))} "
-                         f"(known: {', '.join(catalog.CATEGORY_NAMES)})")
-    return names
+def selected_categories(objects: Any) -> list[str]:
+    cats = objects.categories
+    return list(catalog.CATEGORY_NAMES) if cats == "all" else list(cats)
 
 
 def category_counts(categories: list[str], per_category: int, total: int | None) -> dict[str, int]:
@@ -92,61 +86,146 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
 
 
-def list_units(cfg: DictConfig) -> tuple[list[Unit], list[Skip]]:
-    """The work units the config asks for, and what was refused before any mesh was read."""
-    source = OmegaConf.select(cfg, "objects.source", default="procedural")
-    seed = int(OmegaConf.select(cfg, "objects.seed", default=OmegaConf.select(cfg, "seed", default=0)))
-    cats = selected_categories(cfg)
-    per_cat = OmegaConf.select(cfg, "objects.per_category", default=None)
-    total = OmegaConf.select(cfg, "objects.total", default=None)
-    if source == "procedural":
-        if per_cat is None:
-            raise ValueError("objects.per_category must be set for objects.source=procedural")
+def list_units(objects: Any, previous: dict[str, str] | None = None) -> tuple[list[Unit], list[Skip]]:
+    """The work units ``objects`` (the typed section) asks for, and what was refused before any mesh was
+    read.  ``previous`` maps ``"<path>|<size>|<mtime_ns>"`` to a content hash already computed (the last
+    manifest), so an unchanged file is not read again."""
+    seed = int(objects.seed)
+    cats = selected_categories(objects)
+    per_cat, total = objects.per_category, objects.total
+    if objects.source == "procedural":
         counts = category_counts(cats, int(per_cat), total)
         units = [Unit(f"{c}_{i:04d}", c, "procedural", object_seed(seed, c, i), index=i)
                  for c in cats for i in range(counts[c])]
         return units, []
-    if source in ("files", "shapenet"):
-        root = OmegaConf.select(cfg, "objects.root", default=None)
-        if not root:
-            raise ValueError(f"objects.root is not set: point it at your copy, e.g. objects={source} "
-                             f"objects.root=/data/{'ModelNet40' if source == 'files' else 'ShapeNetCore.v2'}")
-        rootp = Path(str(root)).expanduser()
-        if not rootp.is_dir():
-            raise ValueError(f"objects.root={str(rootp)!r} is not a folder")
-        found, skipped = (_scan_files(rootp, cfg, cats) if source == "files" else _scan_shapenet(rootp, cfg, cats))
-        units: list[Unit] = []
-        taken: dict[str, int] = {}
-        used_ids: set[str] = set()
-        for cat, path in found:
-            if per_cat is not None and taken.get(cat, 0) >= int(per_cat):
-                continue
-            if total is not None and len(units) >= int(total):
-                break
-            rel = path.relative_to(rootp)
-            oid = _slug(f"{cat}_{'_'.join(rel.with_suffix('').parts[1:])}")
-            base, k = oid, 1
-            while oid in used_ids:
-                k += 1
-                oid = f"{base}-{k}"
-            used_ids.add(oid)
-            st = path.stat()
-            units.append(Unit(oid, cat, source, object_seed(seed, cat, taken.get(cat, 0)), index=taken.get(cat, 0),
-                              path=str(path), fingerprint=f"{st.st_size}:{int(st.st_mtime_ns)}"))
-            taken[cat] = taken.get(cat, 0) + 1
-        return units, skipped
-    raise ValueError(f"objects.source={source!r} is not one of procedural, files, shapenet")
+    if not objects.root:
+        raise ConfigError(f"objects.root is not set: point it at your copy, e.g. objects={objects.source} "
+                           f"objects.root=/data/{'ModelNet40' if objects.source == 'files' else 'ShapeNetCore.v2'}")
+    rootp = Path(str(objects.root)).expanduser()
+    if not rootp.is_dir():
+        raise ConfigError(f"objects.root={str(rootp)!r} is not a folder")
+    rootp = rootp.resolve()
+    found, skipped = (_scan_files(rootp, objects, cats) if objects.source == "files"
+                      else _scan_shapenet(rootp, objects, cats))
+    units: list[Unit] = []
+    taken: dict[str, int] = {}
+    used_ids: set[str] = set()
+    for cat, path, shown in found:
+        if per_cat is not None and taken.get(cat, 0) >= int(per_cat):
+            continue
+        if total is not None and len(units) >= int(total):
+            break
+        rel = shown.relative_to(rootp)
+        oid = _slug(f"{cat}_{'_'.join(rel.with_suffix('').parts[1:])}")
+        base, k = oid, 1
+        while oid in used_ids:
+            k += 1
+            oid = f"{base}-{k}"
+        used_ids.add(oid)
+        units.append(Unit(oid, cat, objects.source, object_seed(seed, cat, taken.get(cat, 0)),
+                          index=taken.get(cat, 0), path=str(path), fingerprint=content_hash(path, previous)))
+        taken[cat] = taken.get(cat, 0) + 1
+    return units, skipped
 
 
-def _scan_files(root: Path, cfg: DictConfig, cats: list[str]) -> tuple[list[tuple[str, Path]], list[Skip]]:
-    cmap = dict(OmegaConf.select(cfg, "objects.category_map", default={}) or {})
-    raw = OmegaConf.select(cfg, "objects.extensions", default=None) or [e[1:] for e in MESH_EXTENSIONS]
-    if not all(isinstance(e, str) for e in raw):
-        raise ValueError(f"objects.extensions must be strings, got {list(raw)} (quote them: YAML reads off as false)")
-    exts = tuple("." + e.lower().lstrip(".") for e in raw)
-    found: list[tuple[str, Path]] = []
+def content_hash(path: Path, previous: dict[str, str] | None = None) -> str:
+    """sha256 of a file's bytes (and of its part-label file beside it), reused from ``previous`` while the
+    files' sizes and modification times are unchanged."""
+    lab = path.with_name(path.stem + LABEL_SUFFIX)
+    key = "|".join(f"{p}|{st.st_size}|{st.st_mtime_ns}" for p in (path, lab) if p.is_file()
+                   for st in (p.stat(),))
+    if previous and key in previous:
+        return previous[key]
+    h = hashlib.sha256()
+    for p in (path, lab):
+        if p.is_file():
+            h.update(p.name.encode())
+            with p.open("rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    h.update(block)
+    digest = h.hexdigest()[:20]
+    if previous is not None:
+        previous[key] = digest
+    return digest
+
+
+def walk_meshes(root: Path, folder: Path, exts: tuple[str, ...]) -> tuple[list[tuple[Path, Path]], list[Skip]]:
+    """Mesh files under ``folder``: (real path, path as found) pairs, sorted, and what was passed over.
+
+    Symbolic links are resolved: a link that is broken, points outside ``root`` or back into a folder
+    already walked (a loop, ``cup -> .``) is listed under the skipped with the reason, and a file reachable
+    twice is taken once.  Hidden entries, FIFOs, sockets and devices are listed too, never dropped silently."""
+    files: list[tuple[Path, Path]] = []
     skipped: list[Skip] = []
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    seen_dirs: set[Path] = set()
+    seen_files: dict[Path, Path] = {}
+
+    def visit(d: Path, shown: Path) -> None:
+        real = d.resolve()
+        if real in seen_dirs:
+            skipped.append(Skip(str(shown), f"folder already scanned as {real} (a symbolic-link loop or a second link to it)"))
+            return
+        seen_dirs.add(real)
+        for entry in sorted(d.iterdir(), key=lambda p: p.name):
+            s = shown / entry.name
+            why = _refuse(entry, root)
+            if why:
+                skipped.append(Skip(str(s), why))
+            elif entry.is_dir():
+                visit(entry, s)
+            elif entry.name.endswith(LABEL_SUFFIX):
+                continue
+            elif entry.suffix.lower() not in exts:
+                skipped.append(Skip(str(s), f"unsupported extension {entry.suffix or '(none)'!r} "
+                                            f"(expected one of {', '.join(exts)})"))
+            else:
+                r = entry.resolve()
+                if r in seen_files:
+                    skipped.append(Skip(str(s), f"the same file as {seen_files[r]} (reachable twice): taken once"))
+                else:
+                    seen_files[r] = s
+                    files.append((r, s))
+
+    why = _refuse(folder, root, top=True)
+    if why:
+        return [], [Skip(str(folder), why)]
+    visit(folder, folder)
+    return files, skipped
+
+
+def _refuse(p: Path, root: Path, top: bool = False) -> str | None:
+    """Why an entry of the dataset folder is not walked (None: walk it)."""
+    if p.name.startswith("."):
+        return "hidden entry (name starts with a dot)"
+    if p.is_symlink():
+        try:
+            target = p.resolve(strict=True)
+        except (FileNotFoundError, RuntimeError, OSError):
+            return f"broken symbolic link (-> {os.readlink(p)})"
+        if not target.is_relative_to(root):
+            return f"symbolic link to {target}, outside objects.root"
+        if target.is_dir() and (p.parent.resolve().is_relative_to(target) or (top and target == root)):
+            return f"symbolic link loop (-> {target}, a folder above it)"
+    mode = p.stat().st_mode
+    if not (stat.S_ISDIR(mode) or stat.S_ISREG(mode)):
+        kind = "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
+        return f"not a regular file ({kind})"
+    return None
+
+
+def _scan_files(root: Path, objects: Any, cats: list[str]) -> tuple[list[tuple[str, Path, Path]], list[Skip]]:
+    cmap = dict(objects.category_map)
+    exts = tuple("." + e.lower().lstrip(".") for e in objects.extensions)
+    found: list[tuple[str, Path, Path]] = []
+    skipped: list[Skip] = []
+    for folder in sorted(root.iterdir(), key=lambda p: p.name):
+        why = _refuse(folder, root, top=True)
+        if why:
+            skipped.append(Skip(str(folder), why))
+            continue
+        if not folder.is_dir():
+            skipped.append(Skip(str(folder), "a file at the top level (meshes go in <root>/<category>/)"))
+            continue
         cat = cmap.get(folder.name, folder.name)
         if cat not in catalog.CATEGORIES:
             skipped.append(Skip(str(folder), f"unknown category folder {folder.name!r} "
@@ -154,40 +233,56 @@ def _scan_files(root: Path, cfg: DictConfig, cats: list[str]) -> tuple[list[tupl
             continue
         if cat not in cats:
             continue
-        for f in sorted(p for p in folder.rglob("*") if p.is_file()):
-            if f.name.endswith(LABEL_SUFFIX) or f.name.startswith("."):
-                continue
-            if f.suffix.lower() not in exts:
-                skipped.append(Skip(str(f), f"unsupported extension {f.suffix or '(none)'!r} "
-                                            f"(expected one of {', '.join(exts)})"))
-                continue
-            found.append((cat, f))
-    return found, skipped
+        files, skip = walk_meshes(root, folder, exts)
+        skipped += skip
+        found += [(cat, real, shown) for real, shown in files]
+    return _once(found, skipped)
 
 
-def _scan_shapenet(root: Path, cfg: DictConfig, cats: list[str]) -> tuple[list[tuple[str, Path]], list[Skip]]:
-    synsets = {str(k): v for k, v in (OmegaConf.select(cfg, "objects.synsets", default={}) or {}).items()}
-    found: list[tuple[str, Path]] = []
+def _once(found: list[tuple[str, Path, Path]], skipped: list[Skip]) -> tuple[list[tuple[str, Path, Path]], list[Skip]]:
+    """A file reachable from two category folders is taken once (the first)."""
+    out, first = [], {}
+    for cat, real, shown in found:
+        if real in first:
+            skipped.append(Skip(str(shown), f"the same file as {first[real]} (reachable twice): taken once"))
+            continue
+        first[real] = shown
+        out.append((cat, real, shown))
+    return out, skipped
+
+
+def _scan_shapenet(root: Path, objects: Any, cats: list[str]) -> tuple[list[tuple[str, Path, Path]], list[Skip]]:
+    synsets = {str(k): v for k, v in objects.synsets.items()}
+    found: list[tuple[str, Path, Path]] = []
     skipped: list[Skip] = []
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+    for folder in sorted(root.iterdir(), key=lambda p: p.name):
+        why = _refuse(folder, root, top=True)
+        if why:
+            skipped.append(Skip(str(folder), why))
+            continue
+        if not folder.is_dir():
+            continue
         cat = synsets.get(folder.name)
         if cat is None:
             skipped.append(Skip(str(folder), f"synset {folder.name!r} is not in objects.synsets "
                                              f"(mapped: {', '.join(sorted(synsets)) or 'none'})"))
             continue
-        if cat not in catalog.CATEGORIES:
-            skipped.append(Skip(str(folder), f"objects.synsets maps {folder.name} to unknown category {cat!r}"))
-            continue
         if cat not in cats:
             continue
-        for model in sorted(p for p in folder.iterdir() if p.is_dir()):
+        for model in sorted(folder.iterdir(), key=lambda p: p.name):
+            why = _refuse(model, root)
+            if why:
+                skipped.append(Skip(str(model), why))
+                continue
+            if not model.is_dir():
+                continue
             for cand in (model / "models" / "model_normalized.obj", model / "model.obj"):
-                if cand.is_file():
-                    found.append((cat, cand))
+                if cand.is_file() and not _refuse(cand, root):
+                    found.append((cat, cand.resolve(), cand))
                     break
             else:
                 skipped.append(Skip(str(model), "no models/model_normalized.obj or model.obj in the model folder"))
-    return found, skipped
+    return _once(found, skipped)
 
 
 def read_labels(mesh_path: Path, category: str, n_faces: int) -> tuple[np.ndarray | None, str | None]:

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..errors import BadData, MissingInput
 from ..io import write_npz
 
 ARRAY_KEYS = ("vertices", "faces", "face_part", "part_names", "center_mass", "inertia", "voxels",
@@ -83,14 +84,18 @@ class ObjectRecord:
 
     @classmethod
     def load(cls, path: str | Path) -> "ObjectRecord":
+        if not Path(path).is_file():
+            raise MissingInput(f"{path} is missing: run the ingest stage first")
         try:
             with np.load(path, allow_pickle=False) as z:
                 missing = [k for k in ARRAY_KEYS + SCALAR_KEYS if k not in z.files]
                 if missing:
-                    raise ValueError(f"{path}: not a bakgrasp object file (missing keys: {', '.join(missing)})")
+                    raise BadData(f"{path}: not a bakgrasp object file (missing keys: {', '.join(missing)})")
                 d = {k: z[k] for k in z.files}
-        except (OSError, EOFError, zipfile.BadZipFile) as exc:  # truncated/corrupt zip
-            raise ValueError(f"{path}: unreadable object file ({exc})") from exc
+        except (OSError, EOFError, zipfile.BadZipFile, ValueError) as exc:  # truncated/corrupt zip
+            if isinstance(exc, BadData):
+                raise
+            raise BadData(f"{path}: unreadable object file ({exc})") from exc
         kw = {k: d[k].item() for k in SCALAR_KEYS}
         kw.update({k: d[k] for k in ARRAY_KEYS})
         kw["voxels"] = kw["voxels"].astype(bool)

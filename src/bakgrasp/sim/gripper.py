@@ -12,47 +12,39 @@ approximate measurements of the gripper body (see docs/metrics.md).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from pydantic import Field, model_validator
+
+from ..settings import Section
+
+PosFloat = Annotated[float, Field(gt=0)]
 
 
-@dataclass(frozen=True)
-class GripperSpec:
-    name: str = "yumi_smart_gripper"
-    opening: float = 0.050  # m between the inner pad faces when fully open
-    stroke: float = 0.025  # m per finger
-    finger_length: float = 0.040  # along z
-    finger_width: float = 0.018  # along x
-    finger_thickness: float = 0.008  # along y
-    palm_depth: float = 0.030  # along z (behind z = 0)
-    palm_width: float = 0.090  # along y
-    palm_height: float = 0.036  # along x
-    palm_mass: float = 0.25
-    finger_mass: float = 0.02
-    max_force: float = 20.0  # N per finger
-    max_velocity: float = 0.05  # m/s
-    friction: float = 0.5  # rigid plastic
+class GripperSpec(Section):
+    """The gripper's geometry and drive (``conf/gripper/``), and the geometry derived from it."""
 
-    def __post_init__(self) -> None:
+    name: str
+    opening: PosFloat  # m between the inner pad faces when fully open
+    stroke: PosFloat  # m per finger
+    finger_length: PosFloat  # along z
+    finger_width: PosFloat  # along x
+    finger_thickness: PosFloat  # along y
+    palm_depth: PosFloat  # along z (behind z = 0)
+    palm_width: PosFloat  # along y
+    palm_height: PosFloat  # along x
+    palm_mass: PosFloat
+    finger_mass: PosFloat
+    max_force: PosFloat  # N per finger
+    max_velocity: PosFloat  # m/s
+    friction: Annotated[float, Field(ge=0)]  # rigid plastic
+
+    @model_validator(mode="after")
+    def _stroke(self) -> "GripperSpec":
         if self.stroke * 2 > self.opening + 1e-9:
             raise ValueError(f"gripper.stroke={self.stroke} must be at most half of gripper.opening={self.opening}")
-        for k in ("opening", "stroke", "finger_length", "finger_width", "finger_thickness", "palm_depth",
-                  "palm_width", "palm_height", "palm_mass", "finger_mass", "max_force"):
-            if getattr(self, k) <= 0:
-                raise ValueError(f"gripper.{k} must be positive, got {getattr(self, k)}")
-
-    @classmethod
-    def from_config(cls, cfg: DictConfig | dict | None) -> "GripperSpec":
-        if cfg is None:
-            return cls()
-        d = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
-        known = set(cls.__dataclass_fields__)
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"gripper: unknown keys {sorted(unknown)} (known: {sorted(known)})")
-        return cls(**d)
+        return self
 
     # ------------------------------------------------------------------ geometry in the gripper frame
 

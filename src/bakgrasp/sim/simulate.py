@@ -17,12 +17,11 @@ contact_count          int16 [N,2]     pad rays in each finger's contact patch
 contact_part           int16 [N,2]     most frequent part under each finger's patch (−1)
 zeta                   int8 [N,6]      1 p on a suitable part, 0 unsuitable, −1 task masked
 contact_unsuitable     int8 [N,6]      1 a contact touches a part the task must avoid, 0 no, −1 masked
-params_hash            str             what made the file (sim + gripper params, object, code)
+settings_hash          str             sim + gripper params and simulation code that made the file
+object_hash            str             the object file's params_hash
 =====================  ==============  ====================================================
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 import trimesh
@@ -30,23 +29,12 @@ from scipy.spatial import cKDTree
 
 from .. import catalog
 from ..objects.store import ObjectRecord
+from ..schema import SimSettings
 from .grasps import grasp_grid, sample_surface
 from .gripper import GripperSpec
 from .kinematic import GRASP, ClosingResult, close_kinematic
 from .metrics import com_distance_score, finger_posture_score, isotropy_index
 from .world import SimWorld
-
-
-@dataclass(frozen=True)
-class SimSettings:
-    points: int = 500
-    rolls: tuple[float, ...] = (0.0, np.pi / 4, np.pi / 2)
-    standoffs: tuple[float, ...] = (0.0, 0.02, 0.04)
-    seed: int = 0
-    pad_grid: tuple[int, int] = (3, 5)
-    block_tol: float = 0.005
-    patch_tol: float = 0.0015
-    label_samples: int = 20000
 
 
 def part_lookup(mesh: trimesh.Trimesh, face_part: np.ndarray, n: int, seed: int):

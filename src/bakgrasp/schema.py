@@ -1,0 +1,482 @@
+"""Typed schemas of every configuration section: the one way configuration reaches code.
+
+``conf/`` holds every default; these models hold none.  :func:`bakgrasp.config.settings` validates a whole
+composition (``params.yaml`` or a Hydra composition) against :class:`Config` before a stage does any work:
+types and ranges are checked, enums name what is allowed, unknown keys are refused in every section
+(``+sim.nonexistent=1`` included), and every error names the full key and the value.  Library code takes
+the typed sections (``cfg.train``, ``cfg.gripper`` …), never a raw mapping.
+
+The models are pydantic v2 (``extra="forbid"``, frozen); lists become tuples.  Models that also carry
+behaviour (the gripper geometry, :class:`bakgrasp.sim.gripper.GripperSpec`) subclass :class:`Section`
+where that behaviour lives.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Optional, Union
+
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
+
+from . import catalog
+from .sim.gripper import GripperSpec
+from .settings import Section
+
+# ------------------------------------------------------------------ value types
+
+PosInt = Annotated[int, Field(gt=0)]
+NonNegInt = Annotated[int, Field(ge=0)]
+PosFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+Fraction = Annotated[float, Field(ge=0, le=1)]
+Seed = Annotated[int, Field(ge=0, lt=2 ** 32)]
+Device = Annotated[str, AfterValidator(lambda v: _device(v))]
+
+# names the configuration may use (light constants: the heavy modules import them from here)
+BO_METHODS = ("random", "se", "phi", "sum", "bak")
+GP_METHODS = ("se", "phi", "sum", "bak")
+BENCHMARKS = ("ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d")
+PHI_VARIANTS = ("exact", "noisy", "biased", "misleading")
+EMULATE_METHODS = ("se", "phi", "sum", "bak", "random")
+
+BOMethod = Literal["random", "se", "phi", "sum", "bak"]
+Benchmark = Literal["ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d"]
+PhiVariant = Literal["exact", "noisy", "biased", "misleading"]
+Category = Annotated[str, AfterValidator(lambda v: _one_of(v, catalog.CATEGORY_NAMES, "a catalog category"))]
+
+
+def _one_of(v: str, allowed: tuple[str, ...], what: str) -> str:
+    if v not in allowed:
+        raise ValueError(f"{v!r} is not {what} (allowed: {', '.join(allowed)})")
+    return v
+
+
+def _device(v: str) -> str:
+    if v in ("auto", "cpu") or v == "cuda" or v.startswith("cuda:"):
+        return v
+    raise ValueError(f"{v!r} is not a device (allowed: auto, cpu, cuda, cuda:<index>)")
+
+
+def _range(lo_hi: tuple[float, float], key: str) -> tuple[float, float]:
+    if lo_hi[0] > lo_hi[1]:
+        raise ValueError(f"{key}: [min, max] with min > max: {list(lo_hi)}")
+    return lo_hi
+
+
+Range = tuple[float, float]
+
+
+# ------------------------------------------------------------------ small sections
+
+class Paths(Section):
+    data: str
+    reports: str
+
+
+class Profile(Section):
+    """The profile group's sizes (read only through interpolations in the other sections)."""
+    name: str
+    objects_per_category: PosInt
+    objects_total: Optional[PosInt]
+    bo_runs: PosInt
+    bo_trials: PosInt
+    phi_study_runs: PosInt
+    train_epochs: PosInt
+    train_grasps: PosInt
+    train_patience: PosInt
+    train_repeats: PosInt
+    emulate_pairs: Union[Literal["all"], tuple[str, ...]]
+    emulate_runs: PosInt
+
+
+class _ObjectsBase(Section):
+    categories: Union[Literal["all"], tuple[Category, ...]]
+    seed: Seed
+    max_faces: PosInt
+    max_file_mb: PosFloat
+    max_failed_fraction: Fraction  # ingest fails when more of the inputs than this are skipped
+
+    @model_validator(mode="after")
+    def _some_categories(self):
+        if self.categories != "all" and not self.categories:
+            raise ValueError("objects.categories is empty (use all or a list of catalog categories)")
+        return self
+
+
+class ProceduralObjects(_ObjectsBase):
+    source: Literal["procedural"]
+    per_category: PosInt
+    total: Optional[PosInt]
+    scale: Literal["category"]
+
+
+class _ImportedObjects(_ObjectsBase):
+    root: Optional[str]  # required by ingest (the error says how to set it); null in conf/
+    per_category: Optional[PosInt]
+    total: Optional[PosInt]
+    scale: Literal["category", "source"]
+    units: Literal["m", "cm", "mm"]
+    size_tolerance: Annotated[float, Field(ge=1)]
+
+
+class FilesObjects(_ImportedObjects):
+    source: Literal["files"]
+    extensions: tuple[Annotated[str, Field(strict=True, min_length=1)], ...]
+    category_map: dict[str, Category]
+
+
+class ShapeNetObjects(_ImportedObjects):
+    source: Literal["shapenet"]
+    synsets: dict[str, Category]
+
+
+Objects = Annotated[Union[ProceduralObjects, FilesObjects, ShapeNetObjects], Field(discriminator="source")]
+
+
+class Voxel(Section):
+    resolution: Annotated[int, Field(ge=8, le=256)]
+    padding: NonNegInt
+
+    @model_validator(mode="after")
+    def _room(self):
+        if 2 * self.padding >= self.resolution - 2:
+            raise ValueError(f"voxel.padding={self.padding} leaves no room in a {self.resolution}³ grid")
+        return self
+
+
+class Gallery(Section):
+    per_category: PosInt
+    max_objects: PosInt
+
+
+class Ingest(Section):
+    gallery: Gallery
+
+
+class SimFigures(Section):
+    objects: NonNegInt
+
+
+class SimSettings(Section):
+    """The grasp grid and the kinematic closing (``conf/sim/``)."""
+    points: PosInt
+    rolls: Annotated[tuple[float, ...], Field(min_length=1)]
+    standoffs: Annotated[tuple[NonNegFloat, ...], Field(min_length=1)]
+    seed: Seed
+    pad_grid: tuple[PosInt, PosInt]
+    block_tol: NonNegFloat
+    patch_tol: NonNegFloat
+    label_samples: PosInt
+    max_failed_fraction: Fraction  # simulate fails when more objects than this fail
+    figures: SimFigures
+
+    @property
+    def grasps_per_object(self) -> int:
+        return self.points * len(self.rolls) * len(self.standoffs)
+
+
+class Shard(Section):
+    fractions: tuple[Fraction, Fraction, Fraction]
+    seed: Seed
+
+    @model_validator(mode="after")
+    def _sum(self):
+        if abs(sum(self.fractions) - 1.0) > 1e-6 or self.fractions[0] <= 0:
+            raise ValueError(f"shard.fractions={list(self.fractions)}: train/val/test fractions must sum to 1 "
+                             "with a non-empty train share")
+        return self
+
+
+class ModelConfig(Section):
+    """The TOG-CNN's architecture (``conf/model/``; stored with every trained model)."""
+    channels: tuple[PosInt, PosInt, PosInt, PosInt]
+    global_dim: PosInt
+    grasp_dim: PosInt
+    hidden: PosInt
+    task_hidden: PosInt
+    dropout: Annotated[float, Field(ge=0, lt=1)]
+    resolution: Annotated[int, Field(ge=8, le=256)]
+
+
+class TrainSettings(Section):
+    epochs: PosInt
+    batch_objects: PosInt
+    grasps_per_object: PosInt
+    repeats: PosInt  # passes over the training objects per epoch (fresh grasps and rotations each)
+    val_grasps: PosInt
+    lr: PosFloat
+    weight_decay: NonNegFloat
+    patience: PosInt
+    rotation: Literal["vertical", "so3", "none"]
+    d_scale: PosFloat
+    xi_weight: NonNegFloat
+    zeta_weight: NonNegFloat
+    seed: Seed
+    device: Device
+    threads: NonNegInt  # torch CPU threads (0: torch's default)
+
+
+class Evaluate(Section):
+    split: Literal["train", "val", "test"]
+    precision_at: PosInt
+    figure_objects: NonNegInt
+    device: Device
+
+
+class Bench(Section):
+    names: Annotated[tuple[Benchmark, ...], Field(min_length=1)]
+
+
+# ------------------------------------------------------------------ BO
+
+class Fit(Section):
+    """Marginal-likelihood refit every trial, warm-started (Adam)."""
+    steps_first: PosInt
+    steps: NonNegInt
+    lr: PosFloat
+
+
+class AcqOpt(Section):
+    """Acquisition maximisation per member: random points, the best refined by Adam."""
+    raw_samples: PosInt
+    restarts: PosInt
+    steps: NonNegInt
+    lr: PosFloat
+
+
+class BOSettings(Section):
+    """What the batched BO engine needs (:class:`bakgrasp.bo.engine.BatchedBO`)."""
+    trials: PosInt
+    n_init: PosInt
+    acquisition: Literal["logei", "ucb"]
+    ucb_beta: NonNegFloat
+    p: Fraction  # BAK: P(k_SE) at each trial (eq. 2)
+    fit: Fit
+    acq_opt: AcqOpt
+    lengthscale: Union[NonNegFloat, tuple[PosFloat, ...]]  # k_SE prior median; 0: BoTorch's dimension-scaled prior
+    phi_lengthscale: Optional[NonNegFloat]  # k_φ's; null: ``lengthscale`` when one number, else BoTorch's
+
+    @model_validator(mode="after")
+    def _init(self):
+        if self.n_init > self.trials:
+            raise ValueError(f"n_init={self.n_init} exceeds trials={self.trials}")
+        return self
+
+    @classmethod
+    def of(cls, other: "BOSettings", **changes: Any) -> "BOSettings":
+        """The engine's settings of ``other`` (a bo section, say) with ``changes``, validated."""
+        return cls.model_validate({**{k: getattr(other, k) for k in cls.model_fields}, **changes})
+
+
+class PhiStudy(Section):
+    enabled: bool
+    benchmarks: tuple[Benchmark, ...]
+    variants: tuple[PhiVariant, ...]
+    methods: tuple[BOMethod, ...]
+    runs: PosInt
+    trials: PosInt
+    noise: NonNegFloat
+    shift: NonNegFloat
+
+
+class BOConfig(BOSettings):
+    method: Union[Literal["all"], BOMethod]
+    methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
+    runs: PosInt
+    seed: Seed
+    phi_study: PhiStudy
+
+
+# ------------------------------------------------------------------ emulate
+
+class Truth(Section):
+    """Hidden physical truth per EOD object (the sim-to-real dials)."""
+    friction: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.truth.friction"))]
+    mass_scale: PosFloat
+    com_shift: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.truth.com_shift"))]
+
+
+class Intrinsics(Section):
+    width: PosInt
+    height: PosInt
+    fx: PosFloat
+    fy: PosFloat
+    cx: float
+    cy: float
+
+    @property
+    def K(self):
+        import numpy as np
+
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+
+class CameraSettings(Section):
+    """A Kinect-like depth camera (:mod:`bakgrasp.emulate.camera`)."""
+    intrinsics: Intrinsics
+    eye: tuple[float, float, float]  # world position (m)
+    target: tuple[float, float, float]  # looked-at point
+    near: PosFloat
+    far: PosFloat
+    noise_scale: NonNegFloat  # multiplies σ_z (0 = exact depth)
+    quantization: NonNegFloat  # q in Δz = q·z² (0 = none)
+    grazing: Annotated[float, Field(gt=0, le=90)]  # degrees
+    dropout: Fraction
+
+
+class CellSettings(Section):
+    """The emulated robot cell (:mod:`bakgrasp.emulate.cell`)."""
+    arm_urdf: str
+    arm_base: tuple[float, float, float]
+    arm_home: Annotated[tuple[float, ...], Field(min_length=1)]
+    mount: NonNegFloat  # flange → palm front along the flange axis (m): adapter + palm depth
+    table_size: tuple[PosFloat, PosFloat]
+    table_friction: NonNegFloat
+    pregrasp: NonNegFloat
+    lift: PosFloat
+    rise: PosFloat  # m the object must rise to count as lifted at all
+    approach_steps: PosInt
+    lift_steps: PosInt
+    ik_tol: PosFloat
+    ik_angle_tol: PosFloat  # degrees
+    ik_restarts: NonNegInt
+    finger_friction: NonNegFloat  # μ_0: Bullet multiplies it with the object's μ
+    standoff_slip: Fraction
+    standoff_max: PosFloat
+    constraint_force: PosFloat
+    dt: PosFloat
+    approach_s: PosFloat
+    close_s: PosFloat
+    lift_s: PosFloat
+    hold_s: PosFloat
+    vhacd_resolution: PosInt
+
+
+class PerceptionSettings(Section):
+    """Depth image → object mesh → candidates (:mod:`bakgrasp.emulate.perception`)."""
+    workspace: tuple[Range, Range, Range]
+    downsample: PosFloat
+    plane_threshold: PosFloat
+    plane_iterations: PosInt
+    min_plane_normal_z: Fraction
+    above_plane: NonNegFloat  # points nearer the plane than this are table
+    cluster_eps: PosFloat
+    cluster_min_points: PosInt
+    cells: PosInt
+    cell_min: PosFloat
+    cell_max: PosFloat
+    table_margin: NonNegFloat  # clearance a candidate's gripper keeps from the table plane
+    table_stop: bool  # a downward approach that would reach into the table stops above it (the standoff grows)
+    table_stop_min_up: Fraction  # ... when the approach axis points at least this much down (cos of the angle)
+    max_standoff: PosFloat  # ... and the grown standoff stays within the training range
+    require_grasp: bool  # keep only candidates whose closing on the reconstruction touches with both pads
+    min_pad_hits: PosInt  # of the pad rays per finger
+    carve: bool  # holes of the height field are capped by the camera's lines of sight
+    max_faces: PosInt  # quadric decimation of the height field (the kinematic approach's cost)
+    points: PosInt
+    rolls: Annotated[tuple[float, ...], Field(min_length=1)]
+    standoffs: Annotated[tuple[NonNegFloat, ...], Field(min_length=1)]
+    resolution: Annotated[int, Field(ge=8, le=256)]
+    padding: NonNegInt
+
+
+class Lengthscales(Section):
+    """k_SE lengthscale prior medians in physical units (turned into unit-cube ones per pair)."""
+    point: PosFloat  # m
+    normal: PosFloat  # unit-vector component
+    roll: PosFloat  # rad
+    standoff: PosFloat  # m
+
+
+class ExperimentSettings(Section):
+    """Top-10 and BO on each pair (:mod:`bakgrasp.emulate.experiments`)."""
+    topk: PosInt
+    min_candidates: PosInt
+    trials: PosInt
+    n_init: PosInt
+    runs: PosInt
+    methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
+    roll_range: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.experiments.roll_range"))]
+    standoff_range: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.experiments.standoff_range"))]
+    plan_filter: bool  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
+    plan_checks: PosInt  # to the nearest plannable grasp (at most this many plans per proposal)
+    lengthscale: NonNegFloat  # GP lengthscale prior median (unit cube, both kernels); 0: the bo section's
+    lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead
+    phi_lengthscale: NonNegFloat  # k_φ's (ξ̂ units); 0: ``lengthscale``
+    reject_infeasible: bool  # BO proposals failing the candidates' checks are not executed (score 0)
+
+    @model_validator(mode="after")
+    def _init(self):
+        if self.n_init > self.trials:
+            raise ValueError(f"n_init={self.n_init} exceeds trials={self.trials}")
+        return self
+
+
+def _pairs(v):
+    from .emulate.eod import parse_pairs
+
+    parse_pairs(v)  # raises naming the pair
+    return v
+
+
+class Emulate(Section):
+    pairs: Annotated[Union[Literal["all"], tuple[str, ...]], AfterValidator(_pairs)]
+    snapshots: NonNegInt
+    device: Device
+    truth: Truth
+    camera: CameraSettings
+    cell: CellSettings
+    perception: PerceptionSettings
+    experiments: ExperimentSettings
+
+
+# ------------------------------------------------------------------ infrastructure
+
+class LocalExecutor(Section):
+    name: Literal["local"]
+    workers: Optional[PosInt]  # null = all cores; 1 = run inline
+
+
+class RayExecutor(Section):
+    name: Literal["ray"]
+    address: Optional[str]  # $RAY_ADDRESS wins; null and unset = start a local Ray
+    workers: Optional[PosInt]
+
+
+Executor = Annotated[Union[LocalExecutor, RayExecutor], Field(discriminator="name")]
+
+
+class Tracking(Section):
+    enabled: bool
+    uri: Optional[str]  # null = sqlite:///<repo>/mlflow.db; $MLFLOW_TRACKING_URI wins over both
+    experiment_prefix: Annotated[str, Field(min_length=1)]
+
+
+class Config(Section):
+    """The whole composition of ``conf/`` (what ``params.yaml`` holds)."""
+    seed: Seed
+    paths: Paths
+    profile: Profile
+    objects: Objects
+    voxel: Voxel
+    ingest: Ingest
+    gripper: GripperSpec
+    sim: SimSettings
+    shard: Shard
+    model: ModelConfig
+    train: TrainSettings
+    evaluate: Evaluate
+    bench: Bench
+    bo: BOConfig
+    emulate: Emulate
+    executor: Executor
+    tracking: Tracking
+
+    def section(self, dotted: str) -> Any:
+        """The value at a dotted key (``"bo.fit.lr"``)."""
+        node: Any = self
+        for part in dotted.split("."):
+            node = getattr(node, part)
+        return node
+
+
+__all__ = [n for n in dir() if n[0].isupper()]
+_ = (BaseModel, ConfigDict)  # re-exported for callers that build sections by hand
