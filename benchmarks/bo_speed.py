@@ -16,6 +16,7 @@ import torch
 
 from bakgrasp.bo.domains import BoxDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member
+from bakgrasp.config import defaults
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 from bakgrasp.bo.reference import reference_run
@@ -37,7 +38,7 @@ def main() -> None:
     def objective(u):
         return -bench(tr.to_domain(u))
 
-    settings = BOSettings(trials=a.trials)
+    settings = BOSettings.of(defaults().bo, trials=a.trials)
     members = [Member(a.method, r, a.seed) for r in range(a.runs)]
     t0 = time.perf_counter()
     batched = BatchedBO(objective, BoxDomain(bench.dim), tr, members, settings).run()

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from bakgrasp import catalog
+from bakgrasp.config import defaults
 from bakgrasp.learn.dataset import grasp_features
 from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.objects.ingest import procedural_record
@@ -36,7 +37,7 @@ def main() -> None:
     if a.threads:
         torch.set_num_threads(a.threads)
     torch.manual_seed(0)
-    model = load_model(a.model)[0] if Path(a.model).exists() else TOGCNN().eval()
+    model = load_model(a.model)[0] if Path(a.model).exists() else TOGCNN(defaults().model).eval()
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
     items = []
     for c in cats:
@@ -65,7 +66,7 @@ def main() -> None:
                                 t_i[sl])  # per pair: all tasks' heads cost ~nothing beside the encoder
         naive = time.perf_counter() - t0
     # training throughput, quick-profile batch shape
-    train_model = TOGCNN()
+    train_model = TOGCNN(defaults().model)
     opt = torch.optim.AdamW(train_model.parameters(), lr=1e-3)
     vb = torch.cat([it[0] for it in items[:4]] * (4 // min(4, len(items)) + 1))[:4]
     gb = torch.stack([it[1][:512] for it in (items * 4)[:4]])

@@ -17,14 +17,14 @@ import time
 import numpy as np
 import torch
 
-from bakgrasp.emulate.camera import CameraSettings, add_noise, backproject, camera_pose, render
-from bakgrasp.emulate.cell import Cell, CellSettings
+from bakgrasp.config import defaults
+from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
+from bakgrasp.emulate.cell import Cell
 from bakgrasp.emulate.eod import EOD, EOD_INDEX, sample_physics
 from bakgrasp.emulate.perception import PerceptionSettings, heightfield_mesh, perceive, segment
 from bakgrasp.emulate.stage import warm_up
-from bakgrasp.model import TOGCNN, ModelConfig
+from bakgrasp.model import TOGCNN
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.sim.gripper import GripperSpec
 from bakgrasp.sim.world import world
 
 
@@ -45,7 +45,7 @@ def compare_meshers(cloud: np.ndarray, plane: np.ndarray, st: PerceptionSettings
     out["alpha_shape"] = (time.perf_counter() - t, tm.is_watertight, tm.volume / true_volume if tm.is_watertight else None)
     obj = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
     obj.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.01, max_nn=20))
-    obj.orient_normals_towards_camera_location(np.array(CameraSettings().eye))
+    obj.orient_normals_towards_camera_location(np.array(defaults().emulate.camera.eye))
     fp = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(foot))
     fp.normals = o3d.utility.Vector3dVector(np.tile(-n, (len(foot), 1)))
     t = time.perf_counter()
@@ -61,9 +61,10 @@ def main() -> None:
     ap.add_argument("--no-compare", action="store_true")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    spec, cam, st = GripperSpec(), CameraSettings(), PerceptionSettings()
-    cell = Cell(spec, CellSettings(), "/tmp/bakgrasp-bench-meshes")
-    model = TOGCNN(ModelConfig()).eval()
+    cfg = defaults()
+    spec, cam, st = cfg.gripper, cfg.emulate.camera, cfg.emulate.perception
+    cell = Cell(spec, cfg.emulate.cell, "/tmp/bakgrasp-bench-meshes")
+    model = TOGCNN(cfg.model).eval()
     warm_up(st)
     per_obj, mesh_cmp = {}, {}
     for k, name in enumerate(args.objects):

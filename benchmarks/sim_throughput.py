@@ -17,10 +17,10 @@ import torch
 
 from bakgrasp import catalog
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.sim.gripper import GripperSpec
+from bakgrasp.config import defaults
 from bakgrasp.sim.grasps import grasp_grid, sample_surface
 from bakgrasp.sim.physics import close_physics
-from bakgrasp.sim.simulate import SimSettings, simulate_object
+from bakgrasp.sim.simulate import simulate_object
 from bakgrasp.sim.world import SimWorld
 
 
@@ -32,7 +32,7 @@ def main() -> None:
     torch.set_num_threads(1)
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
     recs = [procedural_record(c, 0) for c in cats]
-    world, spec, st = SimWorld(), GripperSpec(), SimSettings()
+    world, spec, st = SimWorld(), defaults().gripper, defaults().sim
     t0 = time.perf_counter()
     grasps = 0
     for rec in recs:

@@ -39,9 +39,12 @@ def _tracking(cfg: Any) -> Any:
     return cfg.tracking
 
 
+_SET_HERE: set[str] = set()  # URIs this process gave mlflow.set_tracking_uri, which exports them to the env
+
+
 def tracking_uri(cfg: Any = None) -> str:
     env = os.environ.get("MLFLOW_TRACKING_URI")
-    if env:
+    if env and env not in _SET_HERE:  # the user's, not one MLflow exported after an earlier stage here
         return env
     t = _tracking(cfg)
     if t is not None and t.uri:
@@ -66,11 +69,44 @@ def ensure_store(uri: str) -> None:
         from filelock import FileLock
 
         with FileLock(str(db) + ".lock", timeout=120):
-            mlflow.set_tracking_uri(uri)
+            _set_uri(uri)
             mlflow.MlflowClient(uri).search_experiments(max_results=1)
         return
-    mlflow.set_tracking_uri(uri)
+    _set_uri(uri)
     mlflow.MlflowClient(uri).search_experiments(max_results=1)
+
+
+def _set_uri(uri: str) -> None:
+    import mlflow
+
+    _SET_HERE.add(uri)
+    mlflow.set_tracking_uri(uri)
+
+
+def artifact_location(uri: str, experiment: str) -> str | None:
+    """Artifacts beside a SQLite store (``<db folder>/mlartifacts/<experiment>``), not in the working
+    directory's ``./mlruns`` (MLflow's default): a test's store and its artifacts live and go together."""
+    if not uri.startswith("sqlite:///"):
+        return None
+    folder = Path(uri[len("sqlite:///"):]).parent / "mlartifacts" / experiment.replace("/", "__")
+    return folder.resolve().as_uri()
+
+
+def use_experiment(uri: str, name: str) -> str:
+    """The id of experiment ``name`` (created with its artifacts beside the store), made active."""
+    import mlflow
+
+    client = mlflow.MlflowClient(uri)
+    exp = client.get_experiment_by_name(name)
+    if exp is None:
+        try:
+            exp_id = client.create_experiment(name, artifact_location=artifact_location(uri, name))
+        except Exception:  # noqa: BLE001 — created meanwhile by a parallel stage
+            exp_id = client.get_experiment_by_name(name).experiment_id
+    else:
+        exp_id = exp.experiment_id
+    mlflow.set_experiment(experiment_id=exp_id)
+    return exp_id
 
 
 def experiment_name(cfg: Any, stage: str) -> str:
@@ -167,8 +203,8 @@ def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) 
 
     uri = tracking_uri(cfg)
     ensure_store(uri)
-    exp = mlflow.set_experiment(experiment_name(cfg, stage))
-    _reap_dead_runs(mlflow.MlflowClient(uri), exp.experiment_id)
+    exp_id = use_experiment(uri, experiment_name(cfg, stage))
+    _reap_dead_runs(mlflow.MlflowClient(uri), exp_id)
     container = cfg.to_dict()
     if params_keys is not None:
         container = {k: container[k] for k in params_keys if k in container}
@@ -268,9 +304,7 @@ class MlflowSweepCallback(_HydraCallback):
         uri = tracking_uri(config)
         ensure_store(uri)  # before the launcher fans out
         client = mlflow.MlflowClient(uri)
-        name = experiment_name(config, hc.job.name)  # the stage script's name
-        exp = client.get_experiment_by_name(name)
-        exp_id = exp.experiment_id if exp else client.create_experiment(name)
+        exp_id = use_experiment(uri, experiment_name(config, hc.job.name))  # the stage script's name
         overrides = " ".join(OmegaConf.to_container(hc.overrides.task, resolve=False))  # as typed
         run = client.create_run(exp_id, run_name=f"sweep: {overrides}"[:250],
                                 tags={"bakgrasp.sweep": "true", "bakgrasp.overrides": overrides[:5000],

@@ -73,6 +73,8 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
         raise MeshError(f"file is {size / 2 ** 20:.0f} MiB, over objects.max_file_mb={max_file_mb:g}")
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
+    except IndexError:  # the parser indexing vertices with a face's entry
+        raise MeshError(f"unreadable {path.suffix} file: face indices out of range of the vertex list") from None
     except Exception as exc:  # noqa: BLE001 — any parser error means an unreadable file
         raise MeshError(f"unreadable {path.suffix} file: {type(exc).__name__}: {str(exc)[:200]}") from None
     if not isinstance(loaded, trimesh.Trimesh):
