@@ -10,7 +10,7 @@ STAMP      := $(VENV)/.installed-$(LOCK_HASH)
 export DVC_NO_ANALYTICS := 1
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup sysdeps repro test test-fast ui bench lock clean-data
+.PHONY: setup sysdeps repro test test-fast ui bench readme readme-check lock clean-data
 
 setup: sysdeps $(STAMP)
 
@@ -44,9 +44,16 @@ test-fast: setup
 ui: setup
 	$(VENV)/bin/mlflow ui --backend-store-uri sqlite:///$(CURDIR)/mlflow.db --host 127.0.0.1 --port 5000
 
-## make bench: every speed benchmark in benchmarks/ (each prints figures, last line JSON)
+## make bench: every speed benchmark in benchmarks/ (each prints figures, last line JSON, kept in reports/benchmarks/)
 bench: setup
-	@set -e; for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f; done
+	$(PY) scripts/bench.py
+
+## make readme: rewrite README's generated blocks from the committed reports; readme-check: fail if they differ
+readme: setup
+	$(PY) -m bakgrasp.readme
+
+readme-check: setup
+	$(PY) -m bakgrasp.readme --check
 
 ## make lock: refresh requirements.lock from the current venv (after changing pins in pyproject.toml)
 lock: $(VENV)/bin/python

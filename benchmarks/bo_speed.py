@@ -55,6 +55,9 @@ def main() -> None:
         "seconds_per_trial_batched": tb / steps, "seconds_per_trial_loop": tl / steps,
         "speedup": tl / tb, "final_regret_batched": reg_b, "final_regret_loop": reg_l,
     }
+    out["summary"] = (f"{a.bench} / {a.method}, {a.runs} runs × {a.trials} trials: batched engine "
+                      f"{tb / steps:.2f} s vs per-run BoTorch loop {tl / steps:.2f} s per trial ({tl / tb:.0f}×); "
+                      f"final regret {reg_b:.2f} vs {reg_l:.2f}")
     print(f"{a.bench} / {a.method}: {a.runs} runs x {a.trials} trials")
     print(f"batched engine   {tb:8.2f} s  ({tb / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_b:.3f}")
     print(f"per-run BoTorch  {tl:8.2f} s  ({tl / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_l:.3f}")

@@ -84,6 +84,9 @@ def main() -> None:
            "scores_per_s": pairs / fast, "naive_pairs": a.naive_pairs,
            "naive_scores_per_s": a.naive_pairs / naive, "speedup": (pairs / fast) / (a.naive_pairs / naive),
            "train_samples_per_s": steps * 4 * 512 / train_s, "threads": torch.get_num_threads()}
+    out["summary"] = (f"TOG-CNN scoring, {len(items)} objects × 4,500 grasps × their tasks: {out['scores_per_s']:,.0f} "
+                      f"scores/s encode-once vs {out['naive_scores_per_s']:,.0f} per (grasp, task) ({out['speedup']:,.0f}×); "
+                      f"training {out['train_samples_per_s']:,.0f} grasp samples/s")
     print(f"encode-once: {pairs:,} grasp-task scores on {len(items)} objects in {fast:.2f} s = "
           f"{out['scores_per_s']:,.0f} scores/s")
     print(f"naive (full network per pair): {out['naive_scores_per_s']:,.1f} scores/s -> speedup {out['speedup']:,.0f}x")

@@ -89,7 +89,9 @@ def main() -> None:
     cell.close()
     total = [v["total"] for v in per_obj.values()]
     print(json.dumps({"perception_s_per_object_mean": float(np.mean(total)), "perception_s_per_object_max": float(np.max(total)),
-                      "objects": len(total), "meshers": {n: {m: list(v) for m, v in c.items()} for n, c in mesh_cmp.items()}}))
+                      "objects": len(total), "meshers": {n: {m: list(v) for m, v in c.items()} for n, c in mesh_cmp.items()},
+                      "summary": f"perception + scoring of {len(total)} EOD objects: {np.mean(total):.2f} s per object "
+                                 f"(max {np.max(total):.2f} s)"}))
 
 
 if __name__ == "__main__":

@@ -51,6 +51,8 @@ def main() -> None:
     out = {"objects": len(recs), "categories": cats, "grasps": grasps, "seconds": fast,
            "grasps_per_s_per_core": grasps / fast, "physics_grasps": ref,
            "physics_grasps_per_s_per_core": ref / phys, "fast_over_physics": (grasps / fast) / (ref / phys)}
+    out["summary"] = (f"simulation fast path, one process, {len(recs)} objects × 4,500 grasps: {grasps / fast:,.0f} "
+                      f"grasps/s per core; physics reference {ref / phys:,.0f} grasps/s")
     print(f"fast path (exact sweeps + metrics + labels): {grasps} grasps on {len(recs)} objects in {fast:.2f} s "
           f"= {grasps / fast:,.0f} grasps/s on one core")
     print(f"physics reference (motorised fingers): {ref} grasps in {phys:.2f} s = {ref / phys:,.1f} grasps/s")

@@ -48,7 +48,10 @@ def main() -> None:
     print(f"voxelize {a.resolution}^3      {np.mean(t_vox) * 1e3:7.1f} ms/object (max {np.max(t_vox) * 1e3:.1f} ms)")
     print(json.dumps({"objects": n, "voxel_seconds_per_object": float(np.mean(t_vox)),
                       "voxel_seconds_max": float(np.max(t_vox)), "generate_seconds_per_object": float(np.mean(t_gen)),
-                      "prepare_seconds_per_object": float(np.mean(t_prep))}))
+                      "prepare_seconds_per_object": float(np.mean(t_prep)),
+                      "summary": f"{n} objects: voxelisation {a.resolution}³ {np.mean(t_vox) * 1e3:.0f} ms per object "
+                                 f"(max {np.max(t_vox) * 1e3:.0f} ms), generation {np.mean(t_gen) * 1e3:.0f} ms, "
+                                 f"preparation {np.mean(t_prep) * 1e3:.0f} ms"}))
 
 
 if __name__ == "__main__":

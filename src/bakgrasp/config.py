@@ -26,6 +26,8 @@ from typing import Any, Callable, Iterable
 import yaml
 from omegaconf import DictConfig, OmegaConf
 
+from .errors import ConfigError  # re-exported: the error of a bad configuration
+
 CONFIG_NAME = "config"
 
 
@@ -84,9 +86,6 @@ def load_params(path: str | os.PathLike) -> DictConfig:
     return OmegaConf.create(data)
 
 
-from .errors import ConfigError  # noqa: E402 — re-exported: the error of a bad configuration
-
-
 def settings(cfg: "DictConfig | dict | Any", where: str = "the configuration") -> Any:
     """The validated, typed :class:`bakgrasp.schema.Config` of a composition (``params.yaml`` or Hydra's).
 
@@ -121,7 +120,7 @@ def _explain(err: dict, data: dict) -> str:
     key = "".join(f"[{p}]" if p.isdigit() else f".{p}" for p in loc).lstrip(".") or "(top level)"
     kind, msg = err["type"], err["msg"]
     if kind == "extra_forbidden":
-        return f"{key}: unknown key (value {err['input']!r}); {_known_keys(loc[:-1])}"
+        return f"{key}: unknown key (value {err['input']!r}); {_known_keys(loc[:-1], data)}"
     if kind == "missing":
         return f"{key}: missing (add it to conf/, or compose params.yaml again)"
     value = err.get("input")
@@ -131,16 +130,27 @@ def _explain(err: dict, data: dict) -> str:
     return f"{key}={value!r}: {msg}"
 
 
-def _known_keys(parent: list[str]) -> str:
+def _models(ann: Any) -> list[Any]:
+    """The pydantic models a field annotation can hold (through Optional, Union and Annotated)."""
+    if hasattr(ann, "model_fields"):
+        return [ann]
+    return [m for a in getattr(ann, "__args__", ()) for m in _models(a)]
+
+
+def _known_keys(parent: list[str], data: dict) -> str:
+    """What the section at ``parent`` takes (for a union: the branch whose fields the given keys fit)."""
     from .schema import Config
 
     model: Any = Config
-    try:
-        for p in parent:
-            ann = model.model_fields[p].annotation
-            model = next(a for a in getattr(ann, "__args__", (ann,)) if hasattr(a, "model_fields"))
-    except (KeyError, StopIteration):
-        return "see conf/ for the keys"
+    node: Any = data
+    for p in parent:
+        field = getattr(model, "model_fields", {}).get(p)
+        fits = _models(field.annotation) if field is not None else []
+        if not fits:
+            return "see conf/ for the keys"
+        node = node.get(p, {}) if isinstance(node, dict) else {}
+        given = set(node) if isinstance(node, dict) else set()
+        model = max(fits, key=lambda m: len(given & set(m.model_fields)))
     where = ".".join(parent) or "the top level"
     return f"{where} takes: {', '.join(model.model_fields)}"
 

@@ -123,7 +123,7 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         if manifest is None or not manifest["tables"]:
             raise MissingInput(f"no grasp tables listed in {grasp_dir / 'manifest.json'}: run the simulate stage first")
         recs, arrays = [], {k: [] for k in ARRAYS}
-        for t in manifest["tables"]:
+        for t in sorted(manifest["tables"], key=lambda t: t["file"]):  # object-id order, whatever made them
             rec = ObjectRecord.load(obj_dir / f"{t['object_id']}.npz")
             arr = read_table(grasp_dir / t["file"], manifest["settings_hash"], rec.params_hash,
                              int(manifest["grasps_per_object"]))
