@@ -59,3 +59,28 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     assert rep["objects"] == 6 and rep["categories"] == {"mug": 2, "pan": 2, "hammer": 2}
     assert "per_category: 2" in (proj / "params.yaml").read_text()
     assert (proj / "mlflow.db").is_file()
+
+
+def test_a_changed_dataset_folder_reruns_ingest_and_only_then(project, tmp_path):
+    """objects=files: the sources stage hashes the folder's meshes, so DVC reruns ingest when one is added
+    or deleted, and skips it when nothing changed."""
+    import numpy as np
+
+    from bakgrasp.objects.generators import generate
+
+    proj, env = project
+    meshes = tmp_path / "meshes"
+    for name, seed in (("a", 0), ("b", 1)):
+        (meshes / "mug").mkdir(parents=True, exist_ok=True)
+        generate("mug", np.random.default_rng(seed)).mesh.export(str(meshes / "mug" / f"{name}.obj"))
+    _run([sys.executable, "-m", "bakgrasp.config", "compose", "objects=files", f"objects.root={meshes}",
+          "--out", "params.yaml"], proj, env)
+    _run(["dvc", "repro", "ingest"], proj, env)
+    assert read_json(proj / "reports" / "ingest.json")["objects"] == 2
+    same = _run(["dvc", "repro", "ingest"], proj, env).stdout
+    assert "Stage 'ingest' didn't change" in same, same
+    (meshes / "mug" / "b.obj").unlink()
+    again = _run(["dvc", "repro", "ingest"], proj, env).stdout
+    assert "Running stage 'ingest'" in again, again
+    assert read_json(proj / "reports" / "ingest.json")["objects"] == 1
+    assert not (proj / "data" / "objects" / "mug_b.npz").exists(), "the deleted mesh is gone downstream too"
