@@ -103,6 +103,7 @@ train:
   zeta_weight: 1.0
   seed: 0
   device: auto
+  precision: auto
   threads: 0
 evaluate:
   split: test

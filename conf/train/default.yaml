@@ -13,4 +13,5 @@ xi_weight: 1.0
 zeta_weight: 1.0
 seed: ${seed}
 device: auto                 # auto: cuda when present, else cpu
+precision: auto              # auto: bf16 autocast on CUDA and on CPUs with bf16 instructions (AVX-512 BF16/AMX), else fp32
 threads: 0                   # torch CPU threads (0 = torch default)

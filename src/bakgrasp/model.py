@@ -26,6 +26,84 @@ from .schema import ModelConfig
 N_TASKS = 6
 
 
+class MaskDropout(nn.Module):
+    """Element-wise dropout, x·m/(1 − p) with m = [b ≥ 256·p], b uniform random bytes from torch's generator:
+    ``nn.Dropout`` in distribution for p a multiple of 1/256 (0.5 is; other p are rounded to the nearest),
+    drawn ~5× faster on the CPU than the Bernoulli sampler ``nn.Dropout`` uses — the first layer's maps
+    are the largest tensor of a training step."""
+
+    def __init__(self, p: float):
+        super().__init__()
+        self.p = float(p)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.training or self.p == 0.0:
+            return x
+        cut = min(round(256 * self.p), 255)
+        keep = torch.randint(0, 256, x.shape, dtype=torch.uint8, device=x.device) >= cut
+        return x * keep.to(x.dtype) * (256.0 / (256 - cut))
+
+
+def sample_trilinear(m: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Trilinear features of maps m [B, C, D, H, W] at normalised points u [B, G, 3] ∈ [−1, 1] (axis order
+    D, H, W) → [B, G, C]; exactly ``F.grid_sample(..., align_corners=False, padding_mode="border")``.
+
+    Index i = ((u + 1)·S − 1)/2 clamped to [0, S − 1]; each point's value is the weighted sum of its 8
+    neighbours' rows of the channels-last map — one ``F.embedding_bag`` (sum mode, per-sample weights)
+    forward, one index-add backward (:class:`_Trilinear`): on the CPU ~40× faster forward than
+    grid_sample for one object's 4,500 grasps, and several times faster backward."""
+    B, C, D, H, W = m.shape
+    index, w = _corners(m.shape, u)
+    table = m.permute(0, 2, 3, 4, 1).reshape(B * D * H * W, C)
+    if torch.is_grad_enabled() and m.requires_grad:
+        return _Trilinear.apply(table, index, w.to(m.dtype))
+    return _bag(table, index, w.to(m.dtype))
+
+
+def _bag(table: torch.Tensor, index: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    B, G, K = index.shape
+    out = F.embedding_bag(index.reshape(-1, K), table, per_sample_weights=w.reshape(-1, K), mode="sum")
+    return out.reshape(B, G, table.shape[1])
+
+
+def _corners(shape: torch.Size, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(flat row index [B, G, 8] of the 8 neighbours in a channels-last [B·D·H·W, C] map, their weights)."""
+    B, C, D, H, W = shape
+    size = torch.tensor([D, H, W], device=u.device, dtype=torch.float32)
+    i = (((u.float() + 1.0) * size - 1.0) / 2.0).clamp(min=0).minimum(size - 1)  # grid_sample's index, clamped
+    i0 = i.floor()
+    frac = i - i0
+    corner = _CORNERS.to(u.device)  # [8, 3] in {0, 1}
+    cells = (i0.long()[..., None, :] + corner).minimum((size - 1).long())  # [B, G, 8, 3]
+    index = (cells[..., 0] * H + cells[..., 1]) * W + cells[..., 2]
+    index = index + (torch.arange(B, device=u.device) * (D * H * W))[:, None, None]
+    w = torch.where(corner.bool(), frac[..., None, :], 1.0 - frac[..., None, :]).prod(dim=-1)  # [B, G, 8]
+    return index, w
+
+
+_CORNERS = torch.tensor([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+
+
+class _Trilinear(torch.autograd.Function):
+    """Forward: the weighted 8-row sums (``F.embedding_bag``); backward: one index-add of the weighted output
+    gradient into the channels-last table (contiguous C-vectors; deterministic on the CPU) — embedding_bag's
+    own backward is slow on the CPU."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, index: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(index, w)
+        ctx.rows = table.shape[0]
+        return _bag(table, index, w)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor):
+        index, w = ctx.saved_tensors
+        C = grad.shape[-1]
+        out = grad.new_zeros(ctx.rows, C)
+        out.index_add_(0, index.reshape(-1), (grad[..., None, :] * w[..., None].to(grad.dtype)).reshape(-1, C))
+        return out, None, None
+
+
 class VoxelEncoding(dict):
     """Per-object encoder outputs: ``g`` [B, global_dim] and feature maps ``maps`` (list of [B, C, D, D, D])."""
 
@@ -36,7 +114,7 @@ class TOGCNN(nn.Module):
         self.cfg = cfg
         c1, c2, c3, c4 = cfg.channels
         self.conv1 = nn.Conv3d(1, c1, 5, stride=2, padding=2)
-        self.drop1 = nn.Dropout(cfg.dropout)  # the paper's dropout 0.5 in the first layer
+        self.drop1 = MaskDropout(cfg.dropout)  # the paper's dropout 0.5 in the first layer
         self.conv2 = nn.Conv3d(c1, c2, 3, stride=2, padding=1)
         self.conv3 = nn.Conv3d(c2, c3, 3, stride=2, padding=1)
         self.conv4 = nn.Conv3d(c3, c4, 3, stride=2, padding=1)
@@ -60,7 +138,8 @@ class TOGCNN(nn.Module):
     def encode(self, voxels: torch.Tensor) -> VoxelEncoding:
         """voxels [B, 1, D, D, D] → global code and feature maps (once per object)."""
         n1, n2, n3, n4 = self.norms
-        f1 = F.relu(n1(self.conv1(voxels.float())))
+        with torch.autocast(voxels.device.type, enabled=False):  # one input channel: fp32 is faster here
+            f1 = F.relu(n1(self.conv1(voxels.float())))
         f2 = F.relu(n2(self.conv2(self.drop1(f1))))
         f3 = F.relu(n3(self.conv3(f2)))
         f4 = F.relu(n4(self.conv4(f3)))
@@ -68,15 +147,18 @@ class TOGCNN(nn.Module):
         return VoxelEncoding(g=g, maps=[f1, f2, f3])
 
     def grasp_code(self, enc: VoxelEncoding, grasps: torch.Tensor) -> torch.Tensor:
-        """grasps [B, G, 8] (features of :mod:`bakgrasp.learn.dataset`) → trunk h [B, G, hidden]."""
+        """grasps [B, G, 8] (features of :mod:`bakgrasp.learn.dataset`) → trunk h [B, G, hidden].
+
+        The trunk's first layer on [g, local, grasp code] is split: its g part, the same for every grasp of
+        an object, is computed once per object and broadcast (W·[g; r] = W_g·g + W_r·r)."""
         grasps = grasps.float()
-        B, G, _ = grasps.shape
-        # grid_sample wants (x, y, z) = (W, H, D) order; our voxel index order is (D, H, W) = (u0, u1, u2)
-        loc = grasps[..., [2, 1, 0]].reshape(B, G, 1, 1, 3)
-        local = [F.grid_sample(m, loc.to(m.dtype), mode="bilinear", padding_mode="border", align_corners=False)
-                 .reshape(B, m.shape[1], G).transpose(1, 2) for m in enc["maps"]]
-        g = enc["g"][:, None, :].expand(B, G, enc["g"].shape[-1])
-        return self.trunk(torch.cat([g, *local, self.grasp_mlp(grasps)], dim=-1))
+        dtype = enc["g"].dtype  # bf16 under autocast: the trunk's inputs in one precision, no casts between
+        local = [sample_trilinear(m, grasps[..., 0:3]).to(dtype) for m in enc["maps"]]
+        first, gd = self.trunk[0], enc["g"].shape[-1]
+        per_object = F.linear(enc["g"], first.weight[:, :gd], first.bias)[:, None, :]  # [B, 1, hidden]
+        r = torch.cat([*local, self.grasp_mlp(grasps).to(dtype)], dim=-1)
+        h = F.relu(F.linear(r, first.weight[:, gd:]) + per_object)
+        return self.trunk[3](self.trunk[2](h))
 
     def heads(self, h: torch.Tensor, tasks: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """h [B, G, H], task ids [T] (long) → (ξ̂ [B, G, 3] in [0,1], ζ logits [B, G, T])."""
@@ -99,8 +181,14 @@ class TOGCNN(nn.Module):
 
     @torch.no_grad()
     def score(self, voxels: torch.Tensor, grasps: torch.Tensor, tasks: torch.Tensor | None = None,
-              chunk: int = 8192) -> tuple[torch.Tensor, torch.Tensor]:
-        """Eval-mode scores of one object's grasps: voxels [1,1,D,D,D], grasps [G, 8] → (ξ̂ [G,3], ζ̂ [G,T])."""
+              chunk: int = 8192, precision: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
+        """Eval-mode scores of one object's grasps: voxels [1,1,D,D,D], grasps [G, 8] → (ξ̂ [G,3], ζ̂ [G,T])
+        in fp32; computed in bf16 where :func:`use_bf16` says it pays (``precision``: auto | fp32 | bf16)."""
+        with autocast(voxels.device, precision):
+            xi, z = self._score(voxels, grasps, tasks, chunk)
+        return xi.float(), z.float()
+
+    def _score(self, voxels, grasps, tasks, chunk):
         enc = self.encode(voxels)
         if tasks is None:
             tasks = torch.arange(N_TASKS, device=grasps.device)
@@ -110,6 +198,22 @@ class TOGCNN(nn.Module):
             xs.append(xi[0])
             zs.append(torch.sigmoid(z[0]))
         return torch.cat(xs), torch.cat(zs)
+
+
+def use_bf16(device: torch.device, precision: str) -> bool:
+    """bf16 autocast: always on CUDA under ``auto``; on a CPU only where it has bf16 instructions
+    (AVX-512 BF16 / AMX: there the trunk's matrix products run ~3× faster; elsewhere bf16 is emulated
+    and slower than fp32, so ``auto`` keeps fp32)."""
+    if precision == "fp32":
+        return False
+    if precision == "bf16" or device.type == "cuda":
+        return True
+    return bool(torch.cpu._is_avx512_bf16_supported())
+
+
+def autocast(device: torch.device, precision: str):
+    """The mixed-precision context of ``precision`` (auto | fp32 | bf16); the first convolution stays fp32."""
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=use_bf16(device, precision))
 
 
 def save_model(path, model: TOGCNN, meta: dict) -> None:

@@ -211,6 +211,7 @@ class TrainSettings(Section):
     zeta_weight: NonNegFloat
     seed: Seed
     device: Device
+    precision: Literal["auto", "fp32", "bf16"]  # auto: bf16 autocast on CUDA and on CPUs with bf16 instructions
     threads: NonNegInt  # torch CPU threads (0: torch's default)
 
 

@@ -32,7 +32,10 @@ def test_encode_once_scores_equal_the_network_run_per_grasp_task_pair():
     torch.manual_seed(1)
     m = TOGCNN(SMALL).eval()
     vox, grasps = _batch(B=1, G=12, seed=2)
-    xi, zeta = m.score(vox, grasps[0])
+    xi, zeta = m.score(vox, grasps[0], precision="fp32")
+    xi16, zeta16 = m.score(vox, grasps[0], precision="bf16")  # bf16: the same scores to bf16's precision
+    torch.testing.assert_close(xi16, xi, atol=2e-2, rtol=2e-2)
+    torch.testing.assert_close(zeta16, zeta, atol=2e-2, rtol=2e-2)
     with torch.no_grad():
         for gi in range(12):
             for t in range(6):

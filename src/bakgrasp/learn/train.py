@@ -26,7 +26,7 @@ from tqdm import tqdm
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, MissingInput, StaleInput
 from ..io import atomic_path, write_json
-from ..model import TOGCNN, save_model
+from ..model import TOGCNN, autocast, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
 from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
 from .dataset import GraspDataset, Shards
@@ -49,13 +49,22 @@ def model_config(cfg: Any, resolution: int) -> ModelConfig:
     return cfg.model
 
 
-def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings,
-           outputs: tuple[torch.Tensor, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
-    """The loss terms of a batch; ``outputs`` = (ξ̂, ζ logits) when the caller already ran the network."""
-    xi_hat, z = outputs if outputs is not None else model(batch["voxels"], batch["grasps"])
-    mse = F.mse_loss(xi_hat.float(), batch["xi"])
+def forward(model: TOGCNN, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
+                                                                     torch.Tensor]:
+    """(ξ̂, ζ logits, ζ, mask) of a batch for the tasks that apply to one of its objects: the task head runs
+    only for those (a batch of 4 objects rarely needs all 6), the others would be masked out anyway."""
     m = batch["mask"]
-    bce = (F.binary_cross_entropy_with_logits(z.float()[m], batch["zeta"][m]) if m.any()
+    tasks = torch.nonzero(m.flatten(0, 1).any(0)).flatten()
+    xi_hat, z = model(batch["voxels"], batch["grasps"], tasks)
+    return xi_hat, z, batch["zeta"][..., tasks], m[..., tasks]
+
+
+def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings,
+           outputs: tuple[torch.Tensor, ...] | None = None) -> dict[str, torch.Tensor]:
+    """The loss terms of a batch; ``outputs`` = :func:`forward`'s when the caller already ran the network."""
+    xi_hat, z, zeta, m = outputs if outputs is not None else forward(model, batch)
+    mse = F.mse_loss(xi_hat.float(), batch["xi"])
+    bce = (F.binary_cross_entropy_with_logits(z.float()[m], zeta[m]) if m.any()
            else torch.zeros((), device=z.device))
     return {"loss": st.xi_weight * mse + st.zeta_weight * bce, "xi_mse": mse, "zeta_bce": bce}
 
@@ -64,32 +73,53 @@ def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
 
 
-def _autocast(device: torch.device):
-    if device.type == "cuda":
-        return torch.autocast("cuda", dtype=torch.bfloat16)
-    return torch.autocast("cpu", enabled=False)
-
-
-@torch.no_grad()
 def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> dict[str, float]:
+    """Mean losses and ζ accuracy over ``loader`` (any iterable of batches: the validation batches are the
+    same every epoch, so the trainer builds them once)."""
     model.eval()
     tot: dict[str, float] = {}
     n = 0
     correct, count = 0.0, 0
     for batch in loader:
         batch = _to(batch, device)
-        with _autocast(device):
-            xi_hat, z = model(batch["voxels"], batch["grasps"])
-            out = losses(model, batch, st, (xi_hat, z))
+        with autocast(device, st.precision):
+            outputs = forward(model, batch)
+            out = losses(model, batch, st, outputs)
         for k, v in out.items():
             tot[k] = tot.get(k, 0.0) + float(v)
-        m = batch["mask"]
-        correct += float(((z.float()[m] > 0) == (batch["zeta"][m] > 0.5)).sum())
+        _, z, zeta, m = outputs
+        correct += float(((z.float()[m] > 0) == (zeta[m] > 0.5)).sum())
         count += int(m.sum())
         n += 1
     res = {f"val_{k}": v / max(n, 1) for k, v in tot.items()}
     res["val_zeta_accuracy"] = correct / max(count, 1)
     return res
+
+
+def train_epoch(model: TOGCNN, opt: torch.optim.Optimizer, train_set: GraspDataset, st: TrainSettings,
+                device: torch.device, epoch: int, names: list[str]) -> tuple[dict[str, float], int]:
+    """One pass over the training set: (mean loss terms, grasp samples seen).  Seeded by (seed, epoch): the
+    batch order, each item's grasps and rotation, and the dropout masks."""
+    model.train()
+    torch.manual_seed(st.seed * 100_003 + epoch)  # dropout masks of this epoch
+    train_set.set_epoch(epoch)
+    gen = torch.Generator().manual_seed(st.seed * 100_003 + epoch)
+    loader = torch.utils.data.DataLoader(train_set, batch_size=st.batch_objects, shuffle=True, generator=gen)
+    tot: dict[str, float] = {}
+    nb = samples = 0
+    for batch in loader:
+        batch = _to(batch, device)
+        with autocast(device, st.precision):
+            out = losses(model, batch, st)
+        check_finite_loss(out, {**batch, "lr": opt.param_groups[0]["lr"]}, names, epoch)
+        opt.zero_grad(set_to_none=True)
+        out["loss"].backward()
+        opt.step()
+        for k, v in out.items():
+            tot[k] = tot.get(k, 0.0) + float(v.detach())
+        nb += 1
+        samples += int(batch["grasps"].shape[0] * batch["grasps"].shape[1])
+    return {k: v / max(nb, 1) for k, v in tot.items()}, samples
 
 
 def train_hash(cfg: Any, shards: Shards) -> str:
@@ -129,7 +159,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
 
     torch.manual_seed(st.seed)
     model = TOGCNN(model_config(cfg, shards.resolution)).to(device)
-    opt = torch.optim.AdamW(model.parameters(), lr=st.lr, weight_decay=st.weight_decay)
+    opt = torch.optim.AdamW(model.parameters(), lr=st.lr, weight_decay=st.weight_decay, fused=True)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(st.epochs, 1))
     state = dict(epoch=0, best=float("inf"), best_epoch=-1, bad=0, history=[], seconds=0.0, samples=0)
     best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
@@ -150,7 +180,8 @@ def run_train(cfg: Any) -> dict[str, Any]:
 
     train_set = GraspDataset(shards, train_ids, st.grasps_per_object, st.rotation, st.seed, st.d_scale, st.repeats)
     val_set = GraspDataset(shards, val_ids or train_ids, st.val_grasps, "none", st.seed + 1, st.d_scale)
-    val_loader = torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects, shuffle=False)
+    # fixed grasps, no rotation: the same batches every epoch, assembled once
+    val_loader = [_to(b, device) for b in torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects)]
     names = [o["object_id"] for o in shards.objects]
     with stage_run("train", cfg, PARAMS) as run:
         for h in state["history"]:  # a resumed run shows the whole curve
@@ -161,26 +192,10 @@ def run_train(cfg: Any) -> dict[str, Any]:
             if state["bad"] >= st.patience:
                 break
             t0 = time.perf_counter()
-            model.train()
-            torch.manual_seed(st.seed * 100_003 + epoch)  # dropout masks of this epoch
-            train_set.set_epoch(epoch)
-            gen = torch.Generator().manual_seed(st.seed * 100_003 + epoch)
-            loader = torch.utils.data.DataLoader(train_set, batch_size=st.batch_objects, shuffle=True, generator=gen)
-            tot, nb = {}, 0
-            for batch in loader:
-                batch = _to(batch, device)
-                with _autocast(device):
-                    out_l = losses(model, batch, st)
-                check_finite_loss(out_l, {**batch, "lr": opt.param_groups[0]["lr"]}, names, epoch)
-                opt.zero_grad(set_to_none=True)
-                out_l["loss"].backward()
-                opt.step()
-                for k, v in out_l.items():
-                    tot[k] = tot.get(k, 0.0) + float(v.detach())
-                nb += 1
-                state["samples"] += int(batch["grasps"].shape[0] * batch["grasps"].shape[1])
+            means, samples = train_epoch(model, opt, train_set, st, device, epoch, names)
+            state["samples"] += samples
             sched.step()
-            row = {"epoch": epoch, **{f"train_{k}": v / max(nb, 1) for k, v in tot.items()},
+            row = {"epoch": epoch, **{f"train_{k}": v for k, v in means.items()},
                    **validate(model, val_loader, st, device), "lr": float(opt.param_groups[0]["lr"])}
             state["seconds"] += time.perf_counter() - t0
             if row["val_loss"] < state["best"] - 1e-5:
