@@ -89,7 +89,7 @@ def paper_learning(root: Path) -> str:
     ev, tr, sh = (read_json(base / f) for f in ("synthetic_eval.json", "train.json", "shard.json"))
     head = (f"Paper profile ({sh['objects']} objects, {sh['grasps']:,} grasps; {sh['splits']['train']} train / "
             f"{sh['splits']['val']} val / {sh['splits']['test']} test objects; {tr['epochs']} epochs, best epoch "
-            f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.0f} min on the machine that made it), test split "
+            f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.1f} min on the machine that made it), test split "
             f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`):")
     return "\n".join([head, "", learning_tables(ev)])
 
@@ -239,7 +239,7 @@ def measured(root: Path) -> str:
         pt, ps = read_json(paper / "learn/train.json"), read_json(paper / "learn/simulate.json")
         rows.append(("simulate, paper profile", f"{ps['objects']} objects in {ps['seconds'] / 60:.1f} min", "paper profile",
                      "reports/paper/learn/simulate.json"))
-        rows.append(("train, paper profile", f"{pt['epochs']} epochs in {pt['seconds'] / 60:.0f} min, "
+        rows.append(("train, paper profile", f"{pt['epochs']} epochs in {pt['seconds'] / 60:.1f} min, "
                      f"{pt['train_samples_per_s']:,.0f} grasp samples/s", "paper profile", "reports/paper/learn/train.json"))
     if (paper / "bo/summary.json").is_file():
         rows.append(("bo_bench, paper profile", f"{read_json(paper / 'bo/summary.json')['seconds'] / 60:.1f} min",
