@@ -213,16 +213,22 @@ def _refuse(p: Path, root: Path, top: bool = False) -> str | None:
     return None
 
 
+def _top_folders(root: Path, skipped: list[Skip]):
+    """The entries of the dataset root in name order, the refused ones (:func:`_refuse`) listed in ``skipped``."""
+    for entry in sorted(root.iterdir(), key=lambda p: p.name):
+        why = _refuse(entry, root, top=True)
+        if why:
+            skipped.append(Skip(str(entry), why))
+        else:
+            yield entry
+
+
 def _scan_files(root: Path, objects: Any, cats: list[str]) -> tuple[list[tuple[str, Path, Path]], list[Skip]]:
     cmap = dict(objects.category_map)
     exts = tuple("." + e.lower().lstrip(".") for e in objects.extensions)
     found: list[tuple[str, Path, Path]] = []
     skipped: list[Skip] = []
-    for folder in sorted(root.iterdir(), key=lambda p: p.name):
-        why = _refuse(folder, root, top=True)
-        if why:
-            skipped.append(Skip(str(folder), why))
-            continue
+    for folder in _top_folders(root, skipped):
         if not folder.is_dir():
             skipped.append(Skip(str(folder), "a file at the top level (meshes go in <root>/<category>/)"))
             continue
@@ -255,11 +261,7 @@ def _scan_shapenet(root: Path, objects: Any, cats: list[str]) -> tuple[list[tupl
     synsets = {str(k): v for k, v in objects.synsets.items()}
     found: list[tuple[str, Path, Path]] = []
     skipped: list[Skip] = []
-    for folder in sorted(root.iterdir(), key=lambda p: p.name):
-        why = _refuse(folder, root, top=True)
-        if why:
-            skipped.append(Skip(str(folder), why))
-            continue
+    for folder in _top_folders(root, skipped):
         if not folder.is_dir():
             continue
         cat = synsets.get(folder.name)
