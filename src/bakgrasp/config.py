@@ -205,10 +205,6 @@ def code_fingerprint(*relpaths: str) -> str:
     return h.hexdigest()[:16]
 
 
-def to_dict(cfg: Any) -> dict:
-    return settings(cfg).to_dict()
-
-
 def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
     """Entry point of ``stages/<stage>.py``: no arguments → ``params.yaml``; arguments → Hydra (``-m`` ok).
 

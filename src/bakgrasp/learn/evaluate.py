@@ -90,7 +90,7 @@ def run_evaluate(cfg: Any) -> dict[str, Any]:
         run.log_metrics({key.replace("@", "_at_"): val for key, val in flat.items()})
         for f in ("synthetic_eval.json", "synthetic_eval.md", "eval/pr_curves.png", "eval/objects.png"):
             run.log_artifact(reports / f)
-    log.info("evaluate: overall maxF1 %.3f MAP %.3f; RMSE %s", task["overall"]["maxF1"], task["overall"]["MAP"],
+    log.info("evaluate: overall maxF1 %s MAP %s; RMSE %s", _f(task["overall"]["maxF1"]), _f(task["overall"]["MAP"]),
              [round(v["RMSE"], 3) for v in stability.values()])
     return result
 

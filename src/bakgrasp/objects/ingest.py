@@ -48,9 +48,10 @@ from .voxels import voxelize
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "objects", "voxel", "ingest", "paths")  # what dvc.yaml declares for the stage
 SOURCES = "sources.json"  # data/sources.json: what the sources stage found (DVC watches its content)
+HASHES = ".source_hashes.json"  # data/: content hashes by (path, size, mtime), so unchanged files are not re-read
 
 
-def content_hash(objects: Any, voxel: Any) -> str:
+def build_hash(objects: Any, voxel: Any) -> str:
     """What makes one object's file: the object and voxel settings except the counts, and the code."""
     o = {k: v for k, v in objects.to_dict().items() if k not in COUNT_KEYS}
     code = code_fingerprint(*(f"objects/{m}.py" for m in ("generators", "builder", "prepare", "voxels", "sources",
@@ -184,19 +185,22 @@ def sources_hash(cfg: Any) -> str:
 
 
 def scan_sources(cfg: Any) -> dict[str, Any]:
-    """The inputs ``cfg.objects`` asks for, with content hashes (the previous manifest's where a file's
-    size and modification time are unchanged), and what was passed over with the reason."""
+    """The inputs ``cfg.objects`` asks for, with content hashes, and what was passed over with the reason.
+
+    The hashes of files whose size and modification time are unchanged come from ``data/.source_hashes.json``
+    (kept beside, not inside, the DVC-watched list: touching a file does not change the list)."""
     cfg = settings(cfg)
-    path = Path(cfg.paths.data) / SOURCES
+    cache_path = Path(cfg.paths.data) / HASHES
     previous: dict[str, str] = {}
-    if path.is_file():
-        with contextlib.suppress(Exception):
-            previous = dict(read_json(path).get("hash_cache", {}))
-    units, skipped = list_units(cfg.objects, previous)
+    with contextlib.suppress(Exception):
+        previous = dict(read_json(cache_path)) if cache_path.is_file() else {}
+    used: dict[str, str] = {}
+    units, skipped = list_units(cfg.objects, previous, used)
+    if used != previous:  # only the current files' entries are kept
+        write_json(cache_path, used)
     return {"sources_hash": sources_hash(cfg), "source": cfg.objects.source,
             "root": str(Path(cfg.objects.root).expanduser().resolve()) if getattr(cfg.objects, "root", None) else None,
-            "units": [u.to_dict() for u in units], "skipped": [dict(path=s.path, reason=s.reason) for s in skipped],
-            "hash_cache": previous}
+            "units": [u.to_dict() for u in units], "skipped": [dict(path=s.path, reason=s.reason) for s in skipped]}
 
 
 def run_sources(cfg: Any) -> dict[str, Any]:
@@ -226,7 +230,7 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
     cfg = settings(cfg)
     t0 = time.perf_counter()
     out_dir = Path(cfg.paths.data) / "objects"
-    st = BuildSettings(cfg.objects, cfg.voxel, str(out_dir), content_hash(cfg.objects, cfg.voxel))
+    st = BuildSettings(cfg.objects, cfg.voxel, str(out_dir), build_hash(cfg.objects, cfg.voxel))
     reports = Path(cfg.paths.reports)
     with stage_run("ingest", cfg, PARAMS) as run:
         units, skipped = _inputs(cfg)

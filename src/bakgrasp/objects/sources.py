@@ -86,10 +86,11 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
 
 
-def list_units(objects: Any, previous: dict[str, str] | None = None) -> tuple[list[Unit], list[Skip]]:
+def list_units(objects: Any, previous: dict[str, str] | None = None, used: dict[str, str] | None = None
+               ) -> tuple[list[Unit], list[Skip]]:
     """The work units ``objects`` (the typed section) asks for, and what was refused before any mesh was
-    read.  ``previous`` maps ``"<path>|<size>|<mtime_ns>"`` to a content hash already computed (the last
-    manifest), so an unchanged file is not read again."""
+    read.  ``previous`` maps ``"<path>|<size>|<mtime_ns>"`` to a content hash already computed, so an
+    unchanged file is not read again; ``used`` receives the entries of this scan's files."""
     seed = int(objects.seed)
     cats = selected_categories(objects)
     per_cat, total = objects.per_category, objects.total
@@ -123,18 +124,20 @@ def list_units(objects: Any, previous: dict[str, str] | None = None) -> tuple[li
             oid = f"{base}-{k}"
         used_ids.add(oid)
         units.append(Unit(oid, cat, objects.source, object_seed(seed, cat, taken.get(cat, 0)),
-                          index=taken.get(cat, 0), path=str(path), fingerprint=content_hash(path, previous)))
+                          index=taken.get(cat, 0), path=str(path), fingerprint=content_hash(path, previous, used)))
         taken[cat] = taken.get(cat, 0) + 1
     return units, skipped
 
 
-def content_hash(path: Path, previous: dict[str, str] | None = None) -> str:
+def content_hash(path: Path, previous: dict[str, str] | None = None, used: dict[str, str] | None = None) -> str:
     """sha256 of a file's bytes (and of its part-label file beside it), reused from ``previous`` while the
-    files' sizes and modification times are unchanged."""
+    files' sizes and modification times are unchanged; ``used`` receives the entry."""
     lab = path.with_name(path.stem + LABEL_SUFFIX)
     key = "|".join(f"{p}|{st.st_size}|{st.st_mtime_ns}" for p in (path, lab) if p.is_file()
                    for st in (p.stat(),))
     if previous and key in previous:
+        if used is not None:
+            used[key] = previous[key]
         return previous[key]
     h = hashlib.sha256()
     for p in (path, lab):
@@ -144,8 +147,8 @@ def content_hash(path: Path, previous: dict[str, str] | None = None) -> str:
                 for block in iter(lambda: f.read(1 << 20), b""):
                     h.update(block)
     digest = h.hexdigest()[:20]
-    if previous is not None:
-        previous[key] = digest
+    if used is not None:
+        used[key] = digest
     return digest
 
 

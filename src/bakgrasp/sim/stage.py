@@ -97,10 +97,10 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
         entries = read_json(manifest_path)["objects"]
         want = settings_hash(cfg)
         out_dir.mkdir(parents=True, exist_ok=True)
-        jobs, reused, failed = [], [], []
+        jobs, reused, failed, obj_hashes = [], [], [], {}
         for e in entries:
             obj_path = objects_dir / e["file"]
-            obj_hash = object_hash(obj_path)
+            obj_hash = obj_hashes[e["object_id"]] = object_hash(obj_path)
             if obj_hash is None or obj_hash != e.get("params_hash", obj_hash):
                 why = "unreadable object file" if obj_hash is None else "made by another ingest run than the manifest's"
                 failed.append({"object_id": e["object_id"], "reason": f"{obj_path}: {why}"})
@@ -131,7 +131,7 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
                     oc = z["outcome"]
                 outcomes += np.bincount(oc, minlength=len(OUTCOMES))
                 tables.append({"object_id": e["object_id"], "file": path.name, "grasps": int(len(oc)),
-                               "object_hash": stored_hashes(path)[1]})
+                               "object_hash": obj_hashes[e["object_id"]]})
         write_json(out_dir / MANIFEST, {"settings_hash": want, "grasps_per_object": cfg.sim.grasps_per_object,
                                         "tables": tables, "failed": failed})
         busy = sum(r["seconds"] for r in done)
