@@ -76,10 +76,12 @@ stages:
     deps:
       - stages/simulate.py
       - src/bakgrasp/sim
+      - src/bakgrasp/grasp.py
       - src/bakgrasp/catalog.py
       - data/objects
     params:
       - seed
+      - grasp
       - sim
       - gripper
       - paths
@@ -114,11 +116,13 @@ stages:
     deps:
       - stages/train.py
       - src/bakgrasp/model.py
+      - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/train.py
       - src/bakgrasp/learn/dataset.py
       - data/shards
     params:
       - seed
+      - grasp
       - model
       - train
       - paths
@@ -134,6 +138,7 @@ stages:
     deps:
       - stages/evaluate.py
       - src/bakgrasp/model.py
+      - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/evaluate.py
       - src/bakgrasp/learn/figures.py
       - src/bakgrasp/learn/dataset.py
@@ -174,10 +179,13 @@ stages:
       - src/bakgrasp/emulate
       - src/bakgrasp/bo
       - src/bakgrasp/model.py
+      - src/bakgrasp/grasp.py
+      - src/bakgrasp/planner
       - data/model
     params:
       - seed
       - emulate
+      - perception
       - gripper
       - bo
       - paths

@@ -4,12 +4,12 @@ paths:
   reports: reports
 profile:
   name: quick
-  objects_per_category: 4
+  objects_per_category: 6
   objects_total: null
   bo_runs: 4
   bo_trials: 30
   phi_study_runs: 3
-  train_epochs: 12
+  train_epochs: 16
   train_grasps: 512
   train_patience: 10
   train_repeats: 8
@@ -20,7 +20,7 @@ profile:
   emulate_runs: 2
 objects:
   categories: all
-  per_category: 4
+  per_category: 6
   total: null
   seed: 0
   max_faces: 500000
@@ -35,6 +35,21 @@ ingest:
   gallery:
     per_category: 2
     max_objects: 26
+grasp:
+  points: 500
+  rolls:
+  - 0.0
+  - 0.7853981633974483
+  - 1.5707963267948966
+  standoffs:
+  - 0.0
+  - 0.02
+  - 0.04
+  d_scale: 25.0
+  robot_standoffs:
+  - 0.0
+  - 0.015
+  - 0.03
 gripper:
   name: yumi_smart_gripper
   opening: 0.05
@@ -51,15 +66,6 @@ gripper:
   max_velocity: 0.05
   friction: 0.5
 sim:
-  points: 500
-  rolls:
-  - 0.0
-  - 0.7853981633974483
-  - 1.5707963267948966
-  standoffs:
-  - 0.0
-  - 0.02
-  - 0.04
   seed: 0
   pad_grid:
   - 3
@@ -89,7 +95,7 @@ model:
   dropout: 0.5
   resolution: 50
 train:
-  epochs: 12
+  epochs: 16
   batch_objects: 4
   grasps_per_object: 512
   repeats: 8
@@ -98,7 +104,6 @@ train:
   weight_decay: 0.0001
   patience: 10
   rotation: vertical
-  d_scale: 25.0
   xi_weight: 1.0
   zeta_weight: 1.0
   seed: 0
@@ -161,6 +166,46 @@ bo:
     trials: 30
     noise: 0.3
     shift: 0.3
+perception:
+  workspace:
+  - - -0.35
+    - 0.35
+  - - -0.35
+    - 0.35
+  - - -0.03
+    - 0.4
+  downsample: 0.002
+  plane_threshold: 0.004
+  plane_iterations: 200
+  min_plane_normal_z: 0.95
+  above_plane: 0.003
+  cluster_eps: 0.012
+  cluster_min_points: 15
+  cells: 32
+  cell_min: 0.002
+  cell_max: 0.005
+  table_margin: 0.002
+  table_stop: true
+  table_stop_min_up: 0.5
+  require_grasp: true
+  min_pad_hits: 1
+  carve: true
+  max_faces: 1500
+  resolution: 50
+  padding: 1
+planner:
+  device: auto
+  top: 10
+  min_candidates: 20
+  workspace: null
+  seed: 0
+  session:
+    method: bak
+    trials: 10
+    n_init: 3
+    lengthscale: 0.1
+    phi_lengthscale: 0.0
+    repair_checks: 30
 emulate:
   pairs:
   - red_screwdriver/screw
@@ -226,7 +271,6 @@ emulate:
     ik_angle_tol: 3.0
     ik_restarts: 4
     standoff_slip: 0.5
-    standoff_max: 0.04
     finger_friction: 1.0
     constraint_force: 200.0
     dt: 0.004166666666666667
@@ -235,43 +279,6 @@ emulate:
     lift_s: 1.0
     hold_s: 1.0
     vhacd_resolution: 50000
-  perception:
-    workspace:
-    - - -0.35
-      - 0.35
-    - - -0.35
-      - 0.35
-    - - -0.03
-      - 0.4
-    downsample: 0.002
-    plane_threshold: 0.004
-    plane_iterations: 200
-    min_plane_normal_z: 0.95
-    above_plane: 0.003
-    cluster_eps: 0.012
-    cluster_min_points: 15
-    cells: 32
-    cell_min: 0.002
-    cell_max: 0.005
-    table_margin: 0.002
-    table_stop: true
-    table_stop_min_up: 0.5
-    max_standoff: 0.04
-    require_grasp: true
-    min_pad_hits: 1
-    carve: true
-    max_faces: 1500
-    points: 500
-    rolls:
-    - 0.0
-    - 0.7853981633974483
-    - 1.5707963267948966
-    standoffs:
-    - 0.0
-    - 0.015
-    - 0.03
-    resolution: 50
-    padding: 1
   experiments:
     topk: 10
     trials: 10
@@ -283,12 +290,6 @@ emulate:
     - bak
     - random
     min_candidates: 20
-    standoff_range:
-    - 0.0
-    - 0.03
-    roll_range:
-    - 0.0
-    - 1.5707963267948966
     plan_checks: 30
     plan_filter: true
     lengthscale: 0.1

@@ -21,10 +21,9 @@ import torch
 
 from bakgrasp import catalog
 from bakgrasp.config import defaults
-from bakgrasp.learn.dataset import grasp_features
 from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.sim.grasps import grasp_grid, sample_surface
+from bakgrasp.grasp import encode, sample_surface
 
 
 def main() -> None:
@@ -38,13 +37,13 @@ def main() -> None:
         torch.set_num_threads(a.threads)
     torch.manual_seed(0)
     model = load_model(a.model)[0] if Path(a.model).exists() else TOGCNN(defaults().model).eval()
+    space = defaults().grasp
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
     items = []
     for c in cats:
         rec = procedural_record(c, 0)
-        pts, nrm, _ = sample_surface(rec.mesh, 500, seed=rec.seed)
-        x = grasp_grid(pts, nrm)
-        feats = torch.from_numpy(grasp_features(x, rec.voxel_transform, 50, 25.0))
+        pts, nrm, _ = sample_surface(rec.mesh, space.points, seed=rec.seed)
+        feats = torch.from_numpy(encode(space.grid(pts, nrm), rec.voxel_transform, 50, space.d_scale))
         tasks = torch.tensor([catalog.TASK_INDEX[t] for t in catalog.get(c).tasks])
         items.append((torch.from_numpy(rec.voxels.astype(np.float32))[None, None], feats, tasks))
     with torch.no_grad():

@@ -21,7 +21,7 @@ from bakgrasp.config import defaults
 from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
 from bakgrasp.emulate.cell import Cell
 from bakgrasp.emulate.eod import EOD, EOD_INDEX, sample_physics
-from bakgrasp.emulate.perception import PerceptionSettings, heightfield_mesh, perceive, segment
+from bakgrasp.planner.perception import PerceptionSettings, heightfield_mesh, perceive, segment
 from bakgrasp.emulate.stage import warm_up
 from bakgrasp.model import TOGCNN
 from bakgrasp.objects.ingest import procedural_record
@@ -62,8 +62,8 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     cfg = defaults()
-    spec, cam, st = cfg.gripper, cfg.emulate.camera, cfg.emulate.perception
-    cell = Cell(spec, cfg.emulate.cell, "/tmp/bakgrasp-bench-meshes")
+    spec, cam, st = cfg.gripper, cfg.emulate.camera, cfg.perception
+    cell = Cell(spec, cfg.emulate.cell, "/tmp/bakgrasp-bench-meshes", cfg.grasp.max_standoff)
     model = TOGCNN(cfg.model).eval()
     warm_up(st)
     per_obj, mesh_cmp = {}, {}
@@ -76,7 +76,7 @@ def main() -> None:
         t = time.perf_counter()
         depth = add_noise(render(cell.p, cell.cid, cam), cam, rng)
         t_cam = time.perf_counter() - t
-        per = perceive(depth, cam, st, spec, world(), seed=k, model=model, task=o.tasks[0])
+        per = perceive(depth, cam, st, spec, world(), seed=k, space=cfg.grasp, model=model, task=o.tasks[0])
         per_obj[name] = {"render_noise": t_cam, **per.seconds}
         print(f"{name:18s} render+noise {t_cam:5.2f} s  " + "  ".join(f"{s} {v:5.2f}" for s, v in per.seconds.items()))
         if not args.no_compare:

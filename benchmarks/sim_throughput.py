@@ -18,7 +18,7 @@ import torch
 from bakgrasp import catalog
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.config import defaults
-from bakgrasp.sim.grasps import grasp_grid, sample_surface
+from bakgrasp.grasp import sample_surface
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.simulate import simulate_object
 from bakgrasp.sim.world import SimWorld
@@ -32,17 +32,18 @@ def main() -> None:
     torch.set_num_threads(1)
     cats = [catalog.CATEGORY_NAMES[(k * 5) % 13] for k in range(a.objects)]
     recs = [procedural_record(c, 0) for c in cats]
-    world, spec, st = SimWorld(), defaults().gripper, defaults().sim
+    cfg = defaults()
+    world, spec, st, space = SimWorld(), cfg.gripper, cfg.sim, cfg.grasp
     t0 = time.perf_counter()
     grasps = 0
     for rec in recs:
-        grasps += len(simulate_object(rec, spec, st, world)["x"])
+        grasps += len(simulate_object(rec, spec, st, space, world)["x"])
     fast = time.perf_counter() - t0
     t0 = time.perf_counter()
     ref = 0
     for rec in recs:
-        pts, nrm, _ = sample_surface(rec.mesh, 500, seed=rec.seed)
-        g = grasp_grid(pts, nrm)[:: max(1, 4500 // a.physics_grasps)][: a.physics_grasps]
+        pts, nrm, _ = sample_surface(rec.mesh, space.points, seed=rec.seed)
+        g = space.grid(pts, nrm).array()[:: max(1, 4500 // a.physics_grasps)][: a.physics_grasps]
         world.load_object(rec.vertices, rec.faces)
         close_physics(world, spec, g, float(np.linalg.norm(rec.vertices, axis=1).max()))
         world.clear_object()

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 
 from bakgrasp.config import defaults
+from bakgrasp.grasp import Grasps
 from bakgrasp.io import write_json, write_npy
 from bakgrasp.learn import dataset as D
 from bakgrasp.learn import train as T
@@ -52,9 +53,9 @@ def synthetic_shards(folder: Path, n_train: int, n_val: int, grasps: int = 4500,
                  start=i * grasps, stop=(i + 1) * grasps, transform=T4.tolist(), labelled=True, radius=0.2)
             for i in range(n)]
     N = n * grasps
-    x = np.concatenate([rng.uniform(-0.2, 0.2, (N, 3)), rng.normal(size=(N, 3)), rng.uniform(0, np.pi / 2, (N, 1)),
-                        rng.choice([0.0, 0.02, 0.04], (N, 1))], axis=1).astype(np.float32)
-    x[:, 3:6] /= np.linalg.norm(x[:, 3:6], axis=1, keepdims=True)
+    pts, nrm = rng.uniform(-0.2, 0.2, (N, 3)), rng.normal(size=(N, 3))
+    x = Grasps(pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True), rng.uniform(0, np.pi / 2, N),
+               rng.choice([0.0, 0.02, 0.04], N)).array().astype(np.float32)
     zeta = rng.choice([-1, 0, 1], (N, 6)).astype(np.int8)
     write_npy(folder / "voxels.npy", vox.astype(np.uint8))
     for k, v in dict(x=x, xi=rng.uniform(0, 1, (N, 3)).astype(np.float32), zeta=zeta,
@@ -112,8 +113,9 @@ def epochs(shards: D.Shards, st, model_cls, fused: bool, cached_val: bool, repea
     torch.manual_seed(st.seed)
     model = model_cls(cfg.model)
     opt = torch.optim.AdamW(model.parameters(), lr=st.lr, weight_decay=st.weight_decay, fused=fused)
-    tr = D.GraspDataset(shards, shards.split("train"), st.grasps_per_object, st.rotation, st.seed, st.d_scale, st.repeats)
-    va = D.GraspDataset(shards, shards.split("val"), st.val_grasps, "none", st.seed + 1, st.d_scale)
+    d_scale = cfg.grasp.d_scale
+    tr = D.GraspDataset(shards, shards.split("train"), st.grasps_per_object, st.rotation, st.seed, d_scale, st.repeats)
+    va = D.GraspDataset(shards, shards.split("val"), st.val_grasps, "none", st.seed + 1, d_scale)
     names = [o["object_id"] for o in shards.objects]
     cached = [b for b in torch.utils.data.DataLoader(va, batch_size=st.batch_objects)] if cached_val else None
     best = (float("inf"), {})

@@ -6,6 +6,7 @@ defaults:
   - objects: procedural   # procedural | files (ModelNet40 layout) | shapenet
   - voxel: default
   - ingest: default
+  - grasp: default
   - gripper: yumi
   - sim: default
   - shard: default
@@ -14,6 +15,8 @@ defaults:
   - evaluate: default
   - bench: suite          # suite (the paper's four) | ackley2d | ackley2d_far | ackley10d | rastrigin10d
   - bo: default
+  - perception: default
+  - planner: default
   - emulate: default
   - executor: local       # local process pool | ray
   - tracking: default

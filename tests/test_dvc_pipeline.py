@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from bakgrasp.config import defaults
 from bakgrasp.io import read_json
 
 pytestmark = pytest.mark.slow
@@ -47,7 +48,8 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     assert "ingest" in _run(["dvc", "stage", "list"], proj, env).stdout
     _run(["dvc", "repro"], proj, env)
     rep = read_json(proj / "reports" / "ingest.json")
-    assert rep["categories"] == {"mug": 4, "pan": 4, "hammer": 4}
+    n = defaults().profile.objects_per_category  # the quick profile's
+    assert rep["categories"] == {"mug": n, "pan": n, "hammer": n}
     obj = proj / "data" / "objects" / "mug_0000.npz"
     mtime = obj.stat().st_mtime_ns
     second = _run(["dvc", "repro"], proj, env)

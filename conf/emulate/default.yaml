@@ -31,8 +31,7 @@ cell:
   ik_tol: 0.003                    # m
   ik_angle_tol: 3.0                # degrees
   ik_restarts: 4                   # random starting configurations after the seed and the turned home pose
-  standoff_slip: 0.5               # finger friction x (1 - standoff_slip d / standoff_max): fingertip grasps slip
-  standoff_max: 0.04
+  standoff_slip: 0.5               # finger friction x (1 - standoff_slip d / d_max): fingertip grasps slip (d_max: grasp.standoffs)
   finger_friction: 1.0              # mu_0: Bullet multiplies it with the object's mu
   constraint_force: 200.0
   dt: 0.004166666666666667         # 1/240 s
@@ -41,47 +40,20 @@ cell:
   lift_s: 1.0
   hold_s: 1.0
   vhacd_resolution: 50000
-perception:
-  workspace: [[-0.35, 0.35], [-0.35, 0.35], [-0.03, 0.40]]   # m, world box the object is looked for in
-  downsample: 0.002                # voxel size of the cloud (m)
-  plane_threshold: 0.004           # RANSAC inlier distance (m)
-  plane_iterations: 200
-  min_plane_normal_z: 0.95
-  above_plane: 0.003               # points nearer the plane than this are table
-  cluster_eps: 0.012               # DBSCAN
-  cluster_min_points: 15
-  cells: 32                        # height-field cells along the longer side
-  cell_min: 0.002
-  cell_max: 0.005
-  table_margin: 0.002              # clearance a candidate's gripper keeps from the table plane
-  table_stop: true                 # a downward approach that would reach into the table stops above it
-  table_stop_min_up: 0.5           # ... when the approach points at least this much down (cos of the angle)
-  max_standoff: 0.04               # ... and the grown standoff stays within the training range
-  require_grasp: true              # keep only candidates whose closing on the reconstruction touches both pads
-  min_pad_hits: 1                  # of the pad rays per finger
-  carve: true                      # height-field holes capped by the camera's lines of sight
-  max_faces: 1500
-  points: 500                      # x 3 rolls x 3 standoffs = 4,500 candidates
-  rolls: [0.0, 0.7853981633974483, 1.5707963267948966]
-  standoffs: [0.0, 0.015, 0.03]    # m; the paper cut the max standoff from 4 to 3 cm on the robot (tabletop)
-  resolution: ${voxel.resolution}
-  padding: ${voxel.padding}
 experiments:
   topk: 10
   trials: 10
-  n_init: 3                        # the top choices of xi1, xi2, xi3
+  n_init: ${planner.session.n_init}   # the top choices of xi1, xi2, xi3
   runs: ${profile.emulate_runs}
   methods: [se, phi, bak, random]
-  min_candidates: 20
-  standoff_range: [0.0, 0.03]      # BO's continuous d (m)
-  roll_range: [0.0, 1.5707963267948966]  # BO's continuous roll ψ: the candidates' [min, max] (rolls 0, π/4, π/2,
-                                   # the training grid: φ = the CNN's ξ̂ is only informed there)
-  plan_checks: 30                  # at most this many plans tried per BO proposal the planner rejects
+  min_candidates: ${planner.min_candidates}
+                                   # BO's continuous ψ and d: the candidates' [min, max] (grasp.rolls, grasp.robot_standoffs)
+  plan_checks: ${planner.session.repair_checks}               # at most this many plans tried per BO proposal the planner rejects
   plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
                                    # BO proposals it rejects move to the nearest grasp it accepts
-  lengthscale: 0.1                 # GP lengthscale prior median, unit cube, every dim of k_SE and k_φ: 3 mm of d,
+  lengthscale: ${planner.session.lengthscale}              # GP lengthscale prior median, unit cube, every dim of k_SE and k_φ: 3 mm of d,
                                    # 9° of roll, ~11° of approach, 10 % of the object's box along it
   lengthscales: null               # k_SE's in physical units instead, e.g. {point: 0.02, normal: 0.5, roll: 0.5,
                                    # standoff: 0.01} (m, unit-normal component, rad, m); README: measured, no gain
-  phi_lengthscale: 0.0             # k_φ's (ξ̂ units); 0: lengthscale
+  phi_lengthscale: ${planner.session.phi_lengthscale}          # k_φ's (ξ̂ units); 0: lengthscale
   reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

@@ -1,11 +1,11 @@
 # Minutes on a 2-core laptop: the default of `make repro` and of the tests' compositions.
 name: quick
-objects_per_category: 4
+objects_per_category: 6        # 4 train + 1 val + 1 test per category (4 gave a network at chance on support; chosen on the validation loss)
 objects_total: null
 bo_runs: 4
 bo_trials: 30
 phi_study_runs: 3
-train_epochs: 12
+train_epochs: 16                # tried 16 and 24 at 6 per category: best validation loss 0.262 vs 0.265
 train_grasps: 512
 train_patience: 10
 train_repeats: 8

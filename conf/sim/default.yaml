@@ -1,7 +1,4 @@
-# The paper's grasp grid (Sec. 3.3): 500 points x 3 rolls x 3 standoffs = 4,500 grasps per object.
-points: 500
-rolls: [0.0, 0.7853981633974483, 1.5707963267948966]   # 0, pi/4, pi/2
-standoffs: [0.0, 0.02, 0.04]                            # m
+# Simulation of the grasp grid (the grid itself: conf/grasp/).
 seed: ${seed}
 pad_grid: [3, 5]        # pad rays per finger (x, z) sampling each contact patch
 block_tol: 0.005        # m: the palm may stop this far beyond a finger length short of p

@@ -8,7 +8,6 @@ lr: 0.003
 weight_decay: 0.0001
 patience: ${profile.train_patience}   # epochs without a better validation loss before stopping
 rotation: vertical           # vertical (about the object's z) | so3 | none
-d_scale: 25.0                # standoff d (m) x this in the grasp features
 xi_weight: 1.0
 zeta_weight: 1.0
 seed: ${seed}

@@ -164,3 +164,28 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence the process's C-level stdout (file descriptor 1) inside the block: PyBullet prints its build
+    time on import and V-HACD its progress, which would corrupt a command's JSON output.  The C library's
+    buffer is flushed before fd 1 is restored, so nothing printed inside leaks out later."""
+    import ctypes
+    import sys
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        try:
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):  # no C library to flush (not on Linux/macOS)
+            pass
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+

@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .grasp import GraspSpace, feature_point
 from .schema import ModelConfig
 
 N_TASKS = 6
@@ -153,7 +154,7 @@ class TOGCNN(nn.Module):
         an object, is computed once per object and broadcast (W·[g; r] = W_g·g + W_r·r)."""
         grasps = grasps.float()
         dtype = enc["g"].dtype  # bf16 under autocast: the trunk's inputs in one precision, no casts between
-        local = [sample_trilinear(m, grasps[..., 0:3]).to(dtype) for m in enc["maps"]]
+        local = [sample_trilinear(m, feature_point(grasps)).to(dtype) for m in enc["maps"]]
         first, gd = self.trunk[0], enc["g"].shape[-1]
         per_object = F.linear(enc["g"], first.weight[:, :gd], first.bias)[:, None, :]  # [B, 1, hidden]
         r = torch.cat([*local, self.grasp_mlp(grasps).to(dtype)], dim=-1)
@@ -222,6 +223,16 @@ def save_model(path, model: TOGCNN, meta: dict) -> None:
 
     with atomic_path(path) as tmp:
         torch.save({"state_dict": model.state_dict(), "config": model.cfg.to_dict(), "meta": meta}, tmp)
+
+
+def model_space(meta: dict, path="model") -> GraspSpace:
+    """The grasp space a model was trained with (``meta["grasp"]``); a model without one raises naming it."""
+    from .errors import BadData
+
+    if "grasp" not in meta:
+        raise BadData(f"{path}: the model has no grasp space in its metadata (trained by an older bakgrasp): "
+                      "run the train stage again")
+    return GraspSpace.model_validate(meta["grasp"])
 
 
 def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:

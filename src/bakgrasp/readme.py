@@ -25,7 +25,7 @@ BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)
 PAPER_TASK = {"handover": (0.892, 0.930), "screw": (0.988, 0.990), "cut": (0.764, 0.877), "pour": (0.874, 0.963),
               "support": (0.952, 0.964), "pound": (0.940, 0.948), "overall": (0.909, 0.943)}
 PAPER_XI = {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)}
-QUICK_GOALS = {"maxF1": 0.8, "MAP": 0.8, "RMSE": 0.25}
+QUICK_GOALS = {"maxF1": 0.8, "MAP": 0.85, "RMSE": 0.25}
 TABLES: dict[str, Callable[[Path], str]] = {}
 
 
@@ -47,16 +47,31 @@ def _pct(v: float) -> str:
 
 # ------------------------------------------------------------------ learning
 
+def all_positive(v: dict) -> tuple[float, float] | None:
+    """(maxF1, MAP) of predicting "suitable" everywhere: 2π/(1 + π) and π, π the share of positives."""
+    if not v.get("pairs"):
+        return None
+    pi = v["positives"] / v["pairs"]
+    return 2 * pi / (1 + pi), pi
+
+
 def learning_tables(ev: dict) -> str:
-    lines = ["| Task | maxF1 | MAP | paper maxF1 | paper MAP |", "|---|---|---|---|---|"]
+    lines = ["| Task | maxF1 | MAP | all-positive maxF1 / MAP (chance) | paper maxF1 | paper MAP |",
+             "|---|---|---|---|---|---|"]
+    chance = {t: all_positive(v) for t, v in ev["task"].items()}
+    tasks = [t for t in PAPER_TASK if t != "overall" and chance.get(t)]
+    if tasks:
+        chance["mean"] = tuple(float(np.mean([chance[t][i] for t in tasks])) for i in (0, 1))
     for t in (*PAPER_TASK, "mean"):
         if t not in ev["task"]:
             continue
         v = ev["task"][t]
         p = tuple(f"{x:.3f}" for x in PAPER_TASK[t]) if t in PAPER_TASK else ("–", "–")
+        c = chance.get(t)
+        c = "–" if c is None else f"{c[0]:.3f} / {c[1]:.3f}"
         bold = t in ("overall", "mean")
         name, a, b = (f"**{t}**", f"**{_f(v['maxF1'])}**", f"**{_f(v['MAP'])}**") if bold else (t, _f(v["maxF1"]), _f(v["MAP"]))
-        lines.append(f"| {name} | {a} | {b} | {p[0]} | {p[1]} |")
+        lines.append(f"| {name} | {a} | {b} | {c} | {p[0]} | {p[1]} |")
     k = next(key for key in ev["stability"]["xi1"] if key.startswith("P@") and not key.endswith("random"))
     lines += ["", f"| Stability | RMSE | {k} (random ranking) | paper RMSE | paper P@100 |", "|---|---|---|---|---|"]
     for x, v in ev["stability"].items():
@@ -71,13 +86,17 @@ def quick_learning(root: Path) -> str:
     sh = read_json(root / "reports/shard.json")
     o = ev["task"]["overall"]
     worst = max(v["RMSE"] for v in ev["stability"].values())
-    checks = {"overall maxF1 ≥ 0.8": o["maxF1"] >= QUICK_GOALS["maxF1"], "overall MAP ≥ 0.8": o["MAP"] >= QUICK_GOALS["MAP"],
-              "every ξ RMSE ≤ 0.25": worst <= QUICK_GOALS["RMSE"]}
+    above = all(v["MAP"] is not None and v["MAP"] > all_positive(v)[1] for t, v in ev["task"].items()
+                if t not in ("overall", "mean") and all_positive(v))
+    checks = {"overall maxF1 ≥ 0.8": o["maxF1"] >= QUICK_GOALS["maxF1"], "overall MAP ≥ 0.85": o["MAP"] >= QUICK_GOALS["MAP"],
+              "every ξ RMSE ≤ 0.25": worst <= QUICK_GOALS["RMSE"], "every task's MAP above its all-positive MAP": above}
     missed = [k for k, ok in checks.items() if not ok]
     head = (f"Quick profile (`make repro`: {sh['objects']} objects, {sh['splits']['train']} train / {sh['splits']['val']} "
             f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}), test split "
             f"(`reports/synthetic_eval.json`):")
-    verdict = ("The quick goals (overall maxF1 and MAP ≥ 0.8, every ξ RMSE ≤ 0.25) hold." if not missed else
+    verdict = ("The quick goals (overall maxF1 ≥ 0.8, overall MAP ≥ 0.85, every ξ RMSE ≤ 0.25, every task's MAP "
+               "above its all-positive level) hold; the test split is one object per category, so these are "
+               "single-object figures (no intervals yet)." if not missed else
                f"**The quick goals do not all hold**: {', '.join(missed)} is missed (overall maxF1 {_f(o['maxF1'])}, "
                f"MAP {_f(o['MAP'])}, largest ξ RMSE {_f(worst)}).")
     return "\n".join([head, "", learning_tables(ev), "", verdict])

@@ -7,7 +7,8 @@ types and ranges are checked, enums name what is allowed, unknown keys are refus
 the typed sections (``cfg.train``, ``cfg.gripper`` …), never a raw mapping.
 
 The models are pydantic v2 (``extra="forbid"``, frozen); lists become tuples.  Models that also carry
-behaviour (the gripper geometry, :class:`bakgrasp.sim.gripper.GripperSpec`) subclass :class:`Section`
+behaviour (the gripper geometry :class:`bakgrasp.sim.gripper.GripperSpec`, the grasp space
+:class:`bakgrasp.grasp.GraspSpace`) subclass :class:`Section`
 where that behaviour lives.
 """
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from . import catalog
+from .grasp import GraspSpace
 from .sim.gripper import GripperSpec
 from .settings import Section
 
@@ -53,6 +55,13 @@ def _device(v: str) -> str:
     if v in ("auto", "cpu") or v == "cuda" or v.startswith("cuda:"):
         return v
     raise ValueError(f"{v!r} is not a device (allowed: auto, cpu, cuda, cuda:<index>)")
+
+
+def _trials_hold_init(section):
+    """The first ``n_init`` trials (random or the CNN's choices) fit in ``trials``."""
+    if section.n_init > section.trials:
+        raise ValueError(f"n_init={section.n_init} exceeds trials={section.trials}")
+    return section
 
 
 def _range(lo_hi: tuple[float, float], key: str) -> tuple[float, float]:
@@ -156,10 +165,7 @@ class SimFigures(Section):
 
 
 class SimSettings(Section):
-    """The grasp grid and the kinematic closing (``conf/sim/``)."""
-    points: PosInt
-    rolls: Annotated[tuple[float, ...], Field(min_length=1)]
-    standoffs: Annotated[tuple[NonNegFloat, ...], Field(min_length=1)]
+    """The kinematic closing and labelling of the grasp grid (``conf/sim/``; the grid: ``conf/grasp/``)."""
     seed: Seed
     pad_grid: tuple[PosInt, PosInt]
     block_tol: NonNegFloat
@@ -167,10 +173,6 @@ class SimSettings(Section):
     label_samples: PosInt
     max_failed_fraction: Fraction  # simulate fails when more objects than this fail
     figures: SimFigures
-
-    @property
-    def grasps_per_object(self) -> int:
-        return self.points * len(self.rolls) * len(self.standoffs)
 
 
 class Shard(Section):
@@ -206,7 +208,6 @@ class TrainSettings(Section):
     weight_decay: NonNegFloat
     patience: PosInt
     rotation: Literal["vertical", "so3", "none"]
-    d_scale: PosFloat
     xi_weight: NonNegFloat
     zeta_weight: NonNegFloat
     seed: Seed
@@ -257,9 +258,7 @@ class BOSettings(Section):
 
     @model_validator(mode="after")
     def _init(self):
-        if self.n_init > self.trials:
-            raise ValueError(f"n_init={self.n_init} exceeds trials={self.trials}")
-        return self
+        return _trials_hold_init(self)
 
     @classmethod
     def of(cls, other: "BOSettings", **changes: Any) -> "BOSettings":
@@ -340,8 +339,7 @@ class CellSettings(Section):
     ik_angle_tol: PosFloat  # degrees
     ik_restarts: NonNegInt
     finger_friction: NonNegFloat  # μ_0: Bullet multiplies it with the object's μ
-    standoff_slip: Fraction
-    standoff_max: PosFloat
+    standoff_slip: Fraction  # finger friction × (1 − slip·d/d_max), d_max the grasp space's max standoff
     constraint_force: PosFloat
     dt: PosFloat
     approach_s: PosFloat
@@ -352,8 +350,8 @@ class CellSettings(Section):
 
 
 class PerceptionSettings(Section):
-    """Depth image → object mesh → candidates (:mod:`bakgrasp.emulate.perception`)."""
-    workspace: tuple[Range, Range, Range]
+    """Depth image / point cloud → object mesh → candidates (:mod:`bakgrasp.planner.perception`)."""
+    workspace: Optional[tuple[Range, Range, Range]]  # world box the object is looked for in; None: everywhere
     downsample: PosFloat
     plane_threshold: PosFloat
     plane_iterations: PosInt
@@ -367,14 +365,10 @@ class PerceptionSettings(Section):
     table_margin: NonNegFloat  # clearance a candidate's gripper keeps from the table plane
     table_stop: bool  # a downward approach that would reach into the table stops above it (the standoff grows)
     table_stop_min_up: Fraction  # ... when the approach axis points at least this much down (cos of the angle)
-    max_standoff: PosFloat  # ... and the grown standoff stays within the training range
     require_grasp: bool  # keep only candidates whose closing on the reconstruction touches with both pads
     min_pad_hits: PosInt  # of the pad rays per finger
     carve: bool  # holes of the height field are capped by the camera's lines of sight
     max_faces: PosInt  # quadric decimation of the height field (the kinematic approach's cost)
-    points: PosInt
-    rolls: Annotated[tuple[float, ...], Field(min_length=1)]
-    standoffs: Annotated[tuple[NonNegFloat, ...], Field(min_length=1)]
     resolution: Annotated[int, Field(ge=8, le=256)]
     padding: NonNegInt
 
@@ -395,8 +389,6 @@ class ExperimentSettings(Section):
     n_init: PosInt
     runs: PosInt
     methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
-    roll_range: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.experiments.roll_range"))]
-    standoff_range: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.experiments.standoff_range"))]
     plan_filter: bool  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
     plan_checks: PosInt  # to the nearest plannable grasp (at most this many plans per proposal)
     lengthscale: NonNegFloat  # GP lengthscale prior median (unit cube, both kernels); 0: the bo section's
@@ -406,9 +398,31 @@ class ExperimentSettings(Section):
 
     @model_validator(mode="after")
     def _init(self):
-        if self.n_init > self.trials:
-            raise ValueError(f"n_init={self.n_init} exceeds trials={self.trials}")
-        return self
+        return _trials_hold_init(self)
+
+
+class SessionSettings(Section):
+    """An ask/tell grasp session (:class:`bakgrasp.planner.session.GraspSession`)."""
+    method: BOMethod
+    trials: PosInt
+    n_init: PosInt
+    lengthscale: PosFloat  # GP lengthscale prior median (unit cube, both kernels)
+    phi_lengthscale: NonNegFloat  # k_φ's (ξ̂ units); 0: ``lengthscale``
+    repair_checks: PosInt  # a rejected proposal moves to the nearest accepted grasp: at most this many checks
+
+    @model_validator(mode="after")
+    def _init(self):
+        return _trials_hold_init(self)
+
+
+class PlannerSettings(Section):
+    """The grasp planner (:class:`bakgrasp.planner.Planner`; ``conf/planner/``)."""
+    device: Device
+    top: PosInt
+    min_candidates: PosInt
+    workspace: Optional[tuple[Range, Range, Range]]
+    seed: Seed
+    session: SessionSettings
 
 
 def _pairs(v):
@@ -425,7 +439,6 @@ class Emulate(Section):
     truth: Truth
     camera: CameraSettings
     cell: CellSettings
-    perception: PerceptionSettings
     experiments: ExperimentSettings
 
 
@@ -459,6 +472,7 @@ class Config(Section):
     objects: Objects
     voxel: Voxel
     ingest: Ingest
+    grasp: GraspSpace
     gripper: GripperSpec
     sim: SimSettings
     shard: Shard
@@ -467,6 +481,8 @@ class Config(Section):
     evaluate: Evaluate
     bench: Bench
     bo: BOConfig
+    perception: PerceptionSettings
+    planner: PlannerSettings
     emulate: Emulate
     executor: Executor
     tracking: Tracking

@@ -165,3 +165,35 @@ def test_repair_hook_moves_proposals_into_a_known_feasible_set():
 def test_negative_lengthscale_prior_is_refused(compose):
     with pytest.raises(ConfigError, match="bo.lengthscale"):
         settings(compose("bo.lengthscale=-0.1"))
+
+
+def test_ask_tell_through_a_json_state_continues_exactly():
+    """Ask/tell with the engine rebuilt from its JSON state after every step (a process restarted between
+    calls) gives the trials of one uninterrupted run; asking twice gives the same proposal; a tell without
+    an ask is refused."""
+    import json
+
+    b, tr, obj = _ackley()
+    ms = [Member("bak", 0, 3), Member("random", 0, 3)]
+    s = S(trials=7, n_init=2)
+    whole = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
+    state = None
+    for _ in range(7):
+        e = BatchedBO(None, BoxDomain(2), tr, ms, s)
+        if state is not None:
+            e.load_state_dict(json.loads(state))
+        x, kinds = e.ask()
+        state = json.dumps(e.state_dict())  # a crash after the ask: the next process asks again
+        e = BatchedBO(None, BoxDomain(2), tr, ms, s)
+        e.load_state_dict(json.loads(state))
+        x2, kinds2 = e.ask()
+        assert torch.equal(x, x2) and kinds == kinds2
+        e.tell(x, obj(x))
+        state = json.dumps(e.state_dict())
+    done = BatchedBO(None, BoxDomain(2), tr, ms, s)
+    done.load_state_dict(json.loads(state))
+    assert torch.equal(done.U, whole.U) and torch.equal(done.Y, whole.Y)
+    assert (done.used == whole.kernel_used).all() and done.done
+    fresh = BatchedBO(None, BoxDomain(2), tr, ms, s)
+    with pytest.raises(RuntimeError, match="tell without ask"):
+        fresh.tell(torch.zeros(2, 2), torch.zeros(2))

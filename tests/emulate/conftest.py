@@ -10,7 +10,7 @@ from bakgrasp.config import defaults
 @pytest.fixture(scope="session")
 def hammer_cell(tmp_path_factory):
     spec = defaults().gripper
-    cell = Cell(spec, defaults().emulate.cell, tmp_path_factory.mktemp("emulate-meshes"))
+    cell = Cell(spec, defaults().emulate.cell, tmp_path_factory.mktemp("emulate-meshes"), defaults().grasp.max_standoff)
     obj = EOD["red_hammer"]
     rec = instance("red_hammer", seed=0)
 

@@ -1,24 +1,18 @@
 """BO's initial design on constructed CNN scores (no physics)."""
-from types import SimpleNamespace
-
 import numpy as np
 
-from bakgrasp.emulate.experiments import initial_choices
-
-
-def _runner(xi: np.ndarray, plannable=lambda i: True):
-    return SimpleNamespace(per=SimpleNamespace(xi=xi), candidate_plannable=plannable)
+from bakgrasp.planner.ranking import initial_choices
 
 
 def test_initial_trials_are_the_score_tops_and_distinct():
     """Candidate 2 tops ξ̂1 and ξ̂2: the ξ̂2 trial takes ξ̂2's runner-up; ξ̂3's top is distinct already."""
     xi = np.array([[0.1, 0.8, 0.2], [0.2, 0.1, 0.9], [0.9, 0.9, 0.1], [0.3, 0.2, 0.3]])
     cand = np.arange(4)
-    assert initial_choices(_runner(xi), cand, 3, plan_filter=True) == [2, 0, 1]
+    assert initial_choices(xi, cand, 3, lambda i: True) == [2, 0, 1] == initial_choices(xi, cand, 3)
     # the planner's rejections are skipped first: 2 cannot be planned
-    assert initial_choices(_runner(xi, lambda i: i != 2), cand, 3, plan_filter=True) == [3, 0, 1]
+    assert initial_choices(xi, cand, 3, lambda i: i != 2) == [3, 0, 1]
     # fewer candidates than trials: the only one repeats
-    assert initial_choices(_runner(xi[:1]), np.arange(1), 3, plan_filter=False) == [0, 0, 0]
+    assert initial_choices(xi[:1], np.arange(1), 3) == [0, 0, 0]
 
 
 def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
@@ -27,11 +21,12 @@ def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
 
     from bakgrasp.config import ConfigError, compose, settings
     from bakgrasp.emulate.experiments import unit_lengthscales
+    from bakgrasp.grasp import SearchBox
 
     ls_keys = "emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}"
     scales = settings(compose([ls_keys])).emulate.experiments.lengthscales
-    ls = unit_lengthscales(scales, np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]),
-                           (0.0, np.pi / 2), (0.0, 0.03))
+    box = SearchBox(np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]), (0.0, np.pi / 2), (0.0, 0.03))
+    ls = unit_lengthscales(scales, box)
     np.testing.assert_allclose(ls, [0.1, 0.05, 0.4, 0.25, 0.25, 0.25, 0.5 / (np.pi / 2), 1 / 3])
     with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.standoff: missing"):
         settings(compose(["emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5}"]))

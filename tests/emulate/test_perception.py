@@ -4,9 +4,12 @@ import numpy as np
 import pytest
 
 from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
-from bakgrasp.emulate.perception import gripper_boxes, heightfield_mesh, perceive, table_clear
+from bakgrasp.planner.perception import gripper_boxes, heightfield_mesh, perceive, table_clear
 from bakgrasp.sim.world import world
 from bakgrasp.config import defaults
+from bakgrasp.grasp import Grasps
+
+MAX_D = defaults().grasp.max_standoff
 
 
 def test_backprojection_exact_on_a_known_plane():
@@ -60,11 +63,10 @@ def test_table_filter_removes_exactly_the_grasps_below_the_table():
     np.testing.assert_array_equal(keep, z - spec.finger_length >= -1e-12)
     # a side grasp: the fingers (open, ±y) reach down by the opening/2 + thickness when rolled vertical
     side = np.array([[0, 0, 0.02, 1.0, 0, 0, np.pi / 2, 0.0], [0, 0, 0.06, 1.0, 0, 0, np.pi / 2, 0.0]])
-    n = side[:, 3:6]
-    from bakgrasp.sim.grasps import gripper_rotation
+    from bakgrasp.grasp import Grasps
 
-    R = gripper_rotation(n, side[:, 6])
-    lowest = (side[:, None, 0:3] + np.einsum("nij,mj->nmi", R, gripper_boxes(spec)))[..., 2].min(1)
+    g = Grasps.from_array(side)
+    lowest = (g.point[:, None] + np.einsum("nij,mj->nmi", g.rotations(), gripper_boxes(spec)))[..., 2].min(1)
     np.testing.assert_array_equal(table_clear(side, np.zeros(2), spec, plane), lowest >= 0)
     assert table_clear(side, np.zeros(2), spec, plane).tolist() == [False, True]  # a finger 3.3 cm below p
 
@@ -72,7 +74,7 @@ def test_table_filter_removes_exactly_the_grasps_below_the_table():
 def test_heightfield_mesh_is_closed_and_covers_the_points():
     rng = np.random.default_rng(0)
     top = np.c_[rng.uniform(-0.05, 0.05, (3000, 2)), np.full(3000, 0.03)]
-    mesh, bottom = heightfield_mesh(top, np.array([0, 0, 1.0, 0]), defaults().emulate.perception)
+    mesh, bottom = heightfield_mesh(top, np.array([0, 0, 1.0, 0]), defaults().perception)
     assert mesh.is_watertight and mesh.volume > 0
     assert abs(mesh.volume - 0.1 * 0.1 * 0.03) / (0.1 * 0.1 * 0.03) < 0.25
     assert np.allclose(mesh.triangles[bottom][:, :, 2], 0.0)
@@ -83,10 +85,11 @@ def test_perception_is_deterministic_and_fast_enough(hammer_cell):
     load()
     cam = defaults().emulate.camera
     spec = defaults().gripper
-    st = defaults().emulate.perception.replace(points=100)
+    st = defaults().perception
+    space = defaults().grasp.replace(points=100)
     depth = add_noise(render(cell.p, cell.cid, cam), cam, np.random.default_rng(0))
-    a = perceive(depth, cam, st, spec, world(), seed=5)
-    b = perceive(depth, cam, st, spec, world(), seed=5)
+    a = perceive(depth, cam, st, spec, world(), seed=5, space=space)
+    b = perceive(depth, cam, st, spec, world(), seed=5, space=space)
     np.testing.assert_array_equal(a.candidates, b.candidates)
     np.testing.assert_array_equal(a.keep, b.keep)
     assert len(a.candidates) == 100 * 9 and a.voxels.shape == (50, 50, 50) and a.voxels.sum() > 100
@@ -97,7 +100,7 @@ def test_perception_is_deterministic_and_fast_enough(hammer_cell):
 
 def test_plane_refit_lands_different_ransac_starts_on_one_plane():
     """Two slightly different RANSAC planes of the same table cloud refit to the identical plane."""
-    from bakgrasp.emulate.perception import refine_plane
+    from bakgrasp.planner.perception import refine_plane
 
     rng = np.random.default_rng(3)
     P = np.c_[rng.uniform(-0.3, 0.3, (3000, 2)), rng.normal(0, 0.001, 3000)]
@@ -116,10 +119,10 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     import trimesh
 
     from bakgrasp.emulate.experiments import PairRunner
-    from bakgrasp.emulate.perception import Perception, first_occurrence, gripper_clearance, stop_at_table
+    from bakgrasp.planner.perception import Perception, first_occurrence, gripper_clearance, stop_at_table
     from bakgrasp.sim.kinematic import GRASP, close_kinematic
 
-    spec, st = defaults().gripper, defaults().emulate.perception
+    spec, st = defaults().gripper, defaults().perception
     box = trimesh.creation.box((0.025, 0.08, 0.012))  # centred at the object-frame origin
     origin = np.array([0.0, 0.0, 0.006])  # resting on the table z = 0
     plane = np.array([0.0, 0.0, 1.0, 0.0])
@@ -130,7 +133,7 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
                      + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]]  # two top-down rolls, one side grasp
                      + [[0, 0, 0.006, 0, 0, 1.0, psi, 0.013] for psi in (0.0, np.pi / 2)])  # larger d
         res = close_kinematic(w, spec, x, 0.05)
-        x2, res2 = stop_at_table(w, spec, x, res, origin, plane, st, 0.05)
+        x2, res2 = stop_at_table(w, spec, x, res, origin, plane, st, 0.05, MAX_D)
     finally:
         w.clear_object()
     xw = x.copy()
@@ -140,7 +143,7 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     i = top[0]
     assert not table_clear(xw, res.palm_offset, spec, plane, st.table_margin)[i]
     # palm on the box top (z = 12 mm), fingertips 40 mm below it: Δ = 28 mm + the margin
-    assert x2[i, 7] == pytest.approx(spec.finger_length - 0.012 + st.table_margin, abs=1e-4)
+    assert Grasps.from_array(x2).standoff[i] == pytest.approx(spec.finger_length - 0.012 + st.table_margin, abs=1e-4)
     xw2 = x2.copy()
     xw2[:, 0:3] += origin
     h = gripper_clearance(xw2, res2.palm_offset, spec, plane)
@@ -155,13 +158,13 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     assert first[:3].all() and not first[i + 3]
     # a BO request at either standoff (palm pose from the approach) is one execution, at the stopped d
     runner = PairRunner(None, Perception(origin, box, plane, None, None, x2, res2.palm_offset,
-                                         first, res2.outcome, first), "handover", spec, w, st)
+                                         first, res2.outcome, first), "handover", spec, w, MAX_D, st)
     k0, d0 = runner.executed(x[i])
     k1, d1 = runner.executed(x[i + 3])
-    assert k0 == k1 and d0 == d1 == pytest.approx(x2[i, 7])
+    assert k0 == k1 and d0 == d1 == pytest.approx(Grasps.from_array(x2).standoff[i])
     assert runner.executed(x[2])[0] != k0
     off = st.replace(table_stop=False)
-    x3, _ = stop_at_table(w, spec, x, res, origin, plane, off, 0.05)
+    x3, _ = stop_at_table(w, spec, x, res, origin, plane, off, 0.05, MAX_D)
     np.testing.assert_array_equal(x3, x)
 
 
@@ -178,7 +181,7 @@ def test_height_field_keeps_a_cup_open_where_the_camera_looked_in():
     outer = np.concatenate([np.c_[0.038 * np.cos(near), 0.038 * np.sin(near), np.full_like(near, z)]
                             for z in np.linspace(0.005, 0.088, 25)])
     pts = np.concatenate([rim, inner, outer])
-    plane, st = np.array([0.0, 0.0, 1.0, 0.0]), defaults().emulate.perception
+    plane, st = np.array([0.0, 0.0, 1.0, 0.0]), defaults().perception
 
     def depth_at_centre(mesh):
         locs, _, _ = mesh.ray.intersects_location([[0.0, 0.0, 1.0]], [[0.0, 0.0, -1.0]])

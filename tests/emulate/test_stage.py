@@ -10,14 +10,16 @@ from bakgrasp.emulate.stage import run_emulate
 from bakgrasp.model import TOGCNN, save_model
 
 TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.experiments.trials=5",
-        "emulate.experiments.topk=3", "emulate.perception.points=40", "emulate.snapshots=1",
+        "emulate.experiments.topk=3", "grasp.points=40", "emulate.snapshots=1",
         "tracking.enabled=false", "bo.fit.steps_first=10", "bo.acq_opt.raw_samples=32", "bo.acq_opt.steps=2"]
+
+TINY_META = {"grasp": defaults(["grasp.points=40"]).grasp.to_dict(), "params_hash": "tiny"}
 
 
 def _run(tmp_path, name):
     data, reports = tmp_path / name / "data", tmp_path / name / "reports"
     torch.manual_seed(0)
-    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), {"d_scale": 25.0, "params_hash": "tiny"})
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), TINY_META)
     cfg = compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"])
     summary = run_emulate(cfg)
     return summary, data, reports
@@ -78,7 +80,7 @@ def test_pair_result_does_not_depend_on_the_pairs_before_it(tmp_path):
     """A fresh cell per pair: knife/cut alone equals knife/cut after pen/handover (a resumed run = a full one)."""
     torch.manual_seed(0)
     blob = tmp_path / "model.pt"
-    save_model(blob, TOGCNN(defaults().model), {"d_scale": 25.0, "params_hash": "tiny"})
+    save_model(blob, TOGCNN(defaults().model), TINY_META)
     out = {}
     for name, pairs in (("alone", "[knife/cut]"), ("after", "[pen/handover,knife/cut]")):
         data = tmp_path / name / "data"

@@ -15,7 +15,7 @@ TINY_TRAIN = ("train.epochs=3", "train.repeats=1", "train.grasps_per_object=64",
 def overrides(base: Path) -> list[str]:
     return [f"paths.data={base / 'data'}", f"paths.reports={base / 'reports'}", "tracking.enabled=false",
             f"tracking.uri=sqlite:///{base / 'mlflow.db'}", "executor.workers=1",
-            "objects.categories=[mug,hammer,knife]", "objects.per_category=3", "sim.points=40",
+            "objects.categories=[mug,hammer,knife]", "objects.per_category=3", "grasp.points=40",
             "sim.label_samples=2000", *TINY_MODEL, *TINY_TRAIN]
 
 

@@ -2,8 +2,8 @@
 import numpy as np
 from scipy import ndimage
 
-from bakgrasp.learn.dataset import GraspDataset, Shards, grasp_features, random_rotation, rotate_voxels
-from bakgrasp.sim.grasps import gripper_rotation
+from bakgrasp.grasp import encode as grasp_features, gripper_rotation
+from bakgrasp.learn.dataset import GraspDataset, Shards, random_rotation, rotate_voxels
 
 
 def _occupied(vox, feats, grow: int = 0):

@@ -1,7 +1,9 @@
 """TOG-CNN shapes, ranges, encode-once = per-pair network, learning on a fixed batch, weights-only loading."""
+import pytest
 import torch
 
-from bakgrasp.model import TOGCNN, load_model, save_model
+from bakgrasp.errors import BadData
+from bakgrasp.model import TOGCNN, load_model, model_space, save_model
 from bakgrasp.config import defaults
 
 SMALL = defaults().model.replace(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
@@ -73,8 +75,12 @@ def test_a_few_adam_steps_reduce_the_loss_on_a_fixed_batch():
 def test_saved_model_loads_with_weights_only(tmp_path):
     torch.manual_seed(0)
     m = TOGCNN(SMALL)
-    save_model(tmp_path / "model.pt", m, {"d_scale": 25.0})
+    grasp = defaults().grasp.to_dict()
+    save_model(tmp_path / "model.pt", m, {"grasp": grasp})
     m2, meta = load_model(tmp_path / "model.pt")
-    assert meta == {"d_scale": 25.0} and m2.cfg == SMALL and not m2.training
+    assert meta == {"grasp": grasp} and m2.cfg == SMALL and not m2.training
+    assert model_space(meta) == defaults().grasp
+    with pytest.raises(BadData, match="no grasp space"):
+        model_space({"d_scale": 25.0}, tmp_path / "model.pt")
     for (k, a), (_, b) in zip(m.state_dict().items(), m2.state_dict().items()):
         assert torch.equal(a, b), k

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SMALL = ["objects.categories=[mug,knife]", "objects.per_category=2", "sim.points=20", "sim.label_samples=2000",
+SMALL = ["objects.categories=[mug,knife]", "objects.per_category=2", "grasp.points=20", "sim.label_samples=2000",
          "model.channels=[4,8,8,8]", "model.global_dim=16", "model.grasp_dim=16", "model.hidden=32",
          "model.task_hidden=16", "train.epochs=1", "train.repeats=1", "train.grasps_per_object=32",
          "train.val_grasps=32", "train.batch_objects=2"]

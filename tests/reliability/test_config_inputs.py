@@ -31,7 +31,7 @@ def test_a_stage_refuses_a_bad_value_before_any_work(stage, override, key, outpu
     ("objects.per_category=-1", "objects.per_category=-1: Input should be greater than 0"),
     ("objects.per_category=1.7", "objects.per_category=1.7: Input should be a valid integer, got a number with a "
                                  "fractional part"),
-    ("sim.points=0", "sim.points=0: Input should be greater than 0"),
+    ("grasp.points=0", "grasp.points=0: Input should be greater than 0"),
     ("train.lr=fast", "train.lr='fast': Input should be a valid number"),
     ("train.rotation=z", "train.rotation='z': Input should be 'vertical', 'so3' or 'none'"),
     ("shard.fractions=[0.5,0.5,0.5]", "train/val/test fractions must sum to 1"),
@@ -50,7 +50,7 @@ def test_every_bad_value_names_its_key_value_and_what_is_allowed(override, messa
 
 
 def test_an_unknown_key_lists_what_the_section_takes():
-    with pytest.raises(ConfigError, match=r"sim\.nonexistent: unknown key \(value 1\); sim takes: points, rolls"):
+    with pytest.raises(ConfigError, match=r"sim\.nonexistent: unknown key \(value 1\); sim takes: seed, pad_grid"):
         settings(compose(["+sim.nonexistent=1"], root=ROOT))
 
 
@@ -94,11 +94,11 @@ def test_params_yaml_with_a_bad_key_is_refused_naming_the_file(tmp_path, clean_e
     config.compose_to_file(p, base(tmp_path), root=ROOT)
     p.write_text(p.read_text().replace("  points: 20\n", "  points: 20\n  pionts: 30\n"))
     r = run_stage("simulate", "--params", str(p), env=clean_env)
-    assert r.returncode == 2 and str(p) in r.stderr and "sim.pionts: unknown key" in r.stderr
+    assert r.returncode == 2 and str(p) in r.stderr and "grasp.pionts: unknown key" in r.stderr
 
 
 def test_the_validated_config_is_what_the_stages_hash_and_log(tmp_path):
     cfg = settings(compose(base(tmp_path), root=ROOT))
     assert config.section_hash(cfg, ["sim"]) == config.section_hash(compose(base(tmp_path), root=ROOT), ["sim"])
     assert Path(cfg.paths.data) == tmp_path / "data"
-    assert cfg.to_dict()["sim"]["rolls"] == [0.0, 0.7853981633974483, 1.5707963267948966]
+    assert cfg.to_dict()["grasp"]["rolls"] == [0.0, 0.7853981633974483, 1.5707963267948966]

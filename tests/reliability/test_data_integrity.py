@@ -31,12 +31,12 @@ def test_a_failed_object_loses_its_stale_table_and_the_stage_fails(work):
     obj = tmp / "data" / "objects" / "mug_0000.npz"
     obj.write_bytes(obj.read_bytes()[:300])  # the object file breaks; its table is from the earlier run
     with pytest.raises(StageFailed, match=r"1 of 4 objects failed \(sim.max_failed_fraction=0\)"):
-        run_simulate(compose("sim.points=10"))  # other settings: 90 grasps per object
+        run_simulate(compose("grasp.points=10"))  # other settings: 90 grasps per object
     names = [p.name for p in _tables(tmp)]
     assert "mug_0000.npz" not in names and len(names) == 3, "the failed object's old table is gone"
     rep = read_json(tmp / "reports" / "simulate.json")
     assert rep["failed"][0]["object_id"] == "mug_0000" and "unreadable" in rep["failed"][0]["reason"]
-    shard = run_shard(compose("sim.points=10"))  # only the tables of this run: no mixing of 180 and 90
+    shard = run_shard(compose("grasp.points=10"))  # only the tables of this run: no mixing of 180 and 90
     assert shard["objects"] == 3 and shard["grasps"] == 3 * 90
 
 
@@ -44,10 +44,10 @@ def test_shard_refuses_a_table_from_other_settings_naming_it(work):
     tmp, compose = work
     knife = tmp / "data" / "grasps" / "knife_0001.npz"
     old = knife.read_bytes()
-    run_simulate(compose("sim.points=10"))
+    run_simulate(compose("grasp.points=10"))
     knife.write_bytes(old)  # a table from the 180-grasp run among the 90-grasp ones
     with pytest.raises(StaleInput, match=r"knife_0001\.npz: made with other sim/gripper settings"):
-        run_shard(compose("sim.points=10"))
+        run_shard(compose("grasp.points=10"))
 
 
 def test_non_finite_xi_is_refused_where_it_is_read(work):

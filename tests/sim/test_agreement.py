@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.sim.grasps import grasp_grid, gripper_rotation, sample_surface
+from bakgrasp.grasp import Grasps, sample_surface
 from bakgrasp.sim.kinematic import GRASP, close_kinematic
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.world import SimWorld
@@ -19,8 +19,8 @@ CATEGORIES = ("mug", "knife", "screwdriver", "pan", "fork", "hammer", "pen")
 
 
 def _pad_distance(spec, grasps, res, i, f, pts):
-    R = gripper_rotation(grasps[i:i + 1, 3:6], grasps[i:i + 1, 6])[0]
-    palm = grasps[i, :3] + grasps[i, 3:6] / np.linalg.norm(grasps[i, 3:6]) * res.palm_offset[i]
+    pose = Grasps.from_array(grasps[i]).poses(res.palm_offset[i:i + 1])[0]
+    R, palm = pose[:3, :3], pose[:3, 3]
     loc = (pts - palm) @ R
     dx = np.maximum(np.abs(loc[:, 0]) - spec.finger_width / 2, 0.0)
     dz = np.maximum(np.maximum(-loc[:, 2], loc[:, 2] - spec.finger_length), 0.0)
@@ -36,7 +36,7 @@ def test_fast_path_agrees_with_the_physics_reference():
         for k, cat in enumerate(CATEGORIES):
             rec = procedural_record(cat, 0)
             pts, nrm, _ = sample_surface(rec.mesh, 8, seed=11 + k)
-            g = grasp_grid(pts, nrm)  # 8 points × 3 rolls × 3 standoffs
+            g = defaults().grasp.grid(pts, nrm).array()  # 8 points × 3 rolls × 3 standoffs
             radius = float(np.linalg.norm(rec.vertices, axis=1).max())
             world.load_object(rec.vertices, rec.faces)
             kin = close_kinematic(world, spec, g, radius)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from bakgrasp.sim.grasps import grasp_grid, gripper_rotation, sample_surface
+from bakgrasp.grasp import gripper_rotation
 from bakgrasp.sim.kinematic import COLLISION, GRASP, NO_CONTACT, close_kinematic
 from bakgrasp.sim.world import SimWorld
 from bakgrasp.config import defaults
@@ -34,30 +34,6 @@ def test_spec_validation():
         SPEC.replace(opening=0.04, stroke=0.03)
     with pytest.raises(ValueError, match="colour"):
         type(SPEC).model_validate({**SPEC.model_dump(), "colour": "red"})
-
-
-def test_grid_is_the_papers_4500_point_major():
-    box = trimesh.creation.box(extents=(0.1, 0.05, 0.04))
-    pts, nrm, fid = sample_surface(box, 500, seed=1)
-    g = grasp_grid(pts, nrm)
-    assert g.shape == (4500, 8)
-    np.testing.assert_allclose(g[:9, 0:3], np.repeat(pts[:1], 9, 0))
-    assert list(g[:9, 6]) == [0, 0, 0, np.pi / 4, np.pi / 4, np.pi / 4, np.pi / 2, np.pi / 2, np.pi / 2]
-    assert list(g[:3, 7]) == [0.0, 0.02, 0.04]
-    np.testing.assert_allclose(np.linalg.norm(nrm, axis=1), 1.0)
-    a, b = sample_surface(box, 500, seed=1), sample_surface(box, 500, seed=1)
-    np.testing.assert_array_equal(a[0], b[0])
-
-
-def test_gripper_frame_is_orthonormal_with_z_against_the_normal():
-    n = np.random.default_rng(0).normal(size=(50, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    R = gripper_rotation(n, np.linspace(0, np.pi, 50))
-    np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.broadcast_to(np.eye(3), (50, 3, 3)), atol=1e-12)
-    np.testing.assert_allclose(np.linalg.det(R), 1.0)
-    np.testing.assert_allclose(R[:, :, 2], -n, atol=1e-12)
-    R0, R90 = gripper_rotation(n[:1], np.array([0.0])), gripper_rotation(n[:1], np.array([np.pi / 2]))
-    assert abs(float(R0[0, :, 1] @ R90[0, :, 1])) < 1e-12  # roll by 90° turns the closing axis
 
 
 def _closing_axis_along(axis: np.ndarray, normal: np.ndarray) -> float:

@@ -15,7 +15,7 @@ from bakgrasp.io import read_json
 from bakgrasp.objects.ingest import run_ingest
 from bakgrasp.sim.stage import run_simulate
 
-TINY = ("sim.points=20", "sim.label_samples=2000")
+TINY = ("grasp.points=20", "sim.label_samples=2000")
 
 
 @pytest.fixture
@@ -75,8 +75,8 @@ def test_missing_manifest_is_a_clear_error(compose):
 
 @pytest.mark.slow
 def test_sigkill_then_resume_equals_an_uninterrupted_run(root, compose, objects, tmp_path, tiny_overrides, clean_env):
-    cfg_args = [*tiny_overrides, *TINY[1:], "sim.points=400"]  # slow enough to be killed part way
-    run_simulate(compose(*TINY[1:], "sim.points=400"))
+    cfg_args = [*tiny_overrides, *TINY[1:], "grasp.points=400"]  # slow enough to be killed part way
+    run_simulate(compose(*TINY[1:], "grasp.points=400"))
     reference = _tables(tmp_path)
     grasps = tmp_path / "data" / "grasps"
     for f in grasps.glob("*.npz"):
@@ -90,7 +90,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(root, compose, objects,
     proc.wait()
     done = sorted(f.name for f in grasps.glob("*.npz"))
     assert 1 <= len(done) < 3, f"kill should land part way (had {done})"
-    rep = run_simulate(compose(*TINY[1:], "sim.points=400"))
+    rep = run_simulate(compose(*TINY[1:], "grasp.points=400"))
     assert rep["reused"] == len(done) and rep["simulated"] == 3 - len(done)
     assert _tables(tmp_path) == reference
     assert not list(grasps.glob(".*.tmp"))

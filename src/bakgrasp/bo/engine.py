@@ -22,6 +22,7 @@ point. Each fallback is counted in :attr:`BOResult.fallbacks`.
 """
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -169,6 +170,34 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
     return starts[torch.arange(len(starts)), best]
 
 
+@contextlib.contextmanager
+def float64_default():
+    """torch's default dtype float64 inside the block, restored after."""
+    old = torch.get_default_dtype()
+    torch.set_default_dtype(torch.float64)
+    try:
+        yield
+    finally:
+        torch.set_default_dtype(old)
+
+
+def _json_values(v: torch.Tensor) -> list:
+    """A tensor's values for strict JSON: non-finite ones (a constraint's infinite bound) as "inf"/"-inf"/"nan"."""
+    return [x if np.isfinite(x) else str(x) for x in v.detach().flatten().double().tolist()]
+
+
+def _torch_gen_state(g: torch.Generator) -> str:
+    import base64
+
+    return base64.b64encode(g.get_state().numpy().tobytes()).decode("ascii")
+
+
+def _torch_gen_tensor(text: str) -> torch.Tensor:
+    import base64
+
+    return torch.frombuffer(bytearray(base64.b64decode(text)), dtype=torch.uint8)
+
+
 def _numerical(exc: BaseException) -> bool:
     """A Cholesky / positive-definiteness failure (survivable), as opposed to a bug."""
     msg = str(exc).lower()
@@ -176,9 +205,15 @@ def _numerical(exc: BaseException) -> bool:
 
 
 class BatchedBO:
-    """Run ``members`` on one problem: ``objective(x_unit [B, d]) → y [B]`` (maximised)."""
+    """Run ``members`` on one problem: ``objective(x_unit [B, d]) → y [B]`` (maximised).
 
-    def __init__(self, objective: Callable[[torch.Tensor], torch.Tensor], domain, transform: PhiAugment,
+    Two ways to drive it: :meth:`run` (the objective is a function: benchmarks, the emulator's batch), or
+    ask/tell — :meth:`ask` gives every member's next point, :meth:`tell` takes the points actually evaluated
+    and their values (a robot, a person scoring 0–4).  :meth:`state_dict` / :meth:`load_state_dict` carry
+    everything the next :meth:`ask` depends on (data, the generators' states, the GP's warm start, a pending
+    proposal), so a restored engine continues exactly where the saved one stopped."""
+
+    def __init__(self, objective: Callable[[torch.Tensor], torch.Tensor] | None, domain, transform: PhiAugment,
                  members: Sequence[Member], settings: BOSettings,
                  initial: Callable[[int, int], torch.Tensor] | None = None,
                  repair: Callable[[torch.Tensor], torch.Tensor] | None = None):
@@ -192,46 +227,133 @@ class BatchedBO:
         # planner moves a grasp it cannot plan to the nearest one it can); the GP sees the evaluated points
         self.repair = repair
         self.fallbacks = {"fit_jitter": 0, "fit_last_good": 0, "acq_random": 0}
+        B, d, T = len(self.members), domain.dim, settings.trials
+        self.gens = [member_generators(m) for m in self.members]
+        self.U = torch.zeros(B, T, d, dtype=torch.float64)
+        self.Y = torch.zeros(B, T, dtype=torch.float64)
+        self.used = np.full((B, T), "init", dtype=object)
+        self.t = 0  # trials told
+        self.gp_state: dict | None = None  # the last fit's hyperparameters (warm start of the next)
+        self.pending: tuple[torch.Tensor, list[str]] | None = None  # asked, not yet told
+        self.seconds = 0.0
 
-    def run(self, progress: Callable[[int], None] | None = None) -> BOResult:
-        s, d, B = self.settings, self.domain.dim, len(self.members)
-        T = s.trials
+    @property
+    def done(self) -> bool:
+        return self.t >= self.settings.trials
+
+    def ask(self) -> tuple[torch.Tensor, list[str]]:
+        """(every member's next point [B, d] as proposed — before any repair —, the kernel each used:
+        "init" | "random" | "se" | "phi" | "sum"); asking again before a tell returns the same proposal.
+        Computed with float64 as torch's default dtype whatever the caller's (the GP's priors and constants
+        are built in the default dtype: a float32 default would round them, and a session resumed in
+        another process would drift)."""
+        with float64_default():
+            return self._ask()
+
+    def _ask(self) -> tuple[torch.Tensor, list[str]]:
+        if self.pending is not None:
+            return self.pending[0].clone(), list(self.pending[1])
+        if self.done:
+            raise RuntimeError(f"all {self.settings.trials} trials are told")
         t0 = time.perf_counter()
-        gens = [member_generators(m) for m in self.members]
-        U = torch.zeros(B, T, d, dtype=torch.float64)
-        Y = torch.zeros(B, T, dtype=torch.float64)
-        used = np.full((B, T), "init", dtype=object)
-        for t in range(s.n_init):
+        s, d, B, t = self.settings, self.domain.dim, len(self.members), self.t
+        x_next = torch.zeros(B, d, dtype=torch.float64)
+        kinds = ["init"] * B
+        if t < s.n_init:
             for b in range(B):
-                U[b, t] = self.initial(b, t) if self.initial is not None else self.domain.sample(1, gens[b][0])[0]
-            Y[:, t] = self._evaluate(U[:, t])
-            if progress:
-                progress(t)
-        gp = [b for b, m in enumerate(self.members) if m.method in GP_METHODS]
-        rnd = [b for b, m in enumerate(self.members) if m.method == "random"]
-        state: dict | None = None
-        for t in range(s.n_init, T):
-            x_next = torch.zeros(B, d, dtype=torch.float64)
-            for b in rnd:
-                x_next[b] = self.domain.sample(1, gens[b][1])[0]
-                used[b, t] = "random"
+                x_next[b] = self.initial(b, t) if self.initial is not None else self.domain.sample(1, self.gens[b][0])[0]
+        else:
+            gp = [b for b, m in enumerate(self.members) if m.method in GP_METHODS]
+            for b, m in enumerate(self.members):
+                if m.method == "random":
+                    x_next[b] = self.domain.sample(1, self.gens[b][1])[0]
+                    kinds[b] = "random"
             if gp:
                 w = torch.zeros(len(gp), 2, dtype=torch.float64)
                 for i, b in enumerate(gp):
                     m = self.members[b]
-                    k = bak_draw(gens[b][2], s.p) if m.method == "bak" else m.method
+                    k = bak_draw(self.gens[b][2], s.p) if m.method == "bak" else m.method
                     w[i] = torch.tensor(method_weights(k))
-                    used[b, t] = k
-                x_next[gp], state = self._propose(U[gp, :t], Y[gp, :t], w, state, [gens[b][1] for b in gp],
-                                                  steps=s.fit.steps_first if state is None else s.fit.steps)
-            if self.repair is not None:
-                x_next = self.repair(x_next).to(torch.float64)
-            U[:, t] = x_next
-            Y[:, t] = self._evaluate(x_next)
+                    kinds[b] = k
+                steps = s.fit.steps_first if self.gp_state is None else s.fit.steps
+                x_next[gp], self.gp_state = self._propose(self.U[gp, :t], self.Y[gp, :t], w, self.gp_state,
+                                                          [self.gens[b][1] for b in gp], steps=steps)
+        self.pending = (x_next, kinds)
+        self.seconds += time.perf_counter() - t0
+        return x_next.clone(), list(kinds)
+
+    def tell(self, x: torch.Tensor, y: torch.Tensor) -> None:
+        """The points evaluated for the pending proposal [B, d] (the proposal, or where a repair moved it)
+        and their objective values [B] (finite)."""
+        if self.pending is None:
+            raise RuntimeError("tell without ask: ask for the next points first")
+        y = torch.as_tensor(y, dtype=torch.float64).reshape(-1)
+        x = torch.as_tensor(x, dtype=torch.float64).reshape(len(self.members), self.domain.dim)
+        if len(y) != len(self.members):
+            raise ValueError(f"tell: {len(y)} values for {len(self.members)} members")
+        if not torch.isfinite(y).all():
+            raise ValueError("objective returned non-finite values")
+        self.U[:, self.t] = x
+        self.Y[:, self.t] = y
+        self.used[:, self.t] = self.pending[1]
+        self.t += 1
+        self.pending = None
+
+    def run(self, progress: Callable[[int], None] | None = None) -> BOResult:
+        """Every remaining trial with ``objective`` (repairing proposals after the initial design)."""
+        s = self.settings
+        t0 = time.perf_counter()
+        while not self.done:
+            x, _ = self.ask()
+            if self.repair is not None and self.t >= s.n_init:
+                x = self.repair(x).to(torch.float64)
+            self.tell(x, self._evaluate(x))
             if progress:
-                progress(t)
-        secs = time.perf_counter() - t0
-        return BOResult(self.members, U, Y, used, dict(self.fallbacks), secs, secs / max(T - s.n_init, 1))
+                progress(self.t - 1)
+        return self.result(time.perf_counter() - t0)
+
+    def result(self, seconds: float | None = None) -> BOResult:
+        s = self.settings
+        secs = self.seconds if seconds is None else seconds
+        return BOResult(self.members, self.U[:, :self.t], self.Y[:, :self.t], self.used[:, :self.t],
+                        dict(self.fallbacks), secs, secs / max(s.trials - s.n_init, 1))
+
+    # ------------------------------------------------------------------ persistence
+
+    def state_dict(self) -> dict:
+        """Everything :meth:`ask` depends on, as JSON-ready values (floats round-trip exactly)."""
+        return {"t": self.t, "U": self.U[:, :self.t].tolist(), "Y": self.Y[:, :self.t].tolist(),
+                "used": self.used[:, :self.t].tolist(), "fallbacks": dict(self.fallbacks),
+                "gp_state": None if self.gp_state is None else
+                {k: {"shape": list(v.shape), "dtype": str(v.dtype).removeprefix("torch."), "values": _json_values(v)}
+                 for k, v in self.gp_state.items()},
+                "generators": [[_torch_gen_state(g0), _torch_gen_state(g1), g2.bit_generator.state]
+                               for g0, g1, g2 in self.gens],
+                "pending": None if self.pending is None else
+                {"x": self.pending[0].tolist(), "kernels": list(self.pending[1])}}
+
+    def load_state_dict(self, state: dict) -> None:
+        t = int(state["t"])
+        B = len(self.members)
+        if len(state["generators"]) != B or t > self.settings.trials:
+            raise ValueError(f"BO state of {len(state['generators'])} members at trial {t} does not fit "
+                             f"{B} members × {self.settings.trials} trials")
+        self.t = t
+        if t:
+            self.U[:, :t] = torch.tensor(state["U"], dtype=torch.float64)
+            self.Y[:, :t] = torch.tensor(state["Y"], dtype=torch.float64)
+            self.used[:, :t] = np.asarray(state["used"], dtype=object)
+        self.fallbacks = dict(state["fallbacks"])
+        gs = state["gp_state"]
+        self.gp_state = None if gs is None else {
+            k: torch.tensor([float(x) for x in v["values"]], dtype=getattr(torch, v["dtype"])).reshape(v["shape"])
+            for k, v in gs.items()}
+        for (g0, g1, g2), (s0, s1, s2) in zip(self.gens, state["generators"]):
+            g0.set_state(_torch_gen_tensor(s0))
+            g1.set_state(_torch_gen_tensor(s1))
+            g2.bit_generator.state = s2
+        p = state["pending"]
+        self.pending = None if p is None else (torch.tensor(p["x"], dtype=torch.float64), list(p["kernels"]))
 
     def _evaluate(self, u: torch.Tensor) -> torch.Tensor:
         y = self.objective(u)

@@ -1,4 +1,5 @@
-"""A Kinect-like depth camera: pinhole intrinsics, PyBullet rendering, a sensor noise model, back-projection.
+"""A Kinect-like depth camera: pinhole intrinsics, PyBullet rendering, a sensor noise model (back-projection and
+the optical frame: :mod:`bakgrasp.planner.depth`).
 
 Intrinsics (Kinect v1 depth stream, the usual calibration): 640 × 480 px, f_x = f_y = 525 px,
 c_x = 319.5, c_y = 239.5 (pixel (u, v) = column, row from the top-left; its centre is at (u, v)).
@@ -17,33 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..planner.depth import backproject, camera_pose  # noqa: F401 — the pinhole geometry (the planner's)
 from ..schema import CameraSettings, Intrinsics  # noqa: F401 — the camera's settings (conf/emulate/)
-
-
-def camera_pose(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """4×4 optical-frame → world (x right, y down, z along the view direction)."""
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    if np.linalg.norm(x) < 1e-9:
-        raise ValueError("emulate.camera: the view direction is parallel to up")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([x, y, z], axis=1)
-    T[:3, 3] = eye
-    return T
-
-
-def backproject(depth: np.ndarray, intr: Intrinsics, pose: np.ndarray | None = None) -> np.ndarray:
-    """Points [M, 3] (world if ``pose`` given, else optical frame) of the valid (> 0, finite) pixels."""
-    v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
-    z = depth[v, u]
-    pts = np.stack([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z], axis=1)
-    if pose is not None:
-        pts = pts @ pose[:3, :3].T + pose[:3, 3]
-    return pts
 
 
 def _gl_matrices(cam: CameraSettings) -> tuple[list[float], list[float]]:

@@ -37,7 +37,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -45,8 +44,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
-from ..io import atomic_open, atomic_path
-from ..sim.grasps import gripper_rotation
+from ..io import atomic_open, atomic_path, quiet_stdout
+from ..grasp import Grasps
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
 from ..schema import CellSettings
@@ -108,20 +107,6 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
         f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
 
 
-@contextlib.contextmanager
-def _quiet_stdout():
-    sys.stdout.flush()
-    saved = os.dup(1)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
-
-
 def pose_matrix(pos, quat) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = Rotation.from_quat(quat).as_matrix()
@@ -132,11 +117,13 @@ def pose_matrix(pos, quat) -> np.ndarray:
 class Cell:
     """One PyBullet client with the table, the arm and the gripper; objects are swapped in and out."""
 
-    def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike):
-        import pybullet as p
-        import pybullet_data
+    def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike, max_standoff: float):
+        with quiet_stdout():  # PyBullet prints its build time on import
+            import pybullet as p
+            import pybullet_data
 
         self.p, self.spec, self.st = p, spec, st
+        self.max_standoff = float(max_standoff)  # the slip model's d_max (the grasp space's largest standoff)
         self.cache = Path(cache)
         self.cache.mkdir(parents=True, exist_ok=True)
         self.cid = p.connect(p.DIRECT)
@@ -218,7 +205,7 @@ class Cell:
             _write_obj(exact, vertices, faces)
         if not hulls.exists():
             with atomic_path(hulls) as tmp:  # unique per process: concurrent runs may share the cache
-                with _quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
+                with quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
                     self.p.vhacd(str(exact), str(tmp), str(tmp) + ".log",
                                  resolution=self.st.vhacd_resolution, physicsClientId=self.cid)
                 with contextlib.suppress(FileNotFoundError):
@@ -321,9 +308,8 @@ class Cell:
 
     def grasp_pose(self, grasp: np.ndarray, palm_offset: float) -> tuple[np.ndarray, np.ndarray]:
         """(palm origin [3], rotation [3,3]) of a world-frame grasp (p, n, ψ, d) at palm offset s_f."""
-        n = grasp[3:6] / np.linalg.norm(grasp[3:6])
-        R = gripper_rotation(n[None], np.array([grasp[6]]))[0]
-        return grasp[0:3] + n * palm_offset, R
+        T = Grasps.from_array(grasp).poses(palm_offset)[0]
+        return T[:3, 3], T[:3, :3]
 
     def waypoints(self, grasp: np.ndarray, palm_offset: float) -> list[tuple[np.ndarray, np.ndarray]]:
         st = self.st
@@ -453,8 +439,8 @@ class Cell:
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()
-        d = float(grasp[7])
-        mu = st.finger_friction * max(0.05, 1.0 - st.standoff_slip * d / st.standoff_max)
+        d = float(Grasps.from_array(grasp).standoff[0])
+        mu = st.finger_friction * max(0.05, 1.0 - st.standoff_slip * d / self.max_standoff)
         for link in (0, 1):
             p.changeDynamics(self.gripper, link, lateralFriction=mu, physicsClientId=cid)
         self._place_gripper(pre, R)
@@ -519,8 +505,9 @@ class Cell:
         ``cam``'s direction but 0.45 m from the grasp point."""
         pos, R = self.grasp_pose(grasp, palm_offset)
         view = np.asarray(cam.eye) - np.asarray(cam.target)
-        eye = grasp[0:3] + 0.45 * view / np.linalg.norm(view)
-        cam = cam.replace(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in grasp[0:3]), near=0.2)
+        point = Grasps.from_array(grasp).point[0]
+        eye = point + 0.45 * view / np.linalg.norm(view)
+        cam = cam.replace(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in point), near=0.2)
         if q_arm is not None:
             self.set_arm(q_arm)
         self._place_gripper(pos, R, q_fingers)

@@ -6,9 +6,9 @@ those the robot's planner can plan on the perceived scene (``plan_filter``; the 
 No-plan entries: planning failures were not executed), executed in that order.
 
 **BO** (paper Sec. 4.4): control x = (p, n, ψ, d), (p, n) one of those candidates, ψ and d continuous
-within the candidates' [min, max] — ψ ∈ [0, π/2] (the training grid's rolls 0, π/4, π/2: φ, the CNN's
-scores, is informed only there; ``roll_range`` up to [0, π) covers every distinct roll of a parallel
-gripper) and d ∈ [0, 3 cm] (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
+within the candidates' [min, max] (the grasp space's ranges, :class:`bakgrasp.grasp.SearchBox`) — ψ ∈ [0, π/2]
+(the training grid's rolls 0, π/4, π/2: φ, the CNN's scores, is informed only there) and d ∈ [0, 3 cm]
+(the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
 execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
 failures"; three distinct grasps: where one tops two scores the next best is taken); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
@@ -29,13 +29,15 @@ import torch
 
 from ..bo.domains import CandidateDomain
 from ..bo.engine import BatchedBO, Member
+from ..grasp import Grasps, GraspSpace, SearchBox, encode
 from ..schema import BOSettings, ExperimentSettings, Lengthscales
 from ..bo.kernels import PhiAugment
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell
-from .perception import Perception, PerceptionSettings, feasible, grasp_features_torch, stop_at_table
+from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
+from ..planner.ranking import first_choices, initial_choices
 
 
 def grasp_key(x: np.ndarray) -> tuple:
@@ -45,53 +47,23 @@ def grasp_key(x: np.ndarray) -> tuple:
 
 
 
-def unit_lengthscales(scales: Lengthscales, lo: np.ndarray, hi: np.ndarray, roll_range, standoff_range
-                      ) -> tuple[float, ...]:
+def unit_lengthscales(scales: Lengthscales, box: SearchBox) -> tuple[float, ...]:
     """Per-dim unit-cube lengthscales of u = (p, n, ψ, d) from physical ones: ℓ_u = ℓ / (max − min) of that
     coordinate (p over the reconstruction's box, n over [−1, 1]) — one physical scale for every object, so
     a 2 cm scale along a pen and along a pan stays 2 cm."""
-    span = np.r_[np.asarray(hi, float) - np.asarray(lo, float), [2.0] * 3,
-                 roll_range[1] - roll_range[0], standoff_range[1] - standoff_range[0]]
-    phys = np.r_[[scales.point] * 3, [scales.normal] * 3, scales.roll,
-                 scales.standoff]
-    return tuple((phys / span).tolist())
-
-
-def candidate_set(per: Perception, min_candidates: int) -> np.ndarray:
-    """Indices of the candidates BO and top-10 may use: kept, ζ̂ > 0.5 (or the best ``min_candidates``).
-    When no candidate passes the grasp check, those clear of the table are used."""
-    kept = np.nonzero(per.keep)[0]
-    if len(kept) == 0:
-        kept = np.nonzero(per.clear)[0]
-    if len(kept) == 0:
-        return kept
-    good = kept[per.zeta[kept] > 0.5]
-    if len(good) >= min(min_candidates, len(kept)):
-        return good
-    return kept[np.argsort(-per.zeta[kept], kind="stable")[:min_candidates]]
-
-
-def top_k(per: Perception, cand: np.ndarray, k: int, score: int = 1, keep=None) -> np.ndarray:
-    """The ``k`` candidates of ``cand`` with the highest ξ̂_{score+1} (ties by index) for which ``keep(i)``
-    holds (all when None); ``keep`` is called in rank order only until ``k`` are found."""
-    order = cand[np.argsort(-per.xi[cand, score], kind="stable")]
-    if keep is None:
-        return order[:k]
-    out = []
-    for i in order:
-        if len(out) == k:
-            break
-        if keep(int(i)):
-            out.append(int(i))
-    return np.asarray(out, dtype=np.int64)
+    b = box.bounds()
+    phys = Grasps(point=np.full((1, 3), scales.point), normal=np.full((1, 3), scales.normal),
+                  roll=np.array([scales.roll]), standoff=np.array([scales.standoff])).array()[0]
+    return tuple((phys / (b[1] - b[0])).tolist())
 
 
 class PairRunner:
     """Executes grasps of one perceived pair on the cell, memoised."""
 
-    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld,
+    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld, max_standoff: float,
                  checks: PerceptionSettings | None = None, reject_infeasible: bool = False):
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
+        self.max_standoff = float(max_standoff)  # the table stop grows d up to it
         self.checks = checks  # the candidates' checks on the reconstruction (table clearance, pad contact)
         self.reject = reject_infeasible and checks is not None  # run(): a new grasp failing them is not executed
         self.cache: dict[tuple, Attempt] = {}
@@ -111,7 +83,7 @@ class PairRunner:
             res = close_kinematic(self.world, self.spec, x, self.radius)
             if self.checks is not None:
                 x, res = stop_at_table(self.world, self.spec, x, res, per.origin, per.plane, self.checks,
-                                       self.radius)
+                                       self.radius, self.max_standoff)
             return x[0], res
         finally:
             self.world.clear_object()
@@ -128,16 +100,16 @@ class PairRunner:
             if palm_offset is None:
                 xw, res = self.close(x_local)  # the standoff may grow (stopped above the table)
                 palm_offset = float(res.palm_offset[0])
-            xw[0:3] += self.per.origin
+            xw = Grasps.from_array(xw).moved(self.per.origin).array()[0]
             if res is not None and self.checks is not None:
                 ok = bool(feasible(res, xw[None], self.spec, self.per.plane, self.checks)[1][0])
-            self.prepared[req] = (grasp_key(np.r_[xw, palm_offset]), xw, float(palm_offset), ok)
+            self.prepared[req] = (grasp_key(np.r_[xw, palm_offset]), xw, float(palm_offset), ok)  # grasp, then s_f
         return self.prepared[req]
 
     def executed(self, x_local: np.ndarray, palm_offset: float | None = None) -> tuple[tuple, float]:
         """(execution key, executed standoff) of one requested object-frame grasp (:meth:`_prepare`)."""
         key, xw, _, _ = self._prepare(x_local, palm_offset)
-        return key, float(xw[7])
+        return key, float(Grasps.from_array(xw).standoff[0])
 
     def plannable(self, x_local: np.ndarray, palm_offset: float | None = None) -> bool:
         """Whether the robot would run the object-frame grasp: a new one (``palm_offset`` None) must pass
@@ -165,49 +137,23 @@ class PairRunner:
         return self.cache[key]
 
 
-def first_choices(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool, score: int = 1) -> np.ndarray:
-    """The top ``k`` candidates by ξ̂_{score+1}, plannable ones only when ``plan_filter``; when fewer than
-    ``k`` can be planned the best unplannable ones fill the list (they score No plan)."""
-    per = runner.per
-    if not plan_filter:
-        return top_k(per, cand, k, score)
-    good = top_k(per, cand, k, score, runner.candidate_plannable)
-    if len(good) < k:
-        rest = [i for i in top_k(per, cand, len(cand), score) if i not in set(good.tolist())]
-        good = np.concatenate([good, np.asarray(rest[:k - len(good)], dtype=np.int64)])
-    return good
-
-
-def initial_choices(runner: PairRunner, cand: np.ndarray, n: int, plan_filter: bool) -> list[int]:
-    """BO's first ``n`` trials: the top candidate by ξ̂1, ξ̂2, ξ̂3 (cycling), each distinct from the earlier
-    picks — where one grasp tops two of the scores, the next-best of the later score is taken (a repeated
-    trial tells the GP nothing).  Repeats only when ``cand`` has fewer than ``n`` candidates."""
-    out: list[int] = []
-    for j in range(n):
-        ranked = first_choices(runner, cand, min(len(cand), n), plan_filter, j % 3)
-        out.append(next((int(i) for i in ranked if int(i) not in out), int(ranked[0])))
-    return out
-
-
 def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = True) -> list[float]:
     per = runner.per
-    return [runner.run(per.candidates[i], per.palm_offset[i]).score
-            for i in first_choices(runner, cand, k, plan_filter)]
+    accept = runner.candidate_plannable if plan_filter else None
+    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in first_choices(per.xi, cand, k, accept)]
 
 
-def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, bo: BOSettings, d_scale: float,
+def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, bo: BOSettings, space: GraspSpace,
            pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
     """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
     docstring); a trace lists per trial the kernel used ("init", "random", "se", "phi"), the candidate
     index of its (p, n), the object-frame grasp run (p, n, ψ, d; the executed standoff) and the score."""
     per = runner.per
-    pts = per.candidates[cand]
-    lo = per.mesh.bounds[0] - 1e-6
-    hi = per.mesh.bounds[1] + 1e-6
-    upoints = np.concatenate([(pts[:, 0:3] - lo) / (hi - lo), (pts[:, 3:6] + 1) / 2], axis=1).clip(0, 1)
-    domain = CandidateDomain(torch.from_numpy(upoints), continuous=2)
-    bounds = torch.tensor([[*lo, -1, -1, -1, st.roll_range[0], st.standoff_range[0]],
-                           [*hi, 1, 1, 1, st.roll_range[1], st.standoff_range[1]]], dtype=torch.float64)
+    G = Grasps.from_array(per.candidates)
+    box = SearchBox.of(per.mesh.bounds[0] - 1e-6, per.mesh.bounds[1] + 1e-6, space)
+    upoints = box.surface_unit(G[cand])
+    domain = CandidateDomain(torch.from_numpy(upoints), continuous=SearchBox.CONTINUOUS)
+    bounds = torch.from_numpy(box.bounds())
     T = torch.from_numpy(per.transform).float()
     dev = next(model.parameters()).device
     with torch.no_grad():
@@ -216,32 +162,27 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
     def phi(x: torch.Tensor) -> torch.Tensor:
         """The CNN's [ξ̂1, ξ̂2, ξ̂3] at grasps x [..., 8] (domain units), differentiable in x."""
         shape = x.shape[:-1]
-        feats = grasp_features_torch(x.reshape(1, -1, 8).float(), T.to(x.device), per.voxels.shape[0], d_scale)
+        feats = encode(x.reshape(1, -1, x.shape[-1]).float(), T.to(x.device), per.voxels.shape[0], space.d_scale)
         xi, _ = model.heads(model.grasp_code(enc, feats.to(dev)), torch.zeros(1, dtype=torch.long, device=dev))
         return xi.reshape(*shape, 3).to(x)
 
     transform = PhiAugment(phi, bounds, torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64))
     members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
-    firsts = initial_choices(runner, cand, st.n_init, st.plan_filter)
+    firsts = initial_choices(per.xi, cand, st.n_init, runner.candidate_plannable if st.plan_filter else None)
 
     where = {int(i): k for k, i in enumerate(cand)}
 
-    def encode(i: int) -> torch.Tensor:
-        x = per.candidates[i]
-        u_c = [(x[6] - st.roll_range[0]) / (st.roll_range[1] - st.roll_range[0]),
-               (x[7] - st.standoff_range[0]) / (st.standoff_range[1] - st.standoff_range[0])]
-        return torch.tensor([*upoints[where[i]], *np.clip(u_c, 0, 1)], dtype=torch.float64)
+    def to_unit(i: int) -> torch.Tensor:
+        return torch.tensor([*upoints[where[i]], *box.continuous_unit(G[i])[0]], dtype=torch.float64)
 
     def decode(u: np.ndarray, k: int) -> tuple[np.ndarray, float | None]:
         """(object-frame grasp, palm offset or None: compute it) of domain point u on candidate cand[k]."""
         i = int(cand[k])
-        x = per.candidates[i].copy()
-        x[6] = st.roll_range[0] + u[6] * (st.roll_range[1] - st.roll_range[0])
-        x[7] = st.standoff_range[0] + u[7] * (st.standoff_range[1] - st.standoff_range[0])
-        same = np.isclose(x[6], per.candidates[i, 6]) and np.isclose(x[7], per.candidates[i, 7])
-        return x, (per.palm_offset[i] if same else None)
+        g = box.with_continuous(G[i], u)
+        same = np.isclose(g.roll[0], G.roll[i]) and np.isclose(g.standoff[0], G.standoff[i])
+        return g.array()[0], (per.palm_offset[i] if same else None)
 
-    u_cand = torch.stack([encode(int(i)) for i in cand]).numpy()
+    u_cand = torch.stack([to_unit(int(i)) for i in cand]).numpy()
     grid = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
 
     seen: dict[int, set] = {}  # member row → grasps it has run
@@ -254,10 +195,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         """u with its standoff coordinate moved to the standoff the robot runs (grown by the table stop;
         clipped to the range), so the GP is told the grasp executed."""
         x, s = decode(u, k)
-        d = runner.executed(x, s)[1]
-        out = u.copy()
-        out[7] = np.clip((d - st.standoff_range[0]) / (st.standoff_range[1] - st.standoff_range[0]), 0, 1)
-        return out
+        return box.set_standoff(u, runner.executed(x, s)[1])
 
     def repair(U: torch.Tensor) -> torch.Tensor:
         """A proposal the robot would not run (the planner rejects it, or a new grasp fails the candidates'
@@ -269,7 +207,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
         for b, u in enumerate(U.numpy()):
             k = int(idx[b])
             if not ok(b, u, k):
-                alts = np.concatenate([np.c_[np.repeat(u[None, :6], len(grid), 0), grid], u_cand])
+                alts = np.concatenate([np.c_[np.repeat(u[None, :SearchBox.SURFACE], len(grid), 0), grid], u_cand])
                 ks = np.r_[np.full(len(grid), k), np.arange(len(cand))]
                 order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:st.plan_checks]
                 for j in order:
@@ -279,7 +217,7 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
             out[b] = torch.from_numpy(as_executed(u, k))
         return out
 
-    initial_u = [encode(i) for i in firsts]
+    initial_u = [to_unit(i) for i in firsts]
 
     ran: dict[int, list[tuple[int, list[float]]]] = {}  # member row → (candidate, grasp executed) per trial
 
@@ -290,12 +228,13 @@ def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, 
             x, s = decode(u, int(idx[b]))
             key, d = runner.executed(x, s)
             seen.setdefault(b, set()).add(key)
-            ran.setdefault(b, []).append((int(cand[idx[b]]), np.round(np.r_[x[:7], d], 5).tolist()))
+            run_grasp = Grasps.from_array(x).replace(standoff=d).array()[0]
+            ran.setdefault(b, []).append((int(cand[idx[b]]), np.round(run_grasp, 5).tolist()))
             out[b] = runner.run(x, s).score
         return out
 
     scalar = st.lengthscale or bo.lengthscale
-    ls = unit_lengthscales(st.lengthscales, lo, hi, st.roll_range, st.standoff_range) if st.lengthscales else scalar
+    ls = unit_lengthscales(st.lengthscales, box) if st.lengthscales else scalar
     settings = BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
                              phi_lengthscale=st.phi_lengthscale or scalar)
     res = BatchedBO(objective, domain, transform, members, settings,

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..grasp import Grasps
 from ..io import atomic_open, atomic_path, write_json
 from ..plotting import pyplot, save_png
 from .cell import SUCCESS
@@ -22,7 +23,8 @@ def succeeded(scores) -> np.ndarray:
     return np.atleast_2d(np.asarray(scores, dtype=np.float64)).max(axis=-1, initial=0.0) >= SUCCESS
 
 
-def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int) -> dict[str, Any]:
+def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_max: float) -> dict[str, Any]:
+    """The stage summary; ``d_max``: the largest standoff BO searches (the grasp space's robot range)."""
     topk = {k: v["topk"] for k, v in results.items()}
     bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
           for k, v in results.items()}
@@ -38,7 +40,7 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int) -> d
     ci, diff = success_intervals(results, list(mean_best), seed)
     return {"topk": topk, "bo": bo, "success_rate": rate, "success_ci95": ci, "minus_topk_ci95": diff,
             "mean_best": mean_best, "bo_locality": bo_locality(results, exp.n_init),
-            "by_standoff": by_standoff(results, exp.standoff_range[1]),
+            "by_standoff": by_standoff(results, d_max),
             "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
                                    "max": float(np.max(secs)) if secs else 0.0},
             "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
@@ -77,12 +79,12 @@ def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> 
     for r in results.values():
         for m, runs in r.get("bo_trace", {}).items():
             for tr in runs:
-                g, y = np.asarray(tr["grasp"], dtype=np.float64), np.asarray(tr["score"], dtype=np.float64)
+                p, y = Grasps.from_array(tr["grasp"]).point, np.asarray(tr["score"], dtype=np.float64)
                 for t in range(n_init, len(y)):
                     if y[:t].max() >= SUCCESS:
                         break
                     inc = int(np.argmax(y[:t]))
-                    dist.setdefault(m, []).append(float(np.linalg.norm(g[t, 0:3] - g[inc, 0:3])))
+                    dist.setdefault(m, []).append(float(np.linalg.norm(p[t] - p[inc])))
     for m, d in dist.items():
         a = np.asarray(d)
         out[m] = {"trials": int(len(a)), "mean_cm": round(float(a.mean()) * 100, 2),
@@ -94,7 +96,8 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
     """Outcomes of the executed (planned) grasps of every pair by standoff d in bins of ``width`` up to
     ``d_max`` or the largest d executed (grasps stopped above the table have grown ones): the paper saw
     large standoffs slip.  Shares of No lift, Lift failed, Wrong grasp and Success per d bin."""
-    rows = [(e["grasp"][7], e["score"]) for r in results.values() for e in r.get("log", []) if e["score"] >= 1.0]
+    rows = [(float(Grasps.from_array(e["grasp"]).standoff[0]), e["score"]) for r in results.values()
+            for e in r.get("log", []) if e["score"] >= 1.0]
     top = max([d_max, *(d for d, _ in rows)])
     bins = max(1, int(np.ceil(round(top / width, 6))))
     edges = width * np.arange(bins + 1)

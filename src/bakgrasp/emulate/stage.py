@@ -26,27 +26,29 @@ from .. import config as bconfig
 from ..errors import StaleInput
 from ..io import read_json, write_json
 from ..learn.train import pick_device
-from ..model import load_model
+from ..grasp import GraspSpace
+from ..model import load_model, model_space
 from ..schema import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
 from .camera import add_noise, render
 from .cell import SCORE_NAMES, Cell
 from .eod import EOD, instance, parse_pairs, sample_physics
-from .experiments import PairRunner, candidate_set, run_bo, run_topk
-from .perception import PerceptionSettings, perceive, segment
+from ..planner.ranking import candidate_set
+from .experiments import PairRunner, run_bo, run_topk
+from ..planner.perception import PerceptionSettings, perceive, segment
 from .report import save_snapshot, summarise, write_reports
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "emulate", "gripper", "bo", "paths")
-CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "perception", "stage")),
-        "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
+PARAMS = ("seed", "emulate", "perception", "gripper", "bo", "paths")
+CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")), "planner",
+        "grasp.py", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
 
 
 def stage_settings(cfg: Any) -> dict[str, Any]:
     """The stage's typed sections, and the pairs it runs (checked against the EOD table)."""
     e = cfg.emulate
-    return dict(pairs=parse_pairs(e.pairs), cell=e.cell, camera=e.camera, perception=e.perception,
+    return dict(pairs=parse_pairs(e.pairs), cell=e.cell, camera=e.camera, perception=cfg.perception,
                 experiments=e.experiments, bo=cfg.bo, seed=cfg.seed, truth=e.truth, snapshots=e.snapshots,
                 device=e.device)
 
@@ -55,14 +57,14 @@ def _pair_seed(seed: int, name: str, task: str = "") -> int:
     return int(np.random.SeedSequence([seed, *map(ord, name), 0, *map(ord, task)]).generate_state(1)[0])
 
 
-def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.ndarray, st: dict,
+def emulate_pair(cell: Cell, model, space: GraspSpace, name: str, task: str, depth: np.ndarray, st: dict,
                  spec: GripperSpec, device) -> tuple[dict[str, Any], list]:
     """Perception, top-10 and BO for one pair on the scene already in ``cell``."""
     seed = _pair_seed(st["seed"], name, task)
-    per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, model, task,
-                   float(meta["d_scale"]), device)
-    runner = PairRunner(cell, per, task, spec, sim_world(), st["perception"], st["experiments"].reject_infeasible)
-    cand = candidate_set(per, st["experiments"].min_candidates)
+    per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, space, model, task, device)
+    runner = PairRunner(cell, per, task, spec, sim_world(), space.max_standoff, st["perception"],
+                        st["experiments"].reject_infeasible)
+    cand = candidate_set(per.keep, per.clear, per.zeta, st["experiments"].min_candidates)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
                            "kept": int(per.keep.sum()), "suitable": int(len(cand)),
                            "cloud_points": per.cloud_points}
@@ -73,7 +75,7 @@ def emulate_pair(cell: Cell, model, meta: dict, name: str, task: str, depth: np.
                    note="every candidate collides with the table")
         return out, []
     out["topk"] = run_topk(runner, cand, st["experiments"].topk, st["experiments"].plan_filter)
-    bo, traces = run_bo(runner, model, cand, st["experiments"], st["bo"], float(meta["d_scale"]), seed)
+    bo, traces = run_bo(runner, model, cand, st["experiments"], st["bo"], space, seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)
@@ -109,11 +111,12 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     spec = cfg.gripper
     device = pick_device(st["device"])
     model, meta = load_model(data / "model" / "model.pt", device)
-    if model.cfg.resolution != cfg.emulate.perception.resolution:
+    space = model_space(meta, data / "model" / "model.pt")  # the grasp space the network was trained with
+    if model.cfg.resolution != cfg.perception.resolution:
         raise StaleInput(f"{data / 'model' / 'model.pt'} takes {model.cfg.resolution}³ grids, "
-                         f"emulate.perception.resolution={cfg.emulate.perception.resolution}")
+                         f"perception.resolution={cfg.perception.resolution}")
     model.requires_grad_(False)
-    want = bconfig.section_hash(cfg, ("seed", "emulate", "gripper", "bo"),
+    want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo"),
                                 extra=[bconfig.code_fingerprint(*CODE), meta.get("params_hash", "")])
     out_dir = data / "emulate" / "pairs"
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -140,12 +143,12 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
         rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
         phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
                               truth.friction, truth.mass_scale, truth.com_shift)
-        cell = Cell(spec, st["cell"], data / "emulate" / "meshes")
+        cell = Cell(spec, st["cell"], data / "emulate" / "meshes", space.max_standoff)
         try:
             cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
                              rng, rgba=obj.rgba)
             depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
-            res, runlog = emulate_pair(cell, model, meta, name, task, depth, st, spec, device)
+            res, runlog = emulate_pair(cell, model, space, name, task, depth, st, spec, device)
             res.update(params_hash=want, object=name, task=task, category=obj.category,
                        physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
             # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
@@ -162,7 +165,7 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
             cell.close()
         bar.update(1)
     bar.close()
-    summary = summarise(results, st["experiments"], st["seed"])
+    summary = summarise(results, st["experiments"], st["seed"], space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
     run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})

@@ -1,7 +1,6 @@
 """Training samples from the shards: per object, its voxels and a sample of its grasps, randomly rotated.
 
-Network frame.  A grasp (p, n, ψ, d) of an object becomes the feature vector (paper Sec. 3.2: "we scale
-an object mesh to fit inside 50³ … we also scale the grasping points")
+Network frame.  A grasp (p, n, ψ, d) of an object becomes the feature vector of :func:`bakgrasp.grasp.encode`
 
     f = ( (u − c)/c,  n,  ψ/π,  d·d_scale ) ∈ R⁸,     u = T·p (voxel coordinates),  c = D/2
 
@@ -23,8 +22,8 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from ..sim.metrics import tangent_frame
 from ..errors import BadData
+from ..grasp import encode
 from ..io import load_npy, require_finite
 from .shard import load_index
 
@@ -72,30 +71,6 @@ def _rotate_about_z(vox: np.ndarray, R: np.ndarray) -> np.ndarray:
     out = np.zeros((D * D, D), dtype=vox.dtype)
     out[ok] = vox[src[ok, 0], src[ok, 1], :]
     return out.reshape(vox.shape)
-
-
-def rotated_roll(n: np.ndarray, psi: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """The roll ψ' of the same physical gripper pose after rotating the object by R (in [0, π))."""
-    t1, t2 = tangent_frame(n)
-    y = np.cos(psi)[:, None] * t1 + np.sin(psi)[:, None] * t2
-    n2, y2 = n @ R.T, y @ R.T
-    u1, u2 = tangent_frame(n2)
-    return np.mod(np.arctan2((y2 * u2).sum(1), (y2 * u1).sum(1)), np.pi)
-
-
-def grasp_features(x: np.ndarray, T: np.ndarray, resolution: int, d_scale: float,
-                   R: np.ndarray | None = None) -> np.ndarray:
-    """[G, 8] network inputs of grasps ``x`` [G, 8] (module docstring), optionally rotated by R."""
-    x = np.asarray(x, dtype=np.float64)
-    T = np.asarray(T, dtype=np.float64)
-    c = resolution / 2.0
-    u = x[:, 0:3] @ T[:3, :3].T + T[:3, 3] - c
-    n = x[:, 3:6] / np.linalg.norm(x[:, 3:6], axis=1, keepdims=True)
-    psi = np.mod(x[:, 6], np.pi)
-    if R is not None:
-        psi = rotated_roll(n, psi, R)
-        u, n = u @ R.T, n @ R.T
-    return np.concatenate([u / c, n, psi[:, None] / np.pi, x[:, 7:8] * d_scale], axis=1).astype(np.float32)
 
 
 class Shards:
@@ -158,7 +133,7 @@ class GraspDataset(torch.utils.data.Dataset):
         R = random_rotation(self.rotation, rng)
         vox = rotate_voxels(np.asarray(self.s.voxels[i]), R)
         T = np.asarray(self.s.objects[i]["transform"])
-        feats = grasp_features(self.s.x[pick], T, self.s.resolution, self.d_scale, R)
+        feats = encode(self.s.x[pick], T, self.s.resolution, self.d_scale, R)
         zeta = np.asarray(self.s.zeta[pick])
         return dict(object=torch.tensor(i), voxels=torch.from_numpy(vox[None].astype(np.float32)),
                     grasps=torch.from_numpy(feats),

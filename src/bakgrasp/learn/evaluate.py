@@ -26,9 +26,10 @@ from .. import catalog
 from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..io import atomic_open, require_finite, write_json
-from ..model import load_model
+from ..model import load_model, model_space
 from ..tracking import stage_run
-from .dataset import Shards, grasp_features
+from ..grasp import encode
+from .dataset import Shards
 from .train import pick_device
 
 log = logging.getLogger(__name__)
@@ -73,7 +74,7 @@ def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: f
     """(ξ̂ [N, 3], ζ̂ [N, 6]) for every grasp of object i, all tasks, one encoder pass."""
     rows = shards.rows(i)
     T = np.asarray(shards.objects[i]["transform"])
-    feats = torch.from_numpy(grasp_features(shards.x[rows], T, shards.resolution, d_scale)).to(device)
+    feats = torch.from_numpy(encode(shards.x[rows], T, shards.resolution, d_scale)).to(device)
     vox = torch.from_numpy(np.asarray(shards.voxels[i], dtype=np.float32))[None, None].to(device)
     xi, z = model.score(vox, feats)
     return xi.float().cpu().numpy(), z.float().cpu().numpy()
@@ -98,7 +99,7 @@ def run_evaluate(cfg: Any) -> dict[str, Any]:
 def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     device = pick_device(cfg.evaluate.device)
     model, meta = load_model(data / "model" / "model.pt", device)
-    d_scale = float(meta["d_scale"])
+    d_scale = model_space(meta, data / "model" / "model.pt").d_scale
     shards = Shards(data / "shards")
     if meta.get("shards_hash") not in (None, shards.index["params_hash"]):
         raise StaleInput(f"{data / 'model' / 'model.pt'} was trained on other shards than {shards.folder} "

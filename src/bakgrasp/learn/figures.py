@@ -7,6 +7,7 @@ import numpy as np
 from sklearn.metrics import precision_recall_curve
 
 from .. import catalog
+from ..grasp import Grasps
 from ..objects.gallery import equal_axes
 from ..plotting import pyplot, save_png
 from ..sim.figures import PREFERRED, _task_for
@@ -47,7 +48,7 @@ def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], pat
         task = _task_for(o["category"])
         t = catalog.TASK_INDEX[task]
         x = np.asarray(shards.x[shards.rows(i)])
-        p = x[:, :3]
+        p = Grasps.from_array(x).point
         ax = fig.add_subplot(len(picked), 2, 2 * r + 1, projection="3d")
         sc = ax.scatter(*p.T, c=z_hat[:, t], cmap="RdYlGn", vmin=0, vmax=1, s=4)
         equal_axes(ax, p)

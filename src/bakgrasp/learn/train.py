@@ -32,7 +32,7 @@ from ..tracking import stage_run
 from .dataset import GraspDataset, Shards
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "model", "train", "paths")
+PARAMS = ("seed", "grasp", "model", "train", "paths")
 
 
 def pick_device(name: str) -> torch.device:
@@ -73,6 +73,7 @@ def _to(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch
     return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
 
 
+@torch.no_grad()
 def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> dict[str, float]:
     """Mean losses and ζ accuracy over ``loader`` (any iterable of batches: the validation batches are the
     same every epoch, so the trainer builds them once)."""
@@ -125,8 +126,8 @@ def train_epoch(model: TOGCNN, opt: torch.optim.Optimizer, train_set: GraspDatas
 def train_hash(cfg: Any, shards: Shards) -> str:
     """What a checkpoint must match to be resumed (not ``train.epochs``: a longer run continues)."""
     tr = {k: v for k, v in cfg.train.to_dict().items() if k != "epochs"}
-    code = code_fingerprint("model.py", "learn/train.py", "learn/dataset.py")
-    return section_hash(cfg, ("model",), extra=[tr, shards.index["params_hash"], code])
+    code = code_fingerprint("model.py", "grasp.py", "learn/train.py", "learn/dataset.py")
+    return section_hash(cfg, ("grasp", "model"), extra=[tr, shards.index["params_hash"], code])
 
 
 def _after_epoch(epoch: int) -> None:
@@ -178,8 +179,9 @@ def run_train(cfg: Any) -> dict[str, Any]:
         except Exception as exc:  # noqa: BLE001 — a truncated checkpoint: start over, say why
             log.warning("train: cannot read %s (%s); starting over", ckpt_path, exc)
 
-    train_set = GraspDataset(shards, train_ids, st.grasps_per_object, st.rotation, st.seed, st.d_scale, st.repeats)
-    val_set = GraspDataset(shards, val_ids or train_ids, st.val_grasps, "none", st.seed + 1, st.d_scale)
+    d_scale = cfg.grasp.d_scale
+    train_set = GraspDataset(shards, train_ids, st.grasps_per_object, st.rotation, st.seed, d_scale, st.repeats)
+    val_set = GraspDataset(shards, val_ids or train_ids, st.val_grasps, "none", st.seed + 1, d_scale)
     # fixed grasps, no rotation: the same batches every epoch, assembled once
     val_loader = [_to(b, device) for b in torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects)]
     names = [o["object_id"] for o in shards.objects]
@@ -213,7 +215,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
             _after_epoch(epoch)
         model.load_state_dict(best_state)
         meta = dict(params_hash=want, best_epoch=int(state["best_epoch"]), best_val_loss=float(state["best"]),
-                    d_scale=st.d_scale, shards_hash=shards.index["params_hash"])
+                    grasp=cfg.grasp.to_dict(), shards_hash=shards.index["params_hash"])
         save_model(out / "model.pt", model, meta)
         report = dict(epochs=int(state["epoch"]), best_epoch=int(state["best_epoch"]),
                       best_val_loss=float(state["best"]), early_stopped=bool(state["bad"] >= st.patience),

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import catalog
+from ..grasp import Grasps
 from ..plotting import pyplot, save_png
 from ..objects.gallery import equal_axes
 from ..objects.store import ObjectRecord
@@ -36,7 +37,7 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
             x, xi, zeta, oid = z["x"], z["xi"], z["zeta"], str(z["object_id"])
         rec = ObjectRecord.load(objects_dir / f"{oid}.npz")
         first = slice(0, None, 9)  # ψ = 0, d = 0 of every point
-        p = x[first, :3]
+        p = Grasps.from_array(x[first]).point
         task = _task_for(rec.category)
         z_t = zeta[first, catalog.TASK_INDEX[task]]
         for j, (vals, cmap, title) in enumerate(((xi[first, 1], "viridis", "ξ2 (distance from CoM)"),

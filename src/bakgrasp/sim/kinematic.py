@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .grasps import gripper_rotation, to_world
+from ..grasp import Grasps, to_world
 from .gripper import GripperSpec
 from .sweep import prism_max
 from .world import SimWorld
@@ -47,9 +47,9 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
                     patch_tol: float = 0.0015, touch_tol: float = 1e-3, chunk: int = 64) -> ClosingResult:
     """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world`` (module docstring)."""
     N = len(grasps)
-    p, n, psi, d = grasps[:, 0:3], grasps[:, 3:6], grasps[:, 6], grasps[:, 7]
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    R = gripper_rotation(n, psi)
+    G = Grasps.from_array(grasps)
+    p, n, psi, d = G.point, G.unit_normals(), G.roll, G.standoff
+    R = G.rotations()
     tris, normals = world.triangles, world.face_normals
     verts, faces = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
     faces = faces.reshape(-1, 3)

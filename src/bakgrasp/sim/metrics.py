@@ -21,15 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def tangent_frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit tangents orthogonal to the unit normals n [..., 3] (deterministic, continuous away from ±z)."""
-    n = np.asarray(n, dtype=np.float64)
-    helper = np.where(np.abs(n[..., 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
-    t1 = np.cross(n, helper)
-    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
-    t2 = np.cross(n, t1)
-    return t1, t2
+from ..grasp import tangent_frame
 
 
 def grasp_matrix(points: np.ndarray, normals: np.ndarray, com: np.ndarray, length: float) -> np.ndarray:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grasps import gripper_rotation
+from ..grasp import Grasps, gripper_rotation
 from .gripper import GripperSpec
 from .kinematic import COLLISION, GRASP, NO_CONTACT, ONE_FINGER, ClosingResult
 from .world import SimWorld
@@ -46,7 +46,8 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
     cpts = np.full((N, 2, K, 3), np.nan)
     cnrm = np.full((N, 2, K, 3), np.nan)
     mask = np.zeros((N, 2, K), dtype=bool)
-    R_all = gripper_rotation(grasps[:, 3:6], grasps[:, 6])
+    G = Grasps.from_array(grasps)
+    R_all = gripper_rotation(G.normal, G.roll)
     p.setTimeStep(dt, physicsClientId=cid)
     p.setGravity(0, 0, 0, physicsClientId=cid)
     for j in range(2):
@@ -55,7 +56,7 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
         p.changeDynamics(gid, link, collisionMargin=1e-4, physicsClientId=cid)
     p.changeDynamics(body, -1, collisionMargin=1e-4, physicsClientId=cid)
     for i in range(N):
-        pt, n, d = grasps[i, 0:3], grasps[i, 3:6] / np.linalg.norm(grasps[i, 3:6]), grasps[i, 7]
+        pt, n, d = G.point[i], G.unit_normals()[i], G.standoff[i]
         quat = _quat(R_all[i])
 
         def place(s: float) -> None:

@@ -30,7 +30,7 @@ from scipy.spatial import cKDTree
 from .. import catalog
 from ..objects.store import ObjectRecord
 from ..schema import SimSettings
-from .grasps import grasp_grid, sample_surface
+from ..grasp import GraspSpace, sample_surface
 from .gripper import GripperSpec
 from .kinematic import GRASP, ClosingResult, close_kinematic
 from .metrics import com_distance_score, finger_posture_score, isotropy_index
@@ -88,13 +88,13 @@ def task_labels(category: str, point_part: np.ndarray, contact_parts: np.ndarray
     return zeta, bad
 
 
-def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, world: SimWorld) -> dict[str, np.ndarray]:
+def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, space: GraspSpace, world: SimWorld
+                    ) -> dict[str, np.ndarray]:
     """The grasp table of one object (module docstring), on this process's PyBullet client."""
     mesh = rec.mesh
-    pts, nrm, fid = sample_surface(mesh, st.points, seed=rec.seed ^ st.seed)
-    x = grasp_grid(pts, nrm, st.rolls, st.standoffs)
-    per = len(st.rolls) * len(st.standoffs)
-    point_face = np.repeat(fid, per)
+    pts, nrm, fid = sample_surface(mesh, space.points, seed=rec.seed ^ st.seed)
+    x = space.grid(pts, nrm).array()
+    point_face = np.repeat(fid, space.per_point)
     point_part = rec.face_part[point_face].astype(np.int16)
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())
     world.load_object(rec.vertices, rec.faces)

@@ -2,7 +2,7 @@
 
 Work unit = one object.  A worker process keeps one PyBullet client for all its objects.  Each grasp table
 (``data/grasps/<object_id>.npz``, contract in :mod:`bakgrasp.sim.simulate`) is written atomically with
-the hashes of what made it (``settings_hash``: sim and gripper params and the simulation code;
+the hashes of what made it (``settings_hash``: grasp, sim and gripper params and the simulation code;
 ``object_hash``: the object file's own); a rerun skips every table that is valid for the current params,
 so a killed run resumes where it stopped (``persist: true`` in dvc.yaml keeps DVC from deleting them
 first).  A table with NaN/inf or ξ outside [0, 1] is never written.  An object that fails is recorded
@@ -31,15 +31,15 @@ from .kinematic import OUTCOMES
 from .simulate import simulate_object
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "sim", "gripper", "paths")
+PARAMS = ("seed", "grasp", "sim", "gripper", "paths")
 MANIFEST = "manifest.json"  # data/grasps/manifest.json: the tables of this run and the settings that made them
 
 
 def settings_hash(cfg: Any) -> str:
-    """What makes every table of a run alike: the sim and gripper settings and the simulation code."""
-    code = code_fingerprint(*(f"sim/{m}.py" for m in ("simulate", "kinematic", "grasps", "gripper", "metrics",
-                                                      "world", "sweep")), "catalog.py")  # what shapes a table
-    return section_hash(cfg, ("sim", "gripper"), extra=[code])
+    """What makes every table of a run alike: the grasp grid, the sim and gripper settings and the simulation code."""
+    code = code_fingerprint(*(f"sim/{m}.py" for m in ("simulate", "kinematic", "gripper", "metrics",
+                                                      "world", "sweep")), "grasp.py", "catalog.py")  # what shapes a table
+    return section_hash(cfg, ("grasp", "sim", "gripper"), extra=[code])
 
 
 def stored_hashes(path: Path) -> tuple[str, str] | None:
@@ -73,7 +73,7 @@ def simulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         rec = ObjectRecord.load(job["object_path"])
-        table = simulate_object(rec, job["gripper"], job["settings"], world())
+        table = simulate_object(rec, job["gripper"], job["settings"], job["space"], world())
         check_table(table, job["object_id"])
     except Exception as exc:  # noqa: BLE001 — one bad object must not stop the others
         return {"object_id": job["object_id"], "failed": f"{type(exc).__name__}: {exc}"}
@@ -111,7 +111,7 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
                 continue
             jobs.append({"object_id": e["object_id"], "object_path": str(obj_path), "out": str(out),
                          "settings_hash": want, "object_hash": obj_hash, "gripper": cfg.gripper,
-                         "settings": cfg.sim})
+                         "settings": cfg.sim, "space": cfg.grasp})
         if reused:
             log.info("simulate: reusing %d grasp tables made with the same params", len(reused))
         results = run_map(make_executor(cfg), simulate_unit, jobs, desc="simulate") if jobs else []
@@ -132,14 +132,14 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
                 outcomes += np.bincount(oc, minlength=len(OUTCOMES))
                 tables.append({"object_id": e["object_id"], "file": path.name, "grasps": int(len(oc)),
                                "object_hash": obj_hashes[e["object_id"]]})
-        write_json(out_dir / MANIFEST, {"settings_hash": want, "grasps_per_object": cfg.sim.grasps_per_object,
+        write_json(out_dir / MANIFEST, {"settings_hash": want, "grasps_per_object": cfg.grasp.grasps_per_object,
                                         "tables": tables, "failed": failed})
         busy = sum(r["seconds"] for r in done)
         sim_grasps = sum(r["grasps"] for r in done)
         report = {
             "objects": len(tables),
             "grasps": int(outcomes.sum()),
-            "grasps_per_object": cfg.sim.grasps_per_object,
+            "grasps_per_object": cfg.grasp.grasps_per_object,
             "seconds": round(time.perf_counter() - t0, 3),
             "grasps_per_s_per_core": round(sim_grasps / busy, 1) if busy > 0 else None,
             "outcomes": {name: int(outcomes[i]) for i, name in enumerate(OUTCOMES)},

@@ -23,10 +23,13 @@ class SimulationError(RuntimeError):
 
 class SimWorld:
     def __init__(self) -> None:
-        import pybullet as p
+        from ..io import quiet_stdout
 
-        self.p = p
-        self.cid = p.connect(p.DIRECT)
+        with quiet_stdout():  # PyBullet prints its build time on import
+            import pybullet as p
+
+            self.p = p
+            self.cid = p.connect(p.DIRECT)
         if self.cid < 0:
             raise SimulationError("could not start a PyBullet DIRECT client")
         p.setGravity(0, 0, 0, physicsClientId=self.cid)

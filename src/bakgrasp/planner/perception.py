@@ -17,12 +17,12 @@
    mug's opening stays open;
 5. **frame** — origin at the mesh's bounding-box centre, axes those of the world (the paper's footnote);
 6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
-7. **candidates** — ``points`` area-uniform surface points (not on the bottom face: that is the table)
-   × the training rolls × the hardware standoffs (0, 1.5, 3 cm: the paper cut 4 cm to 3 on the robot) =
-   4,500 grasps; the approach of each is run kinematically on
+7. **candidates** — the grasp space's ``points`` area-uniform surface points (not on the bottom face: that
+   is the table) × its rolls × the robot's standoffs (0, 1.5, 3 cm: the paper cut 4 cm to 3 on the robot) =
+   4,500 grasps (:meth:`bakgrasp.grasp.GraspSpace.robot`); the approach of each is run kinematically on
    the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a downward
    approach whose gripper would reach into the table stops ``table_margin`` above it instead (its standoff
-   grows, up to ``max_standoff``: :func:`stop_at_table`, what a robot's grasp planner does for flat objects);
+   grows, up to the largest standoff the network was trained on: :func:`stop_at_table`, what a robot's grasp planner does for flat objects);
    a candidate whose gripper (palm and open fingers at that pose) still reaches below the table plane is
    removed;
 8. **scores** — the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for the task, all candidates in one call.
@@ -39,14 +39,14 @@ import trimesh
 from scipy import ndimage
 
 from .. import catalog
-from ..learn.dataset import grasp_features
+from ..grasp import Grasps, GraspSpace, encode, to_world
 from ..objects.voxels import voxelize
-from ..sim.grasps import grasp_grid, gripper_rotation, to_world
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import COLLISION, GRASP, close_kinematic
 from ..sim.world import SimWorld
 from ..schema import PerceptionSettings
-from .camera import CameraSettings, backproject, camera_pose
+from ..schema import CameraSettings
+from .depth import backproject, camera_pose
 
 
 class PerceptionError(RuntimeError):
@@ -57,7 +57,7 @@ class PerceptionError(RuntimeError):
 class Perception:
     origin: np.ndarray  # object frame origin in the world (bounding-box centre)
     mesh: trimesh.Trimesh  # reconstruction in the object frame
-    plane: np.ndarray  # table plane (a, b, c, d), world, unit upward normal
+    plane: np.ndarray | None  # table plane (a, b, c, d), world, unit upward normal; None: no table (a mesh)
     voxels: np.ndarray
     transform: np.ndarray
     candidates: np.ndarray  # [N, 8] object frame (p, n, ψ, d)
@@ -71,9 +71,7 @@ class Perception:
     seconds: dict[str, float] = field(default_factory=dict)
 
     def world_grasps(self) -> np.ndarray:
-        g = self.candidates.copy()
-        g[:, 0:3] += self.origin
-        return g
+        return Grasps.from_array(self.candidates).moved(self.origin).array()
 
 
 def refine_plane(P: np.ndarray, plane: np.ndarray, threshold: float, rounds: int = 5) -> np.ndarray:
@@ -99,11 +97,14 @@ def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.n
     """(object points [M, 3], table plane [4] with a unit upward normal) from a world-frame cloud."""
     import open3d as o3d
 
-    (x0, x1), (y0, y1), (z0, z1) = st.workspace
-    m = ((points[:, 0] > x0) & (points[:, 0] < x1) & (points[:, 1] > y0) & (points[:, 1] < y1)
-         & (points[:, 2] > z0) & (points[:, 2] < z1))
+    if st.workspace is None:
+        m = np.isfinite(points).all(axis=1)
+    else:
+        lo, hi = np.asarray(st.workspace, np.float64).T
+        m = ((points > lo) & (points < hi)).all(axis=1)
     if m.sum() < 100:
-        raise PerceptionError(f"only {int(m.sum())} depth points inside the workspace {st.workspace}")
+        where = "" if st.workspace is None else f" inside the workspace {[list(r) for r in st.workspace]}"
+        raise PerceptionError(f"only {int(m.sum())} points{where}: too few to find a table and an object")
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[m])).voxel_down_sample(st.downsample)
     # open3d's multithreaded voxel grid returns its points in no fixed order: sort them, so the seeded
     # RANSAC sees the same sequence every time (same seed → same plane → same object)
@@ -271,38 +272,37 @@ def table_clear(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: Gripper
 def gripper_clearance(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec,
                       plane: np.ndarray) -> np.ndarray:
     """[N] height above the table plane of the gripper's lowest corner (palm + open fingers) at each pose."""
-    n = grasps_world[:, 3:6] / np.linalg.norm(grasps_world[:, 3:6], axis=1, keepdims=True)
-    R = gripper_rotation(n, grasps_world[:, 6])
-    palm = grasps_world[:, 0:3] + n * palm_offset[:, None]
-    pts = to_world(R, palm, gripper_boxes(spec))  # [N, 24, 3]
+    g = Grasps.from_array(grasps_world)
+    palm = g.poses(palm_offset)
+    pts = to_world(palm[:, :3, :3], palm[:, :3, 3], gripper_boxes(spec))  # [N, 24, 3]
     return (pts @ plane[:3] + plane[3]).min(axis=1)
 
 
 def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin: np.ndarray, plane: np.ndarray,
-                  st: PerceptionSettings, radius: float):
+                  st: PerceptionSettings, radius: float, max_standoff: float):
     """(grasps, kinematic result) with the approach stopped above the table: a grasp whose gripper would
     reach below ``table_margin`` at the contact pose and whose approach axis −n points down (n·up ≥
     ``table_stop_min_up``) is moved back along n by Δ = (margin − h_min) / (n·up) — its standoff grows
-    d → d + Δ while d + Δ ≤ ``max_standoff`` — and closed again on the reconstruction.  The training data had
+    d → d + Δ while d + Δ ≤ ``max_standoff`` (the training grid's largest) — and closed again on the reconstruction.  The training data had
     no table; a robot grasps a knife lying flat with its fingertips just above the table, not through it.
     ``x`` and ``res`` are object-frame grasps [N, 8] and their :func:`close_kinematic` result; both are
     returned updated (copies) where a grasp moved.  Grasps differing only in a standoff below the stop
     become one grasp (:func:`first_occurrence` marks the copies)."""
     if not st.table_stop or len(x) == 0:
         return x, res
-    xw = x.copy()
-    xw[:, 0:3] += origin
-    h = gripper_clearance(xw, res.palm_offset, spec, plane)
-    up = (xw[:, 3:6] / np.linalg.norm(xw[:, 3:6], axis=1, keepdims=True)) @ plane[:3]
+    g = Grasps.from_array(x)
+    h = gripper_clearance(g.moved(origin).array(), res.palm_offset, spec, plane)
+    up = g.unit_normals() @ plane[:3]
     delta = (st.table_margin - h) / np.maximum(up, 1e-9) + 1e-5
     move = (h < st.table_margin) & (res.outcome != COLLISION) & (up >= st.table_stop_min_up) \
-        & (x[:, 7] + delta <= st.max_standoff)
+        & (g.standoff + delta <= max_standoff)
     if not move.any():
         return x, res
     idx = np.nonzero(move)[0]
-    x = x.copy()
     # every requested d below the stop lands on the same d + Δ; rounding to 1 µm makes them equal exactly
-    x[idx, 7] = np.round(x[idx, 7] + delta[idx], 6)
+    d = g.standoff.copy()
+    d[idx] = np.round(d[idx] + delta[idx], 6)
+    x = g.replace(standoff=d).array()
     again = close_kinematic(world, spec, x[idx], radius)
     res = dataclasses.replace(res, **{f.name: getattr(res, f.name).copy() for f in dataclasses.fields(res)})
     for f in dataclasses.fields(res):
@@ -325,7 +325,9 @@ def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray
     planner sends the gripper into the object); *keep* = clear and, with ``require_grasp``, both pads touch
     the reconstruction (outcome grasp with ≥ ``min_pad_hits`` pad rays per finger, not only a fingertip
     edge) — the geometric check grasp-candidate generators make."""
-    clear = table_clear(grasps_world, res.palm_offset, spec, plane, st.table_margin) & (res.outcome != COLLISION)
+    clear = res.outcome != COLLISION
+    if plane is not None:
+        clear &= table_clear(grasps_world, res.palm_offset, spec, plane, st.table_margin)
     keep = clear.copy()
     if st.require_grasp:
         pad_hits = res.contact_mask[:, :, 1:].sum(axis=2)
@@ -333,27 +335,44 @@ def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray
     return clear, keep
 
 
-def grasp_features_torch(x: torch.Tensor, T: torch.Tensor, resolution: int, d_scale: float) -> torch.Tensor:
-    """Differentiable :func:`bakgrasp.learn.dataset.grasp_features` (no rotation) for BO's φ(x)."""
-    c = resolution / 2.0
-    u = x[..., 0:3] @ T[:3, :3].T + T[:3, 3] - c
-    n = x[..., 3:6] / x[..., 3:6].norm(dim=-1, keepdim=True).clamp_min(1e-9)
-    psi = torch.remainder(x[..., 6:7], torch.pi)
-    return torch.cat([u / c, n, psi / torch.pi, x[..., 7:8] * d_scale], dim=-1)
-
-
 def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spec: GripperSpec,
-             world: SimWorld, seed: int, model=None, task: str | None = None, d_scale: float = 25.0,
+             world: SimWorld, seed: int, space: GraspSpace, model=None, task: str | None = None,
              device: str | torch.device = "cpu") -> Perception:
     """The whole pipeline of the module docstring on one depth image; ``model`` scores the candidates."""
-    secs: dict[str, float] = {}
     t0 = time.perf_counter()
     cloud = backproject(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
+    return perceive_cloud(cloud, st, spec, world, seed, space, np.asarray(cam.eye, np.float64), model, task,
+                          device, t0)
+
+
+def perceive_cloud(cloud: np.ndarray, st: PerceptionSettings, spec: GripperSpec, world: SimWorld, seed: int,
+                   space: GraspSpace, eye: np.ndarray | None = None, model=None, task: str | None = None,
+                   device: str | torch.device = "cpu", t0: float | None = None) -> Perception:
+    """Steps 2–8 on a world-frame cloud of a tabletop scene; ``eye`` (the camera's position) caps the
+    height field's unseen cells (``carve``)."""
+    secs: dict[str, float] = {}
+    t0 = time.perf_counter() if t0 is None else t0
     obj, plane = segment(cloud, st, seed)
     t1 = time.perf_counter()
     secs["segment"] = t1 - t0
-    mesh_w, bottom = heightfield_mesh(obj, plane, st, np.asarray(cam.eye, np.float64) if st.carve else None)
+    mesh_w, bottom = heightfield_mesh(obj, plane, st, eye if st.carve else None)
     mesh_w, bottom = simplify(mesh_w, bottom, st.max_faces)
+    out = object_candidates(mesh_w, bottom, plane, st, spec, world, seed, space, secs, t1)
+    out.cloud_points = len(obj)
+    if model is not None:
+        score(out, model, task, space, device)
+    secs["total"] = time.perf_counter() - t0
+    return out
+
+
+def object_candidates(mesh_w: trimesh.Trimesh, bottom: np.ndarray, plane: np.ndarray | None,
+                      st: PerceptionSettings, spec: GripperSpec, world: SimWorld, seed: int, space: GraspSpace,
+                      secs: dict[str, float] | None = None, t1: float | None = None) -> Perception:
+    """Steps 5–7 on an object mesh (world frame; ``bottom`` marks faces on the table, never sampled):
+    the object frame, its voxels and the robot grid's candidates, approached and closed on the mesh and
+    checked (stopped above and kept clear of the table ``plane``; no table when None)."""
+    secs = {} if secs is None else secs
+    t1 = time.perf_counter() if t1 is None else t1
     origin = mesh_w.bounds.mean(axis=0)
     mesh = trimesh.Trimesh(mesh_w.vertices - origin, mesh_w.faces, process=False)
     vox, T = voxelize(mesh.vertices, mesh.faces, st.resolution, st.padding)
@@ -361,35 +380,38 @@ def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spe
     secs["mesh_voxels"] = t2 - t1
     rng = np.random.default_rng(seed)
     area = mesh.area_faces * ~bottom
-    fid = rng.choice(len(area), size=st.points, p=area / area.sum())
-    r1, r2 = rng.random(st.points), rng.random(st.points)
+    robot = space.robot()
+    fid = rng.choice(len(area), size=robot.points, p=area / area.sum())
+    r1, r2 = rng.random(robot.points), rng.random(robot.points)
     s1 = np.sqrt(r1)
     tri = mesh.triangles[fid]
     pts = (1 - s1)[:, None] * tri[:, 0] + (s1 * (1 - r2))[:, None] * tri[:, 1] + (s1 * r2)[:, None] * tri[:, 2]
-    x = grasp_grid(pts, mesh.face_normals[fid], st.rolls, st.standoffs)
+    x = robot.grid(pts, mesh.face_normals[fid]).array()
     world.load_object(mesh.vertices, mesh.faces)
     try:
         radius = float(np.linalg.norm(mesh.vertices, axis=1).max())
         res = close_kinematic(world, spec, x, radius)
-        x, res = stop_at_table(world, spec, x, res, origin, plane, st, radius)
+        if plane is not None:
+            x, res = stop_at_table(world, spec, x, res, origin, plane, st, radius, space.max_standoff)
     finally:
         world.clear_object()
-    xw = x.copy()
-    xw[:, 0:3] += origin
+    xw = Grasps.from_array(x).moved(origin).array()
     clear, keep = feasible(res, xw, spec, plane, st)
     first = first_occurrence(x)  # the table stop can map several grid standoffs onto one grasp
     clear &= first
     keep &= first
-    t3 = time.perf_counter()
-    secs["candidates"] = t3 - t2
-    out = Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,
-                     palm_offset=res.palm_offset, keep=keep, clear=clear, outcome=res.outcome, cloud_points=len(obj), seconds=secs)
-    if model is not None:
-        feats = torch.from_numpy(grasp_features(x, T, st.resolution, d_scale)).to(device)
-        v = torch.from_numpy(vox.astype(np.float32))[None, None].to(device)
-        tasks = torch.tensor([catalog.TASK_INDEX[task]], device=device)
-        xi, z = model.score(v, feats, tasks)
-        out.xi, out.zeta = xi.cpu().numpy().astype(np.float64), z[:, 0].cpu().numpy().astype(np.float64)
-        secs["cnn"] = time.perf_counter() - t3
-    secs["total"] = time.perf_counter() - t0
-    return out
+    secs["candidates"] = time.perf_counter() - t2
+    return Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,
+                      palm_offset=res.palm_offset, keep=keep, clear=clear, outcome=res.outcome, seconds=secs)
+
+
+def score(per: Perception, model, task: str, space: GraspSpace, device: str | torch.device = "cpu") -> Perception:
+    """Step 8: the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for ``task`` at every candidate, in one call (``per`` updated)."""
+    t0 = time.perf_counter()
+    feats = torch.from_numpy(encode(per.candidates, per.transform, per.voxels.shape[0], space.d_scale)).to(device)
+    v = torch.from_numpy(per.voxels.astype(np.float32))[None, None].to(device)
+    tasks = torch.tensor([catalog.TASK_INDEX[task]], device=device)
+    xi, z = model.score(v, feats, tasks)
+    per.xi, per.zeta = xi.cpu().numpy().astype(np.float64), z[:, 0].cpu().numpy().astype(np.float64)
+    per.seconds["cnn"] = time.perf_counter() - t0
+    return per

@@ -1,0 +1,105 @@
+"""Planner speed: ranking 4,500 candidates of a mesh file and of a depth image, end to end.
+
+    python benchmarks/planner.py [--model data/model/model.pt] [--repeats 3]
+
+Mesh: a procedural mug written as OBJ, ``Planner.rank(path, "pour")`` — reading the file, voxels, the
+kinematic approach of 4,500 candidates on the mesh, TOG-CNN scores, the top-10.  Depth: the same mug on
+a table rendered by the emulated Kinect (640 × 480, noisy), ``Planner.rank(DepthObservation(...))`` —
+back-projection, table plane and object cluster (open3d), height-field mesh, then the same.  The
+fastest of ``--repeats`` after one warm-up (a shared VM's timings wander).  The weights are the trained
+model when it has a grasp space, else random ones of the same size (speed does not depend on them).
+Goals (issue #16): mesh ≤ 1 s, depth ≤ 2 s.  Last line: JSON.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from bakgrasp.config import defaults
+from bakgrasp.errors import InputError
+from bakgrasp.model import TOGCNN, save_model
+from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.planner import DepthObservation, Planner
+
+
+def _model(path: str, tmp: Path) -> Path:
+    try:
+        Planner.load(path)
+        return Path(path)
+    except InputError:
+        torch.manual_seed(0)
+        out = tmp / "model.pt"
+        save_model(out, TOGCNN(defaults().model), {"grasp": defaults().grasp.to_dict()})
+        return out
+
+
+def _depth_scene(mesh, tmp: Path) -> DepthObservation:
+    import open3d as o3d
+    import pybullet as p
+
+    from bakgrasp.emulate.camera import add_noise, camera_pose, render
+
+    cam = defaults().emulate.camera
+    v = mesh.vertices - [0, 0, mesh.vertices[:, 2].min()]
+    cid = p.connect(p.DIRECT)
+    try:
+        box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
+        p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, **box), p.createVisualShape(p.GEOM_BOX, **box),
+                          basePosition=[0, 0, -0.02], physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_MESH, vertices=v.tolist(), indices=mesh.faces.ravel().tolist(),
+                                  physicsClientId=cid)
+        p.createMultiBody(0, -1, vis, physicsClientId=cid)
+        depth = add_noise(render(p, cid, cam), cam, np.random.default_rng(0))
+    finally:
+        p.disconnect(cid)
+    o3d.io.write_image(str(tmp / "depth.png"), o3d.geometry.Image(np.round(depth * 1000).astype(np.uint16)))
+    (tmp / "K.json").write_text(json.dumps(cam.intrinsics.to_dict()))
+    (tmp / "T.json").write_text(json.dumps(camera_pose(cam.eye, cam.target).tolist()))
+    return DepthObservation(tmp / "depth.png", tmp / "K.json", tmp / "T.json")
+
+
+def _time(f, repeats: int) -> tuple[float, object]:
+    out = f()  # warm-up: imports, first PyBullet client, open3d
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--model", default="data/model/model.pt")
+    ap.add_argument("--repeats", type=int, default=3)
+    a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        planner = Planner.load(_model(a.model, tmp))
+        rec = procedural_record("mug", 0)
+        import trimesh
+
+        mesh = trimesh.Trimesh(rec.vertices, rec.faces)
+        mesh.export(tmp / "mug.obj")
+        mesh_s, r = _time(lambda: planner.rank(tmp / "mug.obj", "pour", top=10), a.repeats)
+        mesh_steps = r.seconds
+        depth = _depth_scene(mesh, tmp)
+        depth_s, r2 = _time(lambda: planner.rank(depth, "pour", top=10), a.repeats)
+    out = {"candidates": int(len(r.perception.candidates)), "mesh_s": mesh_s, "depth_s": depth_s,
+           "mesh_steps": mesh_steps, "depth_steps": r2.seconds, "threads": torch.get_num_threads(),
+           "goal_mesh_s": 1.0, "goal_depth_s": 2.0}
+    out["summary"] = (f"planner: {out['candidates']:,} candidates ranked from a mesh in {mesh_s:.2f} s (goal 1 s), "
+                      f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s)")
+    print(f"mesh : {mesh_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in mesh_steps.items())})")
+    print(f"depth: {depth_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in r2.seconds.items())})")
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,15 @@
+# The grasp planner and ask/tell sessions a robot uses (bakgrasp.planner; the `bakgrasp` command).
+# The emulated experiments (conf/emulate/) take their ranking and BO settings from here.
+device: auto                 # auto: cuda when present, else cpu
+top: 10                      # grasps `bakgrasp score` lists
+min_candidates: 20           # the ranking's pool: candidates with zeta > 0.5, or the best this many by zeta
+workspace: null              # world box [[x0, x1], [y0, y1], [z0, z1]] (m) the object is looked for in a cloud or
+                             # depth image; null: anywhere (the emulated cell sets its own: perception.workspace)
+seed: ${seed}                # perception's RANSAC and surface sampling
+session:
+  method: bak                # se | phi | sum | bak | random (the kernel of BO after the first trials)
+  trials: 10                 # the paper's robot runs: 10 attempts per object-task pair
+  n_init: 3                  # the top candidates by xi1, xi2, xi3 first (paper Sec. 4.4)
+  lengthscale: 0.1           # GP lengthscale prior median (unit cube, k_SE and k_phi)
+  phi_lengthscale: 0.0       # k_phi's (xi units); 0: lengthscale
+  repair_checks: 30          # a rejected proposal moves to the nearest accepted grasp: at most this many checks

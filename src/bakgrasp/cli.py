@@ -1,0 +1,243 @@
+"""The ``bakgrasp`` command: score grasps on a mesh or a depth image, and run ask/tell grasp sessions.
+
+    bakgrasp score MESH --task pour --top 10 [--json]
+    bakgrasp plan --depth D.png --intrinsics K.json --camera-pose T.json --task pour [--json]
+    bakgrasp session new FILE (--mesh M | --cloud C | --depth D --intrinsics K --camera-pose T) --task T
+                               [--method bak] [--seed N] [--trials N]
+    bakgrasp session ask FILE [--json]          # the grasp to execute next
+    bakgrasp session tell FILE SCORE            # its 0–4 score
+    bakgrasp session show FILE [--json] [--picture P.png]
+
+``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model.pt``); default the pipeline's
+``data/model/model.pt``.  Poses are 4 × 4 gripper poses in the input's frame (the mesh or cloud file's; a
+depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2.
+Shell completion: ``eval "$(_BAKGRASP_COMPLETE=bash_source bakgrasp)"`` (zsh: ``zsh_source``).
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import catalog
+from .errors import InputError
+
+DEFAULT_MODEL = "data/model/model.pt"
+
+
+def _fail(msg: str) -> None:
+    click.echo(f"bakgrasp: error: {msg}", err=True)
+    sys.exit(2)
+
+
+def _planner(model: str, workspace: str | None = None):
+    from .planner import Planner
+
+    over = [] if workspace is None else [f"planner.workspace={workspace}"]
+    return Planner.load(model, over)
+
+
+def _table(rows: list[dict]) -> str:
+    head = f"{'#':>3} {'xi1':>6} {'xi2':>6} {'xi3':>6} {'zeta':>6}  {'point (input units)':^29} {'roll°':>6} {'d':>8}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        p = ", ".join(f"{v:+.4g}" for v in r["point"])
+        lines.append(f"{r.get('rank', r.get('trial', 0) + 1):>3} {r['xi1']:6.3f} {r['xi2']:6.3f} {r['xi3']:6.3f} "
+                     f"{r['zeta']:6.3f}  {'(' + p + ')':^29} {np.degrees(r['roll']):6.1f} {r['standoff']:8.4g}")
+    return "\n".join(lines)
+
+
+class _Guard(click.Group):
+    """Every InputError (and a bad file in general) is one line and exit status 2."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except InputError as exc:
+            _fail(str(exc))
+        except (OSError, ValueError) as exc:
+            _fail(f"{type(exc).__name__}: {exc}")
+
+
+task_option = click.option("--task", required=True, type=click.Choice(catalog.TASKS), help="the task to grasp for")
+model_option = click.option("--model", default=DEFAULT_MODEL, show_default=True,
+                            help="trained model: a file or an MLflow URI (runs:/<id>/model.pt)")
+json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
+units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
+workspace_option = click.option("--workspace", default=None,
+                                help="world box [[x0,x1],[y0,y1],[z0,z1]] (m) to look for the object in")
+
+
+@click.group(cls=_Guard, context_settings={"help_option_names": ["-h", "--help"]})
+def main() -> None:
+    """Task-oriented grasping: the TOG-CNN's ranked grasps and BO-BAK sessions for a robot."""
+
+
+def _print_ranking(r, as_json: bool) -> None:
+    rows = r.records()
+    if as_json:
+        click.echo(json.dumps({"task": r.task, "grasps": rows, "seconds": r.seconds}))
+    else:
+        click.echo(f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, "
+                   f"{int(r.perception.keep.sum())} pass the checks):")
+        click.echo(_table(rows))
+
+
+@main.command()
+@click.argument("observation", type=click.Path(dir_okay=False))
+@task_option
+@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
+@click.option("--by", default="xi2", show_default=True, type=click.Choice(["xi1", "xi2", "xi3"]))
+@units_option
+@click.option("--no-table", is_flag=True, help="a cloud of the object alone (no table in it)")
+@workspace_option
+@model_option
+@json_option
+def score(observation, task, top, by, units, no_table, workspace, model, as_json):
+    """Rank grasps on a mesh (obj/stl/ply/off) or a point cloud (ply/pcd)."""
+    from .planner.observation import CloudObservation, MeshObservation, as_observation
+
+    obs = as_observation(observation)
+    obs = (MeshObservation(obs.path, units) if isinstance(obs, MeshObservation) else
+           CloudObservation(obs.path, units, table=not no_table)).check()
+    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, by=by), as_json)
+
+
+@main.command()
+@click.option("--depth", required=True, type=click.Path(dir_okay=False), help="16-bit PNG (mm) or .npy (m)")
+@click.option("--intrinsics", required=True, type=click.Path(dir_okay=False), help="JSON {width,height,fx,fy,cx,cy}")
+@click.option("--camera-pose", required=True, type=click.Path(dir_okay=False), help="JSON 4x4 optical->world")
+@task_option
+@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
+@workspace_option
+@model_option
+@json_option
+def plan(depth, intrinsics, camera_pose, task, top, workspace, model, as_json):
+    """Rank grasps seen in a depth image (the table is found and removed)."""
+    from .planner.observation import DepthObservation
+
+    obs = DepthObservation(Path(depth), Path(intrinsics), Path(camera_pose)).check()
+    _print_ranking(_planner(model, workspace).rank(obs, task, top=top), as_json)
+
+
+@main.group()
+def session() -> None:
+    """Ask/tell BO-BAK sessions over a session file (persisted after every call)."""
+
+
+@session.command("new")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--mesh", type=click.Path(dir_okay=False))
+@click.option("--cloud", type=click.Path(dir_okay=False))
+@click.option("--depth", type=click.Path(dir_okay=False))
+@click.option("--intrinsics", type=click.Path(dir_okay=False))
+@click.option("--camera-pose", type=click.Path(dir_okay=False))
+@task_option
+@click.option("--method", default="bak", show_default=True, type=click.Choice(["se", "phi", "sum", "bak", "random"]))
+@click.option("--seed", default=0, show_default=True, type=int)
+@click.option("--trials", default=None, type=click.IntRange(min=1), help="default: planner.session.trials")
+@units_option
+@workspace_option
+@click.option("--force", is_flag=True, help="replace an existing session file")
+@model_option
+def session_new(file, mesh, cloud, depth, intrinsics, camera_pose, task, method, seed, trials, units, workspace,
+                force, model):
+    """Perceive the scene and start a session in FILE."""
+    from .planner import GraspSession
+    from .planner.observation import observe
+
+    if Path(file).exists() and not force:
+        raise InputError(f"{file}: a session file is already there (--force to replace it)")
+    obs = observe(mesh, cloud, depth, intrinsics, camera_pose, units)
+    s = GraspSession.start(_planner(model, workspace), obs, task, method, seed, file, trials)
+    click.echo(f"{file}: {task} with {method}, {s.settings.trials} trials, {len(s.pool)} candidate grasps")
+
+
+def _load(file: str, model: str):
+    from .planner import GraspSession
+
+    return GraspSession.load(file, _planner(model))
+
+
+@session.command("ask")
+@click.argument("file", type=click.Path(exists=False, dir_okay=False))
+@model_option
+@json_option
+def session_ask(file, model, as_json):
+    """The grasp to execute next (the same until it is told)."""
+    g = _load(file, model).ask().record()
+    if as_json:
+        click.echo(json.dumps(g))
+    else:
+        click.echo(f"trial {g['trial'] + 1} ({g['kernel']}): execute this gripper pose (input frame):")
+        click.echo("\n".join("  " + " ".join(f"{v:+.4f}" for v in row) for row in g["pose"]))
+        click.echo(_table([g]))
+
+
+@session.command("tell")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.argument("score", type=str)
+@model_option
+def session_tell(file, score, model):
+    """The 0–4 score of the grasp last asked for."""
+    s = _load(file, model)
+    s.tell(score)
+    sm = s.summary()
+    click.echo(f"{file}: trial {sm['trials_told']}/{sm['trials']} scored {float(score):g}; best so far {sm['best']:g}")
+
+
+@session.command("show")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--picture", type=click.Path(dir_okay=False), help="PNG of the object with the tried grasps by score")
+@model_option
+@json_option
+def session_show(file, picture, model, as_json):
+    """The session's trials and scores."""
+    s = _load(file, model)
+    sm = s.summary()
+    if picture:
+        session_picture(s, Path(picture))
+        sm["picture"] = str(picture)
+    if as_json:
+        click.echo(json.dumps(sm))
+        return
+    click.echo(f"{file}: {sm['task']} with {sm['method']} (seed {sm['seed']}), {sm['trials_told']}/{sm['trials']} "
+               f"trials told, best {sm['best']}, {'success' if sm['success'] else 'no success yet'}"
+               f"{'; a grasp is pending' if sm['pending'] else ''}")
+    for h in sm["history"]:
+        click.echo(f"  {h['trial'] + 1:>2}  {h['kernel']:<6}  score {h['score']:g}  candidate {h['candidate']}  "
+                   f"roll {np.degrees(h['roll']):.0f}°  d {h['standoff']:.4g}")
+
+
+def session_picture(s, path: Path) -> None:
+    """The object's mesh (input frame) with every tried grasp's point and approach, coloured by score."""
+    from .plotting import pyplot, save_png
+    from .objects.gallery import equal_axes
+
+    plt = pyplot()
+    mesh = s.mesh.copy()
+    mesh.apply_transform(s.frame)
+    fig = plt.figure(figsize=(6, 5))
+    ax = fig.add_subplot(111, projection="3d")
+    ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color=(0.8, 0.8, 0.85), alpha=0.2, linewidth=0)
+    if s.trials:
+        P = np.array([t["point"] for t in s.trials])
+        N = np.array([t["normal"] for t in s.trials])
+        sc = np.array([t["score"] for t in s.trials])
+        L = 0.15 * float(np.ptp(mesh.vertices, axis=0).max())
+        for p, n in zip(P, N):
+            ax.plot(*np.stack([p, p + L * n]).T, color="0.3", lw=0.8)
+        h = ax.scatter(*P.T, c=sc, cmap="RdYlGn", vmin=0, vmax=4, s=70, edgecolors="k", linewidths=0.6, depthshade=False)
+        fig.colorbar(h, ax=ax, shrink=0.7, label="score (0 no plan … 4 success)")
+        for k, p in enumerate(P):
+            ax.text(*p, f" {k + 1}", fontsize=7)
+    equal_axes(ax, mesh.vertices)
+    ax.set_title(f"{s.state['task']} with {s.state['method']}: {len(s.trials)} trials (labels: trial number)")
+    save_png(fig, path)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,214 @@
+"""The grasp planner: an observation and a task in, the paper's ranked grasps out — in the input's frame.
+
+    planner = Planner.load("data/model/model.pt")            # or an MLflow URI: runs:/<id>/model.pt
+    ranking = planner.rank("mug.obj", "pour", top=10)        # a mesh, a cloud, or a DepthObservation
+    ranking.poses[0]                                         # 4 × 4 gripper pose in the file's frame
+
+Pipeline (:mod:`.perception`): a mesh is used as it is (metres, z up); a cloud or a depth image is
+segmented (table plane, largest cluster) and reconstructed as a closed height field over the table.  The
+object frame is the mesh's bounding-box centre with the input's axes (the paper's footnote); its 50³ voxels
+and the grasp space's robot grid (:meth:`~bakgrasp.grasp.GraspSpace.robot`, 4,500 candidates) are scored by
+the TOG-CNN in one call after each candidate was approached and closed on the mesh (kept: both pads touch,
+the approach is not blocked, the gripper stays clear of the table).  The ranking is the paper's top-k
+(:mod:`.ranking`): the ζ̂ > 0.5 pool by ξ̂2.  An object category is never needed.
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import trimesh
+
+from .. import catalog
+from ..errors import InputError, MissingInput
+from ..grasp import Grasps, GraspSpace
+from ..model import load_model, model_space
+from ..schema import BOSettings, PerceptionSettings, PlannerSettings
+from ..sim.gripper import GripperSpec
+from .observation import CloudObservation, DepthObservation, MeshObservation, Observation, as_observation
+from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
+from .ranking import candidate_set, top_k
+
+RANK_BY = {"xi1": 0, "xi2": 1, "xi3": 2}
+
+
+@dataclass
+class Ranking:
+    """Ranked grasps of one observation and task.  ``grasps`` and ``poses`` [K, 4, 4] are in the input's
+    frame (metres scaled back to its units); ``xi`` [K, 3], ``zeta`` [K] the CNN's scores; ``index`` [K]
+    the candidates' rows in ``perception`` (object frame, metres), which keeps every candidate and the
+    mesh and voxels it was scored on; ``frame`` maps the object frame to the input's."""
+    task: str
+    grasps: Grasps
+    poses: np.ndarray
+    xi: np.ndarray
+    zeta: np.ndarray
+    index: np.ndarray
+    perception: Perception
+    frame: np.ndarray
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def records(self) -> list[dict[str, Any]]:
+        """One JSON-ready dict per grasp: rank, pose, point, normal, roll, standoff, xi1–xi3, zeta, candidate."""
+        out = []
+        for r, (g, T, xi, z, i) in enumerate(zip(self.grasps.records(), self.poses, self.xi, self.zeta, self.index)):
+            out.append({"rank": r + 1, "pose": np.round(T, 6).tolist(), **_rounded(g),
+                        "xi1": float(xi[0]), "xi2": float(xi[1]), "xi3": float(xi[2]), "zeta": float(z),
+                        "candidate": int(i)})
+        return out
+
+    def mesh(self) -> trimesh.Trimesh:
+        """The (perceived) object mesh in the input's frame."""
+        m = self.perception.mesh.copy()
+        m.apply_transform(self.frame)
+        return m
+
+
+def _rounded(g: dict) -> dict:
+    return {k: (np.round(v, 6).tolist() if isinstance(v, list) else round(v, 6)) for k, v in g.items()}
+
+
+def resolve_model(model: str | Path) -> Path:
+    """A local model file from a path or an MLflow artifact URI (``runs:/<id>/model.pt``, ``models:/…``,
+    ``mlflow-artifacts:/…``), downloaded through MLflow's client."""
+    s = str(model)
+    if ":/" in s and not Path(s).exists():
+        import mlflow
+
+        try:
+            local = Path(mlflow.artifacts.download_artifacts(artifact_uri=s))
+        except Exception as exc:  # noqa: BLE001 — unknown run, no such artifact, no server
+            raise MissingInput(f"{s}: cannot fetch the model from MLflow ({type(exc).__name__}: {str(exc)[:160]})"
+                               ) from None
+        return local / "model.pt" if local.is_dir() else local
+    return Path(s)
+
+
+class Planner:
+    """A trained TOG-CNN with the perception and gripper it plans for (module docstring)."""
+
+    def __init__(self, model, meta: dict, source: Path, perception: PerceptionSettings, gripper: GripperSpec,
+                 settings: PlannerSettings, bo: BOSettings, device: torch.device):
+        self.model, self.meta, self.source, self.bo = model, meta, source, bo
+        self.space: GraspSpace = model_space(meta, source)
+        self.perception, self.gripper, self.settings, self.device = perception, gripper, settings, device
+        self.digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+        if model.cfg.resolution != perception.resolution:
+            raise InputError(f"{source} takes {model.cfg.resolution}³ grids, perception.resolution="
+                             f"{perception.resolution}")
+
+    @classmethod
+    def load(cls, model: str | Path = "data/model/model.pt", overrides: list[str] | None = None) -> "Planner":
+        """The planner of a model file or MLflow URI, with ``conf/``'s perception, gripper and planner
+        settings (``overrides``: Hydra-style ``key=value`` changes, e.g. ``planner.workspace=null``)."""
+        from ..config import defaults
+        from ..learn.train import pick_device
+
+        cfg = defaults(list(overrides or []))
+        device = pick_device(cfg.planner.device)
+        path = resolve_model(model)
+        net, meta = load_model(path, device)
+        net.requires_grad_(False)
+        perception = cfg.perception.replace(workspace=cfg.planner.workspace)
+        return cls(net, meta, path, perception, cfg.gripper, cfg.planner, cfg.bo, device)
+
+    # ------------------------------------------------------------------ perception
+
+    def perceive(self, observation: Observation | str | Path, seed: int | None = None) -> tuple[Perception, np.ndarray]:
+        """(the scene's candidates on the object's mesh in the object frame, the 4 × 4 object → input
+        frame map).  Raises :class:`~bakgrasp.errors.InputError` naming the file when the observation
+        cannot be read or shows no object."""
+        from ..sim.world import world as sim_world
+
+        obs = as_observation(observation)
+        seed = self.settings.seed if seed is None else int(seed)
+        st, spec, space = self.perception, self.gripper, self.space
+        t0 = time.perf_counter()
+        try:
+            if isinstance(obs, MeshObservation):
+                mesh = obs.load()
+                per = object_candidates(mesh, np.zeros(len(mesh.faces), dtype=bool), None, st, spec, sim_world(), seed,
+                                        space, t1=t0)
+                per.cloud_points = 0
+                scale = obs.scale
+            elif isinstance(obs, CloudObservation):
+                pts = obs.load()
+                if not obs.table:  # the object alone: a horizontal support just below its lowest point
+                    floor = float(pts[:, 2].min()) - 2.0 * st.plane_threshold
+                    pts = np.concatenate([pts, _support(pts, floor, st.downsample)])
+                per = perceive_cloud(pts, st, spec, sim_world(), seed, space,
+                                     None if obs.eye is None else np.asarray(obs.eye) * obs.scale, t0=t0)
+                scale = obs.scale
+            elif isinstance(obs, DepthObservation):
+                pts, eye = obs.load()
+                per = perceive_cloud(pts, st, spec, sim_world(), seed, space, eye, t0=t0)
+                scale = 1.0
+            else:  # as_observation returns one of the three
+                raise InputError(f"not an observation: {obs!r}")
+        except PerceptionError as exc:
+            raise InputError(f"{_name(obs)}: {exc}") from None
+        F = np.eye(4)
+        F[:3, :3] /= scale
+        F[:3, 3] = per.origin / scale
+        return per, F
+
+    # ------------------------------------------------------------------ ranking
+
+    def check_task(self, task: str) -> int:
+        if task not in catalog.TASK_INDEX:
+            raise InputError(f"task={task!r}: the network knows {', '.join(catalog.TASKS)}")
+        return catalog.TASK_INDEX[task]
+
+    def rank(self, observation: Observation | str | Path, task: str, top: int | None = None, by: str = "xi2",
+             seed: int | None = None) -> Ranking:
+        """The paper's top-``top`` grasps (module docstring) for ``task``; ``by`` xi1 | xi2 | xi3."""
+        self.check_task(task)
+        if by not in RANK_BY:
+            raise InputError(f"by={by!r}: rank by one of {', '.join(RANK_BY)}")
+        top = self.settings.top if top is None else int(top)
+        if top <= 0:
+            raise InputError(f"top={top}: must be positive")
+        per, F = self.perceive(observation, seed)
+        score(per, self.model, task, self.space, self.device)
+        pool = candidate_set(per.keep, per.clear, per.zeta, self.settings.min_candidates)
+        if len(pool) == 0:
+            raise InputError(f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
+                             "reconstruction (every approach collides or misses)")
+        idx = top_k(per.xi, pool, top, RANK_BY[by])
+        return self.ranking(per, F, task, idx)
+
+    def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:
+        """Rows ``idx`` of a scored perception as a :class:`Ranking` in the input's frame."""
+        g = Grasps.from_array(per.candidates[idx])
+        scale = float(np.cbrt(np.linalg.det(F[:3, :3])))
+        return Ranking(task=task, grasps=g.transformed(F), poses=_poses(g, per.palm_offset[idx], F, scale),
+                       xi=per.xi[idx], zeta=per.zeta[idx], index=np.asarray(idx, dtype=np.int64), perception=per,
+                       frame=F, seconds=dict(per.seconds))
+
+
+def _poses(g: Grasps, palm_offset: np.ndarray, F: np.ndarray, scale: float) -> np.ndarray:
+    """Gripper poses of object-frame grasps at their palm offsets, in the frame F maps to (units scaled)."""
+    T = g.poses(palm_offset)
+    out = np.einsum("ij,njk->nik", F, T)
+    out[:, :3, :3] /= scale  # a rotation again (F scales lengths only)
+    return out
+
+
+def _support(pts: np.ndarray, z: float, step: float) -> np.ndarray:
+    """A horizontal patch of points at height z under a cloud's footprint (+ a margin): its table."""
+    lo, hi = pts[:, :2].min(0) - 0.05, pts[:, :2].max(0) + 0.05
+    xs, ys = np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    return np.stack([X.ravel(), Y.ravel(), np.full(X.size, z)], axis=1)
+
+
+def _name(obs) -> str:
+    return str(getattr(obs, "path", None) or getattr(obs, "depth", obs))

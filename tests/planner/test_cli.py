@@ -1,0 +1,91 @@
+"""The `bakgrasp` command as a user runs it: separate processes, JSON out, one-line errors."""
+import json
+
+import numpy as np
+import trimesh
+
+from bakgrasp.planner import GraspSession, Planner
+
+from .conftest import cli
+
+
+def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
+    m = trimesh.load(mallet_obj, force="mesh")
+    m.apply_translation([0.1, 0.2, 0.3])
+    m.apply_scale(1000.0)
+    mm = tmp_path / "m.ply"
+    m.export(mm)
+    out = json.loads(cli("score", mm, "--task", "pound", "--top", "5", "--units", "mm", "--json",
+                         "--model", tiny_model).stdout)
+    assert [g["rank"] for g in out["grasps"]] == [1, 2, 3, 4, 5]
+    for g in out["grasps"]:
+        T = np.asarray(g["pose"])
+        assert T.shape == (4, 4) and np.allclose(T[3], [0, 0, 0, 1])
+        assert all(0 <= g[k] <= 1 for k in ("xi1", "xi2", "xi3", "zeta"))
+        assert set(g) >= {"point", "normal", "roll", "standoff"}
+        assert (np.abs(np.asarray(g["point"]) - m.bounds.mean(0)) <= m.extents / 2 + 1.0).all()  # mm, on the mesh
+    human = cli("score", mallet_obj, "--task", "pound", "--top", "3", "--model", tiny_model).stdout
+    assert "xi2" in human and len(human.strip().splitlines()) == 3 + 3  # title, header, rule, 3 rows
+
+
+def test_plan_on_a_depth_image(tiny_model, depth_scene):
+    out = json.loads(cli("plan", "--depth", depth_scene["depth"], "--intrinsics", depth_scene["intrinsics"],
+                         "--camera-pose", depth_scene["pose"], "--task", "handover", "--top", "4", "--json",
+                         "--model", tiny_model).stdout)
+    assert len(out["grasps"]) == 4
+
+
+def test_a_session_across_processes_equals_one_in_process(tiny_model, mallet_obj, tmp_path):
+    f = tmp_path / "s.json"
+    cli("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--method", "bak", "--seed", "4",
+        "--trials", "6", "--model", tiny_model)
+    scores = [2, 0, 3, 1, 4, 2]
+    asked = []
+    for y in scores:  # every call its own process: the state lives in the file
+        asked.append(json.loads(cli("session", "ask", f, "--json", "--model", tiny_model).stdout))
+        cli("session", "tell", f, y, "--model", tiny_model)
+    shown = json.loads(cli("session", "show", f, "--json", "--picture", tmp_path / "s.png",
+                           "--model", tiny_model).stdout)
+    assert [h["score"] for h in shown["history"]] == scores and (tmp_path / "s.png").stat().st_size > 10_000
+    s = GraspSession.start(Planner.load(tiny_model), mallet_obj, "pound", method="bak", seed=4, trials=6)
+    for a, y in zip(asked, scores):
+        g = s.ask().record()
+        assert g["kernel"] == a["kernel"] and g["candidate"] == a["candidate"]
+        np.testing.assert_allclose(g["pose"], a["pose"], atol=1e-6)
+        s.tell(y)
+
+
+def test_bad_inputs_are_one_line_and_non_zero(tiny_model, mallet_obj, depth_scene, tmp_path):
+    def fails(*args, match):
+        r = cli(*args, check=False)
+        assert r.returncode != 0 and match in r.stderr and "Traceback" not in r.stderr, r.stderr[-1500:]
+        return r
+
+    txt = tmp_path / "notes.txt"
+    txt.write_text("hello")
+    fails("score", txt, "--task", "pour", "--model", tiny_model, match="not a mesh")
+    empty = tmp_path / "empty.ply"
+    empty.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+                     "property float z\nend_header\n")
+    fails("score", empty, "--task", "pour", "--model", tiny_model, match="empty")
+    fails("session", "new", tmp_path / "d.json", "--depth", depth_scene["depth"], "--task", "pour",
+          "--model", tiny_model, match="needs --intrinsics and --camera-pose")
+    fails("score", mallet_obj, "--task", "fly", "--model", tiny_model, match="'fly' is not one of")
+    f = tmp_path / "s.json"
+    cli("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--trials", "4", "--model", tiny_model)
+    fails("session", "tell", f, "3", "--model", tiny_model, match="tell without ask")
+    cli("session", "ask", f, "--model", tiny_model)
+    before = f.read_bytes()
+    fails("session", "tell", f, "5", "--model", tiny_model, match="score='5'")
+    assert f.read_bytes() == before
+    other = tmp_path / "other.pt"
+    import torch
+
+    from bakgrasp.config import defaults
+    from bakgrasp.model import TOGCNN, save_model
+
+    torch.manual_seed(1)
+    save_model(other, TOGCNN(defaults().model), {"grasp": defaults(["grasp.points=60"]).grasp.to_dict()})
+    fails("session", "ask", f, "--model", other, match="another model")
+    fails("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--model", tiny_model, match="already there")
+    assert f.read_bytes() == before

@@ -1,0 +1,120 @@
+"""The planner on a mesh (any units and placement), a point cloud and a depth image; sessions ask/tell."""
+import json
+
+import numpy as np
+import pytest
+
+from bakgrasp.errors import InputError, StaleInput
+from bakgrasp.planner import CloudObservation, DepthObservation, GraspSession, MeshObservation, Planner
+from bakgrasp.planner.session import Proposal
+
+
+@pytest.fixture(scope="module")
+def planner(tiny_model):
+    return Planner.load(tiny_model)
+
+
+def _check_ranking(r, top):
+    assert len(r) == top == len(r.records())
+    assert r.xi.shape == (top, 3) and ((r.xi >= 0) & (r.xi <= 1)).all() and ((r.zeta >= 0) & (r.zeta <= 1)).all()
+    R = r.poses[:, :3, :3]
+    np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-9)
+    np.testing.assert_allclose(R[:, :, 2], -r.grasps.unit_normals(), atol=1e-9)  # approach against the normal
+    assert (np.diff(r.xi[:, 1]) <= 1e-12).all()  # the paper's top-k: by ξ̂2
+
+
+def test_a_mesh_ranking_in_its_own_frame_and_units(planner, mallet_obj, tmp_path):
+    """The same mallet moved and written in millimetres: the same grasps, their poses in the new frame."""
+    import trimesh
+
+    r = planner.rank(mallet_obj, "pound", top=8)
+    _check_ranking(r, 8)
+    m = trimesh.load(mallet_obj, force="mesh")
+    shift = np.array([0.3, -0.2, 0.05])
+    m.apply_translation(shift)
+    m.apply_scale(1000.0)
+    mm = tmp_path / "mallet_mm.stl"
+    m.export(mm)
+    r2 = planner.rank(MeshObservation(mm, "mm"), "pound", top=8)
+    same = np.isin(r.index, r2.index)
+    assert same.mean() >= 0.75  # float rounding of the moved vertices may swap near-ties
+    for i in np.nonzero(same)[0]:
+        j = int(np.nonzero(r2.index == r.index[i])[0][0])
+        expect = r.poses[i].copy()
+        expect[:3, 3] = (expect[:3, 3] + shift) * 1000.0
+        np.testing.assert_allclose(r2.poses[j], expect, atol=0.05)  # mm
+    # the reconstruction the network saw comes back in the input's frame
+    np.testing.assert_allclose(r2.mesh().bounds, m.bounds, atol=0.5)
+
+
+def test_wrong_units_and_unknown_tasks_are_refused(planner, mallet_obj):
+    with pytest.raises(InputError, match="units"):
+        planner.rank(MeshObservation(mallet_obj, 1000.0), "pound")  # a 230 m mallet
+    with pytest.raises(InputError, match="task='fly'"):
+        planner.rank(mallet_obj, "fly")
+
+
+def test_depth_image_and_cloud_rankings_are_in_the_world_frame(planner, depth_scene, tmp_path):
+    import open3d as o3d
+
+    obs = DepthObservation(depth_scene["depth"], depth_scene["intrinsics"], depth_scene["pose"])
+    r = planner.rank(obs, "pound", top=5)
+    _check_ranking(r, 5)
+    truth = depth_scene["mesh"]
+    # the grasp points lie on the object (world frame), within the reconstruction's error
+    assert (np.abs(r.grasps.point - truth.bounds.mean(0)) <= (truth.extents / 2 + 0.01)).all()
+    assert (r.poses[:, 2, 3] > -0.002).all()  # nothing below the table
+    # the same scene as a point cloud (the depth image back-projected, saved as PLY)
+    pts, _ = obs.load()
+    ply = tmp_path / "scene.ply"
+    o3d.io.write_point_cloud(str(ply), o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)))
+    rc = planner.rank(CloudObservation(ply), "pound", top=5)
+    _check_ranking(rc, 5)
+    assert (np.abs(rc.grasps.point - truth.bounds.mean(0)) <= (truth.extents / 2 + 0.01)).all()
+
+
+def test_a_session_survives_restarts_and_refuses_bad_tells(planner, mallet_obj, tmp_path, tiny_model):
+    path = tmp_path / "s.json"
+    s = GraspSession.start(planner, mallet_obj, "pound", method="bak", seed=2, path=path, trials=6)
+    once = GraspSession.start(planner, mallet_obj, "pound", method="bak", seed=2, path=None, trials=6)
+    with pytest.raises(InputError, match="tell without ask"):
+        s.tell(2)
+    scores = [1, 3, 0.5, 2, 4, 1]
+    for y in scores:
+        g = GraspSession.load(path, planner).ask()
+        assert isinstance(g, Proposal) and g.pose.shape == (4, 4)
+        again = GraspSession.load(path, planner).ask()  # asking twice: the same grasp
+        np.testing.assert_array_equal(g.pose, again.pose)
+        before = path.read_bytes()
+        for bad in (5, -1, "x", float("nan")):
+            with pytest.raises(InputError, match="score"):
+                GraspSession.load(path, planner).tell(bad)
+        assert path.read_bytes() == before  # a refused tell leaves the file as it was
+        GraspSession.load(path, planner).tell(y)
+        h = once.ask()
+        np.testing.assert_allclose(h.pose, g.pose, atol=1e-12)
+        once.tell(y)
+    done = GraspSession.load(path, planner)
+    assert [t["score"] for t in done.trials] == scores and done.done
+    assert [t["kernel"] for t in done.trials][:3] == ["init"] * 3
+    with pytest.raises(InputError, match="all 6 trials"):
+        done.ask()
+    other = tmp_path / "other.pt"
+    other.write_bytes(tiny_model.read_bytes() + b"\0")  # a different file is a different model
+    blob = json.loads(path.read_text())
+    blob["model"]["digest"] = "0" * 16
+    path.write_text(json.dumps(blob))
+    with pytest.raises(StaleInput, match="another model"):
+        GraspSession.load(path, planner)
+
+
+def test_a_robot_check_moves_rejected_proposals(tiny_model, mallet_obj):
+    """With a feasibility check that rejects every grasp with its point at x > 0 (half the mallet), and
+    enough repair checks to reach an accepted grasp, no trial lands there."""
+    planner = Planner.load(tiny_model, ["planner.session.repair_checks=5000"])
+    accept = lambda g, pose: bool(g.point[0, 0] <= 0.0)
+    s = GraspSession.start(planner, mallet_obj, "pound", method="se", seed=0, trials=6, accept=accept)
+    for _ in range(6):
+        g = s.ask()
+        assert g.grasp.point[0, 0] <= 0.0
+        s.tell(1.0)
