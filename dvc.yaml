@@ -181,6 +181,7 @@ stages:
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/planner
+      - src/bakgrasp/parallel.py
       - data/model
     params:
       - seed

@@ -204,6 +204,7 @@ planner:
     trials: 10
     n_init: 3
     lengthscale: 0.1
+    lengthscales: null
     phi_lengthscale: 0.0
     repair_checks: 30
 emulate:

@@ -59,6 +59,10 @@ def test_pose_has_approach_against_the_normal_and_the_palm_along_it():
     np.testing.assert_allclose(R[:, :, 2], -g.normal, atol=1e-12)
     np.testing.assert_allclose(T[:, :3, 3], g.point + g.standoff[:, None] * g.normal, atol=1e-12)
     np.testing.assert_allclose(g.poses(np.full(50, 0.07))[:, :3, 3], g.point + 0.07 * g.normal, atol=1e-12)
+    back = Grasps.from_poses(g.poses(np.full(50, 0.07)), g.standoff, palm_offset=0.07)  # and back from poses
+    np.testing.assert_allclose(back.poses(), T, atol=1e-12)
+    np.testing.assert_allclose(back.point, g.point, atol=1e-12)
+    np.testing.assert_allclose(np.mod(back.roll - g.roll + np.pi, 2 * np.pi) - np.pi, 0.0, atol=1e-9)
     R0, R90 = gripper_rotation(g.normal[:1], np.array([0.0])), gripper_rotation(g.normal[:1], np.array([np.pi / 2]))
     assert abs(float(R0[0, :, 1] @ R90[0, :, 1])) < 1e-12  # roll by 90° turns the closing axis
 

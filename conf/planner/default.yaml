@@ -11,5 +11,6 @@ session:
   trials: 10                 # the paper's robot runs: 10 attempts per object-task pair
   n_init: 3                  # the top candidates by xi1, xi2, xi3 first (paper Sec. 4.4)
   lengthscale: 0.1           # GP lengthscale prior median (unit cube, k_SE and k_phi)
+  lengthscales: null         # k_SE's in physical units instead, e.g. {point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}
   phi_lengthscale: 0.0       # k_phi's (xi units); 0: lengthscale
   repair_checks: 30          # a rejected proposal moves to the nearest accepted grasp: at most this many checks

@@ -221,12 +221,13 @@ def session_picture(s, path: Path) -> None:
     mesh = s.mesh.copy()
     mesh.apply_transform(s.frame)
     fig = plt.figure(figsize=(6, 5))
-    ax = fig.add_subplot(111, projection="3d")
+    ax = fig.add_subplot(111, projection="3d", computed_zorder=False)  # the grasps drawn over the mesh
     ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color=(0.8, 0.8, 0.85), alpha=0.2, linewidth=0)
-    if s.trials:
-        P = np.array([t["point"] for t in s.trials])
-        N = np.array([t["normal"] for t in s.trials])
-        sc = np.array([t["score"] for t in s.trials])
+    trials = s.member_trials(0)
+    if trials:
+        P = np.array([t["point"] for t in trials])
+        N = np.array([t["normal"] for t in trials])
+        sc = np.array([t["score"] for t in trials])
         L = 0.15 * float(np.ptp(mesh.vertices, axis=0).max())
         for p, n in zip(P, N):
             ax.plot(*np.stack([p, p + L * n]).T, color="0.3", lw=0.8)
@@ -235,7 +236,7 @@ def session_picture(s, path: Path) -> None:
         for k, p in enumerate(P):
             ax.text(*p, f" {k + 1}", fontsize=7)
     equal_axes(ax, mesh.vertices)
-    ax.set_title(f"{s.state['task']} with {s.state['method']}: {len(s.trials)} trials (labels: trial number)")
+    ax.set_title(f"{s.state['task']} with {s.members[0].method}: {len(trials)} trials (labels: trial number)")
     save_png(fig, path)
 
 

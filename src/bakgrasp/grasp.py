@@ -195,6 +195,16 @@ class Grasps:
         T[:, 3, 3] = 1.0
         return T
 
+    @classmethod
+    def from_poses(cls, T: np.ndarray, standoff, palm_offset=None) -> "Grasps":
+        """The grasps of gripper poses T [N, 4, 4] (:meth:`poses`' inverse): n = −z_g, ψ the roll whose
+        closing axis is y_g, p = o − s·n with s = ``palm_offset`` (default: the standoff d)."""
+        T = np.asarray(T, dtype=np.float64).reshape(-1, 4, 4)
+        d = np.broadcast_to(np.asarray(standoff, np.float64), (len(T),)).copy()
+        s = d if palm_offset is None else np.broadcast_to(np.asarray(palm_offset, np.float64), (len(T),))
+        n = -T[:, :3, 2]
+        return cls(point=T[:, :3, 3] - s[:, None] * n, normal=n, roll=roll_of(n, T[:, :3, 1]), standoff=d)
+
     def transformed(self, F: np.ndarray) -> "Grasps":
         """The same physical grasps in another frame: x' = F x for a similarity F = [s·R | t] (4 × 4);
         points map by F, normals and the closing axis by R, the standoff scales by s."""

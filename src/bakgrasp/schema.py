@@ -407,6 +407,7 @@ class SessionSettings(Section):
     trials: PosInt
     n_init: PosInt
     lengthscale: PosFloat  # GP lengthscale prior median (unit cube, both kernels)
+    lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead of ``lengthscale``
     phi_lengthscale: NonNegFloat  # k_φ's (ξ̂ units); 0: ``lengthscale``
     repair_checks: PosInt  # a rejected proposal moves to the nearest accepted grasp: at most this many checks
 

@@ -7,7 +7,8 @@ import mlflow
 import numpy as np
 import pytest
 
-from bakgrasp.bo.bench import mean_ci, run_bo_bench
+from bakgrasp.bo.bench import run_bo_bench
+from bakgrasp.bo.curves import mean_ci
 
 TINY = ["bo.runs=2", "bo.trials=5", "bo.fit.steps_first=10", "bo.fit.steps=3", "bo.acq_opt.raw_samples=32",
         "bo.acq_opt.steps=3", "bo.phi_study.runs=2"]

@@ -20,13 +20,14 @@ def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
     import pytest
 
     from bakgrasp.config import ConfigError, compose, settings
-    from bakgrasp.emulate.experiments import unit_lengthscales
     from bakgrasp.grasp import SearchBox
+    from bakgrasp.planner.session import session_bo
 
     ls_keys = "emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}"
-    scales = settings(compose([ls_keys])).emulate.experiments.lengthscales
+    cfg = settings(compose([ls_keys.replace("emulate.experiments", "planner.session")]))
+    assert cfg.emulate.experiments.lengthscales == cfg.planner.session.lengthscales  # one setting, two users
     box = SearchBox(np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]), (0.0, np.pi / 2), (0.0, 0.03))
-    ls = unit_lengthscales(scales, box)
+    ls = session_bo(cfg.bo, cfg.planner.session, box).lengthscale
     np.testing.assert_allclose(ls, [0.1, 0.05, 0.4, 0.25, 0.25, 0.25, 0.5 / (np.pi / 2), 1 / 3])
     with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.standoff: missing"):
         settings(compose(["emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5}"]))

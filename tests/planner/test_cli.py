@@ -24,6 +24,15 @@ def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
         assert all(0 <= g[k] <= 1 for k in ("xi1", "xi2", "xi3", "zeta"))
         assert set(g) >= {"point", "normal", "roll", "standoff"}
         assert (np.abs(np.asarray(g["point"]) - m.bounds.mean(0)) <= m.extents / 2 + 1.0).all()  # mm, on the mesh
+    # the same grasps (by candidate) as on the file in metres at the origin, their poses moved and scaled
+    base = {g["candidate"]: np.asarray(g["pose"]) for g in json.loads(
+        cli("score", mallet_obj, "--task", "pound", "--top", "5", "--json", "--model", tiny_model).stdout)["grasps"]}
+    common = [g for g in out["grasps"] if g["candidate"] in base]
+    assert len(common) >= 3  # float rounding of the moved vertices may swap near-ties
+    for g in common:
+        T0 = base[g["candidate"]].copy()
+        T0[:3, 3] = (T0[:3, 3] + [0.1, 0.2, 0.3]) * 1000.0
+        np.testing.assert_allclose(np.asarray(g["pose"]), T0, atol=0.05)
     human = cli("score", mallet_obj, "--task", "pound", "--top", "3", "--model", tiny_model).stdout
     assert "xi2" in human and len(human.strip().splitlines()) == 3 + 3  # title, header, rule, 3 rows
 

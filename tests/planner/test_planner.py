@@ -112,9 +112,29 @@ def test_a_robot_check_moves_rejected_proposals(tiny_model, mallet_obj):
     """With a feasibility check that rejects every grasp with its point at x > 0 (half the mallet), and
     enough repair checks to reach an accepted grasp, no trial lands there."""
     planner = Planner.load(tiny_model, ["planner.session.repair_checks=5000"])
-    accept = lambda g, pose: bool(g.point[0, 0] <= 0.0)
+    accept = lambda c: bool(c.grasp.point[0, 0] <= 0.0)  # c: a Candidate (grasp and pose, input frame)
     s = GraspSession.start(planner, mallet_obj, "pound", method="se", seed=0, trials=6, accept=accept)
     for _ in range(6):
         g = s.ask()
         assert g.grasp.point[0, 0] <= 0.0
         s.tell(1.0)
+
+
+def test_a_model_logged_to_mlflow_loads_from_its_run_uri(tiny_model, tmp_path, monkeypatch):
+    """``Planner.load("runs:/<id>/model.pt")``: the artifact the train stage logs, fetched through MLflow."""
+    import mlflow
+
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    before = mlflow.get_tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    try:
+        exp = mlflow.create_experiment("planner-test", artifact_location=(tmp_path / "artifacts").as_uri())
+        with mlflow.start_run(experiment_id=exp) as run:
+            mlflow.log_artifact(str(tiny_model))
+        p = Planner.load(f"runs:/{run.info.run_id}/model.pt")
+        assert p.digest == Planner.load(tiny_model).digest
+        with pytest.raises(InputError, match="cannot fetch the model from MLflow"):
+            Planner.load(f"runs:/{'0' * 32}/model.pt")
+    finally:
+        mlflow.set_tracking_uri(before)

@@ -1,4 +1,5 @@
-"""The ``bo_bench`` stage: the paper's synthetic BO benchmarks (Sec. 4.1) and a φ-quality study.
+"""The ``bo_bench`` stage: the paper's synthetic BO benchmarks (Sec. 4.1) and a φ-quality study (the curves'
+statistics, figures and CSV: :mod:`.curves`).
 
 For each benchmark in ``bench.names`` every method of ``bo.methods`` (random, se, phi, sum, bak) runs
 ``bo.runs`` times for ``bo.trials`` trials, all runs × methods batched in one engine.  The φ study
@@ -13,7 +14,6 @@ per trial with 95 % Student-t bands, as the paper's figure) and ``<bench>.csv`` 
 """
 from __future__ import annotations
 
-import csv
 import logging
 import time
 from pathlib import Path
@@ -21,17 +21,16 @@ from typing import Any
 
 import numpy as np
 import torch
-from scipy import stats
 from tqdm.auto import tqdm
 
 from ..config import settings as load_settings
-from ..io import atomic_open, write_json, write_npz
-from ..plotting import pyplot, save_png
+from ..io import write_json, write_npz
 from ..tracking import stage_run
 from .domains import BoxDomain
 from ..schema import BOSettings
+from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row, write_csv
 from .engine import BatchedBO, Member
-from .functions import NAMES, PHI_VARIANTS, get, make_phi, phi_spread
+from .functions import NAMES, get, make_phi, phi_spread
 from .kernels import PhiAugment
 
 log = logging.getLogger(__name__)
@@ -41,16 +40,6 @@ INFORMED = ("phi", "sum", "bak")
 
 def selected_methods(cfg: Any) -> list[str]:
     return list(cfg.bo.methods) if cfg.bo.method == "all" else [cfg.bo.method]
-
-
-def mean_ci(costs: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:
-    """Mean over runs (axis 0) and the half-width of its Student-t confidence interval."""
-    n = costs.shape[0]
-    mean = costs.mean(0)
-    if n < 2:
-        return mean, np.zeros_like(mean)
-    half = stats.t.ppf(0.5 + level / 2, n - 1) * costs.std(0, ddof=1) / np.sqrt(n)
-    return mean, half
 
 
 def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings, seed: int,
@@ -84,52 +73,6 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
     return out
 
 
-def _summary_row(curve: np.ndarray) -> dict[str, Any]:
-    mean, half = mean_ci(curve)
-    return {"final_mean": float(mean[-1]), "ci95": float(half[-1]), "runs": int(curve.shape[0]),
-            "trials": int(curve.shape[1])}
-
-
-def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -> None:
-    plt = pyplot()
-
-    own = ax is None
-    if own:
-        fig, ax = plt.subplots(figsize=(5.2, 3.8), dpi=120)
-    colours = {"random": "0.45", "se": "tab:blue", "phi": "tab:orange", "sum": "tab:green", "bak": "tab:red"}
-    labels = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK"}
-    for m, c in curves.items():
-        mean, half = mean_ci(c)
-        t = np.arange(1, len(mean) + 1)
-        ax.plot(t, mean, color=colours.get(m), label=labels.get(m, m), lw=1.6)
-        ax.fill_between(t, mean - half, mean + half, color=colours.get(m), alpha=0.18, lw=0)
-    ax.set_title(title, fontsize=9)
-    ax.set_xlabel("trial")
-    ax.set_ylabel("best cost so far")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, frameon=False)
-    if own:
-        fig.tight_layout()
-        save_png(fig, out)
-
-
-def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-
-def _curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, Any]]:
-    rows = []
-    for m, c in curves.items():
-        mean, half = mean_ci(c)
-        for t in range(len(mean)):
-            rows.append({**extra, "method": m, "trial": t + 1, "mean": round(float(mean[t]), 6),
-                         "lo": round(float(mean[t] - half[t]), 6), "hi": round(float(mean[t] + half[t]), 6)})
-    return rows
-
-
 def run_bo_bench(cfg: Any) -> dict[str, Any]:
     cfg = load_settings(cfg)
     t0 = time.perf_counter()
@@ -148,7 +91,7 @@ def run_bo_bench(cfg: Any) -> dict[str, Any]:
         for name in names:
             res = run_benchmark(name, methods, runs, settings, seed)
             main[name] = res["curves"]
-            summary[name] = {m: _summary_row(c) for m, c in res["curves"].items()}
+            summary[name] = {m: summary_row(c) for m, c in res["curves"].items()}
             if "bak" in res["kernel_share"]:
                 summary[name]["bak"]["se_share"] = res["kernel_share"]["bak"]
             for k, v in res["fallbacks"].items():
@@ -156,7 +99,7 @@ def run_bo_bench(cfg: Any) -> dict[str, Any]:
             extra = {"bak_kernel": res["bak_kernels"]} if "bak_kernels" in res else {}  # 0 k_SE, 1 k_phi, -1 init
             write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
             plot_curves(res["curves"], f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
-            _write_csv(reports / f"{name}.csv", _curve_rows(res["curves"]))
+            write_csv(reports / f"{name}.csv", curve_rows(res["curves"]))
             _log_children(run, name, "exact", res["curves"])
             log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
         study = _phi_study(cfg, settings, seed, main, fallbacks, run)
@@ -195,9 +138,9 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
             for k, v in r["fallbacks"].items():
                 fallbacks[k] = fallbacks.get(k, 0) + v
         exact = {m: exact[m] for m in methods}
-        out[name] = {"exact": {m: _summary_row(c) for m, c in exact.items()}}
+        out[name] = {"exact": {m: summary_row(c) for m, c in exact.items()}}
         panels[(name, "exact")] = exact
-        rows += _curve_rows(exact, bench=name, variant="exact")
+        rows += curve_rows(exact, bench=name, variant="exact")
         blind = {m: c for m, c in exact.items() if m not in INFORMED}  # se/random never see φ
         informed = [m for m in methods if m in INFORMED]
         for v in variants:
@@ -207,29 +150,14 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
             curves = {**blind, **r["curves"]}
             for k, val in r["fallbacks"].items():
                 fallbacks[k] = fallbacks.get(k, 0) + val
-            out[name][v] = {m: _summary_row(c) for m, c in curves.items()}
+            out[name][v] = {m: summary_row(c) for m, c in curves.items()}
             panels[(name, v)] = curves
-            rows += _curve_rows(curves, bench=name, variant=v)
+            rows += curve_rows(curves, bench=name, variant=v)
             _log_children(run, name, v, r["curves"])
     reports = Path(cfg.paths.reports) / "bo"
-    _write_csv(reports / "phi_study.csv", rows)
-    _plot_study(panels, reports / "phi_study.png", runs)
+    write_csv(reports / "phi_study.csv", rows)
+    plot_study(panels, reports / "phi_study.png", runs)
     return out
-
-
-def _plot_study(panels: dict, out: Path, runs: int) -> None:
-    plt = pyplot()
-
-    benches = sorted({b for b, _ in panels}, key=list(NAMES).index)
-    variants = [v for v in PHI_VARIANTS if any(vv == v for _, vv in panels)]
-    fig, axes = plt.subplots(len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches)),
-                             dpi=110, squeeze=False)
-    for i, b in enumerate(benches):
-        for j, v in enumerate(variants):
-            if (b, v) in panels:
-                plot_curves(panels[(b, v)], f"{b}, φ {v} ({runs} runs)", out, ax=axes[i, j])
-    fig.tight_layout()
-    save_png(fig, out)
 
 
 def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) -> None:

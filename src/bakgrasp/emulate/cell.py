@@ -51,6 +51,7 @@ from ..sim.simulate import part_lookup
 from ..schema import CellSettings
 from .camera import CameraSettings, render
 from .eod import Physics
+from .motion import ArmPlanner
 
 NO_LIFT, LIFT_FAILED, WRONG_GRASP, SUCCESS = 1.0, 2.0, 3.0, 4.0
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
@@ -158,8 +159,7 @@ class Cell:
         self.gripper = -1
         self._load_gripper()
         self.obj: TrueObject | None = None
-        self.planning_body: int | None = None
-        self._plans: dict[tuple, tuple[float, str, np.ndarray | None]] = {}  # plan() memo for this scene
+        self.planner = ArmPlanner(self)  # IK and collision checks on the robot model and the perceived scene
 
     # ------------------------------------------------------------------ scene
 
@@ -286,23 +286,7 @@ class Cell:
         if self.obj is not None:
             self.p.removeBody(self.obj.body, physicsClientId=self.cid)
             self.obj = None
-        self.set_planning_mesh(None)
-
-    def set_planning_mesh(self, vertices: np.ndarray | None, faces: np.ndarray | None = None) -> None:
-        """The perceived object (world frame) that planning checks the arm against; None removes it."""
-        p, cid = self.p, self.cid
-        self._plans.clear()  # plans are valid for one perceived scene
-        if self.planning_body is not None:
-            p.removeBody(self.planning_body, physicsClientId=cid)
-            self.planning_body = None
-        if vertices is None:
-            return
-        col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(vertices, np.float64).tolist(),
-                                     indices=np.asarray(faces, np.int32).ravel().tolist(),
-                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
-        # planning only: it meets nothing during execution (its collision mask is empty)
-        self.planning_body = p.createMultiBody(0, col, basePosition=[0, 0, 0], physicsClientId=cid)
-        p.setCollisionFilterGroupMask(self.planning_body, -1, 0, 0, physicsClientId=cid)
+        self.planner.set_planning_mesh(None)
 
     # ------------------------------------------------------------------ grasp geometry
 
@@ -311,68 +295,6 @@ class Cell:
         T = Grasps.from_array(grasp).poses(palm_offset)[0]
         return T[:3, 3], T[:3, :3]
 
-    def waypoints(self, grasp: np.ndarray, palm_offset: float) -> list[tuple[np.ndarray, np.ndarray]]:
-        st = self.st
-        pos, R = self.grasp_pose(grasp, palm_offset)
-        back = -R[:, 2]  # out of the object along the approach axis
-        out = [(pos + back * st.pregrasp * (1 - k / st.approach_steps), R) for k in range(st.approach_steps + 1)]
-        out += [(pos + np.array([0, 0, st.lift * k / st.lift_steps]), R) for k in range(1, st.lift_steps + 1)]
-        return out
-
-    # ------------------------------------------------------------------ planning
-
-    def _ik(self, pos: np.ndarray, R: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, float, float]:
-        """Joint solution for the palm pose (pos, R) and its (position, angle°) error: PyBullet's damped
-        least squares with the joint limits, started from ``seed``, from the home pose turned towards the
-        target (base joint at the target's azimuth) and from ``ik_restarts`` random configurations (a fixed
-        generator: the same pose always gets the same answer); the first within tolerance, else the best."""
-        p, cid = self.p, self.cid
-        flange = pos - R[:, 2] * self.st.mount
-        quat = Rotation.from_matrix(R).as_quat()
-        best = (np.asarray(seed), np.inf, np.inf)
-        azimuth = np.arctan2(flange[1] - self.st.arm_base[1], flange[0] - self.st.arm_base[0])
-        home = np.asarray(self.st.arm_home, dtype=np.float64).copy()
-        home[0] = np.clip(azimuth, self.lower[0], self.upper[0])
-        starts = [np.asarray(seed, dtype=np.float64), home]
-        rng = np.random.default_rng(0)
-        for _ in range(self.st.ik_restarts):
-            q = 0.8 * rng.uniform(self.lower, self.upper)
-            q[0] = np.clip(azimuth + rng.normal(0.0, 0.3), self.lower[0], self.upper[0])
-            starts.append(q)
-        for start in starts:
-            self.set_arm(start)
-            for _ in range(6):
-                sol = p.calculateInverseKinematics(
-                    self.arm, self.ee, flange.tolist(), quat.tolist(), lowerLimits=self.lower.tolist(),
-                    upperLimits=self.upper.tolist(), jointRanges=(self.upper - self.lower).tolist(),
-                    restPoses=start.tolist(), maxNumIterations=100, residualThreshold=1e-5, physicsClientId=cid)
-                q = np.clip(np.asarray(sol[:7]), self.lower, self.upper)
-                self.set_arm(q)
-            ls = p.getLinkState(self.arm, self.ee, computeForwardKinematics=True, physicsClientId=cid)
-            err = float(np.linalg.norm(np.asarray(ls[4]) - flange))
-            ang = float(np.degrees((Rotation.from_quat(ls[5]).inv() * Rotation.from_quat(quat)).magnitude()))
-            if err + 0.001 * ang < best[1] + 0.001 * best[2]:
-                best = (q, err, ang)
-            if err <= self.st.ik_tol and ang <= self.st.ik_angle_tol:
-                break
-        self.set_arm(best[0])
-        return best
-
-    def _in_collision(self, pos: np.ndarray, R: np.ndarray) -> str:
-        """'' when the arm (as set) and the gripper at (pos, R) are clear, else what collides."""
-        p, cid = self.p, self.cid
-        self._place_gripper(pos, R)
-        for link in range(1, p.getNumJoints(self.arm, physicsClientId=cid)):  # link 0 stands on the table
-            if p.getClosestPoints(self.arm, self.table, 0.0, linkIndexA=link, physicsClientId=cid):
-                return "arm-table"
-            if self.planning_body is not None and p.getClosestPoints(self.arm, self.planning_body, 0.0,
-                                                                      linkIndexA=link, physicsClientId=cid):
-                return "arm-object"
-        for link in (-1, 0, 1):
-            if p.getClosestPoints(self.gripper, self.table, 0.0, linkIndexA=link, physicsClientId=cid):
-                return "gripper-table"
-        return ""
-
     def _place_gripper(self, pos: np.ndarray, R: np.ndarray, q: float = 0.0) -> None:
         p, cid = self.p, self.cid
         p.resetBasePositionAndOrientation(self.gripper, pos.tolist(), Rotation.from_matrix(R).as_quat().tolist(),
@@ -380,41 +302,6 @@ class Cell:
         p.resetBaseVelocity(self.gripper, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         for j in (0, 1):
             p.resetJointState(self.gripper, j, q, 0.0, physicsClientId=cid)
-
-    def plan(self, grasp: np.ndarray, palm_offset: float) -> tuple[float, str, np.ndarray | None]:
-        """(fraction of waypoints reached, why it stopped ('' = complete), arm configuration at the grasp);
-        memoised per scene (the experiments ask the planner before they execute, and execute plans again)."""
-        key = (*np.round(grasp, 7).tolist(), round(float(palm_offset), 7))
-        if key not in self._plans:
-            self._plans[key] = self._plan(grasp, palm_offset)
-        frac, why, q = self._plans[key]
-        return frac, why, None if q is None else q.copy()
-
-    def _plan(self, grasp: np.ndarray, palm_offset: float) -> tuple[float, str, np.ndarray | None]:
-        wps = self.waypoints(grasp, palm_offset)
-        q = np.asarray(self.st.arm_home, dtype=np.float64)
-        at_grasp = None
-        why = ""
-        done = 0
-        for k, (pos, R) in enumerate(wps):
-            q_new, err, ang = self._ik(pos, R, q)
-            if err > self.st.ik_tol or ang > self.st.ik_angle_tol:
-                why = f"no IK solution at waypoint {k} ({err * 1000:.1f} mm, {ang:.1f}°)"
-                break
-            if k > 0 and float(np.abs(q_new - q).max()) > 1.0:
-                why = f"joint jump at waypoint {k}"
-                break
-            hit = self._in_collision(pos, R)
-            if hit:
-                why = f"{hit} collision at waypoint {k}"
-                break
-            q = q_new
-            done += 1
-            if k == self.st.approach_steps:
-                at_grasp = q.copy()
-        self.set_arm(np.asarray(self.st.arm_home))
-        self._park_gripper()
-        return done / len(wps), why, at_grasp
 
     # ------------------------------------------------------------------ execution
 
@@ -430,12 +317,12 @@ class Cell:
         """Plan, then run the grasp on the true object; the paper's 0–4 score (module docstring)."""
         if self.obj is None:
             raise RuntimeError("Cell.execute: no object loaded")
-        frac, why, q_grasp = self.plan(grasp, palm_offset)
+        frac, why, q_grasp = self.planner.plan(grasp, palm_offset)
         if frac < 1.0:
             return Attempt(score=round(0.99 * frac, 4), plan_fraction=frac, reason=why, joints=q_grasp)
         p, cid, st, spec = self.p, self.cid, self.st, self.spec
         self.reset_object()
-        wps = self.waypoints(grasp, palm_offset)
+        wps = self.planner.waypoints(grasp, palm_offset)
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()

@@ -25,19 +25,15 @@ from __future__ import annotations
 
 
 import numpy as np
-import torch
 
-from ..bo.domains import CandidateDomain
-from ..bo.engine import BatchedBO, Member
-from ..grasp import Grasps, GraspSpace, SearchBox, encode
-from ..schema import BOSettings, ExperimentSettings, Lengthscales
-from ..bo.kernels import PhiAugment
+from ..grasp import Grasps
+from ..planner import GraspSession, Planner
+from ..schema import BOSettings, ExperimentSettings, SessionSettings
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell
 from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
-from ..planner.ranking import first_choices, initial_choices
 
 
 def grasp_key(x: np.ndarray) -> tuple:
@@ -45,16 +41,6 @@ def grasp_key(x: np.ndarray) -> tuple:
     return tuple(np.round(x, 6).tolist())
 
 
-
-
-def unit_lengthscales(scales: Lengthscales, box: SearchBox) -> tuple[float, ...]:
-    """Per-dim unit-cube lengthscales of u = (p, n, ψ, d) from physical ones: ℓ_u = ℓ / (max − min) of that
-    coordinate (p over the reconstruction's box, n over [−1, 1]) — one physical scale for every object, so
-    a 2 cm scale along a pen and along a pan stays 2 cm."""
-    b = box.bounds()
-    phys = Grasps(point=np.full((1, 3), scales.point), normal=np.full((1, 3), scales.normal),
-                  roll=np.array([scales.roll]), standoff=np.array([scales.standoff])).array()[0]
-    return tuple((phys / (b[1] - b[0])).tolist())
 
 
 class PairRunner:
@@ -117,7 +103,7 @@ class PairRunner:
         plan — all on the perceived scene and the robot model, never the hidden truth.  Memoised."""
         key, xw, s, ok = self._prepare(x_local, palm_offset)
         if key not in self.plans:
-            self.plans[key] = ok and self.cell.plan(xw, s)[0] >= 1.0
+            self.plans[key] = ok and self.cell.planner.plan(xw, s)[0] >= 1.0
         return self.plans[key]
 
     def candidate_plannable(self, i: int) -> bool:
@@ -137,117 +123,49 @@ class PairRunner:
         return self.cache[key]
 
 
-def run_topk(runner: PairRunner, cand: np.ndarray, k: int, plan_filter: bool = True) -> list[float]:
-    per = runner.per
+def run_topk(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray, task: str, k: int,
+             plan_filter: bool = True) -> list[float]:
+    """Paper Table 3: the planner's top-k (plannable ones when ``plan_filter``) executed in order."""
     accept = runner.candidate_plannable if plan_filter else None
-    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in first_choices(per.xi, cand, k, accept)]
+    ranked = planner.top(per, F, task, k, accept)
+    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in ranked.index]
 
 
-def run_bo(runner: PairRunner, model, cand: np.ndarray, st: ExperimentSettings, bo: BOSettings, space: GraspSpace,
-           pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
-    """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
-    docstring); a trace lists per trial the kernel used ("init", "random", "se", "phi"), the candidate
-    index of its (p, n), the object-frame grasp run (p, n, ψ, d; the executed standoff) and the score."""
-    per = runner.per
-    G = Grasps.from_array(per.candidates)
-    box = SearchBox.of(per.mesh.bounds[0] - 1e-6, per.mesh.bounds[1] + 1e-6, space)
-    upoints = box.surface_unit(G[cand])
-    domain = CandidateDomain(torch.from_numpy(upoints), continuous=SearchBox.CONTINUOUS)
-    bounds = torch.from_numpy(box.bounds())
-    T = torch.from_numpy(per.transform).float()
-    dev = next(model.parameters()).device
-    with torch.no_grad():
-        enc = model.encode(torch.from_numpy(per.voxels.astype(np.float32))[None, None].to(dev))
-
-    def phi(x: torch.Tensor) -> torch.Tensor:
-        """The CNN's [ξ̂1, ξ̂2, ξ̂3] at grasps x [..., 8] (domain units), differentiable in x."""
-        shape = x.shape[:-1]
-        feats = encode(x.reshape(1, -1, x.shape[-1]).float(), T.to(x.device), per.voxels.shape[0], space.d_scale)
-        xi, _ = model.heads(model.grasp_code(enc, feats.to(dev)), torch.zeros(1, dtype=torch.long, device=dev))
-        return xi.reshape(*shape, 3).to(x)
-
-    transform = PhiAugment(phi, bounds, torch.zeros(3, dtype=torch.float64), torch.ones(3, dtype=torch.float64))
-    members = [Member(m, r, pair_seed) for r in range(st.runs) for m in st.methods]
-    firsts = initial_choices(per.xi, cand, st.n_init, runner.candidate_plannable if st.plan_filter else None)
-
-    where = {int(i): k for k, i in enumerate(cand)}
-
-    def to_unit(i: int) -> torch.Tensor:
-        return torch.tensor([*upoints[where[i]], *box.continuous_unit(G[i])[0]], dtype=torch.float64)
-
-    def decode(u: np.ndarray, k: int) -> tuple[np.ndarray, float | None]:
-        """(object-frame grasp, palm offset or None: compute it) of domain point u on candidate cand[k]."""
-        i = int(cand[k])
-        g = box.with_continuous(G[i], u)
-        same = np.isclose(g.roll[0], G.roll[i]) and np.isclose(g.standoff[0], G.standoff[i])
-        return g.array()[0], (per.palm_offset[i] if same else None)
-
-    u_cand = torch.stack([to_unit(int(i)) for i in cand]).numpy()
-    grid = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
-
-    seen: dict[int, set] = {}  # member row → grasps it has run
-
-    def ok(b: int, u: np.ndarray, k: int) -> bool:
-        x, s = decode(u, k)
-        return runner.executed(x, s)[0] not in seen.get(b, ()) and runner.plannable(x, s)
-
-    def as_executed(u: np.ndarray, k: int) -> np.ndarray:
-        """u with its standoff coordinate moved to the standoff the robot runs (grown by the table stop;
-        clipped to the range), so the GP is told the grasp executed."""
-        x, s = decode(u, k)
-        return box.set_standoff(u, runner.executed(x, s)[1])
-
-    def repair(U: torch.Tensor) -> torch.Tensor:
-        """A proposal the robot would not run (the planner rejects it, or a new grasp fails the candidates'
-        checks on the reconstruction), or one this run has already tried, → the nearest (unit-cube
-        distance) acceptable grasp among its own (p, n) with ψ, d on a 5 × 5 grid and the candidates as
-        perceived; at most ``plan_checks`` checks, else the proposal stands (and scores what it scores)."""
-        out = U.clone()
-        idx = domain.index_of(U).numpy()
-        for b, u in enumerate(U.numpy()):
-            k = int(idx[b])
-            if not ok(b, u, k):
-                alts = np.concatenate([np.c_[np.repeat(u[None, :SearchBox.SURFACE], len(grid), 0), grid], u_cand])
-                ks = np.r_[np.full(len(grid), k), np.arange(len(cand))]
-                order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:st.plan_checks]
-                for j in order:
-                    if ok(b, alts[j], int(ks[j])):
-                        u, k = alts[j], int(ks[j])
-                        break
-            out[b] = torch.from_numpy(as_executed(u, k))
-        return out
-
-    initial_u = [to_unit(i) for i in firsts]
-
-    ran: dict[int, list[tuple[int, list[float]]]] = {}  # member row → (candidate, grasp executed) per trial
-
-    def objective(U: torch.Tensor) -> torch.Tensor:
-        out = torch.zeros(len(U), dtype=torch.float64)
-        idx = domain.index_of(U).numpy()
-        for b, u in enumerate(U.numpy()):
-            x, s = decode(u, int(idx[b]))
-            key, d = runner.executed(x, s)
-            seen.setdefault(b, set()).add(key)
-            run_grasp = Grasps.from_array(x).replace(standoff=d).array()[0]
-            ran.setdefault(b, []).append((int(cand[idx[b]]), np.round(run_grasp, 5).tolist()))
-            out[b] = runner.run(x, s).score
-        return out
-
+def session_settings(st: ExperimentSettings, bo: BOSettings) -> SessionSettings:
+    """The emulated experiments' BO as grasp-session settings (the method list is the session's members)."""
     scalar = st.lengthscale or bo.lengthscale
-    ls = unit_lengthscales(st.lengthscales, box) if st.lengthscales else scalar
-    settings = BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
-                             phi_lengthscale=st.phi_lengthscale or scalar)
-    res = BatchedBO(objective, domain, transform, members, settings,
-                    initial=lambda b, t: initial_u[t], repair=repair if st.plan_filter else None).run()
+    return SessionSettings(method=st.methods[0], trials=st.trials, n_init=st.n_init, lengthscale=scalar,
+                           lengthscales=st.lengthscales, phi_lengthscale=st.phi_lengthscale or scalar,
+                           repair_checks=st.plan_checks)
+
+
+def run_bo(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray, task: str,
+           st: ExperimentSettings, bo: BOSettings, pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
+    """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
+    docstring): one :class:`~bakgrasp.planner.session.GraspSession` with every run × method as a member,
+    driven as a robot drives one — ask, execute on the cell, tell.  A trace lists per trial the kernel used
+    ("init", "random", "se", "phi"), the candidate index of its (p, n), the object-frame grasp run (p, n, ψ,
+    d; the executed standoff) and the score."""
+    accept = (lambda c: runner.plannable(c.request, c.request_palm)) if st.plan_filter else None
+    session = GraspSession.from_perception(planner, per, F, task, {"kind": "emulated depth image"}, st.methods,
+                                           st.runs, pair_seed, session_settings(st, bo), accept=accept,
+                                           repair=st.plan_filter)
+    while not session.done:
+        proposals = session.ask_batch()
+        session.tell_batch([runner.run(p.request, p.request_palm).score for p in proposals])
+    res = session.engine.result()
     best = res.best_so_far().numpy()
     out: dict[str, np.ndarray] = {}
     traces: dict[str, list[dict]] = {}
     for m in st.methods:
-        rows = [b for b, mem in enumerate(members) if mem.method == m]
+        rows = [b for b, mem in enumerate(session.members) if mem.method == m]
         out[m] = best[rows]
         traces[m] = []
         for b in rows:
+            trials = session.member_trials(b)
+            grasps = [np.round(Grasps.from_array(np.asarray(t["request"])).replace(
+                standoff=Grasps.from_array(np.asarray(t["executed"])).standoff).array()[0], 5).tolist() for t in trials]
             traces[m].append({"kernel": [str(k) for k in res.kernel_used[b]],
-                              "candidate": [c for c, _ in ran[b]], "grasp": [g for _, g in ran[b]],
+                              "candidate": [int(t["pool_candidate"]) for t in trials], "grasp": grasps,
                               "score": [float(y) for y in res.Y[b].numpy()]})
     return out, traces

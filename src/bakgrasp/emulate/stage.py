@@ -20,23 +20,25 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from .. import config as bconfig
 from ..errors import StaleInput
 from ..io import read_json, write_json
+from ..parallel import make_executor, run_map
 from ..learn.train import pick_device
-from ..grasp import GraspSpace
-from ..model import load_model, model_space
+from ..model import load_model
 from ..schema import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
 from .camera import add_noise, render
 from .cell import SCORE_NAMES, Cell
 from .eod import EOD, instance, parse_pairs, sample_physics
-from ..planner.ranking import candidate_set
+from ..planner import Planner
+from ..planner.depth import camera_pose
+from ..planner.observation import DepthFrame
+from ..planner.perception import score
 from .experiments import PairRunner, run_bo, run_topk
-from ..planner.perception import PerceptionSettings, perceive, segment
+from ..planner.perception import PerceptionSettings, segment
 from .report import save_snapshot, summarise, write_reports
 
 log = logging.getLogger(__name__)
@@ -57,14 +59,18 @@ def _pair_seed(seed: int, name: str, task: str = "") -> int:
     return int(np.random.SeedSequence([seed, *map(ord, name), 0, *map(ord, task)]).generate_state(1)[0])
 
 
-def emulate_pair(cell: Cell, model, space: GraspSpace, name: str, task: str, depth: np.ndarray, st: dict,
-                 spec: GripperSpec, device) -> tuple[dict[str, Any], list]:
-    """Perception, top-10 and BO for one pair on the scene already in ``cell``."""
+def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict,
+                 spec: GripperSpec) -> tuple[dict[str, Any], list]:
+    """Perception, top-10 and BO for one pair on the scene already in ``cell``: the planner on the depth
+    image, then the top-10 and one grasp session executed on the cell, as a robot would."""
     seed = _pair_seed(st["seed"], name, task)
-    per = perceive(depth, st["camera"], st["perception"], spec, sim_world(), seed, space, model, task, device)
-    runner = PairRunner(cell, per, task, spec, sim_world(), space.max_standoff, st["perception"],
+    cam = st["camera"]
+    frame = DepthFrame(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
+    per, F = planner.perceive(frame, seed)
+    score(per, planner.model, task, planner.space, planner.device)
+    runner = PairRunner(cell, per, task, spec, sim_world(), planner.space.max_standoff, st["perception"],
                         st["experiments"].reject_infeasible)
-    cand = candidate_set(per.keep, per.clear, per.zeta, st["experiments"].min_candidates)
+    cand = planner.pool(per)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
                            "kept": int(per.keep.sum()), "suitable": int(len(cand)),
                            "cloud_points": per.cloud_points}
@@ -74,8 +80,8 @@ def emulate_pair(cell: Cell, model, space: GraspSpace, name: str, task: str, dep
                                                              for m in st["experiments"].methods},
                    note="every candidate collides with the table")
         return out, []
-    out["topk"] = run_topk(runner, cand, st["experiments"].topk, st["experiments"].plan_filter)
-    bo, traces = run_bo(runner, model, cand, st["experiments"], st["bo"], space, seed)
+    out["topk"] = run_topk(runner, planner, per, F, task, st["experiments"].topk, st["experiments"].plan_filter)
+    bo, traces = run_bo(runner, planner, per, F, task, st["experiments"], st["bo"], seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)
@@ -105,26 +111,77 @@ def run_emulate(cfg: Any) -> dict[str, Any]:
     return summary
 
 
+_PLANNER: dict[tuple, Planner] = {}  # per worker process: the planner of a (model file, digest, settings)
+
+
+def pair_planner(cfg: Any, model_path: Path) -> Planner:
+    """The planner the emulated robot uses: the trained model with the cell's perception (its workspace) and
+    the experiments' candidate pool — loaded once per process."""
+
+    stamp = model_path.stat().st_mtime_ns if model_path.is_file() else None  # missing: load_model says so
+    key = (str(model_path), stamp, bconfig.section_hash(cfg, ("emulate", "perception")))
+    if key not in _PLANNER:
+        device = pick_device(cfg.emulate.device)
+        model, meta = load_model(model_path, device)
+        model.requires_grad_(False)
+        settings = cfg.planner.replace(min_candidates=cfg.emulate.experiments.min_candidates)
+        _PLANNER.clear()
+        _PLANNER[key] = Planner(model, meta, model_path, cfg.perception, cfg.gripper, settings, cfg.bo, device)
+    return _PLANNER[key]
+
+
+def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
+    """Worker: one pair in a fresh cell (a pair's result never depends on what ran before it, so a resume
+    equals a full run), written atomically to its file; both tasks of an object see the same drop, hidden
+    physics and depth image (seeded by name)."""
+    cfg, (name, task) = job["cfg"], job["pair"]
+    st = stage_settings(cfg)
+    spec, truth = cfg.gripper, st["truth"]
+    planner = pair_planner(cfg, job["model"])
+    warm_up(st["perception"])
+    obj = EOD[name]
+    rec = instance(name, int(cfg.seed))
+    rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
+    phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
+                          truth.friction, truth.mass_scale, truth.com_shift)
+    cell = Cell(spec, st["cell"], job["meshes"], planner.space.max_standoff)
+    try:
+        cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
+                         rng, rgba=obj.rgba)
+        depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
+        res, runlog = emulate_pair(cell, planner, name, task, depth, st, spec)
+        res.update(params_hash=job["hash"], object=name, task=task, category=obj.category,
+                   physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
+        # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
+        done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
+        if done and st["snapshots"] > 0:
+            x, s, a = done[0]
+            shot = Path(job["snapshots"]) / f"{name}__{task}.png"
+            save_snapshot(cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6), shot,
+                          f"{name} / {task} / score {a.score:.0f}")
+            res["snapshot"] = {"file": shot.name, "score": float(a.score)}
+        write_json(job["out"], res)
+    finally:
+        cell.close()
+    return res
+
+
 def emulate(cfg: Any, run) -> dict[str, Any]:
     data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
     st = stage_settings(cfg)
-    spec = cfg.gripper
-    device = pick_device(st["device"])
-    model, meta = load_model(data / "model" / "model.pt", device)
-    space = model_space(meta, data / "model" / "model.pt")  # the grasp space the network was trained with
-    if model.cfg.resolution != cfg.perception.resolution:
-        raise StaleInput(f"{data / 'model' / 'model.pt'} takes {model.cfg.resolution}³ grids, "
+    model_path = data / "model" / "model.pt"
+    planner = pair_planner(cfg, model_path)  # checks the model here, before any work
+    space = planner.space  # the grasp space the network was trained with
+    if planner.model.cfg.resolution != cfg.perception.resolution:
+        raise StaleInput(f"{model_path} takes {planner.model.cfg.resolution}³ grids, "
                          f"perception.resolution={cfg.perception.resolution}")
-    model.requires_grad_(False)
     want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo"),
-                                extra=[bconfig.code_fingerprint(*CODE), meta.get("params_hash", "")])
+                                extra=[bconfig.code_fingerprint(*CODE), planner.meta.get("params_hash", "")])
     out_dir = data / "emulate" / "pairs"
     out_dir.mkdir(parents=True, exist_ok=True)
-    truth = st["truth"]
     results: dict[str, dict] = {}
     snap_dir = data / "emulate" / "snapshots"
-    warm_up(st["perception"])
-    bar = tqdm(total=len(st["pairs"]), desc="emulate", unit="pair")
+    jobs = []
     for name, task in st["pairs"]:
         path = out_dir / f"{name}__{task}.json"
         if path.exists():
@@ -132,39 +189,15 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
                 prev = read_json(path)
                 if prev.get("params_hash") == want:
                     results[f"{name}/{task}"] = prev
-                    bar.update(1)
                     continue
             except ValueError:  # BadData: a truncated or foreign pair file
                 log.warning("emulate: %s is unreadable; redoing it", path)
-        # a fresh cell per pair: a pair's result never depends on what ran before it (resume = rerun),
-        # and both tasks of an object see the same drop, hidden physics and depth image (seeded by name)
-        obj = EOD[name]
-        rec = instance(name, int(cfg.seed))
-        rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
-        phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
-                              truth.friction, truth.mass_scale, truth.com_shift)
-        cell = Cell(spec, st["cell"], data / "emulate" / "meshes", space.max_standoff)
-        try:
-            cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
-                             rng, rgba=obj.rgba)
-            depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
-            res, runlog = emulate_pair(cell, model, space, name, task, depth, st, spec, device)
-            res.update(params_hash=want, object=name, task=task, category=obj.category,
-                       physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
-            # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
-            done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
-            if done and st["snapshots"] > 0:
-                x, s, a = done[0]
-                shot = snap_dir / f"{name}__{task}.png"
-                save_snapshot(cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6), shot,
-                              f"{name} / {task} / score {a.score:.0f}")
-                res["snapshot"] = {"file": shot.name, "score": float(a.score)}
-            write_json(path, res)
-            results[f"{name}/{task}"] = res
-        finally:
-            cell.close()
-        bar.update(1)
-    bar.close()
+        jobs.append({"cfg": cfg, "pair": (name, task), "model": model_path, "hash": want, "out": path,
+                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir})
+    log.info("emulate: %d pairs to run, %d reused", len(jobs), len(results))
+    for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc="emulate") if jobs else []):
+        results[f"{job['pair'][0]}/{job['pair'][1]}"] = res
+    results = {f"{n}/{t}": results[f"{n}/{t}"] for n, t in st["pairs"]}  # the configured order
     summary = summarise(results, st["experiments"], st["seed"], space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})

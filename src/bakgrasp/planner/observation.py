@@ -233,7 +233,39 @@ class DepthObservation:
                 "camera_pose": str(self.camera_pose), "digest": self.digest()}
 
 
-Observation = Union[MeshObservation, CloudObservation, DepthObservation]
+@dataclass(frozen=True, eq=False)
+class DepthFrame:
+    """A depth image in memory (metres, 0 = missing) with its intrinsics and 4 × 4 camera pose (optical →
+    world): what a camera driver hands over (and what the emulated cell renders)."""
+    depth: np.ndarray
+    intrinsics: Intrinsics
+    camera_pose: np.ndarray
+    kind = "depth"
+
+    def check(self) -> "DepthFrame":
+        d = np.asarray(self.depth)
+        if d.shape != (self.intrinsics.height, self.intrinsics.width):
+            raise InputError(f"depth frame: {d.shape[1] if d.ndim == 2 else d.shape}×… px, the intrinsics say "
+                             f"{self.intrinsics.width}×{self.intrinsics.height}")
+        if np.asarray(self.camera_pose).shape != (4, 4):
+            raise InputError("depth frame: the camera pose must be 4×4")
+        return self
+
+    def load(self) -> tuple[np.ndarray, np.ndarray]:
+        from .depth import backproject
+
+        T = np.asarray(self.camera_pose, dtype=np.float64)
+        return backproject(np.asarray(self.depth, dtype=np.float64), self.intrinsics, T), T[:3, 3].copy()
+
+    def digest(self) -> str:
+        pixels = hashlib.sha256(np.ascontiguousarray(self.depth, np.float64).tobytes()).hexdigest()
+        return _digest(pixels, self.intrinsics.model_dump_json(), np.asarray(self.camera_pose, np.float64).round(9).tolist())
+
+    def describe(self) -> dict:
+        return {"kind": "depth frame", "shape": list(np.shape(self.depth)), "digest": self.digest()}
+
+
+Observation = Union[MeshObservation, CloudObservation, DepthObservation, DepthFrame]
 
 
 def observe(mesh=None, cloud=None, depth=None, intrinsics=None, camera_pose=None, units="m", table=True,
@@ -254,7 +286,7 @@ def observe(mesh=None, cloud=None, depth=None, intrinsics=None, camera_pose=None
 
 def as_observation(obs) -> Observation:
     """An observation, or a path: a mesh or cloud file by its extension (.ply: a mesh when it has faces)."""
-    if isinstance(obs, (MeshObservation, CloudObservation, DepthObservation)):
+    if isinstance(obs, (MeshObservation, CloudObservation, DepthObservation, DepthFrame)):
         return obs.check()
     p = Path(obs)
     suf = p.suffix.lower()

@@ -414,4 +414,6 @@ def score(per: Perception, model, task: str, space: GraspSpace, device: str | to
     xi, z = model.score(v, feats, tasks)
     per.xi, per.zeta = xi.cpu().numpy().astype(np.float64), z[:, 0].cpu().numpy().astype(np.float64)
     per.seconds["cnn"] = time.perf_counter() - t0
+    if "total" in per.seconds:  # perception + scoring
+        per.seconds["total"] += per.seconds["cnn"]
     return per

@@ -30,9 +30,10 @@ from ..grasp import Grasps, GraspSpace
 from ..model import load_model, model_space
 from ..schema import BOSettings, PerceptionSettings, PlannerSettings
 from ..sim.gripper import GripperSpec
-from .observation import CloudObservation, DepthObservation, MeshObservation, Observation, as_observation
+from .observation import (CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation,
+                          as_observation)
 from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
-from .ranking import candidate_set, top_k
+from .ranking import candidate_set, first_choices
 
 RANK_BY = {"xi1": 0, "xi2": 1, "xi3": 2}
 
@@ -147,7 +148,7 @@ class Planner:
                 per = perceive_cloud(pts, st, spec, sim_world(), seed, space,
                                      None if obs.eye is None else np.asarray(obs.eye) * obs.scale, t0=t0)
                 scale = obs.scale
-            elif isinstance(obs, DepthObservation):
+            elif isinstance(obs, (DepthObservation, DepthFrame)):
                 pts, eye = obs.load()
                 per = perceive_cloud(pts, st, spec, sim_world(), seed, space, eye, t0=t0)
                 scale = 1.0
@@ -178,12 +179,19 @@ class Planner:
             raise InputError(f"top={top}: must be positive")
         per, F = self.perceive(observation, seed)
         score(per, self.model, task, self.space, self.device)
-        pool = candidate_set(per.keep, per.clear, per.zeta, self.settings.min_candidates)
-        if len(pool) == 0:
+        if len(self.pool(per)) == 0:
             raise InputError(f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
                              "reconstruction (every approach collides or misses)")
-        idx = top_k(per.xi, pool, top, RANK_BY[by])
-        return self.ranking(per, F, task, idx)
+        return self.top(per, F, task, top, by=by)
+
+    def pool(self, per: Perception) -> np.ndarray:
+        """The candidates the ranking and BO choose from (:func:`~.ranking.candidate_set`)."""
+        return candidate_set(per.keep, per.clear, per.zeta, self.settings.min_candidates)
+
+    def top(self, per: Perception, F: np.ndarray, task: str, k: int, accept=None, by: str = "xi2") -> Ranking:
+        """The top ``k`` of a scored perception's pool by ``by``; with ``accept(i)`` (the robot's check of
+        candidate i) the accepted ones, topped up with the best rejected when fewer than ``k`` pass."""
+        return self.ranking(per, F, task, first_choices(per.xi, self.pool(per), k, accept, RANK_BY[by]))
 
     def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:
         """Rows ``idx`` of a scored perception as a :class:`Ranking` in the input's frame."""

@@ -9,17 +9,23 @@ The paper's order (Sec. 4.4): the first ``n_init`` trials are the pool's top can
 (:func:`~.ranking.initial_choices`), then BO over x = (p, n, ψ, d) — (p, n) one of the pool's candidates,
 ψ and d continuous within the grasp space's ranges (:class:`~bakgrasp.grasp.SearchBox`) — with the chosen
 kernel (se | phi | sum | bak | random; φ = the CNN's ξ̂1–ξ̂3 at x) on :class:`~bakgrasp.bo.engine.BatchedBO`.
-A grasp with a new ψ or d gets its palm pose from the kinematic approach on the stored mesh (stopped above
-the table like the candidates).  ``accept`` (a robot's own feasibility check: a callable taking the
-proposal's :class:`~bakgrasp.grasp.Grasps` of one in the input frame and its 4 × 4 pose) may reject a
-proposal; it then moves to the nearest accepted grasp (unit-cube distance) among its own (p, n) with ψ, d on
-a 5 × 5 grid and the pool's candidates, at most ``repair_checks`` checks; a grasp already tried moves the
-same way.  The GP is told the grasp executed.
+A grasp with a new ψ or d gets its palm pose from the kinematic approach on the stored mesh, stopped above
+the table like the candidates (its standoff may grow: the GP is told the standoff executed).
+
+``accept`` is the robot's own feasibility check: a callable taking a :class:`Candidate` (the grasp and its
+4 × 4 pose in the input frame) → bool.  After the first trials, a proposal the robot rejects, that fails
+the candidates' checks on the reconstruction, or that this run has tried already moves to the nearest
+acceptable grasp (unit-cube distance) among its own (p, n) with ψ, d on a 5 × 5 grid and the pool's
+candidates — at most ``repair_checks`` checks, else it stands (``repair=False``: proposals always stand,
+the paper's protocol).  The first trials skip candidates the robot rejects.
+
+One session can hold several members (runs × methods on the same scene, advanced together: the emulated
+experiments); a robot's session has one (:meth:`ask` / :meth:`tell`).
 
 State: one JSON file, written atomically after every ask and tell — the observation's digest, the model's,
 the grasp space, the pool (candidates, palm offsets, scores), the object's mesh and voxels, every trial
 (kernel, grasp, pose, score) and the engine's state (data, generator states, the GP's warm start, the
-pending proposal).  Loading it needs no perception: the same planner continues identically.
+pending proposal).  Loading needs no perception: with the same planner a session continues identically.
 """
 from __future__ import annotations
 
@@ -28,7 +34,7 @@ import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 import torch
@@ -40,36 +46,49 @@ from ..bo.kernels import METHODS, PhiAugment
 from ..errors import BadData, InputError, StaleInput
 from ..grasp import Grasps, SearchBox, encode
 from ..io import read_json, write_json
-from ..schema import BOSettings
+from ..schema import BOSettings, SessionSettings
 from .observation import as_observation
-from .perception import feasible, score as score_candidates, stop_at_table
+from .perception import Perception, feasible, score as score_candidates, stop_at_table
 from .ranking import candidate_set, initial_choices
 
 VERSION = 1
 MAX_SCORE = 4.0
-Accept = Optional[Callable[[Grasps, np.ndarray], bool]]
+GRID = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
 
 
 @dataclass(frozen=True)
-class Proposal:
-    """The grasp to execute next: ``trial`` (0-based), the ``kernel`` that chose it, the grasp and its
-    gripper ``pose`` in the input's frame, the CNN's ``xi`` (ξ̂1–ξ̂3) and ``zeta`` (ζ̂ of the candidate point),
-    ``candidate`` (its row in the pool)."""
-    trial: int
-    kernel: str
+class Candidate:
+    """A grasp offered to the robot's check: ``grasp`` (a batch of one) and ``pose`` (4 × 4) in the input's
+    frame; ``request`` the object-frame grasp asked for and ``request_palm`` its palm offset when it is a
+    candidate's own (None: a new ψ or d, approached on the mesh)."""
     grasp: Grasps
     pose: np.ndarray
-    xi: tuple[float, float, float]
-    zeta: float
-    candidate: int
+    request: np.ndarray
+    request_palm: float | None
+
+
+@dataclass(frozen=True)
+class Proposal(Candidate):
+    """The grasp to execute next (a :class:`Candidate`) with its ``trial`` (0-based), ``member``, the
+    ``kernel`` that chose it, the CNN's ``xi`` (ξ̂1–ξ̂3 at the grasp) and ``zeta`` (ζ̂ of its candidate point),
+    and ``candidate`` (its row in the pool)."""
+    trial: int = 0
+    member: int = 0
+    kernel: str = "init"
+    xi: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    zeta: float = 0.0
+    candidate: int = 0
 
     def record(self) -> dict[str, Any]:
         g = self.grasp.records()[0]
-        return {"trial": self.trial, "kernel": self.kernel, "pose": np.round(self.pose, 6).tolist(),
-                "point": np.round(g["point"], 6).tolist(), "normal": np.round(g["normal"], 6).tolist(),
-                "roll": round(g["roll"], 6), "standoff": round(g["standoff"], 6),
-                "xi1": self.xi[0], "xi2": self.xi[1], "xi3": self.xi[2], "zeta": self.zeta,
-                "candidate": self.candidate}
+        return {"trial": self.trial, "member": self.member, "kernel": self.kernel,
+                "pose": np.round(self.pose, 6).tolist(), "point": np.round(g["point"], 6).tolist(),
+                "normal": np.round(g["normal"], 6).tolist(), "roll": round(g["roll"], 6),
+                "standoff": round(g["standoff"], 6), "xi1": self.xi[0], "xi2": self.xi[1], "xi3": self.xi[2],
+                "zeta": self.zeta, "candidate": self.candidate}
+
+
+Accept = Optional[Callable[[Candidate], bool]]
 
 
 def _pack(a: np.ndarray) -> dict:
@@ -84,29 +103,34 @@ def _unpack(d: dict) -> np.ndarray:
         return z["a"]
 
 
+def _key(x: np.ndarray) -> tuple:
+    """The same grasp to 1e-6 is the same execution."""
+    return tuple(np.round(x, 6).tolist())
+
+
 class GraspSession:
-    """One object-task pair on a robot (module docstring).  Use :meth:`start` and :meth:`load`."""
+    """Grasp trials on one object-task pair (module docstring).  Use :meth:`start`, :meth:`from_perception`
+    or :meth:`load`."""
 
     def __init__(self, planner, path: Path | None, state: dict, accept: Accept = None):
         self.planner, self.path, self.state, self.accept = planner, path, state, accept
-        self._arrays = {k: _unpack(v) for k, v in state["scene"].items() if isinstance(v, dict) and "npz" in v}
-        sc = self._arrays
+        sc = {k: _unpack(v) for k, v in state["scene"].items() if isinstance(v, dict) and "npz" in v}
+        self._arrays = sc
         self.frame = np.asarray(state["frame"], dtype=np.float64)
         self.plane = None if state["scene"]["plane"] is None else np.asarray(state["scene"]["plane"])
         self.origin = np.asarray(state["scene"]["origin"], dtype=np.float64)
+        self.pool_index = sc["pool"]
         self.pool = Grasps.from_array(sc["candidates"])
-        self.palm = sc["palm_offset"]
-        self.xi, self.zeta = sc["xi"], sc["zeta"]
+        self.palm, self.xi, self.zeta = sc["palm_offset"], sc["xi"], sc["zeta"]
         self.mesh = trimesh.Trimesh(sc["vertices"], sc["faces"], process=False)
         self.box = SearchBox.of(self.mesh.bounds[0] - 1e-6, self.mesh.bounds[1] + 1e-6, planner.space.robot())
         self.upoints = self.box.surface_unit(self.pool)
-        s = state["settings"]
-        self.settings = BOSettings.of(planner.bo, trials=s["trials"], n_init=s["n_init"],
-                                      lengthscale=s["lengthscale"], phi_lengthscale=s["phi_lengthscale"] or s["lengthscale"])
-        self.members = [Member(state["method"], 0, int(state["seed"]))]
+        self.session_settings = st = SessionSettings.model_validate(state["settings"])
+        self.members = [Member(m, int(r), int(state["seed"])) for m, r in state["members"]]
+        self.settings = session_bo(planner.bo, st, self.box)
         self.engine = BatchedBO(None, CandidateDomain(torch.from_numpy(self.upoints), SearchBox.CONTINUOUS),
                                 self._phi_transform(), self.members, self.settings,
-                                initial=lambda b, t: self._unit(int(state["initial"][t])))
+                                initial=lambda b, t: self._unit(int(self.state["initial"][t])))
         if state["engine"] is not None:
             self.engine.load_state_dict(state["engine"])
         self._prepared: dict[tuple, tuple] = {}
@@ -116,7 +140,7 @@ class GraspSession:
     @classmethod
     def start(cls, planner, observation, task: str, method: str | None = None, seed: int = 0,
               path: str | Path | None = None, trials: int | None = None, accept: Accept = None) -> "GraspSession":
-        """Perceive ``observation``, score it for ``task``, choose the first trials and save the session."""
+        """Perceive ``observation``, score it for ``task``, choose the first trials, save: a robot's session."""
         if method is not None and method not in METHODS:
             raise InputError(f"method={method!r}: one of {', '.join(METHODS)}")
         planner.check_task(task)
@@ -128,24 +152,34 @@ class GraspSession:
         t0 = time.perf_counter()
         per, F = planner.perceive(obs, seed)
         score_candidates(per, planner.model, task, planner.space, planner.device)
+        return cls.from_perception(planner, per, F, task, obs.describe(), [st.method], 1, seed, st, path, accept,
+                                   perception_seconds=time.perf_counter() - t0)
+
+    @classmethod
+    def from_perception(cls, planner, per: Perception, F: np.ndarray, task: str, observation: dict,
+                        methods: Sequence[str], runs: int, seed: int, settings: SessionSettings,
+                        path: str | Path | None = None, accept: Accept = None, repair: bool = True,
+                        perception_seconds: float | None = None) -> "GraspSession":
+        """A session on a scored perception (``per`` object frame, ``F`` object → input frame): members
+        ``runs`` × ``methods`` (run-major), seeded by ``seed``."""
         pool = candidate_set(per.keep, per.clear, per.zeta, planner.settings.min_candidates)
         if len(pool) == 0:
-            raise InputError(f"{obs.describe()}: no candidate grasp passes the checks on the reconstruction")
+            raise InputError(f"{observation}: no candidate grasp passes the checks on the reconstruction")
         state = {
-            "version": VERSION, "task": task, "method": st.method, "seed": int(seed),
+            "version": VERSION, "task": task, "seed": int(seed),
+            "members": [[m, r] for r in range(int(runs)) for m in methods], "repair": bool(repair),
             "model": {"source": str(planner.source), "digest": planner.digest},
-            "grasp_space": planner.space.to_dict(), "observation": obs.describe(),
-            "settings": st.to_dict(), "frame": F.tolist(), "perception_seconds": time.perf_counter() - t0,
+            "grasp_space": planner.space.to_dict(), "observation": observation,
+            "settings": settings.to_dict(), "frame": np.asarray(F).tolist(), "perception_seconds": perception_seconds,
             "scene": {"origin": per.origin.tolist(), "plane": None if per.plane is None else per.plane.tolist(),
-                      "candidates": _pack(per.candidates[pool]), "palm_offset": _pack(per.palm_offset[pool]),
-                      "xi": _pack(per.xi[pool]), "zeta": _pack(per.zeta[pool]), "pool": _pack(pool),
-                      "voxels": _pack(per.voxels), "transform": _pack(per.transform),
+                      "pool": _pack(pool), "candidates": _pack(per.candidates[pool]),
+                      "palm_offset": _pack(per.palm_offset[pool]), "xi": _pack(per.xi[pool]),
+                      "zeta": _pack(per.zeta[pool]), "voxels": _pack(per.voxels), "transform": _pack(per.transform),
                       "vertices": _pack(per.mesh.vertices), "faces": _pack(per.mesh.faces)},
             "initial": [], "trials": [], "pending": None, "engine": None,
         }
         session = cls(planner, None if path is None else Path(path), state, accept)
-        xi = session.xi
-        state["initial"] = initial_choices(xi, np.arange(len(xi)), st.n_init,
+        state["initial"] = initial_choices(session.xi, np.arange(len(pool)), settings.n_init,
                                            None if accept is None else session._accept_candidate)
         session.save()
         return session
@@ -173,60 +207,88 @@ class GraspSession:
 
     @property
     def trials(self) -> list[dict]:
+        """Every told trial (all members), in order."""
         return self.state["trials"]
 
     @property
     def done(self) -> bool:
         return self.engine.done and self.state["pending"] is None
 
+    def _single(self) -> None:
+        if len(self.members) != 1:
+            raise InputError(f"this session has {len(self.members)} members: use ask_batch / tell_batch")
+
     def ask(self) -> Proposal:
         """The next grasp to execute (the same one until it is told)."""
-        if self.state["pending"] is not None:
-            return self._proposal(self.state["pending"])
-        if self.engine.done:
-            raise InputError(f"{self.path or 'session'}: all {self.settings.trials} trials are told")
-        u, kinds = self.engine.ask()
-        u = u[0].numpy()
-        t = self.engine.t
-        if t >= self.settings.n_init:
-            u = self._repair(u)
-        k = self._index(u)
-        x, palm = self._prepare(u, k)
-        pending = {"trial": t, "kernel": kinds[0], "u": u.tolist(), "candidate": k,
-                   "grasp": x.tolist(), "palm_offset": palm}
-        self.state["pending"] = pending
-        self.save()
-        return self._proposal(pending)
+        self._single()
+        return self.ask_batch()[0]
 
     def tell(self, score: float) -> None:
         """The execution score of the pending proposal: 0–4 (the paper's scale; below 1 a partial plan)."""
+        self._single()
+        self.tell_batch([score])
+
+    def ask_batch(self) -> list[Proposal]:
+        """Every member's next grasp."""
+        if self.state["pending"] is not None:
+            return [self._proposal(p) for p in self.state["pending"]]
+        if self.engine.done:
+            raise InputError(f"{self.path or 'session'}: all {self.settings.trials} trials are told")
+        U, kinds = self.engine.ask()
+        t = self.engine.t
+        pending = []
+        for b, u in enumerate(U.numpy()):
+            if t >= self.settings.n_init and self.state["repair"]:
+                u, k = self._repair(b, u, self._index(u))
+                # the GP is told the standoff executed (grown where the table stops the approach)
+                u = self.box.set_standoff(u, float(Grasps.from_array(self._prepare(u, k)[0]).standoff[0]))
+            k = self._index(u)
+            request, palm = self._decode(u, k)
+            x, s, _ = self._execution(request, palm)
+            pending.append({"trial": t, "member": b, "kernel": kinds[b], "u": u.tolist(), "candidate": k,
+                            "request": request.tolist(), "request_palm": palm, "grasp": x.tolist(), "palm_offset": s})
+        self.state["pending"] = pending
+        self.save()
+        return [self._proposal(p) for p in pending]
+
+    def tell_batch(self, scores: Sequence[float]) -> None:
+        """The execution scores of the pending proposals, one per member."""
         pending = self.state["pending"]
         if pending is None:
             raise InputError(f"{self.path or 'session'}: tell without ask: ask for the grasp to execute first")
-        try:
-            y = float(score)
-        except (TypeError, ValueError):
-            raise InputError(f"score={score!r}: a number from 0 to {MAX_SCORE:g}") from None
-        if not np.isfinite(y) or not 0.0 <= y <= MAX_SCORE:
-            raise InputError(f"score={score!r}: the paper's scale is 0 (no plan) … 4 (success)")
-        u = np.asarray(pending["u"], dtype=np.float64)
-        u = self.box.set_standoff(u, float(Grasps.from_array(np.asarray(pending["grasp"])).standoff[0]))
-        self.engine.tell(torch.from_numpy(u)[None], torch.tensor([y]))
-        rec = self._proposal(pending).record()
-        rec["score"] = y
-        rec["object_grasp"] = pending["grasp"]
-        self.state["trials"].append(rec)
+        if len(scores) != len(pending):
+            raise InputError(f"{len(scores)} scores for {len(pending)} pending grasps")
+        ys = []
+        for score in scores:
+            try:
+                y = float(score)
+            except (TypeError, ValueError):
+                raise InputError(f"score={score!r}: a number from 0 to {MAX_SCORE:g}") from None
+            if not np.isfinite(y) or not 0.0 <= y <= MAX_SCORE:
+                raise InputError(f"score={score!r}: the paper's scale is 0 (no plan) … 4 (success)")
+            ys.append(y)
+        U = torch.tensor([p["u"] for p in pending], dtype=torch.float64)
+        self.engine.tell(U, torch.tensor(ys, dtype=torch.float64))
+        for p, y in zip(pending, ys):
+            rec = self._proposal(p).record()
+            rec.update(score=y, executed=p["grasp"], palm_offset=p["palm_offset"], request=p["request"],
+                       pool_candidate=int(self.pool_index[p["candidate"]]))
+            self.state["trials"].append(rec)
         self.state["pending"] = None
         self.save()
 
+    def member_trials(self, b: int = 0) -> list[dict]:
+        return [t for t in self.trials if t["member"] == b]
+
     def summary(self) -> dict[str, Any]:
-        scores = [t["score"] for t in self.trials]
-        return {"task": self.state["task"], "method": self.state["method"], "seed": self.state["seed"],
-                "observation": self.state["observation"], "model": self.state["model"],
+        mine = self.member_trials(0)
+        scores = [t["score"] for t in mine]
+        return {"task": self.state["task"], "method": self.members[0].method, "seed": self.state["seed"],
+                "members": len(self.members), "observation": self.state["observation"], "model": self.state["model"],
                 "trials_told": len(scores), "trials": self.settings.trials, "best": max(scores) if scores else None,
                 "success": bool(scores) and max(scores) >= MAX_SCORE, "pending": self.state["pending"] is not None,
                 "history": [{k: t[k] for k in ("trial", "kernel", "score", "candidate", "roll", "standoff")}
-                            for t in self.trials]}
+                            for t in mine]}
 
     # ------------------------------------------------------------------ internals
 
@@ -234,6 +296,7 @@ class GraspSession:
         return torch.tensor([*self.upoints[i], *self.box.continuous_unit(self.pool[i])[0]], dtype=torch.float64)
 
     def _index(self, u: np.ndarray) -> int:
+        """The pool candidate whose (p, n) u sits on (the first of equal ones)."""
         return int(((self.upoints - u[:SearchBox.SURFACE]) ** 2).sum(1).argmin())
 
     def _phi_transform(self) -> PhiAugment:
@@ -245,6 +308,7 @@ class GraspSession:
         d_scale, task0 = self.planner.space.d_scale, torch.zeros(1, dtype=torch.long, device=dev)
 
         def phi(x: torch.Tensor) -> torch.Tensor:
+            """The CNN's [ξ̂1, ξ̂2, ξ̂3] at grasps x [..., 8], differentiable in x."""
             shape = x.shape[:-1]
             feats = encode(x.reshape(1, -1, x.shape[-1]).float(), T.to(x.device), vox.shape[0], d_scale)
             xi, _ = model.heads(model.grasp_code(enc, feats.to(dev)), task0)
@@ -253,19 +317,26 @@ class GraspSession:
         return PhiAugment(phi, torch.from_numpy(self.box.bounds()), torch.zeros(3, dtype=torch.float64),
                           torch.ones(3, dtype=torch.float64))
 
-    def _prepare(self, u: np.ndarray, k: int) -> tuple[np.ndarray, float]:
-        """(object-frame grasp as executed, palm offset) of domain point u on pool candidate k: the
-        candidate's own palm offset when ψ and d are its own, else the approach on the stored mesh (the
-        standoff may grow where the table stops it)."""
-        key = (k, *np.round(u[SearchBox.SURFACE:], 9).tolist())
-        if key not in self._prepared:
-            g = self.box.with_continuous(self.pool[k], u)
-            if np.isclose(g.roll[0], self.pool.roll[k]) and np.isclose(g.standoff[0], self.pool.standoff[k]):
-                self._prepared[key] = (self.pool[k].array()[0], float(self.palm[k]), True)
+    def _decode(self, u: np.ndarray, k: int) -> tuple[np.ndarray, float | None]:
+        """(object-frame grasp requested, its palm offset when it is pool candidate k's own, else None) of
+        domain point u on candidate k."""
+        g = self.box.with_continuous(self.pool[k], u)
+        same = np.isclose(g.roll[0], self.pool.roll[k]) and np.isclose(g.standoff[0], self.pool.standoff[k])
+        return g.array()[0], (float(self.palm[k]) if same else None)
+
+    def _execution(self, request: np.ndarray, palm: float | None) -> tuple[np.ndarray, float, bool]:
+        """(object-frame grasp executed, palm offset, passes the candidates' checks) of a request: a
+        candidate's own as it is; a new one approached and closed on the mesh, stopped above the table."""
+        req = _key(request) + (None if palm is None else round(palm, 6),)
+        if req not in self._prepared:
+            if palm is not None:
+                self._prepared[req] = (np.array(request, dtype=np.float64), float(palm), True)
             else:
-                self._prepared[key] = self._close(g.array())
-        x, palm, _ = self._prepared[key]
-        return x, palm
+                self._prepared[req] = self._close(request[None])
+        return self._prepared[req]
+
+    def _prepare(self, u: np.ndarray, k: int) -> tuple[np.ndarray, float, bool]:
+        return self._execution(*self._decode(u, k))
 
     def _close(self, x: np.ndarray) -> tuple[np.ndarray, float, bool]:
         from ..sim.kinematic import close_kinematic
@@ -284,6 +355,11 @@ class GraspSession:
         ok = bool(feasible(res, Grasps.from_array(x).moved(self.origin).array(), spec, self.plane, st)[1][0])
         return x[0], float(res.palm_offset[0]), ok
 
+    def _execution_key(self, x: np.ndarray, palm: float) -> tuple:
+        """The grasp the robot runs — (world-frame grasp, palm offset) to 1e-6: requests the table stop maps
+        onto one grasp are one execution."""
+        return _key(np.r_[Grasps.from_array(x).moved(self.origin).array()[0], palm])
+
     def _input_frame(self, x: np.ndarray, palm: float) -> tuple[Grasps, np.ndarray]:
         from .planner import _poses
 
@@ -291,52 +367,61 @@ class GraspSession:
         scale = float(np.cbrt(np.linalg.det(self.frame[:3, :3])))
         return g.transformed(self.frame), _poses(g, np.array([palm]), self.frame, scale)[0]
 
-    def _proposal(self, pending: dict) -> Proposal:
-        x = np.asarray(pending["grasp"], dtype=np.float64)
-        g, pose = self._input_frame(x, pending["palm_offset"])
+    def _candidate(self, request: np.ndarray, palm: float | None) -> Candidate:
+        x, s, _ = self._execution(request, palm)
+        g, pose = self._input_frame(x, s)
+        return Candidate(g, pose, np.asarray(request, dtype=np.float64), palm)
+
+    def _proposal(self, p: dict) -> Proposal:
+        x = np.asarray(p["grasp"], dtype=np.float64)
+        g, pose = self._input_frame(x, p["palm_offset"])
         with torch.no_grad():
-            u = torch.tensor(pending["u"], dtype=torch.float64)
-            u = torch.from_numpy(self.box.set_standoff(u.numpy(), float(Grasps.from_array(x).standoff[0])))
+            u = torch.tensor(p["u"], dtype=torch.float64)
             xi = self.engine.transform.phi(self.engine.transform.to_domain(u[None]))[0].tolist()
-        k = int(pending["candidate"])
-        return Proposal(int(pending["trial"]), str(pending["kernel"]), g, pose, tuple(round(v, 6) for v in xi),
+        k = int(p["candidate"])
+        return Proposal(g, pose, np.asarray(p["request"], dtype=np.float64), p["request_palm"], int(p["trial"]),
+                        int(p["member"]), str(p["kernel"]), tuple(round(v, 6) for v in xi),
                         round(float(self.zeta[k]), 6), k)
 
-    def _tried(self) -> set:
-        return {tuple(np.round(t["object_grasp"], 6).tolist()) for t in self.trials}
+    def _acceptable(self, b: int, u: np.ndarray, k: int) -> bool:
+        """Not tried by member b, passes the candidates' checks on the reconstruction and the robot's."""
+        request, palm = self._decode(u, k)
+        x, s, ok = self._execution(request, palm)
+        if self._execution_key(x, s) in self._tried(b):
+            return False
+        return ok and (self.accept is None or bool(self.accept(self._candidate(request, palm))))
 
-    def _acceptable(self, u: np.ndarray, k: int, tried: set) -> bool:
-        x, palm = self._prepare(u, k)
-        if tuple(np.round(x, 6).tolist()) in tried:
-            return False
-        key = (k, *np.round(u[SearchBox.SURFACE:], 9).tolist())
-        if not self._prepared[key][2]:  # fails the candidates' checks on the reconstruction
-            return False
-        if self.accept is None:
-            return True
-        g, pose = self._input_frame(x, palm)
-        return bool(self.accept(g, pose))
+    def _tried(self, b: int) -> set:
+        return {self._execution_key(np.asarray(t["executed"]), t["palm_offset"]) for t in self.member_trials(b)}
 
     def _accept_candidate(self, i: int) -> bool:
-        g, pose = self._input_frame(self.pool[i].array()[0], float(self.palm[i]))
-        return bool(self.accept(g, pose))
+        return bool(self.accept(self._candidate(self.pool[i].array()[0], float(self.palm[i]))))
 
-    def _repair(self, u: np.ndarray) -> np.ndarray:
-        """A proposal the robot would not run, or one already tried → the nearest acceptable grasp among its
-        own (p, n) with ψ, d on a 5 × 5 grid and the pool's candidates (at most ``repair_checks`` checks;
-        else the proposal stands)."""
-        tried = self._tried()
-        k = self._index(u)
-        if self._acceptable(u, k, tried):
-            return u
-        grid = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
+    def _repair(self, b: int, u: np.ndarray, k: int) -> tuple[np.ndarray, int]:
+        """Member b's proposal (u on pool candidate k), or the nearest acceptable grasp among its own (p, n)
+        with ψ, d on a 5 × 5 grid and the pool's candidates (at most ``repair_checks`` checks; else the
+        proposal stands)."""
+        if self._acceptable(b, u, k):
+            return u, k
         u_pool = np.stack([self._unit(i).numpy() for i in range(len(self.pool))])
-        alts = np.concatenate([np.c_[np.repeat(u[None, :SearchBox.SURFACE], len(grid), 0), grid], u_pool])
-        ks = np.r_[np.full(len(grid), k), np.arange(len(self.pool))]
-        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:self.state["settings"]["repair_checks"]]
+        alts = np.concatenate([np.c_[np.repeat(u[None, :SearchBox.SURFACE], len(GRID), 0), GRID], u_pool])
+        ks = np.r_[np.full(len(GRID), k), np.arange(len(self.pool))]
+        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:self.session_settings.repair_checks]
         for j in order:
-            if self._acceptable(alts[j], int(ks[j]), tried):
-                return alts[j]
-        return u
+            if self._acceptable(b, alts[j], int(ks[j])):
+                return alts[j], int(ks[j])
+        return u, k
 
 
+def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSettings:
+    """The engine settings of a session: ``conf/bo/``'s fit and acquisition, the session's trials and
+    lengthscale priors (physical ``lengthscales`` turned into the unit cube's of this object's box)."""
+    ls: float | tuple[float, ...] = st.lengthscale
+    if st.lengthscales is not None:
+        b = box.bounds()
+        L = st.lengthscales
+        phys = Grasps(point=np.full((1, 3), L.point), normal=np.full((1, 3), L.normal), roll=np.array([L.roll]),
+                      standoff=np.array([L.standoff])).array()[0]
+        ls = tuple((phys / (b[1] - b[0])).tolist())
+    return BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
+                         phi_lengthscale=st.phi_lengthscale or st.lengthscale)
