@@ -140,13 +140,20 @@ stages:
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/evaluate.py
+      - src/bakgrasp/learn/baselines.py
+      - src/bakgrasp/learn/perceived.py
       - src/bakgrasp/learn/figures.py
       - src/bakgrasp/learn/dataset.py
       - data/model
       - data/shards
+      - data/objects        # evaluate.views=perceived renders the test objects
     params:
       - seed
       - evaluate
+      - perception         # the perceived set: the planner's perception, the emulated camera and gripper
+      - emulate.camera
+      - gripper
+      - sim.label_samples
       - paths
     outs:
       - reports/eval:

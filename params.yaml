@@ -82,6 +82,24 @@ shard:
   - 0.15
   - 0.15
   seed: 0
+  split: objects
+  holdout_variants:
+    bottle: square
+    can: food
+    mug: d_handle
+    wine_glass: coupe
+    knife: bread
+    scissors: kitchen
+    screwdriver: stubby
+    pan: paella
+    spatula: slotted
+    spoon: soup
+    fork: salad
+    hammer: mallet
+    pen: marker
+  holdout_categories:
+  - spatula
+  - scissors
 model:
   channels:
   - 16
@@ -115,6 +133,9 @@ evaluate:
   precision_at: 100
   figure_objects: 4
   device: auto
+  bootstrap: 1000
+  seed: 0
+  views: full
 bench:
   names:
   - ackley2d

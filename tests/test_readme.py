@@ -22,10 +22,10 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     ev.write_text(json.dumps(data))
     r = subprocess.run([sys.executable, "-m", "bakgrasp.readme", "--check", "--root", str(tmp_path)],
                        capture_output=True, text=True, env=clean_env)
-    assert r.returncode == 1 and "**0.123**" in r.stdout and "make readme" in r.stderr
+    assert r.returncode == 1 and "**0.123" in r.stdout and "make readme" in r.stderr
     assert subprocess.run([sys.executable, "-m", "bakgrasp.readme", "--root", str(tmp_path)], env=clean_env,
                           capture_output=True).returncode == 0
-    assert "**0.123**" in (tmp_path / "README.md").read_text()
+    assert "**0.123" in (tmp_path / "README.md").read_text()
 
 
 def test_pooled_emulate_rates_come_from_the_per_pair_tables(root):

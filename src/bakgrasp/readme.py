@@ -55,9 +55,16 @@ def all_positive(v: dict) -> tuple[float, float] | None:
     return 2 * pi / (1 + pi), pi
 
 
+def _ci(v) -> str:
+    return "" if not v else f" [{v[0]:.3f}, {v[1]:.3f}]"
+
+
 def learning_tables(ev: dict) -> str:
-    lines = ["| Task | maxF1 | MAP | all-positive maxF1 / MAP (chance) | paper maxF1 | paper MAP |",
-             "|---|---|---|---|---|---|"]
+    """The task and stability tables of one evaluation report: ours with 95 % intervals (when the report has
+    them), the chance level (all-positive predictor), the geometric baseline, the paper's."""
+    has_base = any("baseline" in v for v in ev["task"].values())
+    lines = ["| Task | maxF1 | MAP | chance maxF1 / MAP | " + ("baseline maxF1 / MAP | " if has_base else "")
+             + "paper maxF1 | paper MAP |", "|---|---|---|---|" + ("---|" if has_base else "") + "---|---|"]
     chance = {t: all_positive(v) for t, v in ev["task"].items()}
     tasks = [t for t in PAPER_TASK if t != "overall" and chance.get(t)]
     if tasks:
@@ -69,14 +76,30 @@ def learning_tables(ev: dict) -> str:
         p = tuple(f"{x:.3f}" for x in PAPER_TASK[t]) if t in PAPER_TASK else ("–", "–")
         c = chance.get(t)
         c = "–" if c is None else f"{c[0]:.3f} / {c[1]:.3f}"
-        bold = t in ("overall", "mean")
-        name, a, b = (f"**{t}**", f"**{_f(v['maxF1'])}**", f"**{_f(v['MAP'])}**") if bold else (t, _f(v["maxF1"]), _f(v["MAP"]))
-        lines.append(f"| {name} | {a} | {b} | {c} | {p[0]} | {p[1]} |")
+        ci = v.get("ci95", {})
+        a, b = f"{_f(v['maxF1'])}{_ci(ci.get('maxF1'))}", f"{_f(v['MAP'])}{_ci(ci.get('MAP'))}"
+        if t in ("overall", "mean"):
+            t, a, b = f"**{t}**", f"**{a}**", f"**{b}**"
+        base = ""
+        if has_base:
+            bl = v.get("baseline")
+            base = ("–" if not bl else f"{_f(bl['maxF1'])} / {_f(bl['MAP'])}") + " | "
+        lines.append(f"| {t} | {a} | {b} | {c} | {base}{p[0]} | {p[1]} |")
     k = next(key for key in ev["stability"]["xi1"] if key.startswith("P@") and not key.endswith("random"))
-    lines += ["", f"| Stability | RMSE | {k} (random ranking) | paper RMSE | paper P@100 |", "|---|---|---|---|---|"]
+    lines += ["", "| Stability | RMSE | " + ("baseline RMSE | " if has_base else "") + f"{k} (random ranking) | "
+              "paper RMSE | paper P@100 |", "|---|---|" + ("---|" if has_base else "") + "---|---|---|"]
     for x, v in ev["stability"].items():
         p = tuple(f"{v:.3f}" for v in PAPER_XI[x])
-        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])} | {_f(v[k])} ({_f(v[k + '_random'])}) | {p[0]} | {p[1]} |")
+        ci = v.get("ci95", {})
+        base = f"{_f(v['baseline']['RMSE'])} | " if has_base and "baseline" in v else ("– | " if has_base else "")
+        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])}{_ci(ci.get('RMSE'))} | {base}{_f(v[k])}{_ci(ci.get(k))} "
+                     f"({_f(v[k + '_random'])}) | {p[0]} | {p[1]} |")
+    if "novelty" in ev:
+        nv = ev["novelty"]
+        lines += ["", f"Protocol `{ev.get('protocol', 'objects')}`; test objects' nearest-training voxel IoU: median "
+                  f"{nv['iou_median']:.3f} (10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f}). Intervals: 95 % bootstrap "
+                  "over test objects (none where a task has one test object); chance: the all-positive predictor; "
+                  "baseline: nearest-neighbour transfer from the most similar training object (docs/metrics.md)."]
     return "\n".join(lines)
 
 
@@ -95,11 +118,23 @@ def quick_learning(root: Path) -> str:
             f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}), test split "
             f"(`reports/synthetic_eval.json`):")
     verdict = ("The quick goals (overall maxF1 ≥ 0.8, overall MAP ≥ 0.85, every ξ RMSE ≤ 0.25, every task's MAP "
-               "above its all-positive level) hold; the test split is one object per category, so these are "
-               "single-object figures (no intervals yet)." if not missed else
+               "above its all-positive level) hold." if not missed else
                f"**The quick goals do not all hold**: {', '.join(missed)} is missed (overall maxF1 {_f(o['maxF1'])}, "
                f"MAP {_f(o['MAP'])}, largest ξ RMSE {_f(worst)}).")
-    return "\n".join([head, "", learning_tables(ev), "", verdict])
+    return "\n".join([head, "", learning_tables(ev), "", verdict + " " + baseline_verdict(ev)])
+
+
+def baseline_verdict(ev: dict) -> str:
+    """Where the network stands against the geometric baseline (MAP), per task and overall."""
+    rows = [(t, v) for t, v in ev["task"].items() if t not in ("mean",) and v.get("baseline") and v["MAP"] is not None]
+    if not rows:
+        return ""
+    below = [t for t, v in rows if t != "overall" and v["baseline"]["MAP"] is not None and v["MAP"] < v["baseline"]["MAP"]]
+    o = ev["task"].get("overall", {})
+    side = "below" if o.get("baseline") and o["MAP"] < o["baseline"]["MAP"] else "above"
+    return (f"Against the geometric baseline the network's MAP is lower on {len(below)} of {len(rows) - 1} tasks "
+            f"({', '.join(below) or 'none'}) and {side} it overall: on this test set, copying the labels of the nearest "
+            "training object's grasps is " + ("as good or better." if side == "below" else "worse."))
 
 
 @table("paper-learning")
@@ -111,6 +146,63 @@ def paper_learning(root: Path) -> str:
             f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.1f} min on the machine that made it), test split "
             f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`):")
     return "\n".join([head, "", learning_tables(ev)])
+
+
+PROTOCOLS = ("objects", "variants", "categories")
+
+
+@table("paper-protocols")
+def paper_protocols(root: Path) -> str:
+    """Issue #17's three protocols on the paper profile: overall and per-task MAP with 95 % intervals beside
+    the chance level and the geometric baseline, the test set's novelty, and the goals' verdicts."""
+    base = root / "reports/paper/learn"
+    found = {p: read_json(base / p / "synthetic_eval.json") for p in PROTOCOLS if (base / p / "synthetic_eval.json").is_file()}
+    if not found:
+        return "No protocol run committed yet (`reports/paper/learn/<protocol>/`)."
+    tasks = [t for t in PAPER_TASK if t != "overall"]
+    lines = ["| protocol | test objects | novelty (IoU median) | overall MAP [95 % CI] | chance | baseline | "
+             + " | ".join(f"{t} MAP (baseline)" for t in tasks) + " |",
+             "|---|---|---|---|---|---|" + "---|" * len(tasks)]
+    verdicts = []
+    for p, ev in found.items():
+        o = ev["task"]["overall"]
+        cells = []
+        for t in tasks:
+            v = ev["task"].get(t)
+            cells.append("–" if not v or v["MAP"] is None else
+                         f"{v['MAP']:.3f}{_ci(v.get('ci95', {}).get('MAP'))} ({_f(v['baseline']['MAP'])})")
+        lines.append(f"| `{p}` | {ev['test']['objects']} | {ev['novelty']['iou_median']:.3f} | "
+                     f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])} | {o['chance']['MAP']:.3f} | {_f(o['baseline']['MAP'])} | "
+                     + " | ".join(cells) + " |")
+        above = [t for t in tasks if t in ev["task"] and ev["task"][t].get("ci95", {}).get("MAP")
+                 and ev["task"][t]["ci95"]["MAP"][0] > max(ev["task"][t]["chance"]["MAP"], ev["task"][t]["baseline"]["MAP"] or 0)]
+        present = [t for t in tasks if t in ev["task"] and ev["task"][t]["MAP"] is not None]
+        beats = [t for t in present if ev["task"][t]["MAP"] > (ev["task"][t]["baseline"]["MAP"] or 0)]
+        if p == "variants":
+            ok = o["MAP"] >= 0.9 and len(above) == len(present)
+            verdicts.append(f"`variants` goal (overall MAP ≥ 0.9, every task's interval above chance and baseline): "
+                            f"{'met' if ok else 'not met'} — overall MAP {o['MAP']:.3f}; intervals above both on "
+                            f"{len(above)} of {len(present)} tasks.")
+        elif p == "categories":
+            verdicts.append(f"`categories` goal (MAP above the baseline on ≥ 4 of 6 tasks): "
+                            f"{'met' if len(beats) >= 4 else 'not met'} — above on {len(beats)} of {len(present)} "
+                            f"tasks present in its test set ({', '.join(beats) or 'none'}).")
+        else:
+            verdicts.append(f"`objects`: MAP above the baseline on {len(beats)} of {len(present)} tasks.")
+    pp = base / "perceived" / "synthetic_eval.json"
+    if pp.is_file():
+        ev = read_json(pp)
+        o = ev["task"]["overall"]
+        full = found.get("objects", {}).get("task", {}).get("overall")
+        drop = None if full is None else full["MAP"] - o["MAP"]
+        pc = ev["perceived"]
+        verdicts.append(f"`perceived` (the `objects` test set, one noisy depth view each, {pc['objects']} objects, "
+                        f"{pc['candidates_per_object']:.0f} candidates each, reconstruction error "
+                        f"{pc['surface_error_mm']:.1f} mm): overall MAP {o['MAP']:.3f}{_ci(o['ci95']['MAP'])} against "
+                        f"chance {o['chance']['MAP']:.3f}"
+                        + ("" if drop is None else f"; the drop from the full meshes is {drop:.3f} — the goal "
+                           f"(≤ 0.05) is {'met' if drop <= 0.05 else 'not met'}") + ".")
+    return "\n".join(lines + [""] + [f"- {v}" for v in verdicts])
 
 
 # ------------------------------------------------------------------ BO

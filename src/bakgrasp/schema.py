@@ -175,9 +175,23 @@ class SimSettings(Section):
     figures: SimFigures
 
 
+def _holdout_variants(v: dict) -> dict:
+    from .objects.generators import VARIANTS
+
+    for cat, var in v.items():
+        if cat not in VARIANTS:
+            raise ValueError(f"shard.holdout_variants.{cat}: not a category (known: {', '.join(VARIANTS)})")
+        if var not in VARIANTS[cat]:
+            raise ValueError(f"shard.holdout_variants.{cat}={var!r}: not one of its variants ({', '.join(VARIANTS[cat])})")
+    return v
+
+
 class Shard(Section):
     fractions: tuple[Fraction, Fraction, Fraction]
     seed: Seed
+    split: Literal["objects", "variants", "categories"]  # the protocol: what the test set holds
+    holdout_variants: Annotated[dict[str, str], AfterValidator(_holdout_variants)]
+    holdout_categories: tuple[Category, ...]
 
     @model_validator(mode="after")
     def _sum(self):
@@ -221,6 +235,9 @@ class Evaluate(Section):
     precision_at: PosInt
     figure_objects: NonNegInt
     device: Device
+    bootstrap: Annotated[int, Field(ge=100)]  # resamples of the test objects for the 95 % intervals
+    seed: Seed
+    views: Literal["full", "perceived"]  # the test objects' full meshes, or one noisy depth view of each
 
 
 class Bench(Section):

@@ -79,3 +79,24 @@ def test_metrics_match_hand_computed_values():
     assert p == pytest.approx(0.5)
     assert chance == pytest.approx(2 / 5)  # relevant candidates: 0, 1
     assert precision_at(2, pred, true, outcome, np.zeros(6)) is None
+
+
+def test_evaluate_reports_chance_baseline_intervals_novelty_and_the_perceived_set(learn_cfg, tmp_path, dataset):
+    import shutil
+
+    cfg = learn_cfg("evaluate.bootstrap=100")
+    run_train(cfg)
+    saved = run_evaluate(cfg)
+    assert saved["protocol"] == "objects" and 0 < saved["novelty"]["iou_median"] <= 1
+    for t, v in saved["task"].items():
+        if t == "mean":
+            continue
+        assert set(v) >= {"ci95", "chance", "baseline"} and 0 <= v["chance"]["prevalence"] <= 1
+        if v["ci95"]["MAP"] is not None:
+            assert v["ci95"]["MAP"][0] <= v["MAP"] <= v["ci95"]["MAP"][1]
+    for x in ("xi1", "xi2", "xi3"):
+        assert set(saved["stability"][x]["ci95"]) >= {"RMSE"} and saved["stability"][x]["baseline"]["RMSE"] >= 0
+    shutil.copytree(dataset / "data" / "objects", tmp_path / "data" / "objects")
+    per = run_evaluate(learn_cfg("evaluate.bootstrap=100", "evaluate.views=perceived"))
+    assert per["protocol"].startswith("perceived") and per["perceived"]["objects"] + len(per["perceived"]["failed"]) == 3
+    assert "overall" in per["task"] and 0 <= per["task"]["overall"]["MAP"] <= 1

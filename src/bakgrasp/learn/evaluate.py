@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm.auto import tqdm
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
 from .. import catalog
@@ -27,8 +28,10 @@ from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..io import atomic_open, require_finite, write_json
 from ..model import load_model, model_space
+from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..grasp import encode
+from .baselines import Ranked, bootstrap_ci, chance, iou_matrix, nearest_transfer, novelty
 from .dataset import Shards
 from .train import pick_device
 
@@ -96,6 +99,115 @@ def run_evaluate(cfg: Any) -> dict[str, Any]:
     return result
 
 
+def task_metrics(per_task: dict[str, list], n_objects: int, ev, where) -> tuple[dict[str, Any], dict]:
+    """Per task and overall: maxF1, MAP, chance, the baseline's (when scored) and 95 % intervals over the
+    objects; ``per_task[name]`` lists (object position, labels, scores, baseline scores or None)."""
+    sets = {name: rows for name, rows in per_task.items() if rows}
+    if not sets:
+        raise MissingInput(f"no test object of {where} has task labels (all masked)")
+    sets["overall"] = [r for rows in sets.values() for r in rows]
+    task: dict[str, Any] = {}
+    curves = {}
+    for name, rows in sets.items():
+        owner = np.concatenate([np.full(len(r[1]), r[0]) for r in rows])
+        y, s = (np.concatenate([r[c] for r in rows]) for c in (1, 2))
+        task[name] = suitability(y, s)
+        task[name]["chance"] = chance(y)
+        if all(r[3] is not None for r in rows):
+            fb, apb = Ranked(y, np.concatenate([r[3] for r in rows])).metrics()
+            task[name]["baseline"] = {"maxF1": fb, "MAP": apb}
+        ranked = Ranked(y, s)
+        ci = bootstrap_ci(range(n_objects), lambda w: ranked.metrics(w[owner]), ev.bootstrap, ev.seed)
+        task[name]["ci95"] = {"maxF1": ci[0], "MAP": ci[1]}
+        if name != "overall":
+            curves[name] = (y, s)
+    named = [task[t] for t in catalog.TASKS if t in task and task[t]["maxF1"] is not None]
+    task["mean"] = ({"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
+                    if named else {"maxF1": None, "MAP": None})
+    return task, curves
+
+
+def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards: Shards, test: list[int],
+                       device) -> dict[str, Any]:
+    """The perceived test set (:mod:`.perceived`): the test objects seen once by the emulate camera."""
+    from ..sim.world import world
+    from .perceived import perceived_object
+
+    ev = cfg.evaluate
+    per_task: dict[str, list] = {t: [] for t in catalog.TASKS}
+    failed, errors, cands = [], [], []
+    for o, i in enumerate(tqdm(test, desc="evaluate (perceived)", unit="obj", mininterval=1.0)):
+        oid = shards.objects[i]["object_id"]
+        rec = ObjectRecord.load(data / "objects" / f"{oid}.npz")
+        seed = int(np.random.SeedSequence([ev.seed, *map(ord, oid)]).generate_state(1)[0])
+        got = perceived_object(rec, model, space, cfg.perception, cfg.emulate.camera, cfg.gripper, world(), seed,
+                               cfg.sim.label_samples, device)
+        if "failed" in got:
+            failed.append({"object_id": oid, "reason": got["failed"]})
+            continue
+        errors.append(got["surface_error_mm"])
+        cands.append(got["candidates"])
+        for t, name in enumerate(catalog.TASKS):
+            m = got["zeta"][:, t] >= 0
+            if m.any():
+                per_task[name].append((o, got["zeta"][m, t], got["zeta_hat"][m, t], None))
+    task, curves = task_metrics(per_task, len(test), ev, shards.folder)
+    result = {"task": task, "stability": {}, "protocol": f"perceived ({shards.index.get('protocol', 'objects')} split)",
+              "perceived": {"objects": len(test) - len(failed), "failed": failed,
+                            "candidates_per_object": float(np.mean(cands)) if cands else None,
+                            "surface_error_mm": float(np.mean(errors)) if errors else None},
+              "test": {"objects": len(test), "grasps": int(sum(cands)),
+                       "categories": sorted({shards.objects[i]["category"] for i in test})},
+              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"}}
+    write_json(reports / "synthetic_eval.json", result)
+    write_table(reports / "synthetic_eval.md", result, ev.precision_at)
+    from .figures import pr_figure
+
+    pr_figure(curves, reports / "eval" / "pr_curves.png")
+    return result
+
+
+def _features(shards: Shards, i: int, d_scale: float) -> np.ndarray:
+    rows = shards.rows(i)
+    return encode(shards.x[rows], np.asarray(shards.objects[i]["transform"]), shards.resolution, d_scale)
+
+
+class _Baseline:
+    """The geometric baseline's predictions for test objects (:mod:`.baselines`): per task, the most
+    similar training object by voxel IoU among those the task applies to; per test grasp, the label and
+    ξ of its nearest grasp there."""
+
+    def __init__(self, shards: Shards, train: list[int], test: list[int], d_scale: float):
+        self.shards, self.train, self.d_scale = shards, train, d_scale
+        self.iou = iou_matrix(np.asarray(shards.voxels[test]) > 0, np.asarray(shards.voxels[train]) > 0)
+        self.row = {i: r for r, i in enumerate(test)}
+        self.has_task = np.array([[bool((np.asarray(shards.zeta[shards.rows(j)][:, t]) >= 0).any())
+                                   for t in range(len(catalog.TASKS))] for j in train])
+        self._cache: dict[int, tuple] = {}
+
+    def nearest(self, i: int) -> float:
+        return float(self.iou[self.row[i]].max())
+
+    def _transfer(self, j: int, feats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows = self.shards.rows(j)
+        return nearest_transfer(feats, _features(self.shards, j, self.d_scale), np.asarray(self.shards.zeta[rows]),
+                                np.asarray(self.shards.xi[rows]))
+
+    def predict(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(ζ scores [N, 6] (the neighbours' labels; 0 where none applies), ξ [N, 3]) for test object i."""
+        feats = _features(self.shards, i, self.d_scale)
+        sim = self.iou[self.row[i]]
+        zeta = np.zeros((len(feats), len(catalog.TASKS)))
+        _, xi = self._transfer(self.train[int(sim.argmax())], feats)
+        for t in range(len(catalog.TASKS)):
+            ok = self.has_task[:, t]
+            if ok.any():
+                j = self.train[int(np.where(ok, sim, -1).argmax())]
+                z, _ = self._transfer(j, feats)
+                zeta[:, t] = np.clip(z[:, t], 0, 1)
+        return zeta, xi
+
+
 def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     device = pick_device(cfg.evaluate.device)
     model, meta = load_model(data / "model" / "model.pt", device)
@@ -107,56 +219,65 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     test = shards.split(cfg.evaluate.split)
     if not test:
         raise MissingInput(f"no objects in the {cfg.evaluate.split!r} split of {shards.folder}")
+    if cfg.evaluate.views == "perceived":
+        return evaluate_perceived(cfg, data, reports, model, model_space(meta, data / "model" / "model.pt"), shards,
+                                  test, device)
+    train = shards.split("train")
     k = cfg.evaluate.precision_at
-    per_task: dict[str, tuple[list, list]] = {t: ([], []) for t in catalog.TASKS}
-    sq = np.zeros(3)
-    n_grasps = 0
-    prec: dict[str, list[tuple[float, float]]] = {f"xi{j + 1}": [] for j in range(3)}
+    ev = cfg.evaluate
+    base = _Baseline(shards, train, test, d_scale)
+    # per task: (object position, labels, CNN scores, baseline scores) of every test object
+    per_task: dict[str, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {t: [] for t in catalog.TASKS}
+    sq = np.zeros((len(test), 3))
+    sq_base = np.zeros((len(test), 3))
+    count = np.zeros(len(test))
+    prec: dict[str, list[tuple[int, float, float]]] = {f"xi{j + 1}": [] for j in range(3)}
     scored = []
-    for i in test:
+    for o, i in enumerate(tqdm(test, desc="evaluate", unit="obj", mininterval=1.0)):
         xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
         require_finite(f"predictions of {data / 'model' / 'model.pt'} on {shards.objects[i]['object_id']}",
                        np.concatenate([xi_hat, z_hat], axis=1))
+        z_base, xi_base = base.predict(i)
         rows = shards.rows(i)
         xi, zeta, outcome = np.asarray(shards.xi[rows]), np.asarray(shards.zeta[rows]), np.asarray(shards.outcome[rows])
-        sq += ((xi_hat - xi) ** 2).sum(axis=0)
-        n_grasps += len(xi)
+        sq[o] = ((xi_hat - xi) ** 2).sum(axis=0)
+        sq_base[o] = ((xi_base - xi) ** 2).sum(axis=0)
+        count[o] = len(xi)
         for t, name in enumerate(catalog.TASKS):
             m = zeta[:, t] >= 0
             if not m.any():
                 continue
-            per_task[name][0].append(zeta[m, t])
-            per_task[name][1].append(z_hat[m, t])
+            per_task[name].append((o, zeta[m, t], z_hat[m, t], z_base[m, t]))
             for j in range(3):
                 r = precision_at(k, xi_hat[:, j], xi[:, j], outcome, z_hat[:, t])
                 if r is not None:
-                    prec[f"xi{j + 1}"].append(r)
+                    prec[f"xi{j + 1}"].append((o, *r))
         scored.append((i, xi_hat, z_hat))
-    task: dict[str, Any] = {}
-    curves = {}
-    for name, (ys, ss) in per_task.items():
-        if ys:
-            y, s = np.concatenate(ys), np.concatenate(ss)
-            task[name] = suitability(y, s)
-            curves[name] = (y, s)
-    if not curves:
-        raise MissingInput(f"no test object of {shards.folder} has task labels (all masked)")
-    y_all = np.concatenate([c[0] for c in curves.values()])
-    s_all = np.concatenate([c[1] for c in curves.values()])
-    task["overall"] = suitability(y_all, s_all)
-    named = [task[t] for t in catalog.TASKS if t in task and task[t]["maxF1"] is not None]
-    task["mean"] = ({"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
-                    if named else {"maxF1": None, "MAP": None})
-    rmse = np.sqrt(sq / max(n_grasps, 1))
+    groups = range(len(test))
+    task, curves = task_metrics(per_task, len(test), ev, shards.folder)
     stability = {}
     for j in range(3):
         key = f"xi{j + 1}"
         pr = np.asarray(prec[key]) if prec[key] else None
-        stability[key] = {"RMSE": float(rmse[j]), f"P@{k}": None if pr is None else float(pr[:, 0].mean()),
-                          f"P@{k}_random": None if pr is None else float(pr[:, 1].mean()), "pairs": len(prec[key])}
-    result = {"task": task, "stability": stability,
-              "test": {"objects": len(test), "grasps": n_grasps,
-                       "categories": sorted({shards.objects[i]["category"] for i in test})}}
+        rmse = float(np.sqrt(sq[:, j].sum() / max(count.sum(), 1)))
+        ci = {"RMSE": bootstrap_ci(groups, lambda w, j=j: float(np.sqrt((w * sq[:, j]).sum() / max((w * count).sum(), 1e-12))),
+                                   ev.bootstrap, ev.seed)}
+        if pr is not None:
+            own = pr[:, 0].astype(np.int64)
+            ci[f"P@{k}"] = bootstrap_ci(groups, lambda w, own=own, pr=pr: (
+                float(np.average(pr[:, 1], weights=w[own])) if w[own].sum() > 0 else None), ev.bootstrap, ev.seed)
+        stability[key] = {"RMSE": rmse, f"P@{k}": None if pr is None else float(pr[:, 1].mean()),
+                          f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()), "pairs": len(prec[key]),
+                          "baseline": {"RMSE": float(np.sqrt(sq_base[:, j].sum() / max(count.sum(), 1)))}, "ci95": ci}
+    nearest = np.array([base.nearest(i) for i in test])
+    by_cat: dict[str, list[float]] = {}
+    for i, v in zip(test, nearest):
+        by_cat.setdefault(shards.objects[i]["category"], []).append(float(v))
+    result = {"task": task, "stability": stability, "protocol": shards.index.get("protocol", "objects"),
+              "novelty": {**novelty(nearest), "by_category": {c: float(np.median(v)) for c, v in sorted(by_cat.items())}},
+              "test": {"objects": len(test), "grasps": int(count.sum()),
+                       "categories": sorted({shards.objects[i]["category"] for i in test})},
+              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"}}
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, k)
     from .figures import objects_figure, pr_figure
@@ -167,27 +288,43 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
 
 
 def write_table(path: Path, r: dict[str, Any], k: int) -> None:
-    """The paper's table layout with the paper's numbers beside ours."""
-    lines = ["# Synthetic evaluation (test split)", "",
-             f"{r['test']['objects']} held-out objects, {r['test']['grasps']:,} grasps. Paper: Antonova et al. "
-             "2018, Table (CNN evaluation on synthetic test set).", "",
-             "| Task | maxF1 | MAP | paper maxF1 | paper MAP |", "|---|---|---|---|---|"]
+    """The paper's table layout with the chance level, the geometric baseline, 95 % intervals and the paper's
+    numbers beside ours."""
+    nv = r.get("novelty")
+    near = ("" if nv is None else f"; their nearest training object's voxel IoU: median {nv['iou_median']:.3f} "
+            f"(10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f})")
+    lines = [f"# Synthetic evaluation (test split, protocol `{r['protocol']}`)", "",
+             f"{r['test']['objects']} held-out objects, {r['test']['grasps']:,} grasps{near}. "
+             "Intervals: 95 % bootstrap over test objects. Chance: the all-positive predictor. Baseline: "
+             "nearest-neighbour transfer from the most similar training object. Paper: Antonova et al. 2018.", "",
+             "| Task | maxF1 [95 % CI] | MAP [95 % CI] | chance maxF1 / MAP | baseline maxF1 / MAP | paper maxF1 | paper MAP |",
+             "|---|---|---|---|---|---|---|"]
     for t in (*catalog.TASKS, "overall", "mean"):
         if t not in r["task"]:
             continue
         v = r["task"][t]
         p = PAPER["task"].get(t, ("–", "–"))
         name = f"**{t}**" if t in ("overall", "mean") else t
-        lines.append(f"| {name} | {_f(v['maxF1'])} | {_f(v['MAP'])} | {p[0]} | {p[1]} |")
-    lines += ["", f"| Stability | RMSE | P@{k} | P@{k} random ranking | paper RMSE | paper P@100 |",
-              "|---|---|---|---|---|---|"]
+        if "ci95" in v:
+            c, b = v["chance"], v.get("baseline", {"maxF1": None, "MAP": None})
+            lines.append(f"| {name} | {_f(v['maxF1'])} {_ci(v['ci95']['maxF1'])} | {_f(v['MAP'])} {_ci(v['ci95']['MAP'])} | "
+                         f"{_f(c['maxF1'])} / {_f(c['MAP'])} | {_f(b['maxF1'])} / {_f(b['MAP'])} | {p[0]} | {p[1]} |")
+        else:
+            lines.append(f"| {name} | {_f(v['maxF1'])} | {_f(v['MAP'])} | | | {p[0]} | {p[1]} |")
+    lines += ["", f"| Stability | RMSE [95 % CI] | baseline RMSE | P@{k} [95 % CI] | P@{k} random ranking | paper RMSE | paper P@100 |",
+              "|---|---|---|---|---|---|---|"]
     for x, v in r["stability"].items():
         p = PAPER["stability"][x]
-        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])} | {_f(v[f'P@{k}'])} | {_f(v[f'P@{k}_random'])} | {p[0]} | {p[1]} |")
+        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])} {_ci(v['ci95']['RMSE'])} | {_f(v['baseline']['RMSE'])} | "
+                     f"{_f(v[f'P@{k}'])} {_ci(v['ci95'].get(f'P@{k}'))} | {_f(v[f'P@{k}_random'])} | {p[0]} | {p[1]} |")
     lines += ["", f"P@{k}: among grasps predicted task-appropriate (ζ̂ > 0.5), the top {k} by ξ̂; relevant = a real "
               "grasp whose true ξ is at least the object's median over its grasps (docs/metrics.md)."]
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
+
+
+def _ci(v) -> str:
+    return "" if not v else f"[{v[0]:.3f}, {v[1]:.3f}]"
 
 
 def _f(v: float | None) -> str:

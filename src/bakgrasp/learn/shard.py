@@ -1,9 +1,12 @@
 """The ``shard`` stage: the dataset split by object and stored once, for memory-mapped training.
 
-Split: per category, the objects (sorted by id) are shuffled with a seeded generator and cut into
-train / val / test by ``shard.fractions`` (default 70/15/15), every split getting at least one object of
-every category that has three or more (with two: one train, one test) — never a grasp of one object in
-two splits.
+Split (``shard.split``, the evaluation protocol): ``objects`` (the paper's) — per category, the objects
+(sorted by id) are shuffled with a seeded generator and cut into train / val / test by ``shard.fractions``
+(default 70/15/15), every split getting at least one object of every category that has three or more (with
+two: one train, one test); ``variants`` — every object of a category's held-out structural variant
+(``shard.holdout_variants``) is test, the rest train / val; ``categories`` — every object of the held-out
+categories (``shard.holdout_categories``) is test, the rest train / val.  Never a grasp of one object in
+two splits; under ``variants`` / ``categories`` never a variant / category in both training and test.
 
 Folder ``data/shards/`` (every file written atomically):
 
@@ -36,7 +39,7 @@ from typing import Any
 import numpy as np
 from .. import catalog
 from ..config import code_fingerprint, section_hash, settings
-from ..errors import BadData, MissingInput, StaleInput
+from ..errors import BadData, ConfigError, MissingInput, StaleInput
 from ..io import read_json, require_finite, write_json, write_npy
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
@@ -47,7 +50,7 @@ ARRAYS = {"x": np.float32, "xi": np.float32, "zeta": np.int8, "outcome": np.int8
 PARAMS = ("seed", "shard", "paths")
 
 
-class ShardError(ValueError):
+class ShardError(ConfigError):
     pass
 
 
@@ -80,6 +83,28 @@ def split_objects(object_ids: list[str], categories: list[str], fractions: tuple
         n_train = n - n_val - n_test
         for k, oid in enumerate(ids):
             out[oid] = "train" if k < n_train else "val" if k < n_train + n_val else "test"
+    return out
+
+
+def protocol_split(object_ids: list[str], categories: list[str], variants: list[str], st: Any) -> dict[str, str]:
+    """object_id → split under the protocol ``st.split`` (module docstring): ``objects`` is
+    :func:`split_objects`; ``variants`` puts every object of a category's held-out variant in test and splits
+    the rest train / val; ``categories`` does the same with whole held-out categories."""
+    fr = tuple(float(f) for f in st.fractions)
+    if st.split == "objects":
+        return split_objects(object_ids, categories, fr, int(st.seed))
+    if st.split == "variants":
+        held = [st.holdout_variants.get(c) == v for c, v in zip(categories, variants)]
+    else:
+        held = [c in st.holdout_categories for c in categories]
+    if not any(held):
+        raise ShardError(f"shard.split={st.split}: no object is held out (shard.holdout_{st.split} matches none "
+                         "of the ingested objects)")
+    rest = [k for k, h in enumerate(held) if not h]
+    tv = fr[0] + fr[1]
+    out = split_objects([object_ids[k] for k in rest], [categories[k] for k in rest], (fr[0] / tv, fr[1] / tv, 0.0),
+                        int(st.seed))
+    out.update({object_ids[k]: "test" for k, h in enumerate(held) if h})
     return out
 
 
@@ -130,9 +155,8 @@ def run_shard(cfg: Any) -> dict[str, Any]:
             recs.append(rec)
             for k in ARRAYS:
                 arrays[k].append(arr[k])
-        fr = cfg.shard.fractions
-        split = split_objects([r.object_id for r in recs], [r.category for r in recs],
-                              (float(fr[0]), float(fr[1]), float(fr[2])), int(cfg.shard.seed))
+        split = protocol_split([r.object_id for r in recs], [r.category for r in recs], [r.variant for r in recs],
+                               cfg.shard)
         starts = np.cumsum([0] + [len(a) for a in arrays["x"]])
         objects = [dict(object_id=r.object_id, category=r.category, variant=r.variant, split=split[r.object_id],
                         start=int(starts[i]), stop=int(starts[i + 1]),
@@ -144,12 +168,12 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         for k in ARRAYS:
             write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
         counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
-        index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts,
+        index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts, protocol=cfg.shard.split,
                      params_hash=shard_hash(cfg, [manifest["settings_hash"], *(r.params_hash for r in recs)]),
                      grasps_settings_hash=manifest["settings_hash"], resolution=int(recs[0].voxels.shape[0]),
                      failed_upstream=manifest.get("failed", []))
         write_json(out / "index.json", index)
-        report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts,
+        report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts, protocol=cfg.shard.split,
                       categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
                       seconds=time.perf_counter() - t0)
         write_json(Path(cfg.paths.reports) / "shard.json", report)
