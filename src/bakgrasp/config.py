@@ -231,10 +231,26 @@ def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
     _main()
 
 
+def _stage_logging() -> None:
+    """The package's INFO lines (each stage's summary) on stderr when nothing configured logging — under
+    ``dvc repro`` and ``--params``; Hydra runs configure their own (root handlers present)."""
+    import logging
+
+    if logging.getLogger().handlers:
+        return
+    pkg = logging.getLogger("bakgrasp")
+    if not pkg.handlers:
+        h = logging.StreamHandler(sys.stderr)
+        h.setFormatter(logging.Formatter("%(message)s"))
+        pkg.addHandler(h)
+        pkg.setLevel(logging.INFO)
+
+
 def _run_checked(stage: str, fn: Callable[[Any], Any], load: Callable[[], Any]) -> Any:
     """Run the stage; input errors (config, missing or corrupt files) exit with status 2 and one message."""
     from .errors import InputError
 
+    _stage_logging()
     try:
         cfg = load()
         return fn(cfg)

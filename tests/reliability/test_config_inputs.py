@@ -102,3 +102,11 @@ def test_the_validated_config_is_what_the_stages_hash_and_log(tmp_path):
     assert config.section_hash(cfg, ["sim"]) == config.section_hash(compose(base(tmp_path), root=ROOT), ["sim"])
     assert Path(cfg.paths.data) == tmp_path / "data"
     assert cfg.to_dict()["grasp"]["rolls"] == [0.0, 0.7853981633974483, 1.5707963267948966]
+
+
+def test_a_stage_run_from_params_yaml_prints_its_summary(tmp_path, clean_env):
+    """Under `dvc repro` (params.yaml, no Hydra) the stage's summary line still reaches the console."""
+    p = tmp_path / "params.yaml"
+    config.compose_to_file(p, base(tmp_path), root=ROOT)
+    r = run_stage("sources", "--params", str(p), env=clean_env)
+    assert r.returncode == 0 and "sources: " in r.stderr and "inputs" in r.stderr, r.stderr[-500:]
