@@ -243,7 +243,7 @@ def encode(grasps: "Grasps | np.ndarray | torch.Tensor", T, resolution: int, d_s
         if R is not None:
             raise ValueError("encode: rotation is for numpy grasps (training augmentation)")
         x = grasps
-        T = torch.as_tensor(np.asarray(T) if not isinstance(T, torch.Tensor) else T, dtype=x.dtype, device=x.device)
+        T = torch.as_tensor(T, dtype=x.dtype, device=x.device)
         u = x[..., _P] @ T[:3, :3].T + T[:3, 3] - c
         n = x[..., _N] / x[..., _N].norm(dim=-1, keepdim=True).clamp_min(1e-9)
         psi = torch.remainder(x[..., _PSI:_PSI + 1], torch.pi)
@@ -263,11 +263,6 @@ def feature_point(f):
     """The normalised grid coordinates (u − c)/c ∈ [−1, 1]³ of encoded grasps f [..., 8] (where the network
     samples its feature maps)."""
     return f[..., _P]
-
-
-def torch_layout(point: torch.Tensor, normal: torch.Tensor, roll: torch.Tensor, standoff: torch.Tensor) -> torch.Tensor:
-    """[..., 8] torch grasps from named parts (BO's domain points → :func:`encode`)."""
-    return torch.cat([point, normal, roll[..., None], standoff[..., None]], dim=-1)
 
 
 @dataclass(frozen=True)

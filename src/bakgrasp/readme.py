@@ -48,11 +48,9 @@ def _pct(v: float) -> str:
 # ------------------------------------------------------------------ learning
 
 def all_positive(v: dict) -> tuple[float, float] | None:
-    """(maxF1, MAP) of predicting "suitable" everywhere: 2π/(1 + π) and π, π the share of positives."""
-    if not v.get("pairs"):
-        return None
-    pi = v["positives"] / v["pairs"]
-    return 2 * pi / (1 + pi), pi
+    """(maxF1, MAP) of predicting "suitable" everywhere, as the evaluation report gives it (``chance``)."""
+    c = v.get("chance")
+    return None if not c or c["MAP"] is None else (c["maxF1"], c["MAP"])
 
 
 def _ci(v) -> str:

@@ -50,11 +50,12 @@ def novelty(iou_best: np.ndarray) -> dict[str, float]:
     return {"iou_q10": float(q[0]), "iou_median": float(q[1]), "iou_q90": float(q[2])}
 
 
-def nearest_transfer(test_feats: np.ndarray, train_feats: np.ndarray, train_zeta: np.ndarray,
+def nearest_transfer(test_feats: np.ndarray, train: "np.ndarray | cKDTree", train_zeta: np.ndarray,
                      train_xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(ζ [N, 6] as 0/1 with −1 where the training grasp's label is masked, ξ [N, 3]) of the training
-    grasps nearest to each test grasp in feature space."""
-    _, j = cKDTree(train_feats).query(test_feats, k=1)
+    grasps nearest to each test grasp in feature space (``train``: their features, or a tree of them)."""
+    tree = train if isinstance(train, cKDTree) else cKDTree(train)
+    _, j = tree.query(test_feats, k=1)
     return train_zeta[j], train_xi[j]
 
 

@@ -31,6 +31,8 @@ from ..model import load_model, model_space
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..grasp import encode
+from scipy.spatial import cKDTree
+
 from .baselines import Ranked, bootstrap_ci, chance, iou_matrix, nearest_transfer, novelty
 from .dataset import Shards
 from .train import pick_device
@@ -183,15 +185,19 @@ class _Baseline:
         self.row = {i: r for r, i in enumerate(test)}
         self.has_task = np.array([[bool((np.asarray(shards.zeta[shards.rows(j)][:, t]) >= 0).any())
                                    for t in range(len(catalog.TASKS))] for j in train])
-        self._cache: dict[int, tuple] = {}
+        self._trees: dict[int, tuple] = {}  # training object → (KD-tree of its grasp features, ζ, ξ)
 
     def nearest(self, i: int) -> float:
         return float(self.iou[self.row[i]].max())
 
     def _transfer(self, j: int, feats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows = self.shards.rows(j)
-        return nearest_transfer(feats, _features(self.shards, j, self.d_scale), np.asarray(self.shards.zeta[rows]),
-                                np.asarray(self.shards.xi[rows]))
+        """(ζ, ξ) of training object j's grasps nearest to ``feats`` (its tree built once)."""
+        if j not in self._trees:
+            rows = self.shards.rows(j)
+            self._trees[j] = (cKDTree(_features(self.shards, j, self.d_scale)), np.asarray(self.shards.zeta[rows]),
+                              np.asarray(self.shards.xi[rows]))
+        tree, zeta, xi = self._trees[j]
+        return nearest_transfer(feats, tree, zeta, xi)
 
     def predict(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(ζ scores [N, 6] (the neighbours' labels; 0 where none applies), ξ [N, 3]) for test object i."""

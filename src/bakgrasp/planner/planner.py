@@ -138,7 +138,6 @@ class Planner:
                 mesh = obs.load()
                 per = object_candidates(mesh, np.zeros(len(mesh.faces), dtype=bool), None, st, spec, sim_world(), seed,
                                         space, t1=t0)
-                per.cloud_points = 0
                 scale = obs.scale
             elif isinstance(obs, CloudObservation):
                 pts = obs.load()
@@ -196,18 +195,15 @@ class Planner:
     def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:
         """Rows ``idx`` of a scored perception as a :class:`Ranking` in the input's frame."""
         g = Grasps.from_array(per.candidates[idx])
-        scale = float(np.cbrt(np.linalg.det(F[:3, :3])))
-        return Ranking(task=task, grasps=g.transformed(F), poses=_poses(g, per.palm_offset[idx], F, scale),
+        return Ranking(task=task, grasps=g.transformed(F), poses=poses_in(F, g, per.palm_offset[idx]),
                        xi=per.xi[idx], zeta=per.zeta[idx], index=np.asarray(idx, dtype=np.int64), perception=per,
                        frame=F, seconds=dict(per.seconds))
 
 
-def _poses(g: Grasps, palm_offset: np.ndarray, F: np.ndarray, scale: float) -> np.ndarray:
-    """Gripper poses of object-frame grasps at their palm offsets, in the frame F maps to (units scaled)."""
-    T = g.poses(palm_offset)
-    out = np.einsum("ij,njk->nik", F, T)
-    out[:, :3, :3] /= scale  # a rotation again (F scales lengths only)
-    return out
+def poses_in(F: np.ndarray, g: Grasps, palm_offset: np.ndarray) -> np.ndarray:
+    """Gripper poses [N, 4, 4] of object-frame grasps at their palm offsets, in the frame the similarity F
+    maps to (lengths, palm offsets included, in that frame's units)."""
+    return g.transformed(F).poses(np.asarray(palm_offset, np.float64) * np.cbrt(np.linalg.det(F[:3, :3])))
 
 
 def _support(pts: np.ndarray, z: float, step: float) -> np.ndarray:

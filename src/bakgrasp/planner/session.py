@@ -361,11 +361,10 @@ class GraspSession:
         return _key(np.r_[Grasps.from_array(x).moved(self.origin).array()[0], palm])
 
     def _input_frame(self, x: np.ndarray, palm: float) -> tuple[Grasps, np.ndarray]:
-        from .planner import _poses
+        from .planner import poses_in
 
         g = Grasps.from_array(x)
-        scale = float(np.cbrt(np.linalg.det(self.frame[:3, :3])))
-        return g.transformed(self.frame), _poses(g, np.array([palm]), self.frame, scale)[0]
+        return g.transformed(self.frame), poses_in(self.frame, g, np.array([palm]))[0]
 
     def _candidate(self, request: np.ndarray, palm: float | None) -> Candidate:
         x, s, _ = self._execution(request, palm)
