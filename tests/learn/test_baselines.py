@@ -52,6 +52,8 @@ def test_iou_novelty_and_nearest_transfer_on_constructed_grids():
     lo = 32 / 48  # the nearest-training IoU of the two test grids: 1 and 2/3
     assert novelty(m.max(1)) == pytest.approx({"iou_q10": lo + 0.1 * (1 - lo), "iou_median": (1 + lo) / 2,
                                                "iou_q90": lo + 0.9 * (1 - lo)})
+    assert novelty(np.array([0.9, 0.5, 0.7]), ["mug", "pan", "mug"])["by_category"] == pytest.approx(
+        {"mug": 0.8, "pan": 0.5})
     train = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]])
     z, xi = nearest_transfer(np.array([[0.9, 0.1, 0], [0.1, 0.8, 0]]), train, np.array([[0], [1], [-1]]),
                              np.array([[0.1], [0.2], [0.3]]))

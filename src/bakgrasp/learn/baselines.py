@@ -44,10 +44,17 @@ def iou_matrix(a: np.ndarray, b: np.ndarray, chunk: int = 64) -> np.ndarray:
     return out
 
 
-def novelty(iou_best: np.ndarray) -> dict[str, float]:
-    """Quantiles of the test objects' nearest-training IoU."""
+def novelty(iou_best: np.ndarray, categories: Sequence[str] | None = None) -> dict:
+    """Quantiles of the test objects' nearest-training IoU, and (given each object's category) the
+    per-category median under ``by_category``."""
     q = np.quantile(iou_best, [0.1, 0.5, 0.9]) if len(iou_best) else [np.nan] * 3
-    return {"iou_q10": float(q[0]), "iou_median": float(q[1]), "iou_q90": float(q[2])}
+    out: dict = {"iou_q10": float(q[0]), "iou_median": float(q[1]), "iou_q90": float(q[2])}
+    if categories is not None:
+        by_cat: dict[str, list[float]] = {}
+        for c, v in zip(categories, iou_best):
+            by_cat.setdefault(c, []).append(float(v))
+        out["by_category"] = {c: float(np.median(v)) for c, v in sorted(by_cat.items())}
+    return out
 
 
 def nearest_transfer(test_feats: np.ndarray, train: "np.ndarray | cKDTree", train_zeta: np.ndarray,

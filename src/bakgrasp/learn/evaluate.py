@@ -276,11 +276,8 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
                           f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()), "pairs": len(prec[key]),
                           "baseline": {"RMSE": float(np.sqrt(sq_base[:, j].sum() / max(count.sum(), 1)))}, "ci95": ci}
     nearest = np.array([base.nearest(i) for i in test])
-    by_cat: dict[str, list[float]] = {}
-    for i, v in zip(test, nearest):
-        by_cat.setdefault(shards.objects[i]["category"], []).append(float(v))
     result = {"task": task, "stability": stability, "protocol": shards.index.get("protocol", "objects"),
-              "novelty": {**novelty(nearest), "by_category": {c: float(np.median(v)) for c, v in sorted(by_cat.items())}},
+              "novelty": novelty(nearest, [shards.objects[i]["category"] for i in test]),
               "test": {"objects": len(test), "grasps": int(count.sum()),
                        "categories": sorted({shards.objects[i]["category"] for i in test})},
               "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"}}

@@ -9,10 +9,11 @@ Variants (``VARIANTS``):
 
 ========== =====================================================
 bottle     wine (long neck), water (short neck), square (flask)
-can        soda, slim, food (wide, ribbed)
+can        soda, slim, food (wide, ribbed), tuna (squat, ribbed), tapered (stackable),
+           oval (sardine / ham tin), aerosol (domed, capped)
 mug        round / square / D handle; straight or tapered body
 wine_glass tulip, flute, coupe
-knife      chef, paring, bread
+knife      chef, paring, bread, cleaver, fillet
 scissors   symmetric rings, asymmetric loops, kitchen
 screwdriver flat, phillips, stubby
 pan        frying (long handle), saucepan (long, deep), paella (two loop handles)
@@ -20,7 +21,7 @@ spatula    flat, slotted, turner (angled head)
 spoon      tea, table, soup
 fork       three_tine, four_tine, salad (wide)
 hammer     claw, ball_peen, mallet
-pen        click, capped, marker
+pen        click, capped, marker, pencil (hexagonal), highlighter (flat, chisel tip)
 ========== =====================================================
 """
 from __future__ import annotations
@@ -107,18 +108,52 @@ def bottle(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(radius=R, height=z0 + neck + hc))
 
 
-@register("can", ("soda", "slim", "food"))
+@register("can", ("soda", "slim", "food", "tuna", "tapered", "oval", "aerosol"))
 def can(rng: np.random.Generator, variant: str) -> Generated:
+    """Revolved cans.  The body's aspect (height / diameter) spans 0.3 (tuna) to 3.3 (slim); the necked
+    top's depth and the food can's ribs are drawn too, and the tapered (stackable) can narrows towards its
+    base; the oval (sardine, ham) can is an extruded rounded rectangle with a rim — drawn so that a test can
+    is not a resized copy of a training can (issue #17, novelty)."""
     b = PartBuilder("can")
-    R, H = {"soda": (_u(rng, 0.031, 0.034), _u(rng, 0.11, 0.125)),
-            "slim": (_u(rng, 0.026, 0.029), _u(rng, 0.14, 0.17)),
-            "food": (_u(rng, 0.038, 0.045), _u(rng, 0.08, 0.12))}[variant]
-    neck = R * (0.82 if variant != "food" else 0.96)
-    prof = [(0, 0.002), (R * 0.75, 0), (R * 0.95, 0.004), (R, 0.012)]
-    if variant == "food":  # ribbed wall
-        for z in np.linspace(0.02, H - 0.02, 9):
-            prof += [(R, z - 0.004), (R * 0.975, z), (R, z + 0.004)]
-    prof += [(R, H * 0.9), (neck, H * 0.975), (neck, H), (neck * 0.92, H), (neck * 0.92, H - 0.003), (0, H - 0.003)]
+    if variant == "oval":
+        w, H = _u(rng, 0.08, 0.12), _u(rng, 0.025, 0.06)
+        d = w * _u(rng, 0.45, 0.75)
+        r = d * _u(rng, 0.15, 0.5)
+        rim = min(0.004, 0.15 * H)
+        b.add("body", extrude(rounded_rect(w, d, r), H - rim, center=False))
+        b.add("body", extrude(rounded_rect(w + 0.004, d + 0.004, r + 0.002), rim, center=False).translate((0, 0, H - rim)))
+        mesh, lab = b.build(chain(b.band("bottom", 2, hi=0.12 * H), b.band("top", 2, lo=0.85 * H)))
+        return Generated(mesh, lab, variant, dict(width=w, height=H))
+    if variant == "aerosol":  # a domed shoulder and a narrower cap
+        R, H = _u(rng, 0.022, 0.034), _u(rng, 0.11, 0.19)
+        dome, rc = R * _u(rng, 0.25, 0.6), R * _u(rng, 0.6, 0.95)
+        hc = _u(rng, 0.02, 0.045)
+        prof = [(0, 0.002), (R * 0.8, 0), (R, 0.004), (R, H)]
+        for t in np.linspace(0.2, 1.0, 5):
+            prof.append((R - (R - rc * 0.9) * t ** 2, H + dome * np.sin(t * np.pi / 2)))
+        prof.append((0, H + dome))
+        b.add("body", revolve(prof))
+        b.add("top", cylinder(rc, hc).translate((0, 0, H + dome * 0.8)))
+        mesh, lab = b.build(b.band("bottom", 2, hi=0.08 * H))
+        return Generated(mesh, lab, variant, dict(radius=R, height=H + dome * 0.8 + hc))
+    R, H = {"soda": (_u(rng, 0.028, 0.036), _u(rng, 0.10, 0.14)),
+            "slim": (_u(rng, 0.022, 0.030), _u(rng, 0.13, 0.20)),
+            "food": (_u(rng, 0.036, 0.050), _u(rng, 0.07, 0.13)),
+            "tuna": (_u(rng, 0.040, 0.050), _u(rng, 0.03, 0.055)),
+            "tapered": (_u(rng, 0.035, 0.045), _u(rng, 0.08, 0.12))}[variant]
+    beverage = variant in ("soda", "slim")
+    neck = R * (_u(rng, 0.74, 0.88) if beverage else 0.96)
+    z_neck = H * (_u(rng, 0.82, 0.93) if beverage else 0.96)
+    r_base = R * (_u(rng, 0.72, 0.85) if variant == "tapered" else 1.0)
+    lip = min(0.004, 0.1 * H)
+    prof = [(0, 0.002), (r_base * 0.75, 0), (r_base * 0.95, lip * 0.5), (r_base, lip)]
+    if variant in ("food", "tuna"):  # ribbed wall
+        depth = _u(rng, 0.95, 0.98)
+        z0, z1 = lip + 0.008, z_neck - 0.008
+        n = min(int(rng.integers(3, 12)), int((z1 - z0) / 0.009) + 1)  # ribs 9 mm apart at least
+        for z in np.linspace(z0, z1, max(n, 1)):
+            prof += [(R, z - 0.004), (R * depth, z), (R, z + 0.004)]
+    prof += [(R, z_neck), (neck, H * 0.975), (neck, H), (neck * 0.92, H), (neck * 0.92, H - 0.003), (0, H - 0.003)]
     b.add("body", revolve(prof))
     mesh, lab = b.build(chain(b.band("bottom", 2, hi=0.08 * H), b.band("top", 2, lo=0.88 * H)))
     return Generated(mesh, lab, variant, dict(radius=R, height=H))
@@ -202,12 +237,16 @@ def _handle_bar(length: float, height: float, width: float, taper: float = 0.85)
     return extrude(prof, width).translate((-length / 2, 0, 0))
 
 
-@register("knife", ("chef", "paring", "bread"))
+@register("knife", ("chef", "paring", "bread", "cleaver", "fillet"))
 def knife(rng: np.random.Generator, variant: str) -> Generated:
+    """A flat blade along +x and a handle bar along −x.  Blade height / length spans 0.07 (fillet) to 0.6
+    (cleaver) (issue #17, novelty: chef / paring / bread alone gave near-copies)."""
     b = PartBuilder("knife")
-    Lb, hb = {"chef": (_u(rng, 0.16, 0.21), _u(rng, 0.038, 0.05)),
-              "paring": (_u(rng, 0.08, 0.10), _u(rng, 0.016, 0.022)),
-              "bread": (_u(rng, 0.19, 0.23), _u(rng, 0.025, 0.032))}[variant]
+    Lb, hb = {"chef": (_u(rng, 0.15, 0.22), _u(rng, 0.032, 0.055)),
+              "paring": (_u(rng, 0.07, 0.11), _u(rng, 0.015, 0.024)),
+              "bread": (_u(rng, 0.18, 0.24), _u(rng, 0.022, 0.034)),
+              "cleaver": (_u(rng, 0.14, 0.20), _u(rng, 0.07, 0.10)),
+              "fillet": (_u(rng, 0.15, 0.21), _u(rng, 0.012, 0.02))}[variant]
     tb = _u(rng, 0.0015, 0.0025)
     x = np.linspace(0, 1, 14)
     if variant == "chef":  # spine straight, edge curving up to a tip at the spine
@@ -216,14 +255,20 @@ def knife(rng: np.random.Generator, variant: str) -> Generated:
     elif variant == "paring":
         edge = hb * 0.5 * x ** 2
         spine = hb * (1 - 0.5 * x ** 2)
+    elif variant == "cleaver":  # rectangular, the front corner rounded off at the spine
+        edge = np.zeros_like(x)
+        spine = np.where(x < 0.85, hb, hb * (1 - 0.4 * ((x - 0.85) / 0.15) ** 2))
+    elif variant == "fillet":  # narrow, the tip swept up to the spine
+        edge = hb * 0.7 * x ** 3
+        spine = np.full_like(x, hb)
     else:  # bread: parallel, rounded tip
         edge = np.where(x < 0.9, 0.0, hb * 0.5 * ((x - 0.9) / 0.1) ** 2)
         spine = np.where(x < 0.9, hb, hb - hb * 0.5 * ((x - 0.9) / 0.1) ** 2)
     pts = np.vstack([np.stack([x * Lb, edge - hb / 2], 1), np.stack([x[::-1] * Lb, spine[::-1] - hb / 2], 1)])
     b.add("blade", extrude(pts, tb).translate((-0.003, 0, 0)))
-    Lh = _u(rng, 0.09, 0.13) if variant != "paring" else _u(rng, 0.07, 0.09)
-    hh = max(hb * 0.6, _u(rng, 0.018, 0.025))
-    b.add("handle", _handle_bar(Lh, hh, _u(rng, 0.012, 0.018)).translate((0, (hb - hh) / 2 * 0.5, 0)))
+    Lh = _u(rng, 0.08, 0.14) if variant != "paring" else _u(rng, 0.06, 0.10)
+    hh = min(max(hb * 0.6, _u(rng, 0.015, 0.028)), 0.035)
+    b.add("handle", _handle_bar(Lh, hh, _u(rng, 0.010, 0.022)).translate((0, (hb - hh) / 2 * 0.5, 0)))
     mesh, lab = b.build()
     return Generated(mesh, lab, variant, dict(blade=Lb, handle=Lh))
 
@@ -313,10 +358,12 @@ def spatula(rng: np.random.Generator, variant: str) -> Generated:
     t = _u(rng, 0.002, 0.0035)
     head = section(rounded_rect(lw, ww, ww * _u(rng, 0.1, 0.3)))
     if variant == "slotted":
+        # slots as wide as a real turner's (6–10 mm at the nominal size; 3 mm ones vanished in the 50³ grid)
         n = int(rng.integers(3, 6))
+        ws, ls = ww * _u(rng, 0.08, 0.12), lw * _u(rng, 0.45, 0.65)
         for k in range(n):
             y = -ww * 0.35 + ww * 0.7 * k / max(n - 1, 1)
-            head = head - section(rounded_rect(lw * 0.55, ww * 0.06, ww * 0.03)).translate((lw * 0.05, y))
+            head = head - section(rounded_rect(ls, ws, ws * 0.45)).translate((lw * 0.05, y))
     head_solid = extrude(head, t).translate((lw / 2 + 0.015, 0, 0))
     neck = extrude(np.array([(0.0, -0.006), (0.02, -ww * 0.3), (0.02, ww * 0.3), (0.0, 0.006)]), t)
     if variant == "turner":
@@ -407,16 +454,37 @@ def m3d_sphere(r: float):
     return ellipsoid(r, r, r, 24)
 
 
-@register("pen", ("click", "capped", "marker"))
+@register("pen", ("click", "capped", "marker", "pencil", "highlighter"))
 def pen(rng: np.random.Generator, variant: str) -> Generated:
+    """Writing tools along +z, tip at z = 0.  The slenderness (length / diameter) spans 7 (highlighter) to 30
+    (pencil) and the cross-section is round, hexagonal (pencil) or flattened (highlighter), so a test pen is
+    not a resized copy of a training one (issue #17, novelty)."""
     b = PartBuilder("pen")
-    L = _u(rng, 0.13, 0.15)
-    R = _u(rng, 0.0045, 0.0055) if variant != "marker" else _u(rng, 0.007, 0.009)
-    lt, lg = _u(rng, 0.008, 0.014), _u(rng, 0.025, 0.04)
+    if variant in ("pencil", "highlighter"):
+        pencil = variant == "pencil"
+        L = _u(rng, 0.15, 0.19) if pencil else _u(rng, 0.10, 0.13)
+        a = _u(rng, 0.0032, 0.0042) if pencil else _u(rng, 0.008, 0.011)  # half-width
+        c = a if pencil else a * _u(rng, 0.5, 0.75)                        # half-depth
+        lt = _u(rng, 0.015, 0.025) if pencil else _u(rng, 0.008, 0.014)
+        xs = ellipse(a, c, 6) if pencil else rounded_rect(2 * a, 2 * c, c * 0.8)
+        tip = [(0, 0), (a * 0.2, 0), (a, lt), (0, lt)]
+        b.add("tip", revolve(tip, 20) if pencil else extrude(np.array([(-a * 0.3, 0), (a * 0.3, 0), (a, lt), (-a, lt)]),
+                                                                 2 * c).rotate((90, 0, 0)))
+        lg = _u(rng, 0.03, 0.05)
+        b.add("grip", extrude(xs, lg + 1e-4, center=False).translate((0, 0, lt - 1e-4)))
+        b.add("barrel", extrude(xs, L - lt - lg, center=False).translate((0, 0, lt + lg - 1e-4)))
+        if pencil:  # the eraser in its ferrule
+            b.add("barrel", cylinder(a * 0.95, _u(rng, 0.008, 0.014), segments=16).translate((0, 0, L - 1e-3)))
+        mesh, lab = b.build()
+        return Generated(mesh, lab, variant, dict(length=L))
+    L = _u(rng, 0.11, 0.16)
+    R = _u(rng, 0.0035, 0.0065) if variant != "marker" else _u(rng, 0.0065, 0.0095)
+    lt, lg = _u(rng, 0.008, 0.014), _u(rng, 0.025, 0.045)
+    rg = _u(rng, 1.0, 1.3) if variant != "marker" else 1.0  # a rubber grip thicker than the barrel
     b.add("tip", revolve([(0, 0), (R * 0.15, 0), (R * 0.95, lt), (0, lt)], 20))
     grip = [(0, lt - 1e-4)]
     for z in np.linspace(lt, lt + lg, 8):
-        grip.append((R * (1.05 if variant != "marker" else 1.0), z))
+        grip.append((R * rg, z))
     grip.append((0, lt + lg))
     b.add("grip", revolve(grip, 20))
     b.add("barrel", cylinder(R, L - lt - lg, R * 0.95, segments=20).translate((0, 0, lt + lg - 1e-4)))
