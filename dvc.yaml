@@ -190,12 +190,15 @@ stages:
       - src/bakgrasp/planner
       - src/bakgrasp/parallel.py
       - data/model
+      - data/shards          # the training objects: the EOD instances' novelty; the held-out check
     params:
       - seed
       - emulate
       - perception
       - gripper
       - bo
+      - shard.holdout_variants
+      - voxel
       - paths
     outs:
       - data/emulate:

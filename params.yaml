@@ -18,6 +18,10 @@ profile:
   - red_hammer/pound
   - mug/handover
   emulate_runs: 2
+  emulate_dev_seeds:
+  - 100
+  emulate_report_seeds:
+  - 0
 objects:
   categories: all
   per_category: 6
@@ -150,6 +154,8 @@ bo:
   - phi
   - sum
   - bak
+  - pibo
+  - bak_pibo
   runs: 4
   trials: 30
   n_init: 1
@@ -165,9 +171,15 @@ bo:
     lr: 0.1
   acq_opt:
     raw_samples: 256
+    grid: 3
     restarts: 4
     steps: 10
     lr: 0.05
+  prior:
+    beta: 0.0
+    kappa: 5.0
+    reference: 4096
+  ties: uninformative
   phi_study:
     enabled: true
     benchmarks:
@@ -183,6 +195,8 @@ bo:
     - phi
     - sum
     - bak
+    - pibo
+    - bak_pibo
     runs: 3
     trials: 30
     noise: 0.3
@@ -233,6 +247,16 @@ emulate:
   - red_screwdriver/screw
   - red_hammer/pound
   - mug/handover
+  study:
+    dev_seeds:
+    - 100
+    report_seeds:
+    - 0
+    seeds: report
+    eod: paper
+    placement:
+      xy: 0.003
+      yaw: 3.0
   snapshots: 4
   device: auto
   truth:
@@ -294,6 +318,7 @@ emulate:
     ik_restarts: 4
     standoff_slip: 0.5
     finger_friction: 1.0
+    pad_patch_radius: 0.005
     constraint_force: 200.0
     dt: 0.004166666666666667
     approach_s: 0.5
@@ -311,6 +336,8 @@ emulate:
     - phi
     - bak
     - random
+    - pibo
+    - bak_pibo
     min_candidates: 20
     plan_checks: 30
     plan_filter: true

@@ -1,6 +1,6 @@
 # BO-BAK (Sec. 3.1, Algorithm 1) and its baselines. Costs are minimised (the engine maximises −cost).
-method: all                  # one method (random|se|phi|sum|bak) or all (= methods)
-methods: [random, se, phi, sum, bak]
+method: all                  # one method (random|se|phi|sum|bak|pibo|bak_pibo) or all (= methods)
+methods: [random, se, phi, sum, bak, pibo, bak_pibo]
 runs: ${profile.bo_runs}     # independent runs per method (paper: 40)
 trials: ${profile.bo_trials} # trials per run, initial points included (paper: 100)
 n_init: 1                    # random initial points (Algorithm 1 starts from one)
@@ -16,14 +16,21 @@ fit:                         # marginal-likelihood refit every trial, warm-start
   lr: 0.1
 acq_opt:                     # acquisition maximisation per member: random points, best refined by Adam
   raw_samples: 256
+  grid: 3                    # candidate domains (grasps): every candidate x 3 values per continuous dim instead
   restarts: 4
   steps: 10
   lr: 0.05
+prior:                       # πBO (methods pibo, bak_pibo): EI x pi(x)^(beta/n); pi from the prior score's rank
+  beta: 0.0                  # 0 = trials / 10 (Hvarfner et al. 2022)
+  kappa: 5.0                 # log pi = kappa (rank - 1): the best-ranked point e^kappa times the worst
+  reference: 4096            # reference points for the rank on a continuous domain
+ties: uninformative          # all observations equal: uninformative (no GP step; the prior's best untried
+                             # point, or a random one) | standardize (the paper engine's EI on zeros)
 phi_study:                   # beyond the paper: how the informed kernels cope with a poor phi
   enabled: true
   benchmarks: [ackley2d, ackley10d]
   variants: [exact, noisy, biased, misleading]
-  methods: [se, phi, sum, bak]
+  methods: [se, phi, sum, bak, pibo, bak_pibo]
   runs: ${profile.phi_study_runs}
   trials: ${bo.trials}
   noise: 0.3                 # noisy: field amplitude as a fraction of phi's spread

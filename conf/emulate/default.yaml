@@ -1,5 +1,13 @@
 # Hardware-emulated robot experiments (paper Sec. 4.2-4.4; docs/emulate.md). Sizes come from the profile.
 pairs: ${profile.emulate_pairs}   # all (the paper's 16 object-task pairs) or a list of <object>/<task>
+study:                             # pre-registered draws (bakgrasp.emulate.study), fixed before any result
+  dev_seeds: ${profile.emulate_dev_seeds}        # every choice (priors, lengthscales, acquisition, methods)
+  report_seeds: ${profile.emulate_report_seeds}  # the reported study; never used for a choice
+  seeds: report                    # dev | report: the draws this run uses
+  eod: paper                       # paper: the paper's variants | heldout: shard.holdout_variants (train with shard.split=variants)
+  placement:                       # the operator puts the object back between executions (seeded, per run and trial)
+    xy: 0.003                      # m, sigma of dx and dy, clipped at 2 sigma
+    yaw: 3.0                       # degrees, sigma of the turn, clipped at 2 sigma
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
 truth:                             # hidden physical truth per object (sim-to-real dials)
@@ -33,6 +41,7 @@ cell:
   ik_restarts: 4                   # random starting configurations after the seed and the turned home pose
   standoff_slip: 0.5               # finger friction x (1 - standoff_slip d / d_max): fingertip grasps slip (d_max: grasp.standoffs)
   finger_friction: 1.0              # mu_0: Bullet multiplies it with the object's mu
+  pad_patch_radius: 0.005          # m: the pads' contact patch; torsion about the pad normal up to (2/3) mu a N (cell.pad_torsion)
   constraint_force: 200.0
   dt: 0.004166666666666667         # 1/240 s
   approach_s: 0.5
@@ -45,7 +54,7 @@ experiments:
   trials: 10
   n_init: ${planner.session.n_init}   # the top choices of xi1, xi2, xi3
   runs: ${profile.emulate_runs}
-  methods: [se, phi, bak, random]
+  methods: [se, phi, bak, random, pibo, bak_pibo]
   min_candidates: ${planner.min_candidates}
                                    # BO's continuous ψ and d: the candidates' [min, max] (grasp.rolls, grasp.robot_standoffs)
   plan_checks: ${planner.session.repair_checks}               # at most this many plans tried per BO proposal the planner rejects

@@ -207,7 +207,8 @@ def paper_protocols(root: Path) -> str:
 
 BENCH_NAMES = {"ackley2d": "Ackley 2-D [−10,10]", "ackley2d_far": "Ackley 2-D [−100,100]",
                "ackley10d": "Ackley 10-D [−10,10]", "rastrigin10d": "Rastrigin 10-D [−5,5]"}
-METHOD_NAMES = {"random": "random", "se": "SE", "phi": "k_φ", "sum": "k_sum", "bak": "BAK"}
+METHOD_NAMES = {"random": "random", "se": "SE", "phi": "k_φ", "sum": "k_sum", "bak": "BAK", "pibo": "πBO",
+                "bak_pibo": "BAK+πBO"}
 
 
 def _curve_means(path: Path) -> dict[str, dict[int, float]]:
@@ -247,7 +248,7 @@ def paper_bo(root: Path) -> str:
 def phi_study(root: Path) -> str:
     s = read_json(root / "reports/paper/bo/summary.json")["phi_study"]
     first = next(iter(s.values()))["exact"]
-    methods = [m for m in ("se", "phi", "sum", "bak") if m in first]
+    methods = [m for m in ("se", "phi", "sum", "bak", "pibo", "bak_pibo") if m in first]
     m0 = first[methods[0]]
     lines = [f"Final mean best cost (trial {m0['trials']}, {m0['runs']} runs, ± the 95 % Student-t half-width) with "
              "degraded warpings (definitions in [docs/bo.md](docs/bo.md)); SE does not use φ, so its column is the "

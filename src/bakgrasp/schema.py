@@ -33,13 +33,14 @@ Seed = Annotated[int, Field(ge=0, lt=2 ** 32)]
 Device = Annotated[str, AfterValidator(lambda v: _device(v))]
 
 # names the configuration may use (light constants: the heavy modules import them from here)
-BO_METHODS = ("random", "se", "phi", "sum", "bak")
-GP_METHODS = ("se", "phi", "sum", "bak")
+BO_METHODS = ("random", "se", "phi", "sum", "bak", "pibo", "bak_pibo")
+GP_METHODS = ("se", "phi", "sum", "bak", "pibo", "bak_pibo")
+PRIOR_METHODS = ("pibo", "bak_pibo")  # πBO: the acquisition times the prior π(x)^(β/n) (bakgrasp.bo.prior)
 BENCHMARKS = ("ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d")
 PHI_VARIANTS = ("exact", "noisy", "biased", "misleading")
 EMULATE_METHODS = ("se", "phi", "sum", "bak", "random")
 
-BOMethod = Literal["random", "se", "phi", "sum", "bak"]
+BOMethod = Literal["random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"]
 Benchmark = Literal["ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d"]
 PhiVariant = Literal["exact", "noisy", "biased", "misleading"]
 Category = Annotated[str, AfterValidator(lambda v: _one_of(v, catalog.CATEGORY_NAMES, "a catalog category"))]
@@ -94,6 +95,8 @@ class Profile(Section):
     train_repeats: PosInt
     emulate_pairs: Union[Literal["all"], tuple[str, ...]]
     emulate_runs: PosInt
+    emulate_dev_seeds: tuple[int, ...]
+    emulate_report_seeds: tuple[int, ...]
 
 
 class _ObjectsBase(Section):
@@ -254,11 +257,21 @@ class Fit(Section):
 
 
 class AcqOpt(Section):
-    """Acquisition maximisation per member: random points, the best refined by Adam."""
+    """Acquisition maximisation per member: random points (or, on a candidate domain with ``grid`` > 0,
+    every candidate × a grid of ``grid`` values per continuous dimension), the best refined by Adam."""
     raw_samples: PosInt
+    grid: NonNegInt
     restarts: PosInt
     steps: NonNegInt
     lr: PosFloat
+
+
+class PriorSettings(Section):
+    """πBO (Hvarfner et al. 2022): log α(x) + (β/n) log π(x), log π = κ (F(s(x)) − 1), F the rank of the
+    prior score s among ``reference`` points; n the BO iteration (1 after the initial design)."""
+    beta: NonNegFloat  # 0: trials / 10 (the paper's choice)
+    kappa: NonNegFloat  # π's sharpness: the best-ranked point is e^κ times as likely as the worst
+    reference: PosInt  # random reference points for F on a continuous domain (a candidate domain uses its grid)
 
 
 class BOSettings(Section):
@@ -270,6 +283,8 @@ class BOSettings(Section):
     p: Fraction  # BAK: P(k_SE) at each trial (eq. 2)
     fit: Fit
     acq_opt: AcqOpt
+    prior: PriorSettings
+    ties: Literal["uninformative", "standardize"]  # a member whose observations are all equal (module bo.engine)
     lengthscale: Union[NonNegFloat, tuple[PosFloat, ...]]  # k_SE prior median; 0: BoTorch's dimension-scaled prior
     phi_lengthscale: Optional[NonNegFloat]  # k_φ's; null: ``lengthscale`` when one number, else BoTorch's
 
@@ -356,6 +371,7 @@ class CellSettings(Section):
     ik_angle_tol: PosFloat  # degrees
     ik_restarts: NonNegInt
     finger_friction: NonNegFloat  # μ_0: Bullet multiplies it with the object's μ
+    pad_patch_radius: NonNegFloat  # m: each pad's contact patch, a disc; it resists torsion up to (2/3) μ a N
     standoff_slip: Fraction  # finger friction × (1 − slip·d/d_max), d_max the grasp space's max standoff
     constraint_force: PosFloat
     dt: PosFloat
@@ -450,6 +466,32 @@ def _pairs(v):
     return v
 
 
+class Replacement(Section):
+    """Between executions the object is put back with a seeded planar perturbation (emulate.study)."""
+    xy: NonNegFloat  # m: σ of dx and dy (clipped at 2σ)
+    yaw: NonNegFloat  # degrees: σ of the turn about the vertical (clipped at 2σ)
+
+
+class Study(Section):
+    """Pre-registered draws (bakgrasp.emulate.study): choices on dev seeds, results on report seeds."""
+    dev_seeds: Annotated[tuple[int, ...], Field(min_length=1)]
+    report_seeds: Annotated[tuple[int, ...], Field(min_length=1)]
+    seeds: Literal["dev", "report"]  # which list this run draws its scenes from
+    eod: Literal["paper", "heldout"]  # the EOD objects' variants: the paper's, or shard.holdout_variants
+    placement: Replacement
+
+    @model_validator(mode="after")
+    def _disjoint(self):
+        both = set(self.dev_seeds) & set(self.report_seeds)
+        if both:
+            raise ValueError(f"emulate.study: dev_seeds and report_seeds share {sorted(both)}: they must be disjoint")
+        return self
+
+    @property
+    def draws(self) -> tuple[int, ...]:
+        return self.dev_seeds if self.seeds == "dev" else self.report_seeds
+
+
 class Emulate(Section):
     pairs: Annotated[Union[Literal["all"], tuple[str, ...]], AfterValidator(_pairs)]
     snapshots: NonNegInt
@@ -458,6 +500,7 @@ class Emulate(Section):
     camera: CameraSettings
     cell: CellSettings
     experiments: ExperimentSettings
+    study: Study
 
 
 # ------------------------------------------------------------------ infrastructure

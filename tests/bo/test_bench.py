@@ -26,7 +26,7 @@ def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
                   "bo.phi_study.variants=[exact,misleading]", *TINY)
     summary = run_bo_bench(cfg)
     on_disk = json.loads((tmp_path / "reports" / "bo" / "summary.json").read_text())
-    assert on_disk["ackley2d"].keys() == {"random", "se", "phi", "sum", "bak"}
+    assert on_disk["ackley2d"].keys() == {"random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"}
     row = on_disk["ackley2d"]["bak"]
     assert {"final_mean", "ci95", "runs", "trials"} <= row.keys() and row["runs"] == 2 and row["trials"] == 5
     assert 0.0 <= row["se_share"] <= 1.0

@@ -11,7 +11,7 @@ from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 
 torch.set_default_dtype(torch.float64)
-TINY = dict(fit=dict(steps_first=20, steps=5, lr=0.1), acq_opt=dict(raw_samples=64, restarts=2, steps=5, lr=0.05))
+TINY = dict(fit=dict(steps_first=20, steps=5, lr=0.1), acq_opt=dict(raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05))
 
 
 def S(**kw) -> BOSettings:
@@ -197,3 +197,89 @@ def test_ask_tell_through_a_json_state_continues_exactly():
     fresh = BatchedBO(None, BoxDomain(2), tr, ms, s)
     with pytest.raises(RuntimeError, match="tell without ask"):
         fresh.tell(torch.zeros(2, 2), torch.zeros(2))
+
+
+def test_rank_prior_is_the_scores_rank_scaled_by_kappa():
+    from bakgrasp.bo.prior import RankPrior, prior_weight
+
+    ref = torch.linspace(0, 1, 11).unsqueeze(-1)  # scores 0, 0.1, ..., 1
+    pr = RankPrior(lambda u: u[..., 0], ref, kappa=4.0)
+    u = torch.tensor([[0.0], [0.5], [1.0], [0.25]])
+    np.testing.assert_allclose(pr.log_pi(u).numpy(), [-4.0, -2.0, 0.0, -3.0], atol=1e-12)
+    assert prior_weight(2.0, 1) == 2.0 and prior_weight(2.0, 4) == 0.5 and prior_weight(2.0, 0) == 0.0
+
+
+def test_pibo_weights_its_prior_by_beta_over_the_iteration(monkeypatch):
+    """πBO's acquisition is log-EI + (β/n) log π with n = 1, 2, … after the initial design; other members 0."""
+    from bakgrasp.bo.prior import RankPrior
+
+    b, tr, obj = _ackley()
+    seen = []
+    real = eng.maximize_acquisition
+
+    def spy(model, best_f, domain, gens, settings, prior=None, w_prior=None):
+        seen.append(w_prior.tolist())
+        return real(model, best_f, domain, gens, settings, prior, w_prior)
+
+    monkeypatch.setattr(eng, "maximize_acquisition", spy)
+    prior = RankPrior(lambda u: -(u - 0.5).pow(2).sum(-1), torch.rand(256, 2, generator=torch.Generator().manual_seed(0)),
+                      kappa=5.0)
+    s = S(trials=6, n_init=2, prior=dict(beta=3.0, kappa=5.0, reference=256))
+    BatchedBO(obj, BoxDomain(2), tr, [Member("pibo", 0, 1), Member("se", 0, 1)], s, prior=prior).run()
+    assert seen == [[3.0 / n, 0.0] for n in range(1, 5)]
+    with pytest.raises(ValueError, match="need a prior"):
+        BatchedBO(obj, BoxDomain(2), tr, [Member("pibo", 0, 1)], s)
+
+
+def test_a_strong_prior_leads_pibo_to_its_optimum():
+    """With π peaked at u = (0.8, 0.2) and a large β, πBO's first proposal lands next to it; SE's does not care."""
+    from bakgrasp.bo.prior import RankPrior
+
+    b, tr, obj = _ackley()
+    target = torch.tensor([0.8, 0.2])
+    prior = RankPrior(lambda u: -(u - target).pow(2).sum(-1),
+                      torch.rand(4096, 2, generator=torch.Generator().manual_seed(0)), kappa=20.0)
+    s = S(trials=3, n_init=2, prior=dict(beta=100.0, kappa=20.0, reference=4096))
+    res = BatchedBO(obj, BoxDomain(2), tr, [Member("pibo", 0, 3)], s, prior=prior).run()
+    assert float((res.U[0, 2] - target).norm()) < 0.05
+
+
+def test_ties_are_uninformative_not_a_zero_variance_dataset():
+    """A constant objective: from the third trial every GP member is tied; πBO members walk down their
+    prior's ranking of untried reference points, others draw uniformly; ``standardize`` keeps EI."""
+    from bakgrasp.bo.prior import RankPrior
+
+    b, tr, _ = _ackley()
+    ref = torch.rand(64, 2, generator=torch.Generator().manual_seed(0))
+    score = lambda u: -(u - 0.3).pow(2).sum(-1)  # noqa: E731
+    prior = RankPrior(score, ref, kappa=5.0)
+    flat = lambda u: torch.zeros(len(u))  # noqa: E731
+    s = S(trials=6, n_init=2)
+    res = BatchedBO(flat, BoxDomain(2), tr, [Member("pibo", 0, 1), Member("bak", 0, 1)], s, prior=prior).run()
+    assert (res.kernel_used[:, 2:] == "tie").all() and res.fallbacks["ties"] == 8
+    order = torch.argsort(score(ref), descending=True)
+    np.testing.assert_allclose(res.U[0, 2:].numpy(), ref[order[:4]].numpy())
+    res = BatchedBO(flat, BoxDomain(2), tr, [Member("bak", 0, 1)], S(trials=4, n_init=2, ties="standardize")).run()
+    assert not (res.kernel_used == "tie").any()
+
+
+def test_candidate_grid_is_every_point_times_the_continuous_grid():
+    pts = torch.tensor([[0.1, 0.2], [0.9, 0.4]])
+    g = CandidateDomain(pts, 2).grid(3)
+    assert g.shape == (18, 4)
+    assert {tuple(r) for r in g[:, :2].tolist()} == {(0.1, 0.2), (0.9, 0.4)}
+    assert sorted({tuple(r) for r in g[:9, 2:].tolist()}) == [(a, c) for a in (0, 0.5, 1) for c in (0, 0.5, 1)]
+
+
+def test_the_idle_kernel_keeps_its_hyperparameters():
+    """BAK members using k_SE this trial leave k_φ's hyperparameters untouched, and the other way round."""
+    b, tr, obj = _ackley()
+    U = torch.rand(2, 6, 2, generator=torch.Generator().manual_seed(3))
+    model = build_model(U, standardize(obj(U)), tr, torch.tensor([[1.0, 0.0], [0.0, 1.0]]))
+    k = model.covar_module
+    before = {n: p.detach().clone() for n, p in k.named_parameters()}
+    eng.fit_adam(model, 20, 0.1)
+    moved = {n: (p.detach() - before[n]).abs().reshape(2, -1).amax(1) for n, p in k.named_parameters()}
+    for n, d in moved.items():
+        used = 0 if n.startswith("k_se") else 1
+        assert d[used] > 0 and d[1 - used] == 0, n

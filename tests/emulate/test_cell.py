@@ -1,5 +1,6 @@
 """The paper's 0–4 scoring on constructed grasps in the emulated cell."""
 import numpy as np
+import pytest
 
 from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, judge
 from bakgrasp.config import defaults
@@ -69,3 +70,72 @@ def test_an_execution_does_not_depend_on_the_executions_before_it(hammer_cell):
     cell.execute(b, 0.015, "pound")
     again = cell.execute(a, 0.02, "pound")
     assert (first.score, first.rise, first.contact_parts) == (again.score, again.rise, again.contact_parts)
+
+
+def _slip_torque(patch_radius: float, mu_pad: float, mu_obj: float, force: float, up_to: float) -> float:
+    """The torque about the pads' normal at which a sphere clamped between two pads (``set_pad_friction``,
+    the cell's rule) starts to turn (twisted ever harder, to ``up_to``): one contact point per pad, so the lateral friction holds
+    no torsion."""
+    import pybullet as p
+
+    from bakgrasp.emulate.cell import set_pad_friction
+
+    cid = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, 0, physicsClientId=cid)
+        obj = p.createMultiBody(0.1, p.createCollisionShape(p.GEOM_SPHERE, radius=0.015, physicsClientId=cid), -1,
+                                [0, 0, 0], physicsClientId=cid)
+        pad = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.009, 0.004, 0.02], physicsClientId=cid)
+        fixed = p.createMultiBody(0, pad, -1, [0, -0.019, 0], physicsClientId=cid)
+        pressing = p.createMultiBody(0.05, pad, -1, [0, 0.019, 0], physicsClientId=cid)
+        p.createConstraint(pressing, -1, -1, -1, p.JOINT_PRISMATIC, [0, 1, 0], [0, 0, 0], [0, 0.019, 0],
+                           physicsClientId=cid)
+        set_pad_friction(p, cid, fixed, (-1,), mu_pad, patch_radius)
+        set_pad_friction(p, cid, pressing, (-1,), mu_pad, patch_radius)
+        p.changeDynamics(obj, -1, lateralFriction=mu_obj, spinningFriction=0.0, physicsClientId=cid)
+        for b in (obj, pressing):
+            p.changeDynamics(b, -1, linearDamping=0, angularDamping=0,
+                             activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
+        ramp = up_to / 2000
+        for k in range(2120):
+            p.applyExternalForce(pressing, -1, [0, -force, 0], [0, 0, 0], p.LINK_FRAME, physicsClientId=cid)
+            tau = ramp * max(k - 120, 0)  # squeeze for 0.5 s, then twist ever harder
+            p.applyExternalTorque(obj, -1, [0, tau, 0], p.WORLD_FRAME, physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+            if abs(p.getBaseVelocity(obj, physicsClientId=cid)[1][1]) > 0.2:
+                return tau
+        return float("inf")
+    finally:
+        p.disconnect(cid)
+
+
+@pytest.mark.parametrize("a, mu_pad, mu_obj, force", [(0.005, 1.0, 0.6, 10.0), (0.003, 0.5, 0.8, 20.0)])
+def test_pads_hold_the_analytic_torsion_of_their_patch(a, mu_pad, mu_obj, force):
+    """Two pads of patch radius a at grip force N hold 2 · (2/3) μ a N about their normal, μ = μ_pad μ_obj."""
+    from bakgrasp.emulate.cell import pad_torsion
+
+    expected = 2 * pad_torsion(mu_pad * mu_obj, a, force)
+    assert _slip_torque(a, mu_pad, mu_obj, force, 2 * expected) == pytest.approx(expected, rel=0.05)
+    assert _slip_torque(0.0, mu_pad, mu_obj, force, 2 * expected) < 0.05 * expected  # a point contact: none
+
+
+def test_replacement_moves_the_centre_of_mass_and_turns_about_it(hammer_cell):
+    """``placed``: the settled pose turned by dyaw about the vertical through the centre of mass, then
+    shifted by (dx, dy); the re-created body sits there."""
+    from scipy.spatial.transform import Rotation
+
+    cell, rec, load = hammer_cell
+    obj = load()
+    com = np.asarray(obj.physics.com)
+    pos0, q0 = obj.pose
+    pos1, q1 = cell.placed((0.004, -0.003, np.deg2rad(5.0)))
+    c0 = pos0 + Rotation.from_quat(q0).apply(com)
+    c1 = pos1 + Rotation.from_quat(q1).apply(com)
+    np.testing.assert_allclose(c1 - c0, [0.004, -0.003, 0.0], atol=1e-9)
+    turn = Rotation.from_quat(q1) * Rotation.from_quat(q0).inv()
+    np.testing.assert_allclose(turn.as_rotvec(), [0, 0, np.deg2rad(5.0)], atol=1e-9)
+    cell.reset_object((0.004, -0.003, np.deg2rad(5.0)))
+    now = cell._object_pose(cell.obj.body, com)
+    np.testing.assert_allclose(now[0], pos1, atol=1e-9)
+    cell.reset_object()
+    np.testing.assert_allclose(cell._object_pose(cell.obj.body, com)[0], pos0, atol=1e-9)

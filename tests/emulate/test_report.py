@@ -29,12 +29,14 @@ def test_grown_standoffs_get_their_own_bin():
 def test_per_pair_table_counts_runs_with_a_success():
     from bakgrasp.emulate.report import per_pair_table
 
-    results = {"mug/pour": {"topk": [1.0, 2.0, 4.0], "bo": {"se": [[1, 4, 4], [1, 1, 2]], "bak": [[4, 4, 4], [1, 4, 4]]}},
-               "pen/handover": {"topk": [1.0, 0.5], "bo": {"se": [[1, 1, 1], [1, 1, 3]], "bak": [[1, 1, 1], [2, 2, 2]]}}}
+    results = {"0/mug/pour": {"topk": [[1.0, 2.0, 4.0], [1.0, 1.0, 1.0]],
+                              "bo": {"se": [[1, 4, 4], [1, 1, 2]], "bak": [[4, 4, 4], [1, 4, 4]]}},
+               "0/pen/handover": {"topk": [[1.0, 0.5], [1.0]],
+                                  "bo": {"se": [[1, 1, 1], [1, 1, 3]], "bak": [[1, 1, 1], [2, 2, 2]]}}}
     rows = per_pair_table(results, ["se", "bak"])
-    assert rows[0] == "| object | task | top-10 | se | bak |"
-    assert rows[2] == "| mug | pour | trial 3 | 1/2 | 2/2 |"
-    assert rows[3] == "| pen | handover | – | 0/2 | 0/2 |"
+    assert rows[0] == "| draw | object | task | top-10 | se | bak |"
+    assert rows[2] == "| 0 | mug | pour | 1/2 | 1/2 | 2/2 |"
+    assert rows[3] == "| 0 | pen | handover | 0/2 | 0/2 | 0/2 |"
 
 
 def test_success_intervals_resample_pairs():
@@ -43,7 +45,7 @@ def test_success_intervals_resample_pairs():
     the difference is taken on the same resampled pairs, so 'always' minus top-10 stays in [0, 1]."""
     from bakgrasp.emulate.report import success_intervals
 
-    results = {f"o{i}/t": {"topk": [4.0] if i % 2 else [1.0], "bo": {"bak": [[1, 4], [4, 4]], "se": [[1, 1], [1, 1]]}}
+    results = {f"0/o{i}/t": {"topk": [[4.0]] if i % 2 else [[1.0]], "bo": {"bak": [[1, 4], [4, 4]], "se": [[1, 1], [1, 1]]}}
                for i in range(20)}
     ci, diff = success_intervals(results, ["bak", "se"], seed=0)
     assert ci["bak"] == [1.0, 1.0] and ci["se"] == [0.0, 0.0]

@@ -10,6 +10,7 @@ from bakgrasp.emulate.stage import run_emulate
 from bakgrasp.model import TOGCNN, save_model
 
 TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.experiments.trials=5",
+        "emulate.experiments.methods=[se,phi,bak,random,pibo]",
         "emulate.experiments.topk=3", "grasp.points=40", "emulate.snapshots=1",
         "tracking.enabled=false", "bo.fit.steps_first=10", "bo.acq_opt.raw_samples=32", "bo.acq_opt.steps=2"]
 
@@ -28,29 +29,35 @@ def _run(tmp_path, name):
 def test_tiny_emulate_run_on_one_pair(tmp_path):
     s1, data, reports = _run(tmp_path, "a")
     rep = json.loads((reports / "emulate.json").read_text())
-    assert set(rep["topk"]) == {"knife/cut"} and 1 <= len(rep["topk"]["knife/cut"]) <= 3  # <3: few feasible
-    assert set(rep["bo"]["knife/cut"]) == {"se", "phi", "bak", "random"}
-    assert all(len(v) == 5 for v in rep["bo"]["knife/cut"].values())
-    assert set(rep["success_rate"]) == {"topk", "se", "phi", "bak", "random"}
-    for curve in rep["bo"]["knife/cut"].values():  # best so far never decreases, scores within 0–4
+    unit = "0/knife/cut"  # draw (the quick profile's report seed) / object / task
+    assert set(rep["topk"]) == {unit} and len(rep["topk"][unit]) == 1 and 1 <= len(rep["topk"][unit][0]) <= 3
+    assert set(rep["bo"][unit]) == {"se", "phi", "bak", "random", "pibo"}
+    assert all(len(v) == 5 for v in rep["bo"][unit].values())
+    assert set(rep["success_rate"]) == {"topk", "se", "phi", "bak", "random", "pibo"}
+    for curve in rep["bo"][unit].values():  # best so far never decreases, scores within 0–4
         assert all(0.0 <= a <= b <= 4.0 for a, b in zip(curve, curve[1:]))
     md = (reports / "emulate" / "topk.md").read_text()
-    assert md.count("| knife | cut |") == 2  # its row of the top-10 table and of the per-pair BO table
-    assert re.search(r"\| knife \| cut \| (trial \d+|–)( \| [01]/1){4} \|", md)  # 1 run per method
+    assert md.count("| 0 | knife | cut |") == 2  # its row of the top-10 table and of the per-pair BO table
+    assert re.search(r"\| 0 \| knife \| cut \| [01]/1( \| [01]/1){5} \|", md)  # 1 run per method
     assert (reports / "emulate" / "bo_curves.png").stat().st_size > 1000
     assert len(list((reports / "emulate" / "snapshots").glob("*.png"))) <= 1
     assert rep["perception_seconds"]["mean"] > 0
-    # a rerun reuses the pair's file (resume) and a fresh run with the same seed gives the same report
-    pair = data / "emulate" / "pairs" / "knife__cut.json"
-    # the pair's BO traces: per trial the kernel, the grasp and its score, agreeing with the curves
+    study = json.loads((reports / "emulate" / "summary.json").read_text())
+    assert study["seeds"] == "report" and study["draws"] == [0] and study["dev_seeds"] == [100]
+    assert study["units"] == 1 and set(study["methods"]) == {"topk", "se", "phi", "bak", "random", "pibo"}
+    assert set(study["methods"]["bak"]) >= {"success", "success_ci95", "trials_to_success", "vs_topk", "vs_random"}
+    # a rerun reuses the unit's file (resume) and a fresh run with the same seed gives the same report
+    pair = data / "emulate" / "pairs" / "0" / "knife__cut.json"
+    # the unit's BO traces: per trial the kernel, the grasp and its score, agreeing with the curves
     res = json.loads(pair.read_text())
+    assert res["draw"] == 0 and res["variant"] == "chef" and res["novelty"] is None  # no shards here
     for m, runs in res["bo_trace"].items():
         for tr, best in zip(runs, res["bo"][m]):
             assert len(tr["score"]) == len(tr["grasp"]) == len(tr["kernel"]) == len(best) == 5
             np.testing.assert_allclose(np.maximum.accumulate(tr["score"]), best)
             assert tr["kernel"][:3] == ["init"] * 3
-            assert set(tr["kernel"][3:]) <= ({"random"} if m == "random" else {"se", "phi"})
-            assert m != "se" or set(tr["kernel"][3:]) == {"se"}
+            assert set(tr["kernel"][3:]) <= ({"random"} if m == "random" else {"se", "phi", "tie"})
+            assert m not in ("se", "pibo") or set(tr["kernel"][3:]) <= {"se", "tie"}
     mtime = pair.stat().st_mtime_ns
     run_emulate(compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"]))
     assert pair.stat().st_mtime_ns == mtime
@@ -88,5 +95,5 @@ def test_pair_result_does_not_depend_on_the_pairs_before_it(tmp_path):
         (data / "model" / "model.pt").write_bytes(blob.read_bytes())
         cfg = compose([*TINY, f"emulate.pairs={pairs}", f"paths.data={data}", f"paths.reports={tmp_path / name / 'r'}"])
         out[name] = run_emulate(cfg)
-    assert out["alone"]["topk"]["knife/cut"] == out["after"]["topk"]["knife/cut"]
-    assert out["alone"]["bo"]["knife/cut"] == out["after"]["bo"]["knife/cut"]
+    assert out["alone"]["topk"]["0/knife/cut"] == out["after"]["topk"]["0/knife/cut"]
+    assert out["alone"]["bo"]["0/knife/cut"] == out["after"]["bo"]["0/knife/cut"]

@@ -27,7 +27,8 @@ from ..config import settings as load_settings
 from ..io import write_json, write_npz
 from ..tracking import stage_run
 from .domains import BoxDomain
-from ..schema import BOSettings
+from ..schema import PRIOR_METHODS, BOSettings
+from .prior import RankPrior
 from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row, write_csv
 from .engine import BatchedBO, Member
 from .functions import NAMES, get, make_phi, phi_spread
@@ -35,7 +36,7 @@ from .kernels import PhiAugment
 
 log = logging.getLogger(__name__)
 PARAMS = ("seed", "bench", "bo", "paths")
-INFORMED = ("phi", "sum", "bak")
+INFORMED = ("phi", "sum", "bak", "pibo", "bak_pibo")  # see φ (πBO through its prior)
 
 
 def selected_methods(cfg: Any) -> list[str]:
@@ -55,7 +56,14 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
     def objective(u: torch.Tensor) -> torch.Tensor:
         return -bench(transform.to_domain(u))
 
-    engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings)
+    prior = None
+    if any(m in PRIOR_METHODS for m in methods):  # πBO: π from the simulator's cost −f(φ(x)), ranked
+        from torch.quasirandom import SobolEngine
+
+        ref = SobolEngine(bench.dim, scramble=True, seed=bench_seed % 2**31).draw(settings.prior.reference,
+                                                                                  dtype=torch.float64)
+        prior = RankPrior(lambda u: -bench.cost_from_phi(phi(transform.to_domain(u))), ref, settings.prior.kappa)
+    engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings, prior=prior)
     with tqdm(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
               mininterval=1.0) as bar:
         res = engine.run(progress=lambda t: bar.update(1))

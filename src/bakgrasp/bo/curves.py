@@ -36,8 +36,10 @@ def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(5.2, 3.8), dpi=120)
-    colours = {"random": "0.45", "se": "tab:blue", "phi": "tab:orange", "sum": "tab:green", "bak": "tab:red"}
-    labels = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK"}
+    colours = {"random": "0.45", "se": "tab:blue", "phi": "tab:orange", "sum": "tab:green", "bak": "tab:red",
+               "pibo": "tab:purple", "bak_pibo": "tab:brown"}
+    labels = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK", "pibo": r"$\pi$BO",
+              "bak_pibo": r"BAK+$\pi$BO"}
     for m, c in curves.items():
         mean, half = mean_ci(c)
         t = np.arange(1, len(mean) + 1)

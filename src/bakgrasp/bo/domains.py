@@ -44,6 +44,15 @@ class CandidateDomain:
         cont = torch.rand(n, self.c, generator=generator, dtype=torch.float64)
         return torch.cat([self.points[idx], cont], dim=-1)
 
+    def grid(self, n: int) -> torch.Tensor:
+        """Every candidate point × ``n`` evenly spaced values (ends included) per continuous dimension
+        → [M · n^c, d]."""
+        axes = [torch.linspace(0.0, 1.0, n, dtype=torch.float64) if n > 1 else torch.full((1,), 0.5, dtype=torch.float64)
+                for _ in range(self.c)]
+        cont = torch.cartesian_prod(*axes).reshape(-1, self.c) if self.c else torch.zeros(1, 0, dtype=torch.float64)
+        M, G = len(self.points), len(cont)
+        return torch.cat([self.points.repeat_interleave(G, 0), cont.repeat(M, 1)], dim=-1)
+
     def project(self, u: torch.Tensor) -> torch.Tensor:
         head = u[..., : self.k]
         d2 = ((head.unsqueeze(-2) - self.points) ** 2).sum(-1)

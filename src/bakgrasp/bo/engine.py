@@ -12,6 +12,16 @@ Per trial n, for all members at once (a member = one run of one method):
    projected onto the domain;
 4. evaluate the objective on all members' points, append.
 
+**πBO** members (``pibo``: k_SE; ``bak_pibo``: BAK's kernel draw) add ``(β/n) log π(u)`` to the log-EI
+(:mod:`.prior`), π from the problem's prior score; they need a :class:`~.prior.RankPrior`.
+
+**Ties** (``ties: uninformative``): a member whose two or more observations are all equal (three CNN choices that all
+scored 2, say) has learnt nothing about where the objective is higher — standardising such data gives
+all zeros and EI turns into pure variance, which drives trials to the domain's edges.  Such a member skips
+the GP step: a πBO member takes its prior's best reference point not yet tried, any other member a
+uniform random point (the least committed choice); the kernel logged is ``"tie"``.  ``standardize``
+keeps the paper engine's behaviour.
+
 Random-search members draw uniformly.  Every random choice of a member comes from generators seeded by
 (seed, run) for the initial design (shared by all methods of a run: common random numbers) and by
 (seed, run, method) for the rest, so a member's trajectory does not depend on which others share its batch.
@@ -37,7 +47,9 @@ from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
 
 from ..schema import BOSettings
+from ..schema import PRIOR_METHODS
 from .kernels import GP_METHODS, METHODS, PhiAugment, SwitchKernel, bak_draw, method_weights
+from .prior import RankPrior, prior_weight
 
 METHOD_CODE = {m: i for i, m in enumerate(METHODS)}
 
@@ -101,8 +113,23 @@ def build_model(U: torch.Tensor, Ys: torch.Tensor, transform: PhiAugment, weight
     return model
 
 
+def _idle_masks(model: SingleTaskGP) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(parameter, per-member 0/1) for the sub-kernels of a batched :class:`SwitchKernel`: 0 where the
+    member's weight on that kernel is 0.  Without the mask the hyperpriors alone would pull an idle
+    kernel's hyperparameters towards their prior mode while BAK uses the other one."""
+    k = model.covar_module
+    if not isinstance(k, SwitchKernel) or k.weights.dim() < 2:
+        return []
+    out = []
+    for sub, col in ((k.k_se, 0), (k.k_phi, 1)):
+        keep = (k.weights[..., col] != 0).double()
+        out += [(p, keep) for p in sub.parameters() if p.requires_grad and p.dim() >= 1 and p.shape[0] == len(keep)]
+    return out
+
+
 def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
-    """Maximise the (batched) marginal likelihood plus priors with Adam; losses of members are summed."""
+    """Maximise the (batched) marginal likelihood plus priors with Adam; losses of members are summed.
+    A member's idle sub-kernel (weight 0 this trial) is left as it was (:func:`_idle_masks`)."""
     model.train()
     mll = ExactMarginalLogLikelihood(model.likelihood, model)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr)
@@ -111,10 +138,14 @@ def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
     # with Adam we project back onto them after every step.
     boxed = [(p, c) for _, p, c in model.named_parameters_and_constraints()
              if c is not None and not c.enforced and p.requires_grad]
+    idle = _idle_masks(model)
     for _ in range(steps):
         opt.zero_grad()
         loss = -mll(model(X), model.train_targets).sum()
         loss.backward()
+        for p, keep in idle:  # a kernel a member does not use this trial keeps its hyperparameters
+            if p.grad is not None:
+                p.grad.mul_(keep.reshape(-1, *[1] * (p.grad.dim() - 1)).to(p.grad))
         opt.step()
         with torch.no_grad():
             for p, c in boxed:
@@ -143,12 +174,32 @@ def acquisition(model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, sett
     return _log_ei_helper(u) + sigma.log()
 
 
+def raw_points(domain, gens: Sequence[torch.Generator], settings: BOSettings) -> torch.Tensor:
+    """The acquisition's starting points [G, R, d]: a candidate domain's grid when ``acq_opt.grid`` > 0
+    (the same for every member), else ``raw_samples`` random points per member."""
+    if settings.acq_opt.grid > 0 and hasattr(domain, "grid"):
+        g = domain.grid(settings.acq_opt.grid)
+        return g.unsqueeze(0).expand(len(gens), -1, -1)
+    return torch.stack([domain.sample(settings.acq_opt.raw_samples, g) for g in gens])
+
+
 def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens: Sequence[torch.Generator],
-                         settings: BOSettings) -> torch.Tensor:
-    """Per member: best of ``raw_samples`` random points, ``restarts`` of them refined by Adam → [G, d]."""
-    raw = torch.stack([domain.sample(settings.acq_opt.raw_samples, g) for g in gens])  # [G, R, d]
+                         settings: BOSettings, prior: RankPrior | None = None,
+                         w_prior: torch.Tensor | None = None) -> torch.Tensor:
+    """Per member: the best of the raw points (:func:`raw_points`), ``restarts`` of them refined by Adam
+    → [G, d]; with ``prior``, the objective is log α + w_prior · log π (πBO; w_prior [G], 0 for others)."""
+    use_prior = prior is not None and w_prior is not None and bool((w_prior > 0).any())
+
+    def objective(U: torch.Tensor) -> torch.Tensor:
+        a = acquisition(model, U, best_f, settings)
+        return a + w_prior.unsqueeze(-1) * prior.log_pi(U) if use_prior else a
+
+    raw = raw_points(domain, gens, settings)
     with torch.no_grad():
         a = acquisition(model, raw, best_f, settings)
+        if use_prior:  # the grid is shared: its log π once
+            lp = prior.log_pi(raw[0]) if raw.stride(0) == 0 else prior.log_pi(raw)
+            a = a + w_prior.unsqueeze(-1) * lp
     k = min(settings.acq_opt.restarts, raw.shape[1])
     top = a.topk(k, dim=-1).indices
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
@@ -158,14 +209,14 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
         opt = torch.optim.Adam([x], lr=settings.acq_opt.lr)
         for _ in range(settings.acq_opt.steps):
             opt.zero_grad()
-            (-acquisition(model, x, best_f, settings).sum()).backward()
+            (-objective(x).sum()).backward()
             x.grad[..., ~free] = 0.0
             opt.step()
             with torch.no_grad():
                 x.clamp_(0.0, 1.0)
         starts = domain.project(x.detach())
     with torch.no_grad():
-        a = acquisition(model, starts, best_f, settings)
+        a = objective(starts)
     best = a.argmax(-1)
     return starts[torch.arange(len(starts)), best]
 
@@ -216,8 +267,11 @@ class BatchedBO:
     def __init__(self, objective: Callable[[torch.Tensor], torch.Tensor] | None, domain, transform: PhiAugment,
                  members: Sequence[Member], settings: BOSettings,
                  initial: Callable[[int, int], torch.Tensor] | None = None,
-                 repair: Callable[[torch.Tensor], torch.Tensor] | None = None):
+                 repair: Callable[[torch.Tensor], torch.Tensor] | None = None, prior: RankPrior | None = None):
         self.objective = objective
+        self.prior = prior  # πBO members' π (module docstring)
+        if prior is None and any(m.method in PRIOR_METHODS for m in members):
+            raise ValueError(f"methods {', '.join(PRIOR_METHODS)} need a prior (the problem's prior score)")
         self.domain = domain
         self.transform = transform
         self.members = list(members)
@@ -226,7 +280,7 @@ class BatchedBO:
         # optional proposals [B, d] → the points actually evaluated [B, d] (a known constraint: e.g. the robot's
         # planner moves a grasp it cannot plan to the nearest one it can); the GP sees the evaluated points
         self.repair = repair
-        self.fallbacks = {"fit_jitter": 0, "fit_last_good": 0, "acq_random": 0}
+        self.fallbacks = {"fit_jitter": 0, "fit_last_good": 0, "acq_random": 0, "ties": 0}
         B, d, T = len(self.members), domain.dim, settings.trials
         self.gens = [member_generators(m) for m in self.members]
         self.U = torch.zeros(B, T, d, dtype=torch.float64)
@@ -270,14 +324,25 @@ class BatchedBO:
                     kinds[b] = "random"
             if gp:
                 w = torch.zeros(len(gp), 2, dtype=torch.float64)
+                w_prior = torch.zeros(len(gp), dtype=torch.float64)
+                beta = s.prior.beta or s.trials / 10.0
                 for i, b in enumerate(gp):
                     m = self.members[b]
-                    k = bak_draw(self.gens[b][2], s.p) if m.method == "bak" else m.method
+                    k = bak_draw(self.gens[b][2], s.p) if m.method in ("bak", "bak_pibo") else \
+                        "se" if m.method == "pibo" else m.method
                     w[i] = torch.tensor(method_weights(k))
                     kinds[b] = k
+                    if m.method in PRIOR_METHODS:
+                        w_prior[i] = prior_weight(beta, t - s.n_init + 1)
                 steps = s.fit.steps_first if self.gp_state is None else s.fit.steps
                 x_next[gp], self.gp_state = self._propose(self.U[gp, :t], self.Y[gp, :t], w, self.gp_state,
-                                                          [self.gens[b][1] for b in gp], steps=steps)
+                                                          [self.gens[b][1] for b in gp], steps=steps, w_prior=w_prior)
+                if s.ties == "uninformative" and t >= 2:  # one observation is a start, not a tie
+                    for b in gp:
+                        if float(self.Y[b, :t].max() - self.Y[b, :t].min()) <= 1e-12:
+                            x_next[b] = self._uninformed(b, t)
+                            kinds[b] = "tie"
+                            self.fallbacks["ties"] += 1
         self.pending = (x_next, kinds)
         self.seconds += time.perf_counter() - t0
         return x_next.clone(), list(kinds)
@@ -355,6 +420,18 @@ class BatchedBO:
         p = state["pending"]
         self.pending = None if p is None else (torch.tensor(p["x"], dtype=torch.float64), list(p["kernels"]))
 
+    def _uninformed(self, b: int, t: int) -> torch.Tensor:
+        """A tied member's next point (module docstring): its prior's best untried reference point (πBO),
+        else uniform random."""
+        if self.members[b].method in PRIOR_METHODS:
+            ref = self.prior.reference
+            with torch.no_grad():
+                lp = self.prior.log_pi(ref)
+            tried = (torch.cdist(ref, self.U[b, :t]) < 1e-6).any(-1)
+            lp = torch.where(tried, torch.full_like(lp, -torch.inf), lp)
+            return ref[int(lp.argmax())].clone()
+        return self.domain.sample(1, self.gens[b][1])[0]
+
     def _evaluate(self, u: torch.Tensor) -> torch.Tensor:
         y = self.objective(u)
         if not torch.isfinite(y).all():
@@ -362,7 +439,8 @@ class BatchedBO:
         return y.to(torch.float64)
 
     def _propose(self, U: torch.Tensor, Y: torch.Tensor, w: torch.Tensor, state: dict | None,
-                 gens: list[torch.Generator], steps: int) -> tuple[torch.Tensor, dict | None]:
+                 gens: list[torch.Generator], steps: int,
+                 w_prior: torch.Tensor | None = None) -> tuple[torch.Tensor, dict | None]:
         s = self.settings
         Ys = standardize(Y)
         model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
@@ -386,7 +464,7 @@ class BatchedBO:
         best_f = Ys.max(-1).values
         try:
             with gpytorch.settings.cholesky_jitter(double_value=1e-8):
-                x = maximize_acquisition(model, best_f, self.domain, gens, s)
+                x = maximize_acquisition(model, best_f, self.domain, gens, s, self.prior, w_prior)
         except RuntimeError as exc:
             if not _numerical(exc):
                 raise

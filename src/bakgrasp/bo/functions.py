@@ -10,7 +10,8 @@ Rastrigin (a = 10, c = 2)::
     f_RA(x) = Σ x² − Σ a·cos(cπx) + a·d
     φ(x)    = [ Σ x²,  Σ a·cos(cπx) ]
 
-Both are costs (minimum 0 at x = 0).  The values come from ``botorch.test_functions`` (a test checks
+Both are costs (minimum 0 at x = 0), and each is a function of its φ (``cost_from_phi``): with a degraded φ
+that function is the simulator's cost, whose ranking is πBO's prior (:mod:`.prior`).  The values come from ``botorch.test_functions`` (a test checks
 them against the formulas above).  ``get(name)`` returns a :class:`Benchmark` with bounds, optimum and φ.
 
 φ variants for the quality study (``phi_variant``): ``exact``; ``noisy`` — φ plus a smooth,
@@ -54,6 +55,7 @@ class Benchmark:
     upper: float
     function: SyntheticTestFunction
     phi: Callable[[Tensor], Tensor]
+    cost_from_phi: Callable[[Tensor], Tensor]  # f as a function of φ: a simulator's cost given its φ
     optimum: float = 0.0
 
     @property
@@ -69,14 +71,24 @@ class Benchmark:
         return cost - self.optimum
 
 
+def ackley_cost(p: Tensor, a: float = 20.0) -> Tensor:
+    """f_AC from its φ [..., 2]: −a·exp(φ1) − exp(φ2) + a + e."""
+    return -a * torch.exp(p[..., 0]) - torch.exp(p[..., 1]) + a + math.e
+
+
+def rastrigin_cost(p: Tensor, dim: int, a: float = 10.0) -> Tensor:
+    """f_RA from its φ [..., 2]: φ1 − φ2 + a·d."""
+    return p[..., 0] - p[..., 1] + a * dim
+
+
 def _ackley(name: str, dim: int, half: float) -> Benchmark:
     fn = Ackley(dim=dim, bounds=[(-half, half)] * dim)
-    return Benchmark(name, dim, -half, half, fn, ackley_phi)
+    return Benchmark(name, dim, -half, half, fn, ackley_phi, ackley_cost)
 
 
 def _rastrigin(name: str, dim: int, half: float) -> Benchmark:
     fn = Rastrigin(dim=dim, bounds=[(-half, half)] * dim)
-    return Benchmark(name, dim, -half, half, fn, rastrigin_phi)
+    return Benchmark(name, dim, -half, half, fn, rastrigin_phi, lambda p: rastrigin_cost(p, dim))
 
 
 _REGISTRY: dict[str, Callable[[], Benchmark]] = {

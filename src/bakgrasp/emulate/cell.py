@@ -31,6 +31,16 @@ gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3
 Sim-to-real dials (``conf/emulate/``): the fingers' friction falls with the standoff,
 ``μ_finger = μ_0 · (1 − standoff_slip · d / d_max)`` (grasps held by the fingertips slip, as the paper
 saw), and the table — absent from the training data — is here.
+
+**Pad torsion** (:func:`pad_torsion`): a real pad touches the object over a patch, which resists twisting
+about the pad normal; a point contact does not.  Each pad's patch is a disc of radius
+``a = pad_patch_radius`` with uniform pressure, so Coulomb friction holds a torque up to
+``τ = ∫ μ p r dA = (2/3) μ a N`` per pad (N its normal force).  Bullet's torsional ("spinning") friction
+limits the twist of a contact to ``σ N`` with ``σ = s_pad μ_obj + s_obj μ_pad`` (measured in PyBullet
+3.2.7: the limit scales with the pad's whole normal force, whatever its number of contact points), so the
+pads get ``s_pad = (2/3) a μ_pad`` and the object ``s_obj = 0``: ``σ = (2/3) a μ``, μ = μ_pad μ_obj
+(Bullet's product rule).  Checked against the analytic torque on a sphere clamped at a known force
+(tests/emulate/test_cell.py).
 """
 from __future__ import annotations
 
@@ -54,6 +64,19 @@ from .eod import Physics
 from .motion import ArmPlanner
 
 NO_LIFT, LIFT_FAILED, WRONG_GRASP, SUCCESS = 1.0, 2.0, 3.0, 4.0
+
+
+def pad_torsion(mu: float, patch_radius: float, normal_force: float) -> float:
+    """The largest torque about its normal a pad holds: (2/3) μ a N (a uniform-pressure disc of radius a)."""
+    return 2.0 / 3.0 * mu * patch_radius * normal_force
+
+
+def set_pad_friction(p, cid: int, body: int, links, mu_pad: float, patch_radius: float) -> None:
+    """Lateral friction μ_pad and the torsional coefficient that makes Bullet's twist limit
+    (s_pad μ_obj + s_obj μ_pad) N equal :func:`pad_torsion` for objects with s_obj = 0 (module docstring)."""
+    for link in links:
+        p.changeDynamics(body, link, lateralFriction=mu_pad, spinningFriction=pad_torsion(mu_pad, patch_radius, 1.0),
+                         physicsClientId=cid)
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
 
 
@@ -180,9 +203,7 @@ class Cell:
             p.removeBody(self.gripper, physicsClientId=cid)
         self.gripper = p.loadURDF(str(self.gripper_urdf), basePosition=[0, 0, 2], useFixedBase=False,
                                   physicsClientId=cid)
-        for link in (-1, 0, 1):
-            p.changeDynamics(self.gripper, link, lateralFriction=self.st.finger_friction, spinningFriction=0.002,
-                             physicsClientId=cid)
+        set_pad_friction(p, cid, self.gripper, (-1, 0, 1), self.st.finger_friction, self.st.pad_patch_radius)
         self._park_gripper()
 
     def _park_gripper(self) -> None:
@@ -269,17 +290,32 @@ class Cell:
         body = p.createMultiBody(physics.mass, col, vis, basePosition=[0, 0, 0],
                                  baseInertialFramePosition=com.tolist(), physicsClientId=cid)
         self._set_object_pose(body, com, pos, quat)
-        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.001, rollingFriction=1e-4,
-                         physicsClientId=cid)
+        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.0, rollingFriction=1e-4,
+                         physicsClientId=cid)  # torsion at the pads comes from the pads' patch (pad_torsion)
         return body
 
-    def reset_object(self) -> None:
-        """The object back at its settled pose as a fresh body, and a fresh gripper: Bullet warm-starts
-        contacts from the bodies' history, so re-created bodies make every execution a function of its
-        grasp alone (the order of executions does not matter; tested)."""
+    def placed(self, offset: tuple[float, float, float] | None) -> tuple[np.ndarray, np.ndarray]:
+        """The settled pose moved by ``offset`` = (dx, dy, dyaw): turned by dyaw about the vertical through
+        the centre of mass, then shifted — the operator putting the object back (:mod:`.study`)."""
+        pos, quat = self.obj.pose
+        if offset is None or not any(offset):
+            return pos, quat
+        dx, dy, dyaw = offset
+        Rz = Rotation.from_euler("z", dyaw)
+        R = Rotation.from_quat(quat)
+        c = pos + R.apply(self.obj.physics.com)  # the centre of mass stays on its vertical
+        new_R = Rz * R
+        new_pos = c + np.array([dx, dy, 0.0]) - new_R.apply(self.obj.physics.com)
+        return new_pos, new_R.as_quat()
+
+    def reset_object(self, offset: tuple[float, float, float] | None = None) -> None:
+        """The object back at its settled pose (moved by ``offset``, :meth:`placed`) as a fresh body, and a
+        fresh gripper: Bullet warm-starts contacts from the bodies' history, so re-created bodies make every
+        execution a function of its grasp and placement alone (the order of executions does not matter;
+        tested)."""
         o = self.obj
         self.p.removeBody(o.body, physicsClientId=self.cid)
-        o.body = self._spawn(*o.shapes, o.physics, *o.pose)
+        o.body = self._spawn(*o.shapes, o.physics, *self.placed(offset))
         self._load_gripper()
 
     def remove_object(self) -> None:
@@ -313,23 +349,24 @@ class Cell:
                 out.append((f, np.asarray(c[6])))
         return out
 
-    def execute(self, grasp: np.ndarray, palm_offset: float, task: str) -> Attempt:
-        """Plan, then run the grasp on the true object; the paper's 0–4 score (module docstring)."""
+    def execute(self, grasp: np.ndarray, palm_offset: float, task: str,
+                offset: tuple[float, float, float] | None = None) -> Attempt:
+        """Plan, then run the grasp on the true object (re-placed by ``offset``, :meth:`placed`; the plan
+        is made on the scene as perceived); the paper's 0–4 score (module docstring)."""
         if self.obj is None:
             raise RuntimeError("Cell.execute: no object loaded")
         frac, why, q_grasp = self.planner.plan(grasp, palm_offset)
         if frac < 1.0:
             return Attempt(score=round(0.99 * frac, 4), plan_fraction=frac, reason=why, joints=q_grasp)
         p, cid, st, spec = self.p, self.cid, self.st, self.spec
-        self.reset_object()
+        self.reset_object(offset)
         wps = self.planner.waypoints(grasp, palm_offset)
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()
         d = float(Grasps.from_array(grasp).standoff[0])
         mu = st.finger_friction * max(0.05, 1.0 - st.standoff_slip * d / self.max_standoff)
-        for link in (0, 1):
-            p.changeDynamics(self.gripper, link, lateralFriction=mu, physicsClientId=cid)
+        set_pad_friction(p, cid, self.gripper, (0, 1), mu, st.pad_patch_radius)
         self._place_gripper(pre, R)
         cons = p.createConstraint(self.gripper, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pre.tolist(),
                                   childFrameOrientation=quat, physicsClientId=cid)

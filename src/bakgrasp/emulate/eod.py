@@ -66,13 +66,15 @@ class Instance:
     faces: np.ndarray
     face_part: np.ndarray
     part_names: tuple[str, ...]
+    canonical: np.ndarray  # the vertices in the principal frame, as the training set's objects (voxel IoU)
 
 
-def instance(name: str, seed: int) -> Instance:
-    """The EOD object ``name``: its variant generated with index ``EOD_INDEX + k`` at the generator's
-    metric size, repaired and put in its principal frame like every ingested object
-    (:func:`bakgrasp.objects.prepare.prepare` with ``scale="source"``), then, for upright objects, turned so
-    the generator's z axis (a mug's or pan's axis of revolution, base at the bottom) points up."""
+def instance(name: str, seed: int, variant: str | None = None) -> Instance:
+    """The EOD object ``name``: its variant (or ``variant``, e.g. a category's held-out one) generated with
+    index ``EOD_INDEX + k`` at the generator's metric size, repaired and put in its principal frame like
+    every ingested object (:func:`bakgrasp.objects.prepare.prepare` with ``scale="source"``), then, for
+    upright objects, turned so the generator's z axis (a mug's or pan's axis of revolution, base at the
+    bottom) points up."""
     from scipy.spatial.transform import Rotation
 
     from ..objects.generators import generate
@@ -81,15 +83,16 @@ def instance(name: str, seed: int) -> Instance:
 
     obj = EOD[name]
     rng = np.random.default_rng(object_seed(seed, obj.category, EOD_INDEX + list(EOD).index(name)))
-    g = generate(obj.category, rng, obj.variant)
+    variant = variant or obj.variant
+    g = generate(obj.category, rng, variant)
     prep = prepare(g.mesh, g.face_part, obj.category, rng, scale="source", units="m")
-    V = np.asarray(prep.mesh.vertices, dtype=np.float64)
+    V = canonical = np.asarray(prep.mesh.vertices, dtype=np.float64)
     if obj.upright:
         axis = prep.rotation @ np.array([0.0, 0.0, 1.0])
         R, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [axis])
         V = R.apply(V)
-    return Instance(name, obj.category, obj.variant, V, np.asarray(prep.mesh.faces), np.asarray(prep.face_part),
-                    catalog.get(obj.category).parts)
+    return Instance(name, obj.category, variant, V, np.asarray(prep.mesh.faces), np.asarray(prep.face_part),
+                    catalog.get(obj.category).parts, canonical)
 
 ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
 

@@ -23,6 +23,7 @@ tried" check and the GP both see the executed standoff.
 """
 from __future__ import annotations
 
+from typing import Callable
 
 import numpy as np
 
@@ -47,8 +48,12 @@ class PairRunner:
     """Executes grasps of one perceived pair on the cell, memoised."""
 
     def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld, max_standoff: float,
-                 checks: PerceptionSettings | None = None, reject_infeasible: bool = False):
+                 checks: PerceptionSettings | None = None, reject_infeasible: bool = False,
+                 placement: Callable[[int, int], tuple[float, float, float]] | None = None):
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
+        # (run, trial) → the object's re-placement before that execution (:func:`.study.replacement`); None:
+        # every execution on the settled pose, so an execution is a function of the grasp alone
+        self.placement = placement
         self.max_standoff = float(max_standoff)  # the table stop grows d up to it
         self.checks = checks  # the candidates' checks on the reconstruction (table clearance, pad contact)
         self.reject = reject_infeasible and checks is not None  # run(): a new grasp failing them is not executed
@@ -109,26 +114,32 @@ class PairRunner:
     def candidate_plannable(self, i: int) -> bool:
         return self.plannable(self.per.candidates[i], self.per.palm_offset[i])
 
-    def run(self, x_local: np.ndarray, palm_offset: float | None = None) -> Attempt:
-        """Execute (memoised) one grasp; a new one (``palm_offset`` None) gets its palm pose from the
-        reconstruction and, with ``reject_infeasible``, is rejected unexecuted (score 0, no plan) when it
-        fails the candidates' checks — the robot does not run what its own planner flags."""
+    def run(self, x_local: np.ndarray, palm_offset: float | None = None, slot: tuple[int, int] = (0, 0)) -> Attempt:
+        """Execute (memoised) one grasp as trial ``slot`` = (run, trial); a new one (``palm_offset`` None)
+        gets its palm pose from the reconstruction and, with ``reject_infeasible``, is rejected unexecuted
+        (score 0, no plan) when it fails the candidates' checks — the robot does not run what its own planner
+        flags.  With ``placement`` the object is re-placed for the slot first, and the memo is per slot
+        (methods share an execution only where run, trial and grasp agree: the shared first trials)."""
         key, xw, s, ok = self._prepare(x_local, palm_offset)
-        if key not in self.cache:
+        offset = None if self.placement is None else self.placement(*slot)
+        memo = key if offset is None else (key, tuple(slot))
+        if memo not in self.cache:
             if self.reject and not ok:
-                self.cache[key] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
+                self.cache[memo] = Attempt(0.0, 0.0, reason="rejected: fails the checks on the reconstruction")
             else:
-                self.cache[key] = self.cell.execute(xw, s, self.task)
-            self.log.append((xw, s, self.cache[key]))
-        return self.cache[key]
+                self.cache[memo] = self.cell.execute(xw, s, self.task, offset)
+            self.log.append((xw, s, self.cache[memo]))
+        return self.cache[memo]
 
 
 def run_topk(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray, task: str, k: int,
-             plan_filter: bool = True) -> list[float]:
-    """Paper Table 3: the planner's top-k (plannable ones when ``plan_filter``) executed in order."""
+             plan_filter: bool = True, runs: int = 1) -> list[list[float]]:
+    """Paper Table 3: the planner's top-k (plannable ones when ``plan_filter``) executed in order, once per
+    run (the runs differ only where the object is re-placed) → scores [runs][≤ k]."""
     accept = runner.candidate_plannable if plan_filter else None
     ranked = planner.top(per, F, task, k, accept)
-    return [runner.run(per.candidates[i], per.palm_offset[i]).score for i in ranked.index]
+    return [[runner.run(per.candidates[i], per.palm_offset[i], (r, t)).score for t, i in enumerate(ranked.index)]
+            for r in range(runs)]
 
 
 def session_settings(st: ExperimentSettings, bo: BOSettings) -> SessionSettings:
@@ -152,7 +163,8 @@ def run_bo(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray,
                                            repair=st.plan_filter)
     while not session.done:
         proposals = session.ask_batch()
-        session.tell_batch([runner.run(p.request, p.request_palm).score for p in proposals])
+        session.tell_batch([runner.run(p.request, p.request_palm, (session.members[p.member].run, p.trial)).score
+                            for p in proposals])
     res = session.engine.result()
     best = res.best_so_far().numpy()
     out: dict[str, np.ndarray] = {}

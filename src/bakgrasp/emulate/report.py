@@ -23,12 +23,17 @@ def succeeded(scores) -> np.ndarray:
     return np.atleast_2d(np.asarray(scores, dtype=np.float64)).max(axis=-1, initial=0.0) >= SUCCESS
 
 
+def _topk_success(runs: list[list[float]]) -> np.ndarray:
+    """bool per top-10 run (runs may be shorter than k where fewer candidates were left)."""
+    return np.asarray([max(r, default=0.0) >= SUCCESS for r in runs])
+
+
 def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_max: float) -> dict[str, Any]:
     """The stage summary; ``d_max``: the largest standoff BO searches (the grasp space's robot range)."""
-    topk = {k: v["topk"] for k, v in results.items()}
+    topk = {k: v["topk"] for k, v in results.items()}  # per unit: [runs][≤ k] scores
     bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
           for k, v in results.items()}
-    rate = {"topk": float(np.mean([succeeded(s)[0] for s in topk.values()])) if topk else 0.0}
+    rate = {"topk": float(np.mean(np.concatenate([_topk_success(s) for s in topk.values()]))) if topk else 0.0}
     mean_best = {}
     for m in exp.methods:
         runs = [np.asarray(v["bo"][m]) for v in results.values()]
@@ -50,12 +55,12 @@ def success_intervals(results: dict[str, dict], methods: list[str], seed: int, d
                       ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """95 % percentile-bootstrap intervals, resampling *pairs* (a pair's runs share its scene, so they are
     not independent): per method the success rate, and per BO method its rate minus top-10's on the same
-    resampled pairs.  Per pair, top-10 succeeds or not; a BO method counts the fraction of its runs with
-    a Success.  Seeded: the same results give the same intervals."""
+    resampled pairs.  Per pair, every method (top-10 too: its runs differ in the object's placement) counts
+    the fraction of its runs with a Success.  Seeded: the same results give the same intervals."""
     if not results:
         return {}, {}
     vals = list(results.values())
-    per = {"topk": np.asarray([float(succeeded(v["topk"])[0]) for v in vals])}
+    per = {"topk": np.asarray([float(np.mean(_topk_success(v["topk"]))) for v in vals])}
     for m in methods:
         per[m] = np.asarray([float(np.mean(succeeded(v["bo"][m]))) for v in vals])
     idx = np.random.default_rng(seed).integers(0, len(vals), size=(draws, len(vals)))
@@ -113,15 +118,16 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
 
 def per_pair_table(results: dict[str, dict], methods: list[str]) -> list[str]:
     """Markdown rows: per pair, top-10's first Success (trial, or –) and each method's runs with a Success."""
-    lines = ["| object | task | top-10 | " + " | ".join(methods) + " |", "|---|---|---|" + "---|" * len(methods)]
+    lines = ["| draw | object | task | top-10 | " + " | ".join(methods) + " |",
+             "|---|---|---|---|" + "---|" * len(methods)]
     for key, r in results.items():
-        obj, task = key.split("/")
-        first = next((i + 1 for i, s in enumerate(r["topk"]) if s >= SUCCESS), None)
-        cells = [f"trial {first}" if first else "–"]
+        draw, obj, task = key.split("/")
+        ok = _topk_success(r["topk"])
+        cells = [f"{int(ok.sum())}/{len(ok)}"]
         for m in methods:
             ok = succeeded(r["bo"][m])
             cells.append(f"{int(ok.sum())}/{len(ok)}")
-        lines.append(f"| {obj} | {task} | " + " | ".join(cells) + " |")
+        lines.append(f"| {draw} | {obj} | {task} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -133,14 +139,17 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
              "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
              "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2"
              + (", skipping those the planner rejects on the perceived scene" if st["experiments"].plan_filter else "")
-             + "; – where fewer candidates were left.", "",
-             "| object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success |",
-             "|---|---|" + "---|" * k + "---|"]
+             + "; – where fewer candidates were left. The first run of each unit (draw, pair); the object is "
+               "re-placed before every execution, so runs differ.", "",
+             "| draw | object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success (runs) |",
+             "|---|---|---|" + "---|" * k + "---|"]
     for key, r in results.items():
-        obj, task = key.split("/")
-        cells = [f"{s:.2f}".rstrip("0").rstrip(".") if s < 1 else f"{s:.0f}" for s in r["topk"]]
+        draw, obj, task = key.split("/")
+        first = r["topk"][0] if r["topk"] else []
+        cells = [f"{s:.2f}".rstrip("0").rstrip(".") if s < 1 else f"{s:.0f}" for s in first]
         cells += ["–"] * (k - len(cells))  # fewer candidates than k
-        lines.append(f"| {obj} | {task} | {' | '.join(cells)} | {'yes' if succeeded(r['topk'])[0] else 'no'} |")
+        ok = _topk_success(r["topk"])
+        lines.append(f"| {draw} | {obj} | {task} | {' | '.join(cells)} | {int(ok.sum())}/{len(ok)} |")
     rate = summary["success_rate"]
     ci, diff = summary.get("success_ci95", {}), summary.get("minus_topk_ci95", {})
 
@@ -185,8 +194,8 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     for t in range(trials):
         rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
     # fewer candidates than k: the robot ran out; the best so far stays where it was
-    topk_best = np.asarray([np.maximum.accumulate(np.pad(v["topk"], (0, k - len(v["topk"])), mode="edge"))
-                            for v in results.values() if v["topk"]])
+    topk_best = np.asarray([np.maximum.accumulate(np.pad(run, (0, k - len(run)), mode="edge"))
+                            for v in results.values() for run in v["topk"] if run])
     if len(topk_best):
         ax.plot(np.arange(1, topk_best.shape[1] + 1), topk_best.mean(0), "k--", label=f"top-10 ({rate['topk']:.0%})")
     ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8)

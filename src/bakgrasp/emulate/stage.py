@@ -1,14 +1,18 @@
 """The ``emulate`` stage: the paper's robot experiments (Sec. 4.2–4.4) in the emulated cell.
 
-Per pair of ``emulate.pairs``, in a fresh cell (so a pair's result does not depend on what ran before
-it): the EOD instance with its hidden physics is dropped on the table (seeded by the object's name, so
-both tasks of an object see the same scene), one noisy depth image, perception + CNN scoring (timed),
-the top-10 experiment, and BO with each method over ``emulate.runs`` seeded runs.  Each pair's result is written atomically to
-``data/emulate/pairs/<object>__<task>.json`` with the hash of everything that made it; a rerun reuses
-valid ones (a killed stage resumes).  Reports (:mod:`.report`):
+Per draw of ``emulate.study`` (its ``dev_seeds`` or ``report_seeds``: :mod:`.study`) and pair of
+``emulate.pairs`` — a *unit* — in a fresh cell (so a unit's result does not depend on what ran before
+it): the EOD instance (the paper's variant, or with ``study.eod: heldout`` its category's held-out
+variant) with its hidden physics is dropped on the table (seeded by draw and object, so both tasks of an
+object see the same scene), one noisy depth image, perception + CNN scoring (timed), the top-10
+experiment and BO with each method, ``runs`` times each, the object re-placed before every execution.
+Each unit's result is written atomically to ``data/emulate/pairs/<draw>/<object>__<task>.json`` with the
+hash of everything that made it; a rerun reuses valid ones (a killed stage resumes).  Reports (:mod:`.report`):
 
-* ``reports/emulate.json`` — ``{topk{pair:[scores]}, bo{pair:{method:[mean best so far per trial]}},
-  success_rate{topk, se, phi, bak, random}, perception_seconds{...}}``; success = a 4 within the trials;
+* ``reports/emulate.json`` — ``{topk{unit:[[scores] per run]}, bo{unit:{method:[mean best so far per
+  trial]}}, success_rate{topk, <methods>}, perception_seconds{...}}``; success = a 4 within the trials;
+* ``reports/emulate/summary.json`` — the study's statistics (:func:`.study.study_summary`), the seeds that
+  made it, the EOD instances' novelty (nearest-training voxel IoU);
 * ``reports/emulate/topk.md`` — the paper's table layout, scores per trial;
 * ``reports/emulate/bo_curves.png`` (+ ``bo_curves.csv``) — best score so far vs trial per method;
 * ``reports/emulate/snapshots/`` — RGB renders of executed grasps.
@@ -40,9 +44,11 @@ from ..planner.perception import score
 from .experiments import PairRunner, run_bo, run_topk
 from ..planner.perception import PerceptionSettings, segment
 from .report import save_snapshot, summarise, write_reports
+from .study import first_success, replacement, study_summary
+from ..learn.shard import load_index
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "emulate", "perception", "gripper", "bo", "paths")
+PARAMS = ("seed", "emulate", "perception", "gripper", "bo", "shard.holdout_variants", "voxel", "paths")
 CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")), "planner",
         "grasp.py", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
 
@@ -52,7 +58,12 @@ def stage_settings(cfg: Any) -> dict[str, Any]:
     e = cfg.emulate
     return dict(pairs=parse_pairs(e.pairs), cell=e.cell, camera=e.camera, perception=cfg.perception,
                 experiments=e.experiments, bo=cfg.bo, seed=cfg.seed, truth=e.truth, snapshots=e.snapshots,
-                device=e.device)
+                device=e.device, study=e.study, holdout=dict(cfg.shard.holdout_variants))
+
+
+def eod_variant(st: dict, name: str) -> str | None:
+    """The variant an EOD object is drawn as: its category's held-out one with ``study.eod: heldout``."""
+    return st["holdout"].get(EOD[name].category) if st["study"].eod == "heldout" else None
 
 
 def _pair_seed(seed: int, name: str, task: str = "") -> int:
@@ -60,27 +71,29 @@ def _pair_seed(seed: int, name: str, task: str = "") -> int:
 
 
 def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict,
-                 spec: GripperSpec) -> tuple[dict[str, Any], list]:
-    """Perception, top-10 and BO for one pair on the scene already in ``cell``: the planner on the depth
-    image, then the top-10 and one grasp session executed on the cell, as a robot would."""
-    seed = _pair_seed(st["seed"], name, task)
+                 spec: GripperSpec, draw: int) -> tuple[dict[str, Any], list]:
+    """Perception, top-10 and BO for one unit (draw, pair) on the scene already in ``cell``: the planner on
+    the depth image, then the top-10 and one grasp session executed on the cell, as a robot would, the
+    object re-placed before every execution (:func:`.study.replacement`)."""
+    seed = _pair_seed(draw, name, task)
     cam = st["camera"]
     frame = DepthFrame(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
     per, F = planner.perceive(frame, seed)
     score(per, planner.model, task, planner.space, planner.device)
+    pl = st["study"].placement
     runner = PairRunner(cell, per, task, spec, sim_world(), planner.space.max_standoff, st["perception"],
-                        st["experiments"].reject_infeasible)
+                        st["experiments"].reject_infeasible,
+                        placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw))
     cand = planner.pool(per)
     out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
                            "kept": int(per.keep.sum()), "suitable": int(len(cand)),
                            "cloud_points": per.cloud_points}
+    ex = st["experiments"]
     if len(cand) == 0:
-        out.update(topk=[0.0] * st["experiments"].topk, bo={m: [[0.0] * st["experiments"].trials]
-                                                             * st["experiments"].runs
-                                                             for m in st["experiments"].methods},
+        out.update(topk=[[0.0] * ex.topk] * ex.runs, bo={m: [[0.0] * ex.trials] * ex.runs for m in ex.methods},
                    note="every candidate collides with the table")
         return out, []
-    out["topk"] = run_topk(runner, planner, per, F, task, st["experiments"].topk, st["experiments"].plan_filter)
+    out["topk"] = run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, ex.runs)
     bo, traces = run_bo(runner, planner, per, F, task, st["experiments"], st["bo"], seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
@@ -93,6 +106,57 @@ def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.n
         key = SCORE_NAMES[int(np.floor(a.score))] + (f": {a.reason.split(' at ')[0]}" if a.reason else "")
         out["reasons"][key] = out["reasons"].get(key, 0) + 1
     return out, runner.log
+
+
+def check_heldout(data: Path, meta: dict) -> None:
+    """``study.eod: heldout`` needs a network that never saw the held-out variants: shards of the
+    ``variants`` protocol, and the model trained on them."""
+    index = load_index(data / "shards")
+    if index.get("protocol") != "variants":
+        raise StaleInput(f"emulate.study.eod=heldout: {data / 'shards'} is split by {index.get('protocol', 'objects')!r}; "
+                         "the held-out variants were in training (run shard and train with shard.split=variants)")
+    if meta.get("shards_hash") not in (None, index["params_hash"]):
+        raise StaleInput(f"{data / 'model'}: the model was trained on other shards than {data / 'shards'}")
+
+
+class NoveltyProbe:
+    """The nearest training object's voxel IoU of an EOD instance (its principal frame, voxelised like the
+    training set): how new the robot's object is to the network (``None`` without shards)."""
+
+    def __init__(self, shards: Path, resolution: int, padding: int):
+        self.folder, self.resolution, self.padding = Path(shards), int(resolution), int(padding)
+
+    def __call__(self, inst) -> float | None:
+        from ..learn.baselines import iou_matrix
+        from ..learn.dataset import Shards
+        from ..objects.voxels import voxelize
+
+        if not (self.folder / "index.json").is_file():
+            return None
+        sh = Shards(self.folder)
+        train = sh.split("train")
+        grid, _ = voxelize(inst.canonical, inst.faces, self.resolution, self.padding)
+        return round(float(iou_matrix(grid[None] > 0, np.asarray(sh.voxels[train]) > 0).max()), 4)
+
+
+def write_study(path: Path, results: dict[str, dict], st: dict) -> None:
+    """``summary.json``: the pre-registered seeds, which of them made this run, and the study's statistics
+    over its units (:func:`.study.study_summary`)."""
+    ex, study = st["experiments"], st["study"]
+    methods = ["topk", *ex.methods]
+    first = {m: np.asarray([[first_success(run) for run in (r["topk"] if m == "topk" else r["bo"][m])]
+                            for r in results.values()]) for m in methods}
+    stats = study_summary(first, ex.trials, int(st["seed"]))
+    nov = {}
+    for r in results.values():
+        if r.get("novelty") is not None:
+            nov.setdefault(f"{r['object']} ({r['variant']})", []).append(r["novelty"])
+    write_json(path, {"dev_seeds": list(study.dev_seeds), "report_seeds": list(study.report_seeds),
+                      "seeds": study.seeds, "draws": list(study.draws), "eod": study.eod,
+                      "placement": study.placement.to_dict(), "pairs": [f"{n}/{t}" for n, t in st["pairs"]],
+                      "runs": ex.runs, "trials": ex.trials, **stats,
+                      "eod_novelty": {k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
+                                      for k, v in sorted(nov.items())}})
 
 
 def warm_up(ps: PerceptionSettings) -> None:
@@ -134,14 +198,14 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     """Worker: one pair in a fresh cell (a pair's result never depends on what ran before it, so a resume
     equals a full run), written atomically to its file; both tasks of an object see the same drop, hidden
     physics and depth image (seeded by name)."""
-    cfg, (name, task) = job["cfg"], job["pair"]
+    cfg, (name, task), draw = job["cfg"], job["pair"], int(job["draw"])
     st = stage_settings(cfg)
     spec, truth = cfg.gripper, st["truth"]
     planner = pair_planner(cfg, job["model"])
     warm_up(st["perception"])
     obj = EOD[name]
-    rec = instance(name, int(cfg.seed))
-    rng = np.random.default_rng(_pair_seed(int(cfg.seed), name))
+    rec = instance(name, draw, eod_variant(st, name))
+    rng = np.random.default_rng(_pair_seed(draw, name))
     phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
                           truth.friction, truth.mass_scale, truth.com_shift)
     cell = Cell(spec, st["cell"], job["meshes"], planner.space.max_standoff)
@@ -149,16 +213,17 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
         cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
                          rng, rgba=obj.rgba)
         depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
-        res, runlog = emulate_pair(cell, planner, name, task, depth, st, spec)
-        res.update(params_hash=job["hash"], object=name, task=task, category=obj.category,
+        res, runlog = emulate_pair(cell, planner, name, task, depth, st, spec, draw)
+        res.update(params_hash=job["hash"], object=name, task=task, category=obj.category, draw=draw,
+                   variant=rec.variant, novelty=job["novelty"](rec),
                    physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
         # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
         done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
         if done and st["snapshots"] > 0:
             x, s, a = done[0]
-            shot = Path(job["snapshots"]) / f"{name}__{task}.png"
+            shot = Path(job["snapshots"]) / f"{draw}__{name}__{task}.png"
             save_snapshot(cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6), shot,
-                          f"{name} / {task} / score {a.score:.0f}")
+                          f"{name} / {task} / draw {draw} / score {a.score:.0f}")
             res["snapshot"] = {"file": shot.name, "score": float(a.score)}
         write_json(job["out"], res)
     finally:
@@ -175,31 +240,38 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     if planner.model.cfg.resolution != cfg.perception.resolution:
         raise StaleInput(f"{model_path} takes {planner.model.cfg.resolution}³ grids, "
                          f"perception.resolution={cfg.perception.resolution}")
-    want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo"),
+    study = st["study"]
+    if study.eod == "heldout":
+        check_heldout(data, planner.meta)
+    want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo", "shard.holdout_variants", "voxel"),
                                 extra=[bconfig.code_fingerprint(*CODE), planner.meta.get("params_hash", "")])
     out_dir = data / "emulate" / "pairs"
-    out_dir.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict] = {}
     snap_dir = data / "emulate" / "snapshots"
+    novelty = NoveltyProbe(data / "shards", cfg.voxel.resolution, cfg.voxel.padding)
     jobs = []
-    for name, task in st["pairs"]:
-        path = out_dir / f"{name}__{task}.json"
+    units = [(draw, name, task) for draw in study.draws for name, task in st["pairs"]]
+    for draw, name, task in units:
+        path = out_dir / str(draw) / f"{name}__{task}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
         if path.exists():
             try:
                 prev = read_json(path)
                 if prev.get("params_hash") == want:
-                    results[f"{name}/{task}"] = prev
+                    results[f"{draw}/{name}/{task}"] = prev
                     continue
             except ValueError:  # BadData: a truncated or foreign pair file
                 log.warning("emulate: %s is unreadable; redoing it", path)
-        jobs.append({"cfg": cfg, "pair": (name, task), "model": model_path, "hash": want, "out": path,
-                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir})
-    log.info("emulate: %d pairs to run, %d reused", len(jobs), len(results))
+        jobs.append({"cfg": cfg, "pair": (name, task), "draw": draw, "model": model_path, "hash": want, "out": path,
+                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir, "novelty": novelty})
+    log.info("emulate: %d units (draw × pair) to run, %d reused; %s seeds %s", len(jobs), len(results),
+             study.seeds, list(study.draws))
     for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc="emulate") if jobs else []):
-        results[f"{job['pair'][0]}/{job['pair'][1]}"] = res
-    results = {f"{n}/{t}": results[f"{n}/{t}"] for n, t in st["pairs"]}  # the configured order
+        results[f"{job['draw']}/{job['pair'][0]}/{job['pair'][1]}"] = res
+    results = {f"{d}/{n}/{t}": results[f"{d}/{n}/{t}"] for d, n, t in units}  # the configured order
     summary = summarise(results, st["experiments"], st["seed"], space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
+    write_study(reports / "emulate" / "summary.json", results, st)
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
     run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
     for t, val in enumerate(summary["mean_best"].get("bak", [])):

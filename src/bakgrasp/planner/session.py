@@ -43,10 +43,11 @@ import trimesh
 from ..bo.domains import CandidateDomain
 from ..bo.engine import BatchedBO, Member
 from ..bo.kernels import METHODS, PhiAugment
+from ..bo.prior import RankPrior
 from ..errors import BadData, InputError, StaleInput
 from ..grasp import Grasps, SearchBox, encode
 from ..io import read_json, write_json
-from ..schema import BOSettings, SessionSettings
+from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
 from .observation import as_observation
 from .perception import Perception, feasible, score as score_candidates, stop_at_table
 from .ranking import candidate_set, initial_choices
@@ -128,9 +129,11 @@ class GraspSession:
         self.session_settings = st = SessionSettings.model_validate(state["settings"])
         self.members = [Member(m, int(r), int(state["seed"])) for m, r in state["members"]]
         self.settings = session_bo(planner.bo, st, self.box)
-        self.engine = BatchedBO(None, CandidateDomain(torch.from_numpy(self.upoints), SearchBox.CONTINUOUS),
-                                self._phi_transform(), self.members, self.settings,
-                                initial=lambda b, t: self._unit(int(self.state["initial"][t])))
+        domain = CandidateDomain(torch.from_numpy(self.upoints), SearchBox.CONTINUOUS)
+        transform = self._phi_transform()
+        prior = self._prior(domain, transform) if any(m.method in PRIOR_METHODS for m in self.members) else None
+        self.engine = BatchedBO(None, domain, transform, self.members, self.settings,
+                                initial=lambda b, t: self._unit(int(self.state["initial"][t])), prior=prior)
         if state["engine"] is not None:
             self.engine.load_state_dict(state["engine"])
         self._prepared: dict[tuple, tuple] = {}
@@ -298,6 +301,16 @@ class GraspSession:
     def _index(self, u: np.ndarray) -> int:
         """The pool candidate whose (p, n) u sits on (the first of equal ones)."""
         return int(((self.upoints - u[:SearchBox.SURFACE]) ** 2).sum(1).argmin())
+
+    def _prior(self, domain: CandidateDomain, transform: PhiAugment) -> RankPrior:
+        """πBO's prior: the CNN's ζ̂ (of the grasp's candidate point) × ξ̂2 (at the grasp), ranked over every
+        candidate × the ψ/d grid (:mod:`bakgrasp.bo.prior`)."""
+        zeta = torch.from_numpy(np.asarray(self.zeta, dtype=np.float64))
+
+        def score(u: torch.Tensor) -> torch.Tensor:
+            return zeta[domain.index_of(u)].to(u) * transform.phi(transform.to_domain(u))[..., 1]
+
+        return RankPrior(score, domain.grid(max(self.settings.acq_opt.grid, 2)), self.settings.prior.kappa)
 
     def _phi_transform(self) -> PhiAugment:
         model, dev = self.planner.model, self.planner.device
