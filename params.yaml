@@ -166,10 +166,12 @@ bo:
   lengthscale: 0.0
   phi_lengthscale: null
   fit:
+    method: adam
     steps_first: 60
     steps: 10
     lr: 0.1
   acq_opt:
+    method: adam
     raw_samples: 256
     grid: 3
     restarts: 4
@@ -238,7 +240,7 @@ planner:
     method: bak
     trials: 10
     n_init: 3
-    lengthscale: 0.1
+    lengthscale: 0.2
     lengthscales: null
     phi_lengthscale: 0.0
     repair_checks: 30
@@ -259,6 +261,45 @@ emulate:
       yaw: 3.0
   snapshots: 4
   device: auto
+  sensitivity:
+    draws: 3
+    runs: 1
+    methods:
+    - se
+    - bak
+    - random
+    - pibo
+    slices:
+    - x:
+        key: truth.friction
+        levels:
+        - - 0.2
+          - 0.4
+        - - 0.4
+          - 0.8
+        - - 0.8
+          - 1.2
+      'y':
+        key: truth.com_shift
+        levels:
+        - - 0.0
+          - 0.0
+        - - 0.3
+          - 0.6
+        - - 0.7
+          - 0.9
+    - x:
+        key: truth.mass_scale
+        levels:
+        - 0.5
+        - 1.0
+        - 1.5
+      'y':
+        key: camera.noise_scale
+        levels:
+        - 0.5
+        - 1.0
+        - 2.0
   truth:
     friction:
     - 0.4
@@ -341,13 +382,14 @@ emulate:
     min_candidates: 20
     plan_checks: 30
     plan_filter: true
-    lengthscale: 0.1
+    lengthscale: 0.2
     lengthscales: null
     phi_lengthscale: 0.0
     reject_infeasible: false
 executor:
   name: local
   workers: null
+  recycle: 16
 tracking:
   enabled: true
   uri: null

@@ -28,9 +28,11 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     assert "**0.123" in (tmp_path / "README.md").read_text()
 
 
-def test_pooled_emulate_rates_come_from_the_per_pair_tables(root):
-    pairs = readme.pair_successes(root / "reports" / "paper" / "emulate" / "topk.md")
-    rep = json.loads((root / "reports" / "paper" / "emulate" / "emulate.json").read_text())
-    assert len(pairs) == rep["pairs"]
+def test_the_emulation_study_table_agrees_with_the_stage_report(root):
+    """The study's per-method success (summary.json) is the stage's success rate over the same unit-runs."""
+    study = root / "reports" / "paper" / "emulate_study"
+    summary = json.loads((study / "summary.json").read_text())
+    rep = json.loads((study / "emulate.json").read_text())
+    assert summary["units"] == rep["pairs"] and set(summary["draws"]).isdisjoint(summary["dev_seeds"])
     for m, rate in rep["success_rate"].items():
-        assert abs(sum(p[m] for p in pairs.values()) / len(pairs) - rate) < 1e-9, m
+        assert abs(summary["methods"][m]["success"] - rate) < 1e-4, m

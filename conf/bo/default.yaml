@@ -10,11 +10,13 @@ p: 0.5                       # BAK: P(k_SE) at each trial (eq. 2)
 seed: ${seed}
 lengthscale: 0.0             # k_SE lengthscale prior median (unit cube); 0 = BoTorch's dimension-scaled prior
 phi_lengthscale: null        # k_φ's; null = lengthscale
-fit:                         # marginal-likelihood refit every trial, warm-started (Adam)
+fit:                         # marginal-likelihood refit every trial, warm-started
+  method: adam               # adam (steps below) | lbfgs (fit_gpytorch_mll, L-BFGS-B to convergence)
   steps_first: 60
   steps: 10
   lr: 0.1
 acq_opt:                     # acquisition maximisation per member: random points, best refined by Adam
+  method: adam               # adam (steps below) | lbfgs (BoTorch's gen_candidates_scipy, as optimize_acqf)
   raw_samples: 256
   grid: 3                    # candidate domains (grasps): every candidate x 3 values per continuous dim instead
   restarts: 4

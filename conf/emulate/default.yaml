@@ -10,6 +10,15 @@ study:                             # pre-registered draws (bakgrasp.emulate.stud
     yaw: 3.0                       # degrees, sigma of the turn, clipped at 2 sigma
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
+sensitivity:                       # where BO + a learned prior beats the CNN's ranking (declared before it is run;
+  draws: 3                         # python -m bakgrasp.emulate.sensitivity): the first report seeds, per cell
+  runs: 1
+  methods: [se, bak, random, pibo] # and top-10
+  slices:                          # two 2-D slices of the hidden-truth dials, 3 levels each (the middle: the default)
+    - x: {key: truth.friction, levels: [[0.2, 0.4], [0.4, 0.8], [0.8, 1.2]]}
+      y: {key: truth.com_shift, levels: [[0.0, 0.0], [0.3, 0.6], [0.7, 0.9]]}
+    - x: {key: truth.mass_scale, levels: [0.5, 1.0, 1.5]}
+      y: {key: camera.noise_scale, levels: [0.5, 1.0, 2.0]}
 truth:                             # hidden physical truth per object (sim-to-real dials)
   friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
   mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)

@@ -75,9 +75,12 @@ def _init_worker(threads: int, parent: int) -> None:
 class LocalExecutor:
     name = "local"
 
-    def __init__(self, workers: int | None = None, max_in_flight: int | None = None):
+    def __init__(self, workers: int | None = None, max_in_flight: int | None = None, recycle: int | None = None):
         self.workers = max(1, int(workers) if workers else cpu_count())
         self.max_in_flight = max_in_flight or 4 * self.workers
+        # replace a worker after this many units, so memory a unit leaves behind stays bounded over long
+        # runs (the emulate stage's workers grew ~0.1 GB per unit in the paper-profile study)
+        self.recycle = recycle
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         if self.workers == 1 or len(items) <= 1:
@@ -89,7 +92,7 @@ class LocalExecutor:
             return
         ctx = mp.get_context("spawn")  # no forked torch/pybullet state in workers
         with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(1, os.getpid())) as pool:
+                                 initargs=(1, os.getpid()), max_tasks_per_child=self.recycle) as pool:
             pending: dict[Any, int] = {}
             it = iter(enumerate(items))
             exhausted = False
@@ -146,7 +149,7 @@ def make_executor(cfg: Any) -> LocalExecutor | RayExecutor:
     sec = cfg.executor
     if sec.name == "ray":
         return RayExecutor(address=sec.address, num_cpus=sec.workers)
-    return LocalExecutor(workers=sec.workers)
+    return LocalExecutor(workers=sec.workers, recycle=sec.recycle)
 
 
 def run_map(executor: LocalExecutor | RayExecutor, fn: Callable[[Any], Any], items: Sequence[Any],

@@ -53,8 +53,10 @@ def all_positive(v: dict) -> tuple[float, float] | None:
     return None if not c or c["MAP"] is None else (c["maxF1"], c["MAP"])
 
 
-def _ci(v) -> str:
-    return "" if not v else f" [{v[0]:.3f}, {v[1]:.3f}]"
+def _ci(v, pct: bool = False) -> str:
+    if not v:
+        return ""
+    return f" [{100 * v[0]:.0f}, {100 * v[1]:.0f}]" if pct else f" [{v[0]:.3f}, {v[1]:.3f}]"
 
 
 def learning_tables(ev: dict) -> str:
@@ -203,6 +205,29 @@ def paper_protocols(root: Path) -> str:
     return "\n".join(lines + [""] + [f"- {v}" for v in verdicts])
 
 
+@table("paper-novelty")
+def paper_novelty(root: Path) -> str:
+    """Per category, the median nearest-training voxel IoU of the test objects under each protocol
+    (issue #17's shape-diversity measure; > 0.95: near-copies)."""
+    base = root / "reports/paper/learn"
+    found = {p: read_json(base / p / "synthetic_eval.json")["novelty"] for p in ("objects", "variants")
+             if (base / p / "synthetic_eval.json").is_file()}
+    if not found:
+        return "No protocol run committed yet (`reports/paper/learn/<protocol>/`)."
+    cats = sorted({c for n in found.values() for c in n.get("by_category", {})})
+
+    def cell(v):
+        return "–" if v is None else f"**{v:.3f}**" if v > 0.95 else f"{v:.3f}"
+
+    lines = ["| category | " + " | ".join(f"`{p}`" for p in found) + " |", "|---" * (len(found) + 1) + "|"]
+    for c in cats:
+        lines.append(f"| {c} | " + " | ".join(cell(n.get("by_category", {}).get(c)) for n in found.values()) + " |")
+    near = {p: [c for c, v in n.get("by_category", {}).items() if v > 0.95] for p, n in found.items()}
+    lines += ["", "Median nearest-training voxel IoU of each category's test objects (bold: above 0.95, near-copies): "
+              + "; ".join(f"`{p}` {', '.join(v) if v else 'none'}" for p, v in near.items()) + "."]
+    return "\n".join(lines)
+
+
 # ------------------------------------------------------------------ BO
 
 BENCH_NAMES = {"ackley2d": "Ackley 2-D [−10,10]", "ackley2d_far": "Ackley 2-D [−100,100]",
@@ -264,71 +289,137 @@ def phi_study(root: Path) -> str:
 
 # ------------------------------------------------------------------ emulation
 
-EMULATE_RUNS = (("paper profile, seed 0 (the default)", "reports/paper/emulate"),
-                ("paper profile, seed 1", "reports/paper/emulate_seed1"),
-                ("paper profile, seed 2", "reports/paper/emulate_seed2"))
-EMU_METHODS = ("topk", "se", "phi", "bak", "random")
+STUDY = "reports/paper/emulate_study"
+STUDY_METHODS = {"topk": "top-10", "random": "random", "se": "BO `se`", "phi": "BO `phi`", "bak": "BO-BAK",
+                 "pibo": "πBO", "bak_pibo": "BAK + πBO"}
+# the development choices (issue #19): each candidate's dev-draw folder and the methods it is judged by
+DEV_CHOICES = {"lengthscale": ({"0.05": "ls005", "0.1": "default", "0.2": "ls02"}, ("se", "phi", "bak"))}
 
 
-def pair_successes(topk_md: Path) -> dict[str, dict[str, float]]:
-    """Per pair, top-10's Success (1/0) and each BO method's fraction of runs with one, from the per-pair
-    table of an emulate report's ``topk.md``."""
-    lines = topk_md.read_text(encoding="utf-8").splitlines()
-    start = next(i for i, ln in enumerate(lines) if ln.startswith("| object | task | top-10 |"))
-    heads = [h.strip() for h in lines[start].strip("|").split("|")]
-    out: dict[str, dict[str, float]] = {}
-    for ln in lines[start + 2:]:
-        if not ln.startswith("|"):
-            break
-        cells = [c.strip() for c in ln.strip("|").split("|")]
-        row = {"topk": 0.0 if cells[2] == "–" else 1.0}
-        for h, c in zip(heads[3:], cells[3:]):
-            k, n = c.split("/")
-            row[h] = int(k) / int(n)
-        out[f"{cells[0]}/{cells[1]}"] = row
-    return out
+def _diff(v: dict | None) -> str:
+    if not v:
+        return "–"
+    ci = v.get("ci95")
+    return (f"{100 * v['diff']:+.1f} [{100 * ci[0]:+.0f}, {100 * ci[1]:+.0f}]" if ci else f"{100 * v['diff']:+.1f}") + \
+        (f", p = {v['p']:.3g}" if "p" in v else "")
 
 
-def pooled(pairs: list[dict[str, float]], seed: int = 0, draws: int = 4000) -> dict[str, tuple[float, list[float]]]:
-    """Mean success per method over pairs and its 95 % pair-bootstrap interval (and minus top-10's)."""
-    idx = np.random.default_rng(seed).integers(0, len(pairs), size=(draws, len(pairs)))
-    per = {m: np.asarray([p[m] for p in pairs]) for m in EMU_METHODS}
-    boot = {m: v[idx].mean(axis=1) for m, v in per.items()}
-    out: dict[str, tuple[float, list[float]]] = {}
-    for m, v in per.items():
-        out[m] = (float(v.mean()), list(np.quantile(boot[m], [0.025, 0.975])))
-        if m != "topk":
-            out[m + "-topk"] = (float((v - per["topk"]).mean()), list(np.quantile(boot[m] - boot["topk"], [0.025, 0.975])))
-    return out
+def dev_choice(root: Path, key: str) -> tuple[str, dict[str, float]]:
+    """(the chosen candidate, each candidate's mean dev success over the methods it concerns); ties keep the
+    first-listed candidate that ties with the default, i.e. no change without a gain."""
+    cands, methods = DEV_CHOICES[key]
+    score = {}
+    for label, folder in cands.items():
+        f = root / STUDY / "dev" / folder / "emulate.json"  # the unrounded rates (summary.json: 4 digits)
+        if f.is_file():
+            ms = read_json(f)["success_rate"]
+            score[label] = round(float(np.mean([ms[m] for m in methods if m in ms])), 9)
+    default = next(label for label, folder in cands.items() if folder == "default")
+    best = max(score.values()) if score else 0.0
+    chosen = default if score.get(default) == best else next(k for k, v in score.items() if v == best)
+    return chosen, score
 
 
-@table("paper-emulate")
-def paper_emulate(root: Path) -> str:
-    head = "| Success within 10 trials (top-10: pairs; BO: pairs × runs) | " + " | ".join(
-        ("top-10" if m == "topk" else f"BO `{m}`" if m != "random" else "`random`") for m in EMU_METHODS) + " |"
-    lines = [head, "|---" * (len(EMU_METHODS) + 1) + "|"]
-    all_pairs = []
-    for label, folder in EMULATE_RUNS:
-        rep = read_json(root / folder / "emulate.json")
-        rate = rep["success_rate"]
-        lines.append(f"| {label} | " + " | ".join(_pct(rate[m]) for m in EMU_METHODS) + " |")
-        all_pairs += list(pair_successes(root / folder / "topk.md").values())
-    p = pooled(all_pairs)
-    runs = read_json(root / EMULATE_RUNS[0][1] / "emulate.json")["runs"]
-    lines.append(f"| **{len(EMULATE_RUNS)} seeds pooled** ({len(all_pairs)} pairs, {len(all_pairs) * runs} runs per "
-                 "method), 95 % pair-bootstrap CI | " + " | ".join(
-                     f"**{_pct(p[m][0])}** [{100 * p[m][1][0]:.0f}, {100 * p[m][1][1]:.0f}]" for m in EMU_METHODS) + " |")
-    lines.append(f"| {len(EMULATE_RUNS)} seeds, method − top-10 on the same pairs, 95 % CI | – | " + " | ".join(
-        f"[{100 * p[m + '-topk'][1][0]:+.0f}, {100 * p[m + '-topk'][1][1]:+.0f}]" for m in EMU_METHODS[1:]) + " |")
-    quick = read_json(root / "reports/emulate.json")
-    lines.append(f"| quick profile (`make repro`, quick network, {quick['pairs']} pairs × {quick['runs']} runs) | "
-                 + " | ".join(_pct(quick["success_rate"][m]) for m in EMU_METHODS) + " |")
+@table("emulate-dev")
+def emulate_dev(root: Path) -> str:
+    """The development choices of the emulation study, made on the dev draws only."""
+    if not (root / STUDY / "dev" / "default" / "summary.json").is_file():
+        return "No development run committed yet (`reports/paper/emulate_study/dev/`)."
+    d = read_json(root / STUDY / "dev" / "default" / "summary.json")
+    lines = [f"Development draws {d['draws'][0]}–{d['draws'][-1]} ({d['units']} units, {d['runs']} run each): "
+             "mean success within 10 trials of the methods each choice concerns.", "",
+             "| choice | candidates: mean dev success | chosen |", "|---|---|---|"]
+    for key, (cands, methods) in DEV_CHOICES.items():
+        chosen, score = dev_choice(root, key)
+        cells = ", ".join(f"{k}: {100 * v:.2f} %" for k, v in score.items())
+        lines.append(f"| {key} ({', '.join(methods)}) | {cells} | {chosen} |")
+    return "\n".join(lines)
+
+
+@table("emulate-study")
+def emulate_study(root: Path) -> str:
+    """The emulation study on the report draws (issue #19): per method success, trials to success and the
+    paired comparisons with top-10 and random search."""
+    f = root / STUDY / "summary.json"
+    if not f.is_file():
+        return "No report run committed yet (`reports/paper/emulate_study/summary.json`)."
+    s = read_json(f)
+    which = ("Report draws {0}–{1} (`emulate.study.report_seeds`, never used for a choice)" if s["seeds"] == "report"
+             else "Development draws {0}–{1} (`emulate.study.dev_seeds`)").format(s["draws"][0], s["draws"][-1])
+    lines = [f"{which} × {len(s['pairs'])} pairs = {s['units']} units, {s['runs']} run{'s' if s['runs'] != 1 else ''} "
+             "per method each, "
+             f"{s['trials']} trials; EOD objects: {s['eod']} variants; object re-placed before every execution "
+             f"(σ {1000 * s['placement']['xy']:.0f} mm, {s['placement']['yaw']:.0f}°).", "",
+             "| method | success [95 % CI] | mean trial of the first success | vs top-10: diff (points) [CI], p | "
+             "vs random: diff [CI], p |", "|---|---|---|---|---|"]
+    for m, label in STUDY_METHODS.items():
+        v = s["methods"].get(m)
+        if v is None:
+            continue
+        lines.append(f"| {label} | {_pct(v['success'])}{_ci(v['success_ci95'], pct=True)} | "
+                     f"{_f(v['trials_to_success'], 1)} | "
+                     f"{_diff(v.get('vs_topk'))} | {_diff(v.get('vs_random'))} |")
+    tf = s.get("topk_fails", {})
+    if tf.get("units"):
+        lines += ["", f"On the {tf['units']} units where top-10 never succeeds (selected on top-10's outcome: "
+                      "descriptive): " + ", ".join(f"{STUDY_METHODS[m]} {_pct(tf[m]['success'])}"
+                                                    for m in STUDY_METHODS if m in tf and m != "topk") + "."]
+    pw = s["power"]
+    if pw.get("detectable_at_80") is not None:
+        lines += ["", f"Power: the design detects a difference of {100 * pw['detectable_at_80']:.1f} points in "
+                      "per-unit success rate with 80 % probability (α = 0.05, paired; the largest over the "
+                      "comparisons above). p: Wilcoxon signed-rank on per-unit success rates, Holm-adjusted over "
+                      "the methods of each column; intervals: bootstrap over units."]
+    bo = {m: v for m, v in s["methods"].items() if m not in ("topk", "random")}
+    wins = [m for m, v in bo.items() if (v.get("vs_topk") or {}).get("ci95") and v["vs_topk"]["ci95"][0] > 0
+            and not ((v.get("vs_random") or {}).get("ci95") and v["vs_random"]["ci95"][1] < 0)]
+    if wins:
+        best = max(wins, key=lambda m: bo[m]["success"])
+        lines += ["", f"**Goal met**: {', '.join(STUDY_METHODS[m] for m in wins)} beat top-10 with the paired "
+                      "interval above zero and are not worse than random search (interval not below zero). For a "
+                      f"robot like this one: {STUDY_METHODS[best]}."]
+    elif bo:
+        top = max(bo, key=lambda m: bo[m]["success"])
+        d = bo[top].get("vs_topk") or {}
+
+        def ci(m: str, ref: str) -> list | None:
+            return (s["methods"].get(m, {}).get(f"vs_{ref}") or {}).get("ci95")
+
+        rnd = s["methods"].get("random", {})
+        rnd_above = bool(ci("random", "topk")) and ci("random", "topk")[0] > 0
+        worse = [m for m in bo if ci(m, "random") and ci(m, "random")[1] < 0]
+        level = [m for m in bo if ci(m, "random") and ci(m, "random")[0] <= 0 <= ci(m, "random")[1]]
+        lines += ["", "**Goal not met**: no BO variant beats top-10 with a paired interval above zero (closest: "
+                      f"{STUDY_METHODS[top]}, {_diff(d)}; the design detects "
+                      f"{100 * (pw.get('detectable_at_80') or float('nan')):.1f} points with 80 % power)."
+                  + (f" Random search over the CNN's ζ̂ > 0.5 candidates is above top-10 by its interval "
+                     f"({_diff(rnd.get('vs_topk')).replace(', p =', '; signed-rank p =')} after Holm's adjustment)"
+                     if rnd_above else "")
+                  + (f"; worse than random search by their intervals: {', '.join(STUDY_METHODS[m] for m in worse)}"
+                     if worse else "") + "."
+                  + " For a robot like this one, with objects like these: "
+                  + ("the CNN's candidates tried in random order" if rnd_above or
+                     rnd.get("success", 0) >= max(v["success"] for v in bo.values()) else "the CNN's top-10 ranking")
+                  + (f" — {', '.join(STUDY_METHODS[m] for m in level)} are level with it (intervals vs random "
+                     "search include zero)" if level else "")
+                  + (f"; not {', '.join(STUDY_METHODS[m] for m in worse)}" if worse else "") + "."]
+    nov = s.get("eod_novelty", {})
+    if nov:
+        lines += ["", "The EOD instances' nearest-training voxel IoU (median over draws): "
+                  + ", ".join(f"{k} {v['median']:.2f}" for k, v in nov.items()) + "."]
+    q = root / "reports/emulate/summary.json"
+    if q.is_file():
+        qs = read_json(q)
+        lines += ["", f"Quick profile (`make repro`: quick network, report draw {qs['draws']}, {len(qs['pairs'])} pairs × "
+                      f"{qs['runs']} runs; `reports/emulate/summary.json`): "
+                  + ", ".join(f"{STUDY_METHODS[m]} {_pct(v['success'])}" for m, v in qs["methods"].items()
+                              if m in STUDY_METHODS) + "."]
     return "\n".join(lines)
 
 
 @table("standoff")
 def standoff(root: Path) -> str:
-    rep = read_json(root / "reports/paper/emulate/emulate.json")
+    rep = read_json(root / STUDY / "emulate.json")
     lines = ["| standoff d | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
     for b in rep["by_standoff"]:
         lo, hi = b["d_cm"]
@@ -354,10 +445,11 @@ def measured(root: Path) -> str:
     if (paper / "bo/summary.json").is_file():
         rows.append(("bo_bench, paper profile", f"{read_json(paper / 'bo/summary.json')['seconds'] / 60:.1f} min",
                      "paper profile", "reports/paper/bo/summary.json"))
-    for label, folder in EMULATE_RUNS[:1]:
-        e = read_json(root / folder / "emulate.json")
-        rows.append((f"emulate, {label}", f"perception + scoring {e['perception_seconds']['mean']:.2f} s per object "
-                     f"(max {e['perception_seconds']['max']:.2f} s)", "paper profile", f"{folder}/emulate.json"))
+    if (root / STUDY / "emulate.json").is_file():
+        e = read_json(root / STUDY / "emulate.json")
+        rows.append(("emulate, paper profile, the study's report draws", f"perception + scoring "
+                     f"{e['perception_seconds']['mean']:.2f} s per object (max {e['perception_seconds']['max']:.2f} s)",
+                     "paper profile", f"{STUDY}/emulate.json"))
     for f in sorted((r / "benchmarks").glob("*.json")):
         b = read_json(f)
         rows.append((f"benchmark `{f.stem}`", b["summary"], f"`.venv/bin/python benchmarks/{f.stem}.py`",

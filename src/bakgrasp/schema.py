@@ -250,7 +250,9 @@ class Bench(Section):
 # ------------------------------------------------------------------ BO
 
 class Fit(Section):
-    """Marginal-likelihood refit every trial, warm-started (Adam)."""
+    """Marginal-likelihood refit every trial, warm-started: a few Adam steps, or L-BFGS-B to convergence
+    (``method: lbfgs``, BoTorch's ``fit_gpytorch_mll``)."""
+    method: Literal["adam", "lbfgs"]
     steps_first: PosInt
     steps: NonNegInt
     lr: PosFloat
@@ -259,6 +261,7 @@ class Fit(Section):
 class AcqOpt(Section):
     """Acquisition maximisation per member: random points (or, on a candidate domain with ``grid`` > 0,
     every candidate × a grid of ``grid`` values per continuous dimension), the best refined by Adam."""
+    method: Literal["adam", "lbfgs"]  # refinement: Adam steps, or L-BFGS-B (BoTorch's gen_candidates_scipy)
     raw_samples: PosInt
     grid: NonNegInt
     restarts: PosInt
@@ -492,6 +495,27 @@ class Study(Section):
         return self.dev_seeds if self.seeds == "dev" else self.report_seeds
 
 
+MapKey = Literal["truth.friction", "truth.com_shift", "truth.mass_scale", "camera.noise_scale"]
+
+
+class MapAxis(Section):
+    key: MapKey  # a hidden-truth dial under emulate.
+    levels: Annotated[tuple[Union[float, tuple[float, float]], ...], Field(min_length=2)]
+
+
+class MapSlice(Section):
+    x: MapAxis
+    y: MapAxis
+
+
+class Sensitivity(Section):
+    """The sensitivity map (bakgrasp.emulate.sensitivity): declared before it is run."""
+    draws: PosInt  # the first this many report seeds per cell
+    runs: PosInt
+    methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
+    slices: Annotated[tuple[MapSlice, ...], Field(min_length=1)]
+
+
 class Emulate(Section):
     pairs: Annotated[Union[Literal["all"], tuple[str, ...]], AfterValidator(_pairs)]
     snapshots: NonNegInt
@@ -501,6 +525,7 @@ class Emulate(Section):
     cell: CellSettings
     experiments: ExperimentSettings
     study: Study
+    sensitivity: Sensitivity
 
 
 # ------------------------------------------------------------------ infrastructure
@@ -508,6 +533,7 @@ class Emulate(Section):
 class LocalExecutor(Section):
     name: Literal["local"]
     workers: Optional[PosInt]  # null = all cores; 1 = run inline
+    recycle: Optional[PosInt]  # a worker process is replaced after this many units (null: never)
 
 
 class RayExecutor(Section):

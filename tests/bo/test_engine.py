@@ -11,7 +11,7 @@ from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 
 torch.set_default_dtype(torch.float64)
-TINY = dict(fit=dict(steps_first=20, steps=5, lr=0.1), acq_opt=dict(raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05))
+TINY = dict(fit=dict(method="adam", steps_first=20, steps=5, lr=0.1), acq_opt=dict(method="adam", raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05))
 
 
 def S(**kw) -> BOSettings:
@@ -283,3 +283,31 @@ def test_the_idle_kernel_keeps_its_hyperparameters():
     for n, d in moved.items():
         used = 0 if n.startswith("k_se") else 1
         assert d[used] > 0 and d[1 - used] == 0, n
+
+
+def test_lbfgs_fidelity_option_fits_and_optimises_to_convergence():
+    """``fit.method=lbfgs`` (fit_gpytorch_mll) reaches a marginal likelihood at least Adam's few steps' and
+    leaves idle sub-kernels as they were; ``acq_opt.method=lbfgs`` keeps proposals on the candidates."""
+    from gpytorch.mlls import ExactMarginalLogLikelihood
+
+    b, tr, obj = _ackley()
+    U = torch.rand(2, 8, 2, generator=torch.Generator().manual_seed(5))
+    w = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    fits = {}
+    for how in ("adam", "lbfgs"):
+        model = build_model(U, standardize(obj(U)), tr, w)
+        before = {n: p.detach().clone() for n, p in model.covar_module.named_parameters()}
+        eng.fit_adam(model, 5, 0.1) if how == "adam" else eng.fit_lbfgs(model)
+        model.train()
+        fits[how] = ExactMarginalLogLikelihood(model.likelihood, model)(model(*model.train_inputs), model.train_targets)
+        for n, p in model.covar_module.named_parameters():
+            idle = 1 if n.startswith("k_se") else 0
+            assert torch.equal(p.detach()[idle], before[n][idle]), n
+    assert (fits["lbfgs"] >= fits["adam"] - 1e-6).all()
+    pts = torch.rand(12, 2, generator=torch.Generator().manual_seed(2))
+    s = S(trials=5, n_init=2, fit=dict(method="lbfgs", steps_first=5, steps=2, lr=0.1),
+          acq_opt=dict(method="lbfgs", raw_samples=16, grid=2, restarts=2, steps=2, lr=0.05))
+    res = BatchedBO(lambda u: -(u - 0.4).pow(2).sum(-1), CandidateDomain(pts, 1), PhiAugment(
+        lambda x: x[..., :1], torch.tensor([[0.0] * 3, [1.0] * 3]), torch.zeros(1), torch.ones(1)),
+        [Member("bak", 0, 1), Member("se", 1, 1)], s).run()
+    assert all(bool(((pts - u[:2]).abs().sum(-1) < 1e-9).any()) for u in res.U.reshape(-1, 3))

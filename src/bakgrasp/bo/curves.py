@@ -44,10 +44,11 @@ def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -
         mean, half = mean_ci(c)
         t = np.arange(1, len(mean) + 1)
         ax.plot(t, mean, color=colours.get(m), label=labels.get(m, m), lw=1.6)
-        ax.fill_between(t, mean - half, mean + half, color=colours.get(m), alpha=0.18, lw=0)
+        # a cost above its optimum cannot be negative: the t-interval's lower end is clipped at 0
+        ax.fill_between(t, np.maximum(mean - half, 0.0), mean + half, color=colours.get(m), alpha=0.18, lw=0)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("trial")
-    ax.set_ylabel("best cost so far")
+    ax.set_ylabel("best cost so far (95 % t-band, clipped at 0)", fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, frameon=False)
     if own:
@@ -68,7 +69,7 @@ def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, An
         mean, half = mean_ci(c)
         for t in range(len(mean)):
             rows.append({**extra, "method": m, "trial": t + 1, "mean": round(float(mean[t]), 6),
-                         "lo": round(float(mean[t] - half[t]), 6), "hi": round(float(mean[t] + half[t]), 6)})
+                         "lo": round(float(max(mean[t] - half[t], 0.0)), 6), "hi": round(float(mean[t] + half[t]), 6)})
     return rows
 
 

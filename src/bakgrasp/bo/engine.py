@@ -153,6 +153,21 @@ def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
     model.eval()
 
 
+def fit_lbfgs(model: SingleTaskGP) -> None:
+    """BoTorch's ``fit_gpytorch_mll`` (L-BFGS-B to convergence on the members' summed loss: separable, so each
+    member reaches its own optimum); the members' idle sub-kernels are put back as they were."""
+    from botorch.fit import fit_gpytorch_mll
+
+    idle = [(p, keep, p.detach().clone()) for p, keep in _idle_masks(model)]
+    model.train()
+    fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
+    with torch.no_grad():
+        for p, keep, old in idle:
+            k = keep.reshape(-1, *[1] * (p.dim() - 1)).to(p)
+            p.copy_(k * p + (1 - k) * old)
+    model.eval()
+
+
 def acquisition(model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, settings: BOSettings,
                 chunk: int | None = None) -> torch.Tensor:
     """log-EI (or UCB) of u [G, R, d] for each member → [G, R]; best_f [G] in standardised units.
@@ -204,7 +219,15 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
     top = a.topk(k, dim=-1).indices
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
     free = domain.free.to(starts.device)
-    if settings.acq_opt.steps > 0 and bool(free.any()):
+    if settings.acq_opt.method == "lbfgs" and bool(free.any()):
+        from botorch.generation.gen import gen_candidates_scipy
+
+        x0 = starts.transpose(0, 1).contiguous()  # [restarts, G, d]: members as the q dimension
+        fixed = {i: x0[..., i].clone() for i in range(x0.shape[-1]) if not bool(free[i])}
+        x, _ = gen_candidates_scipy(x0, lambda X: objective(X.transpose(0, 1)).sum(0), lower_bounds=0.0,
+                                    upper_bounds=1.0, fixed_features=fixed or None)
+        starts = domain.project(x.detach().transpose(0, 1))
+    elif settings.acq_opt.steps > 0 and bool(free.any()):
         x = starts.clone().requires_grad_(True)
         opt = torch.optim.Adam([x], lr=settings.acq_opt.lr)
         for _ in range(settings.acq_opt.steps):
@@ -445,7 +468,10 @@ class BatchedBO:
         Ys = standardize(Y)
         model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
         try:
-            fit_adam(model, steps, s.fit.lr)
+            if s.fit.method == "lbfgs":
+                fit_lbfgs(model)
+            else:
+                fit_adam(model, steps, s.fit.lr)
         except RuntimeError as exc:  # NotPSDError is one
             if not _numerical(exc):
                 raise

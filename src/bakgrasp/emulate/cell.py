@@ -425,17 +425,21 @@ class Cell:
 
     def snapshot(self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None,
                  q_fingers: float) -> np.ndarray:
-        """RGB image [H, W, 3] of the arm and the gripper at the grasp pose on the resting object, seen from
-        ``cam``'s direction but 0.45 m from the grasp point."""
+        """RGB image [H, 2W, 3] of the arm and the gripper at the grasp pose on the resting object, 0.45 m from
+        the grasp point: from ``cam``'s direction (left) and from 110° round the vertical (right), so the
+        grasped part shows where the arm hides it in one view."""
         pos, R = self.grasp_pose(grasp, palm_offset)
         view = np.asarray(cam.eye) - np.asarray(cam.target)
         point = Grasps.from_array(grasp).point[0]
-        eye = point + 0.45 * view / np.linalg.norm(view)
-        cam = cam.replace(eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in point), near=0.2)
         if q_arm is not None:
             self.set_arm(q_arm)
         self._place_gripper(pos, R, q_fingers)
-        _, rgb = render(self.p, self.cid, cam, rgb=True)
+        images = []
+        for turn in (0.0, 110.0):
+            v = Rotation.from_euler("z", turn, degrees=True).apply(view)
+            eye = point + 0.45 * v / np.linalg.norm(v)
+            c = cam.replace(eye=tuple(float(x) for x in eye), target=tuple(float(x) for x in point), near=0.2)
+            images.append(render(self.p, self.cid, c, rgb=True)[1])
         self.set_arm(np.asarray(self.st.arm_home))
         self._park_gripper()
-        return rgb
+        return np.concatenate(images, axis=1)

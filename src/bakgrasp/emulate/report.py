@@ -185,12 +185,19 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     fig, ax = plt.subplots(figsize=(6, 4))
     trials = summary["trials"]
     rows = ["trial," + ",".join(summary["mean_best"])]
-    for m, curve in summary["mean_best"].items():
+    styles = ["-", "--", "-.", ":"]
+    markers = ["o", "s", "^", "v", "D", "P", "X"]
+    for i, (m, curve) in enumerate(summary["mean_best"].items()):
         allr = np.concatenate([np.asarray(v["bo"][m]) for v in results.values()])
         t = np.arange(1, trials + 1)
         se = allr.std(axis=0, ddof=1) / np.sqrt(len(allr)) if len(allr) > 1 else np.zeros(trials)
-        ax.plot(t, curve, label=f"{m} ({rate.get(m, 0):.0%} success)")
-        ax.fill_between(t, np.asarray(curve) - 1.96 * se, np.asarray(curve) + 1.96 * se, alpha=0.15)
+        # methods often coincide (the shared first trials, a pair all solve): line styles and markers
+        # keep every one visible, drawn slightly apart along the trial axis
+        shift = 0.06 * (i - (len(summary["mean_best"]) - 1) / 2)
+        ax.plot(t + shift, curve, ls=styles[i % 4], marker=markers[i % 7], ms=3.5, lw=1.3,
+                label=f"{m} ({rate.get(m, 0):.0%} success)")
+        ax.fill_between(t, np.clip(np.asarray(curve) - 1.96 * se, 0, 4), np.clip(np.asarray(curve) + 1.96 * se, 0, 4),
+                        alpha=0.10)
     for t in range(trials):
         rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
     # fewer candidates than k: the robot ran out; the best so far stays where it was
@@ -198,11 +205,14 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
                             for v in results.values() for run in v["topk"] if run])
     if len(topk_best):
         ax.plot(np.arange(1, topk_best.shape[1] + 1), topk_best.mean(0), "k--", label=f"top-10 ({rate['topk']:.0%})")
-    ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8)
+    ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8, ls=":")
+    ax.text(st["experiments"].n_init + 0.5, 4.02, f"← the CNN's first {st['experiments'].n_init} choices | BO →",
+            fontsize=7, color="0.35", ha="center", va="bottom")
     ax.set_xlabel("trial")
     ax.set_ylabel("best score so far (0–4)")
-    ax.set_ylim(0, 4.1)
-    ax.set_title(f"Emulated BO: {summary['pairs']} pairs × {summary['runs']} runs (95% CI)")
+    ax.set_ylim(0, 4.25)
+    ax.set_title(f"Emulated BO: {summary['pairs']} units × {summary['runs']} runs (bands: 95 % normal CI)",
+                 fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     save_png(fig, folder / "bo_curves.png", dpi=120, bbox_inches="tight")
     with atomic_open(folder / "bo_curves.csv", "w") as f:
@@ -225,9 +235,9 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
 
 
 def save_snapshot(img: np.ndarray, path: Path, title: str) -> None:
-    """An RGB render [H, W, 3] as a titled PNG."""
+    """An RGB render [H, W, 3] (two views side by side) as a titled PNG."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = plt.subplots(figsize=(6.4 * img.shape[1] / max(img.shape[0] * 4 / 3, 1), 4.8))
     ax.imshow(img)
     ax.set_axis_off()
     ax.set_title(title)

@@ -231,12 +231,13 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     return res
 
 
-def emulate(cfg: Any, run) -> dict[str, Any]:
-    data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
+def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, dict], dict, Planner]:
+    """(results by "draw/object/task", the stage settings, the planner): every unit of the configured draws
+    and pairs, reusing ``folder/pairs/<draw>/<object>__<task>.json`` made with the same params and code."""
+    data = Path(cfg.paths.data)
     st = stage_settings(cfg)
     model_path = data / "model" / "model.pt"
     planner = pair_planner(cfg, model_path)  # checks the model here, before any work
-    space = planner.space  # the grasp space the network was trained with
     if planner.model.cfg.resolution != cfg.perception.resolution:
         raise StaleInput(f"{model_path} takes {planner.model.cfg.resolution}³ grids, "
                          f"perception.resolution={cfg.perception.resolution}")
@@ -245,9 +246,9 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
         check_heldout(data, planner.meta)
     want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo", "shard.holdout_variants", "voxel"),
                                 extra=[bconfig.code_fingerprint(*CODE), planner.meta.get("params_hash", "")])
-    out_dir = data / "emulate" / "pairs"
+    out_dir = folder / "pairs"
     results: dict[str, dict] = {}
-    snap_dir = data / "emulate" / "snapshots"
+    snap_dir = folder / "snapshots"
     novelty = NoveltyProbe(data / "shards", cfg.voxel.resolution, cfg.voxel.padding)
     jobs = []
     units = [(draw, name, task) for draw in study.draws for name, task in st["pairs"]]
@@ -263,13 +264,19 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
             except ValueError:  # BadData: a truncated or foreign pair file
                 log.warning("emulate: %s is unreadable; redoing it", path)
         jobs.append({"cfg": cfg, "pair": (name, task), "draw": draw, "model": model_path, "hash": want, "out": path,
-                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir, "novelty": novelty})
+                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir, "novelty": novelty})  # meshes shared
     log.info("emulate: %d units (draw × pair) to run, %d reused; %s seeds %s", len(jobs), len(results),
              study.seeds, list(study.draws))
-    for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc="emulate") if jobs else []):
+    for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc=desc) if jobs else []):
         results[f"{job['draw']}/{job['pair'][0]}/{job['pair'][1]}"] = res
-    results = {f"{d}/{n}/{t}": results[f"{d}/{n}/{t}"] for d, n, t in units}  # the configured order
-    summary = summarise(results, st["experiments"], st["seed"], space.standoff_range[1])
+    return {f"{d}/{n}/{t}": results[f"{d}/{n}/{t}"] for d, n, t in units}, st, planner  # the configured order
+
+
+def emulate(cfg: Any, run) -> dict[str, Any]:
+    data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
+    results, st, planner = run_units(cfg, data / "emulate")
+    snap_dir = data / "emulate" / "snapshots"
+    summary = summarise(results, st["experiments"], st["seed"], planner.space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
     write_study(reports / "emulate" / "summary.json", results, st)
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})

@@ -165,7 +165,8 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
     write_table(reports / "synthetic_eval.md", result, ev.precision_at)
     from .figures import pr_figure
 
-    pr_figure(curves, reports / "eval" / "pr_curves.png")
+    pr_figure(curves, reports / "eval" / "pr_curves.png",
+              f"perceived views, {result['protocol']}, {result['perceived']['objects']} objects")
     return result
 
 
@@ -285,7 +286,8 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     write_table(reports / "synthetic_eval.md", result, k)
     from .figures import objects_figure, pr_figure
 
-    pr_figure(curves, reports / "eval" / "pr_curves.png")
+    pr_figure(curves, reports / "eval" / "pr_curves.png",
+              f"test objects, protocol {result['protocol']}, {len(test)} objects")
     objects_figure(shards, scored, reports / "eval" / "objects.png", n=cfg.evaluate.figure_objects, k=k)
     return result
 

@@ -31,7 +31,9 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
             by_cat.setdefault(str(z["category"]), t)
     order = [c for c in PREFERRED if c in by_cat] + [c for c in by_cat if c not in PREFERRED]
     picked = [by_cat[c] for c in order[:n_objects]]
-    fig = plt.figure(figsize=(7.2, 3.2 * len(picked)), dpi=110)
+    from matplotlib.patches import Patch
+
+    fig = plt.figure(figsize=(8.0, 2.7 * len(picked)), dpi=110)
     for i, t in enumerate(picked):
         with np.load(t, allow_pickle=False) as z:
             x, xi, zeta, oid = z["x"], z["xi"], z["zeta"], str(z["object_id"])
@@ -44,11 +46,16 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
                                                  (z_t.astype(float), "coolwarm", f"suitable for {task}"))):
             ax = fig.add_subplot(len(picked), 2, 2 * i + j + 1, projection="3d")
             sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=vals, cmap=cmap, s=9, vmin=0, vmax=1, depthshade=True)
-            equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.3)
+            equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.7)
             ax.set_title(f"{oid}: {title}", fontsize=8)
             if j == 0:
-                fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
-    fig.tight_layout()
+                cb = fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
+                cb.set_label("ξ2 (0–1)", fontsize=8)
+            else:
+                cm = plt.get_cmap(cmap)
+                ax.legend(handles=[Patch(color=cm(1.0), label="suitable"), Patch(color=cm(0.0), label="not suitable")],
+                          loc="upper right", fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.0, right=0.97, top=0.97, bottom=0.02, wspace=0.02, hspace=0.12)
     save_png(fig, out_dir / "grasps.png")
 
     xi_all, oc_all = [], []
@@ -62,9 +69,12 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
     for k, name in enumerate(("ξ1 isotropy", "ξ2 CoM distance", "ξ3 finger posture")):
         axes[k].hist(xi_all[:, k], bins=40, range=(0, 1), color=f"C{k}")
         axes[k].set_title(f"{name} (grasps only)", fontsize=9)
+        axes[k].set_xlabel(name.split()[0], fontsize=8)
+        axes[k].set_ylabel("grasps", fontsize=8)
     counts = np.bincount(oc_all, minlength=len(OUTCOMES))
     axes[3].bar(range(len(OUTCOMES)), counts, color="0.5")
-    axes[3].set_xticks(range(len(OUTCOMES)), OUTCOMES, fontsize=8)
+    axes[3].set_xticks(range(len(OUTCOMES)), OUTCOMES, fontsize=7, rotation=30, ha="right")
+    axes[3].set_ylabel("grasps", fontsize=8)
     axes[3].set_title(f"outcomes of {len(oc_all):,} grasps", fontsize=9)
     fig.tight_layout()
     save_png(fig, out_dir / "xi_hist.png")
