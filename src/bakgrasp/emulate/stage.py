@@ -119,24 +119,39 @@ def check_heldout(data: Path, meta: dict) -> None:
         raise StaleInput(f"{data / 'model'}: the model was trained on other shards than {data / 'shards'}")
 
 
+_TRAIN_GRIDS: dict[tuple, np.ndarray] = {}  # per worker process: the training objects' grids of a shard folder
+
+
 class NoveltyProbe:
     """The nearest training object's voxel IoU of an EOD instance (its principal frame, voxelised like the
-    training set): how new the robot's object is to the network (``None`` without shards)."""
+    training set): how new the robot's object is to the network (``None`` without shards).  The training
+    grids are read once per process (the index and ``voxels.npy`` only), not per unit."""
 
     def __init__(self, shards: Path, resolution: int, padding: int):
         self.folder, self.resolution, self.padding = Path(shards), int(resolution), int(padding)
 
+    def _train_grids(self) -> np.ndarray | None:
+        from ..io import load_npy
+
+        index = self.folder / "index.json"
+        if not index.is_file():
+            return None
+        key = (str(self.folder), index.stat().st_mtime_ns)
+        if key not in _TRAIN_GRIDS:
+            train = [k for k, o in enumerate(load_index(self.folder)["objects"]) if o["split"] == "train"]
+            _TRAIN_GRIDS.clear()
+            _TRAIN_GRIDS[key] = np.asarray(load_npy(self.folder / "voxels.npy")[train]) > 0
+        return _TRAIN_GRIDS[key]
+
     def __call__(self, inst) -> float | None:
         from ..learn.baselines import iou_matrix
-        from ..learn.dataset import Shards
         from ..objects.voxels import voxelize
 
-        if not (self.folder / "index.json").is_file():
+        grids = self._train_grids()
+        if grids is None:
             return None
-        sh = Shards(self.folder)
-        train = sh.split("train")
         grid, _ = voxelize(inst.canonical, inst.faces, self.resolution, self.padding)
-        return round(float(iou_matrix(grid[None] > 0, np.asarray(sh.voxels[train]) > 0).max()), 4)
+        return round(float(iou_matrix(grid[None] > 0, grids).max()), 4)
 
 
 def write_study(path: Path, results: dict[str, dict], st: dict) -> None:
