@@ -1,29 +1,56 @@
-# The bakgrasp pipeline. Each stage declares exactly the params sections it reads, so DVC reruns only
-# what changed. Stages run `python` from the project venv (`make repro` puts .venv/bin first on PATH).
-metrics:
-  - reports/ingest.json
-  - reports/simulate.json
-  - reports/shard.json
-  - reports/train.json
-  - reports/synthetic_eval.json
-  - reports/bo/summary.json
-  - reports/emulate.json
-
+# The bakgrasp pipeline. Each stage's `params:` lists exactly the keys it reads (its module's PARAMS; a test
+# keeps them equal, another checks that `dvc status` ignores a key a stage does not read). Tracking and
+# executor settings change no output and are declared by no stage. Stages run `python` from the project
+# venv (`make repro` puts .venv/bin first on PATH).
+#
+# `dvc metrics show/diff`: reports/metrics/<stage>.json, the science only (no timings, no counts of work
+# done: those stay in the stage reports beside them). `dvc plots show/diff`: the data plots below (one per
+# curve family, a line per method/task/term) and the PNG figures.
 plots:
+  # BO (paper Fig. 3): mean best-so-far regret per trial, a line per method, one plot per benchmark
+  - bo_ackley2d:
+      template: linear
+      title: "Ackley 2-D: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/ackley2d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
+  - bo_ackley2d_far:
+      template: linear
+      title: "Ackley 2-D, optimum far from the start: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/ackley2d_far.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
+  - bo_ackley10d:
+      template: linear
+      title: "Ackley 10-D: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/ackley10d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
+  - bo_rastrigin10d:
+      template: linear
+      title: "Rastrigin 10-D: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/rastrigin10d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
+  # task suitability: interpolated precision vs recall on the test split, a line per task and pooled
+  - pr_curves:
+      template: linear
+      title: "Task suitability: precision-recall (test split)"
+      x: recall
+      y: {reports/plots/pr.csv: [handover, screw, cut, pour, support, pound, overall]}
+      y_label: precision (interpolated)
+  # training: per-epoch losses
+  - loss:
+      template: linear
+      title: "TOG-CNN training loss per epoch"
+      x: epoch
+      y: {reports/plots/loss.csv: [train_loss, val_loss]}
+      y_label: loss (xi MSE + zeta BCE)
   - reports/ingest/gallery.png
   - reports/simulate/grasps.png
   - reports/simulate/xi_hist.png
   - reports/eval/pr_curves.png
   - reports/eval/objects.png
-  # BO: mean best-so-far cost per trial (95% CI columns lo/hi), one curve per method
-  - bo_curves:
-      template: linear
-      x: trial
-      y:
-        reports/bo/ackley2d.csv: mean
-        reports/bo/ackley2d_far.csv: mean
-        reports/bo/ackley10d.csv: mean
-        reports/bo/rastrigin10d.csv: mean
   - reports/bo/ackley2d.png
   - reports/bo/ackley2d_far.png
   - reports/bo/ackley10d.png
@@ -41,7 +68,6 @@ stages:
       - stages/sources.py
       - src/bakgrasp/objects/sources.py
     params:
-      - seed
       - objects
       - paths
     outs:
@@ -56,7 +82,6 @@ stages:
       - src/bakgrasp/objects
       - data/sources.json
     params:
-      - seed
       - objects
       - voxel
       - ingest
@@ -64,8 +89,10 @@ stages:
     outs:
       - data/objects:
           persist: true   # resumable: object files made with the same params are reused
+      - reports/ingest.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/ingest.json:
+      - reports/metrics/ingest.json:
           cache: false
     plots:
       - reports/ingest/gallery.png:
@@ -80,7 +107,6 @@ stages:
       - src/bakgrasp/catalog.py
       - data/objects
     params:
-      - seed
       - grasp
       - sim
       - gripper
@@ -90,8 +116,10 @@ stages:
           persist: true   # resumable: grasp tables valid for the current params are reused
       - reports/simulate:
           cache: false
+      - reports/simulate.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/simulate.json:
+      - reports/metrics/simulate.json:
           cache: false
 
   shard:
@@ -102,13 +130,14 @@ stages:
       - data/objects
       - data/grasps
     params:
-      - seed
       - shard
       - paths
     outs:
       - data/shards
+      - reports/shard.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/shard.json:
+      - reports/metrics/shard.json:
           cache: false
 
   train:
@@ -121,16 +150,19 @@ stages:
       - src/bakgrasp/learn/dataset.py
       - data/shards
     params:
-      - seed
       - grasp
       - model
       - train
       - paths
     outs:
+      - reports/plots/loss.csv:
+          cache: false
       - data/model:
           persist: true   # checkpoint.pt: a killed run resumes from its last epoch
+      - reports/train.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/train.json:
+      - reports/metrics/train.json:
           cache: false
 
   evaluate:
@@ -148,20 +180,23 @@ stages:
       - data/shards
       - data/objects        # evaluate.views=perceived renders the test objects
     params:
-      - seed
       - evaluate
-      - perception         # the perceived set: the planner's perception, the emulated camera and gripper
+      - perception
       - emulate.camera
       - gripper
       - sim.label_samples
       - paths
     outs:
+      - reports/plots/pr.csv:
+          cache: false
       - reports/eval:
           cache: false
       - reports/synthetic_eval.md:
           cache: false
+      - reports/synthetic_eval.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/synthetic_eval.json:
+      - reports/metrics/evaluate.json:
           cache: false
 
   bo_bench:
@@ -170,13 +205,15 @@ stages:
       - stages/bo_bench.py
       - src/bakgrasp/bo
     params:
-      - seed
       - bench
       - bo
       - paths
     outs:
       - data/bo
-      - reports/bo:        # summary.json, <bench>.png/.csv, phi_study.png/.csv
+      - reports/bo:        # summary.json, <bench>.png/.csv, plots/<bench>.csv, phi_study.png/.csv
+          cache: false
+    metrics:
+      - reports/metrics/bo_bench.json:
           cache: false
 
   emulate:
@@ -196,15 +233,26 @@ stages:
       - emulate
       - perception
       - gripper
-      - bo
+      - planner.seed
+      - bo.acquisition
+      - bo.ucb_beta
+      - bo.p
+      - bo.fit
+      - bo.acq_opt
+      - bo.prior
+      - bo.ties
+      - bo.lengthscale
       - shard.holdout_variants
-      - voxel
+      - voxel.resolution
+      - voxel.padding
       - paths
     outs:
       - data/emulate:
           persist: true   # per-pair results valid for the current params are reused (resume)
       - reports/emulate:
           cache: false
+      - reports/emulate.json:          # the full report (timings, counts of work): not a metric
+          cache: false
     metrics:
-      - reports/emulate.json:
+      - reports/metrics/emulate.json:
           cache: false

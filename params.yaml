@@ -394,3 +394,6 @@ tracking:
   enabled: true
   uri: null
   experiment_prefix: bakgrasp
+  register_model: bakgrasp-togcnn
+  best_metric: val_MAP
+  best_mode: max

@@ -20,6 +20,7 @@ defaults:
   - emulate: default
   - executor: local       # local process pool | ray
   - tracking: default
+  - hparams_search: null  # train_optuna: an Optuna search on the validation split (README)
 
 seed: 0
 

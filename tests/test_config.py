@@ -59,3 +59,23 @@ def test_compose_cli_prints_yaml(root, clean_env):
     out = subprocess.run([sys.executable, "-m", "bakgrasp.config", "compose", "voxel.resolution=32"],
                          cwd=root, env=clean_env, capture_output=True, text=True, check=True).stdout
     assert yaml.safe_load(out)["voxel"]["resolution"] == 32
+
+
+def test_each_stage_declares_in_dvc_yaml_exactly_the_keys_its_module_reads(root):
+    import yaml
+
+    from bakgrasp.bo.bench import PARAMS as BO
+    from bakgrasp.emulate.stage import PARAMS as EM
+    from bakgrasp.learn.evaluate import PARAMS as EV
+    from bakgrasp.learn.shard import PARAMS as SH
+    from bakgrasp.learn.train import PARAMS as TR
+    from bakgrasp.objects.ingest import PARAMS as ING, SOURCES_PARAMS as SRC
+    from bakgrasp.sim.stage import PARAMS as SIM
+
+    stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
+    want = dict(sources=SRC, ingest=ING, simulate=SIM, shard=SH, train=TR, evaluate=EV, bo_bench=BO, emulate=EM)
+    assert set(stages) == set(want)
+    for name, keys in want.items():
+        assert stages[name]["params"] == list(keys), name
+    # emulate's sessions set their own trials/n_init: of bo it reads the engine's settings, not the bench's
+    assert not {"bo", "bo.runs", "bo.methods", "bo.trials", "bo.phi_study"} & set(EM)

@@ -1,6 +1,7 @@
 """The repository as a DVC project: stage list, repro, no-op second repro, `dvc exp run -S` changing output."""
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -43,10 +44,20 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
     return dst, env
 
 
+def _marked(status: dict, key: str) -> set[str]:
+    """The stages whose `dvc status --json` entry names a changed param ``key``."""
+    return {stage for stage, entries in status.items() if key in json.dumps(entries)}
+
+
 def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     proj, env = project
     assert "ingest" in _run(["dvc", "stage", "list"], proj, env).stdout
-    _run(["dvc", "repro"], proj, env)
+    first = _run(["dvc", "repro"], proj, env)
+    out = first.stdout + first.stderr
+    assert "pybullet build time" not in out and "Creating initial MLflow database tables" not in out
+    for line in ("ingest: ", "simulate: ", "shard: ", "train: best val loss", "evaluate: overall maxF1",
+                 "bo_bench ackley2d: final mean regret", "emulate: success within"):
+        assert line in out, f"no summary {line!r} in the repro output"
     rep = read_json(proj / "reports" / "ingest.json")
     n = defaults().profile.objects_per_category  # the quick profile's
     assert rep["categories"] == {"mug": n, "pan": n, "hammer": n}
@@ -55,12 +66,43 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     second = _run(["dvc", "repro"], proj, env)
     assert "didn't change" in second.stdout or "up to date" in second.stdout, second.stdout
     assert obj.stat().st_mtime_ns == mtime
+    _run(["git", "add", "-A"], proj, env)
+    _run(["git", "commit", "-qm", "baseline"], proj, env)
+    # metrics hold no timings: rerunning stages with the same seed leaves `dvc metrics diff` empty
+    _run(["dvc", "repro", "-f", "-s", "simulate"], proj, env)
+    _run(["dvc", "repro", "-f", "-s", "evaluate"], proj, env)
+    assert json.loads(_run(["dvc", "metrics", "diff", "--json"], proj, env).stdout or "{}") == {}
+    # a stage is marked only by the params it reads: emulate reads bo's engine keys, not bo.runs
+    params = proj / "params.yaml"
+    text = params.read_text()
+    params.write_text(text.replace(f"  runs: {defaults().bo.runs}\n", "  runs: 9\n", 1))
+    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout), "bo.runs") == {"bo_bench"}
+    params.write_text(text.replace("  acquisition: logei\n", "  acquisition: ucb\n", 1))
+    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout), "bo.acquisition") == {
+        "bo_bench", "emulate"}
+    params.write_text(text)
     # dvc exp run -S composes params.yaml from conf/ with the override (hydra.enabled in .dvc/config)
     _run(["dvc", "exp", "run", "-S", "objects.per_category=2"], proj, env)
     rep = read_json(proj / "reports" / "ingest.json")
     assert rep["objects"] == 6 and rep["categories"] == {"mug": 2, "pan": 2, "hammer": 2}
     assert "per_category: 2" in (proj / "params.yaml").read_text()
     assert (proj / "mlflow.db").is_file()
+    # the experiment's runs carry its name; evaluate's carries the id of the train run that made its model
+    import mlflow
+
+    client = mlflow.MlflowClient(f"sqlite:///{proj / 'mlflow.db'}")
+    evals = client.search_runs([client.get_experiment_by_name("bakgrasp/evaluate").experiment_id],
+                               order_by=["attributes.start_time DESC"])
+    assert evals[0].data.tags.get("dvc.exp_name") and evals[0].data.tags["dvc.exp_name"] in evals[0].info.run_name
+    trains = client.search_runs([client.get_experiment_by_name("bakgrasp/train").experiment_id],
+                                order_by=["attributes.start_time DESC"])
+    assert evals[0].data.tags["bakgrasp.upstream.train_run_id"] == trains[0].info.run_id
+    # data plots: the baseline's and the experiment's curves side by side, per benchmark, PR and loss
+    diff = json.loads(_run(["dvc", "plots", "diff", "HEAD", "--json"], proj, env).stdout)
+    for plot in ("bo_ackley2d", "bo_rastrigin10d", "pr_curves", "loss"):
+        (vega,) = diff["data"][plot]
+        assert vega["type"] == "vega" and {"HEAD", "workspace"} <= set(vega["revisions"]), (plot, vega["revisions"])
+    assert not [e for e in diff.get("errors", []) if e.get("name") in ("bo_ackley2d", "pr_curves", "loss")]
 
 
 def test_a_changed_dataset_folder_reruns_ingest_and_only_then(project, tmp_path):

@@ -38,7 +38,7 @@ def test_multirun_jobs_are_children_of_one_parent(root, tmp_path, tiny_overrides
     db = tmp_path / "mlflow.db"
     over = [o for o in tiny_overrides if not o.startswith(("tracking.enabled", "paths.data"))]
     cmd = [sys.executable, "stages/ingest.py", "-m", "objects.categories=[mug],[pan]", "objects.per_category=1",
-           f"paths.data={tmp_path}/data/job${{hydra:job.num}}", f"hydra.sweep.dir={tmp_path}/sweep", *over]
+           f"hydra.sweep.dir={tmp_path}/sweep", *over]
     r = subprocess.run(cmd, cwd=root, env=clean_env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     client = mlflow.MlflowClient(f"sqlite:///{db}")
@@ -50,5 +50,8 @@ def test_multirun_jobs_are_children_of_one_parent(root, tmp_path, tiny_overrides
     assert {c.data.tags["mlflow.parentRunId"] for c in children} == {parents[0].info.run_id}
     assert parents[0].info.status == "FINISHED"
     assert {c.data.params["objects.categories"] for c in children} == {"['mug']", "['pan']"}
-    assert (tmp_path / "data" / "job0" / "objects" / "mug_0000.npz").is_file()
-    assert (tmp_path / "data" / "job1" / "objects" / "pan_0000.npz").is_file()
+    assert {c.data.tags["mlflow.runName"] for c in children} == {"ingest: objects.categories=[mug]",
+                                                                 "ingest: objects.categories=[pan]"}
+    # a multirun job writes into its own folder, never the pipeline's data/
+    assert (tmp_path / "sweep" / "0" / "data" / "objects" / "mug_0000.npz").is_file()
+    assert (tmp_path / "sweep" / "1" / "data" / "objects" / "pan_0000.npz").is_file()

@@ -11,7 +11,8 @@ study:                             # pre-registered draws (bakgrasp.emulate.stud
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
 sensitivity:                       # where BO + a learned prior beats the CNN's ranking (declared before it is run;
-  draws: 3                         # python -m bakgrasp.emulate.sensitivity): the first report seeds, per cell
+  draws: 1                         # python -m bakgrasp.emulate.sensitivity): the first report seeds, per cell
+                                   # (1 x 16 pairs: ~50 min on 2 cores; 3 draws would take ~2.5 h here)
   runs: 1
   methods: [se, bak, random, pibo] # and top-10
   slices:                          # two 2-D slices of the hidden-truth dials, 3 levels each (the middle: the default)

@@ -8,7 +8,7 @@
     bakgrasp session tell FILE SCORE            # its 0–4 score
     bakgrasp session show FILE [--json] [--picture P.png]
 
-``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model.pt``); default the pipeline's
+``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model``, ``models:/bakgrasp-togcnn/<v>``); default the pipeline's
 ``data/model/model.pt``.  Poses are 4 × 4 gripper poses in the input's frame (the mesh or cloud file's; a
 depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2.
 Shell completion: ``eval "$(_BAKGRASP_COMPLETE=bash_source bakgrasp)"`` (zsh: ``zsh_source``).
@@ -64,7 +64,7 @@ class _Guard(click.Group):
 
 task_option = click.option("--task", required=True, type=click.Choice(catalog.TASKS), help="the task to grasp for")
 model_option = click.option("--model", default=DEFAULT_MODEL, show_default=True,
-                            help="trained model: a file or an MLflow URI (runs:/<id>/model.pt)")
+                            help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)")
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
 units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
 workspace_option = click.option("--workspace", default=None,

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import yaml
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from .errors import ConfigError  # re-exported: the error of a bad configuration
 
@@ -225,25 +225,48 @@ def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
 
     @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
     def _main(cfg: DictConfig) -> Any:
-        _sweep_paths(cfg)
-        return _run_checked(stage, fn, lambda: settings(cfg, where="the composition of conf/ with the overrides"))
+        _sweep_paths(cfg, stage)
+        objective = _pop(cfg, "optimized_metric")  # an hparams_search config names the number to return
+        report = _run_checked(stage, fn, lambda: settings(cfg, where="the composition of conf/ with the overrides"))
+        return report if objective is None else _objective(report, objective, stage)
 
     _main()
 
 
+def _pop(cfg: DictConfig, key: str) -> Any:
+    if key not in cfg:
+        return None
+    with open_dict(cfg):
+        return cfg.pop(key)
+
+
+def _objective(report: Any, dotted: str, stage: str) -> float:
+    """The number a sweeper optimises: ``report[dotted]`` (e.g. ``validation.MAP`` of the train report)."""
+    node = report
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise KeyError(f"optimized_metric {dotted!r}: the {stage} stage's report has no {part!r} "
+                           f"(it has {sorted(node) if isinstance(node, dict) else type(node).__name__})")
+        node = node[part]
+    return float(node)
+
+
 def _stage_logging() -> None:
     """The package's INFO lines (each stage's summary) on stderr when nothing configured logging — under
-    ``dvc repro`` and ``--params``; Hydra runs configure their own (root handlers present)."""
+    ``dvc repro`` and ``--params``; Hydra runs configure their own (root handlers present).
+    ``BAKGRASP_LOG_LEVEL`` (debug | info | warning | error) turns it up or down, e.g. ``warning`` for quiet."""
     import logging
 
-    if logging.getLogger().handlers:
-        return
+    level = os.environ.get("BAKGRASP_LOG_LEVEL", "info").upper()
+    if level not in ("DEBUG", "INFO", "WARNING", "ERROR"):
+        raise SystemExit(f"BAKGRASP_LOG_LEVEL={level.lower()!r}: use debug, info, warning or error")
     pkg = logging.getLogger("bakgrasp")
-    if not pkg.handlers:
-        h = logging.StreamHandler(sys.stderr)
-        h.setFormatter(logging.Formatter("%(message)s"))
-        pkg.addHandler(h)
-        pkg.setLevel(logging.INFO)
+    pkg.setLevel(level)
+    if logging.getLogger().handlers or pkg.handlers:
+        return
+    h = logging.StreamHandler(sys.stderr)
+    h.setFormatter(logging.Formatter("%(message)s"))
+    pkg.addHandler(h)
 
 
 def _run_checked(stage: str, fn: Callable[[Any], Any], load: Callable[[], Any]) -> Any:
@@ -259,18 +282,46 @@ def _run_checked(stage: str, fn: Callable[[Any], Any], load: Callable[[], Any]) 
         raise SystemExit(2) from None
 
 
-def _sweep_paths(cfg: DictConfig) -> None:
-    """In a multirun, each job writes its data and reports into its own job folder unless told otherwise."""
+def _sweep_paths(cfg: DictConfig, stage: str) -> None:
+    """In a multirun each job writes its data and reports into its own folder (``<sweep dir>/<job>/data``,
+    ``…/reports``) and reads its inputs from ``paths.data`` — the pipeline's ``data/``, or the folder the
+    user names: the stage's ``data/…`` deps in dvc.yaml are linked into the job's data folder, so the
+    pipeline's outputs are never written by a sweep."""
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
     hc = HydraConfig.get()
     if hc.mode != RunMode.MULTIRUN:
         return
-    given = {o.split("=", 1)[0].lstrip("+~") for o in hc.overrides.task}
-    for key in ("data", "reports"):
-        if f"paths.{key}" not in given:
-            cfg.paths[key] = str(Path(hc.runtime.output_dir) / key)
+    pipeline = Path(cfg.paths.data)
+    pipeline = pipeline if pipeline.is_absolute() else repo_root() / pipeline
+    job = Path(hc.runtime.output_dir)
+    cfg.paths.data, cfg.paths.reports = str(job / "data"), str(job / "reports")
+    link_inputs(stage, pipeline, job / "data")
+
+
+def stage_inputs(stage: str, root: Path | None = None) -> list[str]:
+    """The stage's inputs under ``data/`` as dvc.yaml declares them (paths relative to ``data/``)."""
+    import yaml
+
+    spec = yaml.safe_load((root or repo_root()).joinpath("dvc.yaml").read_text())
+    deps = spec.get("stages", {}).get(stage, {}).get("deps", [])
+    return [d[len("data/"):] for d in deps if isinstance(d, str) and d.startswith("data/")]
+
+
+def link_inputs(stage: str, pipeline: Path, job_data: Path) -> None:
+    """Symlink each of the stage's inputs from the pipeline's data folder into a job's."""
+    import logging
+
+    for rel in stage_inputs(stage):
+        src, dst = pipeline / rel, job_data / rel
+        if not src.exists():
+            logging.getLogger(__name__).warning(
+                "sweep: %s has no %s (run `dvc repro` up to the stage that makes it first)", pipeline, rel)
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if not dst.exists() and not dst.is_symlink():
+            dst.symlink_to(src.resolve(), target_is_directory=src.is_dir())
 
 
 def _cli(argv: list[str] | None = None) -> int:

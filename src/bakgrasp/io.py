@@ -166,26 +166,49 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def write_csv(path: str | os.PathLike, rows: list[dict[str, Any]]) -> None:
+    """Rows of dicts (the first one's keys are the header) as CSV, atomically."""
+    import csv
+
+    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
 @contextlib.contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Silence the process's C-level stdout (file descriptor 1) inside the block: PyBullet prints its build
-    time on import and V-HACD its progress, which would corrupt a command's JSON output.  The C library's
-    buffer is flushed before fd 1 is restored, so nothing printed inside leaks out later."""
+def quiet_stdout(stderr: bool = False) -> Iterator[None]:
+    """Silence the process's C-level stdout (file descriptor 1; with ``stderr`` also 2) inside the block:
+    PyBullet prints its build time on import (to stderr) and V-HACD its progress (to stdout), which would
+    corrupt a command's JSON output and bury a stage's summary.  The C library's buffers are flushed before
+    the descriptors are restored, so nothing printed inside leaks out later."""
     import ctypes
     import sys
 
+    fds = (1, 2) if stderr else (1,)
     sys.stdout.flush()
-    saved = os.dup(1)
+    sys.stderr.flush()
+    saved = [os.dup(fd) for fd in fds]
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
+        for fd in fds:
+            os.dup2(devnull, fd)
         yield
     finally:
         try:
             ctypes.CDLL(None).fflush(None)
         except (OSError, AttributeError):  # no C library to flush (not on Linux/macOS)
             pass
-        os.dup2(saved, 1)
-        os.close(saved)
+        for fd, old in zip(fds, saved):
+            os.dup2(old, fd)
+            os.close(old)
         os.close(devnull)
+
+
+def import_pybullet() -> Any:
+    """``pybullet``, imported without its build-time banner."""
+    with quiet_stdout(stderr=True):
+        import pybullet
+
+    return pybullet
 

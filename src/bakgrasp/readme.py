@@ -417,6 +417,57 @@ def emulate_study(root: Path) -> str:
     return "\n".join(lines)
 
 
+DIAL_NAMES = {"truth.friction": "object friction μ ~ U(range)", "truth.com_shift": "CoM shift towards the heavy part",
+              "truth.mass_scale": "mass scale", "camera.noise_scale": "depth-noise scale"}
+
+
+def _level(v) -> str:
+    if isinstance(v, (list, tuple)):
+        return f"{v[0]:g}" if v[0] == v[1] else f"{v[0]:g}–{v[1]:g}"
+    return f"{v:g}"
+
+
+@table("emulate-map")
+def emulate_map(root: Path) -> str:
+    """The sensitivity map over the hidden-truth dials (issue #19): per cell top-10's success and each
+    method's paired difference with it."""
+    f = root / STUDY / "map.json"
+    if not f.is_file():
+        return "Not run yet (`reports/paper/emulate_study/map.json`)."
+    m = read_json(f)
+    others = [x for x in ("bak", "pibo", "se", "random", "phi", "bak_pibo") if x in m["methods"]]
+    lines = [f"Report draw{'s' if len(m['draws']) > 1 else ''} {', '.join(map(str, m['draws']))} × {len(m['pairs'])} "
+             f"pairs per cell, {m['runs']} run per method; each cell: top-10's success within 10 trials, then each "
+             "method's paired difference from it in points (* where the unit-bootstrap 95 % interval excludes 0).", ""]
+    wins, losses = [], []
+    for sl in m["slices"]:
+        xs, ys = sl["x_levels"], sl["y_levels"]
+        lines += [f"{DIAL_NAMES.get(sl['y'], sl['y'])} (rows) × {DIAL_NAMES.get(sl['x'], sl['x'])} (columns):", "",
+                  "| | " + " | ".join(_level(x) for x in xs) + " |", "|---" * (len(xs) + 1) + "|"]
+        grid = {(c["ix"], c["iy"]): c for c in sl["cells"]}
+        for iy, y in enumerate(ys):
+            row = []
+            for ix in range(len(xs)):
+                c = grid[(ix, iy)]
+                st = c.get("stats", {})
+                parts = [f"top-10 {100 * c['success']['topk']:.0f} %"]
+                for x in others:
+                    v = (st.get(x) or {}).get("vs_topk") or {}
+                    if "diff" not in v:
+                        continue
+                    ci = v.get("ci95") or [0, 0]
+                    star = "*" if ci[0] > 0 or ci[1] < 0 else ""
+                    parts.append(f"{STUDY_METHODS[x]} {100 * v['diff']:+.0f}{star}")
+                    where = f"{_level(xs[ix])} × {_level(y)} ({sl['x'].split('.')[-1]} × {sl['y'].split('.')[-1]})"
+                    (wins if ci[0] > 0 else losses if ci[1] < 0 else []).append(f"{STUDY_METHODS[x]} at {where}")
+                row.append("; ".join(parts))
+            lines.append(f"| **{_level(y)}** | " + " | ".join(row) + " |")
+        lines.append("")
+    lines.append("Above top-10 by its interval: " + (", ".join(wins) if wins else "no method in any cell") + ". Below: "
+                 + (", ".join(losses) if losses else "none") + ".")
+    return "\n".join(lines)
+
+
 @table("standoff")
 def standoff(root: Path) -> str:
     rep = read_json(root / STUDY / "emulate.json")

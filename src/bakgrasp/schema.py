@@ -549,6 +549,9 @@ class Tracking(Section):
     enabled: bool
     uri: Optional[str]  # null = sqlite:///<repo>/mlflow.db; $MLFLOW_TRACKING_URI wins over both
     experiment_prefix: Annotated[str, Field(min_length=1)]
+    register_model: Optional[Annotated[str, Field(min_length=1)]]  # the train stage's registered model name
+    best_metric: Annotated[str, Field(min_length=1)]  # a sweep's parent run names its best job by this metric
+    best_mode: Literal["max", "min"]
 
 
 class Config(Section):

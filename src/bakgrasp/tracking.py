@@ -27,6 +27,7 @@ from .schema import Tracking
 log = logging.getLogger(__name__)
 PARENT_ENV = "BAKGRASP_MLFLOW_PARENT_RUN_ID"
 PARENT_FILE = "mlflow_parent_run_id"
+SWEEP_KEYS_FILE = "mlflow_sweep_keys"  # the keys a multirun varies: its jobs' run names show only those
 
 
 def _tracking(cfg: Any) -> Any:
@@ -63,6 +64,8 @@ def ensure_store(uri: str) -> None:
     migration expected to match one row"), and parallel writers later find it ready."""
     import mlflow
 
+    for name in ("mlflow.store.db.utils", "alembic"):  # "Creating initial MLflow database tables…" at INFO
+        logging.getLogger(name).setLevel(logging.WARNING)
     if uri.startswith("sqlite:///"):
         db = Path(uri[len("sqlite:///"):])
         db.parent.mkdir(parents=True, exist_ok=True)
@@ -126,6 +129,75 @@ def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def stage_params(cfg: Any, keys: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """The flat params a stage reads: ``keys`` (sections or dotted keys, as dvc.yaml declares them), or the
+    whole config."""
+    if keys is None:
+        return flatten(cfg.to_dict())
+    out: dict[str, Any] = {}
+    for k in keys:
+        v = cfg.section(k)
+        v = v.to_dict() if hasattr(v, "to_dict") else v
+        out.update(flatten(v, k + ".") if isinstance(v, Mapping) else {k: v})
+    return out
+
+
+MODEL_TAG = "bakgrasp.model_sha256"
+UPSTREAM_TAG = "bakgrasp.upstream.train_run_id"
+
+
+def file_sha(path: str | os.PathLike) -> str:
+    """The first 16 hex digits of a file's SHA-256."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()[:16]
+
+
+def run_tags(stage: str, cfg: Any, params: Mapping[str, Any]) -> dict[str, str]:
+    """Tags every stage run carries: stage, profile, the hash of the params it read, the DVC experiment
+    (``dvc exp run`` sets ``DVC_EXP_NAME``/``DVC_EXP_BASELINE_REV`` for the stages it runs), the git commit,
+    and this process (so a killed run can be found and closed)."""
+    import hashlib
+    import json
+
+    tags = {"bakgrasp.stage": stage, "bakgrasp.profile": cfg.profile.name, "bakgrasp.pid": str(os.getpid()),
+            "bakgrasp.host": socket.gethostname(),
+            "bakgrasp.params_hash": hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode()).hexdigest()[:16]}
+    for env, tag in (("DVC_EXP_NAME", "dvc.exp_name"), ("DVC_EXP_BASELINE_REV", "dvc.exp_baseline_rev")):
+        if os.environ.get(env):
+            tags[tag] = os.environ[env]
+    commit = _git_commit()
+    if commit:
+        tags["mlflow.source.git.commit"] = commit
+    return tags
+
+
+def run_name(stage: str) -> str:
+    """``<stage>``; in a DVC experiment ``<stage> · <exp name>``; in a Hydra multirun job ``<stage>: <its
+    overrides>`` (so a sweep's jobs are told apart in the UI)."""
+    name = stage
+    if os.environ.get("DVC_EXP_NAME"):
+        name = f"{stage} · {os.environ['DVC_EXP_NAME']}"
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get() if HydraConfig.initialized() else None
+        if hc is not None and hc.mode == RunMode.MULTIRUN:
+            f = Path(hc.sweep.dir) / SWEEP_KEYS_FILE
+            swept = set(f.read_text().split()) if f.is_file() else None
+            over = " ".join(o for o in hc.overrides.task if not o.startswith("hydra.")
+                            and (swept is None or o.split("=", 1)[0].lstrip("+~") in swept))
+            name = f"{stage}: {over}" if over else name
+    except Exception:  # noqa: BLE001 — no Hydra context
+        pass
+    return name[:250]
+
+
 def _git_commit() -> str | None:
     try:
         return subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True,
@@ -187,6 +259,31 @@ class StageRun:
 
         mlflow.set_tags({k: str(v) for k, v in tags.items()})
 
+    def mark_model(self, path: str | os.PathLike) -> None:
+        """Tag this (train) run with the content hash of the model file it wrote."""
+        self.set_tags({MODEL_TAG: file_sha(path)})
+
+    def link_model(self, path: str | os.PathLike, cfg: Any) -> str | None:
+        """Tag this run with the model file's hash and the id of the train run that wrote that very file
+        (``bakgrasp.upstream.train_run_id``; the latest such run): lineage from content, not from order."""
+        if self.run is None:
+            return None
+        import mlflow
+
+        sha = file_sha(path)
+        tags = {f"bakgrasp.input.{Path(path).name}": sha}
+        client = mlflow.MlflowClient(tracking_uri(cfg))
+        exp = client.get_experiment_by_name(experiment_name(cfg, "train"))
+        found = None
+        if exp is not None:
+            runs = client.search_runs([exp.experiment_id], f"tags.`{MODEL_TAG}` = '{sha}'",
+                                      order_by=["attributes.start_time DESC"], max_results=1)
+            if runs:
+                found = runs[0].info.run_id
+                tags[UPSTREAM_TAG] = found
+        self.set_tags(tags)
+        return found
+
 
 @contextlib.contextmanager
 def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) -> Iterator[StageRun]:
@@ -205,17 +302,10 @@ def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) 
     ensure_store(uri)
     exp_id = use_experiment(uri, experiment_name(cfg, stage))
     _reap_dead_runs(mlflow.MlflowClient(uri), exp_id)
-    container = cfg.to_dict()
-    if params_keys is not None:
-        container = {k: container[k] for k in params_keys if k in container}
-    params = {k: str(v)[:6000] for k, v in flatten(container).items()}
+    params = {k: str(v)[:6000] for k, v in stage_params(cfg, params_keys).items()}
     parent = _parent_run_id()
-    tags = {"bakgrasp.stage": stage, "bakgrasp.profile": cfg.profile.name, "bakgrasp.pid": str(os.getpid()),
-            "bakgrasp.host": socket.gethostname()}
-    commit = _git_commit()
-    if commit:
-        tags["mlflow.source.git.commit"] = commit
-    run = mlflow.start_run(run_name=stage, parent_run_id=parent, nested=parent is not None, tags=tags)
+    run = mlflow.start_run(run_name=run_name(stage), parent_run_id=parent, nested=parent is not None,
+                           tags=run_tags(stage, cfg, params))
     status = "FINISHED"
     try:
         items = list(params.items())
@@ -313,6 +403,7 @@ class MlflowSweepCallback(_HydraCallback):
         sweep_dir = Path(hc.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         (sweep_dir / PARENT_FILE).write_text(self._run_id)
+        (sweep_dir / SWEEP_KEYS_FILE).write_text("\n".join(swept_keys(config)))
         os.environ[PARENT_ENV] = self._run_id
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
@@ -320,5 +411,40 @@ class MlflowSweepCallback(_HydraCallback):
             return
         import mlflow
 
-        mlflow.MlflowClient(tracking_uri(config)).set_terminated(self._run_id, "FINISHED")
+        client = mlflow.MlflowClient(tracking_uri(config))
+        t = _tracking(config)
+        best = record_best(client, self._run_id, t.best_metric, t.best_mode) if t is not None else None
+        if best is not None:
+            log.info("sweep: best job %s (%s = %.4f)", best[1], t.best_metric, best[2])
+        client.set_terminated(self._run_id, "FINISHED")
         os.environ.pop(PARENT_ENV, None)
+
+
+def swept_keys(config: DictConfig) -> list[str]:
+    """The keys a multirun varies: sweep overrides on the command line (``a=1,2``, ``range(…)``) and an
+    Optuna sweeper's ``params``."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    raw = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
+    keys = [o.key_or_group for o in OverridesParser.create().parse_overrides(raw) if o.is_sweep_override()]
+    params = OmegaConf.select(config, "hydra.sweeper.params", default=None)
+    if params:
+        keys += [str(k) for k in params]
+    return keys
+
+
+def record_best(client: Any, parent_id: str, metric: str, mode: str) -> tuple[str, str, float] | None:
+    """On a sweep's parent run: the best child by ``metric`` (tags ``bakgrasp.best_run_id``,
+    ``bakgrasp.best_job``; metric ``best_<metric>``); None when no child logged it."""
+    parent = client.get_run(parent_id)
+    runs = client.search_runs([parent.info.experiment_id], f"tags.`mlflow.parentRunId` = '{parent_id}'",
+                              max_results=1000)
+    scored = [(r.data.metrics[metric], r) for r in runs if metric in r.data.metrics]
+    if not scored:
+        return None
+    value, run = (max if mode == "max" else min)(scored, key=lambda x: x[0])
+    name = run.data.tags.get("mlflow.runName", run.info.run_id)
+    client.set_tag(parent_id, "bakgrasp.best_run_id", run.info.run_id)
+    client.set_tag(parent_id, "bakgrasp.best_job", name)
+    client.log_metric(parent_id, f"best_{metric}", value)
+    return run.info.run_id, name, value

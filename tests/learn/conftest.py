@@ -61,3 +61,9 @@ def learn_cfg(dataset, tmp_path):
                         f"paths.reports={tmp_path / 'reports'}", *extra], root=ROOT)
 
     return make
+
+
+@pytest.fixture
+def tiny_net_overrides() -> list[str]:
+    """The tiny network and training overrides (for subprocess runs of the train stage)."""
+    return [*TINY_MODEL, *TINY_TRAIN]

@@ -59,6 +59,19 @@ def test_evaluate_writes_the_table_curves_and_figures(learn_cfg, tmp_path):
     assert "| **overall** |" in md and "0.909" in md
     for f in ("pr_curves.png", "objects.png"):
         assert (tmp_path / "reports" / "eval" / f).stat().st_size > 5000
+    # what DVC compares: metrics without timings, data plots a line per task / per loss term
+    m_train = read_json(tmp_path / "reports" / "metrics" / "train.json")
+    m_eval = read_json(tmp_path / "reports" / "metrics" / "evaluate.json")
+    assert 0.0 <= m_train["validation"]["MAP"] <= 1.0 and "seconds" not in m_train and "device" not in m_train
+    assert m_eval["task"]["overall"]["AP"] == round(saved["task"]["overall"]["MAP"], 4)
+    import csv
+
+    pr = list(csv.DictReader(open(tmp_path / "reports" / "plots" / "pr.csv")))
+    assert len(pr) == 101 and {"recall", "handover", "overall"} <= set(pr[0])
+    prec = np.array([float(r["overall"]) for r in pr])
+    assert np.all(np.diff(prec) <= 1e-12) and prec[0] <= 1.0  # interpolated precision never rises with recall
+    loss = list(csv.DictReader(open(tmp_path / "reports" / "plots" / "loss.csv")))
+    assert [int(r["epoch"]) for r in loss] == [0, 1, 2] and {"train_loss", "val_loss"} <= set(loss[0])
 
 
 def test_metrics_match_hand_computed_values():

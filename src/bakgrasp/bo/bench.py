@@ -24,18 +24,20 @@ import torch
 from tqdm.auto import tqdm
 
 from ..config import settings as load_settings
-from ..io import write_json, write_npz
+from ..io import write_csv, write_json, write_npz
+from ..plotdata import write_bo
 from ..tracking import stage_run
+from ..metrics import bo_metrics, write_metrics
 from .domains import BoxDomain
 from ..schema import PRIOR_METHODS, BOSettings
 from .prior import RankPrior
-from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row, write_csv
+from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row
 from .engine import BatchedBO, Member
 from .functions import NAMES, get, make_phi, phi_spread
 from .kernels import PhiAugment
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "bench", "bo", "paths")
+PARAMS = ("bench", "bo", "paths")
 INFORMED = ("phi", "sum", "bak", "pibo", "bak_pibo")  # see φ (πBO through its prior)
 
 
@@ -65,7 +67,7 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
         prior = RankPrior(lambda u: -bench.cost_from_phi(phi(transform.to_domain(u))), ref, settings.prior.kappa)
     engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings, prior=prior)
     with tqdm(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
-              mininterval=1.0) as bar:
+              mininterval=1.0, position=1) as bar:
         res = engine.run(progress=lambda t: bar.update(1))
     best = (-res.best_so_far()).numpy()  # costs
     used = res.kernel_used
@@ -95,9 +97,13 @@ def run_bo_bench(cfg: Any) -> dict[str, Any]:
     summary: dict[str, Any] = {}
     fallbacks: dict[str, int] = {}
     main: dict[str, dict[str, np.ndarray]] = {}
-    with stage_run("bo_bench", cfg, PARAMS) as run:
+    ps = cfg.bo.phi_study
+    total = len(names) + (len(ps.benchmarks) * len([v for v in ps.variants if v != "exact"]) if ps.enabled else 0)
+    with stage_run("bo_bench", cfg, PARAMS) as run, tqdm(total=total, desc="bo_bench", unit="benchmark",
+                                                         position=0, mininterval=1.0) as whole:
         for name in names:
             res = run_benchmark(name, methods, runs, settings, seed)
+            whole.update(1)
             main[name] = res["curves"]
             summary[name] = {m: summary_row(c) for m, c in res["curves"].items()}
             if "bak" in res["kernel_share"]:
@@ -108,22 +114,27 @@ def run_bo_bench(cfg: Any) -> dict[str, Any]:
             write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
             plot_curves(res["curves"], f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
             write_csv(reports / f"{name}.csv", curve_rows(res["curves"]))
+            write_bo(reports, name, res["curves"])
             _log_children(run, name, "exact", res["curves"])
             log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
-        study = _phi_study(cfg, settings, seed, main, fallbacks, run)
+        study = _phi_study(cfg, settings, seed, main, fallbacks, run, whole)
         if study:
             summary["phi_study"] = study
         summary["seconds"] = round(time.perf_counter() - t0, 2)
         summary["fallbacks"] = fallbacks
         write_json(reports / "summary.json", summary)
+        write_metrics(reports.parent, "bo_bench", bo_metrics(summary, names))
         run.log_metrics({"seconds": summary["seconds"], "fallbacks": float(sum(fallbacks.values()))})
         for name in names:
             run.log_metrics({f"{name}.{m}.final_mean": v["final_mean"] for m, v in summary[name].items()})
         run.log_artifact(reports, "bo")
+    for name in names:
+        log.info("bo_bench %s: final mean regret %s", name,
+                 ", ".join(f"{m} {v['final_mean']:.3g}" for m, v in summary[name].items()))
     return summary
 
 
-def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run) -> dict:
+def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run, whole) -> dict:
     ps = cfg.bo.phi_study
     if not ps.enabled:
         return {}
@@ -155,6 +166,7 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
             r = run_benchmark(name, informed, runs, st, seed, phi_variant=v,
                               phi_kw={"noise": ps.noise, "shift": ps.shift},
                               desc=f"phi-study {name}/{v}")
+            whole.update(1)
             curves = {**blind, **r["curves"]}
             for k, val in r["fallbacks"].items():
                 fallbacks[k] = fallbacks.get(k, 0) + val

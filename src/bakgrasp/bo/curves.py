@@ -2,14 +2,12 @@
 figure (mean best cost per trial with 95 % bands), long-format CSV rows for ``dvc plots``, the summary row."""
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from scipy import stats
 
-from ..io import atomic_open
 from ..plotting import pyplot, save_png
 from .functions import NAMES, PHI_VARIANTS
 
@@ -54,13 +52,6 @@ def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -
     if own:
         fig.tight_layout()
         save_png(fig, out)
-
-
-def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    with atomic_open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, Any]]:

@@ -54,7 +54,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
-from ..io import atomic_open, atomic_path, quiet_stdout
+from ..io import atomic_open, atomic_path, import_pybullet, quiet_stdout
 from ..grasp import Grasps
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
@@ -142,9 +142,9 @@ class Cell:
     """One PyBullet client with the table, the arm and the gripper; objects are swapped in and out."""
 
     def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike, max_standoff: float):
-        with quiet_stdout():  # PyBullet prints its build time on import
-            import pybullet as p
-            import pybullet_data
+        import pybullet_data
+
+        p = import_pybullet()
 
         self.p, self.spec, self.st = p, spec, st
         self.max_standoff = float(max_standoff)  # the slip model's d_max (the grasp space's largest standoff)

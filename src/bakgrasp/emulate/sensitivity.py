@@ -4,7 +4,8 @@ Declared in ``emulate.sensitivity`` before it is run: two 2-D slices of the hidd
 × centre-of-mass shift, mass scale × depth-noise scale; three levels each, the middle one the default),
 in each cell the first ``draws`` report seeds × every pair, ``runs`` run(s) of top-10 and each of
 ``methods``.  A cell is an emulate run with those dials (its units kept in
-``data/emulate_map/<slice>_<x>_<y>/``, so a killed map resumes); the map is each method's success within
+``data/emulate_map/<hash of the cell's emulate settings>/``, so a killed map resumes and the slices' common
+default cell runs once); the map is each method's success within
 10 trials per cell (``reports/emulate/map.json``) and, per slice, BO-BAK's and πBO's success minus
 top-10's on the same units (``reports/emulate/map.png``)::
 
@@ -25,7 +26,7 @@ from .. import config as bconfig
 from ..io import write_json
 from ..plotting import pyplot, save_png
 from .stage import run_units
-from .study import first_success
+from .study import first_successes, study_summary
 
 log = logging.getLogger(__name__)
 
@@ -43,13 +44,15 @@ def cell_params(base: Any, key_x: str, x: Any, key_y: str, y: Any, draws: list[i
     return c
 
 
-def cell_success(results: dict[str, dict], methods: list[str]) -> dict[str, float]:
-    """Success within the trials per method (top-10 included) over a cell's unit-runs."""
-    out = {}
-    for m in ["topk", *methods]:
-        runs = [first_success(r) for res in results.values() for r in (res["topk"] if m == "topk" else res["bo"][m])]
-        out[m] = round(float(np.mean(np.asarray(runs) > 0)), 4) if runs else float("nan")
-    return out
+def cell_success(results: dict[str, dict], methods: list[str], trials: int, seed: int) -> dict[str, Any]:
+    """Per method (top-10 included) success within the trials over a cell's unit-runs, and for each BO
+    method and random search the paired difference with top-10 (diff, bootstrap 95 % CI over units,
+    Holm-adjusted signed-rank p: :func:`.study.study_summary`)."""
+    if not results:
+        return {m: {"success": float("nan")} for m in ["topk", *methods]}
+    st = study_summary(first_successes(results, ["topk", *methods]), trials, seed, resamples=2000)
+    return {m: {"success": v["success"], **({"vs_topk": v["vs_topk"]} if "vs_topk" in v else {})}
+            for m, v in st["methods"].items()}
 
 
 def run_sensitivity(base: Any) -> dict[str, Any]:
@@ -67,9 +70,12 @@ def run_sensitivity(base: Any) -> dict[str, Any]:
             for ix, xv in enumerate(sl.x.levels):
                 c = bconfig.settings(cell_params(base, sl.x.key, xv, sl.y.key, yv, draws, methods, sens.runs))
                 name = f"s{k}_x{ix}_y{iy}"
-                results, _, _ = run_units(c, data / "emulate_map" / name, desc=f"map {name}")
+                # a cell's folder is named by its emulate settings: the slices' shared default cell runs once
+                folder = data / "emulate_map" / bconfig.section_hash(c, ("emulate",))
+                results, _, _ = run_units(c, folder, desc=f"map {name}")
+                stats = cell_success(results, methods, c.emulate.experiments.trials, c.seed)
                 cells.append({"ix": ix, "iy": iy, "x": xv, "y": yv, "units": len(results),
-                              "success": cell_success(results, methods)})
+                              "success": {m: v["success"] for m, v in stats.items()}, "stats": stats})
                 log.info("map %s (%s=%s, %s=%s): %s", name, sl.x.key, xv, sl.y.key, yv, cells[-1]["success"])
         out["slices"].append({"x": sl.x.key, "y": sl.y.key, "x_levels": list(sl.x.levels),
                               "y_levels": list(sl.y.levels), "cells": cells})

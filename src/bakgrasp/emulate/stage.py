@@ -34,6 +34,7 @@ from ..model import load_model
 from ..schema import GripperSpec
 from ..sim.world import world as sim_world
 from ..tracking import stage_run
+from ..metrics import emulate_metrics, write_metrics
 from .camera import add_noise, render
 from .cell import SCORE_NAMES, Cell
 from .eod import EOD, instance, parse_pairs, sample_physics
@@ -44,11 +45,16 @@ from ..planner.perception import score
 from .experiments import PairRunner, run_bo, run_topk
 from ..planner.perception import PerceptionSettings, segment
 from .report import save_snapshot, summarise, write_reports
-from .study import first_success, replacement, study_summary
+from .study import first_successes, replacement, study_summary
 from ..learn.shard import load_index
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "emulate", "perception", "gripper", "bo", "shard.holdout_variants", "voxel", "paths")
+# the keys the stage reads (dvc.yaml declares exactly these; a unit's hash covers them but ``paths``): of ``bo``
+# only the engine's settings — the sessions set their own trials, n_init and φ lengthscale, and never read
+# bo.runs/methods/phi_study, so a BO-benchmark sweep does not rerun the emulation
+PARAMS = ("seed", "emulate", "perception", "gripper", "planner.seed", "bo.acquisition", "bo.ucb_beta", "bo.p",
+          "bo.fit", "bo.acq_opt", "bo.prior", "bo.ties", "bo.lengthscale", "shard.holdout_variants",
+          "voxel.resolution", "voxel.padding", "paths")
 CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")), "planner",
         "grasp.py", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
 
@@ -154,24 +160,24 @@ class NoveltyProbe:
         return round(float(iou_matrix(grid[None] > 0, grids).max()), 4)
 
 
-def write_study(path: Path, results: dict[str, dict], st: dict) -> None:
+def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any]:
     """``summary.json``: the pre-registered seeds, which of them made this run, and the study's statistics
     over its units (:func:`.study.study_summary`)."""
     ex, study = st["experiments"], st["study"]
     methods = ["topk", *ex.methods]
-    first = {m: np.asarray([[first_success(run) for run in (r["topk"] if m == "topk" else r["bo"][m])]
-                            for r in results.values()]) for m in methods}
-    stats = study_summary(first, ex.trials, int(st["seed"]))
+    stats = study_summary(first_successes(results, methods), ex.trials, int(st["seed"]))
     nov = {}
     for r in results.values():
         if r.get("novelty") is not None:
             nov.setdefault(f"{r['object']} ({r['variant']})", []).append(r["novelty"])
-    write_json(path, {"dev_seeds": list(study.dev_seeds), "report_seeds": list(study.report_seeds),
-                      "seeds": study.seeds, "draws": list(study.draws), "eod": study.eod,
-                      "placement": study.placement.to_dict(), "pairs": [f"{n}/{t}" for n, t in st["pairs"]],
-                      "runs": ex.runs, "trials": ex.trials, **stats,
-                      "eod_novelty": {k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
-                                      for k, v in sorted(nov.items())}})
+    out = {"dev_seeds": list(study.dev_seeds), "report_seeds": list(study.report_seeds),
+           "seeds": study.seeds, "draws": list(study.draws), "eod": study.eod,
+           "placement": study.placement.to_dict(), "pairs": [f"{n}/{t}" for n, t in st["pairs"]],
+           "runs": ex.runs, "trials": ex.trials, **stats,
+           "eod_novelty": {k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
+                           for k, v in sorted(nov.items())}}
+    write_json(path, out)
+    return out
 
 
 def warm_up(ps: PerceptionSettings) -> None:
@@ -185,8 +191,12 @@ def warm_up(ps: PerceptionSettings) -> None:
 def run_emulate(cfg: Any) -> dict[str, Any]:
     cfg = bconfig.settings(cfg)
     with stage_run("emulate", cfg, PARAMS) as run:
+        model = Path(cfg.paths.data) / "model" / "model.pt"
+        if model.is_file():  # missing: run_units says so
+            run.link_model(model, cfg)
         summary = emulate(cfg, run)
-    log.info("emulate: success rates %s", summary["success_rate"])
+    log.info("emulate: success within %d trials: %s", cfg.emulate.experiments.trials,
+             ", ".join(f"{m} {100 * v:.1f} %" for m, v in summary["success_rate"].items()))
     return summary
 
 
@@ -259,7 +269,7 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     study = st["study"]
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
-    want = bconfig.section_hash(cfg, ("seed", "emulate", "perception", "gripper", "bo", "shard.holdout_variants", "voxel"),
+    want = bconfig.section_hash(cfg, tuple(k for k in PARAMS if k != "paths"),
                                 extra=[bconfig.code_fingerprint(*CODE), planner.meta.get("params_hash", "")])
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}
@@ -293,11 +303,11 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     snap_dir = data / "emulate" / "snapshots"
     summary = summarise(results, st["experiments"], st["seed"], planner.space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
-    write_study(reports / "emulate" / "summary.json", results, st)
+    write_metrics(reports, "emulate", emulate_metrics(write_study(reports / "emulate" / "summary.json", results, st)))
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
     run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
     for t, val in enumerate(summary["mean_best"].get("bak", [])):
         run.log_metrics({f"best_{m}": summary["mean_best"][m][t] for m in summary["mean_best"]}, step=t + 1)
-    for f in ("emulate.json", "emulate/topk.md", "emulate/bo_curves.png"):
+    for f in ("emulate.json", "emulate/summary.json", "emulate/topk.md", "emulate/bo_curves.png", "emulate/snapshots"):
         run.log_artifact(reports / f)
     return summary

@@ -53,6 +53,12 @@ def first_success(scores: Sequence[float]) -> int:
     return 0
 
 
+def first_successes(results: dict[str, dict], methods: Sequence[str]) -> dict[str, np.ndarray]:
+    """Per method (``topk`` included) the first-success trial of every run of every unit, [units, runs]."""
+    return {m: np.asarray([[first_success(run) for run in (r["topk"] if m == "topk" else r["bo"][m])]
+                           for r in results.values()]) for m in methods}
+
+
 def holm(p: Sequence[float]) -> list[float]:
     """Holm's step-down adjustment of p-values (family-wise error control): the k-th smallest is multiplied
     by (m − k + 1), then made monotone and capped at 1."""

@@ -30,6 +30,8 @@ from ..io import atomic_open, require_finite, write_json
 from ..model import load_model, model_space
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
+from ..metrics import evaluate_metrics, write_metrics
+from ..plotdata import write_pr
 from ..grasp import encode
 from scipy.spatial import cKDTree
 
@@ -38,7 +40,7 @@ from .dataset import Shards
 from .train import pick_device
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "evaluate", "paths")
+PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samples", "paths")
 PAPER = {"task": {"handover": (0.892, 0.930), "screw": (0.988, 0.990), "cut": (0.764, 0.877),
                   "pour": (0.874, 0.963), "support": (0.952, 0.964), "pound": (0.940, 0.948),
                   "overall": (0.909, 0.943)},
@@ -85,11 +87,47 @@ def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: f
     return xi.float().cpu().numpy(), z.float().cpu().numpy()
 
 
+def split_scores(model, shards: Shards, ids: list[int], device: torch.device, d_scale: float) -> dict[str, float]:
+    """The evaluation's headline numbers on one split (the train stage scores the validation split, so that
+    a sweep compares models without touching the test split): pooled maxF1 and AP of ζ̂ over every task's
+    labelled grasps, the mean AP over the tasks present (``MAP``), and RMSE of ξ̂1–ξ̂3."""
+    ys: dict[int, list[np.ndarray]] = {}
+    ss: dict[int, list[np.ndarray]] = {}
+    sq, n = np.zeros(3), 0
+    model.eval()
+    for i in ids:
+        xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
+        rows = shards.rows(i)
+        xi, zeta = np.asarray(shards.xi[rows]), np.asarray(shards.zeta[rows])
+        sq += ((xi_hat - xi) ** 2).sum(axis=0)
+        n += len(xi)
+        for t in range(zeta.shape[1]):
+            m = zeta[:, t] >= 0
+            if m.any():
+                ys.setdefault(t, []).append(zeta[m, t])
+                ss.setdefault(t, []).append(z_hat[m, t])
+    out: dict[str, float] = {}
+    per = [suitability(np.concatenate(ys[t]), np.concatenate(ss[t]))["MAP"] for t in sorted(ys)]
+    per = [v for v in per if v is not None]
+    if ys:
+        pooled = suitability(np.concatenate([v for t in ys for v in ys[t]]), np.concatenate([v for t in ss for v in ss[t]]))
+        if pooled["maxF1"] is not None:
+            out.update(maxF1=pooled["maxF1"], AP_pooled=pooled["MAP"])
+    if per:
+        out["MAP"] = float(np.mean(per))
+    if n:
+        out.update({f"RMSE_xi{j + 1}": float(np.sqrt(sq[j] / n)) for j in range(3)})
+    return out
+
+
 def run_evaluate(cfg: Any) -> dict[str, Any]:
     cfg = settings(cfg)
     data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
     with stage_run("evaluate", cfg, PARAMS) as run:
+        if (data / "model" / "model.pt").is_file():  # missing: evaluate() says so
+            run.link_model(data / "model" / "model.pt", cfg)
         result = evaluate(cfg, data, reports)
+        write_metrics(reports, "evaluate", evaluate_metrics(result))
         task, stability, k = result["task"], result["stability"], cfg.evaluate.precision_at
         flat = {f"{t}_{m}": v[m] for t, v in task.items() for m in ("maxF1", "MAP") if v[m] is not None}
         flat.update({f"{x}_{m}": v[m] for x, v in stability.items() for m in ("RMSE", f"P@{k}") if v[m] is not None})
@@ -165,6 +203,7 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
     write_table(reports / "synthetic_eval.md", result, ev.precision_at)
     from .figures import pr_figure
 
+    write_pr(reports, curves)
     pr_figure(curves, reports / "eval" / "pr_curves.png",
               f"perceived views, {result['protocol']}, {result['perceived']['objects']} objects")
     return result
@@ -286,6 +325,7 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     write_table(reports / "synthetic_eval.md", result, k)
     from .figures import objects_figure, pr_figure
 
+    write_pr(reports, curves)
     pr_figure(curves, reports / "eval" / "pr_curves.png",
               f"test objects, protocol {result['protocol']}, {len(test)} objects")
     objects_figure(shards, scored, reports / "eval" / "objects.png", n=cfg.evaluate.figure_objects, k=k)

@@ -37,10 +37,10 @@ def true_labels(rec: ObjectRecord, points: np.ndarray, samples: int) -> np.ndarr
 def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """(noisy depth image [H, W] of the object resting on a table at the cell's origin, the placement
     offset: world = object frame + offset)."""
-    import pybullet as p
-
     from ..emulate.camera import add_noise, render
-    from ..io import quiet_stdout
+    from ..io import import_pybullet, quiet_stdout
+
+    p = import_pybullet()
 
     v = np.asarray(rec.vertices, np.float64)
     offset = np.array([-(v[:, 0].min() + v[:, 0].max()) / 2, -(v[:, 1].min() + v[:, 1].max()) / 2, -v[:, 2].min()])

@@ -43,11 +43,12 @@ from ..errors import BadData, ConfigError, MissingInput, StaleInput
 from ..io import read_json, require_finite, write_json, write_npy
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
+from ..metrics import shard_metrics, write_metrics
 
 log = logging.getLogger(__name__)
 SPLITS = ("train", "val", "test")
 ARRAYS = {"x": np.float32, "xi": np.float32, "zeta": np.int8, "outcome": np.int8, "contact_unsuitable": np.int8}
-PARAMS = ("seed", "shard", "paths")
+PARAMS = ("shard", "paths")
 
 
 class ShardError(ConfigError):
@@ -177,6 +178,7 @@ def run_shard(cfg: Any) -> dict[str, Any]:
                       categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
                       seconds=time.perf_counter() - t0)
         write_json(Path(cfg.paths.reports) / "shard.json", report)
+        write_metrics(cfg.paths.reports, "shard", shard_metrics(report))
         run.log_metrics({"objects": len(objects), "grasps": int(starts[-1]),
                          **{f"objects_{s}": c for s, c in counts.items()}})
     log.info("shard: %d objects (%s), %d grasps", len(objects), counts, starts[-1])

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from tqdm import tqdm
@@ -29,10 +30,12 @@ from ..io import atomic_path, write_json
 from ..model import TOGCNN, autocast, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
 from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
+from ..metrics import train_metrics, write_metrics
+from ..plotdata import write_loss
 from .dataset import GraspDataset, Shards
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "grasp", "model", "train", "paths")
+PARAMS = ("grasp", "model", "train", "paths")
 
 
 def pick_device(name: str) -> torch.device:
@@ -214,6 +217,9 @@ def run_train(cfg: Any) -> dict[str, Any]:
             bar.set_postfix(train=f"{row['train_loss']:.4f}", val=f"{row['val_loss']:.4f}")
             _after_epoch(epoch)
         model.load_state_dict(best_state)
+        from .evaluate import split_scores  # evaluate imports this module
+
+        val_scores = split_scores(model, shards, val_ids, device, d_scale) if val_ids else {}
         meta = dict(params_hash=want, best_epoch=int(state["best_epoch"]), best_val_loss=float(state["best"]),
                     grasp=cfg.grasp.to_dict(), shards_hash=shards.index["params_hash"])
         save_model(out / "model.pt", model, meta)
@@ -222,11 +228,27 @@ def run_train(cfg: Any) -> dict[str, Any]:
                       train_objects=len(train_ids), val_objects=len(val_ids), device=str(device),
                       seconds=float(state["seconds"]),
                       train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
-                      final=state["history"][-1] if state["history"] else {})
+                      final=state["history"][-1] if state["history"] else {},
+                      validation=val_scores)  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
+        write_metrics(cfg.paths.reports, "train", train_metrics(report))
+        write_loss(cfg.paths.reports, state["history"])
+        run.log_metrics({f"val_{k}": v for k, v in val_scores.items()})
         run.log_metrics({"best_val_loss": report["best_val_loss"], "best_epoch": report["best_epoch"],
                          "train_samples_per_s": report["train_samples_per_s"]})
-        run.log_artifact(out / "model.pt")
-    log.info("train: best val loss %.4f at epoch %d", state["best"], state["best_epoch"])
+        run.mark_model(out / "model.pt")
+        run.set_tags({"bakgrasp.input.shards": shards.index["params_hash"]})
+        if run.run is not None:
+            from .mlflow_model import log_scorer
+
+            i = (val_ids or train_ids)[0]
+            example = {"voxels": np.asarray(shards.voxels[i], dtype=np.float32),
+                       "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
+                       "grasps": np.asarray(shards.x[shards.rows(i)][:4], dtype=np.float64)}
+            uri = log_scorer(out / "model.pt", example, cfg.tracking.register_model)
+            log.info("train: MLflow model %s%s", uri,
+                     f" (registered as {cfg.tracking.register_model})" if cfg.tracking.register_model else "")
+    log.info("train: best val loss %.4f at epoch %d; validation %s", state["best"], state["best_epoch"],
+             ", ".join(f"{k} {v:.3f}" for k, v in report["validation"].items()) or "–")
     return report
 

@@ -39,6 +39,7 @@ from ..errors import StageFailed
 from ..io import prune, read_json, write_json
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
+from ..metrics import ingest_metrics, write_metrics
 from .generators import generate
 from .prepare import MeshError, prepare
 from .sources import Unit, list_units, object_seed, read_labels
@@ -46,7 +47,8 @@ from .store import ObjectRecord
 from .voxels import voxelize
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "objects", "voxel", "ingest", "paths")  # what dvc.yaml declares for the stage
+PARAMS = ("objects", "voxel", "ingest", "paths")  # the keys the stage reads: dvc.yaml declares exactly these
+SOURCES_PARAMS = ("objects", "paths")
 SOURCES = "sources.json"  # data/sources.json: what the sources stage found (DVC watches its content)
 HASHES = ".source_hashes.json"  # data/: content hashes by (path, size, mtime), so unchanged files are not re-read
 
@@ -275,6 +277,7 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
             "voxel_seconds_per_object": round(float(np.mean([v for _, v in timings])), 4) if timings else None,
         }
         write_json(reports / "ingest.json", report)
+        write_metrics(reports, "ingest", ingest_metrics(report))
         if made:
             from .gallery import render_gallery
 
@@ -284,6 +287,8 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
                          **{f"category.{c}": n for c, n in report["categories"].items()}})
         run.log_artifact(reports / "ingest.json")
         run.log_artifact(reports / "ingest" / "gallery.png", "ingest")
+        log.info("ingest: %d objects in %d categories, %d skipped, %d repaired (%s)", len(made),
+                 len(report["categories"]), len(skipped), len(report["repaired"]), reports / "ingest.json")
         failed = n_inputs - len(made)
         if not made or failed > cfg.objects.max_failed_fraction * n_inputs:
             first = "; ".join(f"{s['path']}: {s['reason']}" for s in skipped[:3])

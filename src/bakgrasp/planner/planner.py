@@ -1,6 +1,6 @@
 """The grasp planner: an observation and a task in, the paper's ranked grasps out — in the input's frame.
 
-    planner = Planner.load("data/model/model.pt")            # or an MLflow URI: runs:/<id>/model.pt
+    planner = Planner.load("data/model/model.pt")            # or an MLflow URI: runs:/<id>/model
     ranking = planner.rank("mug.obj", "pour", top=10)        # a mesh, a cloud, or a DepthObservation
     ranking.poses[0]                                         # 4 × 4 gripper pose in the file's frame
 
@@ -78,8 +78,9 @@ def _rounded(g: dict) -> dict:
 
 
 def resolve_model(model: str | Path) -> Path:
-    """A local model file from a path or an MLflow artifact URI (``runs:/<id>/model.pt``, ``models:/…``,
-    ``mlflow-artifacts:/…``), downloaded through MLflow's client."""
+    """A local model file from a path or an MLflow URI — the train stage's logged model (``runs:/<id>/model``,
+    ``models:/bakgrasp-togcnn/<version>``: its ``artifacts/model.pt``), or a file artifact — downloaded
+    through MLflow's client."""
     s = str(model)
     if ":/" in s and not Path(s).exists():
         import mlflow
@@ -89,7 +90,10 @@ def resolve_model(model: str | Path) -> Path:
         except Exception as exc:  # noqa: BLE001 — unknown run, no such artifact, no server
             raise MissingInput(f"{s}: cannot fetch the model from MLflow ({type(exc).__name__}: {str(exc)[:160]})"
                                ) from None
-        return local / "model.pt" if local.is_dir() else local
+        if local.is_dir():
+            return next((p for p in (local / "artifacts" / "model.pt", local / "model.pt") if p.is_file()),
+                        local / "artifacts" / "model.pt")
+        return local
     return Path(s)
 
 

@@ -27,11 +27,12 @@ from ..io import prune, read_json, require_finite, write_json, write_npz
 from ..objects.store import ObjectRecord
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
+from ..metrics import simulate_metrics, write_metrics
 from .kinematic import OUTCOMES
 from .simulate import simulate_object
 
 log = logging.getLogger(__name__)
-PARAMS = ("seed", "grasp", "sim", "gripper", "paths")
+PARAMS = ("grasp", "sim", "gripper", "paths")
 MANIFEST = "manifest.json"  # data/grasps/manifest.json: the tables of this run and the settings that made them
 
 
@@ -148,6 +149,7 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
             "failed": failed,
         }
         write_json(reports / "simulate.json", report)
+        write_metrics(reports, "simulate", simulate_metrics(report))
         if tables:
             from .figures import render_figures
 
@@ -156,6 +158,9 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
         run.log_metrics({k: v for k, v in report.items() if isinstance(v, (int, float)) and v is not None})
         run.log_metrics({f"outcome.{k}": v for k, v in report["outcomes"].items()})
         run.log_artifact(reports / "simulate.json")
+        total = max(report["grasps"], 1)
+        log.info("simulate: %d objects, %d grasps (%s), %d failed", report["objects"], report["grasps"],
+                 ", ".join(f"{k} {100 * v / total:.1f} %" for k, v in report["outcomes"].items()), len(failed))
         run.log_artifact(reports / "simulate", "simulate")
         if entries and (not tables or len(failed) > cfg.sim.max_failed_fraction * len(entries)):
             raise StageFailed(f"simulate: {len(failed)} of {len(entries)} objects failed (sim.max_failed_fraction="

@@ -23,12 +23,10 @@ class SimulationError(RuntimeError):
 
 class SimWorld:
     def __init__(self) -> None:
-        from ..io import quiet_stdout
+        from ..io import import_pybullet, quiet_stdout
 
-        with quiet_stdout():  # PyBullet prints its build time on import
-            import pybullet as p
-
-            self.p = p
+        p = self.p = import_pybullet()
+        with quiet_stdout():
             self.cid = p.connect(p.DIRECT)
         if self.cid < 0:
             raise SimulationError("could not start a PyBullet DIRECT client")

@@ -1,0 +1,73 @@
+"""Data plots for ``dvc plots show/diff`` (``reports/plots/*.csv``, ``reports/bo/plots/*.csv``): one file per curve family, wide format —
+an x column and one column per line — so DVC's templates draw a line per method or task and ``dvc plots
+diff`` overlays two experiments' curves.  The PNG figures beside them are for reading; these are for comparing.
+
+* ``reports/bo/plots/<benchmark>.csv`` (inside the bo_bench stage's folder, since the benchmark list is a
+  parameter): trial, then per method the mean best-so-far regret over the runs;
+* ``pr.csv``: recall on a fixed grid (0, 0.01, …, 1), then per task and ``overall`` the interpolated
+  precision max_{r' ≥ r} P(r') (sklearn's ``precision_recall_curve``; the grid keeps the file small and
+  makes two experiments' curves share x);
+* ``loss.csv``: epoch, train_loss, val_loss (and the other per-epoch terms).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .io import write_csv
+
+RECALL_GRID = np.linspace(0.0, 1.0, 101)
+
+
+def folder(reports: str | Path) -> Path:
+    return Path(reports) / "plots"
+
+
+def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray]) -> Path:
+    """``<bo reports>/plots/<bench>.csv`` from per-method [runs, trials] best-so-far regret arrays."""
+    means = {m: np.asarray(c, dtype=float).mean(axis=0) for m, c in curves.items()}
+    trials = len(next(iter(means.values())))
+    rows = [{"trial": t + 1, **{m: round(float(v[t]), 6) for m, v in means.items()}} for t in range(trials)]
+    path = Path(bo_reports) / "plots" / f"{bench}.csv"
+    write_csv(path, rows)
+    return path
+
+
+def interpolated_pr(y: np.ndarray, s: np.ndarray, grid: np.ndarray = RECALL_GRID) -> np.ndarray:
+    """Interpolated precision at each recall of ``grid``: the best precision at any recall ≥ r."""
+    from sklearn.metrics import precision_recall_curve
+
+    p, r, _ = precision_recall_curve(y, s)
+    order = np.argsort(r)
+    r, p = r[order], p[order]
+    best = np.maximum.accumulate(p[::-1])[::-1]  # max precision at recall ≥ r[i]
+    idx = np.searchsorted(r, grid, side="left")
+    return np.where(idx < len(r), best[np.minimum(idx, len(r) - 1)], 0.0)
+
+
+def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> Path:
+    """``pr.csv``: per task (and pooled ``overall``) the interpolated precision on the recall grid."""
+    cols: dict[str, np.ndarray] = {}
+    for name, (y, s) in curves.items():
+        if y.min() != y.max():
+            cols[name] = interpolated_pr(y, s)
+    if curves:
+        y = np.concatenate([c[0] for c in curves.values()])
+        s = np.concatenate([c[1] for c in curves.values()])
+        if y.min() != y.max():
+            cols["overall"] = interpolated_pr(y, s)
+    rows = [{"recall": round(float(r), 2), **{k: round(float(v[i]), 6) for k, v in cols.items()}}
+            for i, r in enumerate(RECALL_GRID)]
+    path = folder(reports) / "pr.csv"
+    write_csv(path, rows)
+    return path
+
+
+def write_loss(reports: str | Path, history: list[Mapping[str, Any]]) -> Path:
+    """``loss.csv``: one row per epoch (the train stage's history, lr left out)."""
+    rows = [{k: (int(v) if k == "epoch" else round(float(v), 6)) for k, v in h.items() if k != "lr"} for h in history]
+    path = folder(reports) / "loss.csv"
+    write_csv(path, rows)
+    return path
