@@ -262,7 +262,7 @@ emulate:
   snapshots: 4
   device: auto
   sensitivity:
-    draws: 3
+    draws: 1
     runs: 1
     methods:
     - se

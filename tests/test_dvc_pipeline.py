@@ -44,9 +44,10 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
     return dst, env
 
 
-def _marked(status: dict, key: str) -> set[str]:
-    """The stages whose `dvc status --json` entry names a changed param ``key``."""
-    return {stage for stage, entries in status.items() if key in json.dumps(entries)}
+def _marked(status: dict) -> set[str]:
+    """The stages whose `dvc status --json` entry lists a changed param (of params.yaml)."""
+    return {stage for stage, entries in status.items()
+            if any(isinstance(e, dict) and "params.yaml" in e.get("changed deps", {}) for e in entries)}
 
 
 def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
@@ -76,10 +77,9 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     params = proj / "params.yaml"
     text = params.read_text()
     params.write_text(text.replace(f"  runs: {defaults().bo.runs}\n", "  runs: 9\n", 1))
-    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout), "bo.runs") == {"bo_bench"}
+    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout)) == {"bo_bench"}
     params.write_text(text.replace("  acquisition: logei\n", "  acquisition: ucb\n", 1))
-    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout), "bo.acquisition") == {
-        "bo_bench", "emulate"}
+    assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout)) == {"bo_bench", "emulate"}
     params.write_text(text)
     # dvc exp run -S composes params.yaml from conf/ with the override (hydra.enabled in .dvc/config)
     _run(["dvc", "exp", "run", "-S", "objects.per_category=2"], proj, env)

@@ -1,6 +1,4 @@
-"""MLflow: a stage run per stage with its params, sweeps grouped under one parent run."""
-import subprocess
-import sys
+"""MLflow: a stage run per stage with its params (sweeps: tests/learn/test_train_sweep.py)."""
 
 import mlflow
 
@@ -29,29 +27,9 @@ def test_ingest_logs_a_run_with_params_and_metrics(compose, tmp_path, monkeypatc
     assert r.data.params["objects.per_category"] == "1"
     assert r.data.params["voxel.resolution"] == "50"
     assert r.data.metrics["objects"] == 1.0
-    assert r.data.tags["bakgrasp.stage"] == "ingest"
+    assert r.data.tags["bakgrasp.stage"] == "ingest" and len(r.data.tags["bakgrasp.params_hash"]) == 16
+    assert not any(k.startswith(("bo.", "train.")) for k in r.data.params)  # only the keys ingest reads
     arts = [a.path for a in client.list_artifacts(r.info.run_id)]
     assert "ingest.json" in arts and "ingest" in arts
 
 
-def test_multirun_jobs_are_children_of_one_parent(root, tmp_path, tiny_overrides, clean_env):
-    db = tmp_path / "mlflow.db"
-    over = [o for o in tiny_overrides if not o.startswith(("tracking.enabled", "paths.data"))]
-    cmd = [sys.executable, "stages/ingest.py", "-m", "objects.categories=[mug],[pan]", "objects.per_category=1",
-           f"hydra.sweep.dir={tmp_path}/sweep", *over]
-    r = subprocess.run(cmd, cwd=root, env=clean_env, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr[-3000:]
-    client = mlflow.MlflowClient(f"sqlite:///{db}")
-    exp = client.get_experiment_by_name("bakgrasp/ingest")
-    runs = client.search_runs([exp.experiment_id])
-    parents = [x for x in runs if x.data.tags.get("bakgrasp.sweep") == "true"]
-    children = [x for x in runs if "mlflow.parentRunId" in x.data.tags]
-    assert len(parents) == 1 and len(children) == 2
-    assert {c.data.tags["mlflow.parentRunId"] for c in children} == {parents[0].info.run_id}
-    assert parents[0].info.status == "FINISHED"
-    assert {c.data.params["objects.categories"] for c in children} == {"['mug']", "['pan']"}
-    assert {c.data.tags["mlflow.runName"] for c in children} == {"ingest: objects.categories=[mug]",
-                                                                 "ingest: objects.categories=[pan]"}
-    # a multirun job writes into its own folder, never the pipeline's data/
-    assert (tmp_path / "sweep" / "0" / "data" / "objects" / "mug_0000.npz").is_file()
-    assert (tmp_path / "sweep" / "1" / "data" / "objects" / "pan_0000.npz").is_file()

@@ -27,9 +27,15 @@ def folder(reports: str | Path) -> Path:
 
 def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray]) -> Path:
     """``<bo reports>/plots/<bench>.csv`` from per-method [runs, trials] best-so-far regret arrays."""
+    from .bo.kernels import METHODS
+
     means = {m: np.asarray(c, dtype=float).mean(axis=0) for m, c in curves.items()}
     trials = len(next(iter(means.values())))
-    rows = [{"trial": t + 1, **{m: round(float(v[t]), 6) for m, v in means.items()}} for t in range(trials)]
+    # every method a column (empty where not run): dvc.yaml names them all, and DVC refuses a missing field
+    cols = [m for m in METHODS if m in means] + [m for m in METHODS if m not in means] + \
+        [m for m in means if m not in METHODS]
+    rows = [{"trial": t + 1, **{m: round(float(means[m][t]), 6) if m in means else "" for m in cols}}
+            for t in range(trials)]
     path = Path(bo_reports) / "plots" / f"{bench}.csv"
     write_csv(path, rows)
     return path
@@ -58,7 +64,10 @@ def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndar
         s = np.concatenate([c[1] for c in curves.values()])
         if y.min() != y.max():
             cols["overall"] = interpolated_pr(y, s)
-    rows = [{"recall": round(float(r), 2), **{k: round(float(v[i]), 6) for k, v in cols.items()}}
+    from . import catalog
+
+    names = [*catalog.TASKS, "overall"]  # every task a column (empty when absent from the test set), as above
+    rows = [{"recall": round(float(r), 2), **{k: round(float(cols[k][i]), 6) if k in cols else "" for k in names}}
             for i, r in enumerate(RECALL_GRID)]
     path = folder(reports) / "pr.csv"
     write_csv(path, rows)

@@ -244,16 +244,17 @@ def _curve_means(path: Path) -> dict[str, dict[int, float]]:
     return out
 
 
-@table("paper-bo")
-def paper_bo(root: Path) -> str:
-    base = root / "reports/paper/bo"
+def bo_table(root: Path, folder: str) -> str:
+    """Mean best cost at trials 20 / 40 / last per benchmark and method, from ``folder``'s summary and CSVs."""
+    base = root / folder
     s = read_json(base / "summary.json")
-    methods = [m for m in METHOD_NAMES if m in s["ackley2d"]]
-    runs, trials = s["ackley2d"]["se"]["runs"], s["ackley2d"]["se"]["trials"]
+    first = s[next(b for b in BENCH_NAMES if b in s)]
+    methods = [m for m in METHOD_NAMES if m in first]
+    runs, trials = first["se"]["runs"], first["se"]["trials"]
     marks = [t for t in (20, 40, trials) if t <= trials]
     lines = [f"Mean best cost so far over {runs} runs at trial {' / '.join(map(str, marks))} (the optimum is 0); ± is "
              f"the 95 % Student-t half-width at trial {trials}; the lowest of each column in bold "
-             "(`reports/paper/bo/summary.json` and the curves' CSV files).", "",
+             f"(`{folder}/summary.json` and the curves' CSV files).", "",
              "| benchmark | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |", "|---" * (len(methods) + 1) + "|"]
     for b, label in BENCH_NAMES.items():
         if b not in s:
@@ -266,6 +267,58 @@ def paper_bo(root: Path) -> str:
             vals = [f"**{means[m][t]:.{nd}f}**" if means[m][t] == best[t] else f"{means[m][t]:.{nd}f}" for t in marks]
             cells.append(" / ".join(vals) + f" ± {s[b][m]['ci95']:.{nd}f}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+@table("paper-bo")
+def paper_bo(root: Path) -> str:
+    return bo_table(root, "reports/paper/bo")
+
+
+def bo_claims(root: Path, folder: str) -> dict[str, bool]:
+    """The paper's Sec. 4.1 claims as rules on a suite's mean curves (README's claim list, one by one); only
+    the rules whose benchmarks the suite ran."""
+    c = {b: _curve_means(root / folder / f"{b}.csv") for b in BENCH_NAMES if (root / folder / f"{b}.csv").is_file()}
+    informed = ("phi", "sum", "bak")
+    rules = {
+        "2-D: every informed kernel ahead of SE at trial 20": ("ackley2d", lambda a: all(
+            a[m][20] < a["se"][20] for m in informed)),
+        "2-D far: SE no better than random to trial 40, the informed kernels ahead": ("ackley2d_far", lambda a: (
+            a["se"][40] >= 0.8 * a["random"][40] and all(a[m][40] < a["se"][40] for m in informed))),
+        "2-D far: an informed kernel near the optimum (< 2) by trial 40": ("ackley2d_far", lambda a: any(
+            a[m][40] < 2 for m in informed)),
+        "10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them": (
+            "ackley10d", lambda a: all(a[m][50] - a[m][100] < 0.1 * a[m][50] and a["se"][100] < a[m][100]
+                                       for m in ("phi", "sum"))),
+        "10-D Ackley: BAK ends below SE, k_φ and k_sum": ("ackley10d", lambda a: all(
+            a["bak"][100] < a[m][100] for m in ("se", "phi", "sum"))),
+        "Rastrigin 10-D: every informed kernel ends below SE": ("rastrigin10d", lambda a: all(
+            a[m][100] < a["se"][100] for m in informed)),
+    }
+    return {k: rule(c[b]) for k, (b, rule) in rules.items() if b in c}
+
+
+FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the same reduced suite, default engine and L-BFGS fit
+
+
+@table("paper-bo-lbfgs")
+def paper_bo_lbfgs(root: Path) -> str:
+    """The engine-fidelity rerun (issue #19): the reduced suite with the default (Adam) engine and with the
+    convergence options (L-BFGS), the tables, and which claim rules hold under each."""
+    if not all((root / FIDELITY / e / "summary.json").is_file() for e in ("adam", "lbfgs_fit")):
+        return f"Not run yet (`{FIDELITY}/{{adam,lbfgs_fit}}/`)."
+    yes = {True: "holds", False: "does not hold"}
+    full, adam, lbfgs = (bo_claims(root, f) for f in ("reports/paper/bo", f"{FIDELITY}/adam", f"{FIDELITY}/lbfgs_fit"))
+    lines = ["Default engine (hyperparameters: warm-started Adam steps):", "", bo_table(root, f"{FIDELITY}/adam"),
+             "", "Hyperparameters fitted to convergence (`bo.fit.method=lbfgs`; acquisition as the default):", "",
+             bo_table(root, f"{FIDELITY}/lbfgs_fit"), "",
+             "| claim (rule on the mean curves) | 40 runs, table above | default, this size | L-BFGS fit, this size |",
+             "|---|---|---|---|"]
+    lines += [f"| {k} | {yes[full[k]]} | {yes[adam[k]]} | {yes[lbfgs[k]]}"
+              f"{' **(changes)**' if adam[k] != lbfgs[k] else ''} |" for k in lbfgs]
+    changed = [k for k in lbfgs if adam[k] != lbfgs[k]]
+    lines += ["", (f"With the fit to convergence {len(changed)} of {len(lbfgs)} claim rules change: " + "; ".join(changed)
+                   + ".") if changed else f"With the fit to convergence none of the {len(lbfgs)} claim rules changes."]
     return "\n".join(lines)
 
 
@@ -463,8 +516,12 @@ def emulate_map(root: Path) -> str:
                 row.append("; ".join(parts))
             lines.append(f"| **{_level(y)}** | " + " | ".join(row) + " |")
         lines.append("")
+    halves = [100 * (v["vs_topk"]["ci95"][1] - v["vs_topk"]["ci95"][0]) / 2 for sl in m["slices"] for c in sl["cells"]
+              for v in c.get("stats", {}).values() if (v.get("vs_topk") or {}).get("ci95")]
     lines.append("Above top-10 by its interval: " + (", ".join(wins) if wins else "no method in any cell") + ". Below: "
-                 + (", ".join(losses) if losses else "none") + ".")
+                 + (", ".join(losses) if losses else "none") + "."
+                 + (f" The intervals' median half-width is {np.median(halves):.0f} points: a cell resolves only "
+                    "large differences." if halves else ""))
     return "\n".join(lines)
 
 

@@ -84,6 +84,8 @@ def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
     exp = client.get_experiment_by_name("bakgrasp/bo_bench")
     runs = client.search_runs([exp.experiment_id])
     sweep = [x for x in runs if x.data.tags.get("bakgrasp.sweep") == "true"]
-    stage_runs = [x for x in runs if x.info.run_name == "bo_bench"]
+    stage_runs = [x for x in runs if x.info.run_name.startswith("bo_bench: ")]  # named by the swept overrides
     assert len(sweep) == 1 and len(stage_runs) == 4
+    assert {x.info.run_name for x in stage_runs} == {f"bo_bench: bench={b} bo.method={m}"
+                                                      for b in ("ackley2d", "rastrigin10d") for m in ("se", "bak")}
     assert {x.data.tags["mlflow.parentRunId"] for x in stage_runs} == {sweep[0].info.run_id}

@@ -20,7 +20,10 @@ def test_a_cell_sets_its_two_dials_the_report_draws_and_the_methods():
 def test_cell_success_counts_unit_runs_with_a_success():
     results = {"0/a/t": {"topk": [[1, 4], [1, 1]], "bo": {"bak": [[4, 4], [4, 4]]}},
                "0/b/t": {"topk": [[1, 1], [1, 1]], "bo": {"bak": [[1, 1], [2, 4]]}}}
-    assert cell_success(results, ["bak"]) == {"topk": 0.25, "bak": 0.75}
+    got = cell_success(results, ["bak"], trials=2, seed=0)
+    assert {m: v["success"] for m, v in got.items()} == {"topk": 0.25, "bak": 0.75}
+    # paired per unit: a 0.5 → 1, b 0 → 0.5: BAK is +0.5 on both units
+    assert got["bak"]["vs_topk"]["diff"] == 0.5 and got["bak"]["vs_topk"]["ci95"] == [0.5, 0.5]
 
 
 def test_the_map_figure_has_a_panel_per_slice_and_compared_method(tmp_path):
