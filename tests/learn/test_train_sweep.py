@@ -55,7 +55,9 @@ def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_pare
     grasps = np.asarray(shards.x[shards.rows(i)][:5], dtype=np.float64)
     inp = {"voxels": np.asarray(shards.voxels[i], dtype=np.float32),
            "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64), "grasps": grasps}
-    mlflow.set_tracking_uri(f"sqlite:///{db}")
+    from bakgrasp import tracking
+
+    tracking._set_uri(f"sqlite:///{db}")  # as the stages do: later stages in this process ignore the exported env
     out = mlflow.pyfunc.load_model(f"runs:/{child.info.run_id}/model").predict(inp)
     assert list(out.columns) == COLUMNS and out.shape == (5, len(COLUMNS))
     job = 0 if child.data.tags["mlflow.runName"].endswith("0.001") else 1  # the sweep's first value is job 0
