@@ -311,3 +311,20 @@ def test_lbfgs_fidelity_option_fits_and_optimises_to_convergence():
         lambda x: x[..., :1], torch.tensor([[0.0] * 3, [1.0] * 3]), torch.zeros(1), torch.ones(1)),
         [Member("bak", 0, 1), Member("se", 1, 1)], s).run()
     assert all(bool(((pts - u[:2]).abs().sum(-1) < 1e-9).any()) for u in res.U.reshape(-1, 3))
+
+
+def test_lbfgs_refinement_solves_each_member_and_start_on_its_own():
+    """``refine_lbfgs`` treats every (member, start) as its own bounded problem: each reaches its own maximum
+    (one clipped at the box), and a fixed coordinate keeps its value."""
+    G, R = 3, 2
+    target = torch.tensor([[0.2, 0.7], [0.5, 0.1], [1.4, 0.3]], dtype=torch.float64)  # member 2's first: outside
+
+    def objective(U):  # [G, R, 3] → [G, R]; separable per point, a different optimum per member
+        return -((U[..., :2] - target.unsqueeze(1)) ** 2 * torch.tensor([1.0, 30.0])).sum(-1)
+
+    starts = torch.rand(G, R, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    free = torch.tensor([True, True, False])
+    out = eng.refine_lbfgs(objective, starts, free)
+    want = target.clamp(0, 1).unsqueeze(1).expand(G, R, 2)
+    assert torch.allclose(out[..., :2], want, atol=1e-4)
+    assert torch.equal(out[..., 2], starts[..., 2])

@@ -220,13 +220,7 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
     free = domain.free.to(starts.device)
     if settings.acq_opt.method == "lbfgs" and bool(free.any()):
-        from botorch.generation.gen import gen_candidates_scipy
-
-        x0 = starts.transpose(0, 1).contiguous()  # [restarts, G, d]: members as the q dimension
-        fixed = {i: x0[..., i].clone() for i in range(x0.shape[-1]) if not bool(free[i])}
-        x, _ = gen_candidates_scipy(x0, lambda X: objective(X.transpose(0, 1)).sum(0), lower_bounds=0.0,
-                                    upper_bounds=1.0, fixed_features=fixed or None)
-        starts = domain.project(x.detach().transpose(0, 1))
+        starts = domain.project(refine_lbfgs(objective, starts, free))
     elif settings.acq_opt.steps > 0 and bool(free.any()):
         x = starts.clone().requires_grad_(True)
         opt = torch.optim.Adam([x], lr=settings.acq_opt.lr)
@@ -242,6 +236,35 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
         a = objective(starts)
     best = a.argmax(-1)
     return starts[torch.arange(len(starts)), best]
+
+
+def refine_lbfgs(objective: Callable[[torch.Tensor], torch.Tensor], starts: torch.Tensor,
+                 free: torch.Tensor) -> torch.Tensor:
+    """Each (member, start) of ``starts`` [G, R, d] climbed to a local maximum of ``objective`` ([G, R, d] → [G, R])
+    over its free coordinates in [0, 1], each its own L-BFGS-B problem (BoTorch's batched L-BFGS-B, which
+    ``gen_candidates_scipy`` uses for independent restarts).  An objective value depends only on its own point,
+    so the summed objective's gradient is each problem's; the converged problems drop out of the batch (the
+    batch is still evaluated whole, with the dropped ones at their start: cheaper than regrouping the GP)."""
+    from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
+
+    G, R, d = starts.shape
+    current = starts.detach().reshape(G * R, d).clone()
+    cols = torch.nonzero(free).flatten()
+
+    def f_and_grad(x: np.ndarray, batch_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        idx = torch.as_tensor(batch_indices, dtype=torch.long)
+        X = current.clone()
+        X[idx.unsqueeze(-1), cols] = torch.from_numpy(x).to(X)
+        X.requires_grad_(True)
+        value = objective(X.reshape(G, R, d)).reshape(G * R)
+        (grad,) = torch.autograd.grad(-value.sum(), X)
+        return (-value.detach()[idx]).numpy(), grad[idx][:, cols].numpy()
+
+    xs, _, _ = fmin_l_bfgs_b_batched(f_and_grad, current[:, cols].numpy().copy(),
+                                     bounds=[(0.0, 1.0)] * len(cols), pass_batch_indices=True)
+    out = current.clone()
+    out[:, cols] = torch.as_tensor(np.asarray(xs), dtype=out.dtype).reshape(G * R, len(cols))
+    return out.reshape(G, R, d)
 
 
 @contextlib.contextmanager
