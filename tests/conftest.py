@@ -14,6 +14,17 @@ os.environ.setdefault("DVC_NO_ANALYTICS", "1")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
 
+@pytest.fixture(autouse=True)
+def torch_default_dtype():
+    """Every test starts in torch's float32 default and leaves it so (tests/bo/ asks for float64 itself):
+    a test that changed the global dtype would change what later tests build."""
+    import torch
+
+    torch.set_default_dtype(torch.float32)
+    yield
+    torch.set_default_dtype(torch.float32)
+
+
 @pytest.fixture(scope="session")
 def root() -> Path:
     return ROOT

@@ -36,3 +36,30 @@ def test_the_emulation_study_table_agrees_with_the_stage_report(root):
     assert summary["units"] == rep["pairs"] and set(summary["draws"]).isdisjoint(summary["dev_seeds"])
     for m, rate in rep["success_rate"].items():
         assert abs(summary["methods"][m]["success"] - rate) < 1e-4, m
+
+
+def _write_curves(path, curves):
+    """A benchmark CSV as the stage writes it: method, trial, mean, lo, hi (half-width 0.1)."""
+    rows = ["method,trial,mean,lo,hi"] + [f"{m},{t},{v},{v - 0.1},{v + 0.1}" for m, c in curves.items()
+                                          for t, v in enumerate(c, start=1)]
+    path.write_text("\n".join(rows) + "\n")
+
+
+def test_the_bo_claim_rules_read_the_curves(tmp_path):
+    """The 10-D Ackley rules on constructed curves: BAK below every other kernel at trial 100 holds, and
+    stops holding when SE ends lower; k_φ/k_sum flat after trial 50 with SE below them holds."""
+    folder = tmp_path / "suite"
+    folder.mkdir()
+    flat = [6.0] * 100
+    curves = {"random": [12.0] * 100, "se": [8.0] * 50 + [4.0] * 50, "phi": flat, "sum": flat,
+              "bak": [7.0] * 50 + [3.0] * 50}
+    _write_curves(folder / "ackley10d.csv", curves)
+    rules = readme.bo_claims(tmp_path, "suite")
+    assert set(rules) == {k for k, v in readme.BO_CLAIMS.items() if v[1] == "ackley10d"}
+    assert all(rules.values())
+    curves["se"] = [8.0] * 50 + [2.0] * 50
+    _write_curves(folder / "ackley10d.csv", curves)
+    rules = readme.bo_claims(tmp_path, "suite")
+    assert not rules["10-D Ackley: BAK ends below SE, k_φ and k_sum"]
+    assert rules["10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them"]
+    assert readme._level_vs((2.0, 0.1), (3.0, 0.1)) == "lower" and readme._level_vs((2.9, 0.1), (3.0, 0.1)) == "level"

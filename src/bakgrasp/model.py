@@ -21,7 +21,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .grasp import GraspSpace, feature_point
+import numpy as np
+
+from .grasp import GraspSpace, encode, feature_point
 from .schema import ModelConfig
 
 N_TASKS = 6
@@ -199,6 +201,19 @@ class TOGCNN(nn.Module):
             xs.append(xi[0])
             zs.append(torch.sigmoid(z[0]))
         return torch.cat(xs), torch.cat(zs)
+
+
+def score_grasps(model: TOGCNN, voxels, transform, grasps, d_scale: float, device: str | torch.device = "cpu",
+                 tasks: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(ξ̂ [G, 3], ζ̂ [G, T]) as float32 arrays of one object's object-frame ``grasps`` [G, 7] on its ``voxels``
+    [D, D, D] (or [1, D, D, D]): the grasps encoded in the voxel frame by ``transform``, one :meth:`TOGCNN.score`."""
+    vox = np.asarray(voxels, dtype=np.float32)
+    vox = vox.reshape(vox.shape[-3:])
+    feats = encode(np.asarray(grasps, dtype=np.float64), np.asarray(transform, dtype=np.float64), vox.shape[-1],
+                   d_scale)
+    xi, z = model.score(torch.from_numpy(vox)[None, None].to(device), torch.from_numpy(feats).to(device),
+                        None if tasks is None else tasks.to(device))
+    return xi.cpu().numpy(), z.cpu().numpy()
 
 
 def use_bf16(device: torch.device, precision: str) -> bool:

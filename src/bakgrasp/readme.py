@@ -236,12 +236,19 @@ METHOD_NAMES = {"random": "random", "se": "SE", "phi": "k_φ", "sum": "k_sum", "
                 "bak_pibo": "BAK+πBO"}
 
 
-def _curve_means(path: Path) -> dict[str, dict[int, float]]:
-    out: dict[str, dict[int, float]] = {}
+def _curves(path: Path) -> dict[str, dict[int, tuple[float, float]]]:
+    """Per method and trial: (mean best cost, its 95 % half-width) from a benchmark's curve CSV (the upper
+    side: the band's lower side is clipped at 0)."""
+    out: dict[str, dict[int, tuple[float, float]]] = {}
     with path.open(encoding="utf-8") as f:
         for row in csv.DictReader(f):
-            out.setdefault(row["method"], {})[int(row["trial"])] = float(row["mean"])
+            mean = float(row["mean"])
+            out.setdefault(row["method"], {})[int(row["trial"])] = (mean, float(row["hi"]) - mean)
     return out
+
+
+def _curve_means(path: Path) -> dict[str, dict[int, float]]:
+    return {m: {t: v[0] for t, v in c.items()} for m, c in _curves(path).items()}
 
 
 def bo_table(root: Path, folder: str) -> str:
@@ -275,58 +282,133 @@ def paper_bo(root: Path) -> str:
     return bo_table(root, "reports/paper/bo")
 
 
+def _at(a: dict, methods, t: int, nd: int = 2) -> str:
+    """"k_φ 0.72 ± 0.08, k_sum …" at trial t."""
+    return ", ".join(f"{METHOD_NAMES[m]} {a[m][t][0]:.{nd}f} ± {a[m][t][1]:.{nd}f}" for m in methods)
+
+
+PAPER_INFORMED = ("phi", "sum", "bak")
+# The paper's Sec. 4.1 claims, each as a rule on a suite's mean curves (a[method][trial] = (mean, half-width)):
+# name: (the paper's words, benchmark, rule, the numbers the rule reads)
+BO_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
+    "2-D: every informed kernel ahead of SE at trial 20": (
+        "In 2D, using φ gives a significant advantage to all the informed versions", "ackley2d",
+        lambda a: all(a[m][20][0] < a["se"][20][0] for m in PAPER_INFORMED),
+        lambda a: f"trial 20: {_at(a, PAPER_INFORMED, 20)}; SE {_at(a, ['se'], 20).split(' ', 1)[1]}, "
+                  f"random {a['random'][20][0]:.2f}"),
+    "2-D far: SE no better than random to trial 40, the informed kernels ahead": (
+        "When the low-cost region is small … uninformed BO with SE degrades to random search", "ackley2d_far",
+        lambda a: a["se"][40][0] >= 0.8 * a["random"][40][0] and all(a[m][40][0] < a["se"][40][0]
+                                                                      for m in PAPER_INFORMED),
+        lambda a: f"trial 40: SE {a['se'][40][0]:.1f} ± {a['se'][40][1]:.1f}, random {a['random'][40][0]:.1f} ± "
+                  f"{a['random'][40][1]:.1f}; {_at(a, PAPER_INFORMED, 40, 1)}"),
+    "2-D far: an informed kernel near the optimum (< 2) by trial 40": (
+        "… while the informed versions get close to the optimum in less than 40 trials", "ackley2d_far",
+        lambda a: any(a[m][40][0] < 2 for m in PAPER_INFORMED),
+        lambda a: f"best informed at trial 40: {min(a[m][40][0] for m in PAPER_INFORMED):.1f}; at trial 100: "
+                  f"{_at(a, PAPER_INFORMED, 100, 1)}"),
+    "10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them": (
+        "k_φ and k_sum … the improvement stagnates after 50 trials … in 10D even the uninformed SE improves "
+        "over k_φ and k_sum after 30 trials", "ackley10d",
+        lambda a: all(a[m][50][0] - a[m][100][0] < 0.1 * a[m][50][0] and a["se"][100][0] < a[m][100][0]
+                      for m in ("phi", "sum")),
+        lambda a: "trial 50 → 100: " + ", ".join(f"{METHOD_NAMES[m]} {a[m][50][0]:.2f} → {a[m][100][0]:.2f}"
+                                                 for m in ("phi", "sum", "se"))),
+    "10-D Ackley: BAK ends below SE, k_φ and k_sum": (
+        "k_bak is able to recover and outperform both informed and uninformed kernels", "ackley10d",
+        lambda a: all(a["bak"][100][0] < a[m][100][0] for m in ("se", "phi", "sum")),
+        lambda a: f"trial 100: {_at(a, ['bak', 'se', 'phi', 'sum'], 100)}"),
+    "Rastrigin 10-D: every informed kernel ends below SE": (
+        "Rastrigin 10D: all informed kernels improve over uninformed SE", "rastrigin10d",
+        lambda a: all(a[m][100][0] < a["se"][100][0] for m in PAPER_INFORMED),
+        lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {a['se'][100][0]:.1f} ± {a['se'][100][1]:.1f}"),
+}
+
+
+def _suite_curves(root: Path, folder: str) -> dict[str, dict]:
+    return {b: _curves(root / folder / f"{b}.csv") for b in BENCH_NAMES if (root / folder / f"{b}.csv").is_file()}
+
+
 def bo_claims(root: Path, folder: str) -> dict[str, bool]:
-    """The paper's Sec. 4.1 claims as rules on a suite's mean curves (README's claim list, one by one); only
-    the rules whose benchmarks the suite ran."""
-    c = {b: _curve_means(root / folder / f"{b}.csv") for b in BENCH_NAMES if (root / folder / f"{b}.csv").is_file()}
-    informed = ("phi", "sum", "bak")
-    rules = {
-        "2-D: every informed kernel ahead of SE at trial 20": ("ackley2d", lambda a: all(
-            a[m][20] < a["se"][20] for m in informed)),
-        "2-D far: SE no better than random to trial 40, the informed kernels ahead": ("ackley2d_far", lambda a: (
-            a["se"][40] >= 0.8 * a["random"][40] and all(a[m][40] < a["se"][40] for m in informed))),
-        "2-D far: an informed kernel near the optimum (< 2) by trial 40": ("ackley2d_far", lambda a: any(
-            a[m][40] < 2 for m in informed)),
-        "10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them": (
-            "ackley10d", lambda a: all(a[m][50] - a[m][100] < 0.1 * a[m][50] and a["se"][100] < a[m][100]
-                                       for m in ("phi", "sum"))),
-        "10-D Ackley: BAK ends below SE, k_φ and k_sum": ("ackley10d", lambda a: all(
-            a["bak"][100] < a[m][100] for m in ("se", "phi", "sum"))),
-        "Rastrigin 10-D: every informed kernel ends below SE": ("rastrigin10d", lambda a: all(
-            a[m][100] < a["se"][100] for m in informed)),
-    }
-    return {k: rule(c[b]) for k, (b, rule) in rules.items() if b in c}
+    """Which of :data:`BO_CLAIMS` hold on a suite's mean curves; only the rules whose benchmarks it ran."""
+    c = _suite_curves(root, folder)
+    return {k: bool(rule(c[b])) for k, (_, b, rule, _) in BO_CLAIMS.items() if b in c}
 
 
-FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the same reduced suite, default engine and L-BFGS fit
+@table("paper-bo-claims")
+def paper_bo_claims(root: Path) -> str:
+    folder = "reports/paper/bo"
+    c = _suite_curves(root, folder)
+    lines = [f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.readme.BO_CLAIMS`; ± the "
+             "95 % Student-t half-width at that trial):", "",
+             "| the paper (Sec. 4.1) | rule | here | numbers |", "|---|---|---|---|"]
+    for k, (quote, b, rule, numbers) in BO_CLAIMS.items():
+        if b in c:
+            lines.append(f"| *\"{quote}\"* | {k} | {'**holds**' if rule(c[b]) else '**does not hold**'} | "
+                         f"{numbers(c[b])} |")
+    beyond = [m for m in ("pibo", "bak_pibo") if all(m in a for a in c.values())]
+    if beyond:
+        lines += ["", "Beyond the paper, at trial 100: " + "; ".join(
+            f"{BENCH_NAMES[b].split(' [')[0] + (' far' if b.endswith('far') else '')}: "
+            f"{_at(a, beyond + ['se', 'bak'], 100, 1 if b.startswith('rastrigin') else 2)}" for b, a in c.items()) + "."]
+    return "\n".join(lines)
+
+
+FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the suite with the GP fitted to convergence (and acquisition)
+FIDELITY_RUNS = {"lbfgs_fit": "L-BFGS fit", "lbfgs_both": "L-BFGS fit + acquisition"}
+
+
+def _level_vs(a: tuple[float, float], b: tuple[float, float]) -> str:
+    """a against b by their 95 % intervals: lower / higher / level (overlapping)."""
+    if a[0] + a[1] < b[0] - b[1]:
+        return "lower"
+    if a[0] - a[1] > b[0] + b[1]:
+        return "higher"
+    return "level"
 
 
 @table("paper-bo-lbfgs")
 def paper_bo_lbfgs(root: Path) -> str:
-    """The engine-fidelity rerun (issue #19): the reduced suite with the default (Adam) engine and with the
-    convergence options (L-BFGS), the tables, and which claim rules hold under each."""
-    if not all((root / FIDELITY / e / "summary.json").is_file() for e in ("adam", "lbfgs_fit")):
-        return f"Not run yet (`{FIDELITY}/{{adam,lbfgs_fit}}/`)."
+    """The engine-fidelity rerun (issue #19): the suite with the convergence options against the default
+    engine's (``reports/paper/bo``), and which claim rules hold under each."""
+    runs = {k: f"{FIDELITY}/{k}" for k in FIDELITY_RUNS if (root / FIDELITY / k / "summary.json").is_file()}
+    if not runs:
+        return f"Not run yet (`{FIDELITY}/<{'|'.join(FIDELITY_RUNS)}>/`)."
     yes = {True: "holds", False: "does not hold"}
-    full, adam, lbfgs = (bo_claims(root, f) for f in ("reports/paper/bo", f"{FIDELITY}/adam", f"{FIDELITY}/lbfgs_fit"))
-    lines = ["Default engine (hyperparameters: warm-started Adam steps):", "", bo_table(root, f"{FIDELITY}/adam"),
-             "", "Hyperparameters fitted to convergence (`bo.fit.method=lbfgs`; acquisition as the default):", "",
-             bo_table(root, f"{FIDELITY}/lbfgs_fit"), "",
-             "| claim (rule on the mean curves) | 40 runs, table above | default, this size | L-BFGS fit, this size |",
-             "|---|---|---|---|"]
-    lines += [f"| {k} | {yes[full[k]]} | {yes[adam[k]]} | {yes[lbfgs[k]]}"
-              f"{' **(changes)**' if adam[k] != lbfgs[k] else ''} |" for k in lbfgs]
-    changed = [k for k in lbfgs if adam[k] != lbfgs[k]]
-    lines += ["", (f"With the fit to convergence {len(changed)} of {len(lbfgs)} claim rules change: " + "; ".join(changed)
-                   + ".") if changed else f"With the fit to convergence none of the {len(lbfgs)} claim rules changes."]
+    base = bo_claims(root, "reports/paper/bo")
+    alt = {k: bo_claims(root, f) for k, f in runs.items()}
+    lines = []
+    for k, f in runs.items():
+        lines += [f"{FIDELITY_RUNS[k]}:", "", bo_table(root, f), ""]
+    lines += ["| claim rule | default engine | " + " | ".join(FIDELITY_RUNS[k] for k in runs) + " |",
+              "|---|---|" + "---|" * len(runs)]
+    for rule in base:
+        cells = [yes[alt[k][rule]] + (" **(changes)**" if alt[k][rule] != base[rule] else "") if rule in alt[k]
+                 else "not run" for k in runs]
+        lines.append(f"| {rule} | {yes[base[rule]]} | " + " | ".join(cells) + " |")
+    d = _suite_curves(root, "reports/paper/bo")
+    for k, f in runs.items():
+        changed = [r for r in alt[k] if alt[k][r] != base[r]]
+        lines += ["", f"{FIDELITY_RUNS[k]}: " + (f"{len(changed)} of {len(alt[k])} claim rules change ("
+                                                  + "; ".join(changed) + ")." if changed else
+                                                  f"none of the {len(alt[k])} claim rules it can judge changes.")]
+        c = _suite_curves(root, f)
+        moved = [(b, m, c[b][m][100], d[b][m][100]) for b in c for m in c[b] if m in d.get(b, {}) and m != "random"]
+        diff = [f"{BENCH_NAMES[b].split(' [')[0] + (' far' if b.endswith('far') else '')} {METHOD_NAMES[m]} "
+                f"{x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}" for b, m, x, y in moved if _level_vs(x, y) != "level"]
+        lines.append(f"Final means (trial 100) apart from the default engine's by their 95 % intervals: "
+                     + ("; ".join(diff) if diff else "none") + f" (of {len(moved)} benchmark × GP-method cells).")
     return "\n".join(lines)
+
+
+PHI_METHODS = ("se", "phi", "sum", "bak", "pibo", "bak_pibo")
 
 
 @table("phi-study")
 def phi_study(root: Path) -> str:
     s = read_json(root / "reports/paper/bo/summary.json")["phi_study"]
     first = next(iter(s.values()))["exact"]
-    methods = [m for m in ("se", "phi", "sum", "bak", "pibo", "bak_pibo") if m in first]
+    methods = [m for m in PHI_METHODS if m in first]
     m0 = first[methods[0]]
     lines = [f"Final mean best cost (trial {m0['trials']}, {m0['runs']} runs, ± the 95 % Student-t half-width) with "
              "degraded warpings (definitions in [docs/bo.md](docs/bo.md)); SE does not use φ, so its column is the "
@@ -337,6 +419,19 @@ def phi_study(root: Path) -> str:
             label = BENCH_NAMES[b].split(" [")[0]
             lines.append(f"| {label}, {v} | " + " | ".join(f"{rows[m]['final_mean']:.2f} ± {rows[m]['ci95']:.2f}"
                                                           for m in methods) + " |")
+    lines += ["", "Against SE by the 95 % intervals (lower cost is better; \"collapses\" = more than twice SE's final "
+              "cost):", "", "| method | " + " | ".join(f"{BENCH_NAMES[b].split(' [')[0]}, worst φ" for b in s) + " |",
+              "|---" * (len(s) + 1) + "|"]
+    for m in methods[1:]:
+        cells = []
+        for b, variants in s.items():
+            se = (variants["exact"]["se"]["final_mean"], variants["exact"]["se"]["ci95"])
+            worst = max(variants, key=lambda v: variants[v][m]["final_mean"])
+            x = (variants[worst][m]["final_mean"], variants[worst][m]["ci95"])
+            rel = _level_vs(x, se)
+            say = {"lower": "better than SE", "higher": "worse than SE", "level": "level with SE"}[rel]
+            cells.append(f"{worst}: {x[0]:.2f} vs {se[0]:.2f} — {say}" + (", **collapses**" if x[0] > 2 * se[0] else ""))
+        lines.append(f"| {METHOD_NAMES[m]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -10,7 +10,6 @@ from bakgrasp.config import ConfigError, defaults, settings
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 
-torch.set_default_dtype(torch.float64)
 TINY = dict(fit=dict(method="adam", steps_first=20, steps=5, lr=0.1), acq_opt=dict(method="adam", raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05))
 
 

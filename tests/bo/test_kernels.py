@@ -5,7 +5,6 @@ from gpytorch.kernels import RBFKernel, ScaleKernel
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment, SwitchKernel, bak_draw
 
-torch.set_default_dtype(torch.float64)
 
 
 def _setup():

@@ -19,17 +19,6 @@ def overrides(base: Path) -> list[str]:
             "sim.label_samples=2000", *TINY_MODEL, *TINY_TRAIN]
 
 
-@pytest.fixture(autouse=True)
-def float32_default():
-    """The BO tests set torch's default dtype to float64 at import; the network's tests run in float32."""
-    import torch
-
-    old = torch.get_default_dtype()
-    torch.set_default_dtype(torch.float32)
-    yield
-    torch.set_default_dtype(old)
-
-
 @pytest.fixture(scope="session")
 def dataset(tmp_path_factory) -> Path:
     from bakgrasp.config import compose

@@ -110,8 +110,9 @@ def test_a_session_survives_restarts_and_refuses_bad_tells(planner, mallet_obj, 
 
 def test_a_robot_check_moves_rejected_proposals(tiny_model, mallet_obj):
     """With a feasibility check that rejects every grasp with its point at x > 0 (half the mallet), and
-    enough repair checks to reach an accepted grasp, no trial lands there."""
-    planner = Planner.load(tiny_model, ["planner.session.repair_checks=5000"])
+    enough repair checks and pool candidates (200: an untrained model's pool of 20 can hold too few on the
+    accepted half) to reach an accepted grasp, no trial lands there."""
+    planner = Planner.load(tiny_model, ["planner.session.repair_checks=5000", "planner.min_candidates=200"])
     accept = lambda c: bool(c.grasp.point[0, 0] <= 0.0)  # c: a Candidate (grasp and pose, input frame)
     s = GraspSession.start(planner, mallet_obj, "pound", method="se", seed=0, trials=6, accept=accept)
     for _ in range(6):

@@ -32,7 +32,7 @@ from .domains import BoxDomain
 from ..schema import PRIOR_METHODS, BOSettings
 from .prior import RankPrior
 from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row
-from .engine import BatchedBO, Member
+from .engine import BatchedBO, Member, float64_default
 from .functions import NAMES, get, make_phi, phi_spread
 from .kernels import PhiAugment
 
@@ -84,9 +84,13 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
 
 
 def run_bo_bench(cfg: Any) -> dict[str, Any]:
-    cfg = load_settings(cfg)
+    """The stage (module docstring), in float64 (torch's default dtype is put back after)."""
+    with float64_default():
+        return _run_bo_bench(load_settings(cfg))
+
+
+def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
-    torch.set_default_dtype(torch.float64)
     settings: BOSettings = cfg.bo
     methods = selected_methods(cfg)
     names = list(cfg.bench.names)

@@ -27,7 +27,7 @@ from .. import catalog
 from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..io import atomic_open, require_finite, write_json
-from ..model import load_model, model_space
+from ..model import load_model, model_space, score_grasps
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..metrics import evaluate_metrics, write_metrics
@@ -79,12 +79,8 @@ def precision_at(k: int, pred_xi: np.ndarray, true_xi: np.ndarray, outcome: np.n
 def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(ξ̂ [N, 3], ζ̂ [N, 6]) for every grasp of object i, all tasks, one encoder pass."""
-    rows = shards.rows(i)
-    T = np.asarray(shards.objects[i]["transform"])
-    feats = torch.from_numpy(encode(shards.x[rows], T, shards.resolution, d_scale)).to(device)
-    vox = torch.from_numpy(np.asarray(shards.voxels[i], dtype=np.float32))[None, None].to(device)
-    xi, z = model.score(vox, feats)
-    return xi.float().cpu().numpy(), z.float().cpu().numpy()
+    return score_grasps(model, shards.voxels[i], shards.objects[i]["transform"], shards.x[shards.rows(i)],
+                        d_scale, device)
 
 
 def split_scores(model, shards: Shards, ids: list[int], device: torch.device, d_scale: float) -> dict[str, float]:

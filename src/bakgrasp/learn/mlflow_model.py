@@ -35,19 +35,10 @@ COLUMNS = ["xi1", "xi2", "xi3", *(f"zeta_{t}" for t in catalog.TASKS)]
 def score_grasps(model, meta: dict, path: str | Path, voxels: np.ndarray, transform: np.ndarray,
                  grasps: np.ndarray, device: str = "cpu") -> np.ndarray:
     """[G, 3 + tasks]: ξ̂ and ζ̂ of object-frame ``grasps`` on one object's ``voxels``."""
-    import torch
+    from ..model import model_space, score_grasps as score
 
-    from ..grasp import encode
-    from ..model import model_space
-
-    vox = np.asarray(voxels, dtype=np.float32)
-    if vox.ndim == 4:
-        vox = vox[0]
-    res = vox.shape[-1]
-    feats = encode(np.asarray(grasps, dtype=np.float64), np.asarray(transform, dtype=np.float64), res,
-                   model_space(meta, path).d_scale)
-    xi, z = model.score(torch.from_numpy(vox)[None, None].to(device), torch.from_numpy(feats).to(device))
-    return np.concatenate([xi.float().cpu().numpy(), z.float().cpu().numpy()], axis=1)
+    xi, z = score(model, voxels, transform, grasps, model_space(meta, path).d_scale, device)
+    return np.concatenate([xi, z], axis=1)
 
 
 class TOGCNNScorer(PythonModel):

@@ -39,7 +39,8 @@ import trimesh
 from scipy import ndimage
 
 from .. import catalog
-from ..grasp import Grasps, GraspSpace, encode, to_world
+from ..grasp import Grasps, GraspSpace, to_world
+from ..model import score_grasps
 from ..objects.voxels import voxelize
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import COLLISION, GRASP, close_kinematic
@@ -408,11 +409,9 @@ def object_candidates(mesh_w: trimesh.Trimesh, bottom: np.ndarray, plane: np.nda
 def score(per: Perception, model, task: str, space: GraspSpace, device: str | torch.device = "cpu") -> Perception:
     """Step 8: the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for ``task`` at every candidate, in one call (``per`` updated)."""
     t0 = time.perf_counter()
-    feats = torch.from_numpy(encode(per.candidates, per.transform, per.voxels.shape[0], space.d_scale)).to(device)
-    v = torch.from_numpy(per.voxels.astype(np.float32))[None, None].to(device)
-    tasks = torch.tensor([catalog.TASK_INDEX[task]], device=device)
-    xi, z = model.score(v, feats, tasks)
-    per.xi, per.zeta = xi.cpu().numpy().astype(np.float64), z[:, 0].cpu().numpy().astype(np.float64)
+    xi, z = score_grasps(model, per.voxels, per.transform, per.candidates, space.d_scale, device,
+                         torch.tensor([catalog.TASK_INDEX[task]]))
+    per.xi, per.zeta = xi.astype(np.float64), z[:, 0].astype(np.float64)
     per.seconds["cnn"] = time.perf_counter() - t0
     if "total" in per.seconds:  # perception + scoring
         per.seconds["total"] += per.seconds["cnn"]
