@@ -349,13 +349,14 @@ def paper_bo_claims(root: Path) -> str:
     beyond = [m for m in ("pibo", "bak_pibo") if all(m in a for a in c.values())]
     if beyond:
         lines += ["", "Beyond the paper, at trial 100: " + "; ".join(
-            f"{BENCH_NAMES[b].split(' [')[0] + (' far' if b.endswith('far') else '')}: "
+            f"{_bench_label(b)}: "
             f"{_at(a, beyond + ['se', 'bak'], 100, 1 if b.startswith('rastrigin') else 2)}" for b, a in c.items()) + "."]
     return "\n".join(lines)
 
 
-FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the suite with the GP fitted to convergence (and acquisition)
+FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the suite with the GP fitted (and EI optimised) to convergence
 FIDELITY_RUNS = {"lbfgs_fit": "L-BFGS fit", "lbfgs_both": "L-BFGS fit + acquisition"}
+FIDELITY_BASE = f"{FIDELITY}/adam"  # the default engine, same runs (the 40-run suite's first ones)
 
 
 def _level_vs(a: tuple[float, float], b: tuple[float, float]) -> str:
@@ -367,37 +368,49 @@ def _level_vs(a: tuple[float, float], b: tuple[float, float]) -> str:
     return "level"
 
 
+def _bench_label(b: str) -> str:
+    return BENCH_NAMES[b].split(" [")[0] + (" far" if b.endswith("far") else "")
+
+
 @table("paper-bo-lbfgs")
 def paper_bo_lbfgs(root: Path) -> str:
     """The engine-fidelity rerun (issue #19): the suite with the convergence options against the default
-    engine's (``reports/paper/bo``), and which claim rules hold under each."""
+    engine on the same runs, and which claim rules hold under each."""
     runs = {k: f"{FIDELITY}/{k}" for k in FIDELITY_RUNS if (root / FIDELITY / k / "summary.json").is_file()}
-    if not runs:
-        return f"Not run yet (`{FIDELITY}/<{'|'.join(FIDELITY_RUNS)}>/`)."
+    if not runs or not (root / FIDELITY_BASE / "summary.json").is_file():
+        return f"Not run yet (`{FIDELITY}/<adam|{'|'.join(FIDELITY_RUNS)}>/`)."
     yes = {True: "holds", False: "does not hold"}
-    base = bo_claims(root, "reports/paper/bo")
+    full = bo_claims(root, "reports/paper/bo")
+    base = bo_claims(root, FIDELITY_BASE)
     alt = {k: bo_claims(root, f) for k, f in runs.items()}
-    lines = []
+    n = read_json(root / FIDELITY_BASE / "summary.json")["source"]["runs"]
+    lines = [f"Default engine, the same {n} runs (the first {n} of the 40-run suite):", "",
+             bo_table(root, FIDELITY_BASE), ""]
     for k, f in runs.items():
         lines += [f"{FIDELITY_RUNS[k]}:", "", bo_table(root, f), ""]
-    lines += ["| claim rule | default engine | " + " | ".join(FIDELITY_RUNS[k] for k in runs) + " |",
-              "|---|---|" + "---|" * len(runs)]
-    for rule in base:
+    lines += [f"| claim rule | default, 40 runs | default, {n} runs | " + " | ".join(FIDELITY_RUNS[k] for k in runs)
+              + " |", "|---|---|---|" + "---|" * len(runs)]
+    for rule in full:
         cells = [yes[alt[k][rule]] + (" **(changes)**" if alt[k][rule] != base[rule] else "") if rule in alt[k]
                  else "not run" for k in runs]
-        lines.append(f"| {rule} | {yes[base[rule]]} | " + " | ".join(cells) + " |")
-    d = _suite_curves(root, "reports/paper/bo")
+        lines.append(f"| {rule} | {yes[full[rule]]} | {yes[base[rule]]} | " + " | ".join(cells) + " |")
+    d = _suite_curves(root, FIDELITY_BASE)
     for k, f in runs.items():
         changed = [r for r in alt[k] if alt[k][r] != base[r]]
-        lines += ["", f"{FIDELITY_RUNS[k]}: " + (f"{len(changed)} of {len(alt[k])} claim rules change ("
-                                                  + "; ".join(changed) + ")." if changed else
-                                                  f"none of the {len(alt[k])} claim rules it can judge changes.")]
         c = _suite_curves(root, f)
-        moved = [(b, m, c[b][m][100], d[b][m][100]) for b in c for m in c[b] if m in d.get(b, {}) and m != "random"]
-        diff = [f"{BENCH_NAMES[b].split(' [')[0] + (' far' if b.endswith('far') else '')} {METHOD_NAMES[m]} "
-                f"{x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}" for b, m, x, y in moved if _level_vs(x, y) != "level"]
-        lines.append(f"Final means (trial 100) apart from the default engine's by their 95 % intervals: "
-                     + ("; ".join(diff) if diff else "none") + f" (of {len(moved)} benchmark × GP-method cells).")
+        cells = [(b, m, c[b][m][100], d[b][m][100]) for b in c for m in c[b] if m in d.get(b, {}) and m != "random"]
+        apart = [f"{_bench_label(b)} {METHOD_NAMES[m]} {x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}"
+                 for b, m, x, y in cells if _level_vs(x, y) != "level"]
+        secs = read_json(root / f / "summary.json").get("seconds")
+        base_secs = read_json(root / "reports/paper/bo/summary.json").get("seconds")
+        lines += ["", f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
+                  + (f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine ("
+                     + "; ".join(changed) + ")." if changed else
+                     f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' default engine.")
+                  + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
+                  + ("; ".join(apart) if apart else "none") + f" (of {len(cells)} benchmark × GP-method cells)."
+                  + (f" It took {secs / 60:.0f} min here (the 40-run default suite with all methods and the φ study: "
+                     f"{base_secs / 60:.0f} min)." if secs and base_secs else "")]
     return "\n".join(lines)
 
 

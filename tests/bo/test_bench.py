@@ -89,3 +89,22 @@ def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
     assert {x.info.run_name for x in stage_runs} == {f"bo_bench: bench={b} bo.method={m}"
                                                       for b in ("ackley2d", "rastrigin10d") for m in ("se", "bak")}
     assert {x.data.tags["mlflow.parentRunId"] for x in stage_runs} == {sweep[0].info.run_id}
+
+
+def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, tmp_path):
+    """``first_runs`` of a 3-run suite's raw curves equals the reports of a 2-run suite with the same seed:
+    members are seeded by run index, and the batched engine treats them separately."""
+    import json
+
+    from bakgrasp.bo.bench import first_runs, run_bo_bench
+
+    base = [*TINY, "bench.names=[ackley2d]", "bo.phi_study.enabled=false", "bo.methods=[random,se,bak]"]
+    big = compose(*base, "bo.runs=3", f"paths.data={tmp_path / 'big'}", f"paths.reports={tmp_path / 'big'}")
+    small = compose(*base, "bo.runs=2", f"paths.data={tmp_path / 'small'}", f"paths.reports={tmp_path / 'small'}")
+    run_bo_bench(big)
+    want = run_bo_bench(small)["ackley2d"]
+    got = first_runs(tmp_path / "big" / "bo", tmp_path / "sub", 2)["ackley2d"]
+    for m in ("random", "se", "bak"):
+        assert abs(got[m]["final_mean"] - want[m]["final_mean"]) < 1e-6 * max(1.0, abs(want[m]["final_mean"])), m
+    assert json.loads((tmp_path / "sub" / "summary.json").read_text())["ackley2d"]["se"]["runs"] == 2
+    assert (tmp_path / "sub" / "ackley2d.csv").is_file() and (tmp_path / "sub" / "ackley2d.png").is_file()

@@ -34,7 +34,7 @@ from .prior import RankPrior
 from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row
 from .engine import BatchedBO, Member, float64_default
 from .functions import NAMES, get, make_phi, phi_spread
-from .kernels import PhiAugment
+from .kernels import METHODS, PhiAugment
 
 log = logging.getLogger(__name__)
 PARAMS = ("bench", "bo", "paths")
@@ -116,9 +116,7 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
                 fallbacks[k] = fallbacks.get(k, 0) + v
             extra = {"bak_kernel": res["bak_kernels"]} if "bak_kernels" in res else {}  # 0 k_SE, 1 k_phi, -1 init
             write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
-            plot_curves(res["curves"], f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
-            write_csv(reports / f"{name}.csv", curve_rows(res["curves"]))
-            write_bo(reports, name, res["curves"])
+            write_bench_reports(reports, name, res["curves"])
             _log_children(run, name, "exact", res["curves"])
             log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
         study = _phi_study(cfg, settings, seed, main, fallbacks, run, whole)
@@ -135,6 +133,34 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     for name in names:
         log.info("bo_bench %s: final mean regret %s", name,
                  ", ".join(f"{m} {v['final_mean']:.3g}" for m, v in summary[name].items()))
+    return summary
+
+
+def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray]) -> None:
+    """One benchmark's figure (mean best cost per trial, 95 % bands), curve CSV and DVC plot data."""
+    runs = next(iter(curves.values())).shape[0]
+    plot_curves(curves, f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
+    write_csv(reports / f"{name}.csv", curve_rows(curves))
+    write_bo(reports, name, curves)
+
+
+def first_runs(data: Path, reports: Path, runs: int, methods: list[str] | None = None) -> dict[str, Any]:
+    """The reports of a suite's first ``runs`` runs from its raw curves (``data/bo/<bench>.npz``): the same
+    figures, CSVs and ``summary.json`` as a run of that size.  Run r's generators come from (the benchmark's
+    seed, r, the method) alone and the batched fit and acquisition are separable per member, so the first runs
+    of a larger suite are the runs a smaller one makes (up to floating-point summation order; the φ study
+    uses its main run's first runs the same way)."""
+    summary: dict[str, Any] = {}
+    for f in sorted(Path(data).glob("*.npz")):
+        with np.load(f) as z:
+            keys = [m for m in (methods or METHODS) if m in z.files]
+            curves = {m: np.asarray(z[m][:runs]) for m in keys}
+        if any(c.shape[0] < runs for c in curves.values()):
+            raise ValueError(f"{f}: fewer than {runs} runs")
+        summary[f.stem] = {m: summary_row(c) for m, c in curves.items()}
+        write_bench_reports(Path(reports), f.stem, curves)
+    summary["source"] = {"data": str(data), "runs": runs}
+    write_json(Path(reports) / "summary.json", summary)
     return summary
 
 
