@@ -166,6 +166,21 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def file_sha(*paths: str | os.PathLike, digits: int = 16, names: bool = False) -> str:
+    """The first ``digits`` hex digits of the SHA-256 of the files' bytes in order (each preceded by its
+    file name when ``names``), read in 1 MiB blocks."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in paths:
+        if names:
+            h.update(Path(path).name.encode())
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()[:digits]
+
+
 def write_csv(path: str | os.PathLike, rows: list[dict[str, Any]]) -> None:
     """Rows of dicts (the first one's keys are the header) as CSV, atomically."""
     import csv

@@ -22,6 +22,7 @@ from typing import Any, Iterator, Mapping
 from omegaconf import DictConfig, OmegaConf
 
 from .config import repo_root
+from .io import file_sha
 from .schema import Tracking
 
 log = logging.getLogger(__name__)
@@ -144,17 +145,6 @@ def stage_params(cfg: Any, keys: tuple[str, ...] | None = None) -> dict[str, Any
 
 MODEL_TAG = "bakgrasp.model_sha256"
 UPSTREAM_TAG = "bakgrasp.upstream.train_run_id"
-
-
-def file_sha(path: str | os.PathLike) -> str:
-    """The first 16 hex digits of a file's SHA-256."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()[:16]
 
 
 def run_tags(stage: str, cfg: Any, params: Mapping[str, Any]) -> dict[str, str]:

@@ -18,7 +18,6 @@ stability learning and its task labels are masked (``labelled = False``).
 """
 from __future__ import annotations
 
-import hashlib
 import os
 import re
 import stat
@@ -30,6 +29,7 @@ import numpy as np
 
 from .. import catalog
 from ..errors import ConfigError
+from ..io import file_sha
 
 MESH_EXTENSIONS = (".obj", ".off", ".stl", ".ply")
 LABEL_SUFFIX = ".parts.txt"
@@ -139,14 +139,7 @@ def content_hash(path: Path, previous: dict[str, str] | None = None, used: dict[
         if used is not None:
             used[key] = previous[key]
         return previous[key]
-    h = hashlib.sha256()
-    for p in (path, lab):
-        if p.is_file():
-            h.update(p.name.encode())
-            with p.open("rb") as f:
-                for block in iter(lambda: f.read(1 << 20), b""):
-                    h.update(block)
-    digest = h.hexdigest()[:20]
+    digest = file_sha(*(p for p in (path, lab) if p.is_file()), digits=20, names=True)
     if used is not None:
         used[key] = digest
     return digest

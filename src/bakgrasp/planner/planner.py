@@ -14,7 +14,6 @@ the approach is not blocked, the gripper stays clear of the table).  The ranking
 """
 from __future__ import annotations
 
-import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ import trimesh
 
 from .. import catalog
 from ..errors import InputError, MissingInput
+from ..io import file_sha
 from ..grasp import Grasps, GraspSpace
 from ..model import load_model, model_space
 from ..schema import BOSettings, PerceptionSettings, PlannerSettings
@@ -105,7 +105,7 @@ class Planner:
         self.model, self.meta, self.source, self.bo = model, meta, source, bo
         self.space: GraspSpace = model_space(meta, source)
         self.perception, self.gripper, self.settings, self.device = perception, gripper, settings, device
-        self.digest = hashlib.sha256(source.read_bytes()).hexdigest()[:16]
+        self.digest = file_sha(source)
         if model.cfg.resolution != perception.resolution:
             raise InputError(f"{source} takes {model.cfg.resolution}³ grids, perception.resolution="
                              f"{perception.resolution}")
