@@ -402,15 +402,13 @@ def paper_bo_lbfgs(root: Path) -> str:
         apart = [f"{_bench_label(b)} {METHOD_NAMES[m]} {x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}"
                  for b, m, x, y in cells if _level_vs(x, y) != "level"]
         secs = read_json(root / f / "summary.json").get("seconds")
-        base_secs = read_json(root / "reports/paper/bo/summary.json").get("seconds")
         lines += ["", f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
                   + (f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine ("
                      + "; ".join(changed) + ")." if changed else
                      f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' default engine.")
                   + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
                   + ("; ".join(apart) if apart else "none") + f" (of {len(cells)} benchmark × GP-method cells)."
-                  + (f" It took {secs / 60:.0f} min here (the 40-run default suite with all methods and the φ study: "
-                     f"{base_secs / 60:.0f} min)." if secs and base_secs else "")]
+                  + (f" The run took {secs / 60:.0f} min here (`seconds` in its summary)." if secs else "")]
     return "\n".join(lines)
 
 
