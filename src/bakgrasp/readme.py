@@ -403,8 +403,9 @@ def paper_bo_lbfgs(root: Path) -> str:
                  for b, m, x, y in cells if _level_vs(x, y) != "level"]
         secs = read_json(root / f / "summary.json").get("seconds")
         lines += ["", f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
-                  + (f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine ("
-                     + "; ".join(changed) + ")." if changed else
+                  + (f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine: "
+                     + "; ".join(f"*{r}* — here {BO_CLAIMS[r][3](c[BO_CLAIMS[r][1]])}, default "
+                                 f"{BO_CLAIMS[r][3](d[BO_CLAIMS[r][1]])}" for r in changed) + "." if changed else
                      f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' default engine.")
                   + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
                   + ("; ".join(apart) if apart else "none") + f" (of {len(cells)} benchmark × GP-method cells)."
