@@ -17,11 +17,10 @@ local question.
 """
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-
-import numpy as np
 
 from .grasp import GraspSpace, encode, feature_point
 from .schema import ModelConfig

@@ -32,8 +32,7 @@ def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray
     means = {m: np.asarray(c, dtype=float).mean(axis=0) for m, c in curves.items()}
     trials = len(next(iter(means.values())))
     # every method a column (empty where not run): dvc.yaml names them all, and DVC refuses a missing field
-    cols = [m for m in METHODS if m in means] + [m for m in METHODS if m not in means] + \
-        [m for m in means if m not in METHODS]
+    cols = [*METHODS, *(m for m in means if m not in METHODS)]
     rows = [{"trial": t + 1, **{m: round(float(means[m][t]), 6) if m in means else "" for m in cols}}
             for t in range(trials)]
     path = Path(bo_reports) / "plots" / f"{bench}.csv"

@@ -282,9 +282,14 @@ def paper_bo(root: Path) -> str:
     return bo_table(root, "reports/paper/bo")
 
 
+def _v(a: dict, m: str, t: int, nd: int = 2) -> str:
+    """"0.72 ± 0.08": method m's mean best cost and half-width at trial t."""
+    return f"{a[m][t][0]:.{nd}f} ± {a[m][t][1]:.{nd}f}"
+
+
 def _at(a: dict, methods, t: int, nd: int = 2) -> str:
     """"k_φ 0.72 ± 0.08, k_sum …" at trial t."""
-    return ", ".join(f"{METHOD_NAMES[m]} {a[m][t][0]:.{nd}f} ± {a[m][t][1]:.{nd}f}" for m in methods)
+    return ", ".join(f"{METHOD_NAMES[m]} {_v(a, m, t, nd)}" for m in methods)
 
 
 PAPER_INFORMED = ("phi", "sum", "bak")
@@ -294,14 +299,13 @@ BO_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
     "2-D: every informed kernel ahead of SE at trial 20": (
         "In 2D, using φ gives a significant advantage to all the informed versions", "ackley2d",
         lambda a: all(a[m][20][0] < a["se"][20][0] for m in PAPER_INFORMED),
-        lambda a: f"trial 20: {_at(a, PAPER_INFORMED, 20)}; SE {_at(a, ['se'], 20).split(' ', 1)[1]}, "
+        lambda a: f"trial 20: {_at(a, PAPER_INFORMED, 20)}; SE {_v(a, 'se', 20)}, "
                   f"random {a['random'][20][0]:.2f}"),
     "2-D far: SE no better than random to trial 40, the informed kernels ahead": (
         "When the low-cost region is small … uninformed BO with SE degrades to random search", "ackley2d_far",
         lambda a: a["se"][40][0] >= 0.8 * a["random"][40][0] and all(a[m][40][0] < a["se"][40][0]
                                                                       for m in PAPER_INFORMED),
-        lambda a: f"trial 40: SE {a['se'][40][0]:.1f} ± {a['se'][40][1]:.1f}, random {a['random'][40][0]:.1f} ± "
-                  f"{a['random'][40][1]:.1f}; {_at(a, PAPER_INFORMED, 40, 1)}"),
+        lambda a: f"trial 40: SE {_v(a, 'se', 40, 1)}, random {_v(a, 'random', 40, 1)}; {_at(a, PAPER_INFORMED, 40, 1)}"),
     "2-D far: an informed kernel near the optimum (< 2) by trial 40": (
         "… while the informed versions get close to the optimum in less than 40 trials", "ackley2d_far",
         lambda a: any(a[m][40][0] < 2 for m in PAPER_INFORMED),
@@ -321,7 +325,7 @@ BO_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
     "Rastrigin 10-D: every informed kernel ends below SE": (
         "Rastrigin 10D: all informed kernels improve over uninformed SE", "rastrigin10d",
         lambda a: all(a[m][100][0] < a["se"][100][0] for m in PAPER_INFORMED),
-        lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {a['se'][100][0]:.1f} ± {a['se'][100][1]:.1f}"),
+        lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {_v(a, 'se', 100, 1)}"),
 }
 
 

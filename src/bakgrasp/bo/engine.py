@@ -248,21 +248,21 @@ def refine_lbfgs(objective: Callable[[torch.Tensor], torch.Tensor], starts: torc
     from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
 
     G, R, d = starts.shape
-    current = starts.detach().reshape(G * R, d).clone()
+    x0 = starts.detach().reshape(G * R, d)
     cols = torch.nonzero(free).flatten()
 
     def f_and_grad(x: np.ndarray, batch_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
         idx = torch.as_tensor(batch_indices, dtype=torch.long)
-        X = current.clone()
+        X = x0.clone()
         X[idx.unsqueeze(-1), cols] = torch.from_numpy(x).to(X)
         X.requires_grad_(True)
         value = objective(X.reshape(G, R, d)).reshape(G * R)
         (grad,) = torch.autograd.grad(-value.sum(), X)
         return (-value.detach()[idx]).numpy(), grad[idx][:, cols].numpy()
 
-    xs, _, _ = fmin_l_bfgs_b_batched(f_and_grad, current[:, cols].numpy().copy(),
+    xs, _, _ = fmin_l_bfgs_b_batched(f_and_grad, x0[:, cols].numpy().copy(),
                                      bounds=[(0.0, 1.0)] * len(cols), pass_batch_indices=True)
-    out = current.clone()
+    out = x0.clone()
     out[:, cols] = torch.as_tensor(np.asarray(xs), dtype=out.dtype).reshape(G * R, len(cols))
     return out.reshape(G, R, d)
 
