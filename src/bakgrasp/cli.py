@@ -10,11 +10,13 @@
 
 ``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model``, ``models:/bakgrasp-togcnn/<v>``); default the pipeline's
 ``data/model/model.pt``.  Poses are 4 × 4 gripper poses in the input's frame (the mesh or cloud file's; a
-depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2.
+depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2;
+``--unchecked`` rankings none of whose grasps passed the checks exit 3.
 Shell completion: ``eval "$(_BAKGRASP_COMPLETE=bash_source bakgrasp)"`` (zsh: ``zsh_source``).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -76,14 +78,22 @@ def main() -> None:
     """Task-oriented grasping: the TOG-CNN's ranked grasps and BO-BAK sessions for a robot."""
 
 
+unchecked_option = click.option("--unchecked", is_flag=True,
+                                help="when no candidate passes the checks, rank the misses anyway (marked, exit 3)")
+
+
 def _print_ranking(r, as_json: bool) -> None:
     rows = r.records()
+    passed = int(r.perception.keep.sum())
     if as_json:
-        click.echo(json.dumps({"task": r.task, "grasps": rows, "seconds": r.seconds}))
+        click.echo(json.dumps({"task": r.task, "grasps": rows, "checked": passed, "seconds": r.seconds}))
     else:
         click.echo(f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, "
-                   f"{int(r.perception.keep.sum())} pass the checks):")
+                   f"{passed} pass the checks):")
         click.echo(_table(rows))
+    if passed == 0:
+        click.echo("bakgrasp: warning: no grasp above passed the checks on the reconstruction", err=True)
+        sys.exit(3)
 
 
 @main.command()
@@ -94,16 +104,17 @@ def _print_ranking(r, as_json: bool) -> None:
 @units_option
 @click.option("--no-table", is_flag=True, help="a cloud of the object alone (no table in it)")
 @workspace_option
+@unchecked_option
 @model_option
 @json_option
-def score(observation, task, top, by, units, no_table, workspace, model, as_json):
+def score(observation, task, top, by, units, no_table, workspace, unchecked, model, as_json):
     """Rank grasps on a mesh (obj/stl/ply/off) or a point cloud (ply/pcd)."""
     from .planner.observation import CloudObservation, MeshObservation, as_observation
 
     obs = as_observation(observation)
     obs = (MeshObservation(obs.path, units) if isinstance(obs, MeshObservation) else
            CloudObservation(obs.path, units, table=not no_table)).check()
-    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, by=by), as_json)
+    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, by=by, unchecked=unchecked), as_json)
 
 
 @main.command()
@@ -113,14 +124,15 @@ def score(observation, task, top, by, units, no_table, workspace, model, as_json
 @task_option
 @click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
 @workspace_option
+@unchecked_option
 @model_option
 @json_option
-def plan(depth, intrinsics, camera_pose, task, top, workspace, model, as_json):
+def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json):
     """Rank grasps seen in a depth image (the table is found and removed)."""
     from .planner.observation import DepthObservation
 
     obs = DepthObservation(Path(depth), Path(intrinsics), Path(camera_pose)).check()
-    _print_ranking(_planner(model, workspace).rank(obs, task, top=top), as_json)
+    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, unchecked=unchecked), as_json)
 
 
 @main.group()
@@ -152,7 +164,8 @@ def session_new(file, mesh, cloud, depth, intrinsics, camera_pose, task, method,
     if Path(file).exists() and not force:
         raise InputError(f"{file}: a session file is already there (--force to replace it)")
     obs = observe(mesh, cloud, depth, intrinsics, camera_pose, units)
-    s = GraspSession.start(_planner(model, workspace), obs, task, method, seed, file, trials)
+    with _locked(file):
+        s = GraspSession.start(_planner(model, workspace), obs, task, method, seed, file, trials)
     click.echo(f"{file}: {task} with {method}, {s.settings.trials} trials, {len(s.pool)} candidate grasps")
 
 
@@ -162,13 +175,34 @@ def _load(file: str, model: str):
     return GraspSession.load(file, _planner(model))
 
 
+@contextlib.contextmanager
+def _locked(file: str):
+    """The session file's lock, held across load → ask/tell → save: a second process waits for it (then
+    sees the first one's result: a second tell of one grasp is refused, never lost)."""
+    from filelock import Timeout
+
+    from .planner.session import session_lock
+
+    lock = session_lock(Path(file))
+    try:
+        lock.acquire()
+    except Timeout:
+        raise InputError(f"{file}: locked by another bakgrasp process for {lock.timeout:g} s "
+                         f"(remove {file}.lock only if no bakgrasp process is running)") from None
+    try:
+        yield
+    finally:
+        lock.release()
+
+
 @session.command("ask")
 @click.argument("file", type=click.Path(exists=False, dir_okay=False))
 @model_option
 @json_option
 def session_ask(file, model, as_json):
     """The grasp to execute next (the same until it is told)."""
-    g = _load(file, model).ask().record()
+    with _locked(file):
+        g = _load(file, model).ask().record()
     if as_json:
         click.echo(json.dumps(g))
     else:
@@ -177,16 +211,20 @@ def session_ask(file, model, as_json):
         click.echo(_table([g]))
 
 
-@session.command("tell")
+@session.command("tell", context_settings={"ignore_unknown_options": True})
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.argument("score", type=str)
 @model_option
 def session_tell(file, score, model):
-    """The 0–4 score of the grasp last asked for."""
-    s = _load(file, model)
-    s.tell(score)
+    """The 0–4 score of the grasp last asked for (plain decimal: 0, 2.5, 4)."""
+    from .planner.session import parse_score
+
+    y = parse_score(score)
+    with _locked(file):
+        s = _load(file, model)
+        s.tell(y)
     sm = s.summary()
-    click.echo(f"{file}: trial {sm['trials_told']}/{sm['trials']} scored {float(score):g}; best so far {sm['best']:g}")
+    click.echo(f"{file}: trial {sm['trials_told']}/{sm['trials']} scored {y:g}; best so far {sm['best']:g}")
 
 
 @session.command("show")
@@ -196,7 +234,8 @@ def session_tell(file, score, model):
 @json_option
 def session_show(file, picture, model, as_json):
     """The session's trials and scores."""
-    s = _load(file, model)
+    with _locked(file):
+        s = _load(file, model)
     sm = s.summary()
     if picture:
         session_picture(s, Path(picture))

@@ -226,6 +226,22 @@ def use_bf16(device: torch.device, precision: str) -> bool:
     return bool(torch.cpu._is_avx512_bf16_supported())
 
 
+def machine_info(device: str | torch.device, precision: str) -> dict:
+    """What a report's numbers depend on beyond the config: the precision ``precision`` resolves to here
+    (bf16 autocast only where the CPU has bf16 instructions), the device, the CPU and torch."""
+    import platform
+
+    dev = torch.device(device)
+    cpu = platform.processor() or platform.machine()
+    try:
+        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo", encoding="utf-8")
+                   if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return {"precision": "bf16" if use_bf16(dev, precision) else "fp32", "device": str(dev), "cpu": cpu,
+            "bf16_instructions": bool(torch.cpu._is_avx512_bf16_supported()), "torch": torch.__version__}
+
+
 def autocast(device: torch.device, precision: str):
     """The mixed-precision context of ``precision`` (auto | fp32 | bf16); the first convolution stays fp32."""
     return torch.autocast(device.type, dtype=torch.bfloat16, enabled=use_bf16(device, precision))
@@ -249,8 +265,15 @@ def model_space(meta: dict, path="model") -> GraspSpace:
     return GraspSpace.model_validate(meta["grasp"])
 
 
+MAX_MODEL_BYTES = 1 << 30  # the paper's network is ~30 MB
+
+
 def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
-    """A trained model and its metadata; a missing, truncated or foreign file raises naming it."""
+    """A trained model and its metadata; a missing, truncated, oversized or foreign file raises naming it.
+
+    The file is read with ``weights_only=True`` (no code runs); its architecture is validated
+    (:class:`~bakgrasp.schema.ModelConfig`'s bounds) and every tensor's shape and dtype compared with the
+    network that architecture builds on the ``meta`` device (no memory) before the real one is built."""
     from pathlib import Path
 
     from .errors import BadData, MissingInput
@@ -258,11 +281,46 @@ def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
     p = Path(path)
     if not p.is_file():
         raise MissingInput(f"{p} is missing: run the train stage first (or point at a trained model)")
+    if p.stat().st_size > MAX_MODEL_BYTES:
+        raise BadData(f"{p}: {p.stat().st_size:,} bytes: a bakgrasp model is at most {MAX_MODEL_BYTES:,}")
     try:
-        blob = torch.load(p, map_location=device, weights_only=True)
-        model = TOGCNN(ModelConfig.model_validate(blob["config"])).to(device)
+        blob = torch.load(p, map_location="cpu", weights_only=True)
+        cfg = ModelConfig.model_validate(blob["config"])
+        _check_tensors(cfg, blob["state_dict"])
+        model = TOGCNN(cfg)
         model.load_state_dict(blob["state_dict"])
     except Exception as exc:  # noqa: BLE001 — truncated zip, foreign pickle, other architecture
-        raise BadData(f"{p}: not a loadable bakgrasp model ({type(exc).__name__}: {str(exc)[:200]})") from None
-    model.eval()
-    return model, blob.get("meta", {})
+        raise BadData(f"{p}: not a loadable bakgrasp model ({_reason(exc)})") from None
+    model.to(device).eval()
+    meta = blob.get("meta", {})
+    if not isinstance(meta, dict):
+        raise BadData(f"{p}: the model's metadata is not a mapping")
+    return model, meta
+
+
+def _reason(exc: Exception) -> str:
+    """One line: a configuration error names its key (``config.hidden: …``)."""
+    from pydantic import ValidationError
+
+    if isinstance(exc, ValidationError):
+        err = exc.errors()[0]
+        return f"config.{'.'.join(str(x) for x in err['loc'])}: {err['msg']}"
+    msg = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {msg[:200]}"
+
+
+def _check_tensors(cfg: ModelConfig, state: dict) -> None:
+    """Every tensor of ``state`` has the name, shape and dtype of the network ``cfg`` builds (built on the
+    meta device: shapes only, no memory)."""
+    if not isinstance(state, dict):
+        raise ValueError("state_dict is not a mapping")
+    with torch.device("meta"):
+        want = {k: (tuple(v.shape), v.dtype) for k, v in TOGCNN(cfg).state_dict().items()}
+    got = {k: (tuple(v.shape), v.dtype) if isinstance(v, torch.Tensor) else None for k, v in state.items()}
+    if set(got) != set(want):
+        extra, missing = sorted(set(got) - set(want)), sorted(set(want) - set(got))
+        raise ValueError(f"tensors differ from the architecture ({len(extra)} unexpected, e.g. "
+                         f"{next(iter(extra), None)}; {len(missing)} missing, e.g. {next(iter(missing), None)})")
+    bad = [k for k in want if got[k] != want[k]]
+    if bad:
+        raise ValueError(f"{bad[0]}: {got[bad[0]]}, the architecture needs {want[bad[0]]}")

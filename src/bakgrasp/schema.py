@@ -30,6 +30,10 @@ PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Fraction = Annotated[float, Field(ge=0, le=1)]
 Seed = Annotated[int, Field(ge=0, lt=2 ** 32)]
+MAX_TRIALS = 1000  # BO trials of one run: the engine allocates members × trials × d up front
+Trials = Annotated[int, Field(gt=0, le=MAX_TRIALS)]
+Channels = Annotated[int, Field(gt=0, le=512)]
+Width = Annotated[int, Field(gt=0, le=4096)]  # a layer's width: a model file's config is bounded before it is built
 Device = Annotated[str, AfterValidator(lambda v: _device(v))]
 
 # names the configuration may use (light constants: the heavy modules import them from here)
@@ -87,7 +91,7 @@ class Profile(Section):
     objects_per_category: PosInt
     objects_total: Optional[PosInt]
     bo_runs: PosInt
-    bo_trials: PosInt
+    bo_trials: Trials
     phi_study_runs: PosInt
     train_epochs: PosInt
     train_grasps: PosInt
@@ -206,13 +210,13 @@ class Shard(Section):
 
 class ModelConfig(Section):
     """The TOG-CNN's architecture (``conf/model/``; stored with every trained model)."""
-    channels: tuple[PosInt, PosInt, PosInt, PosInt]
-    global_dim: PosInt
-    grasp_dim: PosInt
-    hidden: PosInt
-    task_hidden: PosInt
+    channels: tuple[Channels, Channels, Channels, Channels]
+    global_dim: Width
+    grasp_dim: Width
+    hidden: Width
+    task_hidden: Width
     dropout: Annotated[float, Field(ge=0, lt=1)]
-    resolution: Annotated[int, Field(ge=8, le=256)]
+    resolution: Annotated[int, Field(ge=8, le=128)]
 
 
 class TrainSettings(Section):
@@ -279,7 +283,7 @@ class PriorSettings(Section):
 
 class BOSettings(Section):
     """What the batched BO engine needs (:class:`bakgrasp.bo.engine.BatchedBO`)."""
-    trials: PosInt
+    trials: Trials
     n_init: PosInt
     acquisition: Literal["logei", "ucb"]
     ucb_beta: NonNegFloat
@@ -307,7 +311,7 @@ class PhiStudy(Section):
     variants: tuple[PhiVariant, ...]
     methods: tuple[BOMethod, ...]
     runs: PosInt
-    trials: PosInt
+    trials: Trials
     noise: NonNegFloat
     shift: NonNegFloat
 
@@ -421,7 +425,7 @@ class ExperimentSettings(Section):
     """Top-10 and BO on each pair (:mod:`bakgrasp.emulate.experiments`)."""
     topk: PosInt
     min_candidates: PosInt
-    trials: PosInt
+    trials: Trials
     n_init: PosInt
     runs: PosInt
     methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
@@ -440,7 +444,7 @@ class ExperimentSettings(Section):
 class SessionSettings(Section):
     """An ask/tell grasp session (:class:`bakgrasp.planner.session.GraspSession`)."""
     method: BOMethod
-    trials: PosInt
+    trials: Trials
     n_init: PosInt
     lengthscale: PosFloat  # GP lengthscale prior median (unit cube, both kernels)
     lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead of ``lengthscale``
@@ -538,7 +542,7 @@ class LocalExecutor(Section):
 
 class RayExecutor(Section):
     name: Literal["ray"]
-    address: Optional[str]  # $RAY_ADDRESS wins; null and unset = start a local Ray
+    address: Optional[str]  # a running cluster; null: $RAY_ADDRESS, else a local Ray on 127.0.0.1
     workers: Optional[PosInt]
 
 

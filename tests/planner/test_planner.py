@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from bakgrasp.errors import InputError, StaleInput
+from bakgrasp.planner.session_file import seal
 from bakgrasp.planner import CloudObservation, DepthObservation, GraspSession, MeshObservation, Planner
 from bakgrasp.planner.session import Proposal
 
@@ -103,6 +104,7 @@ def test_a_session_survives_restarts_and_refuses_bad_tells(planner, mallet_obj, 
     other.write_bytes(tiny_model.read_bytes() + b"\0")  # a different file is a different model
     blob = json.loads(path.read_text())
     blob["model"]["digest"] = "0" * 16
+    blob["digest"] = seal(blob)  # a sealed file made with another model (an unsealed edit is refused as such)
     path.write_text(json.dumps(blob))
     with pytest.raises(StaleInput, match="another model"):
         GraspSession.load(path, planner)

@@ -32,6 +32,8 @@ UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 MESH_TYPES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 CLOUD_TYPES = (".ply", ".pcd", ".xyz", ".pts")
 MAX_EXTENT_M = 2.0  # a graspable object is smaller than this: beyond, the units are wrong
+MAX_MESH_FACES = 200_000  # the kinematic approach's PyBullet mesh (2 M faces ran out of memory there)
+MAX_FILE_BYTES = 256 << 20  # a mesh, cloud or depth file is read only below this size
 
 
 def unit_scale(units: Union[str, float]) -> float:
@@ -53,6 +55,9 @@ def _file(path, kinds: tuple[str, ...], what: str) -> Path:
         raise InputError(f"{p}: no such file ({what})")
     if p.suffix.lower() not in kinds:
         raise InputError(f"{p}: a {what} must be one of {', '.join(kinds)} (got {p.suffix or 'no extension'})")
+    if p.stat().st_size > MAX_FILE_BYTES:
+        raise InputError(f"{p}: {p.stat().st_size / 2 ** 20:.0f} MiB: a {what} is read only below "
+                         f"{MAX_FILE_BYTES >> 20} MiB")
     return p
 
 
@@ -87,14 +92,21 @@ class MeshObservation:
         p = _file(self.path, MESH_TYPES, "mesh")
         s = unit_scale(self.units)
         try:
-            mesh = trimesh.load(p, force="mesh", process=True)
+            mesh = trimesh.load(p, force="mesh", process=False)  # unprocessed: trimesh would drop NaN vertices
         except Exception as exc:  # noqa: BLE001 — a corrupt or foreign file: say which
             raise InputError(f"{p}: not a readable mesh ({type(exc).__name__}: {str(exc)[:160]})") from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise InputError(f"{p}: the mesh has no triangles")
-        if not np.isfinite(mesh.vertices).all():
-            raise InputError(f"{p}: the mesh has non-finite vertices")
+        bad = int((~np.isfinite(mesh.vertices).all(axis=1)).sum())
+        if bad:
+            raise InputError(f"{p}: {bad:,} of {len(mesh.vertices):,} vertices are NaN or infinite")
+        if len(mesh.faces) > MAX_MESH_FACES:
+            raise InputError(f"{p}: {len(mesh.faces):,} faces: the planner takes at most {MAX_MESH_FACES:,} "
+                             "(decimate it first, e.g. trimesh's simplify_quadric_decimation)")
         mesh = trimesh.Trimesh(np.asarray(mesh.vertices, np.float64) * s, mesh.faces, process=True)
+        degenerate = len(mesh.faces) - int(mesh.nondegenerate_faces().sum())
+        if degenerate == len(mesh.faces):
+            raise InputError(f"{p}: all {len(mesh.faces):,} faces are degenerate (zero area)")
         _check_size(mesh.vertices, p, self.units)
         if mesh.area <= 0:
             raise InputError(f"{p}: the mesh has no surface area")

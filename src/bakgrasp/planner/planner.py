@@ -58,12 +58,13 @@ class Ranking:
         return len(self.index)
 
     def records(self) -> list[dict[str, Any]]:
-        """One JSON-ready dict per grasp: rank, pose, point, normal, roll, standoff, xi1–xi3, zeta, candidate."""
+        """One JSON-ready dict per grasp: rank, pose, point, normal, roll, standoff, xi1–xi3, zeta, candidate,
+        checked (it passed the checks on the reconstruction)."""
         out = []
         for r, (g, T, xi, z, i) in enumerate(zip(self.grasps.records(), self.poses, self.xi, self.zeta, self.index)):
             out.append({"rank": r + 1, "pose": np.round(T, 6).tolist(), **_rounded(g),
                         "xi1": float(xi[0]), "xi2": float(xi[1]), "xi3": float(xi[2]), "zeta": float(z),
-                        "candidate": int(i)})
+                        "candidate": int(i), "checked": bool(self.perception.keep[i])})
         return out
 
     def mesh(self) -> trimesh.Trimesh:
@@ -172,8 +173,10 @@ class Planner:
         return catalog.TASK_INDEX[task]
 
     def rank(self, observation: Observation | str | Path, task: str, top: int | None = None, by: str = "xi2",
-             seed: int | None = None) -> Ranking:
-        """The paper's top-``top`` grasps (module docstring) for ``task``; ``by`` xi1 | xi2 | xi3."""
+             seed: int | None = None, unchecked: bool = False) -> Ranking:
+        """The paper's top-``top`` grasps (module docstring) for ``task``; ``by`` xi1 | xi2 | xi3.  When no
+        candidate passes the checks on the reconstruction it raises (:func:`require_checked`), unless
+        ``unchecked``: then the pool's fallback is ranked, each record's ``checked`` False."""
         self.check_task(task)
         if by not in RANK_BY:
             raise InputError(f"by={by!r}: rank by one of {', '.join(RANK_BY)}")
@@ -181,6 +184,8 @@ class Planner:
         if top <= 0:
             raise InputError(f"top={top}: must be positive")
         per, F = self.perceive(observation, seed)
+        if not unchecked:
+            require_checked(per, _name(as_observation(observation)))
         score(per, self.model, task, self.space, self.device)
         if len(self.pool(per)) == 0:
             raise InputError(f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
@@ -202,6 +207,15 @@ class Planner:
         return Ranking(task=task, grasps=g.transformed(F), poses=poses_in(F, g, per.palm_offset[idx]),
                        xi=per.xi[idx], zeta=per.zeta[idx], index=np.asarray(idx, dtype=np.int64), perception=per,
                        frame=F, seconds=dict(per.seconds))
+
+
+def require_checked(per: Perception, name: str) -> None:
+    """Refuse a perception none of whose candidates passes the checks (both pads on the object, the approach
+    clear, the gripper clear of the table): ranking the misses would hand a robot grasps known to fail."""
+    if not per.keep.any():
+        raise InputError(f"{name}: none of the {len(per.keep):,} candidate grasps passes the checks on the "
+                         "reconstruction (flat, tiny or huge for the gripper? check the units); "
+                         "--unchecked ranks them anyway, marked")
 
 
 def poses_in(F: np.ndarray, g: Grasps, palm_offset: np.ndarray) -> np.ndarray:

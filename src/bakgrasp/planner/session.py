@@ -29,8 +29,7 @@ pending proposal).  Loading needs no perception: with the same planner a session
 """
 from __future__ import annotations
 
-import base64
-import io
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,13 +45,15 @@ from ..bo.kernels import METHODS, PhiAugment
 from ..bo.prior import RankPrior
 from ..errors import BadData, InputError, StaleInput
 from ..grasp import Grasps, SearchBox, encode
-from ..io import read_json, write_json
+from ..io import write_json
 from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
 from .observation import as_observation
 from .perception import Perception, feasible, score as score_candidates, stop_at_table
+from .planner import require_checked
 from .ranking import candidate_set, initial_choices
+from .session_file import check_document, pack as _pack, read_document, seal
 
-VERSION = 1
+VERSION = 2  # 1: the same document without its digest (still read)
 MAX_SCORE = 4.0
 GRID = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
 
@@ -92,18 +93,6 @@ class Proposal(Candidate):
 Accept = Optional[Callable[[Candidate], bool]]
 
 
-def _pack(a: np.ndarray) -> dict:
-    """An array as JSON: compressed .npy bytes in base64 (exact, any dtype)."""
-    buf = io.BytesIO()
-    np.savez_compressed(buf, a=np.asarray(a))
-    return {"npz": base64.b64encode(buf.getvalue()).decode("ascii")}
-
-
-def _unpack(d: dict) -> np.ndarray:
-    with np.load(io.BytesIO(base64.b64decode(d["npz"])), allow_pickle=False) as z:
-        return z["a"]
-
-
 def _key(x: np.ndarray) -> tuple:
     """The same grasp to 1e-6 is the same execution."""
     return tuple(np.round(x, 6).tolist())
@@ -113,10 +102,10 @@ class GraspSession:
     """Grasp trials on one object-task pair (module docstring).  Use :meth:`start`, :meth:`from_perception`
     or :meth:`load`."""
 
-    def __init__(self, planner, path: Path | None, state: dict, accept: Accept = None):
+    def __init__(self, planner, path: Path | None, state: dict, accept: Accept, arrays: dict[str, np.ndarray]):
         self.planner, self.path, self.state, self.accept = planner, path, state, accept
-        sc = {k: _unpack(v) for k, v in state["scene"].items() if isinstance(v, dict) and "npz" in v}
-        self._arrays = sc
+        self._sealed = state.get("digest")  # the digest of the file as loaded (save checks it is still there)
+        self._arrays = sc = arrays
         self.frame = np.asarray(state["frame"], dtype=np.float64)
         self.plane = None if state["scene"]["plane"] is None else np.asarray(state["scene"]["plane"])
         self.origin = np.asarray(state["scene"]["origin"], dtype=np.float64)
@@ -154,6 +143,7 @@ class GraspSession:
         obs = as_observation(observation)
         t0 = time.perf_counter()
         per, F = planner.perceive(obs, seed)
+        require_checked(per, str(obs.describe().get("path", "observation")))
         score_candidates(per, planner.model, task, planner.space, planner.device)
         return cls.from_perception(planner, per, F, task, obs.describe(), [st.method], 1, seed, st, path, accept,
                                    perception_seconds=time.perf_counter() - t0)
@@ -168,6 +158,9 @@ class GraspSession:
         pool = candidate_set(per.keep, per.clear, per.zeta, planner.settings.min_candidates)
         if len(pool) == 0:
             raise InputError(f"{observation}: no candidate grasp passes the checks on the reconstruction")
+        arrays = {"pool": pool, "candidates": per.candidates[pool], "palm_offset": per.palm_offset[pool],
+                  "xi": per.xi[pool], "zeta": per.zeta[pool], "voxels": per.voxels, "transform": per.transform,
+                  "vertices": np.asarray(per.mesh.vertices), "faces": np.asarray(per.mesh.faces)}
         state = {
             "version": VERSION, "task": task, "seed": int(seed),
             "members": [[m, r] for r in range(int(runs)) for m in methods], "repair": bool(repair),
@@ -175,13 +168,11 @@ class GraspSession:
             "grasp_space": planner.space.to_dict(), "observation": observation,
             "settings": settings.to_dict(), "frame": np.asarray(F).tolist(), "perception_seconds": perception_seconds,
             "scene": {"origin": per.origin.tolist(), "plane": None if per.plane is None else per.plane.tolist(),
-                      "pool": _pack(pool), "candidates": _pack(per.candidates[pool]),
-                      "palm_offset": _pack(per.palm_offset[pool]), "xi": _pack(per.xi[pool]),
-                      "zeta": _pack(per.zeta[pool]), "voxels": _pack(per.voxels), "transform": _pack(per.transform),
-                      "vertices": _pack(per.mesh.vertices), "faces": _pack(per.mesh.faces)},
+                      **{k: _pack(v) for k, v in arrays.items()}},
             "initial": [], "trials": [], "pending": None, "engine": None,
         }
-        session = cls(planner, None if path is None else Path(path), state, accept)
+        session = cls(planner, None if path is None else Path(path), state, accept, arrays)
+        session._sealed = None if path is None else _digest_on_disk(Path(path))  # a new session replaces the file
         state["initial"] = initial_choices(session.xi, np.arange(len(pool)), settings.n_init,
                                            None if accept is None else session._accept_candidate)
         session.save()
@@ -191,20 +182,35 @@ class GraspSession:
     def load(cls, path: str | Path, planner, accept: Accept = None) -> "GraspSession":
         """A saved session, checked against ``planner`` (the same model and grasp space)."""
         p = Path(path)
-        state = read_json(p)
-        if not isinstance(state, dict) or state.get("version") != VERSION:
+        state = read_document(p)
+        if not isinstance(state, dict) or state.get("version") not in (1, VERSION):
             raise BadData(f"{p}: not a bakgrasp session file (version {VERSION})")
+        arrays = check_document(p, state, planner)
         if state["model"]["digest"] != planner.digest:
             raise StaleInput(f"{p}: the session was started with another model ({state['model']['source']}, "
                              f"{state['model']['digest']}); this planner's is {planner.source} ({planner.digest})")
         if state["grasp_space"] != planner.space.to_dict():
             raise StaleInput(f"{p}: the session's grasp grid differs from the model's")
-        return cls(planner, p, state, accept)
+        try:
+            return cls(planner, p, state, accept, arrays)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError) as exc:  # parts the schema cannot judge
+            raise BadData(f"{p}: the session's state does not load ({type(exc).__name__}: {str(exc)[:160]})") from None
 
     def save(self) -> None:
+        """The state, sealed (:func:`~.session_file.seal`), written atomically under the file's lock; refused
+        when another process changed the file since this session read or wrote it (no told score is lost)."""
         self.state["engine"] = self.engine.state_dict()
-        if self.path is not None:
+        self.state["version"] = VERSION
+        self.state["digest"] = seal(self.state)
+        if self.path is None:
+            return
+        with session_lock(self.path):
+            on_disk = _digest_on_disk(self.path)
+            if on_disk != self._sealed:
+                raise StaleInput(f"{self.path}: changed by another process since this session read it: reload "
+                                 "it (its last trial may already be told)")
             write_json(self.path, self.state)
+        self._sealed = self.state["digest"]
 
     # ------------------------------------------------------------------ ask / tell
 
@@ -261,15 +267,7 @@ class GraspSession:
             raise InputError(f"{self.path or 'session'}: tell without ask: ask for the grasp to execute first")
         if len(scores) != len(pending):
             raise InputError(f"{len(scores)} scores for {len(pending)} pending grasps")
-        ys = []
-        for score in scores:
-            try:
-                y = float(score)
-            except (TypeError, ValueError):
-                raise InputError(f"score={score!r}: a number from 0 to {MAX_SCORE:g}") from None
-            if not np.isfinite(y) or not 0.0 <= y <= MAX_SCORE:
-                raise InputError(f"score={score!r}: the paper's scale is 0 (no plan) … 4 (success)")
-            ys.append(y)
+        ys = [parse_score(score) for score in scores]
         U = torch.tensor([p["u"] for p in pending], dtype=torch.float64)
         self.engine.tell(U, torch.tensor(ys, dtype=torch.float64))
         for p, y in zip(pending, ys):
@@ -425,6 +423,25 @@ class GraspSession:
         return u, k
 
 
+_DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)")
+
+
+def parse_score(score: Any) -> float:
+    """A 0–4 execution score: a number, or a string in plain ASCII decimal (``3``, ``2.5``, ``-0``; no
+    exponents, other digit scripts, ``nan`` or ``inf``)."""
+    if isinstance(score, str):
+        if not _DECIMAL.fullmatch(score.strip()):
+            raise InputError(f"score={score!r}: a plain decimal number from 0 to {MAX_SCORE:g}")
+        y = float(score.strip())
+    elif isinstance(score, (int, float, np.integer, np.floating)) and not isinstance(score, bool):
+        y = float(score)
+    else:
+        raise InputError(f"score={score!r}: a number from 0 to {MAX_SCORE:g}")
+    if not np.isfinite(y) or not 0.0 <= y <= MAX_SCORE:
+        raise InputError(f"score={score!r}: the paper's scale is 0 (no plan) … 4 (success)")
+    return y + 0.0  # -0 → 0
+
+
 def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSettings:
     """The engine settings of a session: ``conf/bo/``'s fit and acquisition, the session's trials and
     lengthscale priors (physical ``lengthscales`` turned into the unit cube's of this object's box)."""
@@ -437,3 +454,24 @@ def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSetting
         ls = tuple((phys / (b[1] - b[0])).tolist())
     return BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
                          phi_lengthscale=st.phi_lengthscale or st.lengthscale)
+
+
+def session_lock(path: Path, timeout: float = 120.0):
+    """The inter-process lock of a session file (``FILE.lock`` beside it; re-entrant in one process): hold it
+    across load → ask/tell → save so that two processes never act on one state."""
+    from filelock import FileLock
+
+    return FileLock(f"{path}.lock", timeout=timeout, is_singleton=True)
+
+
+def _digest_on_disk(path: Path) -> str | None:
+    """The digest field of the session file now on disk (None: no file yet, or a file without one)."""
+    import json
+
+    if not path.is_file():
+        return None
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return "unreadable"
+    return d.get("digest") if isinstance(d, dict) else "foreign"
