@@ -31,10 +31,10 @@ paths:
 hydra:
   job:
     chdir: false
-  run:
-    dir: outputs/hydra/${now:%Y-%m-%d_%H-%M-%S}
+  run:   # microseconds and the process id: runs and sweeps launched together get folders of their own
+    dir: outputs/hydra/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
   sweep:
-    dir: outputs/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
     subdir: ${hydra.job.num}
   callbacks:
     mlflow_sweep:

@@ -16,17 +16,20 @@ PROFILE=paper`` switches profile.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import os
 import sys
+import tempfile
+import time
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import yaml
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from .errors import ConfigError  # re-exported: the error of a bad configuration
+from .errors import ConfigError, InputError  # ConfigError re-exported: the error of a bad configuration
 
 CONFIG_NAME = "config"
 
@@ -222,6 +225,9 @@ def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
 
     if not any(a.startswith("hydra.job.name=") for a in args):
         sys.argv.append(f"hydra.job.name={stage}")  # else Hydra names the job after this module
+    # conf/config.yaml's run and sweep folders: time to the microsecond and this process's id, so that
+    # sweeps launched together never share one
+    OmegaConf.register_new_resolver("bakgrasp_pid", lambda: os.getpid(), replace=True)
 
     @hydra.main(config_path=str(config_dir(root)), config_name=CONFIG_NAME, version_base=None)
     def _main(cfg: DictConfig) -> Any:
@@ -270,16 +276,71 @@ def _stage_logging() -> None:
 
 
 def _run_checked(stage: str, fn: Callable[[Any], Any], load: Callable[[], Any]) -> Any:
-    """Run the stage; input errors (config, missing or corrupt files) exit with status 2 and one message."""
-    from .errors import InputError
-
+    """Run the stage; input errors (config, missing or corrupt files) and write failures (OSError) exit with
+    status 2 and one message; after success, stale temporary files of killed runs are removed."""
     _stage_logging()
+    started = time.time()
     try:
         cfg = load()
-        return fn(cfg)
-    except (InputError, FileNotFoundError) as exc:
-        sys.stderr.write(f"{stage}: error: {exc}\n")
+        check_writable(cfg)
+        report = fn(cfg)
+    except Exception as exc:  # noqa: BLE001 — sorted below: input and write errors are the user's, the rest bugs
+        cause = _user_error(exc)
+        if cause is None:
+            raise
+        sys.stderr.write(f"{stage}: error: {_one_line(cause)}\n")
         raise SystemExit(2) from None
+    remove_stale_tmp([cfg.paths.data, cfg.paths.reports], started)
+    return report
+
+
+def _user_error(exc: BaseException) -> BaseException | None:
+    """The input or write error (InputError, OSError: a full disk, a file-size limit, a path that is a file)
+    behind ``exc`` — itself, or the cause of a work unit that failed with one — else None (a bug)."""
+    seen = 0
+    while exc is not None and seen < 4:
+        if isinstance(exc, (InputError, OSError)):
+            return exc
+        exc, seen = exc.__cause__, seen + 1
+    return None
+
+
+def _one_line(exc: BaseException) -> str:
+    """An input error's own message (a configuration's lists one problem a line); an OSError's first line
+    with its type."""
+    if isinstance(exc, InputError):
+        return str(exc)
+    return f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+
+
+def check_writable(cfg: Any) -> None:
+    """``paths.data`` and ``paths.reports`` are folders this process can write (made when missing), checked
+    before a stage does any work: a path that is a file, or a read-only or full disk, fails now, not after
+    an hour of simulation."""
+    for key in ("data", "reports"):
+        folder = Path(getattr(cfg.paths, key))
+        if folder.exists() and not folder.is_dir():
+            raise ConfigError(f"paths.{key}={folder}: is a file, not a folder")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check.", suffix=".tmp") as f:
+                f.write(b"x")
+                f.flush()
+        except OSError as exc:
+            raise ConfigError(f"paths.{key}={folder}: not writable ({exc.strerror or exc})") from None
+
+
+def remove_stale_tmp(folders: Iterable[str | Path], before: float) -> None:
+    """After a successful stage: the temporary files (``.name.*.tmp``) a killed earlier run left under
+    ``folders`` — only those older than this run, so a concurrent writer's are kept."""
+    for folder in folders:
+        root = Path(folder)
+        if not root.is_dir():
+            continue
+        for tmp in root.rglob(".*.tmp"):
+            with contextlib.suppress(OSError):
+                if tmp.is_file() and tmp.stat().st_mtime < before:
+                    tmp.unlink()
 
 
 def _sweep_paths(cfg: DictConfig, stage: str) -> None:

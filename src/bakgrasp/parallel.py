@@ -4,8 +4,9 @@
 
 * ``local`` (default): a process pool with ``executor.workers`` processes (``null`` = all cores); one
   worker runs inline in this process (no pool, easiest to debug).
-* ``ray``: Ray tasks; joins the cluster at ``$RAY_ADDRESS`` (or ``executor.address``) when set, else starts
-  a local Ray. The function and items must be picklable; each task reports one result.
+* ``ray``: Ray tasks; joins the cluster at ``executor.address`` (else ``$RAY_ADDRESS``) when set, else
+  starts a local Ray bound to 127.0.0.1 (:class:`RayExecutor`). The function and items must be picklable;
+  each task reports one result.
 
 Work functions take one picklable item and return a picklable result; domain errors belong in the
 result (a ``skipped`` record), not in an exception, so one bad unit never stops the others. An exception
@@ -116,21 +117,41 @@ class LocalExecutor:
 
 
 class RayExecutor:
+    """Ray tasks.  ``executor.address`` (a ``ray://`` or ``host:port`` of a running cluster) joins that
+    cluster; else ``$RAY_ADDRESS``, when set, is joined and said so; else a local Ray starts with its node
+    bound to 127.0.0.1 (nothing listens beyond this machine) and token authentication on
+    (``RAY_AUTH_MODE=token`` unless the environment says otherwise).  docs/architecture.md says how to run
+    on a real cluster (address, ``RAY_AUTH_TOKEN``)."""
     name = "ray"
+    LOCAL_IP = "127.0.0.1"
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None):
-        self.address = os.environ.get("RAY_ADDRESS") or address
-        self.num_cpus = num_cpus
+        self.address, self.num_cpus = address, num_cpus
+
+    def init_kwargs(self, env: dict | None = None) -> tuple[dict[str, Any], str]:
+        """(the keyword arguments of ``ray.init``, a line saying which cluster is used)."""
+        env = os.environ if env is None else env
+        kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
+        if self.address:
+            extra = (f" (executor.address wins over $RAY_ADDRESS={env['RAY_ADDRESS']})"
+                     if env.get("RAY_ADDRESS") not in (None, "", self.address) else "")
+            return {**kw, "address": self.address}, f"ray: joining the cluster at executor.address={self.address}{extra}"
+        if env.get("RAY_ADDRESS"):
+            return {**kw, "address": env["RAY_ADDRESS"]}, f"ray: joining the cluster at $RAY_ADDRESS={env['RAY_ADDRESS']}"
+        kw.update(address="local", num_cpus=self.num_cpus or cpu_count(), _node_ip_address=self.LOCAL_IP)
+        return kw, f"ray: a local cluster on {self.LOCAL_IP} with {kw['num_cpus']} CPUs"
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        import logging
+
         import ray
 
         if not ray.is_initialized():
-            kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
-            if self.address:
-                ray.init(address=self.address, **kw)
-            else:
-                ray.init(num_cpus=self.num_cpus or cpu_count(), **kw)
+            kw, where = self.init_kwargs()
+            if kw["address"] == "local":
+                os.environ.setdefault("RAY_AUTH_MODE", "token")
+            logging.getLogger(__name__).info(where)
+            ray.init(**kw)
         remote = ray.remote(num_cpus=1)(fn)
         refs = {remote.remote(item): i for i, item in enumerate(items)}
         while refs:

@@ -16,6 +16,7 @@ import logging
 import os
 import socket
 import subprocess
+import time
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
@@ -73,11 +74,101 @@ def ensure_store(uri: str) -> None:
         from filelock import FileLock
 
         with FileLock(str(db) + ".lock", timeout=120):
+            if not db.exists():
+                _create_sqlite_store(db)
             _set_uri(uri)
-            mlflow.MlflowClient(uri).search_experiments(max_results=1)
+            _open_store(uri, db)
         return
     _set_uri(uri)
     mlflow.MlflowClient(uri).search_experiments(max_results=1)
+
+
+def _create_sqlite_store(db: Path) -> None:
+    """A new SQLite store made and migrated in a temporary file, then renamed into place: a creation that
+    fails (a full disk, a kill) leaves no half-made ``mlflow.db`` behind, only a temporary file the next
+    creation removes."""
+    import mlflow
+
+    for old in db.parent.glob(f".{db.name}.*.tmp"):
+        old.unlink(missing_ok=True)
+    tmp = db.parent / f".{db.name}.{os.getpid()}.tmp"
+    try:
+        mlflow.MlflowClient(f"sqlite:///{tmp}").search_experiments(max_results=1)
+        os.replace(tmp, db)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _open_store(uri: str, db: Path) -> None:
+    """Open (and migrate) the store.  A half-made one — an interrupted migration (a full disk, a kill) —
+    is repaired with a message: alembic's leftover ``_alembic_tmp_*`` tables are dropped and the migration
+    retried; a store that still fails and holds no runs is moved aside (``mlflow.db.broken-<time>``) and
+    made anew.  One that holds runs is never touched: the error names the file."""
+    import mlflow
+
+    from .errors import InputError
+
+    def attempt() -> Exception | None:
+        try:
+            mlflow.MlflowClient(uri).search_experiments(max_results=1)
+            return None
+        except Exception as exc:  # noqa: BLE001 — sqlalchemy/alembic errors of a damaged store
+            _forget_engines(uri)  # MLflow caches an engine per URI: the next attempt must open the file anew
+            return exc
+
+    log = logging.getLogger(__name__)
+    exc = attempt()
+    if exc is not None and "_alembic_tmp_" in str(exc):
+        log.warning("%s: removed %s left by an interrupted migration; migrating again", db, _drop_alembic_tmp(db))
+        exc = attempt()
+    if exc is None:
+        return
+    if _runs_in(db):
+        raise InputError(f"{db}: the MLflow store cannot be opened ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0][:160]}); it holds runs, so it is left as it is") from None
+    aside = db.with_name(f"{db.name}.broken-{time.strftime('%Y%m%d-%H%M%S')}")
+    os.replace(db, aside)
+    log.warning("%s was half-made (%s) and held no runs: moved to %s, a new store made", db,
+                str(exc).splitlines()[0][:120], aside.name)
+    _create_sqlite_store(db)
+    exc = attempt()
+    if exc is not None:
+        raise InputError(f"{db}: the MLflow store cannot be created ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0][:160]})") from None
+
+
+def _forget_engines(uri: str) -> None:
+    from mlflow.store.model_registry.sqlalchemy_store import SqlAlchemyStore as RegistryStore
+    from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
+
+    for cls in (SqlAlchemyStore, RegistryStore):
+        engine = getattr(cls, "_engine_map", {}).pop(uri, None)
+        if engine is not None:
+            engine.dispose()
+
+
+def _drop_alembic_tmp(db: Path) -> str:
+    import sqlite3
+
+    with contextlib.closing(sqlite3.connect(db)) as con, con:
+        names = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")
+                 if r[0].startswith("_alembic_tmp_")]
+        for name in names:
+            con.execute(f'DROP TABLE "{name}"')
+    return ", ".join(names)
+
+
+def _runs_in(db: Path) -> bool:
+    """Whether a (possibly damaged) SQLite store holds any run: unreadable counts as yes (leave it)."""
+    import sqlite3
+
+    try:
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as con:
+            tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            return "runs" in tables and con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] > 0
+    except sqlite3.Error:
+        return True
 
 
 def _set_uri(uri: str) -> None:

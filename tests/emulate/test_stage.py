@@ -61,6 +61,12 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     mtime = pair.stat().st_mtime_ns
     run_emulate(compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"]))
     assert pair.stat().st_mtime_ns == mtime
+    torch.manual_seed(1)  # other weights, the same metadata: the unit is redone, not reused
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), TINY_META)
+    run_emulate(compose([*TINY, f"paths.data={data}", f"paths.reports={reports}"]))
+    assert pair.stat().st_mtime_ns != mtime
+    torch.manual_seed(0)
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), TINY_META)
     s2, _, _ = _run(tmp_path, "b")
     strip = lambda s: {k: v for k, v in s.items() if k != "perception_seconds"}  # noqa: E731 — timings differ
     assert strip(s1) == strip(s2)

@@ -270,7 +270,7 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
     want = bconfig.section_hash(cfg, tuple(k for k in PARAMS if k != "paths"),
-                                extra=[bconfig.code_fingerprint(*CODE), planner.meta.get("params_hash", "")])
+                                extra=[bconfig.code_fingerprint(*CODE), planner.digest])  # the weights' bytes
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}
     snap_dir = folder / "snapshots"

@@ -22,9 +22,9 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from ..errors import BadData
+from ..errors import BadData, StaleInput
 from ..grasp import encode
-from ..io import load_npy, require_finite
+from ..io import file_sha, load_npy, require_finite
 from .shard import load_index
 
 ROTATIONS = ("vertical", "so3", "none")
@@ -85,6 +85,7 @@ class Shards:
         self.objects: list[dict[str, Any]] = self.index["objects"]
         for name in self.ARRAYS:
             setattr(self, name, load_npy(self.folder / f"{name}.npy"))
+        self._check_digests()
         n = self.objects[-1]["stop"] if self.objects else 0
         for name in self.ARRAYS[1:]:
             if len(getattr(self, name)) != n:
@@ -95,6 +96,15 @@ class Shards:
         require_finite(str(self.folder / "x.npy"), self.x)
         require_finite(str(self.folder / "xi.npy"), self.xi, 0.0, 1.0)
         self.resolution = int(self.voxels.shape[1])
+
+    def _check_digests(self) -> None:
+        """Each array's bytes are the ones the shard stage wrote (``index.json``'s ``files``): an array
+        copied in from another run, with the same row count, is refused."""
+        for name, want in self.index.get("files", {}).items():
+            got = file_sha(self.folder / name)
+            if got != want:
+                raise StaleInput(f"{self.folder / name}: its content (sha256 {got}) is not what the shard stage "
+                                 f"wrote ({want}): run the shard stage again")
 
     def split(self, name: str) -> list[int]:
         return [i for i, o in enumerate(self.objects) if o["split"] == name]

@@ -21,7 +21,9 @@ outcome.npy            int8 [N]        simulation outcome code
 contact_unsuitable.npy int8 [N,6]      a contact on a part the task must avoid (−1 masked)
 index.json             —               objects [{object_id, category, variant, split, start, stop,
                                        transform}], tasks, splits {name: count}, params_hash,
-                                       grasps_settings_hash, resolution
+                                       grasps_settings_hash, resolution, tables {file: sha256/16
+                                       of the grasp table read}, files {npy: sha256/16}: checked
+                                       on every load (a swapped array is refused)
 =====================  ==============  ====================================================
 
 Every table is checked against ``data/grasps/manifest.json`` (:func:`read_table`): one made with other
@@ -40,7 +42,7 @@ import numpy as np
 from .. import catalog
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, ConfigError, MissingInput, StaleInput
-from ..io import read_json, require_finite, write_json, write_npy
+from ..io import file_sha, read_json, require_finite, write_json, write_npy
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..metrics import shard_metrics, write_metrics
@@ -148,11 +150,12 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         manifest = read_json(grasp_dir / "manifest.json") if (grasp_dir / "manifest.json").is_file() else None
         if manifest is None or not manifest["tables"]:
             raise MissingInput(f"no grasp tables listed in {grasp_dir / 'manifest.json'}: run the simulate stage first")
-        recs, arrays = [], {k: [] for k in ARRAYS}
+        recs, arrays, tables = [], {k: [] for k in ARRAYS}, {}
         for t in sorted(manifest["tables"], key=lambda t: t["file"]):  # object-id order, whatever made them
             rec = ObjectRecord.load(obj_dir / f"{t['object_id']}.npz")
             arr = read_table(grasp_dir / t["file"], manifest["settings_hash"], rec.params_hash,
                              int(manifest["grasps_per_object"]))
+            tables[t["file"]] = file_sha(grasp_dir / t["file"])
             recs.append(rec)
             for k in ARRAYS:
                 arrays[k].append(arr[k])
@@ -169,10 +172,11 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         for k in ARRAYS:
             write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
         counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
+        inputs = [manifest["settings_hash"], *(r.params_hash for r in recs), tables]  # content digests
         index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts, protocol=cfg.shard.split,
-                     params_hash=shard_hash(cfg, [manifest["settings_hash"], *(r.params_hash for r in recs)]),
-                     grasps_settings_hash=manifest["settings_hash"], resolution=int(recs[0].voxels.shape[0]),
-                     failed_upstream=manifest.get("failed", []))
+                     params_hash=shard_hash(cfg, inputs), grasps_settings_hash=manifest["settings_hash"],
+                     resolution=int(recs[0].voxels.shape[0]), failed_upstream=manifest.get("failed", []),
+                     tables=tables, files={f"{k}.npy": file_sha(out / f"{k}.npy") for k in ("voxels", *ARRAYS)})
         write_json(out / "index.json", index)
         report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts, protocol=cfg.shard.split,
                       categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},

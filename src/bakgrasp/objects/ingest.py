@@ -42,7 +42,7 @@ from ..tracking import stage_run
 from ..metrics import ingest_metrics, write_metrics
 from .generators import generate
 from .prepare import MeshError, prepare
-from .sources import Unit, list_units, object_seed, read_labels
+from .sources import Unit, list_units, obj_polygons, object_seed, read_labels
 from .store import ObjectRecord
 from .voxels import voxelize
 
@@ -88,6 +88,19 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
     return loaded
 
 
+def _per_polygon(path: Path, category: str, mesh: trimesh.Trimesh, labels, why: str):
+    """(mesh, labels, note) when the label file has one line per OBJ polygon: the file's polygons fanned
+    (:func:`~.sources.obj_polygons`) and each triangle given its polygon's label; else the inputs as they were."""
+    poly = obj_polygons(path)
+    if poly is None:
+        return mesh, labels, why
+    V, F, owner = poly
+    per_poly, why_poly = read_labels(path, category, int(owner.max()) + 1)
+    if per_poly is None:
+        return mesh, labels, why
+    return trimesh.Trimesh(V, F, process=False), per_poly[owner], None
+
+
 @dataclass(frozen=True)
 class BuildSettings:
     """What a worker needs to make one object (picklable)."""
@@ -111,6 +124,8 @@ def build_object(unit: Unit, st: BuildSettings) -> tuple[ObjectRecord, float]:
         path = Path(unit.path)
         mesh = _load_mesh(path, o.max_file_mb)
         labels, why = read_labels(path, unit.category, len(mesh.faces))
+        if why and path.suffix.lower() == ".obj":  # labels per file face (quads, polygons): map them through
+            mesh, labels, why = _per_polygon(path, unit.category, mesh, labels, why)  # the triangulation
         if why:
             notes.append(why)
         variant = path.stem

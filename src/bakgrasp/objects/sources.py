@@ -311,3 +311,34 @@ def read_labels(mesh_path: Path, category: str, n_faces: int) -> tuple[np.ndarra
     if len(ids) != n_faces:
         return None, f"{lab_path}: {len(ids)} labels for {n_faces} faces; task labels masked"
     return np.asarray(ids, dtype=np.int16), None
+
+
+def obj_polygons(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """An OBJ file's (vertices [V, 3], triangles [F, 3], the file face each triangle came from [F]): every
+    polygon fanned from its first vertex, in file order — so labels given per file face (a quad one line)
+    map onto the triangles.  None when the file has no polygon faces or cannot be read this way."""
+    verts: list[list[float]] = []
+    tris: list[tuple[int, int, int]] = []
+    owner: list[int] = []
+    n_poly = 0
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            for line in f:
+                parts = line.split()
+                if not parts:
+                    continue
+                if parts[0] == "v":
+                    verts.append([float(v) for v in parts[1:4]])
+                elif parts[0] == "f":
+                    idx = [int(t.split("/")[0]) for t in parts[1:]]
+                    idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
+                    for k in range(1, len(idx) - 1):
+                        tris.append((idx[0], idx[k], idx[k + 1]))
+                        owner.append(n_poly)
+                    n_poly += 1
+    except (OSError, ValueError):
+        return None
+    V, F = np.asarray(verts, dtype=np.float64).reshape(-1, 3), np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0 or F.min() < 0 or F.max() >= len(V):
+        return None
+    return V, F, np.asarray(owner, dtype=np.int64)
