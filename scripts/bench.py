@@ -15,6 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from bakgrasp.io import write_json  # noqa: E402
+from bakgrasp.model import machine_info  # noqa: E402
 
 
 def main(names: list[str]) -> int:
@@ -31,7 +32,9 @@ def main(names: list[str]) -> int:
             failed += 1
             continue
         result = json.loads(proc.stdout.strip().splitlines()[-1])
+        cpu = machine_info("cpu", "auto")  # the CPU model and whether it has bf16 instructions (scoring speed)
         result["machine"] = {"cpus": len(os.sched_getaffinity(0)), "processor": platform.processor() or platform.machine(),
+                             "cpu": cpu["cpu"], "bf16_instructions": cpu["bf16_instructions"],
                              "python": platform.python_version(), "date": datetime.date.today().isoformat()}
         write_json(ROOT / "reports" / "benchmarks" / f"{f.stem}.json", result)
     return 1 if failed else 0

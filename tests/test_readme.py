@@ -8,9 +8,26 @@ from bakgrasp import readme
 
 
 def test_readme_matches_the_committed_reports(root):
-    text = (root / "README.md").read_text(encoding="utf-8")
-    assert len(readme.BLOCK.findall(text)) >= 7
-    assert readme.render(text, root) == text, "README.md drifted from reports/: run `make readme`"
+    """The committed README against the committed reports (``git archive HEAD``): a user's own ``make repro``
+    rewrites reports/ in the working tree and must not fail this."""
+    with readme.committed_tree(root) as snap:
+        text = (snap / "README.md").read_text(encoding="utf-8")
+        assert len(readme.BLOCK.findall(text)) >= 7
+        assert readme.render(text, snap) == text, "README.md drifted from reports/: run `make readme`, commit"
+
+
+def test_the_check_ignores_reports_a_repro_rewrote(root, tmp_path, clean_env):
+    """A clone whose working-tree report moved (another machine's repro) still passes the committed check."""
+    clone = tmp_path / "clone"
+    subprocess.run(["git", "clone", "-q", "--depth", "1", f"file://{root}", str(clone)], check=True, env=clean_env)
+    ev = clone / "reports" / "synthetic_eval.json"
+    data = json.loads(ev.read_text())
+    data["task"]["overall"]["MAP"] = 0.111
+    ev.write_text(json.dumps(data))
+    with readme.committed_tree(clone) as snap:
+        text = (snap / "README.md").read_text(encoding="utf-8")
+        assert "**0.111" not in text and readme.render(text, snap) == text
+    assert "**0.111" in readme.render((clone / "README.md").read_text(encoding="utf-8"), clone)
 
 
 def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):

@@ -9,8 +9,10 @@ file it comes from.  A block whose report is missing says so in the README inste
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import difflib
+import io
 import re
 import sys
 from pathlib import Path
@@ -692,6 +694,27 @@ def render(readme: str, root: Path) -> str:
         return m.group(1) + body + m.group(4)
 
     return BLOCK.sub(fill, readme)
+
+
+@contextlib.contextmanager
+def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = ("README.md", "reports")):
+    """A temporary folder holding ``paths`` as committed at ``rev`` (``git archive``): what the README check
+    compares, so that a user's own ``make repro`` (which rewrites ``reports/``) never fails ``make test``.
+    Outside a git checkout: ``root`` itself."""
+    import subprocess
+    import tarfile
+    import tempfile
+
+    try:
+        blob = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", rev, "--", *paths],
+                              capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        yield root
+        return
+    with tempfile.TemporaryDirectory(prefix="bakgrasp-committed-") as tmp:
+        with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
+            tar.extractall(tmp, filter="data")
+        yield Path(tmp)
 
 
 def main(argv: list[str] | None = None) -> int:

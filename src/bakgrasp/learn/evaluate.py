@@ -27,7 +27,7 @@ from .. import catalog
 from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..io import atomic_open, require_finite, write_json
-from ..model import load_model, model_space, score_grasps
+from ..model import load_model, machine_info, model_space, score_grasps
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..metrics import evaluate_metrics, write_metrics
@@ -194,7 +194,8 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
                             "surface_error_mm": float(np.mean(errors)) if errors else None},
               "test": {"objects": len(test), "grasps": int(sum(cands)),
                        "categories": sorted({shards.objects[i]["category"] for i in test})},
-              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"}}
+              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
+              "machine": machine_info(device, "auto")}  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, ev.precision_at)
     from .figures import pr_figure
@@ -316,7 +317,8 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
               "novelty": novelty(nearest, [shards.objects[i]["category"] for i in test]),
               "test": {"objects": len(test), "grasps": int(count.sum()),
                        "categories": sorted({shards.objects[i]["category"] for i in test})},
-              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"}}
+              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
+              "machine": machine_info(device, "auto")}  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, k)
     from .figures import objects_figure, pr_figure

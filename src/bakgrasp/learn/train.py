@@ -27,7 +27,7 @@ from tqdm import tqdm
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, MissingInput, StaleInput
 from ..io import atomic_path, write_json
-from ..model import TOGCNN, autocast, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
+from ..model import TOGCNN, autocast, machine_info, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
 from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
 from ..metrics import train_metrics, write_metrics
@@ -228,6 +228,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
                       train_objects=len(train_ids), val_objects=len(val_ids), device=str(device),
                       seconds=float(state["seconds"]),
                       train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
+                      machine=machine_info(device, st.precision),
                       final=state["history"][-1] if state["history"] else {},
                       validation=val_scores)  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
