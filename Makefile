@@ -31,9 +31,9 @@ $(STAMP): requirements.lock pyproject.toml | $(VENV)/bin/python
 ## make repro [PROFILE=quick|paper]: compose params.yaml from conf/ for the profile, then dvc repro
 repro: setup
 	$(PY) -m bakgrasp.config compose profile=$(PROFILE) --out params.yaml
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc repro
+	BAKGRASP_PYTHON="$(abspath $(PY))" $(VENV)/bin/dvc repro
 	@echo "[repro] your metrics against the committed ones (dvc metrics diff HEAD), then their 95 % intervals:"
-	-@PATH="$(CURDIR)/$(VENV)/bin:$$PATH" $(VENV)/bin/dvc metrics diff HEAD --precision 4
+	-@$(VENV)/bin/dvc metrics diff HEAD --precision 4
 	@$(PY) -m bakgrasp.repro_check
 
 ## make test: the whole suite (tiny configs; a few minutes on 2 cores)

@@ -1,7 +1,8 @@
 # The bakgrasp pipeline. Each stage's `params:` lists exactly the keys it reads (its module's PARAMS; a test
 # keeps them equal, another checks that `dvc status` ignores a key a stage does not read). Tracking and
-# executor settings change no output and are declared by no stage. Stages run `python` from the project
-# venv (`make repro` puts .venv/bin first on PATH).
+# executor settings change no output and are declared by no stage. Stages run through `stages/py`: the
+# project's .venv python however DVC is launched ($BAKGRASP_PYTHON overrides). Data outputs with fixed
+# file names persist (DVC does not delete them before the stage runs): a stage that fails leaves them.
 #
 # `dvc metrics show/diff`: reports/metrics/<stage>.json, the science only (no timings, no counts of work
 # done: those stay in the stage reports beside them). `dvc plots show/diff`: the data plots below (one per
@@ -62,7 +63,7 @@ stages:
   # the inputs ingest reads, with content hashes: runs every time (a dataset folder outside the repo can
   # change under DVC), rewrites data/sources.json only when an input changed, so ingest reruns exactly then
   sources:
-    cmd: python stages/sources.py
+    cmd: stages/py stages/sources.py
     always_changed: true
     deps:
       - stages/sources.py
@@ -73,9 +74,10 @@ stages:
     outs:
       - data/sources.json:
           cache: false
+          persist: true   # a failed scan leaves the previous list (ingest then stays up to date)
 
   ingest:
-    cmd: python stages/ingest.py
+    cmd: stages/py stages/ingest.py
     deps:
       - stages/ingest.py
       - src/bakgrasp/catalog.py
@@ -99,7 +101,7 @@ stages:
           cache: false
 
   simulate:
-    cmd: python stages/simulate.py
+    cmd: stages/py stages/simulate.py
     deps:
       - stages/simulate.py
       - src/bakgrasp/sim
@@ -123,7 +125,7 @@ stages:
           cache: false
 
   shard:
-    cmd: python stages/shard.py
+    cmd: stages/py stages/shard.py
     deps:
       - stages/shard.py
       - src/bakgrasp/learn/shard.py
@@ -133,7 +135,8 @@ stages:
       - shard
       - paths
     outs:
-      - data/shards
+      - data/shards:
+          persist: true   # rewritten atomically; a failed run leaves the previous shards
       - reports/shard.json:          # the full report (timings, counts of work): not a metric
           cache: false
     metrics:
@@ -141,7 +144,7 @@ stages:
           cache: false
 
   train:
-    cmd: python stages/train.py
+    cmd: stages/py stages/train.py
     deps:
       - stages/train.py
       - src/bakgrasp/model.py
@@ -166,7 +169,7 @@ stages:
           cache: false
 
   evaluate:
-    cmd: python stages/evaluate.py
+    cmd: stages/py stages/evaluate.py
     deps:
       - stages/evaluate.py
       - src/bakgrasp/model.py
@@ -200,7 +203,7 @@ stages:
           cache: false
 
   bo_bench:
-    cmd: python stages/bo_bench.py
+    cmd: stages/py stages/bo_bench.py
     deps:
       - stages/bo_bench.py
       - src/bakgrasp/bo
@@ -209,7 +212,7 @@ stages:
       - bo
       - paths
     outs:
-      - data/bo
+      - data/bo         # one file per configured benchmark: DVC clears it, so none is left from others
       - reports/bo:        # summary.json, <bench>.png/.csv, plots/<bench>.csv, phi_study.png/.csv
           cache: false
     metrics:
@@ -217,7 +220,7 @@ stages:
           cache: false
 
   emulate:
-    cmd: python stages/emulate.py
+    cmd: stages/py stages/emulate.py
     deps:
       - stages/emulate.py
       - src/bakgrasp/emulate

@@ -31,10 +31,12 @@ paths:
 hydra:
   job:
     chdir: false
-  run:   # microseconds and the process id: runs and sweeps launched together get folders of their own
-    dir: outputs/hydra/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
+  # microseconds and the process id: runs and sweeps launched together get folders of their own;
+  # under $BAKGRASP_OUTPUTS when set (the test suite's temporary folder), else outputs/
+  run:
+    dir: ${oc.env:BAKGRASP_OUTPUTS,outputs}/hydra/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
   sweep:
-    dir: outputs/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
+    dir: ${oc.env:BAKGRASP_OUTPUTS,outputs}/hydra/multirun/${now:%Y-%m-%d_%H-%M-%S.%f}-${bakgrasp_pid:}
     subdir: ${hydra.job.num}
   callbacks:
     mlflow_sweep:

@@ -4,8 +4,7 @@
     python stages/bo_bench.py bench=ackley2d bo.runs=8               # Hydra overrides on conf/
     python stages/bo_bench.py -m bench=ackley2d,rastrigin10d bo.method=se,bak hydra/launcher=joblib
 """
-from bakgrasp.bo.bench import run_bo_bench
 from bakgrasp.config import stage_main
 
 if __name__ == "__main__":
-    stage_main("bo_bench", run_bo_bench)
+    stage_main("bo_bench", "bakgrasp.bo.bench:run_bo_bench")  # imported after the arguments are read

@@ -4,7 +4,6 @@
     python stages/emulate.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 from bakgrasp.config import stage_main
-from bakgrasp.emulate.stage import run_emulate
 
 if __name__ == "__main__":
-    stage_main("emulate", run_emulate)
+    stage_main("emulate", "bakgrasp.emulate.stage:run_emulate")  # imported after the arguments are read

@@ -4,7 +4,6 @@
     python stages/evaluate.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 from bakgrasp.config import stage_main
-from bakgrasp.learn.evaluate import run_evaluate
 
 if __name__ == "__main__":
-    stage_main("evaluate", run_evaluate)
+    stage_main("evaluate", "bakgrasp.learn.evaluate:run_evaluate")  # imported after the arguments are read

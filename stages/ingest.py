@@ -5,7 +5,6 @@
     python stages/ingest.py -m objects.categories=[mug],[pan] paths.data=outputs/sweep/data
 """
 from bakgrasp.config import stage_main
-from bakgrasp.objects.ingest import run_ingest
 
 if __name__ == "__main__":
-    stage_main("ingest", run_ingest)
+    stage_main("ingest", "bakgrasp.objects.ingest:run_ingest")  # imported after the arguments are read

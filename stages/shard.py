@@ -4,7 +4,6 @@
     python stages/shard.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 from bakgrasp.config import stage_main
-from bakgrasp.learn.shard import run_shard
 
 if __name__ == "__main__":
-    stage_main("shard", run_shard)
+    stage_main("shard", "bakgrasp.learn.shard:run_shard")  # imported after the arguments are read

@@ -5,7 +5,6 @@
     python stages/simulate.py sim.points=100 gripper.opening=0.08
 """
 from bakgrasp.config import stage_main
-from bakgrasp.sim.stage import run_simulate
 
 if __name__ == "__main__":
-    stage_main("simulate", run_simulate)
+    stage_main("simulate", "bakgrasp.sim.stage:run_simulate")  # imported after the arguments are read

@@ -4,7 +4,6 @@
     python stages/train.py train.lr=0.001 model.hidden=128   # Hydra overrides (also -m sweeps)
 """
 from bakgrasp.config import stage_main
-from bakgrasp.learn.train import run_train
 
 if __name__ == "__main__":
-    stage_main("train", run_train)
+    stage_main("train", "bakgrasp.learn.train:run_train")  # imported after the arguments are read

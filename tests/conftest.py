@@ -14,6 +14,19 @@ os.environ.setdefault("DVC_NO_ANALYTICS", "1")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def hydra_outputs(tmp_path_factory):
+    """Hydra's run and sweep folders of every stage a test launches go to a temporary folder
+    (conf/config.yaml reads $BAKGRASP_OUTPUTS), not into the repository's outputs/."""
+    old = os.environ.get("BAKGRASP_OUTPUTS")
+    os.environ["BAKGRASP_OUTPUTS"] = str(tmp_path_factory.mktemp("outputs"))
+    yield
+    if old is None:
+        os.environ.pop("BAKGRASP_OUTPUTS", None)
+    else:
+        os.environ["BAKGRASP_OUTPUTS"] = old
+
+
 @pytest.fixture(autouse=True)
 def torch_default_dtype():
     """Every test starts in torch's float32 default and leaves it so (tests/bo/ asks for float64 itself):

@@ -15,7 +15,14 @@ from bakgrasp.io import read_json
 pytestmark = pytest.mark.slow
 
 
+VENV_BIN = Path(sys.executable).parent
+
+
 def _run(args, cwd, env, check=True):
+    """A command as a user types it in a fresh shell: ``dvc`` is the venv's (``.venv/bin/dvc``), and PATH
+    holds no venv — the stages find the project's interpreter themselves (``stages/py``)."""
+    if args[0] == "dvc":
+        args = [str(VENV_BIN / "dvc"), *args[1:]]
     r = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True)
     if check and r.returncode != 0:
         raise AssertionError(f"{' '.join(args)} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
@@ -32,7 +39,9 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
         if src.is_file() and not f.startswith(("data/", "reports/")):
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / f)
-    env = dict(clean_env, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
+    (dst / ".venv").symlink_to(VENV_BIN.parent, target_is_directory=True)  # the clone's own venv, as make sets up
+    path = ":".join(p for p in clean_env["PATH"].split(":") if Path(p) != VENV_BIN)
+    env = dict(clean_env, PATH=path, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
                GIT_COMMITTER_EMAIL="t@t", BAKGRASP_ROOT=str(dst))
     # a small pipeline: three categories (the test is about DVC, not about object counts)
     cfg = dst / "conf" / "objects" / "_base.yaml"
@@ -128,3 +137,10 @@ def test_a_changed_dataset_folder_reruns_ingest_and_only_then(project, tmp_path)
     assert "Running stage 'ingest'" in again, again
     assert read_json(proj / "reports" / "ingest.json")["objects"] == 1
     assert not (proj / "data" / "objects" / "mug_b.npz").exists(), "the deleted mesh is gone downstream too"
+    # a failing scan (the folder gone) fails its stage and leaves the previous list: ingest stays up to date
+    sources = (proj / "data" / "sources.json").read_bytes()
+    shutil.move(meshes, tmp_path / "moved")
+    failed = _run(["dvc", "repro", "sources"], proj, env, check=False)
+    assert failed.returncode != 0 and (proj / "data" / "sources.json").read_bytes() == sources
+    shutil.move(tmp_path / "moved", meshes)
+    assert "ingest" not in _run(["dvc", "status", "ingest"], proj, env).stdout.replace("Data and pipelines", "")

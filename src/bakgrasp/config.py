@@ -208,11 +208,15 @@ def code_fingerprint(*relpaths: str) -> str:
     return h.hexdigest()[:16]
 
 
-def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
+def stage_main(stage: str, fn: "Callable[[Any], Any] | str") -> None:
     """Entry point of ``stages/<stage>.py``: no arguments → ``params.yaml``; arguments → Hydra (``-m`` ok).
 
-    The configuration is validated (:func:`settings`) before the stage does any work; a bad value, an
-    unknown key or a missing input ends the process with one message naming the key or file."""
+    ``fn`` is the stage's function or its ``"module:function"`` path, imported only once the arguments are
+    read (``--help`` and shell completion stay fast: no torch).  The configuration is validated
+    (:func:`settings`) before the stage does any work; a bad value, an unknown key or a missing input ends
+    the process with one message naming the key or file."""
+    if isinstance(fn, str):
+        fn = _lazy(fn)
     root = repo_root()
     args = sys.argv[1:]
     if args == ["--params"] or not args:
@@ -225,6 +229,10 @@ def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
 
     if not any(a.startswith("hydra.job.name=") for a in args):
         sys.argv.append(f"hydra.job.name={stage}")  # else Hydra names the job after this module
+    unknown = unknown_override_keys(args, root)
+    if unknown:  # Hydra would say "not in struct" and exit 1: say it as the schema does, exit 2
+        sys.stderr.write(f"{stage}: error: invalid overrides:\n  " + "\n  ".join(unknown) + "\n")
+        raise SystemExit(2)
     # conf/config.yaml's run and sweep folders: time to the microsecond and this process's id, so that
     # sweeps launched together never share one
     OmegaConf.register_new_resolver("bakgrasp_pid", lambda: os.getpid(), replace=True)
@@ -237,6 +245,46 @@ def stage_main(stage: str, fn: Callable[[Any], Any]) -> None:
         return report if objective is None else _objective(report, objective, stage)
 
     _main()
+
+
+def _lazy(path: str) -> Callable[[Any], Any]:
+    """``"package.module:function"`` as a function that imports it when first called."""
+    def call(cfg: Any) -> Any:
+        import importlib
+
+        module, name = path.split(":")
+        return getattr(importlib.import_module(module), name)(cfg)
+
+    return call
+
+
+def unknown_override_keys(args: list[str], root: Path | None = None) -> list[str]:
+    """One line per override of a key ``conf/`` does not have (``train.lrr=0.1``), naming what its section
+    takes; ``+key=…`` (an addition the schema then judges), ``~key``, config groups and ``hydra.*`` pass."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    conf = config_dir(root)
+    try:
+        parsed = OverridesParser.create().parse_overrides([a for a in args if not a.startswith("-")])
+    except HydraException:
+        return []  # a syntax error: Hydra reports it
+    plain = [o for o in parsed if o.package is None and not o.is_add() and not o.is_delete()
+             and not o.key_or_group.startswith("hydra")]
+    groups = [o.input_line for o in plain if (conf / o.key_or_group.replace(".", "/")).is_dir()
+              and not o.is_sweep_override()]
+    keys = [o.key_or_group for o in plain if not (conf / o.key_or_group.replace(".", "/")).is_dir()]
+    if not keys:
+        return []
+    try:
+        base = OmegaConf.to_container(compose(groups, root), resolve=False)
+    except Exception:  # noqa: BLE001 — a composition Hydra itself will refuse, with its own message
+        return []
+    missing = [k for k in keys if OmegaConf.select(OmegaConf.create(base), k, default=_ABSENT) is _ABSENT]
+    return [f"{k}: unknown key; {_known_keys(k.split('.')[:-1], base)}" for k in missing]
+
+
+_ABSENT = object()
 
 
 def _pop(cfg: DictConfig, key: str) -> Any:

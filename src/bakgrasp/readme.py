@@ -116,8 +116,11 @@ def quick_learning(root: Path) -> str:
     checks = {"overall maxF1 ≥ 0.8": o["maxF1"] >= QUICK_GOALS["maxF1"], "overall MAP ≥ 0.85": o["MAP"] >= QUICK_GOALS["MAP"],
               "every ξ RMSE ≤ 0.25": worst <= QUICK_GOALS["RMSE"], "every task's MAP above its all-positive MAP": above}
     missed = [k for k, ok in checks.items() if not ok]
+    m = tr.get("machine")
+    made = (f"; trained in {m['precision']} on {m['cpu']}, {'with' if m['bf16_instructions'] else 'without'} bf16 "
+            "instructions" if m else "; the machine was not recorded")
     head = (f"Quick profile (`make repro`: {sh['objects']} objects, {sh['splits']['train']} train / {sh['splits']['val']} "
-            f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}), test split "
+            f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}{made}), test split "
             f"(`reports/synthetic_eval.json`):")
     verdict = ("The quick goals (overall maxF1 ≥ 0.8, overall MAP ≥ 0.85, every ξ RMSE ≤ 0.25, every task's MAP "
                "above its all-positive level) hold." if not missed else

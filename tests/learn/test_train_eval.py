@@ -42,6 +42,12 @@ def test_resume_from_a_checkpoint_gives_the_uninterrupted_weights(learn_cfg, tmp
     other = run_train(learn_cfg("train.lr=0.01"))
     assert other["epochs"] == 3
     assert any(not torch.equal(full[k], v) for k, v in _weights(tmp_path / "data" / "model" / "model.pt").items())
+    # nor does another epoch count (the cosine schedule's length): the model and report follow it
+    run_train(cfg)
+    shorter = run_train(learn_cfg("train.epochs=2"))
+    assert shorter["epochs"] == 2 and len(torch.load(tmp_path / "data" / "model" / "checkpoint.pt",
+                                                     weights_only=True)["state"]["history"]) == 2
+    assert any(not torch.equal(full[k], v) for k, v in _weights(tmp_path / "data" / "model" / "model.pt").items())
 
 
 def test_evaluate_writes_the_table_curves_and_figures(learn_cfg, tmp_path):

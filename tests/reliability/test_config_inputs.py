@@ -18,6 +18,8 @@ from .conftest import ROOT, base, run_stage
     ("train", "train.epochs=-3", "train.epochs=-3", "data/model/model.pt"),
     ("bo_bench", "bo.runs=0", "bo.runs=0", "reports/bo/summary.json"),
     ("simulate", "+sim.nonexistent=1", "sim.nonexistent: unknown key", "data/grasps"),
+    ("train", "train.lrr=0.1", "train.lrr: unknown key; train takes: epochs", "data/model/model.pt"),  # no "+"
+    ("bo_bench", "bo.runz=1,2", "bo.runz: unknown key", "reports/bo/summary.json"),  # in a sweep too
 ])
 def test_a_stage_refuses_a_bad_value_before_any_work(stage, override, key, output, tmp_path, clean_env):
     r = run_stage(stage, *base(tmp_path), override, env=clean_env)

@@ -122,7 +122,7 @@ def test_sweeps_launched_together_get_folders_of_their_own(clean_env, tmp_path):
     procs = [subprocess.Popen([sys.executable, "-c", code], env=clean_env, stdout=subprocess.PIPE, text=True)
              for _ in range(2)]
     dirs = [p.communicate(timeout=120)[0].strip() for p in procs]
-    assert all(d.startswith("outputs/hydra/multirun/") for d in dirs) and dirs[0] != dirs[1], dirs
+    assert all("/hydra/multirun/" in d for d in dirs) and dirs[0] != dirs[1], dirs
 
 
 def test_ray_binds_a_local_node_to_the_loopback_address_and_says_which_cluster():

@@ -127,8 +127,9 @@ def train_epoch(model: TOGCNN, opt: torch.optim.Optimizer, train_set: GraspDatas
 
 
 def train_hash(cfg: Any, shards: Shards) -> str:
-    """What a checkpoint must match to be resumed (not ``train.epochs``: a longer run continues)."""
-    tr = {k: v for k, v in cfg.train.to_dict().items() if k != "epochs"}
+    """What a checkpoint must match to be resumed: every setting that changes the result — ``train.epochs``
+    included (the cosine schedule's length is the epoch count: a run of other length is another run)."""
+    tr = cfg.train.to_dict()
     code = code_fingerprint("model.py", "grasp.py", "learn/train.py", "learn/dataset.py")
     return section_hash(cfg, ("grasp", "model"), extra=[tr, shards.index["params_hash"], code])
 
