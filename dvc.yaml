@@ -47,7 +47,6 @@ plots:
       x: epoch
       y: {reports/plots/loss.csv: [train_loss, val_loss]}
       y_label: loss (xi MSE + zeta BCE)
-  - reports/ingest/gallery.png
   - reports/simulate/grasps.png
   - reports/simulate/xi_hist.png
   - reports/eval/pr_curves.png

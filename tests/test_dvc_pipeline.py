@@ -106,6 +106,16 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     trains = client.search_runs([client.get_experiment_by_name("bakgrasp/train").experiment_id],
                                 order_by=["attributes.start_time DESC"])
     assert evals[0].data.tags["bakgrasp.upstream.train_run_id"] == trains[0].info.run_id
+    # the registry: one version per pipeline training (baseline, experiment), the alias on the newest, tagged
+    versions = client.search_model_versions("name='bakgrasp-togcnn'")
+    newest = client.get_model_version_by_alias("bakgrasp-togcnn", "pipeline")
+    assert len(versions) == 2 and newest.version == str(max(int(v.version) for v in versions))
+    assert newest.run_id == trains[0].info.run_id and {"bakgrasp.commit", "bakgrasp.params_hash"} <= set(newest.tags)
+    from bakgrasp import tracking
+    from bakgrasp.planner.planner import resolve_model
+
+    tracking._set_uri(f"sqlite:///{proj / 'mlflow.db'}")  # as the stages do (later stages ignore the exported env)
+    assert resolve_model("models:/bakgrasp-togcnn@pipeline").read_bytes() == (proj / "data/model/model.pt").read_bytes()
     # data plots: the baseline's and the experiment's curves side by side, per benchmark, PR and loss
     diff = json.loads(_run(["dvc", "plots", "diff", "HEAD", "--json"], proj, env).stdout)
     for plot in ("bo_ackley2d", "bo_rastrigin10d", "pr_curves", "loss"):

@@ -20,7 +20,8 @@ import os
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
 
-from tqdm.auto import tqdm
+from .progress import progress
+
 
 
 class WorkUnitError(RuntimeError):
@@ -177,7 +178,7 @@ def run_map(executor: LocalExecutor | RayExecutor, fn: Callable[[Any], Any], ite
             desc: str = "", on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
     """All results in input order, with a progress bar; ``on_result`` sees each as it finishes."""
     results: list[Any] = [None] * len(items)
-    with tqdm(total=len(items), desc=desc, unit="obj", dynamic_ncols=True, mininterval=0.5) as bar:
+    with progress(total=len(items), desc=desc, unit="obj", dynamic_ncols=True, mininterval=0.5) as bar:
         for i, res in executor.imap(fn, items):
             results[i] = res
             if on_result is not None:

@@ -78,6 +78,7 @@ def ensure_store(uri: str) -> None:
                 _create_sqlite_store(db)
             _set_uri(uri)
             _open_store(uri, db)
+            relocate_store(db)
         return
     _set_uri(uri)
     mlflow.MlflowClient(uri).search_experiments(max_results=1)
@@ -138,6 +139,37 @@ def _open_store(uri: str, db: Path) -> None:
                          f"{str(exc).splitlines()[0][:160]})") from None
 
 
+ARTIFACTS = "mlartifacts"
+
+
+def relocate_store(db: Path) -> list[str]:
+    """Point a moved or copied SQLite store at the artifacts beside it.  MLflow records absolute
+    ``file://…/mlartifacts/…`` locations: after the project folder moves, its models would not load, and a
+    copy's new runs would write into the original's folder.  Every text value starting with an
+    ``…/mlartifacts`` prefix other than this store's (``<db folder>/mlartifacts``) is rewritten to it, with
+    a message; returns the prefixes moved."""
+    import sqlite3
+
+    here = (db.parent / ARTIFACTS).resolve().as_uri()
+    marker = f"/{ARTIFACTS}/"
+    with contextlib.closing(sqlite3.connect(db)) as con, con:
+        locations = [r[0] for r in con.execute("SELECT artifact_location FROM experiments")]
+        old = {loc[:loc.index(marker) + len(marker) - 1] for loc in locations
+               if loc and loc.startswith("file://") and marker in loc} - {here}
+        if not old:
+            return []
+        tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")]
+        for prefix in sorted(old):
+            for table in tables:
+                for col in con.execute(f'PRAGMA table_info("{table}")').fetchall():
+                    if "CHAR" in col[2].upper() or "TEXT" in col[2].upper():
+                        con.execute(f'UPDATE "{table}" SET "{col[1]}" = ? || substr("{col[1]}", ?) '
+                                    f'WHERE substr("{col[1]}", 1, ?) = ?', (here, len(prefix) + 1, len(prefix), prefix))
+    logging.getLogger(__name__).warning("%s: the store was moved or copied; its artifact locations now point at %s "
+                                        "(were %s)", db, here, ", ".join(sorted(old)))
+    return sorted(old)
+
+
 def _forget_engines(uri: str) -> None:
     from mlflow.store.model_registry.sqlalchemy_store import SqlAlchemyStore as RegistryStore
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
@@ -183,7 +215,7 @@ def artifact_location(uri: str, experiment: str) -> str | None:
     directory's ``./mlruns`` (MLflow's default): a test's store and its artifacts live and go together."""
     if not uri.startswith("sqlite:///"):
         return None
-    folder = Path(uri[len("sqlite:///"):]).parent / "mlartifacts" / experiment.replace("/", "__")
+    folder = Path(uri[len("sqlite:///"):]).parent / ARTIFACTS / experiment.replace("/", "__")
     return folder.resolve().as_uri()
 
 
@@ -271,12 +303,33 @@ def run_name(stage: str) -> str:
         if hc is not None and hc.mode == RunMode.MULTIRUN:
             f = Path(hc.sweep.dir) / SWEEP_KEYS_FILE
             swept = set(f.read_text().split()) if f.is_file() else None
-            over = " ".join(o for o in hc.overrides.task if not o.startswith("hydra.")
+            over = " ".join(short_override(o) for o in hc.overrides.task if not o.startswith("hydra.")
                             and (swept is None or o.split("=", 1)[0].lstrip("+~") in swept))
             name = f"{stage}: {over}" if over else name
     except Exception:  # noqa: BLE001 — no Hydra context
         pass
     return name[:250]
+
+
+def short_override(override: str) -> str:
+    """``key=value`` with a float value at 4 significant digits (Optuna proposes 0.0012345678901234567)."""
+    key, sep, value = override.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        return override
+    return f"{key}{sep}{number:.4g}" if sep and ("." in value or "e" in value.lower()) else override
+
+
+def in_sweep() -> bool:
+    """Whether this process runs a Hydra multirun job (a sweep or an Optuna search)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
+    except Exception:  # noqa: BLE001 — no Hydra context
+        return False
 
 
 def _git_commit() -> str | None:

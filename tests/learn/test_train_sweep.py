@@ -7,6 +7,7 @@ import sys
 
 import mlflow
 import numpy as np
+import pytest
 
 
 
@@ -58,17 +59,23 @@ def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_pare
     from bakgrasp import tracking
 
     tracking._set_uri(f"sqlite:///{db}")  # as the stages do: later stages in this process ignore the exported env
-    out = mlflow.pyfunc.load_model(f"runs:/{child.info.run_id}/model").predict(inp)
+    loaded = mlflow.pyfunc.load_model(f"runs:/{child.info.run_id}/model")
+    out = loaded.predict(inp)
     assert list(out.columns) == COLUMNS and out.shape == (5, len(COLUMNS))
+    single = loaded.predict({k: v.astype(np.float32) for k, v in inp.items()})  # compatible dtypes are cast
+    assert np.allclose(single.to_numpy(), out.to_numpy(), atol=1e-5)
+    with pytest.raises(Exception, match="bakgrasp model input grasps: dtype <U"):
+        loaded.predict({**inp, "grasps": inp["grasps"].astype(str)})
+    with pytest.raises(Exception, match=r"bakgrasp model input transform: shape \(3, 3\)"):
+        loaded.predict({**inp, "transform": np.eye(3)})
     job = 0 if child.data.tags["mlflow.runName"].endswith("0.001") else 1  # the sweep's first value is job 0
     job_model = tmp_path / "sweep" / str(job) / "data" / "model" / "model.pt"
     net, meta = load_model(job_model)
     ref = score_grasps(net, meta, job_model, **inp)
     assert np.allclose(out.to_numpy(), ref, atol=1e-5)
-    assert len(client.search_model_versions("name='bakgrasp-togcnn'")) == 2
-    from bakgrasp.planner.planner import resolve_model  # the planner takes the registry's URI too
+    assert client.search_model_versions("name='bakgrasp-togcnn'") == []  # a sweep's jobs register nothing
+    from bakgrasp.planner.planner import resolve_model  # the planner takes the run's URI too
 
     local = resolve_model(f"runs:/{child.info.run_id}/model")
     assert local.read_bytes() == job_model.read_bytes()
-    assert resolve_model("models:/bakgrasp-togcnn/1").is_file()
     assert 0.0 <= out["zeta_handover"].min() and out["zeta_handover"].max() <= 1.0

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
+from ..progress import progress
 
 from ..config import settings as load_settings
 from ..io import write_csv, write_json, write_npz
@@ -66,8 +66,8 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
                                                                                   dtype=torch.float64)
         prior = RankPrior(lambda u: -bench.cost_from_phi(phi(transform.to_domain(u))), ref, settings.prior.kappa)
     engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings, prior=prior)
-    with tqdm(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
-              mininterval=1.0, position=1) as bar:
+    with progress(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
+                  mininterval=1.0, position=1) as bar:
         res = engine.run(progress=lambda t: bar.update(1))
     best = (-res.best_so_far()).numpy()  # costs
     used = res.kernel_used
@@ -103,8 +103,8 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     main: dict[str, dict[str, np.ndarray]] = {}
     ps = cfg.bo.phi_study
     total = len(names) + (len(ps.benchmarks) * len([v for v in ps.variants if v != "exact"]) if ps.enabled else 0)
-    with stage_run("bo_bench", cfg, PARAMS) as run, tqdm(total=total, desc="bo_bench", unit="benchmark",
-                                                         position=0, mininterval=1.0) as whole:
+    with stage_run("bo_bench", cfg, PARAMS) as run, progress(total=total, desc="bo_bench", unit="benchmark",
+                                                             position=0, mininterval=1.0) as whole:
         for name in names:
             res = run_benchmark(name, methods, runs, settings, seed)
             whole.update(1)

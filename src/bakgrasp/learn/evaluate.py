@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
 from .. import catalog
@@ -32,6 +31,7 @@ from ..objects.store import ObjectRecord
 from ..tracking import stage_run
 from ..metrics import evaluate_metrics, write_metrics
 from ..plotdata import write_pr
+from ..progress import progress
 from ..grasp import encode
 from scipy.spatial import cKDTree
 
@@ -172,7 +172,7 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
     ev = cfg.evaluate
     per_task: dict[str, list] = {t: [] for t in catalog.TASKS}
     failed, errors, cands = [], [], []
-    for o, i in enumerate(tqdm(test, desc="evaluate (perceived)", unit="obj", mininterval=1.0)):
+    for o, i in enumerate(progress(test, desc="evaluate (perceived)", unit="obj", mininterval=1.0)):
         oid = shards.objects[i]["object_id"]
         rec = ObjectRecord.load(data / "objects" / f"{oid}.npz")
         seed = int(np.random.SeedSequence([ev.seed, *map(ord, oid)]).generate_state(1)[0])
@@ -276,7 +276,7 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     count = np.zeros(len(test))
     prec: dict[str, list[tuple[int, float, float]]] = {f"xi{j + 1}": [] for j in range(3)}
     scored = []
-    for o, i in enumerate(tqdm(test, desc="evaluate", unit="obj", mininterval=1.0)):
+    for o, i in enumerate(progress(test, desc="evaluate", unit="obj", mininterval=1.0)):
         xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
         require_finite(f"predictions of {data / 'model' / 'model.pt'} on {shards.objects[i]['object_id']}",
                        np.concatenate([xi_hat, z_hat], axis=1))

@@ -1,9 +1,9 @@
 """The trained TOG-CNN as an MLflow model: a pyfunc that scores grasps, loadable by ``runs:/<id>/model`` or
 ``models:/<name>/<version>``.
 
-Input (a dict of arrays, the signature's tensors): ``voxels`` [D, D, D] float32 occupancy of one object,
-``transform`` [4, 4] its object → voxel-grid frame (``shards.objects[i]["transform"]``), ``grasps`` [G, 8]
-object-frame grasps (point, approach normal, roll ψ, standoff d).  Output: a DataFrame with one row per
+Input (a dict of arrays, any real dtype — cast by :func:`model_inputs`): ``voxels`` [D, D, D] occupancy of
+one object, ``transform`` [4, 4] its object → voxel-grid frame (``shards.objects[i]["transform"]``),
+``grasps`` [G, 8] object-frame grasps (point, approach normal, roll ψ, standoff d).  Output: a DataFrame with one row per
 grasp, columns ``xi1``–``xi3`` (predicted stability ξ̂) and ``zeta_<task>`` (task suitability ζ̂, six tasks).
 
 The weights travel as the ``model.pt`` file the train stage writes (weights-only torch file: loading it
@@ -16,7 +16,7 @@ never unpickles code); the pyfunc wrapper needs ``bakgrasp`` importable where it
 from __future__ import annotations
 
 import contextlib
-
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -41,46 +41,103 @@ def score_grasps(model, meta: dict, path: str | Path, voxels: np.ndarray, transf
     return np.concatenate([xi, z], axis=1)
 
 
-class TOGCNNScorer(PythonModel):
-    """MLflow pyfunc around ``model.pt`` (artifact ``weights``)."""
+def model_inputs(model_input: Any, resolution: int) -> dict[str, np.ndarray]:
+    """The pyfunc's input checked and cast: ``voxels`` [D, D, D] → float32, ``transform`` [4, 4] and
+    ``grasps`` [G, 8] → float64, from any real dtype (bool, integers, float16/32/64); an error names the
+    field, its dtype or shape, and what it must be."""
+    spec = {"voxels": ((resolution,) * 3, np.float32, f"occupancy [{resolution}, {resolution}, {resolution}]"),
+            "transform": ((4, 4), np.float64, "object → voxel-grid frame [4, 4]"),
+            "grasps": ((None, 8), np.float64, "object-frame grasps [G, 8]")}
+    if not hasattr(model_input, "keys"):
+        raise TypeError(f"bakgrasp model input: a dict of arrays {list(spec)}, got {type(model_input).__name__}")
+    out = {}
+    for name, (shape, dtype, what) in spec.items():
+        if name not in model_input:
+            raise ValueError(f"bakgrasp model input: {name} is missing ({what})")
+        a = np.asarray(model_input[name])
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"bakgrasp model input {name}: dtype {a.dtype}, expected real numbers ({what})")
+        if a.ndim != len(shape) or any(s is not None and g != s for g, s in zip(a.shape, shape)):
+            raise ValueError(f"bakgrasp model input {name}: shape {a.shape}, expected {what}")
+        a = a.astype(dtype)
+        if not np.isfinite(a).all():
+            raise ValueError(f"bakgrasp model input {name}: NaN or infinite values")
+        out[name] = a
+    return out
 
-    def load_context(self, context: Any) -> None:
-        from ..model import load_model
 
-        self.path = context.artifacts["weights"]
-        self.model, self.meta = load_model(self.path, "cpu")
-        self.model.requires_grad_(False)
+@contextlib.contextmanager
+def _without_type_hint_notice():
+    """Drop exactly MLflow's "Add type hints to the `predict` method" notice, printed when the class below is
+    defined (on every train run and every load): predict is untyped on purpose — MLflow would read type
+    hints as an input schema and enforce exact dtypes, where :func:`model_inputs` casts.  A warnings filter
+    cannot do it (MLflow resets the filters around that call), so the display hook skips it."""
+    shown = warnings.showwarning
 
-    def predict(self, context, model_input, params=None):  # noqa: ARG002 — untyped: MLflow reads type hints as a schema
-        import pandas as pd
+    def show(message, category, *args, **kwargs):
+        if "Add type hints to the `predict` method" not in str(message):
+            shown(message, category, *args, **kwargs)
 
-        missing = [k for k in ("voxels", "transform", "grasps") if k not in model_input]
-        if missing:
-            raise KeyError(f"bakgrasp model input lacks {missing}: give voxels [D,D,D], transform [4,4], grasps [G,8]")
-        out = score_grasps(self.model, self.meta, self.path, model_input["voxels"], model_input["transform"],
-                           model_input["grasps"])
-        return pd.DataFrame(out, columns=COLUMNS)
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = shown
 
 
-def log_scorer(weights: Path, example: dict[str, np.ndarray], registered_name: str | None) -> str:
-    """Log ``weights`` as the active run's pyfunc model ``model`` (signature from ``example``), register it
-    under ``registered_name`` when given; returns the model's URI (``runs:/<run id>/model``)."""
+with _without_type_hint_notice():
+
+    class TOGCNNScorer(PythonModel):
+        """MLflow pyfunc around ``model.pt`` (artifact ``weights``); input checked by :func:`model_inputs`."""
+
+        def load_context(self, context: Any) -> None:
+            from ..model import load_model
+
+            self.path = context.artifacts["weights"]
+            self.model, self.meta = load_model(self.path, "cpu")
+            self.model.requires_grad_(False)
+
+        def predict(self, context, model_input, params=None):  # noqa: ARG002
+            import pandas as pd
+
+            x = model_inputs(model_input, self.model.cfg.resolution)
+            out = score_grasps(self.model, self.meta, self.path, x["voxels"], x["transform"], x["grasps"])
+            return pd.DataFrame(out, columns=COLUMNS)
+
+
+ALIAS = "pipeline"  # the registered version the pipeline's train stage made last
+
+
+def log_scorer(weights: Path, example: dict[str, np.ndarray], registered_name: str | None,
+               tags: dict[str, str] | None = None) -> str:
+    """Log ``weights`` as the active run's pyfunc model ``model`` (signature from ``example``); when
+    ``registered_name`` is given, register it, point the alias ``pipeline`` at the new version and tag it
+    (the git commit and ``tags``).  Returns the model's URI (``runs:/<run id>/model``)."""
     import mlflow
     import pandas as pd
     import torch
-    from mlflow.models import infer_signature
+    from mlflow.models import ModelSignature, infer_signature
 
     from ..model import load_model
 
     model, meta = load_model(weights, "cpu")
-    sig = infer_signature(example, pd.DataFrame(score_grasps(model, meta, weights, **example), columns=COLUMNS))
+    # outputs only: MLflow would enforce the example's exact input dtypes; model_inputs checks and casts them
+    sig = ModelSignature(outputs=infer_signature(
+        example, pd.DataFrame(score_grasps(model, meta, weights, **example), columns=COLUMNS)).outputs)
     requirements = [f"torch=={torch.__version__.split('+')[0]}", f"mlflow=={mlflow.__version__}", "numpy", "pandas",
                     "bakgrasp"]
     # "models from code": the model is the script mlflow_scorer.py, not a pickled object
     with _quiet_mlflow():
-        mlflow.pyfunc.log_model(name="model", python_model=str(Path(__file__).with_name("mlflow_scorer.py")),
-                                artifacts={"weights": str(weights)}, signature=sig, input_example=example,
-                                registered_model_name=registered_name, pip_requirements=requirements)
+        info = mlflow.pyfunc.log_model(name="model", python_model=str(Path(__file__).with_name("mlflow_scorer.py")),
+                                       artifacts={"weights": str(weights)}, signature=sig, input_example=example,
+                                       registered_model_name=registered_name, pip_requirements=requirements)
+    if registered_name and info.registered_model_version is not None:
+        from ..tracking import _git_commit
+
+        client, version = mlflow.MlflowClient(), str(info.registered_model_version)
+        client.set_registered_model_alias(registered_name, ALIAS, version)
+        for key, value in {"bakgrasp.commit": _git_commit() or "unknown", **(tags or {})}.items():
+            client.set_model_version_tag(registered_name, version, key, str(value))
     return f"runs:/{mlflow.active_run().info.run_id}/model"
 
 

@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import torch
 import torch.nn.functional as F
-from tqdm import tqdm
 
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, MissingInput, StaleInput
@@ -32,6 +31,7 @@ from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
 from ..metrics import train_metrics, write_metrics
 from ..plotdata import write_loss
+from ..progress import progress
 from .dataset import GraspDataset, Shards
 
 log = logging.getLogger(__name__)
@@ -192,8 +192,8 @@ def run_train(cfg: Any) -> dict[str, Any]:
     with stage_run("train", cfg, PARAMS) as run:
         for h in state["history"]:  # a resumed run shows the whole curve
             run.log_metrics({k: v for k, v in h.items() if k != "epoch"}, step=int(h["epoch"]))
-        bar = tqdm(range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"],
-                   total=st.epochs)
+        bar = progress(range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"],
+                       total=st.epochs)
         for epoch in bar:
             if state["bad"] >= st.patience:
                 break
@@ -247,9 +247,12 @@ def run_train(cfg: Any) -> dict[str, Any]:
             example = {"voxels": np.asarray(shards.voxels[i], dtype=np.float32),
                        "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
                        "grasps": np.asarray(shards.x[shards.rows(i)][:4], dtype=np.float64)}
-            uri = log_scorer(out / "model.pt", example, cfg.tracking.register_model)
-            log.info("train: MLflow model %s%s", uri,
-                     f" (registered as {cfg.tracking.register_model})" if cfg.tracking.register_model else "")
+            from ..tracking import in_sweep
+
+            # only the pipeline's train stage registers (alias "pipeline"); a sweep's jobs log their model
+            register = None if in_sweep() else cfg.tracking.register_model
+            uri = log_scorer(out / "model.pt", example, register, {"bakgrasp.params_hash": want})
+            log.info("train: MLflow model %s%s", uri, f" (registered as {register}@pipeline)" if register else "")
     log.info("train: best val loss %.4f at epoch %d; validation %s", state["best"], state["best_epoch"],
              ", ".join(f"{k} {v:.3f}" for k, v in report["validation"].items()) or "–")
     return report
