@@ -228,7 +228,10 @@ def stage_main(stage: str, fn: "Callable[[Any], Any] | str") -> None:
     import hydra
 
     if not any(a.startswith("hydra.job.name=") for a in args):
-        sys.argv.append(f"hydra.job.name={stage}")  # else Hydra names the job after this module
+        # else Hydra names the job after this module; beside the other overrides (argparse takes them as one
+        # run of positionals: after an option such as --cfg job, none more)
+        at = next((i for i, a in enumerate(sys.argv[1:], 1) if "=" in a and not a.startswith("-")), len(sys.argv))
+        sys.argv.insert(at, f"hydra.job.name={stage}")
     unknown = unknown_override_keys(args, root)
     if unknown:  # Hydra would say "not in struct" and exit 1: say it as the schema does, exit 2
         sys.stderr.write(f"{stage}: error: invalid overrides:\n  " + "\n  ".join(unknown) + "\n")
