@@ -93,7 +93,7 @@ def test_a_readme_stage_command_composes(command, tmp_path):
 @pytest.mark.parametrize("command", EXPERIMENTS)
 def test_a_readme_experiment_composes(command):
     argv = shlex.split(command)
-    sets = [argv[i + 1] for i, a in enumerate(argv) if a == "-S"]
+    sets = _first_values([argv[i + 1] for i, a in enumerate(argv) if a == "-S"])  # a queued grid: its first
     r = subprocess.run([str(VENV_BIN / "python"), "-m", "bakgrasp.config", "compose", *sets], cwd=ROOT,
                        env=_fresh_env(), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, f"{command}\n{r.stderr[-1500:]}"

@@ -46,9 +46,12 @@ def _work_keys(m: Mapping[str, Any], prefix: str = "") -> set[str]:
     return out
 
 
+# Each stage's headline only (``dvc exp show`` gets a column per metric): per-category counts and per-task
+# figures stay in the stage reports (reports/ingest.json, reports/synthetic_eval.json).
+
 def ingest_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
-    return {"objects": r["objects"], "categories": dict(r["categories"]), "skipped": len(r["skipped"]),
-            "repaired": len(r["repaired"]), "labelled": r["labelled"]}
+    return {"objects": r["objects"], "skipped": len(r["skipped"]), "repaired": len(r["repaired"]),
+            "labelled": r["labelled"]}
 
 
 def simulate_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -58,7 +61,7 @@ def simulate_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def shard_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
-    return {"objects": r["objects"], "grasps": r["grasps"], "splits": dict(r["splits"])}
+    return {"objects": r["objects"], "grasps": r["grasps"]}
 
 
 def train_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -69,9 +72,9 @@ def train_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def evaluate_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
-    task = {t: {"maxF1": v.get("maxF1"), "AP": v.get("MAP")} for t, v in r["task"].items() if isinstance(v, Mapping)}
-    stab = {x: {k: v for k, v in s.items() if k in ("RMSE",) or (k.startswith("P@") and not k.endswith("_random"))}
-            for x, s in r["stability"].items()}
+    task = {t: {"maxF1": v.get("maxF1"), "AP": v.get("MAP")} for t, v in r["task"].items()
+            if isinstance(v, Mapping) and t in ("overall", "mean")}
+    stab = {x: {"RMSE": s.get("RMSE")} for x, s in r["stability"].items()}
     return {"task": task, "stability": stab}
 
 
