@@ -38,7 +38,7 @@ repro: setup
 
 ## make test: the whole suite (tiny configs; a few minutes on 2 cores)
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow"

@@ -109,7 +109,7 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     # the registry: one version per pipeline training (baseline, experiment), the alias on the newest, tagged
     versions = client.search_model_versions("name='bakgrasp-togcnn'")
     newest = client.get_model_version_by_alias("bakgrasp-togcnn", "pipeline")
-    assert len(versions) == 2 and newest.version == str(max(int(v.version) for v in versions))
+    assert len(versions) == 2 and int(newest.version) == max(int(v.version) for v in versions)
     assert newest.run_id == trains[0].info.run_id and {"bakgrasp.commit", "bakgrasp.params_hash"} <= set(newest.tags)
     from bakgrasp import tracking
     from bakgrasp.planner.planner import resolve_model
