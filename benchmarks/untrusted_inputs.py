@@ -30,7 +30,7 @@ import trimesh
 from bakgrasp.config import defaults
 from bakgrasp.model import TOGCNN, save_model
 from bakgrasp.planner import GraspSession, Planner
-from bakgrasp.planner.session_file import seal
+from bakgrasp.planner.session_file import pack, seal
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,7 +75,7 @@ def _cases(tmp: Path, model: Path) -> dict[str, list[str]]:
         "24 M vertices": crafted("vertices", lambda d: d["scene"].__setitem__("vertices", _bomb((24_000_000, 3), np.float64))),
         "trials 1e9": crafted("trials", lambda d: d["settings"].__setitem__("trials", 10 ** 9)),
         "faces out of range": crafted("faces", lambda d: d["scene"].__setitem__(
-            "faces", {"npz": _pack(np.array([[0, 1, 10 ** 9]]))})),
+            "faces", pack(np.array([[0, 1, 10 ** 9]])))),
         "no scene": crafted("noscene", lambda d: d.pop("scene")),
     }
     dense = trimesh.creation.icosphere(subdivisions=8, radius=0.05)  # 1.3 M faces
@@ -86,12 +86,6 @@ def _cases(tmp: Path, model: Path) -> dict[str, list[str]]:
                tmp / "wide.pt")
     cases["hidden=20000 model"] = ["score", str(tmp / "box.obj"), "--task", "pour", "--model", str(tmp / "wide.pt")]
     return cases
-
-
-def _pack(a: np.ndarray) -> str:
-    buf = io.BytesIO()
-    np.savez_compressed(buf, a=a)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def main() -> int:

@@ -230,7 +230,6 @@ def _read_npy(f, size: int, name: str, kinds: str, shape: Sequence[int | None], 
 
 def decode_scene(scene: dict, resolution: int, max_candidates: int) -> dict[str, np.ndarray]:
     """The scene's arrays, each checked against its bound (:func:`unpack`) and its range."""
-    n = None
     out = {"pool": unpack(scene["pool"], "scene.pool", "iu", (None,), max_candidates)}
     n = len(out["pool"])
     specs = {"candidates": ("f", (n, GRASP_DIM)), "palm_offset": ("f", (n,)), "xi": ("f", (n, 3)),
