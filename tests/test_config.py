@@ -61,6 +61,16 @@ def test_compose_cli_prints_yaml(root, clean_env):
     assert yaml.safe_load(out)["voxel"]["resolution"] == 32
 
 
+def test_stage_help_lists_only_choosable_options(root, clean_env):
+    """A stage's Hydra ``--help`` lists each group's real options; the object sources' shared keys
+    (``conf/objects_base.yaml``) are no choice and are not listed."""
+    out = subprocess.run([sys.executable, "stages/ingest.py", "--help"], cwd=root, env=clean_env,
+                         capture_output=True, text=True, check=True).stdout
+    groups = dict(line.split(": ", 1) for line in out.splitlines() if line.startswith("objects: "))
+    assert groups["objects"].split(", ") == ["files", "procedural", "shapenet"]
+    assert "_base," not in out and "_base\n" not in out
+
+
 def test_each_stage_declares_in_dvc_yaml_exactly_the_keys_its_module_reads(root):
     import yaml
 

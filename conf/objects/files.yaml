@@ -1,7 +1,7 @@
 # A folder of meshes laid out <root>/<category>/**/<name>.{obj,off,stl,ply} (ModelNet40's layout).
 # Per-face part labels: <name>.parts.txt beside the mesh (see docs/architecture.md).
 defaults:
-  - _base
+  - /objects_base@_here_
   - _self_
 source: files
 root: null               # objects.root=/path/to/ModelNet40

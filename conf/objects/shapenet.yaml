@@ -1,6 +1,6 @@
 # ShapeNetCore: <root>/<synset>/<model_id>/models/model_normalized.obj (v2) or .../model.obj (v1).
 defaults:
-  - _base
+  - /objects_base@_here_
   - _self_
 source: shapenet
 root: null               # objects.root=/path/to/ShapeNetCore.v2

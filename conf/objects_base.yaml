@@ -1,4 +1,5 @@
-# Keys shared by every object source.
+# Keys shared by every object source (conf/objects/*.yaml include it; kept out of the group so that
+# --help lists only the sources).
 categories: all          # `all` or a list of catalog names, e.g. [mug, pan]
 per_category: ${profile.objects_per_category}
 total: ${profile.objects_total}   # null = no cap; else the sum over categories is capped here
