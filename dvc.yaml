@@ -10,42 +10,45 @@
 plots:
   # BO (paper Fig. 3): mean best-so-far regret per trial, a line per method, one plot per benchmark
   - bo_ackley2d:
-      template: linear
+      template: lines_by_field
       title: "Ackley 2-D: mean best-so-far regret"
       x: trial
       y: {reports/bo/plots/ackley2d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
       y_label: regret (best cost found - optimum)
   - bo_ackley2d_far:
-      template: linear
+      template: lines_by_field
       title: "Ackley 2-D, optimum far from the start: mean best-so-far regret"
       x: trial
       y: {reports/bo/plots/ackley2d_far.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
       y_label: regret (best cost found - optimum)
   - bo_ackley10d:
-      template: linear
+      template: lines_by_field
       title: "Ackley 10-D: mean best-so-far regret"
       x: trial
       y: {reports/bo/plots/ackley10d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
       y_label: regret (best cost found - optimum)
   - bo_rastrigin10d:
-      template: linear
+      template: lines_by_field
       title: "Rastrigin 10-D: mean best-so-far regret"
       x: trial
       y: {reports/bo/plots/rastrigin10d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
       y_label: regret (best cost found - optimum)
   # task suitability: interpolated precision vs recall on the test split, a line per task and pooled
   - pr_curves:
-      template: linear
+      template: lines_by_field
       title: "Task suitability: precision-recall (test split)"
       x: recall
       y: {reports/plots/pr.csv: [handover, screw, cut, pour, support, pound, overall]}
       y_label: precision (interpolated)
   # training: per-epoch losses
   - loss:
-      template: linear
+      template: lines_by_field
       title: "TOG-CNN training loss per epoch"
-      x: epoch
-      y: {reports/plots/loss.csv: [train_loss, val_loss]}
+      x: step
+      x_label: epoch
+      y:
+        reports/train_live/plots/metrics/train_loss.tsv: train_loss
+        reports/train_live/plots/metrics/val_loss.tsv: val_loss
       y_label: loss (xi MSE + zeta BCE)
   - reports/simulate/grasps.png
   - reports/simulate/xi_hist.png
@@ -157,7 +160,7 @@ stages:
       - train
       - paths
     outs:
-      - reports/plots/loss.csv:
+      - reports/train_live:          # dvclive's per-epoch curves (the loss plot)
           cache: false
       - data/model:
           persist: true   # checkpoint.pt: a killed run resumes from its last epoch

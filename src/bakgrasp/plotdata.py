@@ -7,12 +7,14 @@ diff`` overlays two experiments' curves.  The PNG figures beside them are for re
 * ``pr.csv``: recall on a fixed grid (0, 0.01, …, 1), then per task and ``overall`` the interpolated
   precision max_{r' ≥ r} P(r') (sklearn's ``precision_recall_curve``; the grid keeps the file small and
   makes two experiments' curves share x);
-* ``loss.csv``: epoch, train_loss, val_loss (and the other per-epoch terms).
+
+The train stage's per-epoch losses are dvclive's (``reports/train_live/plots/metrics/*.tsv``,
+:func:`bakgrasp.learn.train.epoch_plots`).
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -40,14 +42,19 @@ def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray
     return path
 
 
-def interpolated_pr(y: np.ndarray, s: np.ndarray, grid: np.ndarray = RECALL_GRID) -> np.ndarray:
-    """Interpolated precision at each recall of ``grid``: the best precision at any recall ≥ r."""
+def interpolated_curve(y: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sklearn's PR curve's recalls (ascending) and the interpolated precision at each: the best at recall ≥ r."""
     from sklearn.metrics import precision_recall_curve
 
     p, r, _ = precision_recall_curve(y, s)
-    order = np.argsort(r)
+    order = np.argsort(r, kind="stable")
     r, p = r[order], p[order]
-    best = np.maximum.accumulate(p[::-1])[::-1]  # max precision at recall ≥ r[i]
+    return r, np.maximum.accumulate(p[::-1])[::-1]
+
+
+def interpolated_pr(y: np.ndarray, s: np.ndarray, grid: np.ndarray = RECALL_GRID) -> np.ndarray:
+    """Interpolated precision at each recall of ``grid``: the best precision at any recall ≥ r."""
+    r, best = interpolated_curve(y, s)
     idx = np.searchsorted(r, grid, side="left")
     return np.where(idx < len(r), best[np.minimum(idx, len(r) - 1)], 0.0)
 
@@ -69,13 +76,5 @@ def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndar
     rows = [{"recall": round(float(r), 2), **{k: round(float(cols[k][i]), 6) if k in cols else "" for k in names}}
             for i, r in enumerate(RECALL_GRID)]
     path = folder(reports) / "pr.csv"
-    write_csv(path, rows)
-    return path
-
-
-def write_loss(reports: str | Path, history: list[Mapping[str, Any]]) -> Path:
-    """``loss.csv``: one row per epoch (the train stage's history, lr left out)."""
-    rows = [{k: (int(v) if k == "epoch" else round(float(v), 6)) for k, v in h.items() if k != "lr"} for h in history]
-    path = folder(reports) / "loss.csv"
     write_csv(path, rows)
     return path

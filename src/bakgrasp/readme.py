@@ -149,7 +149,8 @@ def paper_learning(root: Path) -> str:
     head = (f"Paper profile ({sh['objects']} objects, {sh['grasps']:,} grasps; {sh['splits']['train']} train / "
             f"{sh['splits']['val']} val / {sh['splits']['test']} test objects; {tr['epochs']} epochs, best epoch "
             f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.1f} min on the machine that made it), test split "
-            f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`):")
+            f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`, the "
+            "`objects` protocol's; the other protocols' in `reports/paper/learn/<protocol>/eval/`):")
     return "\n".join([head, "", learning_tables(ev)])
 
 

@@ -2,6 +2,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import mlflow
 import numpy as np
@@ -108,3 +109,16 @@ def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, t
         assert abs(got[m]["final_mean"] - want[m]["final_mean"]) < 1e-6 * max(1.0, abs(want[m]["final_mean"])), m
     assert json.loads((tmp_path / "sub" / "summary.json").read_text())["ackley2d"]["se"]["runs"] == 2
     assert (tmp_path / "sub" / "ackley2d.csv").is_file() and (tmp_path / "sub" / "ackley2d.png").is_file()
+    # the figures drawn again from the committed CSVs (scripts/redraw.py): the statistics the CSV keeps are the runs'
+    from bakgrasp.bo.curves import curve_stats, read_stats
+
+    with np.load(tmp_path / "big" / "bo" / "ackley2d.npz") as z:
+        want_stats = curve_stats({m: z[m][:2] for m in ("random", "se", "bak")})
+    for m, (mean, lo, hi) in read_stats(tmp_path / "sub" / "ackley2d.csv")[("", "")].items():
+        for a, b in zip((mean, lo, hi), want_stats[m]):
+            assert np.allclose(a, b, atol=1e-6), m
+    (tmp_path / "sub" / "ackley2d.png").unlink()
+    out = subprocess.run([sys.executable, "scripts/redraw.py", "bo", str(tmp_path / "sub"), "adam", "adam"],
+                         cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, check=True).stdout
+    assert out.split() == [str(tmp_path / "sub" / "ackley2d.png")]
+    assert (tmp_path / "sub" / "ackley2d.png").stat().st_size > 5000

@@ -68,3 +68,29 @@ def test_bo_locality_measures_distance_to_the_incumbent():
     loc = bo_locality({"a/t": {"bo_trace": {"se": [tr]}}, "b/t": {}}, n_init=3)
     assert set(loc) == {"se"} and loc["se"]["trials"] == 2  # trial 6 comes after the Success: not counted
     assert loc["se"]["within"] == 0.5 and abs(loc["se"]["mean_cm"] - 5.0) < 1e-9
+
+
+def test_bo_curves_are_drawn_again_from_the_committed_json(tmp_path):
+    """The BO-vs-top-10 figure needs only ``emulate.json``: ``scripts/redraw.py emulate`` makes it; the
+    differences it draws are per unit, top-10's runs shorter than k keeping their best."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import numpy as np
+
+    from bakgrasp.emulate.report import _unit_curves
+
+    summary = {"bo": {"0/mug/pour": {"se": [1.0, 4.0], "bak": [1.0, 2.0]}, "0/pan/support": {"se": [2.0, 2.0], "bak": [3.0, 4.0]}},
+               "topk": {"0/mug/pour": [[1.0, 2.0], [2.0]], "0/pan/support": [[0.5, 3.0], [4.0, 1.0]]},
+               "mean_best": {"se": [1.5, 3.0], "bak": [2.0, 3.0]}, "success_rate": {"topk": 0.5, "se": 0.5, "bak": 0.5},
+               "runs": 2, "trials": 2}
+    top, bo = _unit_curves(summary, 2)
+    assert np.allclose(top, [[1.5, 2.0], [2.25, 3.5]])
+    assert np.allclose(bo["bak"] - top, [[-0.5, 0.0], [0.75, 0.5]])
+    (tmp_path / "emulate.json").write_text(json.dumps(summary))
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "scripts/redraw.py", "emulate", str(tmp_path), "1"], cwd=root, check=True,
+                   capture_output=True)
+    assert (tmp_path / "bo_curves.png").stat().st_size > 5000

@@ -76,8 +76,12 @@ def test_evaluate_writes_the_table_curves_and_figures(learn_cfg, tmp_path):
     assert len(pr) == 101 and {"recall", "handover", "overall"} <= set(pr[0])
     prec = np.array([float(r["overall"]) for r in pr])
     assert np.all(np.diff(prec) <= 1e-12) and prec[0] <= 1.0  # interpolated precision never rises with recall
-    loss = list(csv.DictReader(open(tmp_path / "reports" / "plots" / "loss.csv")))
-    assert [int(r["epoch"]) for r in loss] == [0, 1, 2] and {"train_loss", "val_loss"} <= set(loss[0])
+    live = tmp_path / "reports" / "train_live" / "plots" / "metrics"  # dvclive's layout, step = epoch
+    history = torch.load(tmp_path / "data" / "model" / "checkpoint.pt", weights_only=True)["state"]["history"]
+    for name in ("train_loss", "val_loss"):
+        rows = list(csv.DictReader(open(live / f"{name}.tsv"), delimiter="\t"))
+        assert [int(r["step"]) for r in rows] == [0, 1, 2]
+        assert [float(r[name]) for r in rows] == pytest.approx([h[name] for h in history])
 
 
 def test_metrics_match_hand_computed_values():

@@ -31,7 +31,7 @@ from ..metrics import bo_metrics, write_metrics
 from .domains import BoxDomain
 from ..schema import PRIOR_METHODS, BOSettings
 from .prior import RankPrior
-from .curves import curve_rows, mean_ci, plot_curves, plot_study, summary_row
+from .curves import bench_title, curve_rows, curve_stats, engine_label, mean_ci, plot_curves, plot_study, summary_row
 from .engine import BatchedBO, Member, float64_default
 from .functions import NAMES, get, make_phi, phi_spread
 from .kernels import METHODS, PhiAugment
@@ -116,7 +116,7 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
                 fallbacks[k] = fallbacks.get(k, 0) + v
             extra = {"bak_kernel": res["bak_kernels"]} if "bak_kernels" in res else {}  # 0 k_SE, 1 k_phi, -1 init
             write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
-            write_bench_reports(reports, name, res["curves"])
+            write_bench_reports(reports, name, res["curves"], _engine(settings))
             _log_children(run, name, "exact", res["curves"])
             log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
         study = _phi_study(cfg, settings, seed, main, fallbacks, run, whole)
@@ -136,15 +136,20 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     return summary
 
 
-def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray]) -> None:
+def _engine(settings: BOSettings) -> str:
+    return engine_label(settings.fit.method, settings.acq_opt.method)
+
+
+def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray], engine: str) -> None:
     """One benchmark's figure (mean best cost per trial, 95 % bands), curve CSV and DVC plot data."""
     runs = next(iter(curves.values())).shape[0]
-    plot_curves(curves, f"{name}: mean of {runs} runs, 95% CI", reports / f"{name}.png")
+    plot_curves(curve_stats(curves), bench_title(name, runs, engine), reports / f"{name}.png")
     write_csv(reports / f"{name}.csv", curve_rows(curves))
     write_bo(reports, name, curves)
 
 
-def first_runs(data: Path, reports: Path, runs: int, methods: list[str] | None = None) -> dict[str, Any]:
+def first_runs(data: Path, reports: Path, runs: int, methods: list[str] | None = None,
+               engine: str = engine_label("adam", "adam")) -> dict[str, Any]:
     """The reports of a suite's first ``runs`` runs from its raw curves (``data/bo/<bench>.npz``): the same
     figures, CSVs and ``summary.json`` as a run of that size.  Run r's generators come from (the benchmark's
     seed, r, the method) alone and the batched fit and acquisition are separable per member, so the first runs
@@ -158,7 +163,7 @@ def first_runs(data: Path, reports: Path, runs: int, methods: list[str] | None =
         if any(c.shape[0] < runs for c in curves.values()):
             raise ValueError(f"{f}: fewer than {runs} runs")
         summary[f.stem] = {m: summary_row(c) for m, c in curves.items()}
-        write_bench_reports(Path(reports), f.stem, curves)
+        write_bench_reports(Path(reports), f.stem, curves, engine)
     summary["source"] = {"data": str(data), "runs": runs}
     write_json(Path(reports) / "summary.json", summary)
     return summary
@@ -188,7 +193,7 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
                 fallbacks[k] = fallbacks.get(k, 0) + v
         exact = {m: exact[m] for m in methods}
         out[name] = {"exact": {m: summary_row(c) for m, c in exact.items()}}
-        panels[(name, "exact")] = exact
+        panels[(name, "exact")] = curve_stats(exact)
         rows += curve_rows(exact, bench=name, variant="exact")
         blind = {m: c for m, c in exact.items() if m not in INFORMED}  # se/random never see φ
         informed = [m for m in methods if m in INFORMED]
@@ -201,12 +206,12 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
             for k, val in r["fallbacks"].items():
                 fallbacks[k] = fallbacks.get(k, 0) + val
             out[name][v] = {m: summary_row(c) for m, c in curves.items()}
-            panels[(name, v)] = curves
+            panels[(name, v)] = curve_stats(curves)
             rows += curve_rows(curves, bench=name, variant=v)
             _log_children(run, name, v, r["curves"])
     reports = Path(cfg.paths.reports) / "bo"
     write_csv(reports / "phi_study.csv", rows)
-    plot_study(panels, reports / "phi_study.png", runs)
+    plot_study(panels, reports / "phi_study.png", runs, _engine(settings))
     return out
 
 

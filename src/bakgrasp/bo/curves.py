@@ -28,30 +28,44 @@ def summary_row(curve: np.ndarray) -> dict[str, Any]:
             "trials": int(curve.shape[1])}
 
 
-def plot_curves(curves: dict[str, np.ndarray], title: str, out: Path, ax=None) -> None:
-    plt = pyplot()
+# every method its own colour and dash: curves that coincide (k_sum on SE, say) stay visible
+STYLE = {"random": ("0.45", (0, (1, 1.5))), "se": ("tab:blue", "-"), "phi": ("tab:orange", (0, (5, 2))),
+         "sum": ("tab:green", (0, (6, 2, 1.5, 2))), "bak": ("tab:red", "-"), "pibo": ("tab:purple", (0, (2, 1.2))),
+         "bak_pibo": ("tab:brown", (0, (8, 2, 1.5, 2, 1.5, 2)))}
+LABEL = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK", "pibo": r"$\pi$BO",
+         "bak_pibo": r"BAK+$\pi$BO"}
+Stats = dict  # method -> (mean, lo, hi) per trial
 
-    own = ax is None
-    if own:
-        fig, ax = plt.subplots(figsize=(5.2, 3.8), dpi=120)
-    colours = {"random": "0.45", "se": "tab:blue", "phi": "tab:orange", "sum": "tab:green", "bak": "tab:red",
-               "pibo": "tab:purple", "bak_pibo": "tab:brown"}
-    labels = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK", "pibo": r"$\pi$BO",
-              "bak_pibo": r"BAK+$\pi$BO"}
+
+def curve_stats(curves: dict[str, np.ndarray]) -> Stats:
+    """Per method: the mean best cost per trial and its 95 % t-band (the lower end clipped at 0)."""
+    out = {}
     for m, c in curves.items():
         mean, half = mean_ci(c)
+        out[m] = (mean, np.maximum(mean - half, 0.0), mean + half)
+    return out
+
+
+def plot_curves(stats: Stats, title: str, out: Path, ax=None, legend: bool = True) -> None:
+    """Mean best cost so far per method with its band; the legend beside the axes, never over a curve."""
+    plt = pyplot()
+    own = ax is None
+    if own:
+        fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=120)
+    for z, (m, (mean, lo, hi)) in enumerate(stats.items()):
+        colour, dash = STYLE.get(m, (None, "-"))
         t = np.arange(1, len(mean) + 1)
-        ax.plot(t, mean, color=colours.get(m), label=labels.get(m, m), lw=1.6)
-        # a cost above its optimum cannot be negative: the t-interval's lower end is clipped at 0
-        ax.fill_between(t, np.maximum(mean - half, 0.0), mean + half, color=colours.get(m), alpha=0.18, lw=0)
+        ax.plot(t, mean, color=colour, ls=dash, label=LABEL.get(m, m), lw=1.7, zorder=3 + z)
+        ax.fill_between(t, lo, hi, color=colour, alpha=0.15, lw=0, zorder=1)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("trial")
-    ax.set_ylabel("best cost so far (95 % t-band, clipped at 0)", fontsize=8)
+    ax.set_ylabel("best cost so far\n(mean, 95 % t-band clipped at 0)", fontsize=8)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, frameon=False)
+    if legend:
+        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=3.2)
     if own:
         fig.tight_layout()
-        save_png(fig, out)
+        save_png(fig, out, bbox_inches="tight")
 
 
 def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, Any]]:
@@ -64,16 +78,75 @@ def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, An
     return rows
 
 
-def plot_study(panels: dict, out: Path, runs: int) -> None:
+def plot_study(panels: dict[tuple[str, str], Stats], out: Path, runs: int, engine: str = "") -> None:
+    """The φ-quality study: a row per benchmark, a column per φ variant, one legend for the figure."""
     plt = pyplot()
 
     benches = sorted({b for b, _ in panels}, key=list(NAMES).index)
     variants = [v for v in PHI_VARIANTS if any(vv == v for _, vv in panels)]
-    fig, axes = plt.subplots(len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches)),
+    fig, axes = plt.subplots(len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches) + 0.6),
                              dpi=110, squeeze=False)
     for i, b in enumerate(benches):
         for j, v in enumerate(variants):
             if (b, v) in panels:
-                plot_curves(panels[(b, v)], f"{b}, φ {v} ({runs} runs)", out, ax=axes[i, j])
-    fig.tight_layout()
-    save_png(fig, out)
+                plot_curves(panels[(b, v)], f"{b}, φ {v}", out, ax=axes[i, j], legend=False)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False, handlelength=3.2,
+               bbox_to_anchor=(0.5, 1.0))
+    fig.suptitle(f"φ-quality study: {runs} runs per curve" + (f"; {engine}" if engine else ""), fontsize=10, y=1.03)
+    fig.tight_layout(rect=(0, 0, 1, 0.965))
+    save_png(fig, out, bbox_inches="tight")
+
+
+def read_stats(path: Path) -> dict[tuple[str, str], Stats]:
+    """The statistics a curve CSV (:func:`curve_rows`) holds, keyed by (bench, variant) ("" where absent)."""
+    import csv
+
+    acc: dict[tuple[str, str], dict[str, list]] = {}
+    with open(path, newline="", encoding="utf-8") as f:
+        for r in csv.DictReader(f):
+            key = (r.get("bench", ""), r.get("variant", ""))
+            acc.setdefault(key, {}).setdefault(r["method"], []).append(
+                (int(r["trial"]), float(r["mean"]), float(r["lo"]), float(r["hi"])))
+    out = {}
+    for key, methods in acc.items():
+        out[key] = {}
+        for m, rows in methods.items():
+            a = np.array(sorted(rows))
+            out[key][m] = (a[:, 1], a[:, 2], a[:, 3])
+    return out
+
+
+def engine_label(fit: str, acq: str) -> str:
+    """How a suite's GP was fitted and its acquisition optimised, for figure titles."""
+    return f"engine: GP fit {fit}, acquisition {acq}"
+
+
+def redraw(folder: Path, engine: str) -> list[Path]:
+    """Every figure of a BO report folder drawn again from its committed CSVs (the runs' statistics)."""
+    folder = Path(folder)
+    made = []
+    for f in sorted(folder.glob("*.csv")):
+        stats = read_stats(f)
+        if f.stem == "phi_study":
+            runs = _runs(folder, f.stem)
+            plot_study(stats, f.with_suffix(".png"), runs, engine)
+        else:
+            plot_curves(stats[("", "")], bench_title(f.stem, _runs(folder, f.stem), engine), f.with_suffix(".png"))
+        made.append(f.with_suffix(".png"))
+    return made
+
+
+def bench_title(name: str, runs: int | None, engine: str) -> str:
+    return f"{name}: mean of {runs} runs, 95 % CI\n{engine}"
+
+
+def _runs(folder: Path, name: str) -> int | None:
+    import json
+
+    s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    if name == "phi_study":
+        first = next(iter(next(iter(s.get("phi_study", {}).values())).values()))
+    else:
+        first = s[name]
+    return next(iter(first.values()))["runs"]

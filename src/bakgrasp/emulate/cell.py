@@ -77,6 +77,12 @@ def set_pad_friction(p, cid: int, body: int, links, mu_pad: float, patch_radius:
     for link in links:
         p.changeDynamics(body, link, lateralFriction=mu_pad, spinningFriction=pad_torsion(mu_pad, patch_radius, 1.0),
                          physicsClientId=cid)
+
+
+# the snapshot's two views: (turn about the vertical from the depth camera's side, label); their elevation
+SNAPSHOT_VIEWS = ((0.0, "from the depth camera's side"), (90.0, "90° round the vertical"))
+SNAPSHOT_ELEVATION = 20.0  # degrees above the table
+
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
 
 
@@ -426,18 +432,20 @@ class Cell:
     def snapshot(self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None,
                  q_fingers: float) -> np.ndarray:
         """RGB image [H, 2W, 3] of the arm and the gripper at the grasp pose on the resting object, 0.45 m from
-        the grasp point: from ``cam``'s direction (left) and from 110° round the vertical (right), so the
-        grasped part shows where the arm hides it in one view."""
+        the grasp point and 20° above the table (the arm comes from above, so a low view shows the fingers on the
+        object): from ``cam``'s side (left) and from 90° round the vertical (right) — :data:`SNAPSHOT_VIEWS`."""
         pos, R = self.grasp_pose(grasp, palm_offset)
-        view = np.asarray(cam.eye) - np.asarray(cam.target)
+        side = (np.asarray(cam.eye) - np.asarray(cam.target))[:2]
+        side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0])
         point = Grasps.from_array(grasp).point[0]
         if q_arm is not None:
             self.set_arm(q_arm)
         self._place_gripper(pos, R, q_fingers)
         images = []
-        for turn in (0.0, 110.0):
-            v = Rotation.from_euler("z", turn, degrees=True).apply(view)
-            eye = point + 0.45 * v / np.linalg.norm(v)
+        low = np.radians(SNAPSHOT_ELEVATION)
+        for turn, _ in SNAPSHOT_VIEWS:
+            v = Rotation.from_euler("z", turn, degrees=True).apply([*(side * np.cos(low)), np.sin(low)])
+            eye = point + 0.45 * v
             c = cam.replace(eye=tuple(float(x) for x in eye), target=tuple(float(x) for x in point), near=0.2)
             images.append(render(self.p, self.cid, c, rgb=True)[1])
         self.set_arm(np.asarray(self.st.arm_home))

@@ -180,43 +180,7 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     folder.mkdir(parents=True, exist_ok=True)
     with atomic_open(folder / "topk.md", "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
-    # BO curves
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    trials = summary["trials"]
-    rows = ["trial," + ",".join(summary["mean_best"])]
-    styles = ["-", "--", "-.", ":"]
-    markers = ["o", "s", "^", "v", "D", "P", "X"]
-    for i, (m, curve) in enumerate(summary["mean_best"].items()):
-        allr = np.concatenate([np.asarray(v["bo"][m]) for v in results.values()])
-        t = np.arange(1, trials + 1)
-        se = allr.std(axis=0, ddof=1) / np.sqrt(len(allr)) if len(allr) > 1 else np.zeros(trials)
-        # methods often coincide (the shared first trials, a pair all solve): line styles and markers
-        # keep every one visible, drawn slightly apart along the trial axis
-        shift = 0.06 * (i - (len(summary["mean_best"]) - 1) / 2)
-        ax.plot(t + shift, curve, ls=styles[i % 4], marker=markers[i % 7], ms=3.5, lw=1.3,
-                label=f"{m} ({rate.get(m, 0):.0%} success)")
-        ax.fill_between(t, np.clip(np.asarray(curve) - 1.96 * se, 0, 4), np.clip(np.asarray(curve) + 1.96 * se, 0, 4),
-                        alpha=0.10)
-    for t in range(trials):
-        rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
-    # fewer candidates than k: the robot ran out; the best so far stays where it was
-    topk_best = np.asarray([np.maximum.accumulate(np.pad(run, (0, k - len(run)), mode="edge"))
-                            for v in results.values() for run in v["topk"] if run])
-    if len(topk_best):
-        ax.plot(np.arange(1, topk_best.shape[1] + 1), topk_best.mean(0), "k--", label=f"top-10 ({rate['topk']:.0%})")
-    ax.axvline(st["experiments"].n_init + 0.5, color="0.6", lw=0.8, ls=":")
-    ax.text(st["experiments"].n_init + 0.5, 4.02, f"← the CNN's first {st['experiments'].n_init} choices | BO →",
-            fontsize=7, color="0.35", ha="center", va="bottom")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("best score so far (0–4)")
-    ax.set_ylim(0, 4.25)
-    ax.set_title(f"Emulated BO: {summary['pairs']} units × {summary['runs']} runs (bands: 95 % normal CI)",
-                 fontsize=10)
-    ax.legend(fontsize=8, loc="lower right")
-    save_png(fig, folder / "bo_curves.png", dpi=120, bbox_inches="tight")
-    with atomic_open(folder / "bo_curves.csv", "w") as f:
-        f.write("\n".join(rows) + "\n")
+    write_bo_curves(summary, folder, st["experiments"].n_init, k)
     snap = folder / "snapshots"
     snap.mkdir(parents=True, exist_ok=True)
     for old in snap.glob("*.png"):
@@ -234,11 +198,91 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
                 shutil.copyfile(src, tmp)
 
 
+def write_bo_curves(summary: dict, folder: Path, n_init: int, k: int) -> None:
+    """``bo_curves.csv`` (mean best score so far per trial and method) and its figure."""
+    rows = ["trial," + ",".join(summary["mean_best"])]
+    for t in range(summary["trials"]):
+        rows.append(f"{t + 1}," + ",".join(f"{summary['mean_best'][m][t]:.4f}" for m in summary["mean_best"]))
+    with atomic_open(folder / "bo_curves.csv", "w") as f:
+        f.write("\n".join(rows) + "\n")
+    bo_curves_figure(summary, folder / "bo_curves.png", n_init, k)
+
+
+def _unit_curves(summary: dict, k: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Per unit: top-10's mean best score so far per trial [units, k] (a run with fewer candidates than k keeps
+    its best), and each BO method's [units, trials]."""
+    units = [u for u in summary["bo"] if summary["topk"].get(u)]
+    top = np.array([np.mean([np.maximum.accumulate(np.pad(r, (0, k - len(r)), mode="edge") if r else np.zeros(k))
+                             for r in summary["topk"][u]], axis=0) for u in units])
+    bo = {m: np.array([summary["bo"][u][m] for u in units]) for m in summary["mean_best"]}
+    return top, bo
+
+
+def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = None) -> None:
+    """Small multiples: top-10's best score so far, then each BO method's difference from it on the same
+    units (mean and 95 % t-band over units; above 0: BO ahead).  ``k``: top-k's length (None: the longest
+    top-k run, at least the trials)."""
+    from scipy import stats
+
+    plt = pyplot()
+    k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
+    top, bo = _unit_curves(summary, k)
+    methods = list(bo)
+    cols = 4
+    rows = -(-(len(methods) + 1) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.1 * cols, 2.6 * rows), dpi=110, squeeze=False, sharex=True)
+    rate = summary["success_rate"]
+
+    def band(ax, a, colour):
+        t = np.arange(1, a.shape[1] + 1)
+        mean = a.mean(0)
+        half = stats.t.ppf(0.975, len(a) - 1) * a.std(0, ddof=1) / np.sqrt(len(a)) if len(a) > 1 else 0 * mean
+        ax.plot(t, mean, color=colour, lw=1.6, marker="o", ms=3)
+        ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
+        ax.axvline(n_init + 0.5, color="0.6", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+
+    ax = axes[0, 0]
+    band(ax, top, "k")
+    ax.set(ylim=(0, 4.1), ylabel="best score so far (0–4)", title=f"top-10 ({rate.get('topk', 0):.0%} success)")
+    lim = max([0.25] + [float(np.abs(bo[m][:, :top.shape[1]] - top).mean(0).max()) * 1.6 for m in methods])
+    for i, m in enumerate(methods, start=1):
+        ax = axes[i // cols, i % cols]
+        n = min(bo[m].shape[1], top.shape[1])
+        band(ax, bo[m][:, :n] - top[:, :n], f"C{i - 1}")
+        ax.axhline(0, color="k", lw=0.9)
+        ax.set(ylim=(-lim, lim), title=f"{m} − top-10 ({rate.get(m, 0):.0%} success)")
+        if i % cols == 0:
+            ax.set_ylabel("difference in best score")
+    for j in range(len(methods) + 1, rows * cols):
+        axes[j // cols, j % cols].set_axis_off()
+        if j >= cols:  # the panel above an empty cell is the last of its column: it carries the trial axis
+            axes[j // cols - 1, j % cols].tick_params(labelbottom=True)
+            axes[j // cols - 1, j % cols].set_xlabel("trial")
+    for ax in axes[-1]:
+        ax.set_xlabel("trial")
+    for ax in axes.flat:
+        ax.title.set_fontsize(9)
+    fig.suptitle(f"Emulated BO against top-10: {len(top)} units × {summary['runs']} runs; bands: 95 % t-interval "
+                 f"over units; dotted: after the CNN's first {n_init} choices BO takes over", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    save_png(fig, path, bbox_inches="tight")
+
+
 def save_snapshot(img: np.ndarray, path: Path, title: str) -> None:
-    """An RGB render [H, W, 3] (two views side by side) as a titled PNG."""
+    """An RGB render [H, W, 3] (the two views of :data:`.cell.SNAPSHOT_VIEWS` side by side) as a titled PNG,
+    each view labelled."""
+    from .cell import SNAPSHOT_ELEVATION, SNAPSHOT_VIEWS
+
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4 * img.shape[1] / max(img.shape[0] * 4 / 3, 1), 4.8))
     ax.imshow(img)
     ax.set_axis_off()
     ax.set_title(title)
+    w = img.shape[1] / len(SNAPSHOT_VIEWS)
+    for i, (_, label) in enumerate(SNAPSHOT_VIEWS):
+        ax.text(w * (i + 0.02), img.shape[0] * 0.03, f"view {i + 1}: {label}, {SNAPSHOT_ELEVATION:g}° above the table",
+                fontsize=8, va="top", bbox=dict(facecolor="white", alpha=0.8, lw=0))
+        if i:
+            ax.axvline(w * i, color="white", lw=2)
     save_png(fig, path, dpi=100, bbox_inches="tight")

@@ -14,7 +14,8 @@ hash of everything that made it; a rerun reuses valid ones (a killed stage resum
 * ``reports/emulate/summary.json`` — the study's statistics (:func:`.study.study_summary`), the seeds that
   made it, the EOD instances' novelty (nearest-training voxel IoU);
 * ``reports/emulate/topk.md`` — the paper's table layout, scores per trial;
-* ``reports/emulate/bo_curves.png`` (+ ``bo_curves.csv``) — best score so far vs trial per method;
+* ``reports/emulate/bo_curves.png`` (+ ``bo_curves.csv``, the mean best score so far per trial and method) —
+  top-10's curve, then each BO method's difference from it per unit with a 95 % band (small multiples);
 * ``reports/emulate/snapshots/`` — RGB renders of executed grasps.
 """
 from __future__ import annotations

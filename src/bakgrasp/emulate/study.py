@@ -13,7 +13,7 @@ vertical through its centre of mass, every component clipped at 2σ (defaults σ
 at most 6 mm and 6°).  The perturbation of run r's trial t is the same for every method (common random
 numbers: methods are compared on the same placements) and the robot does not re-perceive it.
 
-**Statistics** (:func:`study_summary`; ``scipy.stats``):
+**Statistics** (:func:`study_summary`; ``scipy.stats`` for the tests, ``statsmodels`` for Holm and power):
 
 * per method: ``success`` — the fraction of unit-runs with a Success within the trials, its 95 %
   percentile-bootstrap interval over *units* (a unit's runs share a scene: they are not independent);
@@ -60,17 +60,10 @@ def first_successes(results: dict[str, dict], methods: Sequence[str]) -> dict[st
 
 
 def holm(p: Sequence[float]) -> list[float]:
-    """Holm's step-down adjustment of p-values (family-wise error control): the k-th smallest is multiplied
-    by (m − k + 1), then made monotone and capped at 1."""
-    p = np.asarray(p, dtype=np.float64)
-    m = len(p)
-    order = np.argsort(p)
-    adj = np.empty(m)
-    running = 0.0
-    for k, i in enumerate(order):
-        running = max(running, min(1.0, (m - k) * p[i]))
-        adj[i] = running
-    return adj.tolist()
+    """Holm's step-down adjustment of p-values (family-wise error control; statsmodels' ``multipletests``)."""
+    from statsmodels.stats.multitest import multipletests
+
+    return multipletests(np.asarray(p, dtype=np.float64), method="holm")[1].tolist() if len(p) else []
 
 
 def wilcoxon_p(d: np.ndarray) -> float:
@@ -87,13 +80,17 @@ def _boot_mean(x: np.ndarray, idx: np.ndarray) -> list[float]:
 
 
 def mdd(d: np.ndarray, alpha: float = 0.05, power: float = 0.8) -> float:
-    """The smallest mean paired difference detectable with ``power`` at two-sided ``alpha``:
-    (z_{1−α/2} + z_power) · sd(d) / √n (normal approximation)."""
+    """The smallest mean paired difference detectable with ``power`` at two-sided ``alpha`` by the paired
+    z-test: statsmodels' standardised effect size for one sample of n differences, times sd(d)
+    (≈ (z_{1−α/2} + z_power) · sd(d) / √n)."""
+    from statsmodels.stats.power import NormalIndPower
+
     n = len(d)
     if n < 2:
         return float("nan")
     sd = float(np.std(d, ddof=1))
-    return float((stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)) * sd / np.sqrt(n))
+    effect = NormalIndPower().solve_power(nobs1=n, alpha=alpha, power=power, ratio=0, alternative="two-sided")
+    return float(effect * sd)
 
 
 def study_summary(first: dict[str, np.ndarray], trials: int, seed: int, resamples: int = 4000) -> dict[str, Any]:

@@ -105,7 +105,11 @@ class Ranked:
     """One set of (label, score) pairs sorted once by score, for maxF1 and average precision under many
     weightings (the bootstrap's resamples): scikit-learn's ``precision_recall_curve`` arithmetic — distinct
     score thresholds, weighted cumulative true/false positives, precision 0 where nothing is predicted,
-    AP = Σ (R_k − R_{k−1})·P_k — without sorting again (a test checks it equals scikit-learn's)."""
+    AP = Σ (R_k − R_{k−1})·P_k — without sorting again (a test checks it equals scikit-learn's).
+
+    Kept rather than scikit-learn's ``sample_weight``, which sorts on every resample: measured on 409,500 pooled
+    test grasps, 21 ms against 177 ms per resample, the same values to 2e-16 (``benchmarks/ranked_metrics.py``,
+    ``reports/benchmarks/ranked_metrics.json``)."""
 
     def __init__(self, y: np.ndarray, s: np.ndarray):
         order = np.argsort(-np.asarray(s, dtype=np.float64), kind="mergesort")

@@ -4,36 +4,40 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from sklearn.metrics import precision_recall_curve
-
 from .. import catalog
 from ..grasp import Grasps
 from ..objects.gallery import equal_axes
+from ..plotdata import interpolated_curve
 from ..plotting import pyplot, save_png
 from ..sim.figures import PREFERRED, _task_for
 
+DASHES = ["-", (0, (5, 2)), (0, (1, 1.2)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (8, 2, 1.5, 2, 1.5, 2))]
+
 
 def pr_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, title: str = "test objects") -> None:
-    """Precision–recall of ζ̂ per task and pooled: the whole curve, and beside it the top-right corner where
-    good rankings crowd (recall ≥ 0.5, precision from the lowest any curve reaches up to recall 0.98)."""
+    """Interpolated precision (the best at recall ≥ r, as ``pr.csv``) against recall of ζ̂ per task and pooled:
+    the whole curve, and beside it the top-right corner where good rankings crowd (recall ≥ 0.5).  The frame
+    stops above precision 1, so a perfect ranking's line stays in view."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.4), dpi=110)
     drawn = []
-    for name, (y, sc) in curves.items():
+    for i, (name, (y, sc)) in enumerate(curves.items()):
         if y.min() == y.max():
             continue
-        p, r, _ = precision_recall_curve(y, sc)
-        drawn.append((r, p, dict(label=f"{name} ({int(y.sum())}/{len(y)} positive)")))
+        r, p = interpolated_curve(y, sc)
+        drawn.append((r, p, dict(color=f"C{i}", ls=DASHES[i % len(DASHES)], lw=1.5,
+                                 label=f"{name} ({int(y.sum())}/{len(y)} positive)")))
     y = np.concatenate([c[0] for c in curves.values()])
     sc = np.concatenate([c[1] for c in curves.values()])
-    p, r, _ = precision_recall_curve(y, sc)
+    r, p = interpolated_curve(y, sc)
     drawn.append((r, p, dict(color="k", ls="--", lw=2, label="overall (pooled)")))
     band = [pp[(rr >= 0.5) & (rr <= 0.98)] for rr, pp, _ in drawn]  # the tail at recall 1 is the prevalence
     lo = min((float(b.min()) for b in band if len(b)), default=0.0)
-    for ax, (xlim, ylim) in zip(axes, (((0, 1), (0, 1.02)), ((0.5, 1.0), (max(0.0, lo - 0.01), 1.005)))):
+    for ax, (xlim, ylim) in zip(axes, (((0, 1.0), (0, 1.06)), ((0.5, 1.0), (max(0.0, lo - 0.01), 1 + max(0.01, (1 - lo) * 0.06))))):
         for rr, pp, kw in drawn:
-            ax.plot(rr, pp, **kw)
-        ax.set(xlabel="recall", ylabel="precision", xlim=xlim, ylim=ylim)
+            ax.step(rr, pp, where="post", **kw)
+        ax.axhline(1.0, color="0.75", lw=0.6, zorder=0)
+        ax.set(xlabel="recall", ylabel="interpolated precision", xlim=xlim, ylim=ylim)
         ax.grid(alpha=0.3)
     axes[0].set_title(f"Task suitability ζ̂: {title}", fontsize=10)
     axes[1].set_title("the same, zoomed (recall ≥ 0.5)", fontsize=10)
@@ -61,16 +65,19 @@ def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], pat
         ax = fig.add_subplot(len(picked), 2, 2 * r + 1, projection="3d")
         sc = ax.scatter(*p.T, c=z_hat[:, t], cmap="RdYlGn", vmin=0, vmax=1, s=4)
         equal_axes(ax, p)
-        ax.set_title(f"{o['object_id']}: ζ̂ for {task}", fontsize=8)
+        ax.set_title(f"{o['object_id']}: predicted suitability ζ̂ for {task}", fontsize=8)
         fig.colorbar(sc, ax=ax, shrink=0.6).set_label(f"ζ̂ ({task})", fontsize=8)
         ax = fig.add_subplot(len(picked), 2, 2 * r + 2, projection="3d")
+        ax.computed_zorder = False  # draw order, not depth: the top-k stay above the grey rest
         cand = np.nonzero(z_hat[:, t] > 0.5)[0]
         top = cand[np.argsort(-xi_hat[cand, 1], kind="stable")[:k]]
-        ax.scatter(*p.T, c="0.85", s=2)
+        ax.scatter(*p.T, c="0.85", s=2, alpha=0.6, depthshade=False)
         if len(top):
-            sc = ax.scatter(*p[top].T, c=xi_hat[top, 1], cmap="viridis", vmin=0, vmax=1, s=10)
-            fig.colorbar(sc, ax=ax, shrink=0.6).set_label("ξ̂2", fontsize=8)
-            ax.set_title(f"top {len(top)} by ξ̂2 with ζ̂ > 0.5 (grey: the rest)", fontsize=8)
+            v = xi_hat[top, 1]
+            sc = ax.scatter(*p[top].T, c=v, cmap="viridis", vmin=float(v.min()), vmax=max(float(v.max()), float(v.min()) + 1e-3),
+                            s=22, edgecolors="k", linewidths=0.4, depthshade=False)
+            fig.colorbar(sc, ax=ax, shrink=0.6).set_label("ξ̂2 (predicted lift stability)", fontsize=8)
+            ax.set_title(f"top {len(top)} by ξ̂2 among ζ̂ > 0.5 (grey: the rest)", fontsize=8)
         else:
             ax.set_title(f"no grasp with ζ̂ > 0.5 for {task}", fontsize=8)
         equal_axes(ax, p)

@@ -30,7 +30,6 @@ from ..model import TOGCNN, autocast, machine_info, save_model, use_bf16  # noqa
 from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
 from ..metrics import train_metrics, write_metrics
-from ..plotdata import write_loss
 from ..progress import progress
 from .dataset import GraspDataset, Shards
 
@@ -98,6 +97,23 @@ def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> 
     res = {f"val_{k}": v / max(n, 1) for k, v in tot.items()}
     res["val_zeta_accuracy"] = correct / max(count, 1)
     return res
+
+
+def epoch_plots(reports: str | Path):
+    """The per-epoch curves for ``dvc plots`` in dvclive's layout, as DVC's own example project keeps them:
+    ``reports/train_live/plots/metrics/<name>.tsv`` (``step`` = epoch).  A run starts the folder afresh (a
+    resumed one replays its history first).  The stage's metrics stay ``reports/metrics/train.json``, like every
+    stage's; dvclive's own ``metrics.json`` beside the curves holds the last epoch's values."""
+    from dvclive import Live
+
+    return Live(dir=str(Path(reports) / "train_live"), dvcyaml=False, save_dvc_exp=False, report=None)
+
+
+def log_epoch(live, row: dict[str, Any]) -> None:
+    for k, v in row.items():
+        if k not in ("epoch", "lr"):
+            live.log_metric(k, float(v))
+    live.next_step()
 
 
 def train_epoch(model: TOGCNN, opt: torch.optim.Optimizer, train_set: GraspDataset, st: TrainSettings,
@@ -189,9 +205,10 @@ def run_train(cfg: Any) -> dict[str, Any]:
     # fixed grasps, no rotation: the same batches every epoch, assembled once
     val_loader = [_to(b, device) for b in torch.utils.data.DataLoader(val_set, batch_size=st.batch_objects)]
     names = [o["object_id"] for o in shards.objects]
-    with stage_run("train", cfg, PARAMS) as run:
+    with stage_run("train", cfg, PARAMS) as run, epoch_plots(cfg.paths.reports) as live:
         for h in state["history"]:  # a resumed run shows the whole curve
             run.log_metrics({k: v for k, v in h.items() if k != "epoch"}, step=int(h["epoch"]))
+            log_epoch(live, h)
         bar = progress(range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"],
                        total=st.epochs)
         for epoch in bar:
@@ -215,6 +232,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
                 torch.save(dict(model=model.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(),
                                 best_model=best_state, state=state, params_hash=want), tmp)
             run.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
+            log_epoch(live, row)
             bar.set_postfix(train=f"{row['train_loss']:.4f}", val=f"{row['val_loss']:.4f}")
             _after_epoch(epoch)
         model.load_state_dict(best_state)
@@ -234,7 +252,6 @@ def run_train(cfg: Any) -> dict[str, Any]:
                       validation=val_scores)  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
         write_metrics(cfg.paths.reports, "train", train_metrics(report))
-        write_loss(cfg.paths.reports, state["history"])
         run.log_metrics({f"val_{k}": v for k, v in val_scores.items()})
         run.log_metrics({"best_val_loss": report["best_val_loss"], "best_epoch": report["best_epoch"],
                          "train_samples_per_s": report["train_samples_per_s"]})

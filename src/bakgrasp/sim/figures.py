@@ -43,20 +43,22 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
         task = _task_for(rec.category)
         z_t = zeta[first, catalog.TASK_INDEX[task]]
         for j, (vals, cmap, title) in enumerate(((xi[first, 1], "viridis", "ξ2 (distance from CoM)"),
-                                                 (z_t.astype(float), "coolwarm", f"suitable for {task}"))):
+                                                 (z_t.astype(float), "RdYlGn", f"suitable for {task}"))):
             ax = fig.add_subplot(len(picked), 2, 2 * i + j + 1, projection="3d")
             sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=vals, cmap=cmap, s=9, vmin=0, vmax=1, depthshade=True)
-            equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.7)
+            equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.5)
             ax.set_title(f"{oid}: {title}", fontsize=8)
             if j == 0:
-                cb = fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.0)
-                cb.set_label("ξ2 (0–1)", fontsize=8)
-            else:
+                xi_points = sc
+            elif i == 0:
                 cm = plt.get_cmap(cmap)
-                ax.legend(handles=[Patch(color=cm(1.0), label="suitable"), Patch(color=cm(0.0), label="not suitable")],
-                          loc="upper right", fontsize=7, frameon=False)
-    fig.subplots_adjust(left=0.0, right=0.97, top=0.97, bottom=0.02, wspace=0.02, hspace=0.12)
-    save_png(fig, out_dir / "grasps.png")
+                fig.legend(handles=[Patch(color=cm(1.0), label="suitable"), Patch(color=cm(0.0), label="not suitable")],
+                           loc="lower center", bbox_to_anchor=(0.75, 0.0), ncol=2, fontsize=8, frameon=False)
+    fig.subplots_adjust(left=0.0, right=1.0, top=0.97, bottom=0.06, wspace=0.02, hspace=0.12)
+    # one colour scale for every ξ2 panel, under its column: a bar beside a 3-D panel covers its points
+    cax = fig.add_axes((0.1, 0.035, 0.3, 0.012))
+    fig.colorbar(xi_points, cax=cax, orientation="horizontal").set_label("ξ2 (0–1), left column", fontsize=8)
+    save_png(fig, out_dir / "grasps.png", bbox_inches="tight")
 
     xi_all, oc_all = [], []
     for t in tables:
