@@ -1,4 +1,5 @@
-"""README's figures are the committed reports': every generated block equals what the reports give."""
+"""README's and docs/results.md's figures are the committed reports': every generated block equals what the
+reports give."""
 import json
 import shutil
 import subprocess
@@ -8,12 +9,27 @@ from bakgrasp import readme
 
 
 def test_readme_matches_the_committed_reports(root):
-    """The committed README against the committed reports (``git archive HEAD``): a user's own ``make repro``
+    """The committed pages against the committed reports (``git archive HEAD``): a user's own ``make repro``
     rewrites reports/ in the working tree and must not fail this."""
     with readme.committed_tree(root) as snap:
-        text = (snap / "README.md").read_text(encoding="utf-8")
-        assert len(readme.BLOCK.findall(text)) >= 7
-        assert readme.render(text, snap) == text, "README.md drifted from reports/: run `make readme`, commit"
+        blocks = 0
+        for page in readme.PAGES:
+            text = (snap / page).read_text(encoding="utf-8")
+            blocks += len(readme.BLOCK.findall(text))
+            assert readme.render(text, snap) == text, f"{page} drifted from reports/: run `make readme`, commit"
+        assert blocks >= 14
+
+
+def test_readme_is_a_front_page(root):
+    """README stays one front page (≤ 250 lines) with the generated summary; the full results live in
+    docs/results.md, and every page README links to exists."""
+    import re
+
+    text = (root / "README.md").read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 250
+    assert "<!-- BEGIN generated: summary -->" in text
+    for link in re.findall(r"\]\(((?:docs/)?[\w.-]+\.md)(?:#[\w-]+)?\)", text):
+        assert (root / link).is_file(), link
 
 
 def test_the_check_ignores_reports_a_repro_rewrote(root, tmp_path, clean_env):
@@ -25,13 +41,15 @@ def test_the_check_ignores_reports_a_repro_rewrote(root, tmp_path, clean_env):
     data["task"]["overall"]["MAP"] = 0.111
     ev.write_text(json.dumps(data))
     with readme.committed_tree(clone) as snap:
-        text = (snap / "README.md").read_text(encoding="utf-8")
+        text = (snap / "docs" / "results.md").read_text(encoding="utf-8")
         assert "**0.111" not in text and readme.render(text, snap) == text
-    assert "**0.111" in readme.render((clone / "README.md").read_text(encoding="utf-8"), clone)
+    assert "**0.111" in readme.render((clone / "docs" / "results.md").read_text(encoding="utf-8"), clone)
 
 
 def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
-    shutil.copy(root / "README.md", tmp_path / "README.md")
+    for page in readme.PAGES:
+        (tmp_path / page).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(root / page, tmp_path / page)
     shutil.copytree(root / "reports", tmp_path / "reports")
     ev = tmp_path / "reports" / "synthetic_eval.json"
     data = json.loads(ev.read_text())
@@ -42,7 +60,8 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     assert r.returncode == 1 and "**0.123" in r.stdout and "make readme" in r.stderr
     assert subprocess.run([sys.executable, "-m", "bakgrasp.readme", "--root", str(tmp_path)], env=clean_env,
                           capture_output=True).returncode == 0
-    assert "**0.123" in (tmp_path / "README.md").read_text()
+    assert "**0.123" in (tmp_path / "docs" / "results.md").read_text()
+    assert "| 0.123 [" in (tmp_path / "README.md").read_text()  # the summary's quick-profile row
 
 
 def test_the_emulation_study_table_agrees_with_the_stage_report(root):

@@ -1,4 +1,5 @@
-"""README's commands as a user types them, from a fresh shell (no venv on PATH): every stage command's
+"""README's commands (and those of the pages it sends people to: docs/usage.md, docs/results.md) as a user
+types them, from a fresh shell (no venv on PATH): every stage command's
 overrides compose (``--cfg job``: Hydra prints the configuration, nothing runs; a sweep with its first
 values), every ``dvc exp run -S`` composes, and the cheap commands run."""
 from __future__ import annotations
@@ -15,10 +16,13 @@ ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
 
 
+PAGES = ("README.md", "docs/usage.md", "docs/results.md")
+
+
 def readme_commands() -> list[str]:
-    """The shell lines of README's code blocks (continuations joined, comments cut)."""
+    """The shell lines of the pages' code blocks (continuations joined, comments cut)."""
     blocks, block, fence = [], None, False
-    for line in (ROOT / "README.md").read_text(encoding="utf-8").splitlines():
+    for line in "\n".join((ROOT / p).read_text(encoding="utf-8") for p in PAGES).splitlines():
         if line.startswith("```"):
             if fence and block is not None:
                 blocks.append("\n".join(block))

@@ -1,10 +1,10 @@
-"""README figures generated from the committed reports: ``python -m bakgrasp.readme [--check]``.
+"""README's and docs/results.md's figures from the committed reports: ``python -m bakgrasp.readme [--check]``.
 
-README.md holds blocks between ``<!-- BEGIN generated: NAME -->`` and ``<!-- END generated: NAME -->``;
-each NAME is a function here that reads report files under ``reports/`` and returns the block's
+The pages (:data:`PAGES`) hold blocks between ``<!-- BEGIN generated: NAME -->`` and
+``<!-- END generated: NAME -->``; each NAME is a function here that reads report files under ``reports/`` and returns the block's
 markdown.  ``make readme`` rewrites every block; ``make readme-check`` (and the test suite) exits
-non-zero, showing the difference, when README and the reports disagree — a figure cannot drift from the
-file it comes from.  A block whose report is missing says so in the README instead of a stale number.
+non-zero, showing the difference, when a page and the reports disagree — a figure cannot drift from the
+file it comes from.  A block whose report is missing says so on the page instead of a stale number.
 """
 from __future__ import annotations
 
@@ -655,6 +655,78 @@ def standoff(root: Path) -> str:
 
 # ------------------------------------------------------------------ timings
 
+PAPER_TOP10 = "15 of 15 pairs"  # the paper's Table 3: every object-task pair had a Success among its top 10
+
+
+def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
+    """The paper-profile network's headline rows and the metrics on which the baseline is ahead."""
+    f = root / "reports/paper/learn/synthetic_eval.json"
+    if not f.is_file():
+        return [], []
+    ev, src = read_json(f), "`reports/paper/learn/synthetic_eval.json`"
+    o, x2, behind = ev["task"]["overall"], ev["stability"]["xi2"], []
+    rows = []
+    for j, m in enumerate(("maxF1", "MAP")):
+        rows.append((f"TOG-CNN, paper profile, held-out objects: overall {m}", f"{o[m]:.3f}{_ci(o['ci95'][m])}",
+                     f"{o['chance'][m]:.3f}", _f(o["baseline"][m]), f"{PAPER_TASK['overall'][j]:.3f}", src))
+        if o["baseline"][m] is not None and o["baseline"][m] > o[m]:
+            behind.append(m)
+    for x in ("xi1", "xi2", "xi3"):
+        v = ev["stability"][x]
+        if v["baseline"]["RMSE"] < v["RMSE"]:
+            behind.append(f"ξ{x[-1]} RMSE")
+    rows.append(("the same network: ξ2 RMSE (lower is better)", f"{x2['RMSE']:.3f}{_ci(x2['ci95']['RMSE'])}", "–",
+                 _f(x2["baseline"]["RMSE"]), f"{PAPER_XI['xi2'][0]:.3f}", src))
+    return rows, behind
+
+
+def _emulation_rows(root: Path) -> list[tuple[str, ...]]:
+    f = root / STUDY / "summary.json"
+    if not f.is_file():
+        return []
+    s, src = read_json(f), f"`{STUDY}/summary.json`"
+    top, rnd = s["methods"]["topk"], s["methods"].get("random", {})
+    bo = {m: v for m, v in s["methods"].items() if m not in ("topk", "random") and v.get("vs_topk")}
+    best = max(bo, key=lambda m: bo[m]["vs_topk"]["diff"]) if bo else None
+    rows = [(f"Emulated robot, {s['units']} units: top-10 has a Success within {s['trials']} trials",
+             f"{_pct(top['success'])}{_ci(top['success_ci95'], pct=True)}",
+             f"random search {_pct(rnd['success'])}" if rnd else "–", "–", PAPER_TOP10, src)]
+    if best:
+        rows.append((f"the best BO method ({STUDY_METHODS.get(best, best)}) minus top-10, points",
+                     _diff(bo[best]["vs_topk"]), f"random − top-10: {_diff(rnd.get('vs_topk'))}", "–",
+                     "BO-BAK above top-10", src))
+    return rows
+
+
+@table("summary")
+def summary(root: Path) -> str:
+    """The README's one screen: each result's headline with its interval, chance level, baseline and the
+    paper's figure; the full tables are in docs/results.md."""
+    learn, behind = _learning_rows(root)
+    rows = list(learn)
+    q = root / "reports/synthetic_eval.json"
+    if q.is_file():
+        ev = read_json(q)
+        o = ev["task"]["overall"]
+        rows.append((f"quick profile (`make repro`, {ev['test']['objects']} test objects): overall MAP",
+                     f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])}",
+                     f"{o['chance']['MAP']:.3f}", _f(o["baseline"]["MAP"]), f"{PAPER_TASK['overall'][1]:.3f}",
+                     "`reports/synthetic_eval.json`"))
+    claims = bo_claims(root, "reports/paper/bo")
+    if claims:
+        rows.append(("BO, paper profile (40 runs × 100 trials): the paper's claims that hold here",
+                     f"{sum(claims.values())} of {len(claims)}", "–", "–", f"{len(claims)} of {len(claims)}",
+                     "`reports/paper/bo/`"))
+    rows += _emulation_rows(root)
+    lines = ["| result | here [95 % CI] | chance | baseline | paper | report |", "|---|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    if learn:
+        lines += ["", "Baseline: each test grasp takes the label of its nearest grasp on the most similar training "
+                      "object. " + (f"It is ahead of the network on {', '.join(behind)}." if behind
+                                    else "The network is ahead of it on every headline metric.")]
+    return "\n".join(lines)
+
+
 @table("measured")
 def measured(root: Path) -> str:
     """Timings of the committed paper-profile runs and of the speed benchmarks (``reports/benchmarks/``)."""
@@ -700,8 +772,11 @@ def render(readme: str, root: Path) -> str:
     return BLOCK.sub(fill, readme)
 
 
+PAGES = ("README.md", "docs/results.md")  # the pages with generated blocks
+
+
 @contextlib.contextmanager
-def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = ("README.md", "reports")):
+def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = (*PAGES, "reports")):
     """A temporary folder holding ``paths`` as committed at ``rev`` (``git archive``): what the README check
     compares, so that a user's own ``make repro`` (which rewrites ``reports/``) never fails ``make test``.
     Outside a git checkout: ``root`` itself."""
@@ -723,27 +798,31 @@ def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = ("REA
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bakgrasp.readme", description=__doc__.split("\n")[0])
-    ap.add_argument("--check", action="store_true", help="exit 1 (showing the difference) if README.md is stale")
+    ap.add_argument("--check", action="store_true", help="exit 1 (showing the difference) if a page is stale")
     ap.add_argument("--root", type=Path, default=Path.cwd())
     a = ap.parse_args(argv)
-    path = a.root / "README.md"
-    old = path.read_text(encoding="utf-8")
-    new = render(old, a.root)
-    if a.check:
+    stale = 0
+    for name in PAGES:
+        path = a.root / name
+        old = path.read_text(encoding="utf-8")
+        new = render(old, a.root)
+        blocks = len(BLOCK.findall(new))
+        if a.check:
+            if new != old:
+                sys.stdout.writelines(difflib.unified_diff(old.splitlines(True), new.splitlines(True), name,
+                                                           f"{name} (from the reports)", n=1))
+                print(f"{name} differs from the committed reports: run `make readme`", file=sys.stderr)
+                stale += 1
+            else:
+                print(f"{name} matches the reports ({blocks} generated blocks)")
+            continue
         if new != old:
-            sys.stdout.writelines(difflib.unified_diff(old.splitlines(True), new.splitlines(True), "README.md",
-                                                       "README.md (from the reports)", n=1))
-            print("README.md differs from the committed reports: run `make readme`", file=sys.stderr)
-            return 1
-        print(f"README.md matches the reports ({len(BLOCK.findall(old))} generated blocks)")
-        return 0
-    if new != old:
-        from .io import atomic_open
+            from .io import atomic_open
 
-        with atomic_open(path, "w", encoding="utf-8") as f:
-            f.write(new)
-    print(f"README.md: {len(BLOCK.findall(new))} generated blocks written")
-    return 0
+            with atomic_open(path, "w", encoding="utf-8") as f:
+                f.write(new)
+        print(f"{name}: {blocks} generated blocks written")
+    return 1 if stale else 0
 
 
 if __name__ == "__main__":
