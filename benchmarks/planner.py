@@ -8,7 +8,7 @@ a table rendered by the emulated Kinect (640 × 480, noisy), ``Planner.rank(Dept
 back-projection, table plane and object cluster (open3d), height-field mesh, then the same.  The
 fastest of ``--repeats`` after one warm-up (a shared VM's timings wander).  The weights are the trained
 model when it has a grasp space, else random ones of the same size (speed does not depend on them).
-Goals (issue #16): mesh ≤ 1 s, depth ≤ 2 s.  Last line: JSON.
+Goals: mesh ≤ 1 s, depth ≤ 2 s.  Last line: JSON.
 """
 from __future__ import annotations
 

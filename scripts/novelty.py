@@ -1,4 +1,4 @@
-"""Test-set novelty of an ingested object library, without simulating or training (issue #17, part 4).
+"""Test-set novelty of an ingested object library, without simulating or training.
 
 For each protocol (objects, variants, categories) the shard stage's split is applied to the ingested
 objects and every test object's nearest-training voxel IoU is taken (``bakgrasp.learn.baselines``);

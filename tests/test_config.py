@@ -41,13 +41,6 @@ def test_load_params_errors_name_the_file(tmp_path):
         config.load_params(evil)
 
 
-def test_require_names_the_missing_key(root):
-    cfg = config.compose([], root=root)
-    assert config.require(cfg, "voxel.resolution") == 50
-    with pytest.raises(KeyError, match="voxel.nope"):
-        config.require(cfg, "voxel.nope")
-
-
 def test_section_hash_follows_the_sections(root):
     a = config.compose([], root=root)
     b = config.compose(["objects.per_category=9"], root=root)

@@ -170,14 +170,6 @@ def defaults(overrides: Iterable[str] = ()) -> Any:
 _DEFAULTS: dict[tuple[str, ...], Any] = {}
 
 
-def require(cfg: DictConfig, key: str) -> Any:
-    """``cfg[key]`` by dotted path; a clear KeyError naming the key when it is absent."""
-    val = OmegaConf.select(cfg, key, default="__missing__")
-    if isinstance(val, str) and val == "__missing__":
-        raise KeyError(f"config key {key!r} is missing (check params.yaml / conf/)")
-    return val
-
-
 def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
     """A short stable hash of the named config sections (what made an output), for resumable outputs."""
     cfg = settings(cfg)

@@ -159,7 +159,7 @@ PROTOCOLS = ("objects", "variants", "categories")
 
 @table("paper-protocols")
 def paper_protocols(root: Path) -> str:
-    """Issue #17's three protocols on the paper profile: overall and per-task MAP with 95 % intervals beside
+    """The three protocols on the paper profile: overall and per-task MAP with 95 % intervals beside
     the chance level and the geometric baseline, the test set's novelty, and the goals' verdicts."""
     base = root / "reports/paper/learn"
     found = {p: read_json(base / p / "synthetic_eval.json") for p in PROTOCOLS if (base / p / "synthetic_eval.json").is_file()}
@@ -214,7 +214,7 @@ def paper_protocols(root: Path) -> str:
 @table("paper-novelty")
 def paper_novelty(root: Path) -> str:
     """Per category, the median nearest-training voxel IoU of the test objects under each protocol
-    (issue #17's shape-diversity measure; > 0.95: near-copies)."""
+    (the shape-diversity measure; > 0.95: near-copies)."""
     base = root / "reports/paper/learn"
     found = {p: read_json(base / p / "synthetic_eval.json")["novelty"] for p in ("objects", "variants")
              if (base / p / "synthetic_eval.json").is_file()}
@@ -364,7 +364,7 @@ def paper_bo_claims(root: Path) -> str:
     return "\n".join(lines)
 
 
-FIDELITY = "reports/paper/bo_fidelity"  # issue #19: the suite with the GP fitted (and EI optimised) to convergence
+FIDELITY = "reports/paper/bo_fidelity"  # the suite with the GP fitted (and EI optimised) to convergence
 FIDELITY_RUNS = {"lbfgs_fit": "L-BFGS fit", "lbfgs_both": "L-BFGS fit + acquisition"}
 FIDELITY_BASE = f"{FIDELITY}/adam"  # the default engine, same runs (the 40-run suite's first ones)
 
@@ -384,7 +384,7 @@ def _bench_label(b: str) -> str:
 
 @table("paper-bo-lbfgs")
 def paper_bo_lbfgs(root: Path) -> str:
-    """The engine-fidelity rerun (issue #19): the suite with the convergence options against the default
+    """The engine-fidelity rerun: the suite with the convergence options against the default
     engine on the same runs, and which claim rules hold under each."""
     runs = {k: f"{FIDELITY}/{k}" for k in FIDELITY_RUNS if (root / FIDELITY / k / "summary.json").is_file()}
     if not runs or not (root / FIDELITY_BASE / "summary.json").is_file():
@@ -462,7 +462,7 @@ def phi_study(root: Path) -> str:
 STUDY = "reports/paper/emulate_study"
 STUDY_METHODS = {"topk": "top-10", "random": "random", "se": "BO `se`", "phi": "BO `phi`", "bak": "BO-BAK",
                  "pibo": "πBO", "bak_pibo": "BAK + πBO"}
-# the development choices (issue #19): each candidate's dev-draw folder and the methods it is judged by
+# the development choices: each candidate's dev-draw folder and the methods it is judged by
 DEV_CHOICES = {"lengthscale": ({"0.05": "ls005", "0.1": "default", "0.2": "ls02"}, ("se", "phi", "bak"))}
 
 
@@ -508,7 +508,7 @@ def emulate_dev(root: Path) -> str:
 
 @table("emulate-study")
 def emulate_study(root: Path) -> str:
-    """The emulation study on the report draws (issue #19): per method success, trials to success and the
+    """The emulation study on the report draws: per method success, trials to success and the
     paired comparisons with top-10 and random search."""
     f = root / STUDY / "summary.json"
     if not f.is_file():
@@ -599,7 +599,7 @@ def _level(v) -> str:
 
 @table("emulate-map")
 def emulate_map(root: Path) -> str:
-    """The sensitivity map over the hidden-truth dials (issue #19): per cell top-10's success and each
+    """The sensitivity map over the hidden-truth dials: per cell top-10's success and each
     method's paired difference with it."""
     f = root / STUDY / "map.json"
     if not f.is_file():

@@ -489,7 +489,11 @@ class BatchedBO:
                  w_prior: torch.Tensor | None = None) -> tuple[torch.Tensor, dict | None]:
         s = self.settings
         Ys = standardize(Y)
-        model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
+
+        def fresh():  # the model from the last good state (a failed fit leaves its hyperparameters anywhere)
+            return build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
+
+        model = fresh()
         try:
             if s.fit.method == "lbfgs":
                 fit_lbfgs(model)
@@ -499,7 +503,7 @@ class BatchedBO:
             if not _numerical(exc):
                 raise
             self.fallbacks["fit_jitter"] += 1
-            model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
+            model = fresh()
             try:
                 with gpytorch.settings.cholesky_jitter(float_value=1e-4, double_value=1e-6):
                     fit_adam(model, steps, s.fit.lr)
@@ -507,7 +511,7 @@ class BatchedBO:
                 if not _numerical(exc2):
                     raise
                 self.fallbacks["fit_last_good"] += 1
-                model = build_model(U, Ys, self.transform, w, state, s.lengthscale, s.phi_lengthscale)
+                model = fresh()
                 model.eval()
         new_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         best_f = Ys.max(-1).values

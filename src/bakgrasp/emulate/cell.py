@@ -54,10 +54,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
-from ..io import atomic_open, atomic_path, import_pybullet, quiet_stdout
+from ..io import atomic_open, atomic_path, quiet_stdout
 from ..grasp import Grasps
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
+from ..sim.world import BulletClient
 from ..schema import CellSettings
 from .camera import CameraSettings, render
 from .eod import Physics
@@ -144,20 +145,18 @@ def pose_matrix(pos, quat) -> np.ndarray:
     return T
 
 
-class Cell:
+class Cell(BulletClient):
     """One PyBullet client with the table, the arm and the gripper; objects are swapped in and out."""
 
     def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike, max_standoff: float):
         import pybullet_data
 
-        p = import_pybullet()
-
-        self.p, self.spec, self.st = p, spec, st
+        super().__init__()
+        p, cid = self.p, self.cid
+        self.spec, self.st = spec, st
         self.max_standoff = float(max_standoff)  # the slip model's d_max (the grasp space's largest standoff)
         self.cache = Path(cache)
         self.cache.mkdir(parents=True, exist_ok=True)
-        self.cid = p.connect(p.DIRECT)
-        cid = self.cid
         p.setGravity(0, 0, -9.81, physicsClientId=cid)
         p.setTimeStep(st.dt, physicsClientId=cid)
         p.setPhysicsEngineParameter(numSolverIterations=80, deterministicOverlappingPairs=1, physicsClientId=cid)
@@ -191,12 +190,6 @@ class Cell:
         self.planner = ArmPlanner(self)  # IK and collision checks on the robot model and the perceived scene
 
     # ------------------------------------------------------------------ scene
-
-    def close(self) -> None:
-        try:
-            self.p.disconnect(physicsClientId=self.cid)
-        except Exception:  # noqa: BLE001 — already gone
-            pass
 
     def set_arm(self, q: np.ndarray) -> None:
         for j, v in zip(self.joints, q):

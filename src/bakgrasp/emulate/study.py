@@ -1,4 +1,4 @@
-"""The emulated robot experiments as a study that can decide (issue #19): draws, re-placement, statistics.
+"""The emulated robot experiments as a study that can decide: draws, re-placement, statistics.
 
 **Units.**  A *draw* is one seed of the scene — the EOD instances' shapes, their hidden physics, where they
 land, the camera's noise.  A *unit* is one (draw, object-task pair); each method runs ``runs`` times on a

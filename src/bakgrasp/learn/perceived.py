@@ -1,4 +1,4 @@
-"""The perceived test set: the test objects as the robot sees them (issue #17 part 3).
+"""The perceived test set: the test objects as the robot sees them.
 
 Each test object rests on the emulated cell's table in its dataset pose (its lowest point on the table,
 centred), and is seen once by the emulate camera (the rendered depth image with the Kinect-like noise of
@@ -38,15 +38,12 @@ def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np
     """(noisy depth image [H, W] of the object resting on a table at the cell's origin, the placement
     offset: world = object frame + offset)."""
     from ..emulate.camera import add_noise, render
-    from ..io import import_pybullet, quiet_stdout
-
-    p = import_pybullet()
+    from ..sim.world import BulletClient
 
     v = np.asarray(rec.vertices, np.float64)
     offset = np.array([-(v[:, 0].min() + v[:, 0].max()) / 2, -(v[:, 1].min() + v[:, 1].max()) / 2, -v[:, 2].min()])
-    with quiet_stdout():
-        cid = p.connect(p.DIRECT)
-    try:
+    with BulletClient() as client:
+        p, cid = client.p, client.cid
         box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
         p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, **box), p.createVisualShape(p.GEOM_BOX, **box),
                           basePosition=[0, 0, -0.02], physicsClientId=cid)
@@ -54,8 +51,6 @@ def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np
                                   physicsClientId=cid)
         p.createMultiBody(0, -1, vis, physicsClientId=cid)
         depth = render(p, cid, cam)
-    finally:
-        p.disconnect(cid)
     return add_noise(depth, cam, rng), offset
 
 

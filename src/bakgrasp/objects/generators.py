@@ -113,7 +113,7 @@ def can(rng: np.random.Generator, variant: str) -> Generated:
     """Revolved cans.  The body's aspect (height / diameter) spans 0.3 (tuna) to 3.3 (slim); the necked
     top's depth and the food can's ribs are drawn too, and the tapered (stackable) can narrows towards its
     base; the oval (sardine, ham) can is an extruded rounded rectangle with a rim — drawn so that a test can
-    is not a resized copy of a training can (issue #17, novelty)."""
+    is not a resized copy of a training can."""
     b = PartBuilder("can")
     if variant == "oval":
         w, H = _u(rng, 0.08, 0.12), _u(rng, 0.025, 0.06)
@@ -240,7 +240,7 @@ def _handle_bar(length: float, height: float, width: float, taper: float = 0.85)
 @register("knife", ("chef", "paring", "bread", "cleaver", "fillet"))
 def knife(rng: np.random.Generator, variant: str) -> Generated:
     """A flat blade along +x and a handle bar along −x.  Blade height / length spans 0.07 (fillet) to 0.6
-    (cleaver) (issue #17, novelty: chef / paring / bread alone gave near-copies)."""
+    (cleaver) (chef / paring / bread alone gave near-copies of the training knives)."""
     b = PartBuilder("knife")
     Lb, hb = {"chef": (_u(rng, 0.15, 0.22), _u(rng, 0.032, 0.055)),
               "paring": (_u(rng, 0.07, 0.11), _u(rng, 0.015, 0.024)),
@@ -458,7 +458,7 @@ def m3d_sphere(r: float):
 def pen(rng: np.random.Generator, variant: str) -> Generated:
     """Writing tools along +z, tip at z = 0.  The slenderness (length / diameter) spans 7 (highlighter) to 30
     (pencil) and the cross-section is round, hexagonal (pencil) or flattened (highlighter), so a test pen is
-    not a resized copy of a training one (issue #17, novelty)."""
+    not a resized copy of a training one."""
     b = PartBuilder("pen")
     if variant in ("pencil", "highlighter"):
         pencil = variant == "pencil"

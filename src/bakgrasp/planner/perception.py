@@ -71,9 +71,6 @@ class Perception:
     cloud_points: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
 
-    def world_grasps(self) -> np.ndarray:
-        return Grasps.from_array(self.candidates).moved(self.origin).array()
-
 
 def refine_plane(P: np.ndarray, plane: np.ndarray, threshold: float, rounds: int = 5) -> np.ndarray:
     """Least-squares refit of a RANSAC plane on its inliers (|n·x + d| < threshold), repeated until the

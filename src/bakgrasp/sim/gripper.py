@@ -60,23 +60,6 @@ class GripperSpec(Section):
         X, Z = np.meshgrid(xs, zs, indexing="ij")
         return np.stack([X.ravel(), Z.ravel()], axis=1)
 
-    def front_points(self, n_palm: tuple[int, int] = (3, 7), n_tip: tuple[int, int] = (2, 2)) -> np.ndarray:
-        """Points [P, 3] on every surface facing +z with the fingers open: the palm's front face between and
-        beside the fingers, and the two fingertips. Rays from them along +z find the first contact."""
-        px = np.linspace(-self.palm_height / 2 + 1e-3, self.palm_height / 2 - 1e-3, n_palm[0])
-        py = np.linspace(-self.palm_width / 2 + 1e-3, self.palm_width / 2 - 1e-3, n_palm[1])
-        X, Y = np.meshgrid(px, py, indexing="ij")
-        palm = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], 1)
-        tips = []
-        for f in (0, 1):
-            y_in = float(self.pad_y(f, 0.0))
-            y_out = y_in + (self.finger_thickness if f == 0 else -self.finger_thickness)
-            tx = np.linspace(-self.finger_width / 2 + 1e-3, self.finger_width / 2 - 1e-3, n_tip[0])
-            ty = np.linspace(y_in, y_out, n_tip[1])
-            TX, TY = np.meshgrid(tx, ty, indexing="ij")
-            tips.append(np.stack([TX.ravel(), TY.ravel(), np.full(TX.size, self.finger_length)], 1))
-        return np.concatenate([palm, *tips])
-
     # ------------------------------------------------------------------ URDF
 
     def urdf(self) -> str:

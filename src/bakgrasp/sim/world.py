@@ -21,7 +21,10 @@ class SimulationError(RuntimeError):
     """PyBullet refused an object (the message says why); the stage records it and goes on."""
 
 
-class SimWorld:
+class BulletClient:
+    """One PyBullet DIRECT client: ``p`` (the module) and ``cid``; ``close`` (or leaving a ``with``)
+    disconnects it, and does nothing when it is already gone."""
+
     def __init__(self) -> None:
         from ..io import import_pybullet, quiet_stdout
 
@@ -30,6 +33,24 @@ class SimWorld:
             self.cid = p.connect(p.DIRECT)
         if self.cid < 0:
             raise SimulationError("could not start a PyBullet DIRECT client")
+
+    def close(self) -> None:
+        try:
+            self.p.disconnect(physicsClientId=self.cid)
+        except Exception:  # noqa: BLE001 — already gone
+            pass
+
+    def __enter__(self) -> "BulletClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SimWorld(BulletClient):
+    def __init__(self) -> None:
+        super().__init__()
+        p = self.p
         p.setGravity(0, 0, 0, physicsClientId=self.cid)
         self.body: int | None = None
         self.triangles: np.ndarray | None = None  # [T, 3, 3] of the loaded object
@@ -113,12 +134,6 @@ class SimWorld:
             os.unlink(path)
         self._gripper[urdf] = gid
         return gid
-
-    def close(self) -> None:
-        try:
-            self.p.disconnect(physicsClientId=self.cid)
-        except Exception:  # noqa: BLE001 — already gone
-            pass
 
 
 def world() -> SimWorld:
