@@ -10,7 +10,7 @@ STAMP      := $(VENV)/.installed-$(LOCK_HASH)
 export DVC_NO_ANALYTICS := 1
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup sysdeps repro test test-fast ui bench readme readme-check lock clean-data
+.PHONY: setup sysdeps repro test test-fast lint format ui bench readme readme-check lock clean-data
 
 setup: sysdeps $(STAMP)
 
@@ -36,12 +36,21 @@ repro: setup
 	-@$(VENV)/bin/dvc metrics diff HEAD --precision 4
 	@$(PY) -m bakgrasp.repro_check
 
-## make test: the whole suite (tiny configs; a few minutes on 2 cores)
+## make test: the whole suite (tiny configs, two workers; under 10 minutes on 2 cores), the 15 slowest listed
 test: setup
-	$(PY) -m pytest -q --durations=15
+	$(PY) -m pytest -q -n 2 --durations=15
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n 2 -m "not slow"
+
+## make lint: ruff's formatter (check only) and linter, as configured in pyproject.toml; make format rewrites
+lint: setup
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/ruff check .
+
+format: setup
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
 
 ## make ui: MLflow UI on http://127.0.0.1:5000 over the project's mlflow.db
 ui: setup

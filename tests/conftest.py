@@ -14,6 +14,12 @@ os.environ.setdefault("DVC_NO_ANALYTICS", "1")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
 
+def pytest_collection_modifyitems(config, items):
+    """The slow end-to-end tests first: under pytest-xdist one worker starts on the longest while the other
+    takes the rest, instead of the longest starting last and running alone."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture(autouse=True, scope="session")
 def hydra_outputs(tmp_path_factory):
     """Hydra's run and sweep folders of every stage a test launches go to a temporary folder
@@ -25,6 +31,17 @@ def hydra_outputs(tmp_path_factory):
         os.environ.pop("BAKGRASP_OUTPUTS", None)
     else:
         os.environ["BAKGRASP_OUTPUTS"] = old
+
+
+@pytest.fixture(autouse=True, scope="session")
+def one_torch_thread_per_worker():
+    """Under pytest-xdist (``make test``: two workers on two cores) each worker's torch keeps to one thread:
+    two workers of two threads each slow sharply on two cores."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import torch
+
+        torch.set_num_threads(1)
+    yield
 
 
 @pytest.fixture(autouse=True)

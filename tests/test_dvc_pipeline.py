@@ -1,4 +1,6 @@
-"""The repository as a DVC project: stage list, repro, no-op second repro, `dvc exp run -S` changing output."""
+"""The repository as a DVC project: stage list, repro, no-op second repro, `dvc exp run -S` changing output.
+
+The pipeline is the smallest that crosses every stage boundary (``TINY``): the test is about DVC."""
 from __future__ import annotations
 
 import json
@@ -8,14 +10,24 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
-from bakgrasp.config import defaults
 from bakgrasp.io import read_json
 
 pytestmark = pytest.mark.slow
 
 
 VENV_BIN = Path(sys.executable).parent
+TINY = {"objects_base.yaml": [("categories: all", "categories: [mug, pan, hammer]")],
+        "profile/quick.yaml": [("objects_per_category: 6 ", "objects_per_category: 3 "), ("bo_runs: 4", "bo_runs: 2"),
+                               ("bo_trials: 30", "bo_trials: 8"), ("phi_study_runs: 3", "phi_study_runs: 2"),
+                               ("train_epochs: 16 ", "train_epochs: 2 "), ("train_grasps: 512", "train_grasps: 128"),
+                               ("train_repeats: 8", "train_repeats: 1"),
+                               ("emulate_pairs: [red_screwdriver/screw, red_hammer/pound, mug/handover]",
+                                "emulate_pairs: [mug/handover]"), ("emulate_runs: 2", "emulate_runs: 1")],
+        "emulate/default.yaml": [("  topk: 10\n  trials: 10\n", "  topk: 4\n  trials: 4\n")],
+        "bo/default.yaml": [("phi_study:                   # beyond the paper: how the informed kernels cope with a poor phi\n"
+                             "  enabled: true", "phi_study:\n  enabled: false")]}
 
 
 def _run(args, cwd, env, check=True):
@@ -43,9 +55,16 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
     path = ":".join(p for p in clean_env["PATH"].split(":") if Path(p) != VENV_BIN)
     env = dict(clean_env, PATH=path, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
                GIT_COMMITTER_EMAIL="t@t", BAKGRASP_ROOT=str(dst))
-    # a small pipeline: three categories (the test is about DVC, not about object counts)
-    cfg = dst / "conf" / "objects" / "_base.yaml"
-    cfg.write_text(cfg.read_text().replace("categories: all", "categories: [mug, pan, hammer]"))
+    # the smallest pipeline that still crosses every stage boundary (the test is about DVC, not about results):
+    # three categories of three objects (one per split), two epochs, two BO runs of 8 trials and no φ study,
+    # one emulated pair of 4 trials
+    for name, changes in TINY.items():
+        cfg = dst / "conf" / name
+        text = cfg.read_text()
+        for old, new in changes:
+            assert old in text, (name, old)
+            text = text.replace(old, new)
+        cfg.write_text(text)
     _run([sys.executable, "-m", "bakgrasp.config", "compose", "--out", "params.yaml"], dst, env)
     _run(["git", "init", "-q"], dst, env)
     _run(["git", "add", "-A"], dst, env)
@@ -69,7 +88,8 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
                  "bo_bench ackley2d: final mean regret", "emulate: success within"):
         assert line in out, f"no summary {line!r} in the repro output"
     rep = read_json(proj / "reports" / "ingest.json")
-    n = defaults().profile.objects_per_category  # the quick profile's
+    params = yaml.safe_load((proj / "params.yaml").read_text())
+    n = params["profile"]["objects_per_category"]  # TINY's
     assert rep["categories"] == {"mug": n, "pan": n, "hammer": n}
     obj = proj / "data" / "objects" / "mug_0000.npz"
     mtime = obj.stat().st_mtime_ns
@@ -83,18 +103,19 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     _run(["dvc", "repro", "-f", "-s", "evaluate"], proj, env)
     assert json.loads(_run(["dvc", "metrics", "diff", "--json"], proj, env).stdout or "{}") == {}
     # a stage is marked only by the params it reads: emulate reads bo's engine keys, not bo.runs
-    params = proj / "params.yaml"
-    text = params.read_text()
-    params.write_text(text.replace(f"  runs: {defaults().bo.runs}\n", "  runs: 9\n", 1))
+    file = proj / "params.yaml"
+    text = file.read_text()
+    assert f"  runs: {params['bo']['runs']}\n" in text and "  acquisition: logei\n" in text
+    file.write_text(text.replace(f"  runs: {params['bo']['runs']}\n", "  runs: 9\n", 1))
     assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout)) == {"bo_bench"}
-    params.write_text(text.replace("  acquisition: logei\n", "  acquisition: ucb\n", 1))
+    file.write_text(text.replace("  acquisition: logei\n", "  acquisition: ucb\n", 1))
     assert _marked(json.loads(_run(["dvc", "status", "--json"], proj, env).stdout)) == {"bo_bench", "emulate"}
-    params.write_text(text)
-    # dvc exp run -S composes params.yaml from conf/ with the override (hydra.enabled in .dvc/config)
-    _run(["dvc", "exp", "run", "-S", "objects.per_category=2"], proj, env)
-    rep = read_json(proj / "reports" / "ingest.json")
-    assert rep["objects"] == 6 and rep["categories"] == {"mug": 2, "pan": 2, "hammer": 2}
-    assert "per_category: 2" in (proj / "params.yaml").read_text()
+    file.write_text(text)
+    # dvc exp run -S composes params.yaml from conf/ with the override (hydra.enabled in .dvc/config) and reruns
+    # what reads it: the model and its reports follow the experiment's epoch count; ingest is not rerun
+    _run(["dvc", "exp", "run", "-S", "train.epochs=1"], proj, env)
+    assert read_json(proj / "reports" / "train.json")["epochs"] == 1
+    assert "epochs: 1" in (proj / "params.yaml").read_text() and obj.stat().st_mtime_ns == mtime
     assert (proj / "mlflow.db").is_file()
     # the experiment's runs carry its name; evaluate's carries the id of the train run that made its model
     import mlflow

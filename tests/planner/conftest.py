@@ -72,7 +72,30 @@ def depth_scene(tmp_path_factory) -> dict:
     return {"depth": png, "intrinsics": d / "intrinsics.json", "pose": d / "pose.json", "mesh": m}
 
 
-def cli(*args, check=True) -> subprocess.CompletedProcess:
+class Ran:
+    """A command's exit status, stdout and stderr."""
+
+    def __init__(self, returncode: int, stdout: str, stderr: str):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def cli(*args, check=True) -> Ran:
+    """``bakgrasp ARGS`` in this process (click's CliRunner: the same command, exit status and streams; no
+    interpreter and torch import per call).  An exception the command does not turn into its one-line error
+    propagates and fails the test, as a traceback would."""
+    from click.testing import CliRunner
+
+    from bakgrasp.cli import main
+
+    r = CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
+    ran = Ran(r.exit_code, r.stdout, r.stderr)
+    if check:
+        assert ran.returncode == 0, ran.stderr[-2000:]
+    return ran
+
+
+def cli_process(*args, check=True) -> subprocess.CompletedProcess:
+    """``bakgrasp ARGS`` as its own process (what a robot's scripts do: the state must live in the files)."""
     r = subprocess.run([sys.executable, "-m", "bakgrasp.cli", *map(str, args)], capture_output=True, text=True,
                        cwd=ROOT, timeout=300)
     if check:

@@ -1,4 +1,5 @@
-"""The `bakgrasp` command as a user runs it: separate processes, JSON out, one-line errors."""
+"""The `bakgrasp` command as a user runs it: JSON out, one-line errors, and a session whose calls are separate
+processes.  Most calls run in this process (click's CliRunner); the session test alternates with real ones."""
 import json
 
 import numpy as np
@@ -6,7 +7,7 @@ import trimesh
 
 from bakgrasp.planner import GraspSession, Planner
 
-from .conftest import cli
+from .conftest import cli, cli_process
 
 
 def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
@@ -50,9 +51,10 @@ def test_a_session_across_processes_equals_one_in_process(tiny_model, mallet_obj
         "--trials", "6", "--model", tiny_model)
     scores = [2, 0, 3, 1, 4, 2]
     asked = []
-    for y in scores:  # every call its own process: the state lives in the file
-        asked.append(json.loads(cli("session", "ask", f, "--json", "--model", tiny_model).stdout))
-        cli("session", "tell", f, y, "--model", tiny_model)
+    for i, y in enumerate(scores):  # the state lives in the file: calls alternate with separate processes
+        run = cli_process if i in (1, 4) else cli
+        asked.append(json.loads(run("session", "ask", f, "--json", "--model", tiny_model).stdout))
+        (cli_process if i in (2, 4) else cli)("session", "tell", f, y, "--model", tiny_model)
     shown = json.loads(cli("session", "show", f, "--json", "--picture", tmp_path / "s.png",
                            "--model", tiny_model).stdout)
     assert [h["score"] for h in shown["history"]] == scores and (tmp_path / "s.png").stat().st_size > 10_000

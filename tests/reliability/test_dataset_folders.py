@@ -129,10 +129,10 @@ def test_a_repaired_mesh_keeps_the_size_alignment_and_mass_of_the_clean_one():
 
 
 @pytest.mark.parametrize("name, data", [
-    ("random.stl", os.urandom(3000)),
+    ("random.stl", np.random.default_rng(0).bytes(3000)),  # seeded: every collection (each xdist worker) equal
     ("text.stl", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
     ("badindex.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"),
-])
+], ids=["random", "text", "badindex"])
 def test_unreadable_files_say_unreadable(compose, tmp_path, name, data):
     root = tmp_path / "bad"
     (root / "mug").mkdir(parents=True)

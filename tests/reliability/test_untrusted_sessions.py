@@ -123,8 +123,9 @@ def test_a_version_1_file_without_a_digest_still_loads(told, planner, tmp_path):
 
 def test_the_command_line_refuses_a_crafted_file_in_one_line(told, tiny_model, tmp_path, clean_env):
     f = _variant(told, tmp_path / "crafted.json", TAMPERINGS["huge voxels"][0])
-    r = subprocess.run([sys.executable, "-m", "bakgrasp.cli", "session", "ask", str(f), "--model", str(tiny_model)],
-                       capture_output=True, text=True, cwd=ROOT, env=clean_env, timeout=300)
+    from planner.conftest import cli
+
+    r = cli("session", "ask", f, "--model", tiny_model, check=False)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "voxels" in r.stderr, r.stderr
 
 
