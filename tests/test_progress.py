@@ -10,7 +10,7 @@ from bakgrasp.progress import PlainProgress
 def test_plain_progress_writes_whole_lines_with_counts_and_postfix():
     out = io.StringIO()
     bar = PlainProgress(range(5), desc="train", unit="epoch", initial=1, total=6, interval=0.0, stream=out)
-    for i in bar:
+    for _ in bar:
         bar.set_postfix(val=0.123456)
     text = out.getvalue()
     assert "\r" not in text and "\x1b" not in text

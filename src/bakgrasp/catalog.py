@@ -51,7 +51,7 @@ class Category:
         try:
             return self.parts.index(part)
         except ValueError:
-            raise KeyError(f"category {self.name!r} has no part {part!r} (parts: {', '.join(self.parts)})")
+            raise KeyError(f"category {self.name!r} has no part {part!r} (parts: {', '.join(self.parts)})") from None
 
     def suitable_parts(self, task: str) -> frozenset[str]:
         """Parts on which a grasp point is suitable for ``task``; raises for a task that does not apply."""

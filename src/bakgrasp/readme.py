@@ -446,7 +446,7 @@ def phi_study(root: Path) -> str:
               "|---" * (len(s) + 1) + "|"]
     for m in methods[1:]:
         cells = []
-        for b, variants in s.items():
+        for variants in s.values():
             se = (variants["exact"]["se"]["final_mean"], variants["exact"]["se"]["ci95"])
             worst = max(variants, key=lambda v: variants[v][m]["final_mean"])
             x = (variants[worst][m]["final_mean"], variants[worst][m]["ci95"])
@@ -499,7 +499,7 @@ def emulate_dev(root: Path) -> str:
     lines = [f"Development draws {d['draws'][0]}–{d['draws'][-1]} ({d['units']} units, {d['runs']} run each): "
              "mean success within 10 trials of the methods each choice concerns.", "",
              "| choice | candidates: mean dev success | chosen |", "|---|---|---|"]
-    for key, (cands, methods) in DEV_CHOICES.items():
+    for key, (_, methods) in DEV_CHOICES.items():
         chosen, score = dev_choice(root, key)
         cells = ", ".join(f"{k}: {100 * v:.2f} %" for k, v in score.items())
         lines.append(f"| {key} ({', '.join(methods)}) | {cells} | {chosen} |")

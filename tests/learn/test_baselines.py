@@ -32,9 +32,9 @@ def test_chance_is_the_all_positive_predictor():
 
 def test_bootstrap_interval_covers_the_mean_and_shrinks_with_more_objects():
     rng = np.random.default_rng(1)
-    for n, width in ((10, None), (200, None)):
+    for n in (10, 200):
         vals = rng.normal(5.0, 1.0, n)
-        ci = bootstrap_ci(range(n), lambda w: float(np.average(vals, weights=w)), 400, seed=0)
+        ci = bootstrap_ci(range(n), lambda w, vals=vals: float(np.average(vals, weights=w)), 400, seed=0)
         assert ci[0] < vals.mean() < ci[1]
         if n == 10:
             wide = ci[1] - ci[0]

@@ -16,7 +16,7 @@ import trimesh
 
 from bakgrasp.config import defaults
 from bakgrasp.errors import BadData, InputError, StaleInput
-from bakgrasp.model import TOGCNN, load_model, save_model
+from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.planner import GraspSession, Planner
 from bakgrasp.planner.session import parse_score
 from bakgrasp.planner.session_file import pack, seal

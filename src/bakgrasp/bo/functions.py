@@ -30,8 +30,9 @@ import torch
 from botorch.test_functions import Ackley, Rastrigin
 from botorch.test_functions.synthetic import SyntheticTestFunction
 
-Tensor = torch.Tensor
 from ..schema import BENCHMARKS, PHI_VARIANTS  # noqa: F401 — the names config may use
+
+Tensor = torch.Tensor
 
 
 def ackley_phi(x: Tensor, b: float = 0.2, c: float = 2 * math.pi) -> Tensor:

@@ -74,7 +74,8 @@ def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float | Seque
 class SwitchKernel(_FixedBatchShape, Kernel):
     """k(z, z′) = w_se·k_SE(u, u′) + w_φ·k_SE(φ̃, φ̃′); weights are a buffer [*batch, 2], set per trial."""
 
-    def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(), weights: torch.Tensor | None = None,
+    def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(),  # noqa: B008 — immutable
+                 weights: torch.Tensor | None = None,
                  lengthscale: float | Sequence[float] = 0.0, phi_lengthscale: float | None = None):
         """``lengthscale``: prior median(s) of k_SE (one, or one per u dim; 0: BoTorch's prior);
         ``phi_lengthscale``: that of k_φ (None: ``lengthscale`` when it is one number, else BoTorch's)."""

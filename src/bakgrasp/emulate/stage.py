@@ -307,7 +307,7 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     write_metrics(reports, "emulate", emulate_metrics(write_study(reports / "emulate" / "summary.json", results, st)))
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
     run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
-    for t, val in enumerate(summary["mean_best"].get("bak", [])):
+    for t in range(len(summary["mean_best"].get("bak", []))):
         run.log_metrics({f"best_{m}": summary["mean_best"][m][t] for m in summary["mean_best"]}, step=t + 1)
     for f in ("emulate.json", "emulate/summary.json", "emulate/topk.md", "emulate/bo_curves.png", "emulate/snapshots"):
         run.log_artifact(reports / f)

@@ -153,7 +153,7 @@ def task_metrics(per_task: dict[str, list], n_objects: int, ev, where) -> tuple[
             fb, apb = Ranked(y, np.concatenate([r[3] for r in rows])).metrics()
             task[name]["baseline"] = {"maxF1": fb, "MAP": apb}
         ranked = Ranked(y, s)
-        ci = bootstrap_ci(range(n_objects), lambda w: ranked.metrics(w[owner]), ev.bootstrap, ev.seed)
+        ci = bootstrap_ci(range(n_objects), lambda w, ranked=ranked, owner=owner: ranked.metrics(w[owner]), ev.bootstrap, ev.seed)
         task[name]["ci95"] = {"maxF1": ci[0], "MAP": ci[1]}
         if name != "overall":
             curves[name] = (y, s)

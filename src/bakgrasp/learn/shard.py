@@ -123,7 +123,7 @@ def read_table(path: Path, settings_hash: str, object_hash: str, grasps: int) ->
             got = (str(z["settings_hash"]), str(z["object_hash"]))
             arr = {k: np.asarray(z[k], dtype=dt) for k, dt in ARRAYS.items()}
     except Exception as exc:  # noqa: BLE001 — truncated, foreign, a key missing
-        raise BadData(f"{path}: unreadable grasp table ({type(exc).__name__}: {exc}); run the simulate stage again")
+        raise BadData(f"{path}: unreadable grasp table ({type(exc).__name__}: {exc}); run the simulate stage again") from exc
     if got[0] != settings_hash:
         raise StaleInput(f"{path}: made with other sim/gripper settings than the simulate run's "
                          f"({got[0]} vs {settings_hash}); run the simulate stage again")

@@ -59,7 +59,7 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
         pt, n, d = G.point[i], G.unit_normals()[i], G.standoff[i]
         quat = _quat(R_all[i])
 
-        def place(s: float) -> None:
+        def place(s: float, pt=pt, n=n, quat=quat) -> None:
             p.resetBasePositionAndOrientation(gid, (pt + n * s).tolist(), quat, physicsClientId=cid)
             for j in range(2):
                 p.resetJointState(gid, j, 0.0, 0.0, physicsClientId=cid)
