@@ -6,6 +6,7 @@ Both advance the same runs (same initial points, same kernel and acquisition); t
 SingleTaskGP + fit_gpytorch_mll + optimize_acqf, one run after the other. "Seconds per trial" is the
 time to advance all runs by one trial. Last line: JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -16,10 +17,10 @@ import torch
 
 from bakgrasp.bo.domains import BoxDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member
-from bakgrasp.config import defaults
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 from bakgrasp.bo.reference import reference_run
+from bakgrasp.config import defaults
 
 
 def main() -> None:
@@ -50,17 +51,30 @@ def main() -> None:
     reg_b = float((-batched.best_so_far()[:, -1]).mean()) - bench.optimum
     reg_l = float(torch.stack([(-r.best_so_far()[0, -1]) for r in loop]).mean()) - bench.optimum
     out = {
-        "bench": a.bench, "method": a.method, "runs": a.runs, "trials": a.trials,
-        "seconds_batched": tb, "seconds_loop": tl,
-        "seconds_per_trial_batched": tb / steps, "seconds_per_trial_loop": tl / steps,
-        "speedup": tl / tb, "final_regret_batched": reg_b, "final_regret_loop": reg_l,
+        "bench": a.bench,
+        "method": a.method,
+        "runs": a.runs,
+        "trials": a.trials,
+        "seconds_batched": tb,
+        "seconds_loop": tl,
+        "seconds_per_trial_batched": tb / steps,
+        "seconds_per_trial_loop": tl / steps,
+        "speedup": tl / tb,
+        "final_regret_batched": reg_b,
+        "final_regret_loop": reg_l,
     }
-    out["summary"] = (f"{a.bench} / {a.method}, {a.runs} runs × {a.trials} trials: batched engine "
-                      f"{tb / steps:.2f} s vs per-run BoTorch loop {tl / steps:.2f} s per trial ({tl / tb:.0f}×); "
-                      f"final regret {reg_b:.2f} vs {reg_l:.2f}")
+    out["summary"] = (
+        f"{a.bench} / {a.method}, {a.runs} runs × {a.trials} trials: batched engine "
+        f"{tb / steps:.2f} s vs per-run BoTorch loop {tl / steps:.2f} s per trial ({tl / tb:.0f}×); "
+        f"final regret {reg_b:.2f} vs {reg_l:.2f}"
+    )
     print(f"{a.bench} / {a.method}: {a.runs} runs x {a.trials} trials")
-    print(f"batched engine   {tb:8.2f} s  ({tb / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_b:.3f}")
-    print(f"per-run BoTorch  {tl:8.2f} s  ({tl / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_l:.3f}")
+    print(
+        f"batched engine   {tb:8.2f} s  ({tb / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_b:.3f}"
+    )
+    print(
+        f"per-run BoTorch  {tl:8.2f} s  ({tl / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_l:.3f}"
+    )
     print(f"speedup          {tl / tb:8.1f}x")
     print(json.dumps(out))
 

@@ -3,12 +3,14 @@
     python benchmarks/cnn_throughput.py [--objects 4] [--naive-pairs 96] [--model data/model/model.pt]
 
 Encode-once (``TOGCNN.score``, bf16 where the CPU has bf16 instructions, the fastest of 5 passes): the
-voxel encoder once per object, the grasp trunk once per grasp, the task head per (grasp, task) pair.  Naive: the full network (encoder included) for every (grasp, task) pair, in
+voxel encoder once per object, the grasp trunk once per grasp, the task head per (grasp, task) pair.  Naive: the full
+network (encoder included) for every (grasp, task) pair, in
 batches of 32 pairs, timed on ``--naive-pairs`` pairs.  Training: samples (grasps) per second of the
 quick-profile batch shape (4 objects × 512 grasps).  Objects are procedural (no pipeline run needed); the
 weights are the trained model when it exists, else freshly initialised (speed does not depend on them).
 Last line: JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,9 +23,9 @@ import torch
 
 from bakgrasp import catalog
 from bakgrasp.config import defaults
+from bakgrasp.grasp import encode, sample_surface
 from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.grasp import encode, sample_surface
 
 
 def main() -> None:
@@ -63,8 +65,9 @@ def main() -> None:
         for s in range(0, a.naive_pairs, 32):
             sl = slice(s, s + 32)
             b = len(g_i[sl])
-            xi, z = model.heads(model.grasp_code(model.encode(vox.expand(b, -1, -1, -1, -1)), feats[g_i[sl], None]),
-                                t_i[sl])  # per pair: all tasks' heads cost ~nothing beside the encoder
+            xi, z = model.heads(
+                model.grasp_code(model.encode(vox.expand(b, -1, -1, -1, -1)), feats[g_i[sl], None]), t_i[sl]
+            )  # per pair: all tasks' heads cost ~nothing beside the encoder
         naive = time.perf_counter() - t0
     # training throughput, quick-profile batch shape
     train_model = TOGCNN(defaults().model)
@@ -81,15 +84,27 @@ def main() -> None:
         loss.backward()
         opt.step()
     train_s = time.perf_counter() - t0
-    out = {"objects": len(items), "categories": cats, "pairs": pairs, "seconds": fast,
-           "scores_per_s": pairs / fast, "naive_pairs": a.naive_pairs,
-           "naive_scores_per_s": a.naive_pairs / naive, "speedup": (pairs / fast) / (a.naive_pairs / naive),
-           "train_samples_per_s": steps * 4 * 512 / train_s, "threads": torch.get_num_threads()}
-    out["summary"] = (f"TOG-CNN scoring, {len(items)} objects × 4,500 grasps × their tasks: {out['scores_per_s']:,.0f} "
-                      f"scores/s encode-once vs {out['naive_scores_per_s']:,.0f} per (grasp, task) ({out['speedup']:,.0f}×); "
-                      f"training {out['train_samples_per_s']:,.0f} grasp samples/s")
-    print(f"encode-once: {pairs:,} grasp-task scores on {len(items)} objects in {fast:.2f} s = "
-          f"{out['scores_per_s']:,.0f} scores/s")
+    out = {
+        "objects": len(items),
+        "categories": cats,
+        "pairs": pairs,
+        "seconds": fast,
+        "scores_per_s": pairs / fast,
+        "naive_pairs": a.naive_pairs,
+        "naive_scores_per_s": a.naive_pairs / naive,
+        "speedup": (pairs / fast) / (a.naive_pairs / naive),
+        "train_samples_per_s": steps * 4 * 512 / train_s,
+        "threads": torch.get_num_threads(),
+    }
+    out["summary"] = (
+        f"TOG-CNN scoring, {len(items)} objects × 4,500 grasps × their tasks: {out['scores_per_s']:,.0f} "
+        f"scores/s encode-once vs {out['naive_scores_per_s']:,.0f} per (grasp, task) ({out['speedup']:,.0f}×); "
+        f"training {out['train_samples_per_s']:,.0f} grasp samples/s"
+    )
+    print(
+        f"encode-once: {pairs:,} grasp-task scores on {len(items)} objects in {fast:.2f} s = "
+        f"{out['scores_per_s']:,.0f} scores/s"
+    )
     print(f"naive (full network per pair): {out['naive_scores_per_s']:,.1f} scores/s -> speedup {out['speedup']:,.0f}x")
     print(f"training: {out['train_samples_per_s']:,.0f} grasp samples/s (4 objects x 512 grasps per step)")
     print(json.dumps(out))

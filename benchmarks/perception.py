@@ -8,6 +8,7 @@ approach and the table filter, TOG-CNN scores with an untrained network of the s
 The comparison meshes the same segmented cloud three ways and reports time, whether the result is
 watertight, and its volume against the true object's.  The last line is JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,10 +22,10 @@ from bakgrasp.config import defaults
 from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
 from bakgrasp.emulate.cell import Cell
 from bakgrasp.emulate.eod import EOD, EOD_INDEX, sample_physics
-from bakgrasp.planner.perception import PerceptionSettings, heightfield_mesh, perceive, segment
 from bakgrasp.emulate.stage import warm_up
 from bakgrasp.model import TOGCNN
 from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.planner.perception import PerceptionSettings, heightfield_mesh, perceive, segment
 from bakgrasp.sim.world import world
 
 
@@ -37,12 +38,16 @@ def compare_meshers(cloud: np.ndarray, plane: np.ndarray, st: PerceptionSettings
     hf, _ = heightfield_mesh(cloud, plane, st)
     out["heightfield"] = (time.perf_counter() - t, hf.is_watertight, hf.volume / true_volume)
     n = plane[:3]
-    foot = cloud - ((cloud @ n + plane[3]))[:, None] * n + n * 1e-3
+    foot = cloud - (cloud @ n + plane[3])[:, None] * n + n * 1e-3
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate([cloud, foot]))).voxel_down_sample(0.003)
     t = time.perf_counter()
     m = o3d.geometry.TriangleMesh.create_from_point_cloud_alpha_shape(pc, 0.015)
     tm = trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles))
-    out["alpha_shape"] = (time.perf_counter() - t, tm.is_watertight, tm.volume / true_volume if tm.is_watertight else None)
+    out["alpha_shape"] = (
+        time.perf_counter() - t,
+        tm.is_watertight,
+        tm.volume / true_volume if tm.is_watertight else None,
+    )
     obj = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud))
     obj.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=0.01, max_nn=20))
     obj.orient_normals_towards_camera_location(np.array(defaults().emulate.camera.eye))
@@ -85,13 +90,24 @@ def main() -> None:
             cmp = compare_meshers(obj, plane, st, rec.volume)
             mesh_cmp[name] = cmp
             for m, (sec, wt, vol) in cmp.items():
-                print(f"    {m:12s} {sec:6.3f} s  watertight {str(wt):5s}  volume/true {vol if vol is None else round(vol, 2)}")
+                print(
+                    f"    {m:12s} {sec:6.3f} s  watertight {str(wt):5s}  "
+                    f"volume/true {vol if vol is None else round(vol, 2)}"
+                )
     cell.close()
     total = [v["total"] for v in per_obj.values()]
-    print(json.dumps({"perception_s_per_object_mean": float(np.mean(total)), "perception_s_per_object_max": float(np.max(total)),
-                      "objects": len(total), "meshers": {n: {m: list(v) for m, v in c.items()} for n, c in mesh_cmp.items()},
-                      "summary": f"perception + scoring of {len(total)} EOD objects: {np.mean(total):.2f} s per object "
-                                 f"(max {np.max(total):.2f} s)"}))
+    print(
+        json.dumps(
+            {
+                "perception_s_per_object_mean": float(np.mean(total)),
+                "perception_s_per_object_max": float(np.max(total)),
+                "objects": len(total),
+                "meshers": {n: {m: list(v) for m, v in c.items()} for n, c in mesh_cmp.items()},
+                "summary": f"perception + scoring of {len(total)} EOD objects: {np.mean(total):.2f} s per object "
+                f"(max {np.max(total):.2f} s)",
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ fastest of ``--repeats`` after one warm-up (a shared VM's timings wander).  The 
 model when it has a grasp space, else random ones of the same size (speed does not depend on them).
 Goals: mesh ≤ 1 s, depth ≤ 2 s.  Last line: JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,10 +51,16 @@ def _depth_scene(mesh, tmp: Path) -> DepthObservation:
     cid = p.connect(p.DIRECT)
     try:
         box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
-        p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, **box), p.createVisualShape(p.GEOM_BOX, **box),
-                          basePosition=[0, 0, -0.02], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_MESH, vertices=v.tolist(), indices=mesh.faces.ravel().tolist(),
-                                  physicsClientId=cid)
+        p.createMultiBody(
+            0,
+            p.createCollisionShape(p.GEOM_BOX, **box),
+            p.createVisualShape(p.GEOM_BOX, **box),
+            basePosition=[0, 0, -0.02],
+            physicsClientId=cid,
+        )
+        vis = p.createVisualShape(
+            p.GEOM_MESH, vertices=v.tolist(), indices=mesh.faces.ravel().tolist(), physicsClientId=cid
+        )
         p.createMultiBody(0, -1, vis, physicsClientId=cid)
         depth = add_noise(render(p, cid, cam), cam, np.random.default_rng(0))
     finally:
@@ -91,11 +98,20 @@ def main() -> None:
         mesh_steps = r.seconds
         depth = _depth_scene(mesh, tmp)
         depth_s, r2 = _time(lambda: planner.rank(depth, "pour", top=10), a.repeats)
-    out = {"candidates": int(len(r.perception.candidates)), "mesh_s": mesh_s, "depth_s": depth_s,
-           "mesh_steps": mesh_steps, "depth_steps": r2.seconds, "threads": torch.get_num_threads(),
-           "goal_mesh_s": 1.0, "goal_depth_s": 2.0}
-    out["summary"] = (f"planner: {out['candidates']:,} candidates ranked from a mesh in {mesh_s:.2f} s (goal 1 s), "
-                      f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s)")
+    out = {
+        "candidates": int(len(r.perception.candidates)),
+        "mesh_s": mesh_s,
+        "depth_s": depth_s,
+        "mesh_steps": mesh_steps,
+        "depth_steps": r2.seconds,
+        "threads": torch.get_num_threads(),
+        "goal_mesh_s": 1.0,
+        "goal_depth_s": 2.0,
+    }
+    out["summary"] = (
+        f"planner: {out['candidates']:,} candidates ranked from a mesh in {mesh_s:.2f} s (goal 1 s), "
+        f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s)"
+    )
     print(f"mesh : {mesh_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in mesh_steps.items())})")
     print(f"depth: {depth_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in r2.seconds.items())})")
     print(json.dumps(out))

@@ -7,6 +7,7 @@ sums per resample) against scikit-learn's ``precision_recall_curve`` + ``average
 Prints a line per method and, last, one line of JSON. The evaluate stage bootstraps every task and the pooled
 set with ``evaluate.bootstrap`` resamples (1,000 on the paper profile, 409,500 pooled test grasps).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,18 +51,34 @@ def main() -> None:
     ours = [ranked.metrics(w) for w in weights]
     theirs = [sklearn_metrics(y, s, w) for w in weights]
     worst = max(abs(o - t) for pair in zip(ours, theirs) for o, t in zip(*pair))
-    t_ours = best_of(lambda: [Ranked(y, s).metrics(w) if i == 0 else ranked.metrics(w) for i, w in enumerate(weights)],
-                     a.repeats) / a.resamples
+    t_ours = (
+        best_of(
+            lambda: [Ranked(y, s).metrics(w) if i == 0 else ranked.metrics(w) for i, w in enumerate(weights)], a.repeats
+        )
+        / a.resamples
+    )
     t_sk = best_of(lambda: [sklearn_metrics(y, s, w) for w in weights], a.repeats) / a.resamples
-    print(f"grasps {a.grasps:,}, resamples {a.resamples}, best of {a.repeats}; {platform.processor() or platform.machine()}")
+    print(
+        f"grasps {a.grasps:,}, resamples {a.resamples}, best of {a.repeats}; "
+        f"{platform.processor() or platform.machine()}"
+    )
     print(f"Ranked (one sort)             {t_ours * 1e3:8.1f} ms per resample")
     print(f"scikit-learn sample_weight    {t_sk * 1e3:8.1f} ms per resample")
     print(f"largest difference in maxF1/AP {worst:.2e}")
-    print(json.dumps({"grasps": a.grasps, "resamples": a.resamples, "ranked_ms_per_resample": round(t_ours * 1e3, 2),
-                      "sklearn_ms_per_resample": round(t_sk * 1e3, 2), "speedup": round(t_sk / t_ours, 2),
-                      "max_abs_difference": worst,
-                      "summary": f"{a.grasps:,} grasps: Ranked {t_ours * 1e3:.0f} ms per bootstrap resample, "
-                                 f"scikit-learn with sample_weight {t_sk * 1e3:.0f} ms ({t_sk / t_ours:.1f}×)"}))
+    print(
+        json.dumps(
+            {
+                "grasps": a.grasps,
+                "resamples": a.resamples,
+                "ranked_ms_per_resample": round(t_ours * 1e3, 2),
+                "sklearn_ms_per_resample": round(t_sk * 1e3, 2),
+                "speedup": round(t_sk / t_ours, 2),
+                "max_abs_difference": worst,
+                "summary": f"{a.grasps:,} grasps: Ranked {t_ours * 1e3:.0f} ms per bootstrap resample, "
+                f"scikit-learn with sample_weight {t_sk * 1e3:.0f} ms ({t_sk / t_ours:.1f}×)",
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

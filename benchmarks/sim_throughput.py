@@ -2,10 +2,12 @@
 
     python benchmarks/sim_throughput.py [--objects 6] [--physics-grasps 45]
 
-Fast path: exact kinematic approach + closing (prism sweeps) + pad-ray contact patches + metrics ξ1–ξ3 + task labels (everything the stage
+Fast path: exact kinematic approach + closing (prism sweeps) + pad-ray contact patches + metrics ξ1–ξ3 + task labels
+(everything the stage
 does per object). Reference: the physics-stepping closing on a subset of the same grasps. Objects come
 from the procedural library (generated here, no ingest needed). Last line: JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -16,9 +18,9 @@ import numpy as np
 import torch
 
 from bakgrasp import catalog
-from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.config import defaults
 from bakgrasp.grasp import sample_surface
+from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.simulate import simulate_object
 from bakgrasp.sim.world import SimWorld
@@ -49,13 +51,24 @@ def main() -> None:
         world.clear_object()
         ref += len(g)
     phys = time.perf_counter() - t0
-    out = {"objects": len(recs), "categories": cats, "grasps": grasps, "seconds": fast,
-           "grasps_per_s_per_core": grasps / fast, "physics_grasps": ref,
-           "physics_grasps_per_s_per_core": ref / phys, "fast_over_physics": (grasps / fast) / (ref / phys)}
-    out["summary"] = (f"simulation fast path, one process, {len(recs)} objects × 4,500 grasps: {grasps / fast:,.0f} "
-                      f"grasps/s per core; physics reference {ref / phys:,.0f} grasps/s")
-    print(f"fast path (exact sweeps + metrics + labels): {grasps} grasps on {len(recs)} objects in {fast:.2f} s "
-          f"= {grasps / fast:,.0f} grasps/s on one core")
+    out = {
+        "objects": len(recs),
+        "categories": cats,
+        "grasps": grasps,
+        "seconds": fast,
+        "grasps_per_s_per_core": grasps / fast,
+        "physics_grasps": ref,
+        "physics_grasps_per_s_per_core": ref / phys,
+        "fast_over_physics": (grasps / fast) / (ref / phys),
+    }
+    out["summary"] = (
+        f"simulation fast path, one process, {len(recs)} objects × 4,500 grasps: {grasps / fast:,.0f} "
+        f"grasps/s per core; physics reference {ref / phys:,.0f} grasps/s"
+    )
+    print(
+        f"fast path (exact sweeps + metrics + labels): {grasps} grasps on {len(recs)} objects in {fast:.2f} s "
+        f"= {grasps / fast:,.0f} grasps/s on one core"
+    )
     print(f"physics reference (motorised fingers): {ref} grasps in {phys:.2f} s = {ref / phys:,.1f} grasps/s")
     print(f"fast / physics: {out['fast_over_physics']:,.0f}x")
     print(json.dumps(out))

@@ -18,6 +18,7 @@ Both run the same samples (same seeds); each is timed over ``--repeats`` epochs 
 (timings on a shared VM wander by ±20 %). Last line: JSON with ``epoch_s``, ``reference_epoch_s``,
 ``speedup``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,20 +50,53 @@ def synthetic_shards(folder: Path, n_train: int, n_val: int, grasps: int = 4500,
     T4 = np.eye(4)
     T4[:3, :3] *= 100.0
     T4[:3, 3] = res / 2
-    objs = [dict(object_id=f"o{i:04d}", category="mug", variant="v", split="train" if i < n_train else "val",
-                 start=i * grasps, stop=(i + 1) * grasps, transform=T4.tolist(), labelled=True, radius=0.2)
-            for i in range(n)]
+    objs = [
+        dict(
+            object_id=f"o{i:04d}",
+            category="mug",
+            variant="v",
+            split="train" if i < n_train else "val",
+            start=i * grasps,
+            stop=(i + 1) * grasps,
+            transform=T4.tolist(),
+            labelled=True,
+            radius=0.2,
+        )
+        for i in range(n)
+    ]
     N = n * grasps
     pts, nrm = rng.uniform(-0.2, 0.2, (N, 3)), rng.normal(size=(N, 3))
-    x = Grasps(pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True), rng.uniform(0, np.pi / 2, N),
-               rng.choice([0.0, 0.02, 0.04], N)).array().astype(np.float32)
+    x = (
+        Grasps(
+            pts,
+            nrm / np.linalg.norm(nrm, axis=1, keepdims=True),
+            rng.uniform(0, np.pi / 2, N),
+            rng.choice([0.0, 0.02, 0.04], N),
+        )
+        .array()
+        .astype(np.float32)
+    )
     zeta = rng.choice([-1, 0, 1], (N, 6)).astype(np.int8)
     write_npy(folder / "voxels.npy", vox.astype(np.uint8))
-    for k, v in dict(x=x, xi=rng.uniform(0, 1, (N, 3)).astype(np.float32), zeta=zeta,
-                     outcome=rng.integers(0, 4, N).astype(np.int8), contact_unsuitable=zeta.copy()).items():
+    for k, v in dict(
+        x=x,
+        xi=rng.uniform(0, 1, (N, 3)).astype(np.float32),
+        zeta=zeta,
+        outcome=rng.integers(0, 4, N).astype(np.int8),
+        contact_unsuitable=zeta.copy(),
+    ).items():
         write_npy(folder / f"{k}.npy", v)
-    write_json(folder / "index.json", dict(objects=objs, tasks=TASKS, splits={"train": n_train, "val": n_val, "test": 0},
-                                           params_hash="synthetic", grasps_settings_hash="synthetic", resolution=res))
+    write_json(
+        folder / "index.json",
+        dict(
+            objects=objs,
+            tasks=TASKS,
+            splits={"train": n_train, "val": n_val, "test": 0},
+            params_hash="synthetic",
+            grasps_settings_hash="synthetic",
+            resolution=res,
+        ),
+    )
 
 
 class ReferenceTOGCNN(TOGCNN):
@@ -76,8 +110,12 @@ class ReferenceTOGCNN(TOGCNN):
         grasps = grasps.float()
         B, G, _ = grasps.shape
         loc = grasps[..., [2, 1, 0]].reshape(B, G, 1, 1, 3)
-        local = [F.grid_sample(m, loc.to(m.dtype), mode="bilinear", padding_mode="border", align_corners=False)
-                 .reshape(B, m.shape[1], G).transpose(1, 2) for m in enc["maps"]]
+        local = [
+            F.grid_sample(m, loc.to(m.dtype), mode="bilinear", padding_mode="border", align_corners=False)
+            .reshape(B, m.shape[1], G)
+            .transpose(1, 2)
+            for m in enc["maps"]
+        ]
         g = enc["g"][:, None, :].expand(B, G, enc["g"].shape[-1])
         return self.trunk(torch.cat([g, *local, self.grasp_mlp(grasps)], dim=-1))
 
@@ -91,7 +129,7 @@ def general_rotation(vox: np.ndarray, R: np.ndarray) -> np.ndarray:
     idx = np.indices(vox.shape).reshape(3, -1).T + 0.5 - c
     src = np.floor(idx @ R + c).astype(np.int64)
     ok = ((src >= 0) & (src < Dn)).all(axis=1)
-    out = np.zeros(Dn ** 3, dtype=vox.dtype)
+    out = np.zeros(Dn**3, dtype=vox.dtype)
     out[ok] = vox[src[ok, 0], src[ok, 1], src[ok, 2]]
     return out.reshape(vox.shape)
 
@@ -144,22 +182,37 @@ def main() -> None:
         shards = D.Shards(tmp)
         fast_s, fast = epochs(shards, st, TOGCNN, fused=True, cached_val=True, repeats=a.repeats)
         with reference_data_path():
-            ref_s, ref = epochs(shards, st.replace(precision="fp32"), ReferenceTOGCNN, fused=False,
-                                cached_val=False, repeats=a.repeats)
+            ref_s, ref = epochs(
+                shards, st.replace(precision="fp32"), ReferenceTOGCNN, fused=False, cached_val=False, repeats=a.repeats
+            )
     bf16 = T.use_bf16(torch.device("cpu"), st.precision)
-    print(f"epoch of {a.train} objects x {a.grasps} grasps + validation on {a.val} objects, "
-          f"{torch.get_num_threads()} threads")
-    print(f"current   {fast_s:7.2f} s  ({fast['samples'] / fast_s:,.0f} grasp samples/s; "
-          f"{'bf16 autocast' if bf16 else 'fp32'}; train loss {fast['loss']:.4f}, val loss {fast['val_loss']:.4f})")
-    print(f"reference {ref_s:7.2f} s  ({ref['samples'] / ref_s:,.0f} grasp samples/s; fp32; "
-          f"train loss {ref['loss']:.4f}, val loss {ref['val_loss']:.4f})")
+    print(
+        f"epoch of {a.train} objects x {a.grasps} grasps + validation on {a.val} objects, "
+        f"{torch.get_num_threads()} threads"
+    )
+    print(
+        f"current   {fast_s:7.2f} s  ({fast['samples'] / fast_s:,.0f} grasp samples/s; "
+        f"{'bf16 autocast' if bf16 else 'fp32'}; train loss {fast['loss']:.4f}, val loss {fast['val_loss']:.4f})"
+    )
+    print(
+        f"reference {ref_s:7.2f} s  ({ref['samples'] / ref_s:,.0f} grasp samples/s; fp32; "
+        f"train loss {ref['loss']:.4f}, val loss {ref['val_loss']:.4f})"
+    )
     print(f"speedup   {ref_s / fast_s:7.2f}x")
-    out = {"objects": a.train, "val_objects": a.val, "grasps_per_object": a.grasps, "threads": torch.get_num_threads(),
-           "precision": "bf16" if bf16 else "fp32", "epoch_s": fast_s, "reference_epoch_s": ref_s,
-           "speedup": ref_s / fast_s, "samples_per_s": fast["samples"] / fast_s,
-           "reference_samples_per_s": ref["samples"] / ref_s,
-           "summary": f"one paper-scale epoch ({a.train} objects × {a.grasps} grasps + validation on {a.val}): "
-                      f"{fast_s:.1f} s vs {ref_s:.1f} s for the reference trainer ({ref_s / fast_s:.1f}×)"}
+    out = {
+        "objects": a.train,
+        "val_objects": a.val,
+        "grasps_per_object": a.grasps,
+        "threads": torch.get_num_threads(),
+        "precision": "bf16" if bf16 else "fp32",
+        "epoch_s": fast_s,
+        "reference_epoch_s": ref_s,
+        "speedup": ref_s / fast_s,
+        "samples_per_s": fast["samples"] / fast_s,
+        "reference_samples_per_s": ref["samples"] / ref_s,
+        "summary": f"one paper-scale epoch ({a.train} objects × {a.grasps} grasps + validation on {a.val}): "
+        f"{fast_s:.1f} s vs {ref_s:.1f} s for the reference trainer ({ref_s / fast_s:.1f}×)",
+    }
     print(json.dumps(out))
 
 

@@ -5,6 +5,7 @@
 Prints a line per stage and, last, one line of JSON. Goal (issue: foundation): voxelisation ≤ 0.2 s
 per object on a 2-core laptop.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,12 +47,20 @@ def main() -> None:
     print(f"generate           {np.mean(t_gen) * 1e3:7.1f} ms/object")
     print(f"prepare            {np.mean(t_prep) * 1e3:7.1f} ms/object")
     print(f"voxelize {a.resolution}^3      {np.mean(t_vox) * 1e3:7.1f} ms/object (max {np.max(t_vox) * 1e3:.1f} ms)")
-    print(json.dumps({"objects": n, "voxel_seconds_per_object": float(np.mean(t_vox)),
-                      "voxel_seconds_max": float(np.max(t_vox)), "generate_seconds_per_object": float(np.mean(t_gen)),
-                      "prepare_seconds_per_object": float(np.mean(t_prep)),
-                      "summary": f"{n} objects: voxelisation {a.resolution}³ {np.mean(t_vox) * 1e3:.0f} ms per object "
-                                 f"(max {np.max(t_vox) * 1e3:.0f} ms), generation {np.mean(t_gen) * 1e3:.0f} ms, "
-                                 f"preparation {np.mean(t_prep) * 1e3:.0f} ms"}))
+    print(
+        json.dumps(
+            {
+                "objects": n,
+                "voxel_seconds_per_object": float(np.mean(t_vox)),
+                "voxel_seconds_max": float(np.max(t_vox)),
+                "generate_seconds_per_object": float(np.mean(t_gen)),
+                "prepare_seconds_per_object": float(np.mean(t_prep)),
+                "summary": f"{n} objects: voxelisation {a.resolution}³ {np.mean(t_vox) * 1e3:.0f} ms per object "
+                f"(max {np.max(t_vox) * 1e3:.0f} ms), generation {np.mean(t_gen) * 1e3:.0f} ms, "
+                f"preparation {np.mean(t_prep) * 1e3:.0f} ms",
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Run every benchmark in benchmarks/ (or those named), show its output, and keep its last line of JSON,
 with the machine and date, in reports/benchmarks/<name>.json — the committed report README's timing
 table is generated from (`make bench`)."""
+
 from __future__ import annotations
 
 import datetime
@@ -33,9 +34,14 @@ def main(names: list[str]) -> int:
             continue
         result = json.loads(proc.stdout.strip().splitlines()[-1])
         cpu = machine_info("cpu", "auto")  # the CPU model and whether it has bf16 instructions (scoring speed)
-        result["machine"] = {"cpus": len(os.sched_getaffinity(0)), "processor": platform.processor() or platform.machine(),
-                             "cpu": cpu["cpu"], "bf16_instructions": cpu["bf16_instructions"],
-                             "python": platform.python_version(), "date": datetime.date.today().isoformat()}
+        result["machine"] = {
+            "cpus": len(os.sched_getaffinity(0)),
+            "processor": platform.processor() or platform.machine(),
+            "cpu": cpu["cpu"],
+            "bf16_instructions": cpu["bf16_instructions"],
+            "python": platform.python_version(),
+            "date": datetime.date.today().isoformat(),
+        }
         write_json(ROOT / "reports" / "benchmarks" / f"{f.stem}.json", result)
     return 1 if failed else 0
 

@@ -5,6 +5,7 @@
 e.g. the like-sized default-engine baseline of the engine-fidelity rerun (README):
     python scripts/bo_first_runs.py outputs/paper/data/bo reports/paper/bo_fidelity/adam 10 random se phi sum bak
 """
+
 from __future__ import annotations
 
 import sys

@@ -8,10 +8,12 @@ the per-category medians are the figure the generator's ranges are judged by (> 
 
 Prints a table per protocol; the last line is JSON.
 """
+
 from __future__ import annotations
 
 import argparse
 import json
+
 import numpy as np
 from omegaconf import OmegaConf
 

@@ -11,6 +11,7 @@ N_INIT is `emulate.experiments.n_init`. The committed paper-profile figures were
     python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_both lbfgs lbfgs
     python scripts/redraw.py emulate reports/paper/emulate_study 3
 """
+
 from __future__ import annotations
 
 import json

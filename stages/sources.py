@@ -6,6 +6,7 @@ added to, removed from or edited in `objects.root` reruns ingest and everything 
     python stages/sources.py                               # reads params.yaml (dvc repro)
     python stages/sources.py objects=files objects.root=/data/ModelNet40
 """
+
 from bakgrasp.config import stage_main
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
 """Shared fixtures: real compositions of conf/, shrunk to tiny sizes, writing under tmp_path."""
+
 from __future__ import annotations
 
 import os

@@ -44,8 +44,11 @@ def test_masks_and_errors():
     m = catalog.get("pan").suitability_matrix()
     assert m[catalog.get("pan").part_id("body")][catalog.TASK_INDEX["support"]] == 0
     assert m[0][catalog.TASK_INDEX["pound"]] == -1
-    for bad in (lambda: catalog.get("chair"), lambda: catalog.get("pan").suitable_parts("pound"),
-                lambda: catalog.get("pan").part_id("lid")):
+    for bad in (
+        lambda: catalog.get("chair"),
+        lambda: catalog.get("pan").suitable_parts("pound"),
+        lambda: catalog.get("pan").part_id("lid"),
+    ):
         try:
             bad()
         except KeyError as e:

@@ -10,8 +10,9 @@ from bakgrasp import config
 def test_committed_params_equal_the_composition_of_conf(root, tmp_path):
     out = tmp_path / "params.yaml"
     config.compose_to_file(out, [], root=root)
-    assert out.read_text() == (root / "params.yaml").read_text(), \
+    assert out.read_text() == (root / "params.yaml").read_text(), (
         "params.yaml drifted from conf/: run `python -m bakgrasp.config compose --out params.yaml`"
+    )
 
 
 def test_profiles_change_the_scale(root):
@@ -49,16 +50,28 @@ def test_section_hash_follows_the_sections(root):
 
 
 def test_compose_cli_prints_yaml(root, clean_env):
-    out = subprocess.run([sys.executable, "-m", "bakgrasp.config", "compose", "voxel.resolution=32"],
-                         cwd=root, env=clean_env, capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "bakgrasp.config", "compose", "voxel.resolution=32"],
+        cwd=root,
+        env=clean_env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert yaml.safe_load(out)["voxel"]["resolution"] == 32
 
 
 def test_stage_help_lists_only_choosable_options(root, clean_env):
     """A stage's Hydra ``--help`` lists each group's real options; the object sources' shared keys
     (``conf/objects_base.yaml``) are no choice and are not listed."""
-    out = subprocess.run([sys.executable, "stages/ingest.py", "--help"], cwd=root, env=clean_env,
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "stages/ingest.py", "--help"],
+        cwd=root,
+        env=clean_env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     groups = dict(line.split(": ", 1) for line in out.splitlines() if line.startswith("objects: "))
     assert groups["objects"].split(", ") == ["files", "procedural", "shapenet"]
     assert "_base," not in out and "_base\n" not in out
@@ -72,7 +85,8 @@ def test_each_stage_declares_in_dvc_yaml_exactly_the_keys_its_module_reads(root)
     from bakgrasp.learn.evaluate import PARAMS as EV
     from bakgrasp.learn.shard import PARAMS as SH
     from bakgrasp.learn.train import PARAMS as TR
-    from bakgrasp.objects.ingest import PARAMS as ING, SOURCES_PARAMS as SRC
+    from bakgrasp.objects.ingest import PARAMS as ING
+    from bakgrasp.objects.ingest import SOURCES_PARAMS as SRC
     from bakgrasp.sim.stage import PARAMS as SIM
 
     stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]

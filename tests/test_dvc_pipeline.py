@@ -1,6 +1,7 @@
 """The repository as a DVC project: stage list, repro, no-op second repro, `dvc exp run -S` changing output.
 
 The pipeline is the smallest that crosses every stage boundary (``TINY``): the test is about DVC."""
+
 from __future__ import annotations
 
 import json
@@ -18,16 +19,28 @@ pytestmark = pytest.mark.slow
 
 
 VENV_BIN = Path(sys.executable).parent
-TINY = {"objects_base.yaml": [("categories: all", "categories: [mug, pan, hammer]")],
-        "profile/quick.yaml": [("objects_per_category: 6 ", "objects_per_category: 3 "), ("bo_runs: 4", "bo_runs: 2"),
-                               ("bo_trials: 30", "bo_trials: 8"), ("phi_study_runs: 3", "phi_study_runs: 2"),
-                               ("train_epochs: 16 ", "train_epochs: 2 "), ("train_grasps: 512", "train_grasps: 128"),
-                               ("train_repeats: 8", "train_repeats: 1"),
-                               ("emulate_pairs: [red_screwdriver/screw, red_hammer/pound, mug/handover]",
-                                "emulate_pairs: [mug/handover]"), ("emulate_runs: 2", "emulate_runs: 1")],
-        "emulate/default.yaml": [("  topk: 10\n  trials: 10\n", "  topk: 4\n  trials: 4\n")],
-        "bo/default.yaml": [("phi_study:                   # beyond the paper: how the informed kernels cope with a poor phi\n"
-                             "  enabled: true", "phi_study:\n  enabled: false")]}
+TINY = {
+    "objects_base.yaml": [("categories: all", "categories: [mug, pan, hammer]")],
+    "profile/quick.yaml": [
+        ("objects_per_category: 6 ", "objects_per_category: 3 "),
+        ("bo_runs: 4", "bo_runs: 2"),
+        ("bo_trials: 30", "bo_trials: 8"),
+        ("phi_study_runs: 3", "phi_study_runs: 2"),
+        ("train_epochs: 16 ", "train_epochs: 2 "),
+        ("train_grasps: 512", "train_grasps: 128"),
+        ("train_repeats: 8", "train_repeats: 1"),
+        ("emulate_pairs: [red_screwdriver/screw, red_hammer/pound, mug/handover]", "emulate_pairs: [mug/handover]"),
+        ("emulate_runs: 2", "emulate_runs: 1"),
+    ],
+    "emulate/default.yaml": [("  topk: 10\n  trials: 10\n", "  topk: 4\n  trials: 4\n")],
+    "bo/default.yaml": [
+        (
+            "phi_study:                   # beyond the paper: how the informed kernels cope with a poor phi\n"
+            "  enabled: true",
+            "phi_study:\n  enabled: false",
+        )
+    ],
+}
 
 
 def _run(args, cwd, env, check=True):
@@ -53,8 +66,15 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
             shutil.copy2(src, dst / f)
     (dst / ".venv").symlink_to(VENV_BIN.parent, target_is_directory=True)  # the clone's own venv, as make sets up
     path = ":".join(p for p in clean_env["PATH"].split(":") if Path(p) != VENV_BIN)
-    env = dict(clean_env, PATH=path, GIT_AUTHOR_NAME="t", GIT_AUTHOR_EMAIL="t@t", GIT_COMMITTER_NAME="t",
-               GIT_COMMITTER_EMAIL="t@t", BAKGRASP_ROOT=str(dst))
+    env = dict(
+        clean_env,
+        PATH=path,
+        GIT_AUTHOR_NAME="t",
+        GIT_AUTHOR_EMAIL="t@t",
+        GIT_COMMITTER_NAME="t",
+        GIT_COMMITTER_EMAIL="t@t",
+        BAKGRASP_ROOT=str(dst),
+    )
     # the smallest pipeline that still crosses every stage boundary (the test is about DVC, not about results):
     # three categories of three objects (one per split), two epochs, two BO runs of 8 trials and no φ study,
     # one emulated pair of 4 trials
@@ -74,8 +94,11 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
 
 def _marked(status: dict) -> set[str]:
     """The stages whose `dvc status --json` entry lists a changed param (of params.yaml)."""
-    return {stage for stage, entries in status.items()
-            if any(isinstance(e, dict) and "params.yaml" in e.get("changed deps", {}) for e in entries)}
+    return {
+        stage
+        for stage, entries in status.items()
+        if any(isinstance(e, dict) and "params.yaml" in e.get("changed deps", {}) for e in entries)
+    }
 
 
 def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
@@ -84,8 +107,15 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     first = _run(["dvc", "repro"], proj, env)
     out = first.stdout + first.stderr
     assert "pybullet build time" not in out and "Creating initial MLflow database tables" not in out
-    for line in ("ingest: ", "simulate: ", "shard: ", "train: best val loss", "evaluate: overall maxF1",
-                 "bo_bench ackley2d: final mean regret", "emulate: success within"):
+    for line in (
+        "ingest: ",
+        "simulate: ",
+        "shard: ",
+        "train: best val loss",
+        "evaluate: overall maxF1",
+        "bo_bench ackley2d: final mean regret",
+        "emulate: success within",
+    ):
         assert line in out, f"no summary {line!r} in the repro output"
     rep = read_json(proj / "reports" / "ingest.json")
     params = yaml.safe_load((proj / "params.yaml").read_text())
@@ -121,11 +151,13 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     import mlflow
 
     client = mlflow.MlflowClient(f"sqlite:///{proj / 'mlflow.db'}")
-    evals = client.search_runs([client.get_experiment_by_name("bakgrasp/evaluate").experiment_id],
-                               order_by=["attributes.start_time DESC"])
+    evals = client.search_runs(
+        [client.get_experiment_by_name("bakgrasp/evaluate").experiment_id], order_by=["attributes.start_time DESC"]
+    )
     assert evals[0].data.tags.get("dvc.exp_name") and evals[0].data.tags["dvc.exp_name"] in evals[0].info.run_name
-    trains = client.search_runs([client.get_experiment_by_name("bakgrasp/train").experiment_id],
-                                order_by=["attributes.start_time DESC"])
+    trains = client.search_runs(
+        [client.get_experiment_by_name("bakgrasp/train").experiment_id], order_by=["attributes.start_time DESC"]
+    )
     assert evals[0].data.tags["bakgrasp.upstream.train_run_id"] == trains[0].info.run_id
     # the registry: one version per pipeline training (baseline, experiment), the alias on the newest, tagged
     versions = client.search_model_versions("name='bakgrasp-togcnn'")
@@ -157,8 +189,20 @@ def test_a_changed_dataset_folder_reruns_ingest_and_only_then(project, tmp_path)
     for name, seed in (("a", 0), ("b", 1)):
         (meshes / "mug").mkdir(parents=True, exist_ok=True)
         generate("mug", np.random.default_rng(seed)).mesh.export(str(meshes / "mug" / f"{name}.obj"))
-    _run([sys.executable, "-m", "bakgrasp.config", "compose", "objects=files", f"objects.root={meshes}",
-          "--out", "params.yaml"], proj, env)
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "bakgrasp.config",
+            "compose",
+            "objects=files",
+            f"objects.root={meshes}",
+            "--out",
+            "params.yaml",
+        ],
+        proj,
+        env,
+    )
     _run(["dvc", "repro", "ingest"], proj, env)
     assert read_json(proj / "reports" / "ingest.json")["objects"] == 2
     same = _run(["dvc", "repro", "ingest"], proj, env).stdout

@@ -1,4 +1,5 @@
 """The set-up installed what the pipeline needs (`make` installs libusb for open3d, torch is the pin)."""
+
 import importlib
 
 
@@ -6,8 +7,19 @@ def test_pinned_stack_imports():
     import torch
 
     assert torch.__version__.split("+")[0] == "2.13.0"
-    for mod in ("open3d", "pybullet", "trimesh", "manifold3d", "botorch", "gpytorch", "mlflow", "dvc", "hydra",
-                "sklearn", "ray"):
+    for mod in (
+        "open3d",
+        "pybullet",
+        "trimesh",
+        "manifold3d",
+        "botorch",
+        "gpytorch",
+        "mlflow",
+        "dvc",
+        "hydra",
+        "sklearn",
+        "ray",
+    ):
         importlib.import_module(mod)
 
 

@@ -1,5 +1,6 @@
 """The grasp's one home: the grid, poses in any frame, the one encoder, BO's unit box; nobody else knows the
 column layout."""
+
 import re
 from pathlib import Path
 

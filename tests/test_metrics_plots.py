@@ -1,4 +1,5 @@
 """What DVC compares: metrics files refuse timings; data plots' interpolated PR curve."""
+
 import numpy as np
 import pytest
 
@@ -47,13 +48,16 @@ def _dvc_plot_specs(tmp_path, names):
     subprocess.run([dvc, "init", "--no-scm", "-q"], cwd=tmp_path, check=True, env=env)
     shutil.copytree(root / ".dvc" / "plots", tmp_path / ".dvc" / "plots")
     rng = np.random.default_rng(0)
-    curves = {m: np.minimum.accumulate(rng.random((3, 20)) * (i + 1), axis=1)
-              for i, m in enumerate(["random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"])}
+    curves = {
+        m: np.minimum.accumulate(rng.random((3, 20)) * (i + 1), axis=1)
+        for i, m in enumerate(["random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"])
+    }
     write_bo(tmp_path / "reports" / "bo", "ackley2d", curves)
     y = rng.integers(0, 2, 200)
     write_pr(tmp_path / "reports", {t: (y, y * 0.4 + rng.random(200)) for t in catalog.TASKS})
-    out = subprocess.run([dvc, "plots", "show", "--json", *names], cwd=tmp_path, capture_output=True, text=True,
-                         env=env, check=True)
+    out = subprocess.run(
+        [dvc, "plots", "show", "--json", *names], cwd=tmp_path, capture_output=True, text=True, env=env, check=True
+    )
     return {n: json.loads(out.stdout)["data"][n][0]["content"] for n in names}
 
 

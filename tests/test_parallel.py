@@ -15,7 +15,9 @@ def boom(x: int) -> int:
 
 def test_pool_and_inline_give_the_same_results_in_order():
     items = list(range(9))
-    assert run_map(LocalExecutor(1), square, items) == run_map(LocalExecutor(2), square, items) == [i * i for i in items]
+    assert (
+        run_map(LocalExecutor(1), square, items) == run_map(LocalExecutor(2), square, items) == [i * i for i in items]
+    )
     assert run_map(LocalExecutor(2, recycle=1), square, items) == [i * i for i in items]  # workers replaced
 
 

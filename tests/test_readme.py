@@ -1,5 +1,6 @@
 """README's and docs/results.md's figures are the committed reports': every generated block equals what the
 reports give."""
+
 import json
 import shutil
 import subprocess
@@ -55,11 +56,19 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     data = json.loads(ev.read_text())
     data["task"]["overall"]["MAP"] = 0.123
     ev.write_text(json.dumps(data))
-    r = subprocess.run([sys.executable, "-m", "bakgrasp.readme", "--check", "--root", str(tmp_path)],
-                       capture_output=True, text=True, env=clean_env)
+    r = subprocess.run(
+        [sys.executable, "-m", "bakgrasp.readme", "--check", "--root", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        env=clean_env,
+    )
     assert r.returncode == 1 and "**0.123" in r.stdout and "make readme" in r.stderr
-    assert subprocess.run([sys.executable, "-m", "bakgrasp.readme", "--root", str(tmp_path)], env=clean_env,
-                          capture_output=True).returncode == 0
+    assert (
+        subprocess.run(
+            [sys.executable, "-m", "bakgrasp.readme", "--root", str(tmp_path)], env=clean_env, capture_output=True
+        ).returncode
+        == 0
+    )
     assert "**0.123" in (tmp_path / "docs" / "results.md").read_text()
     assert "| 0.123 [" in (tmp_path / "README.md").read_text()  # the summary's quick-profile row
 
@@ -76,8 +85,9 @@ def test_the_emulation_study_table_agrees_with_the_stage_report(root):
 
 def _write_curves(path, curves):
     """A benchmark CSV as the stage writes it: method, trial, mean, lo, hi (half-width 0.1)."""
-    rows = ["method,trial,mean,lo,hi"] + [f"{m},{t},{v},{v - 0.1},{v + 0.1}" for m, c in curves.items()
-                                          for t, v in enumerate(c, start=1)]
+    rows = ["method,trial,mean,lo,hi"] + [
+        f"{m},{t},{v},{v - 0.1},{v + 0.1}" for m, c in curves.items() for t, v in enumerate(c, start=1)
+    ]
     path.write_text("\n".join(rows) + "\n")
 
 
@@ -87,8 +97,13 @@ def test_the_bo_claim_rules_read_the_curves(tmp_path):
     folder = tmp_path / "suite"
     folder.mkdir()
     flat = [6.0] * 100
-    curves = {"random": [12.0] * 100, "se": [8.0] * 50 + [4.0] * 50, "phi": flat, "sum": flat,
-              "bak": [7.0] * 50 + [3.0] * 50}
+    curves = {
+        "random": [12.0] * 100,
+        "se": [8.0] * 50 + [4.0] * 50,
+        "phi": flat,
+        "sum": flat,
+        "bak": [7.0] * 50 + [3.0] * 50,
+    }
     _write_curves(folder / "ackley10d.csv", curves)
     rules = readme.bo_claims(tmp_path, "suite")
     assert set(rules) == {k for k, v in readme.BO_CLAIMS.items() if v[1] == "ackley10d"}

@@ -33,14 +33,14 @@ def test_ingest_logs_a_run_with_params_and_metrics(compose, tmp_path, monkeypatc
     assert "ingest.json" in arts and "ingest" in arts
 
 
-
-
 def test_run_names_round_the_floats_a_search_proposes():
     from bakgrasp.tracking import short_override
 
     assert short_override("train.lr=0.0012345678901234567") == "train.lr=0.001235"
     assert short_override("train.weight_decay=1.5e-05") == "train.weight_decay=1.5e-05"
-    assert short_override("train.epochs=16") == "train.epochs=16" and short_override("bench=ackley2d") == "bench=ackley2d"
+    assert (
+        short_override("train.epochs=16") == "train.epochs=16" and short_override("bench=ackley2d") == "bench=ackley2d"
+    )
 
 
 def test_a_moved_or_copied_project_keeps_its_models_loadable(tmp_path):
@@ -60,14 +60,24 @@ def test_a_moved_or_copied_project_keeps_its_models_loadable(tmp_path):
     first = tmp_path / "first"
     first.mkdir()
     torch.manual_seed(0)
-    cfg = defaults(["model.channels=[4,8,8,8]", "model.hidden=16", "model.global_dim=8", "model.grasp_dim=8",
-                    "model.task_hidden=8"]).model
+    cfg = defaults(
+        [
+            "model.channels=[4,8,8,8]",
+            "model.hidden=16",
+            "model.global_dim=8",
+            "model.grasp_dim=8",
+            "model.task_hidden=8",
+        ]
+    ).model
     save_model(first / "model.pt", TOGCNN(cfg), {"grasp": defaults().grasp.to_dict()})
     uri = f"sqlite:///{first / 'mlflow.db'}"
     tracking.ensure_store(uri)
     tracking.use_experiment(uri, "bakgrasp/train")
-    example = {"voxels": np.zeros((50, 50, 50), np.float32), "transform": np.eye(4),
-               "grasps": np.tile([0.0, 0, 0, 0, 0, 1, 0, 0], (3, 1))}
+    example = {
+        "voxels": np.zeros((50, 50, 50), np.float32),
+        "transform": np.eye(4),
+        "grasps": np.tile([0.0, 0, 0, 0, 0, 1, 0, 0], (3, 1)),
+    }
     with mlflow.start_run():
         log_scorer(first / "model.pt", example, "bakgrasp-moved")
     moved = tmp_path / "moved"

@@ -22,6 +22,7 @@ Sizes are the largest extent of the object along its principal axes, in metres, 
 household items (a 0.33 l can is 0.115 m tall, a chef's knife 0.30 m long, a frying pan with its handle
 0.45 m); objects are scaled to a size drawn uniformly from their category's range.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -82,32 +83,19 @@ def _c(name: str, parts: tuple[str, ...], size: tuple[float, float], **avoid: tu
 CATEGORIES: dict[str, Category] = {
     c.name: c
     for c in (
-        _c("bottle", ("body", "neck", "cap"), (0.18, 0.32),
-           handover=("neck",), pour=("neck", "cap")),
-        _c("can", ("body", "top", "bottom"), (0.10, 0.17),
-           handover=(), pour=("top",)),
-        _c("mug", ("body", "rim", "handle"), (0.08, 0.13),
-           handover=("handle",), pour=("rim",)),
-        _c("wine_glass", ("rim", "bowl", "stem", "base"), (0.15, 0.23),
-           handover=("stem",), pour=("rim",)),
-        _c("knife", ("blade", "handle"), (0.18, 0.32),
-           handover=("handle",), cut=("blade",)),
-        _c("scissors", ("blades", "pivot", "handles"), (0.14, 0.23),
-           handover=("handles",), cut=("blades",)),
-        _c("screwdriver", ("handle", "shaft", "tip"), (0.14, 0.26),
-           handover=("handle",), screw=("shaft", "tip")),
-        _c("pan", ("body", "handle"), (0.32, 0.50),
-           handover=("handle",), support=("body",)),
-        _c("spatula", ("head", "handle"), (0.25, 0.36),
-           handover=("handle",), support=("head",)),
-        _c("spoon", ("bowl", "handle"), (0.14, 0.21),
-           handover=("handle",), support=("bowl",)),
-        _c("fork", ("tines", "handle"), (0.15, 0.21),
-           handover=("handle",), support=("tines",)),
-        _c("hammer", ("head", "handle"), (0.24, 0.36),
-           handover=("handle",), pound=("head",)),
-        _c("pen", ("tip", "grip", "barrel"), (0.13, 0.16),
-           handover=("grip",)),
+        _c("bottle", ("body", "neck", "cap"), (0.18, 0.32), handover=("neck",), pour=("neck", "cap")),
+        _c("can", ("body", "top", "bottom"), (0.10, 0.17), handover=(), pour=("top",)),
+        _c("mug", ("body", "rim", "handle"), (0.08, 0.13), handover=("handle",), pour=("rim",)),
+        _c("wine_glass", ("rim", "bowl", "stem", "base"), (0.15, 0.23), handover=("stem",), pour=("rim",)),
+        _c("knife", ("blade", "handle"), (0.18, 0.32), handover=("handle",), cut=("blade",)),
+        _c("scissors", ("blades", "pivot", "handles"), (0.14, 0.23), handover=("handles",), cut=("blades",)),
+        _c("screwdriver", ("handle", "shaft", "tip"), (0.14, 0.26), handover=("handle",), screw=("shaft", "tip")),
+        _c("pan", ("body", "handle"), (0.32, 0.50), handover=("handle",), support=("body",)),
+        _c("spatula", ("head", "handle"), (0.25, 0.36), handover=("handle",), support=("head",)),
+        _c("spoon", ("bowl", "handle"), (0.14, 0.21), handover=("handle",), support=("bowl",)),
+        _c("fork", ("tines", "handle"), (0.15, 0.21), handover=("handle",), support=("tines",)),
+        _c("hammer", ("head", "handle"), (0.24, 0.36), handover=("handle",), pound=("head",)),
+        _c("pen", ("tip", "grip", "barrel"), (0.13, 0.16), handover=("grip",)),
     )
 }
 
@@ -136,8 +124,9 @@ def markdown() -> str:
     """The catalog as Markdown tables (docs/catalog.md is this text; a test keeps them equal)."""
     lines = ["| category | parts (id order) | size range (m, largest extent) | tasks |", "|---|---|---|---|"]
     for c in CATEGORIES.values():
-        lines.append(f"| {c.name} | {', '.join(c.parts)} | {c.size_range[0]:.2f}–{c.size_range[1]:.2f} | "
-                     f"{', '.join(c.tasks)} |")
+        lines.append(
+            f"| {c.name} | {', '.join(c.parts)} | {c.size_range[0]:.2f}–{c.size_range[1]:.2f} | {', '.join(c.tasks)} |"
+        )
     lines += ["", "| category | task | suitable parts (grasp point allowed) | avoided parts |", "|---|---|---|---|"]
     for c in CATEGORIES.values():
         for t in c.tasks:

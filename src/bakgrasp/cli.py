@@ -8,12 +8,14 @@
     bakgrasp session tell FILE SCORE            # its 0–4 score
     bakgrasp session show FILE [--json] [--picture P.png]
 
-``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model``, ``models:/bakgrasp-togcnn/<v>``); default the pipeline's
+``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model``, ``models:/bakgrasp-togcnn/<v>``);
+default the pipeline's
 ``data/model/model.pt``.  Poses are 4 × 4 gripper poses in the input's frame (the mesh or cloud file's; a
 depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2;
 ``--unchecked`` rankings none of whose grasps passed the checks exit 3.
 Shell completion: ``eval "$(_BAKGRASP_COMPLETE=bash_source bakgrasp)"`` (zsh: ``zsh_source``).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -47,8 +49,10 @@ def _table(rows: list[dict]) -> str:
     lines = [head, "-" * len(head)]
     for r in rows:
         p = ", ".join(f"{v:+.4g}" for v in r["point"])
-        lines.append(f"{r.get('rank', r.get('trial', 0) + 1):>3} {r['xi1']:6.3f} {r['xi2']:6.3f} {r['xi3']:6.3f} "
-                     f"{r['zeta']:6.3f}  {'(' + p + ')':^29} {np.degrees(r['roll']):6.1f} {r['standoff']:8.4g}")
+        lines.append(
+            f"{r.get('rank', r.get('trial', 0) + 1):>3} {r['xi1']:6.3f} {r['xi2']:6.3f} {r['xi3']:6.3f} "
+            f"{r['zeta']:6.3f}  {'(' + p + ')':^29} {np.degrees(r['roll']):6.1f} {r['standoff']:8.4g}"
+        )
     return "\n".join(lines)
 
 
@@ -65,12 +69,17 @@ class _Guard(click.Group):
 
 
 task_option = click.option("--task", required=True, type=click.Choice(catalog.TASKS), help="the task to grasp for")
-model_option = click.option("--model", default=DEFAULT_MODEL, show_default=True,
-                            help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)")
+model_option = click.option(
+    "--model",
+    default=DEFAULT_MODEL,
+    show_default=True,
+    help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)",
+)
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
 units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
-workspace_option = click.option("--workspace", default=None,
-                                help="world box [[x0,x1],[y0,y1],[z0,z1]] (m) to look for the object in")
+workspace_option = click.option(
+    "--workspace", default=None, help="world box [[x0,x1],[y0,y1],[z0,z1]] (m) to look for the object in"
+)
 
 
 @click.group(cls=_Guard, context_settings={"help_option_names": ["-h", "--help"]})
@@ -78,8 +87,9 @@ def main() -> None:
     """Task-oriented grasping: the TOG-CNN's ranked grasps and BO-BAK sessions for a robot."""
 
 
-unchecked_option = click.option("--unchecked", is_flag=True,
-                                help="when no candidate passes the checks, rank the misses anyway (marked, exit 3)")
+unchecked_option = click.option(
+    "--unchecked", is_flag=True, help="when no candidate passes the checks, rank the misses anyway (marked, exit 3)"
+)
 
 
 def _print_ranking(r, as_json: bool) -> None:
@@ -88,8 +98,9 @@ def _print_ranking(r, as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps({"task": r.task, "grasps": rows, "checked": passed, "seconds": r.seconds}))
     else:
-        click.echo(f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, "
-                   f"{passed} pass the checks):")
+        click.echo(
+            f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, {passed} pass the checks):"
+        )
         click.echo(_table(rows))
     if passed == 0:
         click.echo("bakgrasp: warning: no grasp above passed the checks on the reconstruction", err=True)
@@ -112,8 +123,11 @@ def score(observation, task, top, by, units, no_table, workspace, unchecked, mod
     from .planner.observation import CloudObservation, MeshObservation, as_observation
 
     obs = as_observation(observation)
-    obs = (MeshObservation(obs.path, units) if isinstance(obs, MeshObservation) else
-           CloudObservation(obs.path, units, table=not no_table)).check()
+    obs = (
+        MeshObservation(obs.path, units)
+        if isinstance(obs, MeshObservation)
+        else CloudObservation(obs.path, units, table=not no_table)
+    ).check()
     _print_ranking(_planner(model, workspace).rank(obs, task, top=top, by=by, unchecked=unchecked), as_json)
 
 
@@ -155,8 +169,9 @@ def session() -> None:
 @workspace_option
 @click.option("--force", is_flag=True, help="replace an existing session file")
 @model_option
-def session_new(file, mesh, cloud, depth, intrinsics, camera_pose, task, method, seed, trials, units, workspace,
-                force, model):
+def session_new(
+    file, mesh, cloud, depth, intrinsics, camera_pose, task, method, seed, trials, units, workspace, force, model
+):
     """Perceive the scene and start a session in FILE."""
     from .planner import GraspSession
     from .planner.observation import observe
@@ -187,8 +202,10 @@ def _locked(file: str):
     try:
         lock.acquire()
     except Timeout:
-        raise InputError(f"{file}: locked by another bakgrasp process for {lock.timeout:g} s "
-                         f"(remove {file}.lock only if no bakgrasp process is running)") from None
+        raise InputError(
+            f"{file}: locked by another bakgrasp process for {lock.timeout:g} s "
+            f"(remove {file}.lock only if no bakgrasp process is running)"
+        ) from None
     try:
         yield
     finally:
@@ -243,18 +260,22 @@ def session_show(file, picture, model, as_json):
     if as_json:
         click.echo(json.dumps(sm))
         return
-    click.echo(f"{file}: {sm['task']} with {sm['method']} (seed {sm['seed']}), {sm['trials_told']}/{sm['trials']} "
-               f"trials told, best {sm['best']}, {'success' if sm['success'] else 'no success yet'}"
-               f"{'; a grasp is pending' if sm['pending'] else ''}")
+    click.echo(
+        f"{file}: {sm['task']} with {sm['method']} (seed {sm['seed']}), {sm['trials_told']}/{sm['trials']} "
+        f"trials told, best {sm['best']}, {'success' if sm['success'] else 'no success yet'}"
+        f"{'; a grasp is pending' if sm['pending'] else ''}"
+    )
     for h in sm["history"]:
-        click.echo(f"  {h['trial'] + 1:>2}  {h['kernel']:<6}  score {h['score']:g}  candidate {h['candidate']}  "
-                   f"roll {np.degrees(h['roll']):.0f}°  d {h['standoff']:.4g}")
+        click.echo(
+            f"  {h['trial'] + 1:>2}  {h['kernel']:<6}  score {h['score']:g}  candidate {h['candidate']}  "
+            f"roll {np.degrees(h['roll']):.0f}°  d {h['standoff']:.4g}"
+        )
 
 
 def session_picture(s, path: Path) -> None:
     """The object's mesh (input frame) with every tried grasp's point and approach, coloured by score."""
-    from .plotting import pyplot, save_png
     from .objects.gallery import equal_axes
+    from .plotting import pyplot, save_png
 
     plt = pyplot()
     mesh = s.mesh.copy()
@@ -270,7 +291,9 @@ def session_picture(s, path: Path) -> None:
         L = 0.15 * float(np.ptp(mesh.vertices, axis=0).max())
         for p, n in zip(P, N):
             ax.plot(*np.stack([p, p + L * n]).T, color="0.3", lw=0.8)
-        h = ax.scatter(*P.T, c=sc, cmap="RdYlGn", vmin=0, vmax=4, s=70, edgecolors="k", linewidths=0.6, depthshade=False)
+        h = ax.scatter(
+            *P.T, c=sc, cmap="RdYlGn", vmin=0, vmax=4, s=70, edgecolors="k", linewidths=0.6, depthshade=False
+        )
         fig.colorbar(h, ax=ax, shrink=0.7, label="score (0 no plan … 4 success)")
         for k, p in enumerate(P):
             ax.text(*p, f" {k + 1}", fontsize=7)

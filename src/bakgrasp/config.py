@@ -13,6 +13,7 @@ Both hand the same kind of ``DictConfig`` to the same library function.
 ``dvc exp run -S`` does (it calls DVC's own ``compose_and_dump``), which is how ``make repro
 PROFILE=paper`` switches profile.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -118,8 +119,12 @@ def _explain(err: dict, data: dict) -> str:
     loc = [str(p) for p in err["loc"]]
     # pydantic puts the discriminator's value (objects.files…) and union branch names into the path
     loc = [p for i, p in enumerate(loc) if not (i > 0 and p in _UNION_TAGS and loc[0] in ("objects", "executor"))]
-    loc = [p for p in loc if not p.startswith(("literal[", "tuple[", "function-after[", "constrained-"))
-           and p not in ("float", "int", "str")]
+    loc = [
+        p
+        for p in loc
+        if not p.startswith(("literal[", "tuple[", "function-after[", "constrained-"))
+        and p not in ("float", "int", "str")
+    ]
     key = "".join(f"[{p}]" if p.isdigit() else f".{p}" for p in loc).lstrip(".") or "(top level)"
     kind, msg = err["type"], err["msg"]
     if kind == "extra_forbidden":
@@ -244,6 +249,7 @@ def stage_main(stage: str, fn: "Callable[[Any], Any] | str") -> None:
 
 def _lazy(path: str) -> Callable[[Any], Any]:
     """``"package.module:function"`` as a function that imports it when first called."""
+
     def call(cfg: Any) -> Any:
         import importlib
 
@@ -264,10 +270,14 @@ def unknown_override_keys(args: list[str], root: Path | None = None) -> list[str
         parsed = OverridesParser.create().parse_overrides([a for a in args if not a.startswith("-")])
     except HydraException:
         return []  # a syntax error: Hydra reports it
-    plain = [o for o in parsed if o.package is None and not o.is_add() and not o.is_delete()
-             and not o.key_or_group.startswith("hydra")]
-    groups = [o.input_line for o in plain if (conf / o.key_or_group.replace(".", "/")).is_dir()
-              and not o.is_sweep_override()]
+    plain = [
+        o
+        for o in parsed
+        if o.package is None and not o.is_add() and not o.is_delete() and not o.key_or_group.startswith("hydra")
+    ]
+    groups = [
+        o.input_line for o in plain if (conf / o.key_or_group.replace(".", "/")).is_dir() and not o.is_sweep_override()
+    ]
     keys = [o.key_or_group for o in plain if not (conf / o.key_or_group.replace(".", "/")).is_dir()]
     if not keys:
         return []
@@ -294,8 +304,10 @@ def _objective(report: Any, dotted: str, stage: str) -> float:
     node = report
     for part in dotted.split("."):
         if not isinstance(node, dict) or part not in node:
-            raise KeyError(f"optimized_metric {dotted!r}: the {stage} stage's report has no {part!r} "
-                           f"(it has {sorted(node) if isinstance(node, dict) else type(node).__name__})")
+            raise KeyError(
+                f"optimized_metric {dotted!r}: the {stage} stage's report has no {part!r} "
+                f"(it has {sorted(node) if isinstance(node, dict) else type(node).__name__})"
+            )
         node = node[part]
     return float(node)
 
@@ -410,7 +422,7 @@ def stage_inputs(stage: str, root: Path | None = None) -> list[str]:
 
     spec = yaml.safe_load((root or repo_root()).joinpath("dvc.yaml").read_text())
     deps = spec.get("stages", {}).get(stage, {}).get("deps", [])
-    return [d[len("data/"):] for d in deps if isinstance(d, str) and d.startswith("data/")]
+    return [d[len("data/") :] for d in deps if isinstance(d, str) and d.startswith("data/")]
 
 
 def link_inputs(stage: str, pipeline: Path, job_data: Path) -> None:
@@ -421,7 +433,8 @@ def link_inputs(stage: str, pipeline: Path, job_data: Path) -> None:
         src, dst = pipeline / rel, job_data / rel
         if not src.exists():
             logging.getLogger(__name__).warning(
-                "sweep: %s has no %s (run `dvc repro` up to the stage that makes it first)", pipeline, rel)
+                "sweep: %s has no %s (run `dvc repro` up to the stage that makes it first)", pipeline, rel
+            )
             continue
         dst.parent.mkdir(parents=True, exist_ok=True)
         if not dst.exists() and not dst.is_symlink():

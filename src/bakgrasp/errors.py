@@ -3,6 +3,7 @@
 Library code raises these; the stage entry (:func:`bakgrasp.config.stage_main`) prints the message on one
 line and exits with status 2, so a bad input never ends in a traceback from deep inside numpy or torch.
 """
+
 from __future__ import annotations
 
 

@@ -22,6 +22,7 @@ Network encoding (paper Sec. 3.2: "we scale an object mesh to fit inside 50³ �
 points"):  f = ((u − c)/c, n, ψ/π mod 1, d·d_scale) ∈ R⁸ with u = T·p in voxel coordinates, c = D/2 and T
 the object's voxel transform (:func:`encode`, numpy or differentiable torch).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ WIDTH = 8
 class GraspSpace(Section):
     """The grasp grid, the robot's grid, the ranges BO searches and the feature scaling (``conf/grasp/``);
     stored with every trained model (``meta["grasp"]``)."""
+
     points: Annotated[int, Field(gt=0)]  # surface points per object
     rolls: Annotated[tuple[float, ...], Field(min_length=1)]  # ψ of the grid (rad)
     standoffs: Annotated[tuple[Annotated[float, Field(ge=0)], ...], Field(min_length=1)]  # d of the training grid (m)
@@ -78,10 +80,12 @@ class GraspSpace(Section):
         """[P·|ψ|·|d|] grasps (p, n, ψ, d) of surface points [P, 3] with their normals, point-major."""
         P, R, D = len(points), len(self.rolls), len(self.standoffs)
         shape = (P, R, D)
-        return Grasps(point=np.broadcast_to(np.asarray(points, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
-                      normal=np.broadcast_to(np.asarray(normals, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
-                      roll=np.broadcast_to(np.asarray(self.rolls, np.float64)[None, :, None], shape).reshape(-1),
-                      standoff=np.broadcast_to(np.asarray(self.standoffs, np.float64)[None, None, :], shape).reshape(-1))
+        return Grasps(
+            point=np.broadcast_to(np.asarray(points, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
+            normal=np.broadcast_to(np.asarray(normals, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
+            roll=np.broadcast_to(np.asarray(self.rolls, np.float64)[None, :, None], shape).reshape(-1),
+            standoff=np.broadcast_to(np.asarray(self.standoffs, np.float64)[None, None, :], shape).reshape(-1),
+        )
 
 
 def tangent_frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,6 +132,7 @@ def sample_surface(mesh: trimesh.Trimesh, n: int, seed: int) -> tuple[np.ndarray
 class Grasps:
     """A batch of N grasps: ``point`` [N, 3], unit outward ``normal`` [N, 3], ``roll`` ψ [N] (rad),
     ``standoff`` d [N] (m), in one frame (an object's, a camera's, the world's)."""
+
     point: np.ndarray
     normal: np.ndarray
     roll: np.ndarray
@@ -170,12 +175,16 @@ class Grasps:
 
     @staticmethod
     def concat(parts: list["Grasps"]) -> "Grasps":
-        return Grasps(*(np.concatenate([getattr(g, f) for g in parts]) for f in ("point", "normal", "roll", "standoff")))
+        return Grasps(
+            *(np.concatenate([getattr(g, f) for g in parts]) for f in ("point", "normal", "roll", "standoff"))
+        )
 
     def records(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per grasp: point, normal, roll, standoff."""
-        return [{"point": p.tolist(), "normal": n.tolist(), "roll": float(r), "standoff": float(d)}
-                for p, n, r, d in zip(self.point, self.normal, self.roll, self.standoff)]
+        return [
+            {"point": p.tolist(), "normal": n.tolist(), "roll": float(r), "standoff": float(d)}
+            for p, n, r, d in zip(self.point, self.normal, self.roll, self.standoff)
+        ]
 
     # ------------------------------------------------------------------ geometry
 
@@ -188,7 +197,11 @@ class Grasps:
 
     def poses(self, palm_offset: np.ndarray | None = None) -> np.ndarray:
         """[N, 4, 4] gripper poses [R | p + s·n] (module docstring; s = ``palm_offset``, default d)."""
-        s = self.standoff if palm_offset is None else np.broadcast_to(np.asarray(palm_offset, np.float64), self.roll.shape)
+        s = (
+            self.standoff
+            if palm_offset is None
+            else np.broadcast_to(np.asarray(palm_offset, np.float64), self.roll.shape)
+        )
         T = np.zeros((len(self), 4, 4))
         T[:, :3, :3] = self.rotations()
         T[:, :3, 3] = self.point + s[:, None] * self.unit_normals()
@@ -211,13 +224,14 @@ class Grasps:
         F = np.asarray(F, dtype=np.float64)
         A = F[:3, :3]
         scale = float(np.cbrt(np.linalg.det(A)))
-        if scale <= 0 or not np.allclose(A @ A.T, scale ** 2 * np.eye(3), atol=1e-6 * scale ** 2):
+        if scale <= 0 or not np.allclose(A @ A.T, scale**2 * np.eye(3), atol=1e-6 * scale**2):
             raise ValueError("the frame change must be a rotation, a translation and a positive uniform scale")
         R = A / scale
         y = self.rotations()[:, :, 1]
         n2 = self.unit_normals() @ R.T
-        return Grasps(point=self.point @ A.T + F[:3, 3], normal=n2, roll=roll_of(n2, y @ R.T),
-                      standoff=self.standoff * scale)
+        return Grasps(
+            point=self.point @ A.T + F[:3, 3], normal=n2, roll=roll_of(n2, y @ R.T), standoff=self.standoff * scale
+        )
 
     def moved(self, offset: np.ndarray) -> "Grasps":
         """Translated by ``offset`` [3] (e.g. an object frame's origin in the world)."""
@@ -233,8 +247,9 @@ def rotated_roll(n: np.ndarray, psi: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.mod(np.arctan2((y2 * u2).sum(1), (y2 * u1).sum(1)), np.pi)
 
 
-def encode(grasps: "Grasps | np.ndarray | torch.Tensor", T, resolution: int, d_scale: float,
-           R: np.ndarray | None = None):
+def encode(
+    grasps: "Grasps | np.ndarray | torch.Tensor", T, resolution: int, d_scale: float, R: np.ndarray | None = None
+):
     """Network features [..., 8] of grasps (module docstring): a :class:`Grasps` or [N, 8] numpy array →
     float32 numpy (optionally of the object rotated by R about the grid centre: u' = R u, n' = R n, ψ' the
     same gripper's roll); a torch tensor [..., 8] → a differentiable tensor of its dtype (BO's φ(x))."""
@@ -246,8 +261,8 @@ def encode(grasps: "Grasps | np.ndarray | torch.Tensor", T, resolution: int, d_s
         T = torch.as_tensor(T, dtype=x.dtype, device=x.device)
         u = x[..., _P] @ T[:3, :3].T + T[:3, 3] - c
         n = x[..., _N] / x[..., _N].norm(dim=-1, keepdim=True).clamp_min(1e-9)
-        psi = torch.remainder(x[..., _PSI:_PSI + 1], torch.pi)
-        return torch.cat([u / c, n, psi / torch.pi, x[..., _D:_D + 1] * d_scale], dim=-1)
+        psi = torch.remainder(x[..., _PSI : _PSI + 1], torch.pi)
+        return torch.cat([u / c, n, psi / torch.pi, x[..., _D : _D + 1] * d_scale], dim=-1)
     g = grasps if isinstance(grasps, Grasps) else Grasps.from_array(grasps)
     T = np.asarray(T, dtype=np.float64)
     u = g.point @ T[:3, :3].T + T[:3, 3] - c
@@ -274,6 +289,7 @@ class SearchBox:
 
     The first ``SURFACE`` coordinates (p, n) are a candidate's (BO's :class:`~bakgrasp.bo.domains.
     CandidateDomain` snaps them to one), the last ``CONTINUOUS`` (ψ, d) move freely."""
+
     lo: np.ndarray
     hi: np.ndarray
     roll_range: tuple[float, float]
@@ -287,8 +303,13 @@ class SearchBox:
 
     def bounds(self) -> np.ndarray:
         """[2, 8] the box of x = (p, n, ψ, d) in the stored layout (what u ∈ [0, 1]⁸ maps onto)."""
-        return np.array([[*self.lo, -1, -1, -1, self.roll_range[0], self.standoff_range[0]],
-                         [*self.hi, 1, 1, 1, self.roll_range[1], self.standoff_range[1]]], dtype=np.float64)
+        return np.array(
+            [
+                [*self.lo, -1, -1, -1, self.roll_range[0], self.standoff_range[0]],
+                [*self.hi, 1, 1, 1, self.roll_range[1], self.standoff_range[1]],
+            ],
+            dtype=np.float64,
+        )
 
     def surface_unit(self, g: Grasps) -> np.ndarray:
         """[N, 6] (u_p, u_n) clipped to [0, 1]."""

@@ -5,6 +5,7 @@ partial write.  Files get the permissions the process's umask gives a new file (
 them 0600).  JSON is strict: NaN or infinity is refused where it is written (``allow_nan=False``), and the
 readers name the file they could not read.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -60,8 +61,9 @@ def write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> None:
     try:
         text = json.dumps(data, indent=indent, sort_keys=False, default=_json_default, allow_nan=False)
     except ValueError as exc:
-        raise ValueError(f"{path}: refusing to write a non-finite number ({exc}); "
-                         f"first at {_first_nonfinite(data) or '?'}") from None
+        raise ValueError(
+            f"{path}: refusing to write a non-finite number ({exc}); first at {_first_nonfinite(data) or '?'}"
+        ) from None
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write(text + "\n")
 
@@ -226,4 +228,3 @@ def import_pybullet() -> Any:
         import pybullet
 
     return pybullet
-

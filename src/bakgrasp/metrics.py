@@ -5,6 +5,7 @@ throughput, counts of reused and recomputed work, raw traces — for people and 
 keeps only numbers that the same seed reproduces exactly, rounded to 4 decimals, so that ``dvc metrics diff``
 after a rerun with the same seed is empty and a diff between experiments shows what changed in the results.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -12,8 +13,17 @@ from typing import Any, Mapping
 
 from .io import write_json
 
-WORK_KEYS = ("seconds", "seconds_per_object", "voxel_seconds_per_object", "grasps_per_s_per_core", "reused",
-             "simulated", "train_samples_per_s", "device", "fallbacks")  # never in a metrics file
+WORK_KEYS = (
+    "seconds",
+    "seconds_per_object",
+    "voxel_seconds_per_object",
+    "grasps_per_s_per_core",
+    "reused",
+    "simulated",
+    "train_samples_per_s",
+    "device",
+    "fallbacks",
+)  # never in a metrics file
 
 
 def _round(v: Any) -> Any:
@@ -49,15 +59,24 @@ def _work_keys(m: Mapping[str, Any], prefix: str = "") -> set[str]:
 # Each stage's headline only (``dvc exp show`` gets a column per metric): per-category counts and per-task
 # figures stay in the stage reports (reports/ingest.json, reports/synthetic_eval.json).
 
+
 def ingest_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
-    return {"objects": r["objects"], "skipped": len(r["skipped"]), "repaired": len(r["repaired"]),
-            "labelled": r["labelled"]}
+    return {
+        "objects": r["objects"],
+        "skipped": len(r["skipped"]),
+        "repaired": len(r["repaired"]),
+        "labelled": r["labelled"],
+    }
 
 
 def simulate_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
     total = max(sum(r["outcomes"].values()), 1)
-    return {"objects": r["objects"], "grasps": r["grasps"], "failed": len(r["failed"]),
-            "outcome_fraction": {k: v / total for k, v in r["outcomes"].items()}}
+    return {
+        "objects": r["objects"],
+        "grasps": r["grasps"],
+        "failed": len(r["failed"]),
+        "outcome_fraction": {k: v / total for k, v in r["outcomes"].items()},
+    }
 
 
 def shard_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
@@ -66,14 +85,21 @@ def shard_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
 
 def train_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
     final = r.get("final") or {}
-    return {"best_epoch": r["best_epoch"], "best_val_loss": r["best_val_loss"], "epochs": r["epochs"],
-            "final": {k: final[k] for k in ("train_loss", "val_loss", "val_zeta_accuracy") if k in final},
-            "validation": dict(r.get("validation") or {})}
+    return {
+        "best_epoch": r["best_epoch"],
+        "best_val_loss": r["best_val_loss"],
+        "epochs": r["epochs"],
+        "final": {k: final[k] for k in ("train_loss", "val_loss", "val_zeta_accuracy") if k in final},
+        "validation": dict(r.get("validation") or {}),
+    }
 
 
 def evaluate_metrics(r: Mapping[str, Any]) -> dict[str, Any]:
-    task = {t: {"maxF1": v.get("maxF1"), "AP": v.get("MAP")} for t, v in r["task"].items()
-            if isinstance(v, Mapping) and t in ("overall", "mean")}
+    task = {
+        t: {"maxF1": v.get("maxF1"), "AP": v.get("MAP")}
+        for t, v in r["task"].items()
+        if isinstance(v, Mapping) and t in ("overall", "mean")
+    }
     stab = {x: {"RMSE": s.get("RMSE")} for x, s in r["stability"].items()}
     return {"task": task, "stability": stab}
 
@@ -84,5 +110,7 @@ def bo_metrics(summary: Mapping[str, Any], names: list[str]) -> dict[str, Any]:
 
 
 def emulate_metrics(s: Mapping[str, Any]) -> dict[str, Any]:
-    return {"success": {m: v["success"] for m, v in s["methods"].items()},
-            "vs_topk": {m: v["vs_topk"]["diff"] for m, v in s["methods"].items() if "vs_topk" in v}}
+    return {
+        "success": {m: v["success"] for m, v in s["methods"].items()},
+        "vs_topk": {m: v["vs_topk"]["diff"] for m, v in s["methods"].items() if "vs_topk" in v},
+    }

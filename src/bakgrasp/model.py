@@ -15,6 +15,7 @@ tasks is one :meth:`TOGCNN.score` call.  Beyond the paper's global code g, the h
 feature maps at the grasp point (as in convolutional occupancy networks): which part a point lies on is a
 local question.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -124,15 +125,18 @@ class TOGCNN(nn.Module):
         side = cfg.resolution
         for _ in range(4):
             side = (side + 1) // 2
-        self.fc = nn.Linear(c4 * side ** 3, cfg.global_dim)
-        self.grasp_mlp = nn.Sequential(nn.Linear(8, cfg.grasp_dim), nn.ReLU(), nn.Linear(cfg.grasp_dim, cfg.grasp_dim),
-                                       nn.ReLU())
+        self.fc = nn.Linear(c4 * side**3, cfg.global_dim)
+        self.grasp_mlp = nn.Sequential(
+            nn.Linear(8, cfg.grasp_dim), nn.ReLU(), nn.Linear(cfg.grasp_dim, cfg.grasp_dim), nn.ReLU()
+        )
         trunk_in = cfg.global_dim + c1 + c2 + c3 + cfg.grasp_dim
-        self.trunk = nn.Sequential(nn.Linear(trunk_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden),
-                                   nn.ReLU())
+        self.trunk = nn.Sequential(
+            nn.Linear(trunk_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU()
+        )
         self.xi_head = nn.Linear(cfg.hidden, 3)
-        self.task_head = nn.Sequential(nn.Linear(cfg.hidden + N_TASKS, cfg.task_hidden), nn.ReLU(),
-                                       nn.Linear(cfg.task_hidden, 1))
+        self.task_head = nn.Sequential(
+            nn.Linear(cfg.hidden + N_TASKS, cfg.task_hidden), nn.ReLU(), nn.Linear(cfg.task_hidden, 1)
+        )
         self.float()  # float32 whatever torch's default dtype is (BoTorch code sets float64 globally)
 
     # ------------------------------------------------------------------ stages of the forward pass
@@ -174,16 +178,23 @@ class TOGCNN(nn.Module):
         z = self.task_head[2](F.relu(a[:, :, None, :] + b[None, None])).squeeze(-1)  # [B, G, T]
         return xi, z
 
-    def forward(self, voxels: torch.Tensor, grasps: torch.Tensor,
-                tasks: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        self, voxels: torch.Tensor, grasps: torch.Tensor, tasks: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(ξ̂ [B, G, 3], ζ logits [B, G, T]) for every grasp × task (all six tasks by default)."""
         if tasks is None:
             tasks = torch.arange(N_TASKS, device=grasps.device)
         return self.heads(self.grasp_code(self.encode(voxels), grasps), tasks)
 
     @torch.no_grad()
-    def score(self, voxels: torch.Tensor, grasps: torch.Tensor, tasks: torch.Tensor | None = None,
-              chunk: int = 8192, precision: str = "auto") -> tuple[torch.Tensor, torch.Tensor]:
+    def score(
+        self,
+        voxels: torch.Tensor,
+        grasps: torch.Tensor,
+        tasks: torch.Tensor | None = None,
+        chunk: int = 8192,
+        precision: str = "auto",
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Eval-mode scores of one object's grasps: voxels [1,1,D,D,D], grasps [G, 8] → (ξ̂ [G,3], ζ̂ [G,T])
         in fp32; computed in bf16 where :func:`use_bf16` says it pays (``precision``: auto | fp32 | bf16)."""
         with autocast(voxels.device, precision):
@@ -196,22 +207,33 @@ class TOGCNN(nn.Module):
             tasks = torch.arange(N_TASKS, device=grasps.device)
         xs, zs = [], []
         for i in range(0, len(grasps), chunk):
-            xi, z = self.heads(self.grasp_code(enc, grasps[None, i:i + chunk]), tasks)
+            xi, z = self.heads(self.grasp_code(enc, grasps[None, i : i + chunk]), tasks)
             xs.append(xi[0])
             zs.append(torch.sigmoid(z[0]))
         return torch.cat(xs), torch.cat(zs)
 
 
-def score_grasps(model: TOGCNN, voxels, transform, grasps, d_scale: float, device: str | torch.device = "cpu",
-                 tasks: torch.Tensor | None = None) -> tuple[np.ndarray, np.ndarray]:
+def score_grasps(
+    model: TOGCNN,
+    voxels,
+    transform,
+    grasps,
+    d_scale: float,
+    device: str | torch.device = "cpu",
+    tasks: torch.Tensor | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(ξ̂ [G, 3], ζ̂ [G, T]) as float32 arrays of one object's object-frame ``grasps`` [G, 7] on its ``voxels``
     [D, D, D] (or [1, D, D, D]): the grasps encoded in the voxel frame by ``transform``, one :meth:`TOGCNN.score`."""
     vox = np.asarray(voxels, dtype=np.float32)
     vox = vox.reshape(vox.shape[-3:])
-    feats = encode(np.asarray(grasps, dtype=np.float64), np.asarray(transform, dtype=np.float64), vox.shape[-1],
-                   d_scale)
-    xi, z = model.score(torch.from_numpy(vox)[None, None].to(device), torch.from_numpy(feats).to(device),
-                        None if tasks is None else tasks.to(device))
+    feats = encode(
+        np.asarray(grasps, dtype=np.float64), np.asarray(transform, dtype=np.float64), vox.shape[-1], d_scale
+    )
+    xi, z = model.score(
+        torch.from_numpy(vox)[None, None].to(device),
+        torch.from_numpy(feats).to(device),
+        None if tasks is None else tasks.to(device),
+    )
     return xi.cpu().numpy(), z.cpu().numpy()
 
 
@@ -234,12 +256,20 @@ def machine_info(device: str | torch.device, precision: str) -> dict:
     dev = torch.device(device)
     cpu = platform.processor() or platform.machine()
     try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo", encoding="utf-8")
-                   if line.startswith("model name"))
+        cpu = next(
+            line.split(":", 1)[1].strip()
+            for line in open("/proc/cpuinfo", encoding="utf-8")
+            if line.startswith("model name")
+        )
     except (OSError, StopIteration):
         pass
-    return {"precision": "bf16" if use_bf16(dev, precision) else "fp32", "device": str(dev), "cpu": cpu,
-            "bf16_instructions": bool(torch.cpu._is_avx512_bf16_supported()), "torch": torch.__version__}
+    return {
+        "precision": "bf16" if use_bf16(dev, precision) else "fp32",
+        "device": str(dev),
+        "cpu": cpu,
+        "bf16_instructions": bool(torch.cpu._is_avx512_bf16_supported()),
+        "torch": torch.__version__,
+    }
 
 
 def autocast(device: torch.device, precision: str):
@@ -260,8 +290,10 @@ def model_space(meta: dict, path="model") -> GraspSpace:
     from .errors import BadData
 
     if "grasp" not in meta:
-        raise BadData(f"{path}: the model has no grasp space in its metadata (trained by an older bakgrasp): "
-                      "run the train stage again")
+        raise BadData(
+            f"{path}: the model has no grasp space in its metadata (trained by an older bakgrasp): "
+            "run the train stage again"
+        )
     return GraspSpace.model_validate(meta["grasp"])
 
 
@@ -319,8 +351,10 @@ def _check_tensors(cfg: ModelConfig, state: dict) -> None:
     got = {k: (tuple(v.shape), v.dtype) if isinstance(v, torch.Tensor) else None for k, v in state.items()}
     if set(got) != set(want):
         extra, missing = sorted(set(got) - set(want)), sorted(set(want) - set(got))
-        raise ValueError(f"tensors differ from the architecture ({len(extra)} unexpected, e.g. "
-                         f"{next(iter(extra), None)}; {len(missing)} missing, e.g. {next(iter(missing), None)})")
+        raise ValueError(
+            f"tensors differ from the architecture ({len(extra)} unexpected, e.g. "
+            f"{next(iter(extra), None)}; {len(missing)} missing, e.g. {next(iter(missing), None)})"
+        )
     bad = [k for k in want if got[k] != want[k]]
     if bad:
         raise ValueError(f"{bad[0]}: {got[bad[0]]}, the architecture needs {want[bad[0]]}")

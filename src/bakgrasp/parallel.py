@@ -12,6 +12,7 @@ Work functions take one picklable item and return a picklable result; domain err
 result (a ``skipped`` record), not in an exception, so one bad unit never stops the others. An exception
 that escapes is re-raised here with the item's index attached.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -21,7 +22,6 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
 
 from .progress import progress
-
 
 
 class WorkUnitError(RuntimeError):
@@ -93,8 +93,13 @@ class LocalExecutor:
                     raise WorkUnitError(i, item, exc) from exc
             return
         ctx = mp.get_context("spawn")  # no forked torch/pybullet state in workers
-        with ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(1, os.getpid()), max_tasks_per_child=self.recycle) as pool:
+        with ProcessPoolExecutor(
+            self.workers,
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(1, os.getpid()),
+            max_tasks_per_child=self.recycle,
+        ) as pool:
             pending: dict[Any, int] = {}
             it = iter(enumerate(items))
             exhausted = False
@@ -123,6 +128,7 @@ class RayExecutor:
     bound to 127.0.0.1 (nothing listens beyond this machine) and token authentication on
     (``RAY_AUTH_MODE=token`` unless the environment says otherwise).  docs/architecture.md says how to run
     on a real cluster (address, ``RAY_AUTH_TOKEN``)."""
+
     name = "ray"
     LOCAL_IP = "127.0.0.1"
 
@@ -134,11 +140,20 @@ class RayExecutor:
         env = os.environ if env is None else env
         kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
         if self.address:
-            extra = (f" (executor.address wins over $RAY_ADDRESS={env['RAY_ADDRESS']})"
-                     if env.get("RAY_ADDRESS") not in (None, "", self.address) else "")
-            return {**kw, "address": self.address}, f"ray: joining the cluster at executor.address={self.address}{extra}"
+            extra = (
+                f" (executor.address wins over $RAY_ADDRESS={env['RAY_ADDRESS']})"
+                if env.get("RAY_ADDRESS") not in (None, "", self.address)
+                else ""
+            )
+            return {
+                **kw,
+                "address": self.address,
+            }, f"ray: joining the cluster at executor.address={self.address}{extra}"
         if env.get("RAY_ADDRESS"):
-            return {**kw, "address": env["RAY_ADDRESS"]}, f"ray: joining the cluster at $RAY_ADDRESS={env['RAY_ADDRESS']}"
+            return {
+                **kw,
+                "address": env["RAY_ADDRESS"],
+            }, f"ray: joining the cluster at $RAY_ADDRESS={env['RAY_ADDRESS']}"
         kw.update(address="local", num_cpus=self.num_cpus or cpu_count(), _node_ip_address=self.LOCAL_IP)
         return kw, f"ray: a local cluster on {self.LOCAL_IP} with {kw['num_cpus']} CPUs"
 
@@ -174,8 +189,13 @@ def make_executor(cfg: Any) -> LocalExecutor | RayExecutor:
     return LocalExecutor(workers=sec.workers, recycle=sec.recycle)
 
 
-def run_map(executor: LocalExecutor | RayExecutor, fn: Callable[[Any], Any], items: Sequence[Any],
-            desc: str = "", on_result: Callable[[int, Any], None] | None = None) -> list[Any]:
+def run_map(
+    executor: LocalExecutor | RayExecutor,
+    fn: Callable[[Any], Any],
+    items: Sequence[Any],
+    desc: str = "",
+    on_result: Callable[[int, Any], None] | None = None,
+) -> list[Any]:
     """All results in input order, with a progress bar; ``on_result`` sees each as it finishes."""
     results: list[Any] = [None] * len(items)
     with progress(total=len(items), desc=desc, unit="obj", dynamic_ncols=True, mininterval=0.5) as bar:

@@ -1,4 +1,5 @@
-"""Data plots for ``dvc plots show/diff`` (``reports/plots/*.csv``, ``reports/bo/plots/*.csv``): one file per curve family, wide format —
+"""Data plots for ``dvc plots show/diff`` (``reports/plots/*.csv``, ``reports/bo/plots/*.csv``): one file per curve
+family, wide format —
 an x column and one column per line — so DVC's templates draw a line per method or task and ``dvc plots
 diff`` overlays two experiments' curves.  The PNG figures beside them are for reading; these are for comparing.
 
@@ -11,6 +12,7 @@ diff`` overlays two experiments' curves.  The PNG figures beside them are for re
 The train stage's per-epoch losses are dvclive's (``reports/train_live/plots/metrics/*.tsv``,
 :func:`bakgrasp.learn.train.epoch_plots`).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -35,8 +37,9 @@ def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray
     trials = len(next(iter(means.values())))
     # every method a column (empty where not run): dvc.yaml names them all, and DVC refuses a missing field
     cols = [*METHODS, *(m for m in means if m not in METHODS)]
-    rows = [{"trial": t + 1, **{m: round(float(means[m][t]), 6) if m in means else "" for m in cols}}
-            for t in range(trials)]
+    rows = [
+        {"trial": t + 1, **{m: round(float(means[m][t]), 6) if m in means else "" for m in cols}} for t in range(trials)
+    ]
     path = Path(bo_reports) / "plots" / f"{bench}.csv"
     write_csv(path, rows)
     return path
@@ -73,8 +76,10 @@ def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndar
     from . import catalog
 
     names = [*catalog.TASKS, "overall"]  # every task a column (empty when absent from the test set), as above
-    rows = [{"recall": round(float(r), 2), **{k: round(float(cols[k][i]), 6) if k in cols else "" for k in names}}
-            for i, r in enumerate(RECALL_GRID)]
+    rows = [
+        {"recall": round(float(r), 2), **{k: round(float(cols[k][i]), 6) if k in cols else "" for k in names}}
+        for i, r in enumerate(RECALL_GRID)
+    ]
     path = folder(reports) / "pr.csv"
     write_csv(path, rows)
     return path

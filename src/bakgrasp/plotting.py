@@ -1,4 +1,5 @@
 """Figures for people: matplotlib on the Agg backend, PNGs written atomically."""
+
 from __future__ import annotations
 
 import os

@@ -6,6 +6,7 @@ at most every ``interval`` seconds and once at the end, with no escape codes and
 summary lines never run onto a bar.  ``TQDM_DISABLE=1`` silences both.  Same interface for what the stages
 use: iteration, ``update``, ``set_postfix``, a context manager.
 """
+
 from __future__ import annotations
 
 import os
@@ -17,8 +18,16 @@ PLAIN_INTERVAL = 30.0  # seconds between plain lines
 
 
 class PlainProgress:
-    def __init__(self, iterable: Iterable | None = None, total: int | None = None, desc: str = "",
-                 unit: str = "it", initial: int = 0, interval: float = PLAIN_INTERVAL, stream=None):
+    def __init__(
+        self,
+        iterable: Iterable | None = None,
+        total: int | None = None,
+        desc: str = "",
+        unit: str = "it",
+        initial: int = 0,
+        interval: float = PLAIN_INTERVAL,
+        stream=None,
+    ):
         self.iterable, self.desc, self.unit, self.n = iterable, desc or "progress", unit, int(initial)
         self.total = total if total is not None else (len(iterable) if hasattr(iterable, "__len__") else None)
         self.interval, self.stream = interval, stream or sys.stderr
@@ -67,8 +76,15 @@ class _Silent(PlainProgress):
         pass
 
 
-def progress(iterable: Iterable | None = None, *, total: int | None = None, desc: str = "", unit: str = "it",
-             initial: int = 0, **bar: Any) -> Any:
+def progress(
+    iterable: Iterable | None = None,
+    *,
+    total: int | None = None,
+    desc: str = "",
+    unit: str = "it",
+    initial: int = 0,
+    **bar: Any,
+) -> Any:
     """tqdm on a terminal (``bar``: its options), else plain periodic lines (module docstring)."""
     if os.environ.get("TQDM_DISABLE", "").lower() in ("1", "true", "yes"):
         return _Silent(iterable, total, desc, unit, initial)

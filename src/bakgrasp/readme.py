@@ -1,11 +1,13 @@
 """README's and docs/results.md's figures from the committed reports: ``python -m bakgrasp.readme [--check]``.
 
 The pages (:data:`PAGES`) hold blocks between ``<!-- BEGIN generated: NAME -->`` and
-``<!-- END generated: NAME -->``; each NAME is a function here that reads report files under ``reports/`` and returns the block's
+``<!-- END generated: NAME -->``; each NAME is a function here that reads report files under ``reports/`` and returns
+the block's
 markdown.  ``make readme`` rewrites every block; ``make readme-check`` (and the test suite) exits
 non-zero, showing the difference, when a page and the reports disagree — a figure cannot drift from the
 file it comes from.  A block whose report is missing says so on the page instead of a stale number.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,10 +24,18 @@ import numpy as np
 
 from .io import read_json
 
-BLOCK = re.compile(r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- END generated: (?P=name) -->)",
-                   re.S)
-PAPER_TASK = {"handover": (0.892, 0.930), "screw": (0.988, 0.990), "cut": (0.764, 0.877), "pour": (0.874, 0.963),
-              "support": (0.952, 0.964), "pound": (0.940, 0.948), "overall": (0.909, 0.943)}
+BLOCK = re.compile(
+    r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- END generated: (?P=name) -->)", re.S
+)
+PAPER_TASK = {
+    "handover": (0.892, 0.930),
+    "screw": (0.988, 0.990),
+    "cut": (0.764, 0.877),
+    "pour": (0.874, 0.963),
+    "support": (0.952, 0.964),
+    "pound": (0.940, 0.948),
+    "overall": (0.909, 0.943),
+}
 PAPER_XI = {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)}
 QUICK_GOALS = {"maxF1": 0.8, "MAP": 0.85, "RMSE": 0.25}
 TABLES: dict[str, Callable[[Path], str]] = {}
@@ -49,6 +59,7 @@ def _pct(v: float) -> str:
 
 # ------------------------------------------------------------------ learning
 
+
 def all_positive(v: dict) -> tuple[float, float] | None:
     """(maxF1, MAP) of predicting "suitable" everywhere, as the evaluation report gives it (``chance``)."""
     c = v.get("chance")
@@ -65,8 +76,12 @@ def learning_tables(ev: dict) -> str:
     """The task and stability tables of one evaluation report: ours with 95 % intervals (when the report has
     them), the chance level (all-positive predictor), the geometric baseline, the paper's."""
     has_base = any("baseline" in v for v in ev["task"].values())
-    lines = ["| Task | maxF1 | MAP | chance maxF1 / MAP | " + ("baseline maxF1 / MAP | " if has_base else "")
-             + "paper maxF1 | paper MAP |", "|---|---|---|---|" + ("---|" if has_base else "") + "---|---|"]
+    lines = [
+        "| Task | maxF1 | MAP | chance maxF1 / MAP | "
+        + ("baseline maxF1 / MAP | " if has_base else "")
+        + "paper maxF1 | paper MAP |",
+        "|---|---|---|---|" + ("---|" if has_base else "") + "---|---|",
+    ]
     chance = {t: all_positive(v) for t, v in ev["task"].items()}
     tasks = [t for t in PAPER_TASK if t != "overall" and chance.get(t)]
     if tasks:
@@ -88,20 +103,29 @@ def learning_tables(ev: dict) -> str:
             base = ("–" if not bl else f"{_f(bl['maxF1'])} / {_f(bl['MAP'])}") + " | "
         lines.append(f"| {t} | {a} | {b} | {c} | {base}{p[0]} | {p[1]} |")
     k = next(key for key in ev["stability"]["xi1"] if key.startswith("P@") and not key.endswith("random"))
-    lines += ["", "| Stability | RMSE | " + ("baseline RMSE | " if has_base else "") + f"{k} (random ranking) | "
-              "paper RMSE | paper P@100 |", "|---|---|" + ("---|" if has_base else "") + "---|---|---|"]
+    lines += [
+        "",
+        "| Stability | RMSE | " + ("baseline RMSE | " if has_base else "") + f"{k} (random ranking) | "
+        "paper RMSE | paper P@100 |",
+        "|---|---|" + ("---|" if has_base else "") + "---|---|---|",
+    ]
     for x, v in ev["stability"].items():
         p = tuple(f"{v:.3f}" for v in PAPER_XI[x])
         ci = v.get("ci95", {})
         base = f"{_f(v['baseline']['RMSE'])} | " if has_base and "baseline" in v else ("– | " if has_base else "")
-        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])}{_ci(ci.get('RMSE'))} | {base}{_f(v[k])}{_ci(ci.get(k))} "
-                     f"({_f(v[k + '_random'])}) | {p[0]} | {p[1]} |")
+        lines.append(
+            f"| ξ{x[-1]} | {_f(v['RMSE'])}{_ci(ci.get('RMSE'))} | {base}{_f(v[k])}{_ci(ci.get(k))} "
+            f"({_f(v[k + '_random'])}) | {p[0]} | {p[1]} |"
+        )
     if "novelty" in ev:
         nv = ev["novelty"]
-        lines += ["", f"Protocol `{ev.get('protocol', 'objects')}`; test objects' nearest-training voxel IoU: median "
-                  f"{nv['iou_median']:.3f} (10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f}). Intervals: 95 % bootstrap "
-                  "over test objects (none where a task has one test object); chance: the all-positive predictor; "
-                  "baseline: nearest-neighbour transfer from the most similar training object (docs/metrics.md)."]
+        lines += [
+            "",
+            f"Protocol `{ev.get('protocol', 'objects')}`; test objects' nearest-training voxel IoU: median "
+            f"{nv['iou_median']:.3f} (10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f}). Intervals: 95 % bootstrap "
+            "over test objects (none where a task has one test object); chance: the all-positive predictor; "
+            "baseline: nearest-neighbour transfer from the most similar training object (docs/metrics.md).",
+        ]
     return "\n".join(lines)
 
 
@@ -111,21 +135,37 @@ def quick_learning(root: Path) -> str:
     sh = read_json(root / "reports/shard.json")
     o = ev["task"]["overall"]
     worst = max(v["RMSE"] for v in ev["stability"].values())
-    above = all(v["MAP"] is not None and v["MAP"] > all_positive(v)[1] for t, v in ev["task"].items()
-                if t not in ("overall", "mean") and all_positive(v))
-    checks = {"overall maxF1 ≥ 0.8": o["maxF1"] >= QUICK_GOALS["maxF1"], "overall MAP ≥ 0.85": o["MAP"] >= QUICK_GOALS["MAP"],
-              "every ξ RMSE ≤ 0.25": worst <= QUICK_GOALS["RMSE"], "every task's MAP above its all-positive MAP": above}
+    above = all(
+        v["MAP"] is not None and v["MAP"] > all_positive(v)[1]
+        for t, v in ev["task"].items()
+        if t not in ("overall", "mean") and all_positive(v)
+    )
+    checks = {
+        "overall maxF1 ≥ 0.8": o["maxF1"] >= QUICK_GOALS["maxF1"],
+        "overall MAP ≥ 0.85": o["MAP"] >= QUICK_GOALS["MAP"],
+        "every ξ RMSE ≤ 0.25": worst <= QUICK_GOALS["RMSE"],
+        "every task's MAP above its all-positive MAP": above,
+    }
     missed = [k for k, ok in checks.items() if not ok]
     m = tr.get("machine")
-    made = (f"; trained in {m['precision']} on {m['cpu']}, {'with' if m['bf16_instructions'] else 'without'} bf16 "
-            "instructions" if m else "; the machine was not recorded")
-    head = (f"Quick profile (`make repro`: {sh['objects']} objects, {sh['splits']['train']} train / {sh['splits']['val']} "
-            f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}{made}), test split "
-            f"(`reports/synthetic_eval.json`):")
-    verdict = ("The quick goals (overall maxF1 ≥ 0.8, overall MAP ≥ 0.85, every ξ RMSE ≤ 0.25, every task's MAP "
-               "above its all-positive level) hold." if not missed else
-               f"**The quick goals do not all hold**: {', '.join(missed)} is missed (overall maxF1 {_f(o['maxF1'])}, "
-               f"MAP {_f(o['MAP'])}, largest ξ RMSE {_f(worst)}).")
+    made = (
+        f"; trained in {m['precision']} on {m['cpu']}, {'with' if m['bf16_instructions'] else 'without'} bf16 "
+        "instructions"
+        if m
+        else "; the machine was not recorded"
+    )
+    head = (
+        f"Quick profile (`make repro`: {sh['objects']} objects, {sh['splits']['train']} train / {sh['splits']['val']} "
+        f"val / {sh['splits']['test']} test; {tr['epochs']} epochs, best epoch {tr['best_epoch']}{made}), test split "
+        f"(`reports/synthetic_eval.json`):"
+    )
+    verdict = (
+        "The quick goals (overall maxF1 ≥ 0.8, overall MAP ≥ 0.85, every ξ RMSE ≤ 0.25, every task's MAP "
+        "above its all-positive level) hold."
+        if not missed
+        else f"**The quick goals do not all hold**: {', '.join(missed)} is missed (overall maxF1 {_f(o['maxF1'])}, "
+        f"MAP {_f(o['MAP'])}, largest ξ RMSE {_f(worst)})."
+    )
     return "\n".join([head, "", learning_tables(ev), "", verdict + " " + baseline_verdict(ev)])
 
 
@@ -134,23 +174,29 @@ def baseline_verdict(ev: dict) -> str:
     rows = [(t, v) for t, v in ev["task"].items() if t not in ("mean",) and v.get("baseline") and v["MAP"] is not None]
     if not rows:
         return ""
-    below = [t for t, v in rows if t != "overall" and v["baseline"]["MAP"] is not None and v["MAP"] < v["baseline"]["MAP"]]
+    below = [
+        t for t, v in rows if t != "overall" and v["baseline"]["MAP"] is not None and v["MAP"] < v["baseline"]["MAP"]
+    ]
     o = ev["task"].get("overall", {})
     side = "below" if o.get("baseline") and o["MAP"] < o["baseline"]["MAP"] else "above"
-    return (f"Against the geometric baseline the network's MAP is lower on {len(below)} of {len(rows) - 1} tasks "
-            f"({', '.join(below) or 'none'}) and {side} it overall: on this test set, copying the labels of the nearest "
-            "training object's grasps is " + ("as good or better." if side == "below" else "worse."))
+    return (
+        f"Against the geometric baseline the network's MAP is lower on {len(below)} of {len(rows) - 1} tasks "
+        f"({', '.join(below) or 'none'}) and {side} it overall: on this test set, copying the labels of the nearest "
+        "training object's grasps is " + ("as good or better." if side == "below" else "worse.")
+    )
 
 
 @table("paper-learning")
 def paper_learning(root: Path) -> str:
     base = root / "reports/paper/learn"
     ev, tr, sh = (read_json(base / f) for f in ("synthetic_eval.json", "train.json", "shard.json"))
-    head = (f"Paper profile ({sh['objects']} objects, {sh['grasps']:,} grasps; {sh['splits']['train']} train / "
-            f"{sh['splits']['val']} val / {sh['splits']['test']} test objects; {tr['epochs']} epochs, best epoch "
-            f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.1f} min on the machine that made it), test split "
-            f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`, the "
-            "`objects` protocol's; the other protocols' in `reports/paper/learn/<protocol>/eval/`):")
+    head = (
+        f"Paper profile ({sh['objects']} objects, {sh['grasps']:,} grasps; {sh['splits']['train']} train / "
+        f"{sh['splits']['val']} val / {sh['splits']['test']} test objects; {tr['epochs']} epochs, best epoch "
+        f"{tr['best_epoch']}; training took {tr['seconds'] / 60:.1f} min on the machine that made it), test split "
+        f"(`reports/paper/learn/synthetic_eval.{{json,md}}`, figures in `reports/paper/learn/eval/`, the "
+        "`objects` protocol's; the other protocols' in `reports/paper/learn/<protocol>/eval/`):"
+    )
     return "\n".join([head, "", learning_tables(ev)])
 
 
@@ -162,37 +208,60 @@ def paper_protocols(root: Path) -> str:
     """The three protocols on the paper profile: overall and per-task MAP with 95 % intervals beside
     the chance level and the geometric baseline, the test set's novelty, and the goals' verdicts."""
     base = root / "reports/paper/learn"
-    found = {p: read_json(base / p / "synthetic_eval.json") for p in PROTOCOLS if (base / p / "synthetic_eval.json").is_file()}
+    found = {
+        p: read_json(base / p / "synthetic_eval.json")
+        for p in PROTOCOLS
+        if (base / p / "synthetic_eval.json").is_file()
+    }
     if not found:
         return "No protocol run committed yet (`reports/paper/learn/<protocol>/`)."
     tasks = [t for t in PAPER_TASK if t != "overall"]
-    lines = ["| protocol | test objects | novelty (IoU median) | overall MAP [95 % CI] | chance | baseline | "
-             + " | ".join(f"{t} MAP (baseline)" for t in tasks) + " |",
-             "|---|---|---|---|---|---|" + "---|" * len(tasks)]
+    lines = [
+        "| protocol | test objects | novelty (IoU median) | overall MAP [95 % CI] | chance | baseline | "
+        + " | ".join(f"{t} MAP (baseline)" for t in tasks)
+        + " |",
+        "|---|---|---|---|---|---|" + "---|" * len(tasks),
+    ]
     verdicts = []
     for p, ev in found.items():
         o = ev["task"]["overall"]
         cells = []
         for t in tasks:
             v = ev["task"].get(t)
-            cells.append("–" if not v or v["MAP"] is None else
-                         f"{v['MAP']:.3f}{_ci(v.get('ci95', {}).get('MAP'))} ({_f(v['baseline']['MAP'])})")
-        lines.append(f"| `{p}` | {ev['test']['objects']} | {ev['novelty']['iou_median']:.3f} | "
-                     f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])} | {o['chance']['MAP']:.3f} | {_f(o['baseline']['MAP'])} | "
-                     + " | ".join(cells) + " |")
-        above = [t for t in tasks if t in ev["task"] and ev["task"][t].get("ci95", {}).get("MAP")
-                 and ev["task"][t]["ci95"]["MAP"][0] > max(ev["task"][t]["chance"]["MAP"], ev["task"][t]["baseline"]["MAP"] or 0)]
+            cells.append(
+                "–"
+                if not v or v["MAP"] is None
+                else f"{v['MAP']:.3f}{_ci(v.get('ci95', {}).get('MAP'))} ({_f(v['baseline']['MAP'])})"
+            )
+        lines.append(
+            f"| `{p}` | {ev['test']['objects']} | {ev['novelty']['iou_median']:.3f} | "
+            f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])} | {o['chance']['MAP']:.3f} | {_f(o['baseline']['MAP'])} | "
+            + " | ".join(cells)
+            + " |"
+        )
+        above = [
+            t
+            for t in tasks
+            if t in ev["task"]
+            and ev["task"][t].get("ci95", {}).get("MAP")
+            and ev["task"][t]["ci95"]["MAP"][0]
+            > max(ev["task"][t]["chance"]["MAP"], ev["task"][t]["baseline"]["MAP"] or 0)
+        ]
         present = [t for t in tasks if t in ev["task"] and ev["task"][t]["MAP"] is not None]
         beats = [t for t in present if ev["task"][t]["MAP"] > (ev["task"][t]["baseline"]["MAP"] or 0)]
         if p == "variants":
             ok = o["MAP"] >= 0.9 and len(above) == len(present)
-            verdicts.append(f"`variants` goal (overall MAP ≥ 0.9, every task's interval above chance and baseline): "
-                            f"{'met' if ok else 'not met'} — overall MAP {o['MAP']:.3f}; intervals above both on "
-                            f"{len(above)} of {len(present)} tasks.")
+            verdicts.append(
+                f"`variants` goal (overall MAP ≥ 0.9, every task's interval above chance and baseline): "
+                f"{'met' if ok else 'not met'} — overall MAP {o['MAP']:.3f}; intervals above both on "
+                f"{len(above)} of {len(present)} tasks."
+            )
         elif p == "categories":
-            verdicts.append(f"`categories` goal (MAP above the baseline on ≥ 4 of 6 tasks): "
-                            f"{'met' if len(beats) >= 4 else 'not met'} — above on {len(beats)} of {len(present)} "
-                            f"tasks present in its test set ({', '.join(beats) or 'none'}).")
+            verdicts.append(
+                f"`categories` goal (MAP above the baseline on ≥ 4 of 6 tasks): "
+                f"{'met' if len(beats) >= 4 else 'not met'} — above on {len(beats)} of {len(present)} "
+                f"tasks present in its test set ({', '.join(beats) or 'none'})."
+            )
         else:
             verdicts.append(f"`objects`: MAP above the baseline on {len(beats)} of {len(present)} tasks.")
     pp = base / "perceived" / "synthetic_eval.json"
@@ -202,12 +271,19 @@ def paper_protocols(root: Path) -> str:
         full = found.get("objects", {}).get("task", {}).get("overall")
         drop = None if full is None else full["MAP"] - o["MAP"]
         pc = ev["perceived"]
-        verdicts.append(f"`perceived` (the `objects` test set, one noisy depth view each, {pc['objects']} objects, "
-                        f"{pc['candidates_per_object']:.0f} candidates each, reconstruction error "
-                        f"{pc['surface_error_mm']:.1f} mm): overall MAP {o['MAP']:.3f}{_ci(o['ci95']['MAP'])} against "
-                        f"chance {o['chance']['MAP']:.3f}"
-                        + ("" if drop is None else f"; the drop from the full meshes is {drop:.3f} — the goal "
-                           f"(≤ 0.05) is {'met' if drop <= 0.05 else 'not met'}") + ".")
+        verdicts.append(
+            f"`perceived` (the `objects` test set, one noisy depth view each, {pc['objects']} objects, "
+            f"{pc['candidates_per_object']:.0f} candidates each, reconstruction error "
+            f"{pc['surface_error_mm']:.1f} mm): overall MAP {o['MAP']:.3f}{_ci(o['ci95']['MAP'])} against "
+            f"chance {o['chance']['MAP']:.3f}"
+            + (
+                ""
+                if drop is None
+                else f"; the drop from the full meshes is {drop:.3f} — the goal "
+                f"(≤ 0.05) is {'met' if drop <= 0.05 else 'not met'}"
+            )
+            + "."
+        )
     return "\n".join(lines + [""] + [f"- {v}" for v in verdicts])
 
 
@@ -216,8 +292,11 @@ def paper_novelty(root: Path) -> str:
     """Per category, the median nearest-training voxel IoU of the test objects under each protocol
     (the shape-diversity measure; > 0.95: near-copies)."""
     base = root / "reports/paper/learn"
-    found = {p: read_json(base / p / "synthetic_eval.json")["novelty"] for p in ("objects", "variants")
-             if (base / p / "synthetic_eval.json").is_file()}
+    found = {
+        p: read_json(base / p / "synthetic_eval.json")["novelty"]
+        for p in ("objects", "variants")
+        if (base / p / "synthetic_eval.json").is_file()
+    }
     if not found:
         return "No protocol run committed yet (`reports/paper/learn/<protocol>/`)."
     cats = sorted({c for n in found.values() for c in n.get("by_category", {})})
@@ -229,17 +308,32 @@ def paper_novelty(root: Path) -> str:
     for c in cats:
         lines.append(f"| {c} | " + " | ".join(cell(n.get("by_category", {}).get(c)) for n in found.values()) + " |")
     near = {p: [c for c, v in n.get("by_category", {}).items() if v > 0.95] for p, n in found.items()}
-    lines += ["", "Median nearest-training voxel IoU of each category's test objects (bold: above 0.95, near-copies): "
-              + "; ".join(f"`{p}` {', '.join(v) if v else 'none'}" for p, v in near.items()) + "."]
+    lines += [
+        "",
+        "Median nearest-training voxel IoU of each category's test objects (bold: above 0.95, near-copies): "
+        + "; ".join(f"`{p}` {', '.join(v) if v else 'none'}" for p, v in near.items())
+        + ".",
+    ]
     return "\n".join(lines)
 
 
 # ------------------------------------------------------------------ BO
 
-BENCH_NAMES = {"ackley2d": "Ackley 2-D [−10,10]", "ackley2d_far": "Ackley 2-D [−100,100]",
-               "ackley10d": "Ackley 10-D [−10,10]", "rastrigin10d": "Rastrigin 10-D [−5,5]"}
-METHOD_NAMES = {"random": "random", "se": "SE", "phi": "k_φ", "sum": "k_sum", "bak": "BAK", "pibo": "πBO",
-                "bak_pibo": "BAK+πBO"}
+BENCH_NAMES = {
+    "ackley2d": "Ackley 2-D [−10,10]",
+    "ackley2d_far": "Ackley 2-D [−100,100]",
+    "ackley10d": "Ackley 10-D [−10,10]",
+    "rastrigin10d": "Rastrigin 10-D [−5,5]",
+}
+METHOD_NAMES = {
+    "random": "random",
+    "se": "SE",
+    "phi": "k_φ",
+    "sum": "k_sum",
+    "bak": "BAK",
+    "pibo": "πBO",
+    "bak_pibo": "BAK+πBO",
+}
 
 
 def _curves(path: Path) -> dict[str, dict[int, tuple[float, float]]]:
@@ -265,10 +359,14 @@ def bo_table(root: Path, folder: str) -> str:
     methods = [m for m in METHOD_NAMES if m in first]
     runs, trials = first["se"]["runs"], first["se"]["trials"]
     marks = [t for t in (20, 40, trials) if t <= trials]
-    lines = [f"Mean best cost so far over {runs} runs at trial {' / '.join(map(str, marks))} (the optimum is 0); ± is "
-             f"the 95 % Student-t half-width at trial {trials}; the lowest of each column in bold "
-             f"(`{folder}/summary.json` and the curves' CSV files).", "",
-             "| benchmark | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    lines = [
+        f"Mean best cost so far over {runs} runs at trial {' / '.join(map(str, marks))} (the optimum is 0); ± is "
+        f"the 95 % Student-t half-width at trial {trials}; the lowest of each column in bold "
+        f"(`{folder}/summary.json` and the curves' CSV files).",
+        "",
+        "| benchmark | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |",
+        "|---" * (len(methods) + 1) + "|",
+    ]
     for b, label in BENCH_NAMES.items():
         if b not in s:
             continue
@@ -289,12 +387,12 @@ def paper_bo(root: Path) -> str:
 
 
 def _v(a: dict, m: str, t: int, nd: int = 2) -> str:
-    """"0.72 ± 0.08": method m's mean best cost and half-width at trial t."""
+    """ "0.72 ± 0.08": method m's mean best cost and half-width at trial t."""
     return f"{a[m][t][0]:.{nd}f} ± {a[m][t][1]:.{nd}f}"
 
 
 def _at(a: dict, methods, t: int, nd: int = 2) -> str:
-    """"k_φ 0.72 ± 0.08, k_sum …" at trial t."""
+    """ "k_φ 0.72 ± 0.08, k_sum …" at trial t."""
     return ", ".join(f"{METHOD_NAMES[m]} {_v(a, m, t, nd)}" for m in methods)
 
 
@@ -303,35 +401,54 @@ PAPER_INFORMED = ("phi", "sum", "bak")
 # name: (the paper's words, benchmark, rule, the numbers the rule reads)
 BO_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
     "2-D: every informed kernel ahead of SE at trial 20": (
-        "In 2D, using φ gives a significant advantage to all the informed versions", "ackley2d",
+        "In 2D, using φ gives a significant advantage to all the informed versions",
+        "ackley2d",
         lambda a: all(a[m][20][0] < a["se"][20][0] for m in PAPER_INFORMED),
-        lambda a: f"trial 20: {_at(a, PAPER_INFORMED, 20)}; SE {_v(a, 'se', 20)}, "
-                  f"random {a['random'][20][0]:.2f}"),
+        lambda a: f"trial 20: {_at(a, PAPER_INFORMED, 20)}; SE {_v(a, 'se', 20)}, random {a['random'][20][0]:.2f}",
+    ),
     "2-D far: SE no better than random to trial 40, the informed kernels ahead": (
-        "When the low-cost region is small … uninformed BO with SE degrades to random search", "ackley2d_far",
-        lambda a: a["se"][40][0] >= 0.8 * a["random"][40][0] and all(a[m][40][0] < a["se"][40][0]
-                                                                      for m in PAPER_INFORMED),
-        lambda a: f"trial 40: SE {_v(a, 'se', 40, 1)}, random {_v(a, 'random', 40, 1)}; {_at(a, PAPER_INFORMED, 40, 1)}"),
+        "When the low-cost region is small … uninformed BO with SE degrades to random search",
+        "ackley2d_far",
+        lambda a: (
+            a["se"][40][0] >= 0.8 * a["random"][40][0] and all(a[m][40][0] < a["se"][40][0] for m in PAPER_INFORMED)
+        ),
+        lambda a: (
+            f"trial 40: SE {_v(a, 'se', 40, 1)}, random {_v(a, 'random', 40, 1)}; {_at(a, PAPER_INFORMED, 40, 1)}"
+        ),
+    ),
     "2-D far: an informed kernel near the optimum (< 2) by trial 40": (
-        "… while the informed versions get close to the optimum in less than 40 trials", "ackley2d_far",
+        "… while the informed versions get close to the optimum in less than 40 trials",
+        "ackley2d_far",
         lambda a: any(a[m][40][0] < 2 for m in PAPER_INFORMED),
-        lambda a: f"best informed at trial 40: {min(a[m][40][0] for m in PAPER_INFORMED):.1f}; at trial 100: "
-                  f"{_at(a, PAPER_INFORMED, 100, 1)}"),
+        lambda a: (
+            f"best informed at trial 40: {min(a[m][40][0] for m in PAPER_INFORMED):.1f}; at trial 100: "
+            f"{_at(a, PAPER_INFORMED, 100, 1)}"
+        ),
+    ),
     "10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them": (
         "k_φ and k_sum … the improvement stagnates after 50 trials … in 10D even the uninformed SE improves "
-        "over k_φ and k_sum after 30 trials", "ackley10d",
-        lambda a: all(a[m][50][0] - a[m][100][0] < 0.1 * a[m][50][0] and a["se"][100][0] < a[m][100][0]
-                      for m in ("phi", "sum")),
-        lambda a: "trial 50 → 100: " + ", ".join(f"{METHOD_NAMES[m]} {a[m][50][0]:.2f} → {a[m][100][0]:.2f}"
-                                                 for m in ("phi", "sum", "se"))),
+        "over k_φ and k_sum after 30 trials",
+        "ackley10d",
+        lambda a: all(
+            a[m][50][0] - a[m][100][0] < 0.1 * a[m][50][0] and a["se"][100][0] < a[m][100][0] for m in ("phi", "sum")
+        ),
+        lambda a: (
+            "trial 50 → 100: "
+            + ", ".join(f"{METHOD_NAMES[m]} {a[m][50][0]:.2f} → {a[m][100][0]:.2f}" for m in ("phi", "sum", "se"))
+        ),
+    ),
     "10-D Ackley: BAK ends below SE, k_φ and k_sum": (
-        "k_bak is able to recover and outperform both informed and uninformed kernels", "ackley10d",
+        "k_bak is able to recover and outperform both informed and uninformed kernels",
+        "ackley10d",
         lambda a: all(a["bak"][100][0] < a[m][100][0] for m in ("se", "phi", "sum")),
-        lambda a: f"trial 100: {_at(a, ['bak', 'se', 'phi', 'sum'], 100)}"),
+        lambda a: f"trial 100: {_at(a, ['bak', 'se', 'phi', 'sum'], 100)}",
+    ),
     "Rastrigin 10-D: every informed kernel ends below SE": (
-        "Rastrigin 10D: all informed kernels improve over uninformed SE", "rastrigin10d",
+        "Rastrigin 10D: all informed kernels improve over uninformed SE",
+        "rastrigin10d",
         lambda a: all(a[m][100][0] < a["se"][100][0] for m in PAPER_INFORMED),
-        lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {_v(a, 'se', 100, 1)}"),
+        lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {_v(a, 'se', 100, 1)}",
+    ),
 }
 
 
@@ -349,18 +466,29 @@ def bo_claims(root: Path, folder: str) -> dict[str, bool]:
 def paper_bo_claims(root: Path) -> str:
     folder = "reports/paper/bo"
     c = _suite_curves(root, folder)
-    lines = [f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.readme.BO_CLAIMS`; ± the "
-             "95 % Student-t half-width at that trial):", "",
-             "| the paper (Sec. 4.1) | rule | here | numbers |", "|---|---|---|---|"]
+    lines = [
+        f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.readme.BO_CLAIMS`; ± the "
+        "95 % Student-t half-width at that trial):",
+        "",
+        "| the paper (Sec. 4.1) | rule | here | numbers |",
+        "|---|---|---|---|",
+    ]
     for k, (quote, b, rule, numbers) in BO_CLAIMS.items():
         if b in c:
-            lines.append(f"| *\"{quote}\"* | {k} | {'**holds**' if rule(c[b]) else '**does not hold**'} | "
-                         f"{numbers(c[b])} |")
+            lines.append(
+                f'| *"{quote}"* | {k} | {"**holds**" if rule(c[b]) else "**does not hold**"} | {numbers(c[b])} |'
+            )
     beyond = [m for m in ("pibo", "bak_pibo") if all(m in a for a in c.values())]
     if beyond:
-        lines += ["", "Beyond the paper, at trial 100: " + "; ".join(
-            f"{_bench_label(b)}: "
-            f"{_at(a, beyond + ['se', 'bak'], 100, 1 if b.startswith('rastrigin') else 2)}" for b, a in c.items()) + "."]
+        lines += [
+            "",
+            "Beyond the paper, at trial 100: "
+            + "; ".join(
+                f"{_bench_label(b)}: {_at(a, beyond + ['se', 'bak'], 100, 1 if b.startswith('rastrigin') else 2)}"
+                for b, a in c.items()
+            )
+            + ".",
+        ]
     return "\n".join(lines)
 
 
@@ -394,32 +522,56 @@ def paper_bo_lbfgs(root: Path) -> str:
     base = bo_claims(root, FIDELITY_BASE)
     alt = {k: bo_claims(root, f) for k, f in runs.items()}
     n = read_json(root / FIDELITY_BASE / "summary.json")["source"]["runs"]
-    lines = [f"Default engine, the same {n} runs (the first {n} of the 40-run suite):", "",
-             bo_table(root, FIDELITY_BASE), ""]
+    lines = [
+        f"Default engine, the same {n} runs (the first {n} of the 40-run suite):",
+        "",
+        bo_table(root, FIDELITY_BASE),
+        "",
+    ]
     for k, f in runs.items():
         lines += [f"{FIDELITY_RUNS[k]}:", "", bo_table(root, f), ""]
-    lines += [f"| claim rule | default, 40 runs | default, {n} runs | " + " | ".join(FIDELITY_RUNS[k] for k in runs)
-              + " |", "|---|---|---|" + "---|" * len(runs)]
+    lines += [
+        f"| claim rule | default, 40 runs | default, {n} runs | " + " | ".join(FIDELITY_RUNS[k] for k in runs) + " |",
+        "|---|---|---|" + "---|" * len(runs),
+    ]
     for rule in full:
-        cells = [yes[alt[k][rule]] + (" **(changes)**" if alt[k][rule] != base[rule] else "") if rule in alt[k]
-                 else "not run" for k in runs]
+        cells = [
+            yes[alt[k][rule]] + (" **(changes)**" if alt[k][rule] != base[rule] else "")
+            if rule in alt[k]
+            else "not run"
+            for k in runs
+        ]
         lines.append(f"| {rule} | {yes[full[rule]]} | {yes[base[rule]]} | " + " | ".join(cells) + " |")
     d = _suite_curves(root, FIDELITY_BASE)
     for k, f in runs.items():
         changed = [r for r in alt[k] if alt[k][r] != base[r]]
         c = _suite_curves(root, f)
         cells = [(b, m, c[b][m][100], d[b][m][100]) for b in c for m in c[b] if m in d.get(b, {}) and m != "random"]
-        apart = [f"{_bench_label(b)} {METHOD_NAMES[m]} {x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}"
-                 for b, m, x, y in cells if _level_vs(x, y) != "level"]
+        apart = [
+            f"{_bench_label(b)} {METHOD_NAMES[m]} {x[0]:.2f} ± {x[1]:.2f} vs {y[0]:.2f} ± {y[1]:.2f}"
+            for b, m, x, y in cells
+            if _level_vs(x, y) != "level"
+        ]
         secs = read_json(root / f / "summary.json").get("seconds")
-        lines += ["", f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
-                  + (f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine: "
-                     + "; ".join(f"*{r}* — here {BO_CLAIMS[r][3](c[BO_CLAIMS[r][1]])}, default "
-                                 f"{BO_CLAIMS[r][3](d[BO_CLAIMS[r][1]])}" for r in changed) + "." if changed else
-                     f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' default engine.")
-                  + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
-                  + ("; ".join(apart) if apart else "none") + f" (of {len(cells)} benchmark × GP-method cells)."
-                  + (f" The run took {secs / 60:.0f} min here (`seconds` in its summary)." if secs else "")]
+        lines += [
+            "",
+            f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
+            + (
+                f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine: "
+                + "; ".join(
+                    f"*{r}* — here {BO_CLAIMS[r][3](c[BO_CLAIMS[r][1]])}, default {BO_CLAIMS[r][3](d[BO_CLAIMS[r][1]])}"
+                    for r in changed
+                )
+                + "."
+                if changed
+                else f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' "
+                "default engine."
+            )
+            + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
+            + ("; ".join(apart) if apart else "none")
+            + f" (of {len(cells)} benchmark × GP-method cells)."
+            + (f" The run took {secs / 60:.0f} min here (`seconds` in its summary)." if secs else ""),
+        ]
     return "\n".join(lines)
 
 
@@ -432,18 +584,29 @@ def phi_study(root: Path) -> str:
     first = next(iter(s.values()))["exact"]
     methods = [m for m in PHI_METHODS if m in first]
     m0 = first[methods[0]]
-    lines = [f"Final mean best cost (trial {m0['trials']}, {m0['runs']} runs, ± the 95 % Student-t half-width) with "
-             "degraded warpings (definitions in [docs/bo.md](docs/bo.md)); SE does not use φ, so its column is the "
-             "same in every row (`reports/paper/bo/summary.json`, `phi_study`).", "",
-             "| benchmark, φ | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    lines = [
+        f"Final mean best cost (trial {m0['trials']}, {m0['runs']} runs, ± the 95 % Student-t half-width) with "
+        "degraded warpings (definitions in [docs/bo.md](docs/bo.md)); SE does not use φ, so its column is the "
+        "same in every row (`reports/paper/bo/summary.json`, `phi_study`).",
+        "",
+        "| benchmark, φ | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |",
+        "|---" * (len(methods) + 1) + "|",
+    ]
     for b, variants in s.items():
         for v, rows in variants.items():
             label = BENCH_NAMES[b].split(" [")[0]
-            lines.append(f"| {label}, {v} | " + " | ".join(f"{rows[m]['final_mean']:.2f} ± {rows[m]['ci95']:.2f}"
-                                                          for m in methods) + " |")
-    lines += ["", "Against SE by the 95 % intervals (lower cost is better; \"collapses\" = more than twice SE's final "
-              "cost):", "", "| method | " + " | ".join(f"{BENCH_NAMES[b].split(' [')[0]}, worst φ" for b in s) + " |",
-              "|---" * (len(s) + 1) + "|"]
+            lines.append(
+                f"| {label}, {v} | "
+                + " | ".join(f"{rows[m]['final_mean']:.2f} ± {rows[m]['ci95']:.2f}" for m in methods)
+                + " |"
+            )
+    lines += [
+        "",
+        'Against SE by the 95 % intervals (lower cost is better; "collapses" = more than twice SE\'s final cost):',
+        "",
+        "| method | " + " | ".join(f"{BENCH_NAMES[b].split(' [')[0]}, worst φ" for b in s) + " |",
+        "|---" * (len(s) + 1) + "|",
+    ]
     for m in methods[1:]:
         cells = []
         for variants in s.values():
@@ -452,7 +615,9 @@ def phi_study(root: Path) -> str:
             x = (variants[worst][m]["final_mean"], variants[worst][m]["ci95"])
             rel = _level_vs(x, se)
             say = {"lower": "better than SE", "higher": "worse than SE", "level": "level with SE"}[rel]
-            cells.append(f"{worst}: {x[0]:.2f} vs {se[0]:.2f} — {say}" + (", **collapses**" if x[0] > 2 * se[0] else ""))
+            cells.append(
+                f"{worst}: {x[0]:.2f} vs {se[0]:.2f} — {say}" + (", **collapses**" if x[0] > 2 * se[0] else "")
+            )
         lines.append(f"| {METHOD_NAMES[m]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -460,8 +625,15 @@ def phi_study(root: Path) -> str:
 # ------------------------------------------------------------------ emulation
 
 STUDY = "reports/paper/emulate_study"
-STUDY_METHODS = {"topk": "top-10", "random": "random", "se": "BO `se`", "phi": "BO `phi`", "bak": "BO-BAK",
-                 "pibo": "πBO", "bak_pibo": "BAK + πBO"}
+STUDY_METHODS = {
+    "topk": "top-10",
+    "random": "random",
+    "se": "BO `se`",
+    "phi": "BO `phi`",
+    "bak": "BO-BAK",
+    "pibo": "πBO",
+    "bak_pibo": "BAK + πBO",
+}
 # the development choices: each candidate's dev-draw folder and the methods it is judged by
 DEV_CHOICES = {"lengthscale": ({"0.05": "ls005", "0.1": "default", "0.2": "ls02"}, ("se", "phi", "bak"))}
 
@@ -470,8 +642,9 @@ def _diff(v: dict | None) -> str:
     if not v:
         return "–"
     ci = v.get("ci95")
-    return (f"{100 * v['diff']:+.1f} [{100 * ci[0]:+.0f}, {100 * ci[1]:+.0f}]" if ci else f"{100 * v['diff']:+.1f}") + \
-        (f", p = {v['p']:.3g}" if "p" in v else "")
+    return (f"{100 * v['diff']:+.1f} [{100 * ci[0]:+.0f}, {100 * ci[1]:+.0f}]" if ci else f"{100 * v['diff']:+.1f}") + (
+        f", p = {v['p']:.3g}" if "p" in v else ""
+    )
 
 
 def dev_choice(root: Path, key: str) -> tuple[str, dict[str, float]]:
@@ -496,9 +669,13 @@ def emulate_dev(root: Path) -> str:
     if not (root / STUDY / "dev" / "default" / "summary.json").is_file():
         return "No development run committed yet (`reports/paper/emulate_study/dev/`)."
     d = read_json(root / STUDY / "dev" / "default" / "summary.json")
-    lines = [f"Development draws {d['draws'][0]}–{d['draws'][-1]} ({d['units']} units, {d['runs']} run each): "
-             "mean success within 10 trials of the methods each choice concerns.", "",
-             "| choice | candidates: mean dev success | chosen |", "|---|---|---|"]
+    lines = [
+        f"Development draws {d['draws'][0]}–{d['draws'][-1]} ({d['units']} units, {d['runs']} run each): "
+        "mean success within 10 trials of the methods each choice concerns.",
+        "",
+        "| choice | candidates: mean dev success | chosen |",
+        "|---|---|---|",
+    ]
     for key, (_, methods) in DEV_CHOICES.items():
         chosen, score = dev_choice(root, key)
         cells = ", ".join(f"{k}: {100 * v:.2f} %" for k, v in score.items())
@@ -514,40 +691,66 @@ def emulate_study(root: Path) -> str:
     if not f.is_file():
         return "No report run committed yet (`reports/paper/emulate_study/summary.json`)."
     s = read_json(f)
-    which = ("Report draws {0}–{1} (`emulate.study.report_seeds`, never used for a choice)" if s["seeds"] == "report"
-             else "Development draws {0}–{1} (`emulate.study.dev_seeds`)").format(s["draws"][0], s["draws"][-1])
-    lines = [f"{which} × {len(s['pairs'])} pairs = {s['units']} units, {s['runs']} run{'s' if s['runs'] != 1 else ''} "
-             "per method each, "
-             f"{s['trials']} trials; EOD objects: {s['eod']} variants; object re-placed before every execution "
-             f"(σ {1000 * s['placement']['xy']:.0f} mm, {s['placement']['yaw']:.0f}°).", "",
-             "| method | success [95 % CI] | mean trial of the first success | vs top-10: diff (points) [CI], p | "
-             "vs random: diff [CI], p |", "|---|---|---|---|---|"]
+    which = (
+        "Report draws {0}–{1} (`emulate.study.report_seeds`, never used for a choice)"
+        if s["seeds"] == "report"
+        else "Development draws {0}–{1} (`emulate.study.dev_seeds`)"
+    ).format(s["draws"][0], s["draws"][-1])
+    lines = [
+        f"{which} × {len(s['pairs'])} pairs = {s['units']} units, {s['runs']} run{'s' if s['runs'] != 1 else ''} "
+        "per method each, "
+        f"{s['trials']} trials; EOD objects: {s['eod']} variants; object re-placed before every execution "
+        f"(σ {1000 * s['placement']['xy']:.0f} mm, {s['placement']['yaw']:.0f}°).",
+        "",
+        "| method | success [95 % CI] | mean trial of the first success | vs top-10: diff (points) [CI], p | "
+        "vs random: diff [CI], p |",
+        "|---|---|---|---|---|",
+    ]
     for m, label in STUDY_METHODS.items():
         v = s["methods"].get(m)
         if v is None:
             continue
-        lines.append(f"| {label} | {_pct(v['success'])}{_ci(v['success_ci95'], pct=True)} | "
-                     f"{_f(v['trials_to_success'], 1)} | "
-                     f"{_diff(v.get('vs_topk'))} | {_diff(v.get('vs_random'))} |")
+        lines.append(
+            f"| {label} | {_pct(v['success'])}{_ci(v['success_ci95'], pct=True)} | "
+            f"{_f(v['trials_to_success'], 1)} | "
+            f"{_diff(v.get('vs_topk'))} | {_diff(v.get('vs_random'))} |"
+        )
     tf = s.get("topk_fails", {})
     if tf.get("units"):
-        lines += ["", f"On the {tf['units']} units where top-10 never succeeds (selected on top-10's outcome: "
-                      "descriptive): " + ", ".join(f"{STUDY_METHODS[m]} {_pct(tf[m]['success'])}"
-                                                    for m in STUDY_METHODS if m in tf and m != "topk") + "."]
+        lines += [
+            "",
+            f"On the {tf['units']} units where top-10 never succeeds (selected on top-10's outcome: "
+            "descriptive): "
+            + ", ".join(
+                f"{STUDY_METHODS[m]} {_pct(tf[m]['success'])}" for m in STUDY_METHODS if m in tf and m != "topk"
+            )
+            + ".",
+        ]
     pw = s["power"]
     if pw.get("detectable_at_80") is not None:
-        lines += ["", f"Power: the design detects a difference of {100 * pw['detectable_at_80']:.1f} points in "
-                      "per-unit success rate with 80 % probability (α = 0.05, paired; the largest over the "
-                      "comparisons above). p: Wilcoxon signed-rank on per-unit success rates, Holm-adjusted over "
-                      "the methods of each column; intervals: bootstrap over units."]
+        lines += [
+            "",
+            f"Power: the design detects a difference of {100 * pw['detectable_at_80']:.1f} points in "
+            "per-unit success rate with 80 % probability (α = 0.05, paired; the largest over the "
+            "comparisons above). p: Wilcoxon signed-rank on per-unit success rates, Holm-adjusted over "
+            "the methods of each column; intervals: bootstrap over units.",
+        ]
     bo = {m: v for m, v in s["methods"].items() if m not in ("topk", "random")}
-    wins = [m for m, v in bo.items() if (v.get("vs_topk") or {}).get("ci95") and v["vs_topk"]["ci95"][0] > 0
-            and not ((v.get("vs_random") or {}).get("ci95") and v["vs_random"]["ci95"][1] < 0)]
+    wins = [
+        m
+        for m, v in bo.items()
+        if (v.get("vs_topk") or {}).get("ci95")
+        and v["vs_topk"]["ci95"][0] > 0
+        and not ((v.get("vs_random") or {}).get("ci95") and v["vs_random"]["ci95"][1] < 0)
+    ]
     if wins:
         best = max(wins, key=lambda m: bo[m]["success"])
-        lines += ["", f"**Goal met**: {', '.join(STUDY_METHODS[m] for m in wins)} beat top-10 with the paired "
-                      "interval above zero and are not worse than random search (interval not below zero). For a "
-                      f"robot like this one: {STUDY_METHODS[best]}."]
+        lines += [
+            "",
+            f"**Goal met**: {', '.join(STUDY_METHODS[m] for m in wins)} beat top-10 with the paired "
+            "interval above zero and are not worse than random search (interval not below zero). For a "
+            f"robot like this one: {STUDY_METHODS[best]}.",
+        ]
     elif bo:
         top = max(bo, key=lambda m: bo[m]["success"])
         d = bo[top].get("vs_topk") or {}
@@ -559,36 +762,67 @@ def emulate_study(root: Path) -> str:
         rnd_above = bool(ci("random", "topk")) and ci("random", "topk")[0] > 0
         worse = [m for m in bo if ci(m, "random") and ci(m, "random")[1] < 0]
         level = [m for m in bo if ci(m, "random") and ci(m, "random")[0] <= 0 <= ci(m, "random")[1]]
-        lines += ["", "**Goal not met**: no BO variant beats top-10 with a paired interval above zero (closest: "
-                      f"{STUDY_METHODS[top]}, {_diff(d)}; the design detects "
-                      f"{100 * (pw.get('detectable_at_80') or float('nan')):.1f} points with 80 % power)."
-                  + (f" Random search over the CNN's ζ̂ > 0.5 candidates is above top-10 by its interval "
-                     f"({_diff(rnd.get('vs_topk')).replace(', p =', '; signed-rank p =')} after Holm's adjustment)"
-                     if rnd_above else "")
-                  + (f"; worse than random search by their intervals: {', '.join(STUDY_METHODS[m] for m in worse)}"
-                     if worse else "") + "."
-                  + " For a robot like this one, with objects like these: "
-                  + ("the CNN's candidates tried in random order" if rnd_above or
-                     rnd.get("success", 0) >= max(v["success"] for v in bo.values()) else "the CNN's top-10 ranking")
-                  + (f" — {', '.join(STUDY_METHODS[m] for m in level)} are level with it (intervals vs random "
-                     "search include zero)" if level else "")
-                  + (f"; not {', '.join(STUDY_METHODS[m] for m in worse)}" if worse else "") + "."]
+        lines += [
+            "",
+            "**Goal not met**: no BO variant beats top-10 with a paired interval above zero (closest: "
+            f"{STUDY_METHODS[top]}, {_diff(d)}; the design detects "
+            f"{100 * (pw.get('detectable_at_80') or float('nan')):.1f} points with 80 % power)."
+            + (
+                f" Random search over the CNN's ζ̂ > 0.5 candidates is above top-10 by its interval "
+                f"({_diff(rnd.get('vs_topk')).replace(', p =', '; signed-rank p =')} after Holm's adjustment)"
+                if rnd_above
+                else ""
+            )
+            + (
+                f"; worse than random search by their intervals: {', '.join(STUDY_METHODS[m] for m in worse)}"
+                if worse
+                else ""
+            )
+            + "."
+            + " For a robot like this one, with objects like these: "
+            + (
+                "the CNN's candidates tried in random order"
+                if rnd_above or rnd.get("success", 0) >= max(v["success"] for v in bo.values())
+                else "the CNN's top-10 ranking"
+            )
+            + (
+                f" — {', '.join(STUDY_METHODS[m] for m in level)} are level with it (intervals vs random "
+                "search include zero)"
+                if level
+                else ""
+            )
+            + (f"; not {', '.join(STUDY_METHODS[m] for m in worse)}" if worse else "")
+            + ".",
+        ]
     nov = s.get("eod_novelty", {})
     if nov:
-        lines += ["", "The EOD instances' nearest-training voxel IoU (median over draws): "
-                  + ", ".join(f"{k} {v['median']:.2f}" for k, v in nov.items()) + "."]
+        lines += [
+            "",
+            "The EOD instances' nearest-training voxel IoU (median over draws): "
+            + ", ".join(f"{k} {v['median']:.2f}" for k, v in nov.items())
+            + ".",
+        ]
     q = root / "reports/emulate/summary.json"
     if q.is_file():
         qs = read_json(q)
-        lines += ["", f"Quick profile (`make repro`: quick network, report draw {qs['draws']}, {len(qs['pairs'])} pairs × "
-                      f"{qs['runs']} runs; `reports/emulate/summary.json`): "
-                  + ", ".join(f"{STUDY_METHODS[m]} {_pct(v['success'])}" for m, v in qs["methods"].items()
-                              if m in STUDY_METHODS) + "."]
+        lines += [
+            "",
+            f"Quick profile (`make repro`: quick network, report draw {qs['draws']}, {len(qs['pairs'])} pairs × "
+            f"{qs['runs']} runs; `reports/emulate/summary.json`): "
+            + ", ".join(
+                f"{STUDY_METHODS[m]} {_pct(v['success'])}" for m, v in qs["methods"].items() if m in STUDY_METHODS
+            )
+            + ".",
+        ]
     return "\n".join(lines)
 
 
-DIAL_NAMES = {"truth.friction": "object friction μ ~ U(range)", "truth.com_shift": "CoM shift towards the heavy part",
-              "truth.mass_scale": "mass scale", "camera.noise_scale": "depth-noise scale"}
+DIAL_NAMES = {
+    "truth.friction": "object friction μ ~ U(range)",
+    "truth.com_shift": "CoM shift towards the heavy part",
+    "truth.mass_scale": "mass scale",
+    "camera.noise_scale": "depth-noise scale",
+}
 
 
 def _level(v) -> str:
@@ -606,14 +840,21 @@ def emulate_map(root: Path) -> str:
         return "Not run yet (`reports/paper/emulate_study/map.json`)."
     m = read_json(f)
     others = [x for x in ("bak", "pibo", "se", "random", "phi", "bak_pibo") if x in m["methods"]]
-    lines = [f"Report draw{'s' if len(m['draws']) > 1 else ''} {', '.join(map(str, m['draws']))} × {len(m['pairs'])} "
-             f"pairs per cell, {m['runs']} run per method; each cell: top-10's success within 10 trials, then each "
-             "method's paired difference from it in points (* where the unit-bootstrap 95 % interval excludes 0).", ""]
+    lines = [
+        f"Report draw{'s' if len(m['draws']) > 1 else ''} {', '.join(map(str, m['draws']))} × {len(m['pairs'])} "
+        f"pairs per cell, {m['runs']} run per method; each cell: top-10's success within 10 trials, then each "
+        "method's paired difference from it in points (* where the unit-bootstrap 95 % interval excludes 0).",
+        "",
+    ]
     wins, losses = [], []
     for sl in m["slices"]:
         xs, ys = sl["x_levels"], sl["y_levels"]
-        lines += [f"{DIAL_NAMES.get(sl['y'], sl['y'])} (rows) × {DIAL_NAMES.get(sl['x'], sl['x'])} (columns):", "",
-                  "| | " + " | ".join(_level(x) for x in xs) + " |", "|---" * (len(xs) + 1) + "|"]
+        lines += [
+            f"{DIAL_NAMES.get(sl['y'], sl['y'])} (rows) × {DIAL_NAMES.get(sl['x'], sl['x'])} (columns):",
+            "",
+            "| | " + " | ".join(_level(x) for x in xs) + " |",
+            "|---" * (len(xs) + 1) + "|",
+        ]
         grid = {(c["ix"], c["iy"]): c for c in sl["cells"]}
         for iy, y in enumerate(ys):
             row = []
@@ -633,12 +874,26 @@ def emulate_map(root: Path) -> str:
                 row.append("; ".join(parts))
             lines.append(f"| **{_level(y)}** | " + " | ".join(row) + " |")
         lines.append("")
-    halves = [100 * (v["vs_topk"]["ci95"][1] - v["vs_topk"]["ci95"][0]) / 2 for sl in m["slices"] for c in sl["cells"]
-              for v in c.get("stats", {}).values() if (v.get("vs_topk") or {}).get("ci95")]
-    lines.append("Above top-10 by its interval: " + (", ".join(wins) if wins else "no method in any cell") + ". Below: "
-                 + (", ".join(losses) if losses else "none") + "."
-                 + (f" The intervals' median half-width is {np.median(halves):.0f} points: a cell resolves only "
-                    "large differences." if halves else ""))
+    halves = [
+        100 * (v["vs_topk"]["ci95"][1] - v["vs_topk"]["ci95"][0]) / 2
+        for sl in m["slices"]
+        for c in sl["cells"]
+        for v in c.get("stats", {}).values()
+        if (v.get("vs_topk") or {}).get("ci95")
+    ]
+    lines.append(
+        "Above top-10 by its interval: "
+        + (", ".join(wins) if wins else "no method in any cell")
+        + ". Below: "
+        + (", ".join(losses) if losses else "none")
+        + "."
+        + (
+            f" The intervals' median half-width is {np.median(halves):.0f} points: a cell resolves only "
+            "large differences."
+            if halves
+            else ""
+        )
+    )
     return "\n".join(lines)
 
 
@@ -648,8 +903,10 @@ def standoff(root: Path) -> str:
     lines = ["| standoff d | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
     for b in rep["by_standoff"]:
         lo, hi = b["d_cm"]
-        lines.append(f"| {lo:.0f}–{hi:.0f} cm | {b['executed']} | {_pct(b['no_lift'])} | {_pct(b['lift_failed'])} | "
-                     f"{_pct(b['wrong_grasp'])} | {_pct(b['success'])} |")
+        lines.append(
+            f"| {lo:.0f}–{hi:.0f} cm | {b['executed']} | {_pct(b['no_lift'])} | {_pct(b['lift_failed'])} | "
+            f"{_pct(b['wrong_grasp'])} | {_pct(b['success'])} |"
+        )
     return "\n".join(lines)
 
 
@@ -667,16 +924,32 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
     o, x2, behind = ev["task"]["overall"], ev["stability"]["xi2"], []
     rows = []
     for j, m in enumerate(("maxF1", "MAP")):
-        rows.append((f"TOG-CNN, paper profile, held-out objects: overall {m}", f"{o[m]:.3f}{_ci(o['ci95'][m])}",
-                     f"{o['chance'][m]:.3f}", _f(o["baseline"][m]), f"{PAPER_TASK['overall'][j]:.3f}", src))
+        rows.append(
+            (
+                f"TOG-CNN, paper profile, held-out objects: overall {m}",
+                f"{o[m]:.3f}{_ci(o['ci95'][m])}",
+                f"{o['chance'][m]:.3f}",
+                _f(o["baseline"][m]),
+                f"{PAPER_TASK['overall'][j]:.3f}",
+                src,
+            )
+        )
         if o["baseline"][m] is not None and o["baseline"][m] > o[m]:
             behind.append(m)
     for x in ("xi1", "xi2", "xi3"):
         v = ev["stability"][x]
         if v["baseline"]["RMSE"] < v["RMSE"]:
             behind.append(f"ξ{x[-1]} RMSE")
-    rows.append(("the same network: ξ2 RMSE (lower is better)", f"{x2['RMSE']:.3f}{_ci(x2['ci95']['RMSE'])}", "–",
-                 _f(x2["baseline"]["RMSE"]), f"{PAPER_XI['xi2'][0]:.3f}", src))
+    rows.append(
+        (
+            "the same network: ξ2 RMSE (lower is better)",
+            f"{x2['RMSE']:.3f}{_ci(x2['ci95']['RMSE'])}",
+            "–",
+            _f(x2["baseline"]["RMSE"]),
+            f"{PAPER_XI['xi2'][0]:.3f}",
+            src,
+        )
+    )
     return rows, behind
 
 
@@ -688,13 +961,27 @@ def _emulation_rows(root: Path) -> list[tuple[str, ...]]:
     top, rnd = s["methods"]["topk"], s["methods"].get("random", {})
     bo = {m: v for m, v in s["methods"].items() if m not in ("topk", "random") and v.get("vs_topk")}
     best = max(bo, key=lambda m: bo[m]["vs_topk"]["diff"]) if bo else None
-    rows = [(f"Emulated robot, {s['units']} units: top-10 has a Success within {s['trials']} trials",
-             f"{_pct(top['success'])}{_ci(top['success_ci95'], pct=True)}",
-             f"random search {_pct(rnd['success'])}" if rnd else "–", "–", PAPER_TOP10, src)]
+    rows = [
+        (
+            f"Emulated robot, {s['units']} units: top-10 has a Success within {s['trials']} trials",
+            f"{_pct(top['success'])}{_ci(top['success_ci95'], pct=True)}",
+            f"random search {_pct(rnd['success'])}" if rnd else "–",
+            "–",
+            PAPER_TOP10,
+            src,
+        )
+    ]
     if best:
-        rows.append((f"the best BO method ({STUDY_METHODS.get(best, best)}) minus top-10, points",
-                     _diff(bo[best]["vs_topk"]), f"random − top-10: {_diff(rnd.get('vs_topk'))}", "–",
-                     "BO-BAK above top-10", src))
+        rows.append(
+            (
+                f"the best BO method ({STUDY_METHODS.get(best, best)}) minus top-10, points",
+                _diff(bo[best]["vs_topk"]),
+                f"random − top-10: {_diff(rnd.get('vs_topk'))}",
+                "–",
+                "BO-BAK above top-10",
+                src,
+            )
+        )
     return rows
 
 
@@ -708,22 +995,42 @@ def summary(root: Path) -> str:
     if q.is_file():
         ev = read_json(q)
         o = ev["task"]["overall"]
-        rows.append((f"quick profile (`make repro`, {ev['test']['objects']} test objects): overall MAP",
-                     f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])}",
-                     f"{o['chance']['MAP']:.3f}", _f(o["baseline"]["MAP"]), f"{PAPER_TASK['overall'][1]:.3f}",
-                     "`reports/synthetic_eval.json`"))
+        rows.append(
+            (
+                f"quick profile (`make repro`, {ev['test']['objects']} test objects): overall MAP",
+                f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])}",
+                f"{o['chance']['MAP']:.3f}",
+                _f(o["baseline"]["MAP"]),
+                f"{PAPER_TASK['overall'][1]:.3f}",
+                "`reports/synthetic_eval.json`",
+            )
+        )
     claims = bo_claims(root, "reports/paper/bo")
     if claims:
-        rows.append(("BO, paper profile (40 runs × 100 trials): the paper's claims that hold here",
-                     f"{sum(claims.values())} of {len(claims)}", "–", "–", f"{len(claims)} of {len(claims)}",
-                     "`reports/paper/bo/`"))
+        rows.append(
+            (
+                "BO, paper profile (40 runs × 100 trials): the paper's claims that hold here",
+                f"{sum(claims.values())} of {len(claims)}",
+                "–",
+                "–",
+                f"{len(claims)} of {len(claims)}",
+                "`reports/paper/bo/`",
+            )
+        )
     rows += _emulation_rows(root)
     lines = ["| result | here [95 % CI] | chance | baseline | paper | report |", "|---|---|---|---|---|---|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     if learn:
-        lines += ["", "Baseline: each test grasp takes the label of its nearest grasp on the most similar training "
-                      "object. " + (f"It is ahead of the network on {', '.join(behind)}." if behind
-                                    else "The network is ahead of it on every headline metric.")]
+        lines += [
+            "",
+            "Baseline: each test grasp takes the label of its nearest grasp on the most similar training "
+            "object. "
+            + (
+                f"It is ahead of the network on {', '.join(behind)}."
+                if behind
+                else "The network is ahead of it on every headline metric."
+            ),
+        ]
     return "\n".join(lines)
 
 
@@ -735,28 +1042,60 @@ def measured(root: Path) -> str:
     paper = r / "paper"
     if (paper / "learn/train.json").is_file():
         pt, ps = read_json(paper / "learn/train.json"), read_json(paper / "learn/simulate.json")
-        rows.append(("simulate, paper profile", f"{ps['objects']} objects in {ps['seconds'] / 60:.1f} min", "paper profile",
-                     "reports/paper/learn/simulate.json"))
-        rows.append(("train, paper profile", f"{pt['epochs']} epochs in {pt['seconds'] / 60:.1f} min, "
-                     f"{pt['train_samples_per_s']:,.0f} grasp samples/s", "paper profile", "reports/paper/learn/train.json"))
+        rows.append(
+            (
+                "simulate, paper profile",
+                f"{ps['objects']} objects in {ps['seconds'] / 60:.1f} min",
+                "paper profile",
+                "reports/paper/learn/simulate.json",
+            )
+        )
+        rows.append(
+            (
+                "train, paper profile",
+                f"{pt['epochs']} epochs in {pt['seconds'] / 60:.1f} min, "
+                f"{pt['train_samples_per_s']:,.0f} grasp samples/s",
+                "paper profile",
+                "reports/paper/learn/train.json",
+            )
+        )
     if (paper / "bo/summary.json").is_file():
-        rows.append(("bo_bench, paper profile", f"{read_json(paper / 'bo/summary.json')['seconds'] / 60:.1f} min",
-                     "paper profile", "reports/paper/bo/summary.json"))
+        rows.append(
+            (
+                "bo_bench, paper profile",
+                f"{read_json(paper / 'bo/summary.json')['seconds'] / 60:.1f} min",
+                "paper profile",
+                "reports/paper/bo/summary.json",
+            )
+        )
     if (root / STUDY / "emulate.json").is_file():
         e = read_json(root / STUDY / "emulate.json")
-        rows.append(("emulate, paper profile, the study's report draws", f"perception + scoring "
-                     f"{e['perception_seconds']['mean']:.2f} s per object (max {e['perception_seconds']['max']:.2f} s)",
-                     "paper profile", f"{STUDY}/emulate.json"))
+        rows.append(
+            (
+                "emulate, paper profile, the study's report draws",
+                f"perception + scoring "
+                f"{e['perception_seconds']['mean']:.2f} s per object (max {e['perception_seconds']['max']:.2f} s)",
+                "paper profile",
+                f"{STUDY}/emulate.json",
+            )
+        )
     for f in sorted((r / "benchmarks").glob("*.json")):
         b = read_json(f)
-        rows.append((f"benchmark `{f.stem}`", b["summary"], f"`.venv/bin/python benchmarks/{f.stem}.py`",
-                     f"reports/benchmarks/{f.name}"))
+        rows.append(
+            (
+                f"benchmark `{f.stem}`",
+                b["summary"],
+                f"`.venv/bin/python benchmarks/{f.stem}.py`",
+                f"reports/benchmarks/{f.name}",
+            )
+        )
     lines = ["| what | figure | made by | report |", "|---|---|---|---|"]
     lines += [f"| {a} | {b} | {c} | `{d}` |" for a, b, c, d in rows]
     return "\n".join(lines)
 
 
 # ------------------------------------------------------------------ the command
+
 
 def render(readme: str, root: Path) -> str:
     def fill(m: re.Match) -> str:
@@ -785,8 +1124,9 @@ def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = (*PAG
     import tempfile
 
     try:
-        blob = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", rev, "--", *paths],
-                              capture_output=True, check=True).stdout
+        blob = subprocess.run(
+            ["git", "-C", str(root), "archive", "--format=tar", rev, "--", *paths], capture_output=True, check=True
+        ).stdout
     except (OSError, subprocess.CalledProcessError):
         yield root
         return
@@ -809,8 +1149,11 @@ def main(argv: list[str] | None = None) -> int:
         blocks = len(BLOCK.findall(new))
         if a.check:
             if new != old:
-                sys.stdout.writelines(difflib.unified_diff(old.splitlines(True), new.splitlines(True), name,
-                                                           f"{name} (from the reports)", n=1))
+                sys.stdout.writelines(
+                    difflib.unified_diff(
+                        old.splitlines(True), new.splitlines(True), name, f"{name} (from the reports)", n=1
+                    )
+                )
                 print(f"{name} differs from the committed reports: run `make readme`", file=sys.stderr)
                 stale += 1
             else:

@@ -7,6 +7,7 @@ committed interval or not.  The committed reports are read from git (``HEAD``), 
 with bf16 instructions): each report's ``machine`` says what made it.  The check informs; it never fails
 the reproduction (exit 0), except on an unreadable report (exit 2).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,8 +56,16 @@ def compare(ref: Any, mine: Any) -> list[dict[str, Any]]:
     rows = []
     for path, v, lo, hi in intervals(ref):
         got = lookup(mine, path)
-        rows.append({"metric": ".".join(path), "committed": v, "lo": lo, "hi": hi, "yours": got,
-                     "inside": None if got is None else lo <= got <= hi})
+        rows.append(
+            {
+                "metric": ".".join(path),
+                "committed": v,
+                "lo": lo,
+                "hi": hi,
+                "yours": got,
+                "inside": None if got is None else lo <= got <= hi,
+            }
+        )
     return rows
 
 
@@ -89,8 +98,10 @@ def main(argv: list[str] | None = None) -> int:
         for r in rows:
             verdict = "—" if r["inside"] is None else ("inside" if r["inside"] else "OUTSIDE")
             yours = "missing" if r["yours"] is None else f"{r['yours']:.4g}"
-            print(f"  {r['metric']:<44} committed {r['committed']:.4g} [{r['lo']:.4g}, {r['hi']:.4g}]  "
-                  f"yours {yours:<8} {verdict}")
+            print(
+                f"  {r['metric']:<44} committed {r['committed']:.4g} [{r['lo']:.4g}, {r['hi']:.4g}]  "
+                f"yours {yours:<8} {verdict}"
+            )
         total += len(rows)
         inside += sum(bool(r["inside"]) for r in rows)
     print(f"repro_check: {inside} of {total} numbers inside the committed 95 % intervals")

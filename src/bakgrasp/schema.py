@@ -11,6 +11,7 @@ behaviour (the gripper geometry :class:`bakgrasp.sim.gripper.GripperSpec`, the g
 :class:`bakgrasp.grasp.GraspSpace`) subclass :class:`Section`
 where that behaviour lives.
 """
+
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Optional, Union
@@ -19,8 +20,8 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validat
 
 from . import catalog
 from .grasp import GraspSpace
-from .sim.gripper import GripperSpec
 from .settings import Section
+from .sim.gripper import GripperSpec
 
 # ------------------------------------------------------------------ value types
 
@@ -29,7 +30,7 @@ NonNegInt = Annotated[int, Field(ge=0)]
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Fraction = Annotated[float, Field(ge=0, le=1)]
-Seed = Annotated[int, Field(ge=0, lt=2 ** 32)]
+Seed = Annotated[int, Field(ge=0, lt=2**32)]
 MAX_TRIALS = 1000  # BO trials of one run: the engine allocates members × trials × d up front
 Trials = Annotated[int, Field(gt=0, le=MAX_TRIALS)]
 Channels = Annotated[int, Field(gt=0, le=512)]
@@ -80,6 +81,7 @@ Range = tuple[float, float]
 
 # ------------------------------------------------------------------ small sections
 
+
 class Paths(Section):
     data: str
     reports: str
@@ -87,6 +89,7 @@ class Paths(Section):
 
 class Profile(Section):
     """The profile group's sizes (read only through interpolations in the other sections)."""
+
     name: str
     objects_per_category: PosInt
     objects_total: Optional[PosInt]
@@ -173,6 +176,7 @@ class SimFigures(Section):
 
 class SimSettings(Section):
     """The kinematic closing and labelling of the grasp grid (``conf/sim/``; the grid: ``conf/grasp/``)."""
+
     seed: Seed
     pad_grid: tuple[PosInt, PosInt]
     block_tol: NonNegFloat
@@ -189,7 +193,9 @@ def _holdout_variants(v: dict) -> dict:
         if cat not in VARIANTS:
             raise ValueError(f"shard.holdout_variants.{cat}: not a category (known: {', '.join(VARIANTS)})")
         if var not in VARIANTS[cat]:
-            raise ValueError(f"shard.holdout_variants.{cat}={var!r}: not one of its variants ({', '.join(VARIANTS[cat])})")
+            raise ValueError(
+                f"shard.holdout_variants.{cat}={var!r}: not one of its variants ({', '.join(VARIANTS[cat])})"
+            )
     return v
 
 
@@ -203,13 +209,16 @@ class Shard(Section):
     @model_validator(mode="after")
     def _sum(self):
         if abs(sum(self.fractions) - 1.0) > 1e-6 or self.fractions[0] <= 0:
-            raise ValueError(f"shard.fractions={list(self.fractions)}: train/val/test fractions must sum to 1 "
-                             "with a non-empty train share")
+            raise ValueError(
+                f"shard.fractions={list(self.fractions)}: train/val/test fractions must sum to 1 "
+                "with a non-empty train share"
+            )
         return self
 
 
 class ModelConfig(Section):
     """The TOG-CNN's architecture (``conf/model/``; stored with every trained model)."""
+
     channels: tuple[Channels, Channels, Channels, Channels]
     global_dim: Width
     grasp_dim: Width
@@ -253,9 +262,11 @@ class Bench(Section):
 
 # ------------------------------------------------------------------ BO
 
+
 class Fit(Section):
     """Marginal-likelihood refit every trial, warm-started: a few Adam steps, or L-BFGS-B to convergence
     (``method: lbfgs``, BoTorch's ``fit_gpytorch_mll``)."""
+
     method: Literal["adam", "lbfgs"]
     steps_first: PosInt
     steps: NonNegInt
@@ -265,6 +276,7 @@ class Fit(Section):
 class AcqOpt(Section):
     """Acquisition maximisation per member: random points (or, on a candidate domain with ``grid`` > 0,
     every candidate × a grid of ``grid`` values per continuous dimension), the best refined by Adam."""
+
     method: Literal["adam", "lbfgs"]  # refinement: Adam steps, or L-BFGS-B (BoTorch's gen_candidates_scipy)
     raw_samples: PosInt
     grid: NonNegInt
@@ -276,6 +288,7 @@ class AcqOpt(Section):
 class PriorSettings(Section):
     """πBO (Hvarfner et al. 2022): log α(x) + (β/n) log π(x), log π = κ (F(s(x)) − 1), F the rank of the
     prior score s among ``reference`` points; n the BO iteration (1 after the initial design)."""
+
     beta: NonNegFloat  # 0: trials / 10 (the paper's choice)
     kappa: NonNegFloat  # π's sharpness: the best-ranked point is e^κ times as likely as the worst
     reference: PosInt  # random reference points for F on a continuous domain (a candidate domain uses its grid)
@@ -283,6 +296,7 @@ class PriorSettings(Section):
 
 class BOSettings(Section):
     """What the batched BO engine needs (:class:`bakgrasp.bo.engine.BatchedBO`)."""
+
     trials: Trials
     n_init: PosInt
     acquisition: Literal["logei", "ucb"]
@@ -326,8 +340,10 @@ class BOConfig(BOSettings):
 
 # ------------------------------------------------------------------ emulate
 
+
 class Truth(Section):
     """Hidden physical truth per EOD object (the sim-to-real dials)."""
+
     friction: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.truth.friction"))]
     mass_scale: PosFloat
     com_shift: Annotated[Range, AfterValidator(lambda r: _range(r, "emulate.truth.com_shift"))]
@@ -350,6 +366,7 @@ class Intrinsics(Section):
 
 class CameraSettings(Section):
     """A Kinect-like depth camera (:mod:`bakgrasp.emulate.camera`)."""
+
     intrinsics: Intrinsics
     eye: tuple[float, float, float]  # world position (m)
     target: tuple[float, float, float]  # looked-at point
@@ -363,6 +380,7 @@ class CameraSettings(Section):
 
 class CellSettings(Section):
     """The emulated robot cell (:mod:`bakgrasp.emulate.cell`)."""
+
     arm_urdf: str
     arm_base: tuple[float, float, float]
     arm_home: Annotated[tuple[float, ...], Field(min_length=1)]
@@ -391,6 +409,7 @@ class CellSettings(Section):
 
 class PerceptionSettings(Section):
     """Depth image / point cloud → object mesh → candidates (:mod:`bakgrasp.planner.perception`)."""
+
     workspace: Optional[tuple[Range, Range, Range]]  # world box the object is looked for in; None: everywhere
     downsample: PosFloat
     plane_threshold: PosFloat
@@ -415,6 +434,7 @@ class PerceptionSettings(Section):
 
 class Lengthscales(Section):
     """k_SE lengthscale prior medians in physical units (turned into unit-cube ones per pair)."""
+
     point: PosFloat  # m
     normal: PosFloat  # unit-vector component
     roll: PosFloat  # rad
@@ -423,6 +443,7 @@ class Lengthscales(Section):
 
 class ExperimentSettings(Section):
     """Top-10 and BO on each pair (:mod:`bakgrasp.emulate.experiments`)."""
+
     topk: PosInt
     min_candidates: PosInt
     trials: Trials
@@ -443,6 +464,7 @@ class ExperimentSettings(Section):
 
 class SessionSettings(Section):
     """An ask/tell grasp session (:class:`bakgrasp.planner.session.GraspSession`)."""
+
     method: BOMethod
     trials: Trials
     n_init: PosInt
@@ -458,6 +480,7 @@ class SessionSettings(Section):
 
 class PlannerSettings(Section):
     """The grasp planner (:class:`bakgrasp.planner.Planner`; ``conf/planner/``)."""
+
     device: Device
     top: PosInt
     min_candidates: PosInt
@@ -475,12 +498,14 @@ def _pairs(v):
 
 class Replacement(Section):
     """Between executions the object is put back with a seeded planar perturbation (emulate.study)."""
+
     xy: NonNegFloat  # m: σ of dx and dy (clipped at 2σ)
     yaw: NonNegFloat  # degrees: σ of the turn about the vertical (clipped at 2σ)
 
 
 class Study(Section):
     """Pre-registered draws (bakgrasp.emulate.study): choices on dev seeds, results on report seeds."""
+
     dev_seeds: Annotated[tuple[int, ...], Field(min_length=1)]
     report_seeds: Annotated[tuple[int, ...], Field(min_length=1)]
     seeds: Literal["dev", "report"]  # which list this run draws its scenes from
@@ -514,6 +539,7 @@ class MapSlice(Section):
 
 class Sensitivity(Section):
     """The sensitivity map (bakgrasp.emulate.sensitivity): declared before it is run."""
+
     draws: PosInt  # the first this many report seeds per cell
     runs: PosInt
     methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
@@ -533,6 +559,7 @@ class Emulate(Section):
 
 
 # ------------------------------------------------------------------ infrastructure
+
 
 class LocalExecutor(Section):
     name: Literal["local"]
@@ -560,6 +587,7 @@ class Tracking(Section):
 
 class Config(Section):
     """The whole composition of ``conf/`` (what ``params.yaml`` holds)."""
+
     seed: Seed
     paths: Paths
     profile: Profile

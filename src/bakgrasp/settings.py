@@ -4,6 +4,7 @@ A :class:`Section` is a frozen pydantic model that refuses unknown keys and hold
 come from ``conf/`` (through :func:`bakgrasp.config.settings`).  ``section.replace(key=value)`` is a
 validated copy, for code and tests that vary one setting of a composed configuration.
 """
+
 from __future__ import annotations
 
 from typing import Any, TypeVar

@@ -9,6 +9,7 @@ A Hydra multirun is grouped by :class:`MlflowSweepCallback` (declared in ``conf/
 a parent run when the sweep starts and writes its id into the sweep folder; every job's stage run is a
 child of it (tag ``mlflow.parentRunId``), so the MLflow UI shows the sweep as one expandable row.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -69,7 +70,7 @@ def ensure_store(uri: str) -> None:
     for name in ("mlflow.store.db.utils", "alembic"):  # "Creating initial MLflow database tables…" at INFO
         logging.getLogger(name).setLevel(logging.WARNING)
     if uri.startswith("sqlite:///"):
-        db = Path(uri[len("sqlite:///"):])
+        db = Path(uri[len("sqlite:///") :])
         db.parent.mkdir(parents=True, exist_ok=True)
         from filelock import FileLock
 
@@ -126,17 +127,24 @@ def _open_store(uri: str, db: Path) -> None:
     if exc is None:
         return
     if _runs_in(db):
-        raise InputError(f"{db}: the MLflow store cannot be opened ({type(exc).__name__}: "
-                         f"{str(exc).splitlines()[0][:160]}); it holds runs, so it is left as it is") from None
+        raise InputError(
+            f"{db}: the MLflow store cannot be opened ({type(exc).__name__}: "
+            f"{str(exc).splitlines()[0][:160]}); it holds runs, so it is left as it is"
+        ) from None
     aside = db.with_name(f"{db.name}.broken-{time.strftime('%Y%m%d-%H%M%S')}")
     os.replace(db, aside)
-    log.warning("%s was half-made (%s) and held no runs: moved to %s, a new store made", db,
-                str(exc).splitlines()[0][:120], aside.name)
+    log.warning(
+        "%s was half-made (%s) and held no runs: moved to %s, a new store made",
+        db,
+        str(exc).splitlines()[0][:120],
+        aside.name,
+    )
     _create_sqlite_store(db)
     exc = attempt()
     if exc is not None:
-        raise InputError(f"{db}: the MLflow store cannot be created ({type(exc).__name__}: "
-                         f"{str(exc).splitlines()[0][:160]})") from None
+        raise InputError(
+            f"{db}: the MLflow store cannot be created ({type(exc).__name__}: {str(exc).splitlines()[0][:160]})"
+        ) from None
 
 
 ARTIFACTS = "mlartifacts"
@@ -154,8 +162,11 @@ def relocate_store(db: Path) -> list[str]:
     marker = f"/{ARTIFACTS}/"
     with contextlib.closing(sqlite3.connect(db)) as con, con:
         locations = [r[0] for r in con.execute("SELECT artifact_location FROM experiments")]
-        old = {loc[:loc.index(marker) + len(marker) - 1] for loc in locations
-               if loc and loc.startswith("file://") and marker in loc} - {here}
+        old = {
+            loc[: loc.index(marker) + len(marker) - 1]
+            for loc in locations
+            if loc and loc.startswith("file://") and marker in loc
+        } - {here}
         if not old:
             return []
         tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")]
@@ -163,10 +174,17 @@ def relocate_store(db: Path) -> list[str]:
             for table in tables:
                 for col in con.execute(f'PRAGMA table_info("{table}")').fetchall():
                     if "CHAR" in col[2].upper() or "TEXT" in col[2].upper():
-                        con.execute(f'UPDATE "{table}" SET "{col[1]}" = ? || substr("{col[1]}", ?) '
-                                    f'WHERE substr("{col[1]}", 1, ?) = ?', (here, len(prefix) + 1, len(prefix), prefix))
-    logging.getLogger(__name__).warning("%s: the store was moved or copied; its artifact locations now point at %s "
-                                        "(were %s)", db, here, ", ".join(sorted(old)))
+                        con.execute(
+                            f'UPDATE "{table}" SET "{col[1]}" = ? || substr("{col[1]}", ?) '
+                            f'WHERE substr("{col[1]}", 1, ?) = ?',
+                            (here, len(prefix) + 1, len(prefix), prefix),
+                        )
+    logging.getLogger(__name__).warning(
+        "%s: the store was moved or copied; its artifact locations now point at %s (were %s)",
+        db,
+        here,
+        ", ".join(sorted(old)),
+    )
     return sorted(old)
 
 
@@ -184,8 +202,11 @@ def _drop_alembic_tmp(db: Path) -> str:
     import sqlite3
 
     with contextlib.closing(sqlite3.connect(db)) as con, con:
-        names = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")
-                 if r[0].startswith("_alembic_tmp_")]
+        names = [
+            r[0]
+            for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")
+            if r[0].startswith("_alembic_tmp_")
+        ]
         for name in names:
             con.execute(f'DROP TABLE "{name}"')
     return ", ".join(names)
@@ -215,7 +236,7 @@ def artifact_location(uri: str, experiment: str) -> str | None:
     directory's ``./mlruns`` (MLflow's default): a test's store and its artifacts live and go together."""
     if not uri.startswith("sqlite:///"):
         return None
-    folder = Path(uri[len("sqlite:///"):]).parent / ARTIFACTS / experiment.replace("/", "__")
+    folder = Path(uri[len("sqlite:///") :]).parent / ARTIFACTS / experiment.replace("/", "__")
     return folder.resolve().as_uri()
 
 
@@ -277,9 +298,15 @@ def run_tags(stage: str, cfg: Any, params: Mapping[str, Any]) -> dict[str, str]:
     import hashlib
     import json
 
-    tags = {"bakgrasp.stage": stage, "bakgrasp.profile": cfg.profile.name, "bakgrasp.pid": str(os.getpid()),
-            "bakgrasp.host": socket.gethostname(),
-            "bakgrasp.params_hash": hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode()).hexdigest()[:16]}
+    tags = {
+        "bakgrasp.stage": stage,
+        "bakgrasp.profile": cfg.profile.name,
+        "bakgrasp.pid": str(os.getpid()),
+        "bakgrasp.host": socket.gethostname(),
+        "bakgrasp.params_hash": hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode()).hexdigest()[
+            :16
+        ],
+    }
     for env, tag in (("DVC_EXP_NAME", "dvc.exp_name"), ("DVC_EXP_BASELINE_REV", "dvc.exp_baseline_rev")):
         if os.environ.get(env):
             tags[tag] = os.environ[env]
@@ -303,8 +330,11 @@ def run_name(stage: str) -> str:
         if hc is not None and hc.mode == RunMode.MULTIRUN:
             f = Path(hc.sweep.dir) / SWEEP_KEYS_FILE
             swept = set(f.read_text().split()) if f.is_file() else None
-            over = " ".join(short_override(o) for o in hc.overrides.task if not o.startswith("hydra.")
-                            and (swept is None or o.split("=", 1)[0].lstrip("+~") in swept))
+            over = " ".join(
+                short_override(o)
+                for o in hc.overrides.task
+                if not o.startswith("hydra.") and (swept is None or o.split("=", 1)[0].lstrip("+~") in swept)
+            )
             name = f"{stage}: {over}" if over else name
     except Exception:  # noqa: BLE001 — no Hydra context
         pass
@@ -334,8 +364,12 @@ def in_sweep() -> bool:
 
 def _git_commit() -> str | None:
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True,
-                              text=True, timeout=5).stdout.strip() or None
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True, text=True, timeout=5
+            ).stdout.strip()
+            or None
+        )
     except (OSError, subprocess.SubprocessError):
         return None
 
@@ -410,8 +444,12 @@ class StageRun:
         exp = client.get_experiment_by_name(experiment_name(cfg, "train"))
         found = None
         if exp is not None:
-            runs = client.search_runs([exp.experiment_id], f"tags.`{MODEL_TAG}` = '{sha}'",
-                                      order_by=["attributes.start_time DESC"], max_results=1)
+            runs = client.search_runs(
+                [exp.experiment_id],
+                f"tags.`{MODEL_TAG}` = '{sha}'",
+                order_by=["attributes.start_time DESC"],
+                max_results=1,
+            )
             if runs:
                 found = runs[0].info.run_id
                 tags[UPSTREAM_TAG] = found
@@ -438,13 +476,14 @@ def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) 
     _reap_dead_runs(mlflow.MlflowClient(uri), exp_id)
     params = {k: str(v)[:6000] for k, v in stage_params(cfg, params_keys).items()}
     parent = _parent_run_id()
-    run = mlflow.start_run(run_name=run_name(stage), parent_run_id=parent, nested=parent is not None,
-                           tags=run_tags(stage, cfg, params))
+    run = mlflow.start_run(
+        run_name=run_name(stage), parent_run_id=parent, nested=parent is not None, tags=run_tags(stage, cfg, params)
+    )
     status = "FINISHED"
     try:
         items = list(params.items())
         for i in range(0, len(items), 100):  # MLflow's batch limit
-            mlflow.log_params(dict(items[i:i + 100]))
+            mlflow.log_params(dict(items[i : i + 100]))
         with _terminate_as_interrupt():
             yield StageRun(run)
     except (KeyboardInterrupt, _Terminated):
@@ -530,9 +569,11 @@ class MlflowSweepCallback(_HydraCallback):
         client = mlflow.MlflowClient(uri)
         exp_id = use_experiment(uri, experiment_name(config, hc.job.name))  # the stage script's name
         overrides = " ".join(OmegaConf.to_container(hc.overrides.task, resolve=False))  # as typed
-        run = client.create_run(exp_id, run_name=f"sweep: {overrides}"[:250],
-                                tags={"bakgrasp.sweep": "true", "bakgrasp.overrides": overrides[:5000],
-                                      "bakgrasp.stage": hc.job.name})
+        run = client.create_run(
+            exp_id,
+            run_name=f"sweep: {overrides}"[:250],
+            tags={"bakgrasp.sweep": "true", "bakgrasp.overrides": overrides[:5000], "bakgrasp.stage": hc.job.name},
+        )
         self._run_id = run.info.run_id
         sweep_dir = Path(hc.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
@@ -571,8 +612,9 @@ def record_best(client: Any, parent_id: str, metric: str, mode: str) -> tuple[st
     """On a sweep's parent run: the best child by ``metric`` (tags ``bakgrasp.best_run_id``,
     ``bakgrasp.best_job``; metric ``best_<metric>``); None when no child logged it."""
     parent = client.get_run(parent_id)
-    runs = client.search_runs([parent.info.experiment_id], f"tags.`mlflow.parentRunId` = '{parent_id}'",
-                              max_results=1000)
+    runs = client.search_runs(
+        [parent.info.experiment_id], f"tags.`mlflow.parentRunId` = '{parent_id}'", max_results=1000
+    )
     scored = [(r.data.metrics[metric], r) for r in runs if metric in r.data.metrics]
     if not scored:
         return None

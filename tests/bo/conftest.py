@@ -1,4 +1,5 @@
 """The BO tests run in float64, as the engine does (the root conftest puts float32 back after each)."""
+
 import pytest
 import torch
 

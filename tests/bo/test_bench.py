@@ -1,4 +1,5 @@
 """The bo_bench stage on tiny configs: summary, plots, CSVs, MLflow step metrics, Hydra sweeps."""
+
 import json
 import subprocess
 import sys
@@ -11,8 +12,15 @@ import pytest
 from bakgrasp.bo.bench import run_bo_bench
 from bakgrasp.bo.curves import mean_ci
 
-TINY = ["bo.runs=2", "bo.trials=5", "bo.fit.steps_first=10", "bo.fit.steps=3", "bo.acq_opt.raw_samples=32",
-        "bo.acq_opt.steps=3", "bo.phi_study.runs=2"]
+TINY = [
+    "bo.runs=2",
+    "bo.trials=5",
+    "bo.fit.steps_first=10",
+    "bo.fit.steps=3",
+    "bo.acq_opt.raw_samples=32",
+    "bo.acq_opt.steps=3",
+    "bo.phi_study.runs=2",
+]
 
 
 def test_mean_ci_is_student_t():
@@ -23,8 +31,13 @@ def test_mean_ci_is_student_t():
 
 
 def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
-    cfg = compose("bench=ackley2d", "tracking.enabled=true", "bo.phi_study.benchmarks=[ackley2d]",
-                  "bo.phi_study.variants=[exact,misleading]", *TINY)
+    cfg = compose(
+        "bench=ackley2d",
+        "tracking.enabled=true",
+        "bo.phi_study.benchmarks=[ackley2d]",
+        "bo.phi_study.variants=[exact,misleading]",
+        *TINY,
+    )
     summary = run_bo_bench(cfg)
     on_disk = json.loads((tmp_path / "reports" / "bo" / "summary.json").read_text())
     assert on_disk["ackley2d"].keys() == {"random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"}
@@ -74,8 +87,17 @@ def test_bad_names_are_clear(compose):
 @pytest.mark.slow
 def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
     over = [o for o in tiny_overrides if not o.startswith(("tracking.enabled", "paths."))]
-    cmd = [sys.executable, "stages/bo_bench.py", "-m", "bench=ackley2d,rastrigin10d", "bo.method=se,bak",
-           "bo.phi_study.enabled=false", f"hydra.sweep.dir={tmp_path}/sweep", *TINY, *over]
+    cmd = [
+        sys.executable,
+        "stages/bo_bench.py",
+        "-m",
+        "bench=ackley2d,rastrigin10d",
+        "bo.method=se,bak",
+        "bo.phi_study.enabled=false",
+        f"hydra.sweep.dir={tmp_path}/sweep",
+        *TINY,
+        *over,
+    ]
     r = subprocess.run(cmd, cwd=root, env=clean_env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     for job in range(4):
@@ -87,8 +109,9 @@ def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
     sweep = [x for x in runs if x.data.tags.get("bakgrasp.sweep") == "true"]
     stage_runs = [x for x in runs if x.info.run_name.startswith("bo_bench: ")]  # named by the swept overrides
     assert len(sweep) == 1 and len(stage_runs) == 4
-    assert {x.info.run_name for x in stage_runs} == {f"bo_bench: bench={b} bo.method={m}"
-                                                      for b in ("ackley2d", "rastrigin10d") for m in ("se", "bak")}
+    assert {x.info.run_name for x in stage_runs} == {
+        f"bo_bench: bench={b} bo.method={m}" for b in ("ackley2d", "rastrigin10d") for m in ("se", "bak")
+    }
     assert {x.data.tags["mlflow.parentRunId"] for x in stage_runs} == {sweep[0].info.run_id}
 
 
@@ -118,7 +141,12 @@ def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, t
         for a, b in zip((mean, lo, hi), want_stats[m]):
             assert np.allclose(a, b, atol=1e-6), m
     (tmp_path / "sub" / "ackley2d.png").unlink()
-    out = subprocess.run([sys.executable, "scripts/redraw.py", "bo", str(tmp_path / "sub"), "adam", "adam"],
-                         cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "scripts/redraw.py", "bo", str(tmp_path / "sub"), "adam", "adam"],
+        cwd=Path(__file__).resolve().parents[2],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert out.split() == [str(tmp_path / "sub" / "ackley2d.png")]
     assert (tmp_path / "sub" / "ackley2d.png").stat().st_size > 5000

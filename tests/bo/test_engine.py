@@ -6,11 +6,14 @@ from linear_operator.utils.errors import NotPSDError
 from bakgrasp.bo import engine as eng
 from bakgrasp.bo.domains import BoxDomain, CandidateDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, build_model, standardize
-from bakgrasp.config import ConfigError, defaults, settings
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
+from bakgrasp.config import ConfigError, defaults, settings
 
-TINY = dict(fit=dict(method="adam", steps_first=20, steps=5, lr=0.1), acq_opt=dict(method="adam", raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05))
+TINY = dict(
+    fit=dict(method="adam", steps_first=20, steps=5, lr=0.1),
+    acq_opt=dict(method="adam", raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05),
+)
 
 
 def S(**kw) -> BOSettings:
@@ -38,8 +41,9 @@ def test_batched_posterior_equals_the_per_run_models():
     state = batched.state_dict()
     for i in range(3):
         single = build_model(U[i], Ys[i], tr, w[i])
-        single.load_state_dict({k: (v[i] if v.ndim > 0 and v.shape[:1] == (3,) else v) for k, v in state.items()},
-                               strict=False)
+        single.load_state_dict(
+            {k: (v[i] if v.ndim > 0 and v.shape[:1] == (3,) else v) for k, v in state.items()}, strict=False
+        )
         single.covar_module.set_weights(w[i])
         single.eval()
         p1 = single.posterior(X[i])
@@ -99,8 +103,7 @@ def test_forced_not_psd_is_survived_and_counted(monkeypatch):
         return real(model, steps, lr)
 
     monkeypatch.setattr(eng, "fit_adam", flaky)
-    r = BatchedBO(obj, BoxDomain(2), tr, [Member("se", 0, 0), Member("sum", 0, 0)],
-                  S(trials=6)).run()
+    r = BatchedBO(obj, BoxDomain(2), tr, [Member("se", 0, 0), Member("sum", 0, 0)], S(trials=6)).run()
     assert r.fallbacks["fit_jitter"] == 2 and r.fallbacks["fit_last_good"] == 1
     assert torch.isfinite(r.Y).all() and r.Y.shape == (2, 6)
 
@@ -110,8 +113,9 @@ def test_candidate_domain_proposals_sit_on_candidate_points():
     pts = torch.rand(20, 3, generator=g)
     dom = CandidateDomain(pts, continuous=2)
     phi = lambda x: torch.stack([x[..., 3], x[..., :3].sum(-1)], -1)
-    tr = PhiAugment(phi, torch.stack([torch.zeros(5), torch.ones(5)]), torch.tensor([0.0, 0.0]),
-                    torch.tensor([1.0, 3.0]))
+    tr = PhiAugment(
+        phi, torch.stack([torch.zeros(5), torch.ones(5)]), torch.tensor([0.0, 0.0]), torch.tensor([1.0, 3.0])
+    )
     good = pts[7]
     obj = lambda u: -((u[:, :3] - good) ** 2).sum(-1) - (u[:, 3] - 0.5) ** 2
     r = BatchedBO(obj, dom, tr, [Member("se", 0, 1), Member("bak", 0, 1)], S(trials=10)).run()
@@ -221,8 +225,9 @@ def test_pibo_weights_its_prior_by_beta_over_the_iteration(monkeypatch):
         return real(model, best_f, domain, gens, settings, prior, w_prior)
 
     monkeypatch.setattr(eng, "maximize_acquisition", spy)
-    prior = RankPrior(lambda u: -(u - 0.5).pow(2).sum(-1), torch.rand(256, 2, generator=torch.Generator().manual_seed(0)),
-                      kappa=5.0)
+    prior = RankPrior(
+        lambda u: -(u - 0.5).pow(2).sum(-1), torch.rand(256, 2, generator=torch.Generator().manual_seed(0)), kappa=5.0
+    )
     s = S(trials=6, n_init=2, prior=dict(beta=3.0, kappa=5.0, reference=256))
     BatchedBO(obj, BoxDomain(2), tr, [Member("pibo", 0, 1), Member("se", 0, 1)], s, prior=prior).run()
     assert seen == [[3.0 / n, 0.0] for n in range(1, 5)]
@@ -236,8 +241,11 @@ def test_a_strong_prior_leads_pibo_to_its_optimum():
 
     b, tr, obj = _ackley()
     target = torch.tensor([0.8, 0.2])
-    prior = RankPrior(lambda u: -(u - target).pow(2).sum(-1),
-                      torch.rand(4096, 2, generator=torch.Generator().manual_seed(0)), kappa=20.0)
+    prior = RankPrior(
+        lambda u: -(u - target).pow(2).sum(-1),
+        torch.rand(4096, 2, generator=torch.Generator().manual_seed(0)),
+        kappa=20.0,
+    )
     s = S(trials=3, n_init=2, prior=dict(beta=100.0, kappa=20.0, reference=4096))
     res = BatchedBO(obj, BoxDomain(2), tr, [Member("pibo", 0, 3)], s, prior=prior).run()
     assert float((res.U[0, 2] - target).norm()) < 0.05
@@ -304,11 +312,19 @@ def test_lbfgs_fidelity_option_fits_and_optimises_to_convergence():
             assert torch.equal(p.detach()[idle], before[n][idle]), n
     assert (fits["lbfgs"] >= fits["adam"] - 1e-6).all()
     pts = torch.rand(12, 2, generator=torch.Generator().manual_seed(2))
-    s = S(trials=5, n_init=2, fit=dict(method="lbfgs", steps_first=5, steps=2, lr=0.1),
-          acq_opt=dict(method="lbfgs", raw_samples=16, grid=2, restarts=2, steps=2, lr=0.05))
-    res = BatchedBO(lambda u: -(u - 0.4).pow(2).sum(-1), CandidateDomain(pts, 1), PhiAugment(
-        lambda x: x[..., :1], torch.tensor([[0.0] * 3, [1.0] * 3]), torch.zeros(1), torch.ones(1)),
-        [Member("bak", 0, 1), Member("se", 1, 1)], s).run()
+    s = S(
+        trials=5,
+        n_init=2,
+        fit=dict(method="lbfgs", steps_first=5, steps=2, lr=0.1),
+        acq_opt=dict(method="lbfgs", raw_samples=16, grid=2, restarts=2, steps=2, lr=0.05),
+    )
+    res = BatchedBO(
+        lambda u: -(u - 0.4).pow(2).sum(-1),
+        CandidateDomain(pts, 1),
+        PhiAugment(lambda x: x[..., :1], torch.tensor([[0.0] * 3, [1.0] * 3]), torch.zeros(1), torch.ones(1)),
+        [Member("bak", 0, 1), Member("se", 1, 1)],
+        s,
+    ).run()
     assert all(bool(((pts - u[:2]).abs().sum(-1) < 1e-9).any()) for u in res.U.reshape(-1, 3))
 
 

@@ -9,21 +9,24 @@ from bakgrasp.bo.functions import NAMES, get, make_phi
 
 def paper_ackley(x, a=20.0, b=0.2, c=2 * math.pi):
     d = x.shape[-1]
-    return -a * torch.exp(-b * torch.sqrt((x ** 2).sum(-1) / d)) - torch.exp(torch.cos(c * x).sum(-1) / d) + a + math.e
+    return -a * torch.exp(-b * torch.sqrt((x**2).sum(-1) / d)) - torch.exp(torch.cos(c * x).sum(-1) / d) + a + math.e
 
 
 def paper_rastrigin(x, a=10.0, c=2.0):
-    return (x ** 2).sum(-1) - (a * torch.cos(c * math.pi * x)).sum(-1) + a * x.shape[-1]
+    return (x**2).sum(-1) - (a * torch.cos(c * math.pi * x)).sum(-1) + a * x.shape[-1]
 
 
-@pytest.mark.parametrize("name,dim,half", [("ackley2d", 2, 10), ("ackley2d_far", 2, 100), ("ackley10d", 10, 10),
-                                           ("rastrigin10d", 10, 5)])
+@pytest.mark.parametrize(
+    "name,dim,half", [("ackley2d", 2, 10), ("ackley2d_far", 2, 100), ("ackley10d", 10, 10), ("rastrigin10d", 10, 5)]
+)
 def test_values_equal_botorch_and_the_paper(name, dim, half):
     b = get(name)
     assert b.dim == dim and b.lower == -half and b.upper == half and b.optimum == 0.0
     x = (torch.rand(64, dim, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 2 - 1) * half
     box = [(-half, half)] * dim
-    ref = (Ackley(dim=dim, bounds=box) if name.startswith("ackley") else Rastrigin(dim=dim, bounds=box)).evaluate_true(x)
+    ref = (Ackley(dim=dim, bounds=box) if name.startswith("ackley") else Rastrigin(dim=dim, bounds=box)).evaluate_true(
+        x
+    )
     paper = paper_ackley(x) if name.startswith("ackley") else paper_rastrigin(x)
     torch.testing.assert_close(b(x), ref)
     torch.testing.assert_close(b(x), paper)
@@ -34,7 +37,7 @@ def test_values_equal_botorch_and_the_paper(name, dim, half):
 def test_phi_is_the_papers():
     x = torch.tensor([[1.0, -2.0], [0.5, 0.25]], dtype=torch.float64)
     a = get("ackley2d").phi(x)
-    torch.testing.assert_close(a[:, 0], -0.2 * torch.sqrt((x ** 2).mean(-1)))
+    torch.testing.assert_close(a[:, 0], -0.2 * torch.sqrt((x**2).mean(-1)))
     torch.testing.assert_close(a[:, 1], torch.cos(2 * math.pi * x).mean(-1))
     r = get("rastrigin10d").phi(torch.ones(1, 10, dtype=torch.float64))
     torch.testing.assert_close(r, torch.tensor([[10.0, 100.0]], dtype=torch.float64))

@@ -6,7 +6,6 @@ from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment, SwitchKernel, bak_draw
 
 
-
 def _setup():
     b = get("ackley2d")
     lo, hi = phi_spread(b)

@@ -1,10 +1,11 @@
 """One emulated cell with the red hammer on the table, shared by the module's tests (PyBullet, ~3 s)."""
+
 import numpy as np
 import pytest
 
+from bakgrasp.config import defaults
 from bakgrasp.emulate.cell import Cell
 from bakgrasp.emulate.eod import EOD, Physics, instance, sample_physics
-from bakgrasp.config import defaults
 
 
 @pytest.fixture(scope="session")
@@ -16,12 +17,14 @@ def hammer_cell(tmp_path_factory):
 
     def load(friction=None):
         rng = np.random.default_rng(0)
-        ph = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng, (0.4, 0.8), 1.0,
-                            (0.3, 0.6))
+        ph = sample_physics(
+            obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng, (0.4, 0.8), 1.0, (0.3, 0.6)
+        )
         if friction is not None:
             ph = Physics(ph.mass, friction, ph.com)
-        return cell.load_object("red_hammer", obj.category, rec.vertices, rec.faces, rec.face_part,
-                                rec.part_names, ph, rng)
+        return cell.load_object(
+            "red_hammer", obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, ph, rng
+        )
 
     yield cell, rec, load
     cell.close()

@@ -1,9 +1,10 @@
 """The paper's 0–4 scoring on constructed grasps in the emulated cell."""
+
 import numpy as np
 import pytest
 
-from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, judge
 from bakgrasp.config import defaults
+from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, judge
 
 from .conftest import part_top_grasp
 
@@ -74,7 +75,8 @@ def test_an_execution_does_not_depend_on_the_executions_before_it(hammer_cell):
 
 def _slip_torque(patch_radius: float, mu_pad: float, mu_obj: float, force: float, up_to: float) -> float:
     """The torque about the pads' normal at which a sphere clamped between two pads (``set_pad_friction``,
-    the cell's rule) starts to turn (twisted ever harder, to ``up_to``): one contact point per pad, so the lateral friction holds
+    the cell's rule) starts to turn (twisted ever harder, to ``up_to``): one contact point per pad, so the lateral
+    friction holds
     no torsion."""
     import pybullet as p
 
@@ -83,19 +85,31 @@ def _slip_torque(patch_radius: float, mu_pad: float, mu_obj: float, force: float
     cid = p.connect(p.DIRECT)
     try:
         p.setGravity(0, 0, 0, physicsClientId=cid)
-        obj = p.createMultiBody(0.1, p.createCollisionShape(p.GEOM_SPHERE, radius=0.015, physicsClientId=cid), -1,
-                                [0, 0, 0], physicsClientId=cid)
+        obj = p.createMultiBody(
+            0.1,
+            p.createCollisionShape(p.GEOM_SPHERE, radius=0.015, physicsClientId=cid),
+            -1,
+            [0, 0, 0],
+            physicsClientId=cid,
+        )
         pad = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.009, 0.004, 0.02], physicsClientId=cid)
         fixed = p.createMultiBody(0, pad, -1, [0, -0.019, 0], physicsClientId=cid)
         pressing = p.createMultiBody(0.05, pad, -1, [0, 0.019, 0], physicsClientId=cid)
-        p.createConstraint(pressing, -1, -1, -1, p.JOINT_PRISMATIC, [0, 1, 0], [0, 0, 0], [0, 0.019, 0],
-                           physicsClientId=cid)
+        p.createConstraint(
+            pressing, -1, -1, -1, p.JOINT_PRISMATIC, [0, 1, 0], [0, 0, 0], [0, 0.019, 0], physicsClientId=cid
+        )
         set_pad_friction(p, cid, fixed, (-1,), mu_pad, patch_radius)
         set_pad_friction(p, cid, pressing, (-1,), mu_pad, patch_radius)
         p.changeDynamics(obj, -1, lateralFriction=mu_obj, spinningFriction=0.0, physicsClientId=cid)
         for b in (obj, pressing):
-            p.changeDynamics(b, -1, linearDamping=0, angularDamping=0,
-                             activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING, physicsClientId=cid)
+            p.changeDynamics(
+                b,
+                -1,
+                linearDamping=0,
+                angularDamping=0,
+                activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING,
+                physicsClientId=cid,
+            )
         ramp = up_to / 2000
         for k in range(2120):
             p.applyExternalForce(pressing, -1, [0, -force, 0], [0, 0, 0], p.LINK_FRAME, physicsClientId=cid)

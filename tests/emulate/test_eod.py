@@ -1,11 +1,12 @@
 """The EOD stand-ins: real-sized, graspable like the paper's objects, resting the right way up."""
+
 import numpy as np
 import pytest
 
 from bakgrasp import catalog
+from bakgrasp.config import defaults
 from bakgrasp.emulate.eod import EOD, instance
 from bakgrasp.objects.ingest import procedural_record
-from bakgrasp.config import defaults
 
 
 def thinnest_suitable(obj, task: str) -> float:

@@ -1,4 +1,5 @@
 """BO's initial design on constructed CNN scores (no physics)."""
+
 import numpy as np
 
 from bakgrasp.planner.ranking import initial_choices

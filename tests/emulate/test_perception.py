@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from bakgrasp.config import defaults
 from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
+from bakgrasp.grasp import Grasps
 from bakgrasp.planner.perception import gripper_boxes, heightfield_mesh, perceive, table_clear
 from bakgrasp.sim.world import world
-from bakgrasp.config import defaults
-from bakgrasp.grasp import Grasps
 
 MAX_D = defaults().grasp.max_standoff
 
@@ -47,7 +47,9 @@ def test_noise_model_is_seeded_and_depth_dependent():
     np.testing.assert_array_equal(a, b)
     s1, s3 = (a[:, :40] - 1.0).std(), (a[:, 40:] - 3.0).std()
     assert abs(s1 - (0.0012 + 0.0019 * 0.36)) < 3e-4 and s3 > 5 * s1
-    q = add_noise(depth, defaults().emulate.camera.replace(noise_scale=0.0, grazing=90.0, dropout=0.0), np.random.default_rng(0))
+    q = add_noise(
+        depth, defaults().emulate.camera.replace(noise_scale=0.0, grazing=90.0, dropout=0.0), np.random.default_rng(0)
+    )
     step = 2.85e-3 * 9.0
     np.testing.assert_allclose(np.round(q[:, 40:] / step) * step, q[:, 40:])
     assert (add_noise(np.full((10, 10), 0.3), cam, np.random.default_rng(0)) == 0).all()  # nearer than 0.5 m
@@ -129,9 +131,11 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     w = world()
     w.load_object(box.vertices, box.faces)
     try:
-        x = np.array([[0, 0, 0.006, 0, 0, 1.0, psi, 0.0] for psi in (0.0, np.pi / 2)]
-                     + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]]  # two top-down rolls, one side grasp
-                     + [[0, 0, 0.006, 0, 0, 1.0, psi, 0.013] for psi in (0.0, np.pi / 2)])  # larger d
+        x = np.array(
+            [[0, 0, 0.006, 0, 0, 1.0, psi, 0.0] for psi in (0.0, np.pi / 2)]
+            + [[0.0125, 0, 0.0, 1.0, 0, 0, 0.0, 0.0]]  # two top-down rolls, one side grasp
+            + [[0, 0, 0.006, 0, 0, 1.0, psi, 0.013] for psi in (0.0, np.pi / 2)]
+        )  # larger d
         res = close_kinematic(w, spec, x, 0.05)
         x2, res2 = stop_at_table(w, spec, x, res, origin, plane, st, 0.05, MAX_D)
     finally:
@@ -157,8 +161,15 @@ def test_a_downward_grasp_on_a_flat_object_stops_above_the_table():
     first = first_occurrence(x2)
     assert first[:3].all() and not first[i + 3]
     # a BO request at either standoff (palm pose from the approach) is one execution, at the stopped d
-    runner = PairRunner(None, Perception(origin, box, plane, None, None, x2, res2.palm_offset,
-                                         first, res2.outcome, first), "handover", spec, w, MAX_D, st)
+    runner = PairRunner(
+        None,
+        Perception(origin, box, plane, None, None, x2, res2.palm_offset, first, res2.outcome, first),
+        "handover",
+        spec,
+        w,
+        MAX_D,
+        st,
+    )
     k0, d0 = runner.executed(x[i])
     k1, d1 = runner.executed(x[i + 3])
     assert k0 == k1 and d0 == d1 == pytest.approx(Grasps.from_array(x2).standoff[i])
@@ -175,11 +186,16 @@ def test_height_field_keeps_a_cup_open_where_the_camera_looked_in():
     a = np.linspace(0, 2 * np.pi, 180, endpoint=False)
     rim = np.concatenate([np.c_[r * np.cos(a), r * np.sin(a), np.full_like(a, 0.09)] for r in (0.031, 0.034, 0.037)])
     far = a[np.cos(a) < -0.3]  # the inner wall facing the camera
-    inner = np.concatenate([np.c_[0.03 * np.cos(far), 0.03 * np.sin(far), np.full_like(far, z)]
-                            for z in np.linspace(0.03, 0.088, 20)])
+    inner = np.concatenate(
+        [np.c_[0.03 * np.cos(far), 0.03 * np.sin(far), np.full_like(far, z)] for z in np.linspace(0.03, 0.088, 20)]
+    )
     near = a[np.cos(a) > 0.0]  # the outside the camera sees
-    outer = np.concatenate([np.c_[0.038 * np.cos(near), 0.038 * np.sin(near), np.full_like(near, z)]
-                            for z in np.linspace(0.005, 0.088, 25)])
+    outer = np.concatenate(
+        [
+            np.c_[0.038 * np.cos(near), 0.038 * np.sin(near), np.full_like(near, z)]
+            for z in np.linspace(0.005, 0.088, 25)
+        ]
+    )
     pts = np.concatenate([rim, inner, outer])
     plane, st = np.array([0.0, 0.0, 1.0, 0.0]), defaults().perception
 

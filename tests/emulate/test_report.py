@@ -1,4 +1,5 @@
 """The emulate report's outcome-by-standoff table on constructed execution logs."""
+
 from bakgrasp.emulate.report import by_standoff
 
 
@@ -7,9 +8,13 @@ def _e(d, score):
 
 
 def test_outcomes_by_standoff_bins_only_executed_grasps():
-    results = {"a/t": {"log": [_e(0.0, 4.0), _e(0.005, 1.0), _e(0.012, 2.0), _e(0.03, 2.0), _e(0.029, 4.0),
-                               _e(0.02, 0.5)]},  # the No-plan one is not an executed grasp
-               "b/t": {"log": [_e(0.025, 3.0)]}, "c/t": {}}
+    results = {
+        "a/t": {
+            "log": [_e(0.0, 4.0), _e(0.005, 1.0), _e(0.012, 2.0), _e(0.03, 2.0), _e(0.029, 4.0), _e(0.02, 0.5)]
+        },  # the No-plan one is not an executed grasp
+        "b/t": {"log": [_e(0.025, 3.0)]},
+        "c/t": {},
+    }
     rows = by_standoff(results, 0.03)
     assert [r["executed"] for r in rows] == [2, 1, 3]
     assert rows[0]["success"] == 0.5 and rows[0]["no_lift"] == 0.5
@@ -29,10 +34,16 @@ def test_grown_standoffs_get_their_own_bin():
 def test_per_pair_table_counts_runs_with_a_success():
     from bakgrasp.emulate.report import per_pair_table
 
-    results = {"0/mug/pour": {"topk": [[1.0, 2.0, 4.0], [1.0, 1.0, 1.0]],
-                              "bo": {"se": [[1, 4, 4], [1, 1, 2]], "bak": [[4, 4, 4], [1, 4, 4]]}},
-               "0/pen/handover": {"topk": [[1.0, 0.5], [1.0]],
-                                  "bo": {"se": [[1, 1, 1], [1, 1, 3]], "bak": [[1, 1, 1], [2, 2, 2]]}}}
+    results = {
+        "0/mug/pour": {
+            "topk": [[1.0, 2.0, 4.0], [1.0, 1.0, 1.0]],
+            "bo": {"se": [[1, 4, 4], [1, 1, 2]], "bak": [[4, 4, 4], [1, 4, 4]]},
+        },
+        "0/pen/handover": {
+            "topk": [[1.0, 0.5], [1.0]],
+            "bo": {"se": [[1, 1, 1], [1, 1, 3]], "bak": [[1, 1, 1], [2, 2, 2]]},
+        },
+    }
     rows = per_pair_table(results, ["se", "bak"])
     assert rows[0] == "| draw | object | task | top-10 | se | bak |"
     assert rows[2] == "| 0 | mug | pour | 1/2 | 1/2 | 2/2 |"
@@ -45,8 +56,10 @@ def test_success_intervals_resample_pairs():
     the difference is taken on the same resampled pairs, so 'always' minus top-10 stays in [0, 1]."""
     from bakgrasp.emulate.report import success_intervals
 
-    results = {f"0/o{i}/t": {"topk": [[4.0]] if i % 2 else [[1.0]], "bo": {"bak": [[1, 4], [4, 4]], "se": [[1, 1], [1, 1]]}}
-               for i in range(20)}
+    results = {
+        f"0/o{i}/t": {"topk": [[4.0]] if i % 2 else [[1.0]], "bo": {"bak": [[1, 4], [4, 4]], "se": [[1, 1], [1, 1]]}}
+        for i in range(20)
+    }
     ci, diff = success_intervals(results, ["bak", "se"], seed=0)
     assert ci["bak"] == [1.0, 1.0] and ci["se"] == [0.0, 0.0]
     assert 0.2 < ci["topk"][0] < 0.5 < ci["topk"][1] < 0.8
@@ -63,8 +76,12 @@ def test_bo_locality_measures_distance_to_the_incumbent():
     def g(x):
         return [x, 0, 0, 0, 0, 1, 0, 0.01]
 
-    tr = {"kernel": ["init"] * 3 + ["se"] * 3, "candidate": [0] * 6,
-          "grasp": [g(0.0), g(0.05), g(0.2), g(0.05), g(0.15), g(0.3)], "score": [1.0, 2.0, 1.0, 2.0, 4.0, 1.0]}
+    tr = {
+        "kernel": ["init"] * 3 + ["se"] * 3,
+        "candidate": [0] * 6,
+        "grasp": [g(0.0), g(0.05), g(0.2), g(0.05), g(0.15), g(0.3)],
+        "score": [1.0, 2.0, 1.0, 2.0, 4.0, 1.0],
+    }
     loc = bo_locality({"a/t": {"bo_trace": {"se": [tr]}}, "b/t": {}}, n_init=3)
     assert set(loc) == {"se"} and loc["se"]["trials"] == 2  # trial 6 comes after the Success: not counted
     assert loc["se"]["within"] == 0.5 and abs(loc["se"]["mean_cm"] - 5.0) < 1e-9
@@ -82,15 +99,23 @@ def test_bo_curves_are_drawn_again_from_the_committed_json(tmp_path):
 
     from bakgrasp.emulate.report import _unit_curves
 
-    summary = {"bo": {"0/mug/pour": {"se": [1.0, 4.0], "bak": [1.0, 2.0]}, "0/pan/support": {"se": [2.0, 2.0], "bak": [3.0, 4.0]}},
-               "topk": {"0/mug/pour": [[1.0, 2.0], [2.0]], "0/pan/support": [[0.5, 3.0], [4.0, 1.0]]},
-               "mean_best": {"se": [1.5, 3.0], "bak": [2.0, 3.0]}, "success_rate": {"topk": 0.5, "se": 0.5, "bak": 0.5},
-               "runs": 2, "trials": 2}
+    summary = {
+        "bo": {
+            "0/mug/pour": {"se": [1.0, 4.0], "bak": [1.0, 2.0]},
+            "0/pan/support": {"se": [2.0, 2.0], "bak": [3.0, 4.0]},
+        },
+        "topk": {"0/mug/pour": [[1.0, 2.0], [2.0]], "0/pan/support": [[0.5, 3.0], [4.0, 1.0]]},
+        "mean_best": {"se": [1.5, 3.0], "bak": [2.0, 3.0]},
+        "success_rate": {"topk": 0.5, "se": 0.5, "bak": 0.5},
+        "runs": 2,
+        "trials": 2,
+    }
     top, bo = _unit_curves(summary, 2)
     assert np.allclose(top, [[1.5, 2.0], [2.25, 3.5]])
     assert np.allclose(bo["bak"] - top, [[-0.5, 0.0], [0.75, 0.5]])
     (tmp_path / "emulate.json").write_text(json.dumps(summary))
     root = Path(__file__).resolve().parents[2]
-    subprocess.run([sys.executable, "scripts/redraw.py", "emulate", str(tmp_path), "1"], cwd=root, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "scripts/redraw.py", "emulate", str(tmp_path), "1"], cwd=root, check=True, capture_output=True
+    )
     assert (tmp_path / "bo_curves.png").stat().st_size > 5000

@@ -1,4 +1,5 @@
 """A full tiny run of the emulate stage on one pair, twice: same seed, same report."""
+
 import json
 import re
 
@@ -9,10 +10,19 @@ from bakgrasp.config import compose, defaults
 from bakgrasp.emulate.stage import run_emulate
 from bakgrasp.model import TOGCNN, save_model
 
-TINY = ["emulate.pairs=[knife/cut]", "emulate.experiments.runs=1", "emulate.experiments.trials=5",
-        "emulate.experiments.methods=[se,phi,bak,random,pibo]",
-        "emulate.experiments.topk=3", "grasp.points=40", "emulate.snapshots=1",
-        "tracking.enabled=false", "bo.fit.steps_first=10", "bo.acq_opt.raw_samples=32", "bo.acq_opt.steps=2"]
+TINY = [
+    "emulate.pairs=[knife/cut]",
+    "emulate.experiments.runs=1",
+    "emulate.experiments.trials=5",
+    "emulate.experiments.methods=[se,phi,bak,random,pibo]",
+    "emulate.experiments.topk=3",
+    "grasp.points=40",
+    "emulate.snapshots=1",
+    "tracking.enabled=false",
+    "bo.fit.steps_first=10",
+    "bo.acq_opt.raw_samples=32",
+    "bo.acq_opt.steps=2",
+]
 
 TINY_META = {"grasp": defaults(["grasp.points=40"]).grasp.to_dict(), "params_hash": "tiny"}
 

@@ -1,4 +1,5 @@
 """The emulation study's statistics on constructed outcomes with known answers; re-placement noise."""
+
 import numpy as np
 import pytest
 
@@ -21,8 +22,7 @@ def test_first_success_and_wilcoxon_edge_cases():
 def test_a_method_that_always_wins_and_one_that_never_differs():
     units, runs = 12, 3
     topk = np.zeros((units, runs), int)  # never succeeds
-    first = {"topk": topk, "random": np.full((units, runs), 5), "win": np.full((units, runs), 2),
-             "same": topk.copy()}
+    first = {"topk": topk, "random": np.full((units, runs), 5), "win": np.full((units, runs), 2), "same": topk.copy()}
     s = study_summary(first, trials=10, seed=0, resamples=500)
     win, same = s["methods"]["win"], s["methods"]["same"]
     assert win["success"] == 1.0 and win["success_ci95"] == [1.0, 1.0] and win["trials_to_success"] == 2.0

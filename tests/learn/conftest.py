@@ -1,4 +1,5 @@
 """A tiny dataset (3 categories × 3 objects × 360 grasps), built once for the learning tests."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -6,17 +7,37 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-TINY_MODEL = ("model.channels=[4,8,8,8]", "model.global_dim=16", "model.grasp_dim=16", "model.hidden=32",
-              "model.task_hidden=16")
-TINY_TRAIN = ("train.epochs=3", "train.repeats=1", "train.grasps_per_object=64", "train.val_grasps=64",
-              "train.batch_objects=2", "train.patience=10")
+TINY_MODEL = (
+    "model.channels=[4,8,8,8]",
+    "model.global_dim=16",
+    "model.grasp_dim=16",
+    "model.hidden=32",
+    "model.task_hidden=16",
+)
+TINY_TRAIN = (
+    "train.epochs=3",
+    "train.repeats=1",
+    "train.grasps_per_object=64",
+    "train.val_grasps=64",
+    "train.batch_objects=2",
+    "train.patience=10",
+)
 
 
 def overrides(base: Path) -> list[str]:
-    return [f"paths.data={base / 'data'}", f"paths.reports={base / 'reports'}", "tracking.enabled=false",
-            f"tracking.uri=sqlite:///{base / 'mlflow.db'}", "executor.workers=1",
-            "objects.categories=[mug,hammer,knife]", "objects.per_category=3", "grasp.points=40",
-            "sim.label_samples=2000", *TINY_MODEL, *TINY_TRAIN]
+    return [
+        f"paths.data={base / 'data'}",
+        f"paths.reports={base / 'reports'}",
+        "tracking.enabled=false",
+        f"tracking.uri=sqlite:///{base / 'mlflow.db'}",
+        "executor.workers=1",
+        "objects.categories=[mug,hammer,knife]",
+        "objects.per_category=3",
+        "grasp.points=40",
+        "sim.label_samples=2000",
+        *TINY_MODEL,
+        *TINY_TRAIN,
+    ]
 
 
 @pytest.fixture(scope="session")
@@ -46,8 +67,10 @@ def learn_cfg(dataset, tmp_path):
         shutil.copytree(dataset / "data" / sub, tmp_path / "data" / sub)
 
     def make(*extra: str):
-        return compose([*overrides(dataset), f"paths.data={tmp_path / 'data'}",
-                        f"paths.reports={tmp_path / 'reports'}", *extra], root=ROOT)
+        return compose(
+            [*overrides(dataset), f"paths.data={tmp_path / 'data'}", f"paths.reports={tmp_path / 'reports'}", *extra],
+            root=ROOT,
+        )
 
     return make
 

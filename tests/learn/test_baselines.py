@@ -1,4 +1,5 @@
 """Chance levels, the bootstrap and the geometric baseline on constructed cases with known answers."""
+
 import numpy as np
 import pytest
 from sklearn.metrics import average_precision_score
@@ -50,13 +51,16 @@ def test_iou_novelty_and_nearest_transfer_on_constructed_grids():
     m = iou_matrix(a, b)
     np.testing.assert_allclose(m, [[1.0, 32 / 48], [16 / 48, 32 / 48]])
     lo = 32 / 48  # the nearest-training IoU of the two test grids: 1 and 2/3
-    assert novelty(m.max(1)) == pytest.approx({"iou_q10": lo + 0.1 * (1 - lo), "iou_median": (1 + lo) / 2,
-                                               "iou_q90": lo + 0.9 * (1 - lo)})
+    assert novelty(m.max(1)) == pytest.approx(
+        {"iou_q10": lo + 0.1 * (1 - lo), "iou_median": (1 + lo) / 2, "iou_q90": lo + 0.9 * (1 - lo)}
+    )
     assert novelty(np.array([0.9, 0.5, 0.7]), ["mug", "pan", "mug"])["by_category"] == pytest.approx(
-        {"mug": 0.8, "pan": 0.5})
+        {"mug": 0.8, "pan": 0.5}
+    )
     train = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]])
-    z, xi = nearest_transfer(np.array([[0.9, 0.1, 0], [0.1, 0.8, 0]]), train, np.array([[0], [1], [-1]]),
-                             np.array([[0.1], [0.2], [0.3]]))
+    z, xi = nearest_transfer(
+        np.array([[0.9, 0.1, 0], [0.1, 0.8, 0]]), train, np.array([[0], [1], [-1]]), np.array([[0.1], [0.2], [0.3]])
+    )
     assert z.ravel().tolist() == [1, -1] and xi.ravel().tolist() == [0.2, 0.3]
 
 
@@ -99,6 +103,7 @@ def test_perceived_labels_are_the_true_parts_away_from_part_boundaries():
 
     rec = procedural_record("hammer", 0)
     import trimesh
+
     mesh = trimesh.Trimesh(rec.vertices, rec.faces, process=False)
     pts, _, fid = sample_surface(mesh, 3000, seed=5)
     part = rec.face_part[fid]

@@ -1,8 +1,10 @@
 """Rotations move voxels and grasps together; samples are deterministic."""
+
 import numpy as np
 from scipy import ndimage
 
-from bakgrasp.grasp import encode as grasp_features, gripper_rotation
+from bakgrasp.grasp import encode as grasp_features
+from bakgrasp.grasp import gripper_rotation
 from bakgrasp.learn.dataset import GraspDataset, Shards, random_rotation, rotate_voxels
 
 
@@ -22,8 +24,9 @@ def test_rotated_grasp_points_land_on_occupied_voxels_of_the_rotated_grid(datase
         base = _occupied(vox, grasp_features(x, T, 50, 25.0))
         assert base.mean() >= 0.99
         quarter = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # exact on the lattice
-        np.testing.assert_array_equal(_occupied(rotate_voxels(vox, quarter), grasp_features(x, T, 50, 25.0, quarter)),
-                                      base)
+        np.testing.assert_array_equal(
+            _occupied(rotate_voxels(vox, quarter), grasp_features(x, T, 50, 25.0, quarter)), base
+        )
         for kind in ("vertical", "so3"):
             R = random_rotation(kind, rng)
             f = grasp_features(x, T, 50, 25.0, R)

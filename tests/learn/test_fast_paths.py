@@ -1,5 +1,6 @@
 """The trainer's fast paths compute what the plain ones did: trilinear features = grid_sample, the vertical
 rotation = the per-cell formula, the split trunk = the full one, the task subset = all tasks' loss."""
+
 import numpy as np
 import pytest
 import torch
@@ -19,11 +20,16 @@ def test_trilinear_features_equal_grid_sample_with_their_gradients(S):
     m = torch.randn(2, 5, S, S, S, requires_grad=True)
     u = torch.rand(2, 300, 3) * 2.4 - 1.2  # beyond [-1, 1] too: the border is clamped
     ours = sample_trilinear(m, u)
-    ref = F.grid_sample(m, u[..., [2, 1, 0]].reshape(2, 300, 1, 1, 3), mode="bilinear", padding_mode="border",
-                        align_corners=False).reshape(2, 5, 300).transpose(1, 2)
+    ref = (
+        F.grid_sample(
+            m, u[..., [2, 1, 0]].reshape(2, 300, 1, 1, 3), mode="bilinear", padding_mode="border", align_corners=False
+        )
+        .reshape(2, 5, 300)
+        .transpose(1, 2)
+    )
     torch.testing.assert_close(ours, ref, atol=1e-6, rtol=1e-6)
-    g1, = torch.autograd.grad((ours ** 2).sum(), m)
-    g2, = torch.autograd.grad((ref ** 2).sum(), m)
+    (g1,) = torch.autograd.grad((ours**2).sum(), m)
+    (g2,) = torch.autograd.grad((ref**2).sum(), m)
     torch.testing.assert_close(g1, g2, atol=1e-5, rtol=1e-5)
     with torch.no_grad():
         torch.testing.assert_close(sample_trilinear(m, u), ref.detach(), atol=1e-6, rtol=1e-6)
@@ -35,7 +41,7 @@ def _per_cell(vox, R):
     idx = np.indices(vox.shape).reshape(3, -1).T + 0.5 - n / 2
     src = np.floor(idx @ R + n / 2).astype(np.int64)
     ok = ((src >= 0) & (src < n)).all(axis=1)
-    out = np.zeros(n ** 3, dtype=vox.dtype)
+    out = np.zeros(n**3, dtype=vox.dtype)
     out[ok] = vox[src[ok, 0], src[ok, 1], src[ok, 2]]
     return out.reshape(vox.shape)
 
@@ -79,8 +85,13 @@ def test_the_task_subset_gives_the_all_task_loss():
     mask = torch.zeros(2, 32, 6, dtype=torch.bool)
     mask[0, :, [0, 3]] = True
     mask[1, :, 0] = True
-    batch = {"voxels": (torch.rand(2, 1, 50, 50, 50) > 0.7).float(), "grasps": torch.rand(2, 32, 8) * 2 - 1,
-             "xi": torch.rand(2, 32, 3), "zeta": (torch.rand(2, 32, 6) > 0.5).float(), "mask": mask}
+    batch = {
+        "voxels": (torch.rand(2, 1, 50, 50, 50) > 0.7).float(),
+        "grasps": torch.rand(2, 32, 8) * 2 - 1,
+        "xi": torch.rand(2, 32, 3),
+        "zeta": (torch.rand(2, 32, 6) > 0.5).float(),
+        "mask": mask,
+    }
     _, z, _, m = forward(net, batch)
     assert z.shape[-1] == 2 and m.shape[-1] == 2
     with torch.no_grad():

@@ -1,10 +1,11 @@
 """TOG-CNN shapes, ranges, encode-once = per-pair network, learning on a fixed batch, weights-only loading."""
+
 import pytest
 import torch
 
+from bakgrasp.config import defaults
 from bakgrasp.errors import BadData
 from bakgrasp.model import TOGCNN, load_model, model_space, save_model
-from bakgrasp.config import defaults
 
 SMALL = defaults().model.replace(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
 
@@ -41,7 +42,7 @@ def test_encode_once_scores_equal_the_network_run_per_grasp_task_pair():
     with torch.no_grad():
         for gi in range(12):
             for t in range(6):
-                xi1, z1 = m(vox, grasps[:, gi:gi + 1], tasks=torch.tensor([t]))
+                xi1, z1 = m(vox, grasps[:, gi : gi + 1], tasks=torch.tensor([t]))
                 torch.testing.assert_close(xi1[0, 0], xi[gi], atol=1e-5, rtol=1e-5)
                 torch.testing.assert_close(torch.sigmoid(z1[0, 0, 0]), zeta[gi, t], atol=1e-5, rtol=1e-5)
 
@@ -55,8 +56,9 @@ def test_a_few_adam_steps_reduce_the_loss_on_a_fixed_batch():
     g = torch.Generator().manual_seed(3)
     # targets that depend on the grasp, as the real labels do (part = where p is; ξ = smooth in p)
     zeta = (grasps[..., :1] > 0).float().expand(2, 64, 6).clone()
-    batch = dict(voxels=vox, grasps=grasps, xi=(grasps[..., :3] + 1) / 2, zeta=zeta,
-                 mask=torch.rand(2, 64, 6, generator=g) > 0.3)
+    batch = dict(
+        voxels=vox, grasps=grasps, xi=(grasps[..., :3] + 1) / 2, zeta=zeta, mask=torch.rand(2, 64, 6, generator=g) > 0.3
+    )
     opt = torch.optim.Adam(m.parameters(), lr=3e-3)
     st = defaults().train
     m.eval()  # no dropout noise in the comparison

@@ -1,4 +1,5 @@
 """The split by object and the shard files."""
+
 import numpy as np
 import pytest
 
@@ -19,7 +20,10 @@ def test_split_never_shares_an_object_and_covers_every_category():
     assert a != split_objects(ids, cats, (0.7, 0.15, 0.15), seed=4)
     small = split_objects(["mug_0", "mug_1", "mug_2"], ["mug"] * 3, (0.7, 0.15, 0.15), seed=0)
     assert sorted(small.values()) == ["test", "train", "val"]
-    assert sorted(split_objects(["pan_0", "pan_1"], ["pan"] * 2, (0.7, 0.15, 0.15), seed=0).values()) == ["test", "train"]
+    assert sorted(split_objects(["pan_0", "pan_1"], ["pan"] * 2, (0.7, 0.15, 0.15), seed=0).values()) == [
+        "test",
+        "train",
+    ]
     with pytest.raises(ShardError, match="fractions"):
         split_objects(ids, cats, (0.7, 0.2, 0.2), seed=0)
 

@@ -1,4 +1,5 @@
 """The train and evaluate stages on the tiny dataset: resume = uninterrupted, reports, metric arithmetic."""
+
 import numpy as np
 import pytest
 import torch
@@ -45,8 +46,10 @@ def test_resume_from_a_checkpoint_gives_the_uninterrupted_weights(learn_cfg, tmp
     # nor does another epoch count (the cosine schedule's length): the model and report follow it
     run_train(cfg)
     shorter = run_train(learn_cfg("train.epochs=2"))
-    assert shorter["epochs"] == 2 and len(torch.load(tmp_path / "data" / "model" / "checkpoint.pt",
-                                                     weights_only=True)["state"]["history"]) == 2
+    assert (
+        shorter["epochs"] == 2
+        and len(torch.load(tmp_path / "data" / "model" / "checkpoint.pt", weights_only=True)["state"]["history"]) == 2
+    )
     assert any(not torch.equal(full[k], v) for k, v in _weights(tmp_path / "data" / "model" / "model.pt").items())
 
 
@@ -121,5 +124,7 @@ def test_evaluate_reports_chance_baseline_intervals_novelty_and_the_perceived_se
         assert set(saved["stability"][x]["ci95"]) >= {"RMSE"} and saved["stability"][x]["baseline"]["RMSE"] >= 0
     shutil.copytree(dataset / "data" / "objects", tmp_path / "data" / "objects")
     per = run_evaluate(learn_cfg("evaluate.bootstrap=100", "evaluate.views=perceived"))
-    assert per["protocol"].startswith("perceived") and per["perceived"]["objects"] + len(per["perceived"]["failed"]) == 3
+    assert (
+        per["protocol"].startswith("perceived") and per["perceived"]["objects"] + len(per["perceived"]["failed"]) == 3
+    )
     assert "overall" in per["task"] and 0 <= per["task"]["overall"]["MAP"] <= 1

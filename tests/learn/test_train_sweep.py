@@ -1,5 +1,6 @@
 """A Hydra training sweep: jobs read the pipeline's data, write their own folders, score the validation
 split, log loadable MLflow models under one parent run that names the best job."""
+
 from __future__ import annotations
 
 import subprocess
@@ -10,21 +11,30 @@ import numpy as np
 import pytest
 
 
-
 def _tree(folder):
     return sorted((str(p.relative_to(folder)), p.stat().st_mtime_ns) for p in folder.rglob("*"))
 
 
-def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_parent(dataset, tmp_path, clean_env, root,
-                                                                                     tiny_net_overrides):
+def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_parent(
+    dataset, tmp_path, clean_env, root, tiny_net_overrides
+):
     from bakgrasp.learn.dataset import Shards
 
     data = dataset / "data"
     before = _tree(data)
     db = tmp_path / "mlflow.db"
-    cmd = [sys.executable, "stages/train.py", "-m", "train.lr=0.001,0.003", f"paths.data={data}",
-           f"tracking.uri=sqlite:///{db}", "tracking.enabled=true", "executor.workers=1",
-           f"hydra.sweep.dir={tmp_path / 'sweep'}", *tiny_net_overrides]
+    cmd = [
+        sys.executable,
+        "stages/train.py",
+        "-m",
+        "train.lr=0.001,0.003",
+        f"paths.data={data}",
+        f"tracking.uri=sqlite:///{db}",
+        "tracking.enabled=true",
+        "executor.workers=1",
+        f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        *tiny_net_overrides,
+    ]
     r = subprocess.run(cmd, cwd=root, env=clean_env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-4000:]
     assert "sweep: best job train: train.lr=" in r.stdout + r.stderr, (r.stdout + r.stderr)[-2000:]
@@ -54,8 +64,11 @@ def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_pare
     shards = Shards(data / "shards")
     i = shards.split("val")[0]
     grasps = np.asarray(shards.x[shards.rows(i)][:5], dtype=np.float64)
-    inp = {"voxels": np.asarray(shards.voxels[i], dtype=np.float32),
-           "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64), "grasps": grasps}
+    inp = {
+        "voxels": np.asarray(shards.voxels[i], dtype=np.float32),
+        "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
+        "grasps": grasps,
+    }
     from bakgrasp import tracking
 
     tracking._set_uri(f"sqlite:///{db}")  # as the stages do: later stages in this process ignore the exported env

@@ -1,4 +1,5 @@
 """The ingest stage end to end on tiny configs: procedural, resumable, and every kind of bad input."""
+
 from __future__ import annotations
 
 import subprocess
@@ -10,9 +11,9 @@ import pytest
 import trimesh
 
 from bakgrasp import catalog
+from bakgrasp.errors import StageFailed
 from bakgrasp.io import read_json
 from bakgrasp.objects.generators import generate
-from bakgrasp.errors import StageFailed
 from bakgrasp.objects.ingest import run_ingest
 from bakgrasp.objects.store import ObjectRecord, load_objects
 
@@ -118,8 +119,9 @@ def _reasons(rep: dict) -> dict[str, str]:
 
 
 def test_bad_inputs_are_skipped_with_reasons_and_good_ones_kept(compose, dataset, tmp_path):
-    cfg = compose("objects=files", f"objects.root={dataset}", "objects.max_faces=10000",
-                  "objects.max_failed_fraction=1.0")
+    cfg = compose(
+        "objects=files", f"objects.root={dataset}", "objects.max_faces=10000", "objects.max_failed_fraction=1.0"
+    )
     rep = run_ingest(cfg)
     why = _reasons(rep)
     assert "unreadable" in why["truncated.ply"]
@@ -186,8 +188,13 @@ def test_folder_without_any_usable_mesh_exits_non_zero_with_a_message(root, tmp_
     bad = tmp_path / "bad"
     _write(bad / "mug" / "a.obj", b"")
     _write(bad / "mug" / "b.obj", "garbage garbage\n\x00\x01")
-    r = subprocess.run([sys.executable, "stages/ingest.py", "objects=files", f"objects.root={bad}", *tiny_overrides],
-                       cwd=root, env=clean_env, capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "stages/ingest.py", "objects=files", f"objects.root={bad}", *tiny_overrides],
+        cwd=root,
+        env=clean_env,
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode != 0
     assert r.returncode == 2 and "0 usable meshes among 2 inputs" in r.stderr and "a.obj" in r.stderr
     assert read_json(tmp_path / "reports" / "ingest.json")["objects"] == 0

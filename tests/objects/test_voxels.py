@@ -30,7 +30,7 @@ def test_sphere_volume_and_thin_plate_visible():
     s = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
     grid, T = voxelize(s.vertices, s.faces, 50, padding=1)
     cell = 1.0 / T[0, 0]
-    vol = grid.sum() * cell ** 3
+    vol = grid.sum() * cell**3
     assert 4.19 < vol < 4.19 * 1.25  # the surface shell adds about one cell's thickness
     assert grid[25, 25, 25] and not grid[0, 0, 0] and not grid[1, 1, 1]
     plate = trimesh.creation.box(extents=(0.3, 0.05, 0.002))  # a 2 mm blade, cells are 6 mm

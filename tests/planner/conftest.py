@@ -1,5 +1,6 @@
 """A tiny model (random weights, a small grid: speed does not depend on them), a mesh no fixture in the
 suite was made for (a mallet: a box head on a cylinder handle), and a depth image of it on a table."""
+
 import json
 import subprocess
 import sys
@@ -59,8 +60,9 @@ def depth_scene(tmp_path_factory) -> dict:
         table = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
         tv = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
         p.createMultiBody(0, table, tv, basePosition=[0, 0, -0.02], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_MESH, vertices=m.vertices.tolist(), indices=m.faces.ravel().tolist(),
-                                  physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_MESH, vertices=m.vertices.tolist(), indices=m.faces.ravel().tolist(), physicsClientId=cid
+        )
         p.createMultiBody(0, -1, vis, basePosition=[0, 0, 0], physicsClientId=cid)
         depth = render(p, cid, cam)
     finally:
@@ -96,8 +98,9 @@ def cli(*args, check=True) -> Ran:
 
 def cli_process(*args, check=True) -> subprocess.CompletedProcess:
     """``bakgrasp ARGS`` as its own process (what a robot's scripts do: the state must live in the files)."""
-    r = subprocess.run([sys.executable, "-m", "bakgrasp.cli", *map(str, args)], capture_output=True, text=True,
-                       cwd=ROOT, timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "bakgrasp.cli", *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
     if check:
         assert r.returncode == 0, r.stderr[-2000:]
     return r

@@ -1,5 +1,6 @@
 """The `bakgrasp` command as a user runs it: JSON out, one-line errors, and a session whose calls are separate
 processes.  Most calls run in this process (click's CliRunner); the session test alternates with real ones."""
+
 import json
 
 import numpy as np
@@ -16,8 +17,9 @@ def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
     m.apply_scale(1000.0)
     mm = tmp_path / "m.ply"
     m.export(mm)
-    out = json.loads(cli("score", mm, "--task", "pound", "--top", "5", "--units", "mm", "--json",
-                         "--model", tiny_model).stdout)
+    out = json.loads(
+        cli("score", mm, "--task", "pound", "--top", "5", "--units", "mm", "--json", "--model", tiny_model).stdout
+    )
     assert [g["rank"] for g in out["grasps"]] == [1, 2, 3, 4, 5]
     for g in out["grasps"]:
         T = np.asarray(g["pose"])
@@ -26,8 +28,12 @@ def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
         assert set(g) >= {"point", "normal", "roll", "standoff"}
         assert (np.abs(np.asarray(g["point"]) - m.bounds.mean(0)) <= m.extents / 2 + 1.0).all()  # mm, on the mesh
     # the same grasps (by candidate) as on the file in metres at the origin, their poses moved and scaled
-    base = {g["candidate"]: np.asarray(g["pose"]) for g in json.loads(
-        cli("score", mallet_obj, "--task", "pound", "--top", "5", "--json", "--model", tiny_model).stdout)["grasps"]}
+    base = {
+        g["candidate"]: np.asarray(g["pose"])
+        for g in json.loads(
+            cli("score", mallet_obj, "--task", "pound", "--top", "5", "--json", "--model", tiny_model).stdout
+        )["grasps"]
+    }
     common = [g for g in out["grasps"] if g["candidate"] in base]
     assert len(common) >= 3  # float rounding of the moved vertices may swap near-ties
     for g in common:
@@ -39,24 +45,55 @@ def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
 
 
 def test_plan_on_a_depth_image(tiny_model, depth_scene):
-    out = json.loads(cli("plan", "--depth", depth_scene["depth"], "--intrinsics", depth_scene["intrinsics"],
-                         "--camera-pose", depth_scene["pose"], "--task", "handover", "--top", "4", "--json",
-                         "--model", tiny_model).stdout)
+    out = json.loads(
+        cli(
+            "plan",
+            "--depth",
+            depth_scene["depth"],
+            "--intrinsics",
+            depth_scene["intrinsics"],
+            "--camera-pose",
+            depth_scene["pose"],
+            "--task",
+            "handover",
+            "--top",
+            "4",
+            "--json",
+            "--model",
+            tiny_model,
+        ).stdout
+    )
     assert len(out["grasps"]) == 4
 
 
 def test_a_session_across_processes_equals_one_in_process(tiny_model, mallet_obj, tmp_path):
     f = tmp_path / "s.json"
-    cli("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--method", "bak", "--seed", "4",
-        "--trials", "6", "--model", tiny_model)
+    cli(
+        "session",
+        "new",
+        f,
+        "--mesh",
+        mallet_obj,
+        "--task",
+        "pound",
+        "--method",
+        "bak",
+        "--seed",
+        "4",
+        "--trials",
+        "6",
+        "--model",
+        tiny_model,
+    )
     scores = [2, 0, 3, 1, 4, 2]
     asked = []
     for i, y in enumerate(scores):  # the state lives in the file: calls alternate with separate processes
         run = cli_process if i in (1, 4) else cli
         asked.append(json.loads(run("session", "ask", f, "--json", "--model", tiny_model).stdout))
         (cli_process if i in (2, 4) else cli)("session", "tell", f, y, "--model", tiny_model)
-    shown = json.loads(cli("session", "show", f, "--json", "--picture", tmp_path / "s.png",
-                           "--model", tiny_model).stdout)
+    shown = json.loads(
+        cli("session", "show", f, "--json", "--picture", tmp_path / "s.png", "--model", tiny_model).stdout
+    )
     assert [h["score"] for h in shown["history"]] == scores and (tmp_path / "s.png").stat().st_size > 10_000
     s = GraspSession.start(Planner.load(tiny_model), mallet_obj, "pound", method="bak", seed=4, trials=6)
     for a, y in zip(asked, scores):
@@ -76,11 +113,22 @@ def test_bad_inputs_are_one_line_and_non_zero(tiny_model, mallet_obj, depth_scen
     txt.write_text("hello")
     fails("score", txt, "--task", "pour", "--model", tiny_model, match="not a mesh")
     empty = tmp_path / "empty.ply"
-    empty.write_text("ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
-                     "property float z\nend_header\n")
+    empty.write_text(
+        "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n"
+    )
     fails("score", empty, "--task", "pour", "--model", tiny_model, match="empty")
-    fails("session", "new", tmp_path / "d.json", "--depth", depth_scene["depth"], "--task", "pour",
-          "--model", tiny_model, match="needs --intrinsics and --camera-pose")
+    fails(
+        "session",
+        "new",
+        tmp_path / "d.json",
+        "--depth",
+        depth_scene["depth"],
+        "--task",
+        "pour",
+        "--model",
+        tiny_model,
+        match="needs --intrinsics and --camera-pose",
+    )
     fails("score", mallet_obj, "--task", "fly", "--model", tiny_model, match="'fly' is not one of")
     f = tmp_path / "s.json"
     cli("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--trials", "4", "--model", tiny_model)

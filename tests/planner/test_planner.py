@@ -1,13 +1,14 @@
 """The planner on a mesh (any units and placement), a point cloud and a depth image; sessions ask/tell."""
+
 import json
 
 import numpy as np
 import pytest
 
 from bakgrasp.errors import InputError, StaleInput
-from bakgrasp.planner.session_file import seal
 from bakgrasp.planner import CloudObservation, DepthObservation, GraspSession, MeshObservation, Planner
 from bakgrasp.planner.session import Proposal
+from bakgrasp.planner.session_file import seal
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,6 @@
 """Configuration: every bad value is refused before any work, naming the full key, the value and what is
 allowed; unknown keys are refused everywhere; defaults live in conf/ only; compose writes what DVC writes."""
+
 from __future__ import annotations
 
 import re
@@ -14,13 +15,16 @@ from bakgrasp.config import ConfigError, compose, settings
 from .conftest import ROOT, base, run_stage
 
 
-@pytest.mark.parametrize("stage, override, key, output", [
-    ("train", "train.epochs=-3", "train.epochs=-3", "data/model/model.pt"),
-    ("bo_bench", "bo.runs=0", "bo.runs=0", "reports/bo/summary.json"),
-    ("simulate", "+sim.nonexistent=1", "sim.nonexistent: unknown key", "data/grasps"),
-    ("train", "train.lrr=0.1", "train.lrr: unknown key; train takes: epochs", "data/model/model.pt"),  # no "+"
-    ("bo_bench", "bo.runz=1,2", "bo.runz: unknown key", "reports/bo/summary.json"),  # in a sweep too
-])
+@pytest.mark.parametrize(
+    "stage, override, key, output",
+    [
+        ("train", "train.epochs=-3", "train.epochs=-3", "data/model/model.pt"),
+        ("bo_bench", "bo.runs=0", "bo.runs=0", "reports/bo/summary.json"),
+        ("simulate", "+sim.nonexistent=1", "sim.nonexistent: unknown key", "data/grasps"),
+        ("train", "train.lrr=0.1", "train.lrr: unknown key; train takes: epochs", "data/model/model.pt"),  # no "+"
+        ("bo_bench", "bo.runz=1,2", "bo.runz: unknown key", "reports/bo/summary.json"),  # in a sweep too
+    ],
+)
 def test_a_stage_refuses_a_bad_value_before_any_work(stage, override, key, output, tmp_path, clean_env):
     r = run_stage(stage, *base(tmp_path), override, env=clean_env)
     assert r.returncode == 2, r.stderr[-2000:]
@@ -28,23 +32,28 @@ def test_a_stage_refuses_a_bad_value_before_any_work(stage, override, key, outpu
     assert not (tmp_path / output).exists(), "nothing was written"
 
 
-@pytest.mark.parametrize("override, message", [
-    ("objects.per_category=abc", "objects.per_category='abc': Input should be a valid integer"),
-    ("objects.per_category=-1", "objects.per_category=-1: Input should be greater than 0"),
-    ("objects.per_category=1.7", "objects.per_category=1.7: Input should be a valid integer, got a number with a "
-                                 "fractional part"),
-    ("grasp.points=0", "grasp.points=0: Input should be greater than 0"),
-    ("train.lr=fast", "train.lr='fast': Input should be a valid number"),
-    ("train.rotation=z", "train.rotation='z': Input should be 'vertical', 'so3' or 'none'"),
-    ("shard.fractions=[0.5,0.5,0.5]", "train/val/test fractions must sum to 1"),
-    ("objects.categories=[mug,chair]", "objects.categories[1]='chair': 'chair' is not a catalog category"),
-    ("emulate.camera.dropout=2", "emulate.camera.dropout=2: Input should be less than or equal to 1"),
-    ("+emulate.cell.armbase=[0,0,0]", "emulate.cell.armbase: unknown key"),
-    ("+train.epoch=3", "train.epoch: unknown key"),
-    ("+colour=red", "colour: unknown key"),
-    ("gripper.stroke=0.04", "gripper.stroke=0.04 must be at most half of gripper.opening=0.05"),
-    ("emulate.experiments.n_init=20", "n_init=20 exceeds trials=10"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("objects.per_category=abc", "objects.per_category='abc': Input should be a valid integer"),
+        ("objects.per_category=-1", "objects.per_category=-1: Input should be greater than 0"),
+        (
+            "objects.per_category=1.7",
+            "objects.per_category=1.7: Input should be a valid integer, got a number with a fractional part",
+        ),
+        ("grasp.points=0", "grasp.points=0: Input should be greater than 0"),
+        ("train.lr=fast", "train.lr='fast': Input should be a valid number"),
+        ("train.rotation=z", "train.rotation='z': Input should be 'vertical', 'so3' or 'none'"),
+        ("shard.fractions=[0.5,0.5,0.5]", "train/val/test fractions must sum to 1"),
+        ("objects.categories=[mug,chair]", "objects.categories[1]='chair': 'chair' is not a catalog category"),
+        ("emulate.camera.dropout=2", "emulate.camera.dropout=2: Input should be less than or equal to 1"),
+        ("+emulate.cell.armbase=[0,0,0]", "emulate.cell.armbase: unknown key"),
+        ("+train.epoch=3", "train.epoch: unknown key"),
+        ("+colour=red", "colour: unknown key"),
+        ("gripper.stroke=0.04", "gripper.stroke=0.04 must be at most half of gripper.opening=0.05"),
+        ("emulate.experiments.n_init=20", "n_init=20 exceeds trials=10"),
+    ],
+)
 def test_every_bad_value_names_its_key_value_and_what_is_allowed(override, message):
     with pytest.raises(ConfigError) as exc:
         settings(compose([override], root=ROOT))
@@ -74,7 +83,9 @@ def test_configuration_reaches_code_one_way():
     offenders = []
     for f in src.rglob("*.py"):
         text = f.read_text()
-        if f.name not in allowed and re.search(r"OmegaConf\.select|def from_config|def from_dict|settings_from\(", text):
+        if f.name not in allowed and re.search(
+            r"OmegaConf\.select|def from_config|def from_dict|settings_from\(", text
+        ):
             offenders.append(str(f.relative_to(src)))
     assert offenders == []
 

@@ -1,5 +1,6 @@
 """Data integrity from mesh to model: stale, mixed, non-finite or truncated inputs stop the consumer with
 the file named; a failed object's old outputs are removed; strict JSON; files follow the umask."""
+
 from __future__ import annotations
 
 import json

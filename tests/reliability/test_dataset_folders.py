@@ -1,6 +1,7 @@
 """Dataset folders: symbolic links, loops, hidden entries and FIFOs are listed, never followed silently;
 the inputs' content hashes make a changed folder visible to DVC; real meshes no fixture was made for are
 repaired and ingested, each with its repair record."""
+
 from __future__ import annotations
 
 import os
@@ -35,8 +36,8 @@ def test_links_loops_hidden_entries_and_fifos_are_listed(compose, tmp_path):
     _mesh(root / "mug" / "a.obj", "mug")
     _mesh(root / "pan" / "p.obj", "pan")
     outside = _mesh(tmp_path / "elsewhere" / "knife" / "k.obj", "knife")
-    (root / "cup").symlink_to(".")                                  # a category folder that is the root
-    (root / "knife").symlink_to(outside.parent)                     # a category outside the root
+    (root / "cup").symlink_to(".")  # a category folder that is the root
+    (root / "knife").symlink_to(outside.parent)  # a category outside the root
     (root / "mug" / "again.obj").symlink_to(root / "mug" / "a.obj")  # one file reachable twice
     (root / "mug" / "gone.obj").symlink_to(root / "mug" / "missing.obj")
     (root / "mug" / "loop").symlink_to("..")
@@ -71,7 +72,10 @@ def test_the_sources_manifest_changes_exactly_when_the_folder_does(compose, tmp_
     _mesh(root / "mug" / "a.obj", "mug", 2)  # edited in place
     run_sources(cfg)
     edited = read_json(manifest)
-    assert len(edited["units"]) == 1 and edited["units"][0]["fingerprint"] != read_json_text(first)["units"][0]["fingerprint"]
+    assert (
+        len(edited["units"]) == 1
+        and edited["units"][0]["fingerprint"] != read_json_text(first)["units"][0]["fingerprint"]
+    )
     rep = run_ingest(cfg)
     assert rep["objects"] == 1 and rep["reused"] == 0
 
@@ -82,8 +86,17 @@ def read_json_text(text: str) -> dict:
     return json.loads(text)
 
 
-REAL = ["duck.obj", "objects/mug.obj", "bunny.obj", "soccerball.obj", "cube.obj", "lego/lego.obj",
-        "sphere_smooth.obj", "torus/torus_textured.obj", "teddy2_VHACD_CHs.obj"]
+REAL = [
+    "duck.obj",
+    "objects/mug.obj",
+    "bunny.obj",
+    "soccerball.obj",
+    "cube.obj",
+    "lego/lego.obj",
+    "sphere_smooth.obj",
+    "torus/torus_textured.obj",
+    "teddy2_VHACD_CHs.obj",
+]
 
 
 def test_real_meshes_are_repaired_and_ingested(compose, tmp_path):
@@ -116,10 +129,26 @@ def test_a_repaired_mesh_keeps_the_size_alignment_and_mass_of_the_clean_one():
     faces = np.concatenate([broken.faces[keep], broken.faces[:1]])  # two holes, one duplicate face
     labels = np.concatenate([g.face_part[keep], g.face_part[:1]])
     broken = trimesh.Trimesh(broken.vertices, faces, process=False)
-    a = prepare(clean, g.face_part, "mug", np.random.default_rng(0), scale="category", units="m",
-                max_faces=500_000, size_tolerance=2.0)
-    b = prepare(broken, labels, "mug", np.random.default_rng(0), scale="category", units="m",
-                max_faces=500_000, size_tolerance=2.0)
+    a = prepare(
+        clean,
+        g.face_part,
+        "mug",
+        np.random.default_rng(0),
+        scale="category",
+        units="m",
+        max_faces=500_000,
+        size_tolerance=2.0,
+    )
+    b = prepare(
+        broken,
+        labels,
+        "mug",
+        np.random.default_rng(0),
+        scale="category",
+        units="m",
+        max_faces=500_000,
+        size_tolerance=2.0,
+    )
     assert b.repairs and b.mesh.is_watertight
     np.testing.assert_allclose(b.mesh.extents, a.mesh.extents, rtol=1e-3)
     np.testing.assert_allclose(b.mesh.volume, a.mesh.volume, rtol=1e-3)
@@ -128,11 +157,15 @@ def test_a_repaired_mesh_keeps_the_size_alignment_and_mass_of_the_clean_one():
     assert (b.face_part >= 0).all()
 
 
-@pytest.mark.parametrize("name, data", [
-    ("random.stl", np.random.default_rng(0).bytes(3000)),  # seeded: every collection (each xdist worker) equal
-    ("text.stl", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
-    ("badindex.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"),
-], ids=["random", "text", "badindex"])
+@pytest.mark.parametrize(
+    "name, data",
+    [
+        ("random.stl", np.random.default_rng(0).bytes(3000)),  # seeded: every collection (each xdist worker) equal
+        ("text.stl", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+        ("badindex.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"),
+    ],
+    ids=["random", "text", "badindex"],
+)
 def test_unreadable_files_say_unreadable(compose, tmp_path, name, data):
     root = tmp_path / "bad"
     (root / "mug").mkdir(parents=True)

@@ -1,5 +1,6 @@
 """Processes and tracking: pool workers die with their parent, a fresh MLflow store survives two stages
 starting at once, and a stage's run ends FAILED or KILLED when the stage does."""
+
 from __future__ import annotations
 
 import signal
@@ -60,8 +61,12 @@ def test_two_stages_starting_at_once_on_a_fresh_store_both_succeed(tmp_path, cle
     script.write_text(RACE)
     for trial in range(2):
         uri = f"sqlite:///{tmp_path / f'fresh{trial}.db'}"
-        procs = [subprocess.Popen([sys.executable, str(script), uri], cwd=ROOT, env=clean_env,
-                                  stderr=subprocess.PIPE, text=True) for _ in range(2)]
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(script), uri], cwd=ROOT, env=clean_env, stderr=subprocess.PIPE, text=True
+            )
+            for _ in range(2)
+        ]
         for p in procs:
             _, err = p.communicate(timeout=120)
             assert p.returncode == 0, err[-2000:]
@@ -102,8 +107,9 @@ def test_a_run_left_running_by_a_killed_process_is_marked_killed_next_time(tmp_p
     script = tmp_path / "hold.py"
     script.write_text(HOLD)
     over = [*base(tmp_path), "tracking.enabled=true"]
-    proc = subprocess.Popen([sys.executable, str(script), *over], cwd=ROOT, env=clean_env, stdout=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), *over], cwd=ROOT, env=clean_env, stdout=subprocess.PIPE, text=True
+    )
     assert proc.stdout.readline().strip() == "open"
     proc.send_signal(signal.SIGKILL)
     proc.wait()

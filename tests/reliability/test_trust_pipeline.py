@@ -1,6 +1,7 @@
 """The pipeline at its edges: no silent reuse of a swapped input, write failures as one line before the work,
 stale temporary files gone after a rerun, a half-made MLflow store repaired, sweeps launched together in
 folders of their own, Ray bound to the loopback address, OBJ labels per polygon."""
+
 from __future__ import annotations
 
 import json
@@ -65,15 +66,20 @@ def test_a_file_size_limit_is_one_line_and_exit_2(work):
     tmp, _ = work
     shutil.rmtree(tmp / "data" / "objects")
     args = " ".join([*base(tmp), "hydra.run.dir=" + str(tmp / "hydra")])
-    r = subprocess.run(["bash", "-c", f"ulimit -f 8; exec {sys.executable} stages/ingest.py {args}"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        ["bash", "-c", f"ulimit -f 8; exec {sys.executable} stages/ingest.py {args}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 2, r.stderr[-1500:]
     last = r.stderr.strip().splitlines()[-1]
     assert last.startswith("ingest: error: OSError") and "File too large" in last, r.stderr[-800:]
 
 
 def test_temporary_files_of_a_killed_run_do_not_survive_a_successful_rerun(work):
-    from bakgrasp.config import compose, _run_checked
+    from bakgrasp.config import _run_checked, compose
     from bakgrasp.learn.shard import run_shard
 
     tmp, _ = work
@@ -88,8 +94,13 @@ def test_temporary_files_of_a_killed_run_do_not_survive_a_successful_rerun(work)
 def test_a_store_created_under_a_size_limit_is_never_half_made(tmp_path, clean_env):
     db = tmp_path / "mlflow.db"
     code = f"from bakgrasp.tracking import ensure_store; ensure_store('sqlite:///{db}')"
-    r = subprocess.run(["bash", "-c", f"ulimit -f 300; exec {sys.executable} -c \"{code}\""], env=clean_env,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        ["bash", "-c", f'ulimit -f 300; exec {sys.executable} -c "{code}"'],
+        env=clean_env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode != 0 and not db.exists()  # the failed creation left no store
     r = subprocess.run([sys.executable, "-c", code], env=clean_env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and db.is_file(), r.stderr[-800:]
@@ -102,11 +113,17 @@ def test_a_half_made_store_is_repaired_with_a_message(tmp_path, clean_env, limit
     leftover ``_alembic_tmp_*`` tables, or half the tables made; the next stage repairs it and says so."""
     db = tmp_path / "mlflow.db"
     make = f"import mlflow; mlflow.MlflowClient('sqlite:///{db}').search_experiments()"
-    subprocess.run(["bash", "-c", f"ulimit -f {limit}; exec {sys.executable} -c \"{make}\""], env=clean_env,
-                   capture_output=True, timeout=300)
+    subprocess.run(
+        ["bash", "-c", f'ulimit -f {limit}; exec {sys.executable} -c "{make}"'],
+        env=clean_env,
+        capture_output=True,
+        timeout=300,
+    )
     assert db.is_file()
-    code = (f"from bakgrasp.tracking import ensure_store; import mlflow; ensure_store('sqlite:///{db}'); "
-            f"print(mlflow.MlflowClient('sqlite:///{db}').create_experiment('x'))")
+    code = (
+        f"from bakgrasp.tracking import ensure_store; import mlflow; ensure_store('sqlite:///{db}'); "
+        f"print(mlflow.MlflowClient('sqlite:///{db}').create_experiment('x'))"
+    )
     r = subprocess.run([sys.executable, "-c", code], env=clean_env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-1500:]
     assert "interrupted migration" in r.stderr or "half-made" in r.stderr, r.stderr[-800:]
@@ -114,12 +131,16 @@ def test_a_half_made_store_is_repaired_with_a_message(tmp_path, clean_env, limit
 
 def test_sweeps_launched_together_get_folders_of_their_own(clean_env, tmp_path):
     """Two processes resolve the configured sweep folder in the same second: the folders differ."""
-    code = ("import os, sys; from omegaconf import OmegaConf; from hydra import compose, initialize_config_dir; "
-            "OmegaConf.register_new_resolver('bakgrasp_pid', lambda: os.getpid()); "
-            f"initialize_config_dir(config_dir='{ROOT / 'conf'}', version_base=None); "
-            "cfg = compose('config', return_hydra_config=True); print(cfg.hydra.sweep.dir)")
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=clean_env, stdout=subprocess.PIPE, text=True)
-             for _ in range(2)]
+    code = (
+        "import os, sys; from omegaconf import OmegaConf; from hydra import compose, initialize_config_dir; "
+        "OmegaConf.register_new_resolver('bakgrasp_pid', lambda: os.getpid()); "
+        f"initialize_config_dir(config_dir='{ROOT / 'conf'}', version_base=None); "
+        "cfg = compose('config', return_hydra_config=True); print(cfg.hydra.sweep.dir)"
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code], env=clean_env, stdout=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
     dirs = [p.communicate(timeout=120)[0].strip() for p in procs]
     assert all("/hydra/multirun/" in d for d in dirs) and dirs[0] != dirs[1], dirs
 
@@ -143,8 +164,10 @@ def test_obj_labels_per_quad_map_through_the_triangulation(tmp_path):
     v = box.vertices
     quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
     path = tmp_path / "k.obj"
-    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(
-        "f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads))
+    path.write_text(
+        "".join(f"v {a} {b} {c}\n" for a, b, c in v)
+        + "".join("f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)
+    )
     (tmp_path / "k.parts.txt").write_text("blade\nblade\nhandle\nhandle\nblade\nhandle\n")
     mesh = trimesh.load(path, force="mesh", process=False)
     assert len(mesh.faces) == 12

@@ -1,6 +1,7 @@
 """Session files, model files and planner inputs as untrusted input: every crafted or damaged file is refused
 with one line naming it (exit 2 on the command line), before any large array is decoded or any network
 built; two tells at once never lose a score; a planner never hands out grasps that failed every check."""
+
 from __future__ import annotations
 
 import json
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 import trimesh
+from planner.conftest import mallet_obj, tiny_model  # noqa: F401 — the planner tests' fixtures
 
 from bakgrasp.config import defaults
 from bakgrasp.errors import BadData, InputError, StaleInput
@@ -20,8 +22,6 @@ from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.planner import GraspSession, Planner
 from bakgrasp.planner.session import parse_score
 from bakgrasp.planner.session_file import pack, seal
-
-from planner.conftest import mallet_obj, tiny_model  # noqa: F401 — the planner tests' fixtures
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -62,16 +62,19 @@ TAMPERINGS = {
     "huge voxels": (lambda d: d["scene"].__setitem__("voxels", pack(np.zeros((400, 400, 400), bool))), "voxels"),
     "huge mesh": (lambda d: d["scene"].__setitem__("vertices", pack(np.zeros((2_000_000, 3)))), "vertices"),
     "NaN vertex": (lambda d: d["scene"].__setitem__("vertices", pack(np.full((60, 3), np.nan))), "vertices"),
-    "face out of range": (lambda d: d["scene"].__setitem__("faces", pack(np.array([[0, 1, 10 ** 6]]))), "faces"),
+    "face out of range": (lambda d: d["scene"].__setitem__("faces", pack(np.array([[0, 1, 10**6]]))), "faces"),
     "object array": (lambda d: d["scene"].__setitem__("pool", {"npz": "not base64 !"}), "pool"),
     "damaged array": (_pool_object, "pool"),
     "bad GP dtype": (lambda d: next(iter(d["engine"]["gp_state"].values())).__setitem__("dtype", "load"), "dtype"),
-    "initial out of range": (lambda d: d.__setitem__("initial", [10 ** 5] * len(d["initial"])), "initial"),
+    "initial out of range": (lambda d: d.__setitem__("initial", [10**5] * len(d["initial"])), "initial"),
     "negative trial": (lambda d: d["trials"][0].__setitem__("trial", -1), "trial"),
-    "trials 1e9": (lambda d: d["settings"].__setitem__("trials", 10 ** 9), "trials"),
+    "trials 1e9": (lambda d: d["settings"].__setitem__("trials", 10**9), "trials"),
     "score edited": (lambda d: d["trials"][0].__setitem__("score", 4.0), "score"),
     "trial dropped": (lambda d: d["trials"].pop(), "trials"),
-    "numpy generator": (lambda d: d["engine"]["generators"][0][2].__setitem__("bit_generator", "MT19937"), "generators"),
+    "numpy generator": (
+        lambda d: d["engine"]["generators"][0][2].__setitem__("bit_generator", "MT19937"),
+        "generators",
+    ),
     "torch generator": (lambda d: d["engine"]["generators"][0].__setitem__(0, "AAAA"), "state"),
 }
 
@@ -86,8 +89,9 @@ def test_a_crafted_session_file_is_refused_naming_the_part(case, told, planner, 
     assert str(f) in msg and word in msg and "\n" not in msg, msg
 
 
-@pytest.mark.parametrize("edit", [lambda d: d["trials"][0].__setitem__("score", 4.0),
-                                  lambda d: d.__setitem__("task", "cut")])
+@pytest.mark.parametrize(
+    "edit", [lambda d: d["trials"][0].__setitem__("score", 4.0), lambda d: d.__setitem__("task", "cut")]
+)
 def test_a_hand_edit_breaks_the_seal(edit, told, planner, tmp_path):
     f = _variant(told, tmp_path / "edited.json", edit, reseal=False)
     with pytest.raises(BadData, match="digest"):
@@ -134,8 +138,17 @@ def test_two_tells_at_once_lose_no_score(planner, mallet_obj, tiny_model, tmp_pa
     path = tmp_path / "s.json"
     GraspSession.start(planner, mallet_obj, "pound", method="bak", seed=0, path=path, trials=4).ask()
     cmd = [sys.executable, "-m", "bakgrasp.cli", "session", "tell", str(path)]
-    procs = [subprocess.Popen([*cmd, score, "--model", str(tiny_model)], cwd=ROOT, env=clean_env, text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE) for score in ("2", "-0")]
+    procs = [
+        subprocess.Popen(
+            [*cmd, score, "--model", str(tiny_model)],
+            cwd=ROOT,
+            env=clean_env,
+            text=True,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        for score in ("2", "-0")
+    ]
     outs = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
     codes = sorted(c for c, _ in outs)
     assert codes == [0, 2], outs
@@ -154,8 +167,21 @@ def test_a_session_changed_by_another_process_is_not_overwritten(planner, mallet
     assert [t["score"] for t in GraspSession.load(path, planner).trials] == [3.0]
 
 
-@pytest.mark.parametrize("text,ok", [("3", 3.0), ("2.5", 2.5), ("-0", 0.0), (".5", 0.5), ("४", None),
-                                     ("1e0", None), ("nan", None), ("inf", None), ("4.5", None), ("", None)])
+@pytest.mark.parametrize(
+    "text,ok",
+    [
+        ("3", 3.0),
+        ("2.5", 2.5),
+        ("-0", 0.0),
+        (".5", 0.5),
+        ("४", None),
+        ("1e0", None),
+        ("nan", None),
+        ("inf", None),
+        ("4.5", None),
+        ("", None),
+    ],
+)
 def test_scores_are_plain_decimal(text, ok):
     if ok is None:
         with pytest.raises(InputError):
@@ -187,8 +213,9 @@ def test_the_planner_bounds_mesh_faces_and_refuses_nan_vertices(tmp_path):
     box = trimesh.creation.box((0.05, 0.05, 0.05))
     v = box.vertices.copy()
     v[0] = np.nan
-    (tmp_path / "nan.obj").write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) +
-                                      "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in box.faces))
+    (tmp_path / "nan.obj").write_text(
+        "".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in box.faces)
+    )
     with pytest.raises(InputError, match="1 of 8 vertices are NaN"):
         MeshObservation(tmp_path / "nan.obj").load()
 

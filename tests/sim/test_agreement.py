@@ -5,27 +5,28 @@ Issue acceptance: the same outcome code on ≥ 95 % of grasps and contact points
 path's pad rectangle for that finger (pad face at the fast path's joint position, over the pad's x–z
 extent) — the physics engine reports a contact manifold on the pad, the fast path a patch on it.
 """
+
 import numpy as np
 import pytest
 
-from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.config import defaults
 from bakgrasp.grasp import Grasps, sample_surface
+from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.kinematic import GRASP, close_kinematic
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.world import SimWorld
-from bakgrasp.config import defaults
 
 CATEGORIES = ("mug", "knife", "screwdriver", "pan", "fork", "hammer", "pen")
 
 
 def _pad_distance(spec, grasps, res, i, f, pts):
-    pose = Grasps.from_array(grasps[i]).poses(res.palm_offset[i:i + 1])[0]
+    pose = Grasps.from_array(grasps[i]).poses(res.palm_offset[i : i + 1])[0]
     R, palm = pose[:3, :3], pose[:3, 3]
     loc = (pts - palm) @ R
     dx = np.maximum(np.abs(loc[:, 0]) - spec.finger_width / 2, 0.0)
     dz = np.maximum(np.maximum(-loc[:, 2], loc[:, 2] - spec.finger_length), 0.0)
     dy = loc[:, 1] - spec.pad_y(f, res.q[i, f])
-    return np.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+    return np.sqrt(dx**2 + dy**2 + dz**2)
 
 
 @pytest.mark.slow

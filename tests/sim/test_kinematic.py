@@ -1,12 +1,13 @@
 """Gripper model, grasp grid and the kinematic (ray-batch) closing on shapes with known answers."""
+
 import numpy as np
 import pytest
 import trimesh
 
+from bakgrasp.config import defaults
 from bakgrasp.grasp import gripper_rotation
 from bakgrasp.sim.kinematic import COLLISION, GRASP, NO_CONTACT, close_kinematic
 from bakgrasp.sim.world import SimWorld
-from bakgrasp.config import defaults
 
 SPEC = defaults().gripper
 

@@ -1,4 +1,5 @@
 """ξ1–ξ3 on analytic cases, without a simulator."""
+
 import numpy as np
 import pytest
 
@@ -29,9 +30,11 @@ def test_box_grasped_across_its_centre_has_xi2_near_one_and_off_centre_lower():
 
 
 def test_misses_score_zero():
-    for f in (lambda ok: com_distance_score(_pads(0.0), np.zeros(3), L, ok=ok),
-              lambda ok: isotropy_index(_pads(0.0), _normals(4), np.zeros(3), L, ok=ok),
-              lambda ok: finger_posture_score(np.array([0.01, 0.01]), 0.0, 0.02, ok=ok)):
+    for f in (
+        lambda ok: com_distance_score(_pads(0.0), np.zeros(3), L, ok=ok),
+        lambda ok: isotropy_index(_pads(0.0), _normals(4), np.zeros(3), L, ok=ok),
+        lambda ok: finger_posture_score(np.array([0.01, 0.01]), 0.0, 0.02, ok=ok),
+    ):
         assert float(f(False)) == 0.0 and float(f(True)) > 0.0
 
 
@@ -43,7 +46,9 @@ def test_isotropy_positive_for_antipodal_soft_fingers_and_higher_symmetric_than_
     xi_skew = isotropy_index(skew_points, NORMALS, np.zeros(3), L)
     assert xi_skew < xi_sym
     # several contacts per pad: still positive, and centred beats off-centre
-    assert isotropy_index(_pads(0.0), _normals(4), np.zeros(3), L) > isotropy_index(_pads(0.04), _normals(4), np.zeros(3), L)
+    assert isotropy_index(_pads(0.0), _normals(4), np.zeros(3), L) > isotropy_index(
+        _pads(0.04), _normals(4), np.zeros(3), L
+    )
 
 
 def test_isotropy_is_invariant_to_object_scale_and_bounded():

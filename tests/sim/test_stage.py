@@ -1,4 +1,5 @@
 """The simulate stage on tiny configs: report, determinism, resume after SIGKILL, executors, failures."""
+
 from __future__ import annotations
 
 import os
@@ -30,7 +31,12 @@ def _tables(tmp_path: Path) -> dict[str, bytes]:
 def test_report_tables_labels_and_figures(compose, objects, tmp_path):
     rep = run_simulate(compose(*TINY))
     assert rep["objects"] == 3 and rep["grasps_per_object"] == 180 and rep["grasps"] == 540
-    assert sum(rep["outcomes"].values()) == 540 and set(rep["outcomes"]) == {"collision", "no_contact", "one_finger", "grasp"}
+    assert sum(rep["outcomes"].values()) == 540 and set(rep["outcomes"]) == {
+        "collision",
+        "no_contact",
+        "one_finger",
+        "grasp",
+    }
     assert rep["grasps_per_s_per_core"] > 0 and rep["failed"] == []
     assert read_json(tmp_path / "reports" / "simulate.json")["grasps"] == 540
     for f in ("grasps.png", "xi_hist.png"):
@@ -81,8 +87,14 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(root, compose, objects,
     grasps = tmp_path / "data" / "grasps"
     for f in grasps.glob("*.npz"):
         f.unlink()
-    proc = subprocess.Popen([sys.executable, "stages/simulate.py", *cfg_args], cwd=root, env=clean_env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "stages/simulate.py", *cfg_args],
+        cwd=root,
+        env=clean_env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not list(grasps.glob("*.npz")):
         time.sleep(0.05)

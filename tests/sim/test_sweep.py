@@ -1,4 +1,5 @@
 """The exact prism sweep against dense brute force, and its edge–edge case."""
+
 import numpy as np
 
 from bakgrasp.sim.sweep import prism_max

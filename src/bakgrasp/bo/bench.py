@@ -9,9 +9,11 @@ repeats the informed methods with degraded φ (``noisy``, ``biased``, ``misleadi
 Outputs: ``reports/bo/summary.json``, per benchmark ``reports/bo/<bench>.png`` (mean best-so-far cost
 per trial with 95 % Student-t bands, as the paper's figure) and ``<bench>.csv`` (long format for
 ``dvc plots``), ``reports/bo/phi_study.{png,csv}``, and the raw best-so-far curves ``data/bo/<bench>.npz`` (with
-``bak_kernel`` [runs, trials]: the kernel each BAK trial used, 0 = k_SE, 1 = k_φ, −1 = initial point).  MLflow: the stage run with a child per (bench, method, φ variant) whose
+``bak_kernel`` [runs, trials]: the kernel each BAK trial used, 0 = k_SE, 1 = k_φ, −1 = initial point).  MLflow: the
+stage run with a child per (bench, method, φ variant) whose
 ``best_so_far_mean`` is a step metric (step = trial).
 """
+
 from __future__ import annotations
 
 import logging
@@ -21,20 +23,20 @@ from typing import Any
 
 import numpy as np
 import torch
-from ..progress import progress
 
 from ..config import settings as load_settings
 from ..io import write_csv, write_json, write_npz
-from ..plotdata import write_bo
-from ..tracking import stage_run
 from ..metrics import bo_metrics, write_metrics
-from .domains import BoxDomain
+from ..plotdata import write_bo
+from ..progress import progress
 from ..schema import PRIOR_METHODS, BOSettings
-from .prior import RankPrior
+from ..tracking import stage_run
 from .curves import bench_title, curve_rows, curve_stats, engine_label, mean_ci, plot_curves, plot_study, summary_row
+from .domains import BoxDomain
 from .engine import BatchedBO, Member, float64_default
 from .functions import NAMES, get, make_phi, phi_spread
 from .kernels import METHODS, PhiAugment
+from .prior import RankPrior
 
 log = logging.getLogger(__name__)
 PARAMS = ("bench", "bo", "paths")
@@ -45,8 +47,16 @@ def selected_methods(cfg: Any) -> list[str]:
     return list(cfg.bo.methods) if cfg.bo.method == "all" else [cfg.bo.method]
 
 
-def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings, seed: int,
-                  phi_variant: str = "exact", phi_kw: dict | None = None, desc: str = "") -> dict[str, Any]:
+def run_benchmark(
+    name: str,
+    methods: list[str],
+    runs: int,
+    settings: BOSettings,
+    seed: int,
+    phi_variant: str = "exact",
+    phi_kw: dict | None = None,
+    desc: str = "",
+) -> dict[str, Any]:
     """Best-so-far cost curves [runs, trials] per method for one benchmark and φ variant."""
     bench = get(name)
     phi = make_phi(bench, phi_variant, seed=seed, **(phi_kw or {}))
@@ -62,22 +72,34 @@ def run_benchmark(name: str, methods: list[str], runs: int, settings: BOSettings
     if any(m in PRIOR_METHODS for m in methods):  # πBO: π from the simulator's cost −f(φ(x)), ranked
         from torch.quasirandom import SobolEngine
 
-        ref = SobolEngine(bench.dim, scramble=True, seed=bench_seed % 2**31).draw(settings.prior.reference,
-                                                                                  dtype=torch.float64)
+        ref = SobolEngine(bench.dim, scramble=True, seed=bench_seed % 2**31).draw(
+            settings.prior.reference, dtype=torch.float64
+        )
         prior = RankPrior(lambda u: -bench.cost_from_phi(phi(transform.to_domain(u))), ref, settings.prior.kappa)
     engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings, prior=prior)
-    with progress(total=settings.trials, desc=desc or f"bo {name}/{phi_variant}", unit="trial", leave=False,
-                  mininterval=1.0, position=1) as bar:
+    with progress(
+        total=settings.trials,
+        desc=desc or f"bo {name}/{phi_variant}",
+        unit="trial",
+        leave=False,
+        mininterval=1.0,
+        position=1,
+    ) as bar:
         res = engine.run(progress=lambda t: bar.update(1))
     best = (-res.best_so_far()).numpy()  # costs
     used = res.kernel_used
-    out: dict[str, Any] = {"curves": {}, "kernel_share": {}, "seconds": res.seconds, "fallbacks": res.fallbacks,
-                           "seconds_per_trial": res.seconds_per_trial}
+    out: dict[str, Any] = {
+        "curves": {},
+        "kernel_share": {},
+        "seconds": res.seconds,
+        "fallbacks": res.fallbacks,
+        "seconds_per_trial": res.seconds_per_trial,
+    }
     for m in methods:
         idx = [i for i, mem in enumerate(members) if mem.method == m]
         out["curves"][m] = best[idx] - bench.optimum
         if m == "bak":
-            after = used[idx][:, settings.n_init:]
+            after = used[idx][:, settings.n_init :]
             out["kernel_share"][m] = float((after == "se").mean())
             out["bak_kernels"] = np.where(used[idx] == "se", 0, np.where(used[idx] == "phi", 1, -1)).astype(np.int8)
     return out
@@ -103,8 +125,10 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     main: dict[str, dict[str, np.ndarray]] = {}
     ps = cfg.bo.phi_study
     total = len(names) + (len(ps.benchmarks) * len([v for v in ps.variants if v != "exact"]) if ps.enabled else 0)
-    with stage_run("bo_bench", cfg, PARAMS) as run, progress(total=total, desc="bo_bench", unit="benchmark",
-                                                             position=0, mininterval=1.0) as whole:
+    with (
+        stage_run("bo_bench", cfg, PARAMS) as run,
+        progress(total=total, desc="bo_bench", unit="benchmark", position=0, mininterval=1.0) as whole,
+    ):
         for name in names:
             res = run_benchmark(name, methods, runs, settings, seed)
             whole.update(1)
@@ -131,8 +155,11 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
             run.log_metrics({f"{name}.{m}.final_mean": v["final_mean"] for m, v in summary[name].items()})
         run.log_artifact(reports, "bo")
     for name in names:
-        log.info("bo_bench %s: final mean regret %s", name,
-                 ", ".join(f"{m} {v['final_mean']:.3g}" for m, v in summary[name].items()))
+        log.info(
+            "bo_bench %s: final mean regret %s",
+            name,
+            ", ".join(f"{m} {v['final_mean']:.3g}" for m, v in summary[name].items()),
+        )
     return summary
 
 
@@ -148,8 +175,9 @@ def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray],
     write_bo(reports, name, curves)
 
 
-def first_runs(data: Path, reports: Path, runs: int, methods: list[str] | None = None,
-               engine: str = engine_label("adam", "adam")) -> dict[str, Any]:
+def first_runs(
+    data: Path, reports: Path, runs: int, methods: list[str] | None = None, engine: str = engine_label("adam", "adam")
+) -> dict[str, Any]:
     """The reports of a suite's first ``runs`` runs from its raw curves (``data/bo/<bench>.npz``): the same
     figures, CSVs and ``summary.json`` as a run of that size.  Run r's generators come from (the benchmark's
     seed, r, the method) alone and the batched fit and acquisition are separable per member, so the first runs
@@ -183,8 +211,11 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
     for name in ps.benchmarks:
         # exact φ: the main run's curves when it has them at this size, else run them here
         have = main.get(name, {})
-        exact = {m: have[m][:runs, :st.trials] for m in methods
-                 if m in have and have[m].shape[0] >= runs and have[m].shape[1] >= st.trials}
+        exact = {
+            m: have[m][:runs, : st.trials]
+            for m in methods
+            if m in have and have[m].shape[0] >= runs and have[m].shape[1] >= st.trials
+        }
         need = [m for m in methods if m not in exact]
         if need:
             r = run_benchmark(name, need, runs, st, seed, desc=f"phi-study {name}/exact")
@@ -198,9 +229,16 @@ def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks:
         blind = {m: c for m, c in exact.items() if m not in INFORMED}  # se/random never see φ
         informed = [m for m in methods if m in INFORMED]
         for v in variants:
-            r = run_benchmark(name, informed, runs, st, seed, phi_variant=v,
-                              phi_kw={"noise": ps.noise, "shift": ps.shift},
-                              desc=f"phi-study {name}/{v}")
+            r = run_benchmark(
+                name,
+                informed,
+                runs,
+                st,
+                seed,
+                phi_variant=v,
+                phi_kw={"noise": ps.noise, "shift": ps.shift},
+                desc=f"phi-study {name}/{v}",
+            )
             whole.update(1)
             curves = {**blind, **r["curves"]}
             for k, val in r["fallbacks"].items():
@@ -223,8 +261,11 @@ def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) 
 
     for m, c in curves.items():
         mean, half = mean_ci(c)
-        with mlflow.start_run(run_name=f"{bench}/{m}/{variant}", nested=True,
-                              tags={"bakgrasp.stage": "bo_bench", "bench": bench, "method": m, "phi_variant": variant}):
+        with mlflow.start_run(
+            run_name=f"{bench}/{m}/{variant}",
+            nested=True,
+            tags={"bakgrasp.stage": "bo_bench", "bench": bench, "method": m, "phi_variant": variant},
+        ):
             mlflow.log_params({"bench": bench, "method": m, "phi_variant": variant, "runs": c.shape[0]})
             from mlflow.entities import Metric
 

@@ -1,5 +1,6 @@
 """Best-so-far curves of BO runs: their statistics (mean and Student-t interval over runs), the paper's
 figure (mean best cost per trial with 95 % bands), long-format CSV rows for ``dvc plots``, the summary row."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -24,16 +25,33 @@ def mean_ci(costs: np.ndarray, level: float = 0.95) -> tuple[np.ndarray, np.ndar
 
 def summary_row(curve: np.ndarray) -> dict[str, Any]:
     mean, half = mean_ci(curve)
-    return {"final_mean": float(mean[-1]), "ci95": float(half[-1]), "runs": int(curve.shape[0]),
-            "trials": int(curve.shape[1])}
+    return {
+        "final_mean": float(mean[-1]),
+        "ci95": float(half[-1]),
+        "runs": int(curve.shape[0]),
+        "trials": int(curve.shape[1]),
+    }
 
 
 # every method its own colour and dash: curves that coincide (k_sum on SE, say) stay visible
-STYLE = {"random": ("0.45", (0, (1, 1.5))), "se": ("tab:blue", "-"), "phi": ("tab:orange", (0, (5, 2))),
-         "sum": ("tab:green", (0, (6, 2, 1.5, 2))), "bak": ("tab:red", "-"), "pibo": ("tab:purple", (0, (2, 1.2))),
-         "bak_pibo": ("tab:brown", (0, (8, 2, 1.5, 2, 1.5, 2)))}
-LABEL = {"random": "random", "se": "SE", "phi": r"$k_\phi$", "sum": r"$k_{sum}$", "bak": "BAK", "pibo": r"$\pi$BO",
-         "bak_pibo": r"BAK+$\pi$BO"}
+STYLE = {
+    "random": ("0.45", (0, (1, 1.5))),
+    "se": ("tab:blue", "-"),
+    "phi": ("tab:orange", (0, (5, 2))),
+    "sum": ("tab:green", (0, (6, 2, 1.5, 2))),
+    "bak": ("tab:red", "-"),
+    "pibo": ("tab:purple", (0, (2, 1.2))),
+    "bak_pibo": ("tab:brown", (0, (8, 2, 1.5, 2, 1.5, 2))),
+}
+LABEL = {
+    "random": "random",
+    "se": "SE",
+    "phi": r"$k_\phi$",
+    "sum": r"$k_{sum}$",
+    "bak": "BAK",
+    "pibo": r"$\pi$BO",
+    "bak_pibo": r"BAK+$\pi$BO",
+}
 Stats = dict  # method -> (mean, lo, hi) per trial
 
 
@@ -73,8 +91,16 @@ def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, An
     for m, c in curves.items():
         mean, half = mean_ci(c)
         for t in range(len(mean)):
-            rows.append({**extra, "method": m, "trial": t + 1, "mean": round(float(mean[t]), 6),
-                         "lo": round(float(max(mean[t] - half[t], 0.0)), 6), "hi": round(float(mean[t] + half[t]), 6)})
+            rows.append(
+                {
+                    **extra,
+                    "method": m,
+                    "trial": t + 1,
+                    "mean": round(float(mean[t]), 6),
+                    "lo": round(float(max(mean[t] - half[t], 0.0)), 6),
+                    "hi": round(float(mean[t] + half[t]), 6),
+                }
+            )
     return rows
 
 
@@ -84,15 +110,24 @@ def plot_study(panels: dict[tuple[str, str], Stats], out: Path, runs: int, engin
 
     benches = sorted({b for b, _ in panels}, key=list(NAMES).index)
     variants = [v for v in PHI_VARIANTS if any(vv == v for _, vv in panels)]
-    fig, axes = plt.subplots(len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches) + 0.6),
-                             dpi=110, squeeze=False)
+    fig, axes = plt.subplots(
+        len(benches), len(variants), figsize=(3.6 * len(variants), 3.0 * len(benches) + 0.6), dpi=110, squeeze=False
+    )
     for i, b in enumerate(benches):
         for j, v in enumerate(variants):
             if (b, v) in panels:
                 plot_curves(panels[(b, v)], f"{b}, φ {v}", out, ax=axes[i, j], legend=False)
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(labels), fontsize=8, frameon=False, handlelength=3.2,
-               bbox_to_anchor=(0.5, 1.0))
+    fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        ncol=len(labels),
+        fontsize=8,
+        frameon=False,
+        handlelength=3.2,
+        bbox_to_anchor=(0.5, 1.0),
+    )
     fig.suptitle(f"φ-quality study: {runs} runs per curve" + (f"; {engine}" if engine else ""), fontsize=10, y=1.03)
     fig.tight_layout(rect=(0, 0, 1, 0.965))
     save_png(fig, out, bbox_inches="tight")
@@ -107,7 +142,8 @@ def read_stats(path: Path) -> dict[tuple[str, str], Stats]:
         for r in csv.DictReader(f):
             key = (r.get("bench", ""), r.get("variant", ""))
             acc.setdefault(key, {}).setdefault(r["method"], []).append(
-                (int(r["trial"]), float(r["mean"]), float(r["lo"]), float(r["hi"])))
+                (int(r["trial"]), float(r["mean"]), float(r["lo"]), float(r["hi"]))
+            )
     out = {}
     for key, methods in acc.items():
         out[key] = {}

@@ -8,6 +8,7 @@ under gradient refinement of the acquisition, and how to snap a refined point ba
   and its normal, already scaled to [0,1]); the remaining c are continuous (roll ψ, standoff d).  This is
   the grasp case: p restricted to candidate points with ζ̂ > 0.5, ψ and d within [min, max].
 """
+
 from __future__ import annotations
 
 import torch
@@ -47,8 +48,10 @@ class CandidateDomain:
     def grid(self, n: int) -> torch.Tensor:
         """Every candidate point × ``n`` evenly spaced values (ends included) per continuous dimension
         → [M · n^c, d]."""
-        axes = [torch.linspace(0.0, 1.0, n, dtype=torch.float64) if n > 1 else torch.full((1,), 0.5, dtype=torch.float64)
-                for _ in range(self.c)]
+        axes = [
+            torch.linspace(0.0, 1.0, n, dtype=torch.float64) if n > 1 else torch.full((1,), 0.5, dtype=torch.float64)
+            for _ in range(self.c)
+        ]
         cont = torch.cartesian_prod(*axes).reshape(-1, self.c) if self.c else torch.zeros(1, 0, dtype=torch.float64)
         M, G = len(self.points), len(cont)
         return torch.cat([self.points.repeat_interleave(G, 0), cont.repeat(M, 1)], dim=-1)
@@ -57,7 +60,7 @@ class CandidateDomain:
         head = u[..., : self.k]
         d2 = ((head.unsqueeze(-2) - self.points) ** 2).sum(-1)
         snapped = self.points[d2.argmin(-1)]
-        return torch.cat([snapped, u[..., self.k:].clamp(0.0, 1.0)], dim=-1)
+        return torch.cat([snapped, u[..., self.k :].clamp(0.0, 1.0)], dim=-1)
 
     def index_of(self, u: torch.Tensor) -> torch.Tensor:
         """Index of the candidate point each u [..., d] sits on."""

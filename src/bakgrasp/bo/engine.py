@@ -30,6 +30,7 @@ Numerical robustness: a Cholesky/NotPSD failure while fitting is retried with 10
 fails too the last good hyperparameters are kept; a failure in the acquisition falls back to a random
 point. Each fallback is counted in :attr:`BOResult.fallbacks`.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -46,8 +47,7 @@ from botorch.models.utils.gpytorch_modules import get_gaussian_likelihood_with_l
 from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
 
-from ..schema import BOSettings
-from ..schema import PRIOR_METHODS
+from ..schema import PRIOR_METHODS, BOSettings
 from .kernels import GP_METHODS, METHODS, PhiAugment, SwitchKernel, bak_draw, method_weights
 from .prior import RankPrior, prior_weight
 
@@ -83,7 +83,8 @@ def member_generators(m: Member) -> tuple[torch.Generator, torch.Generator, np.r
     """(initial design, acquisition starts, BAK draws) generators of a member."""
     init = torch.Generator().manual_seed(int(np.random.SeedSequence([m.seed, m.run, 0]).generate_state(1)[0]))
     acq = torch.Generator().manual_seed(
-        int(np.random.SeedSequence([m.seed, m.run, 1, METHOD_CODE[m.method]]).generate_state(1)[0]))
+        int(np.random.SeedSequence([m.seed, m.run, 1, METHOD_CODE[m.method]]).generate_state(1)[0])
+    )
     bak = np.random.default_rng(np.random.SeedSequence([m.seed, m.run, 2]))
     return init, acq, bak
 
@@ -96,16 +97,29 @@ def standardize(Y: torch.Tensor) -> torch.Tensor:
     return (Y - mean) / std
 
 
-def build_model(U: torch.Tensor, Ys: torch.Tensor, transform: PhiAugment, weights: torch.Tensor,
-                state: dict | None = None, lengthscale: float | tuple[float, ...] = 0.0,
-                phi_lengthscale: float | None = None) -> SingleTaskGP:
+def build_model(
+    U: torch.Tensor,
+    Ys: torch.Tensor,
+    transform: PhiAugment,
+    weights: torch.Tensor,
+    state: dict | None = None,
+    lengthscale: float | tuple[float, ...] = 0.0,
+    phi_lengthscale: float | None = None,
+) -> SingleTaskGP:
     """A batched SingleTaskGP on u [G, n, d] → standardised y [G, n]; warm-started from ``state``."""
     G = U.shape[0]
     bs = torch.Size([G]) if U.ndim == 3 else torch.Size()
-    kernel = SwitchKernel(U.shape[-1], transform.phi_lo.numel(), bs, lengthscale=lengthscale,
-                          phi_lengthscale=phi_lengthscale)
-    model = SingleTaskGP(U, Ys.unsqueeze(-1), likelihood=get_gaussian_likelihood_with_lognormal_prior(bs),
-                         covar_module=kernel, input_transform=transform, outcome_transform=None)
+    kernel = SwitchKernel(
+        U.shape[-1], transform.phi_lo.numel(), bs, lengthscale=lengthscale, phi_lengthscale=phi_lengthscale
+    )
+    model = SingleTaskGP(
+        U,
+        Ys.unsqueeze(-1),
+        likelihood=get_gaussian_likelihood_with_lognormal_prior(bs),
+        covar_module=kernel,
+        input_transform=transform,
+        outcome_transform=None,
+    )
     model = model.to(U)
     if state is not None:
         model.load_state_dict(state, strict=False)
@@ -136,8 +150,11 @@ def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
     X = model.train_inputs[0]
     # BoTorch's priors use untransformed constraints (bounds on the raw value, meant for L-BFGS-B):
     # with Adam we project back onto them after every step.
-    boxed = [(p, c) for _, p, c in model.named_parameters_and_constraints()
-             if c is not None and not c.enforced and p.requires_grad]
+    boxed = [
+        (p, c)
+        for _, p, c in model.named_parameters_and_constraints()
+        if c is not None and not c.enforced and p.requires_grad
+    ]
     idle = _idle_masks(model)
     for _ in range(steps):
         opt.zero_grad()
@@ -168,8 +185,9 @@ def fit_lbfgs(model: SingleTaskGP) -> None:
     model.eval()
 
 
-def acquisition(model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, settings: BOSettings,
-                chunk: int | None = None) -> torch.Tensor:
+def acquisition(
+    model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, settings: BOSettings, chunk: int | None = None
+) -> torch.Tensor:
     """log-EI (or UCB) of u [G, R, d] for each member → [G, R]; best_f [G] in standardised units.
 
     GPyTorch forms the joint covariance of the R test points; only its diagonal is needed, so R is
@@ -178,13 +196,15 @@ def acquisition(model: SingleTaskGP, U: torch.Tensor, best_f: torch.Tensor, sett
     if chunk is None:
         chunk = max(64, int((2.5e5 / max(U.shape[0], 1)) ** 0.5))
     if U.shape[1] > chunk:
-        return torch.cat([acquisition(model, U[:, i:i + chunk], best_f, settings, chunk)
-                          for i in range(0, U.shape[1], chunk)], dim=1)
+        return torch.cat(
+            [acquisition(model, U[:, i : i + chunk], best_f, settings, chunk) for i in range(0, U.shape[1], chunk)],
+            dim=1,
+        )
     post = model.posterior(U)
     mean = post.mean.squeeze(-1)
     sigma = post.variance.squeeze(-1).clamp_min(1e-12).sqrt()
     if settings.acquisition == "ucb":
-        return mean + settings.ucb_beta ** 0.5 * sigma
+        return mean + settings.ucb_beta**0.5 * sigma
     u = (mean - best_f.unsqueeze(-1)) / sigma
     return _log_ei_helper(u) + sigma.log()
 
@@ -198,9 +218,15 @@ def raw_points(domain, gens: Sequence[torch.Generator], settings: BOSettings) ->
     return torch.stack([domain.sample(settings.acq_opt.raw_samples, g) for g in gens])
 
 
-def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens: Sequence[torch.Generator],
-                         settings: BOSettings, prior: RankPrior | None = None,
-                         w_prior: torch.Tensor | None = None) -> torch.Tensor:
+def maximize_acquisition(
+    model: SingleTaskGP,
+    best_f: torch.Tensor,
+    domain,
+    gens: Sequence[torch.Generator],
+    settings: BOSettings,
+    prior: RankPrior | None = None,
+    w_prior: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Per member: the best of the raw points (:func:`raw_points`), ``restarts`` of them refined by Adam
     → [G, d]; with ``prior``, the objective is log α + w_prior · log π (πBO; w_prior [G], 0 for others)."""
     use_prior = prior is not None and w_prior is not None and bool((w_prior > 0).any())
@@ -238,8 +264,9 @@ def maximize_acquisition(model: SingleTaskGP, best_f: torch.Tensor, domain, gens
     return starts[torch.arange(len(starts)), best]
 
 
-def refine_lbfgs(objective: Callable[[torch.Tensor], torch.Tensor], starts: torch.Tensor,
-                 free: torch.Tensor) -> torch.Tensor:
+def refine_lbfgs(
+    objective: Callable[[torch.Tensor], torch.Tensor], starts: torch.Tensor, free: torch.Tensor
+) -> torch.Tensor:
     """Each (member, start) of ``starts`` [G, R, d] climbed to a local maximum of ``objective`` ([G, R, d] → [G, R])
     over its free coordinates in [0, 1], each its own L-BFGS-B problem (BoTorch's batched L-BFGS-B, which
     ``gen_candidates_scipy`` uses for independent restarts).  An objective value depends only on its own point,
@@ -260,8 +287,9 @@ def refine_lbfgs(objective: Callable[[torch.Tensor], torch.Tensor], starts: torc
         (grad,) = torch.autograd.grad(-value.sum(), X)
         return (-value.detach()[idx]).numpy(), grad[idx][:, cols].numpy()
 
-    xs, _, _ = fmin_l_bfgs_b_batched(f_and_grad, x0[:, cols].numpy().copy(),
-                                     bounds=[(0.0, 1.0)] * len(cols), pass_batch_indices=True)
+    xs, _, _ = fmin_l_bfgs_b_batched(
+        f_and_grad, x0[:, cols].numpy().copy(), bounds=[(0.0, 1.0)] * len(cols), pass_batch_indices=True
+    )
     out = x0.clone()
     out[:, cols] = torch.as_tensor(np.asarray(xs), dtype=out.dtype).reshape(G * R, len(cols))
     return out.reshape(G, R, d)
@@ -310,10 +338,17 @@ class BatchedBO:
     everything the next :meth:`ask` depends on (data, the generators' states, the GP's warm start, a pending
     proposal), so a restored engine continues exactly where the saved one stopped."""
 
-    def __init__(self, objective: Callable[[torch.Tensor], torch.Tensor] | None, domain, transform: PhiAugment,
-                 members: Sequence[Member], settings: BOSettings,
-                 initial: Callable[[int, int], torch.Tensor] | None = None,
-                 repair: Callable[[torch.Tensor], torch.Tensor] | None = None, prior: RankPrior | None = None):
+    def __init__(
+        self,
+        objective: Callable[[torch.Tensor], torch.Tensor] | None,
+        domain,
+        transform: PhiAugment,
+        members: Sequence[Member],
+        settings: BOSettings,
+        initial: Callable[[int, int], torch.Tensor] | None = None,
+        repair: Callable[[torch.Tensor], torch.Tensor] | None = None,
+        prior: RankPrior | None = None,
+    ):
         self.objective = objective
         self.prior = prior  # πBO members' π (module docstring)
         if prior is None and any(m.method in PRIOR_METHODS for m in members):
@@ -361,7 +396,9 @@ class BatchedBO:
         kinds = ["init"] * B
         if t < s.n_init:
             for b in range(B):
-                x_next[b] = self.initial(b, t) if self.initial is not None else self.domain.sample(1, self.gens[b][0])[0]
+                x_next[b] = (
+                    self.initial(b, t) if self.initial is not None else self.domain.sample(1, self.gens[b][0])[0]
+                )
         else:
             gp = [b for b, m in enumerate(self.members) if m.method in GP_METHODS]
             for b, m in enumerate(self.members):
@@ -374,15 +411,27 @@ class BatchedBO:
                 beta = s.prior.beta or s.trials / 10.0
                 for i, b in enumerate(gp):
                     m = self.members[b]
-                    k = bak_draw(self.gens[b][2], s.p) if m.method in ("bak", "bak_pibo") else \
-                        "se" if m.method == "pibo" else m.method
+                    k = (
+                        bak_draw(self.gens[b][2], s.p)
+                        if m.method in ("bak", "bak_pibo")
+                        else "se"
+                        if m.method == "pibo"
+                        else m.method
+                    )
                     w[i] = torch.tensor(method_weights(k))
                     kinds[b] = k
                     if m.method in PRIOR_METHODS:
                         w_prior[i] = prior_weight(beta, t - s.n_init + 1)
                 steps = s.fit.steps_first if self.gp_state is None else s.fit.steps
-                x_next[gp], self.gp_state = self._propose(self.U[gp, :t], self.Y[gp, :t], w, self.gp_state,
-                                                          [self.gens[b][1] for b in gp], steps=steps, w_prior=w_prior)
+                x_next[gp], self.gp_state = self._propose(
+                    self.U[gp, :t],
+                    self.Y[gp, :t],
+                    w,
+                    self.gp_state,
+                    [self.gens[b][1] for b in gp],
+                    steps=steps,
+                    w_prior=w_prior,
+                )
                 if s.ties == "uninformative" and t >= 2:  # one observation is a start, not a tie
                     for b in gp:
                         if float(self.Y[b, :t].max() - self.Y[b, :t].min()) <= 1e-12:
@@ -426,29 +475,48 @@ class BatchedBO:
     def result(self, seconds: float | None = None) -> BOResult:
         s = self.settings
         secs = self.seconds if seconds is None else seconds
-        return BOResult(self.members, self.U[:, :self.t], self.Y[:, :self.t], self.used[:, :self.t],
-                        dict(self.fallbacks), secs, secs / max(s.trials - s.n_init, 1))
+        return BOResult(
+            self.members,
+            self.U[:, : self.t],
+            self.Y[:, : self.t],
+            self.used[:, : self.t],
+            dict(self.fallbacks),
+            secs,
+            secs / max(s.trials - s.n_init, 1),
+        )
 
     # ------------------------------------------------------------------ persistence
 
     def state_dict(self) -> dict:
         """Everything :meth:`ask` depends on, as JSON-ready values (floats round-trip exactly)."""
-        return {"t": self.t, "U": self.U[:, :self.t].tolist(), "Y": self.Y[:, :self.t].tolist(),
-                "used": self.used[:, :self.t].tolist(), "fallbacks": dict(self.fallbacks),
-                "gp_state": None if self.gp_state is None else
-                {k: {"shape": list(v.shape), "dtype": str(v.dtype).removeprefix("torch."), "values": _json_values(v)}
-                 for k, v in self.gp_state.items()},
-                "generators": [[_torch_gen_state(g0), _torch_gen_state(g1), g2.bit_generator.state]
-                               for g0, g1, g2 in self.gens],
-                "pending": None if self.pending is None else
-                {"x": self.pending[0].tolist(), "kernels": list(self.pending[1])}}
+        return {
+            "t": self.t,
+            "U": self.U[:, : self.t].tolist(),
+            "Y": self.Y[:, : self.t].tolist(),
+            "used": self.used[:, : self.t].tolist(),
+            "fallbacks": dict(self.fallbacks),
+            "gp_state": None
+            if self.gp_state is None
+            else {
+                k: {"shape": list(v.shape), "dtype": str(v.dtype).removeprefix("torch."), "values": _json_values(v)}
+                for k, v in self.gp_state.items()
+            },
+            "generators": [
+                [_torch_gen_state(g0), _torch_gen_state(g1), g2.bit_generator.state] for g0, g1, g2 in self.gens
+            ],
+            "pending": None
+            if self.pending is None
+            else {"x": self.pending[0].tolist(), "kernels": list(self.pending[1])},
+        }
 
     def load_state_dict(self, state: dict) -> None:
         t = int(state["t"])
         B = len(self.members)
         if len(state["generators"]) != B or t > self.settings.trials:
-            raise ValueError(f"BO state of {len(state['generators'])} members at trial {t} does not fit "
-                             f"{B} members × {self.settings.trials} trials")
+            raise ValueError(
+                f"BO state of {len(state['generators'])} members at trial {t} does not fit "
+                f"{B} members × {self.settings.trials} trials"
+            )
         self.t = t
         if t:
             self.U[:, :t] = torch.tensor(state["U"], dtype=torch.float64)
@@ -456,9 +524,14 @@ class BatchedBO:
             self.used[:, :t] = np.asarray(state["used"], dtype=object)
         self.fallbacks = dict(state["fallbacks"])
         gs = state["gp_state"]
-        self.gp_state = None if gs is None else {
-            k: torch.tensor([float(x) for x in v["values"]], dtype=getattr(torch, v["dtype"])).reshape(v["shape"])
-            for k, v in gs.items()}
+        self.gp_state = (
+            None
+            if gs is None
+            else {
+                k: torch.tensor([float(x) for x in v["values"]], dtype=getattr(torch, v["dtype"])).reshape(v["shape"])
+                for k, v in gs.items()
+            }
+        )
         for (g0, g1, g2), (s0, s1, s2) in zip(self.gens, state["generators"]):
             g0.set_state(_torch_gen_tensor(s0))
             g1.set_state(_torch_gen_tensor(s1))
@@ -484,9 +557,16 @@ class BatchedBO:
             raise ValueError("objective returned non-finite values")
         return y.to(torch.float64)
 
-    def _propose(self, U: torch.Tensor, Y: torch.Tensor, w: torch.Tensor, state: dict | None,
-                 gens: list[torch.Generator], steps: int,
-                 w_prior: torch.Tensor | None = None) -> tuple[torch.Tensor, dict | None]:
+    def _propose(
+        self,
+        U: torch.Tensor,
+        Y: torch.Tensor,
+        w: torch.Tensor,
+        state: dict | None,
+        gens: list[torch.Generator],
+        steps: int,
+        w_prior: torch.Tensor | None = None,
+    ) -> tuple[torch.Tensor, dict | None]:
         s = self.settings
         Ys = standardize(Y)
 

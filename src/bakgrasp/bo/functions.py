@@ -11,7 +11,8 @@ Rastrigin (a = 10, c = 2)::
     φ(x)    = [ Σ x²,  Σ a·cos(cπx) ]
 
 Both are costs (minimum 0 at x = 0), and each is a function of its φ (``cost_from_phi``): with a degraded φ
-that function is the simulator's cost, whose ranking is πBO's prior (:mod:`.prior`).  The values come from ``botorch.test_functions`` (a test checks
+that function is the simulator's cost, whose ranking is πBO's prior (:mod:`.prior`).  The values come from
+``botorch.test_functions`` (a test checks
 them against the formulas above).  ``get(name)`` returns a :class:`Benchmark` with bounds, optimum and φ.
 
 φ variants for the quality study (``phi_variant``): ``exact``; ``noisy`` — φ plus a smooth,
@@ -20,6 +21,7 @@ domain), a simulator whose error is a fixed function of x; ``biased`` — φ com
 by ``shift`` × the half-width, so the simulator's optimum is not reality's; ``misleading`` — φ about a
 centre near a corner (``0.8`` × half-width), where the true cost is high, so φ ranks a wrong region best.
 """
+
 from __future__ import annotations
 
 import math
@@ -134,8 +136,9 @@ def phi_spread(bench: Benchmark, n: int = 4096, seed: int = 0) -> tuple[Tensor, 
     return p.min(0).values, p.max(0).values
 
 
-def make_phi(bench: Benchmark, variant: str = "exact", *, noise: float = 0.3, shift: float = 0.3,
-             seed: int = 0) -> Callable[[Tensor], Tensor]:
+def make_phi(
+    bench: Benchmark, variant: str = "exact", *, noise: float = 0.3, shift: float = 0.3, seed: int = 0
+) -> Callable[[Tensor], Tensor]:
     """φ for the quality study (module docstring); every variant is a deterministic function of x."""
     half = (bench.upper - bench.lower) / 2.0
     if variant == "exact":

@@ -14,6 +14,7 @@ w ∈ {0, 1}² (se (1,0), phi (0,1), sum (1,1), bak redrawn per trial).  That le
 method of a benchmark share one batched GP: each member keeps its own hyperparameters, and a component
 with weight 0 gets no gradient, so a BAK run's k_φ keeps the values of the last trial that used it.
 """
+
 from __future__ import annotations
 
 from typing import Callable, Sequence
@@ -26,7 +27,9 @@ from gpytorch.constraints import GreaterThan, Interval
 from gpytorch.kernels import Kernel, RBFKernel, ScaleKernel
 from gpytorch.priors import GammaPrior, LogNormalPrior
 
-from ..schema import BO_METHODS as METHODS, GP_METHODS  # noqa: F401 — the names config may use
+from ..schema import BO_METHODS as METHODS  # noqa: F401 — the names config may use
+from ..schema import GP_METHODS  # noqa: F401 — the names config may use
+
 WEIGHTS = {"se": (1.0, 0.0), "phi": (0.0, 1.0), "sum": (1.0, 1.0)}
 
 
@@ -59,24 +62,41 @@ def _scaled(dims: list[int], batch_shape: torch.Size, lengthscale: float | Seque
         raise ValueError(f"lengthscale: {ls.tolist()} must be > 0 (or one 0: BoTorch's default prior)")
     if bool((ls > 0).all()):
         floor = min(2.5e-2, 0.5 * float(ls.min()))
-        prior = (LogNormalPrior(loc=float(ls.log()), scale=0.5) if ls.numel() == 1 else
-                 LogNormalPrior(loc=ls.log(), scale=torch.full_like(ls, 0.5)))
-        base = RBFKernel(ard_num_dims=len(dims), batch_shape=batch_shape, lengthscale_prior=prior,
-                         lengthscale_constraint=GreaterThan(floor, transform=None), active_dims=dims)
+        prior = (
+            LogNormalPrior(loc=float(ls.log()), scale=0.5)
+            if ls.numel() == 1
+            else LogNormalPrior(loc=ls.log(), scale=torch.full_like(ls, 0.5))
+        )
+        base = RBFKernel(
+            ard_num_dims=len(dims),
+            batch_shape=batch_shape,
+            lengthscale_prior=prior,
+            lengthscale_constraint=GreaterThan(floor, transform=None),
+            active_dims=dims,
+        )
         base.lengthscale = ls.expand(*batch_shape, 1, len(dims))
     else:
-        base = get_covar_module_with_dim_scaled_prior(ard_num_dims=len(dims), batch_shape=batch_shape,
-                                                      active_dims=dims)
-    return _ScaleKernel(base, batch_shape=batch_shape, outputscale_prior=GammaPrior(2.0, 2.0),
-                        outputscale_constraint=Interval(1e-3, 20.0, initial_value=1.0))
+        base = get_covar_module_with_dim_scaled_prior(ard_num_dims=len(dims), batch_shape=batch_shape, active_dims=dims)
+    return _ScaleKernel(
+        base,
+        batch_shape=batch_shape,
+        outputscale_prior=GammaPrior(2.0, 2.0),
+        outputscale_constraint=Interval(1e-3, 20.0, initial_value=1.0),
+    )
 
 
 class SwitchKernel(_FixedBatchShape, Kernel):
     """k(z, z′) = w_se·k_SE(u, u′) + w_φ·k_SE(φ̃, φ̃′); weights are a buffer [*batch, 2], set per trial."""
 
-    def __init__(self, d: int, m: int, batch_shape: torch.Size = torch.Size(),  # noqa: B008 — immutable
-                 weights: torch.Tensor | None = None,
-                 lengthscale: float | Sequence[float] = 0.0, phi_lengthscale: float | None = None):
+    def __init__(
+        self,
+        d: int,
+        m: int,
+        batch_shape: torch.Size = torch.Size(),  # noqa: B008 — immutable
+        weights: torch.Tensor | None = None,
+        lengthscale: float | Sequence[float] = 0.0,
+        phi_lengthscale: float | None = None,
+    ):
         """``lengthscale``: prior median(s) of k_SE (one, or one per u dim; 0: BoTorch's prior);
         ``phi_lengthscale``: that of k_φ (None: ``lengthscale`` when it is one number, else BoTorch's)."""
         super().__init__(batch_shape=batch_shape)
@@ -117,8 +137,13 @@ def bak_draw(rng: np.random.Generator, p: float = 0.5) -> str:
 class PhiAugment(InputTransform, torch.nn.Module):
     """BoTorch input transform u ∈ [0,1]^d → z = [u, (φ(x(u)) − lo)/(hi − lo)], x(u) = lower + u·(upper − lower)."""
 
-    def __init__(self, phi: Callable[[torch.Tensor], torch.Tensor], bounds: torch.Tensor,
-                 phi_lo: torch.Tensor, phi_hi: torch.Tensor):
+    def __init__(
+        self,
+        phi: Callable[[torch.Tensor], torch.Tensor],
+        bounds: torch.Tensor,
+        phi_lo: torch.Tensor,
+        phi_hi: torch.Tensor,
+    ):
         super().__init__()
         self.transform_on_train = True
         self.transform_on_eval = True

@@ -11,6 +11,7 @@ and πBO maximises ``log α(u) + (β / n) · log π(u)`` — α the acquisition 
 (1 for the first proposal after the initial design): the prior leads early and fades as data arrive, so a
 misleading prior costs a few trials rather than the run.  β defaults to trials / 10 (the paper's choice).
 """
+
 from __future__ import annotations
 
 from typing import Callable

@@ -5,6 +5,7 @@ One run at a time: ``SingleTaskGP`` (same kernel, likelihood and φ input transf
 → ``optimize_acqf`` → evaluate → append.  Same member generators as the engine, so the initial design
 and BAK's kernel draws are identical.
 """
+
 from __future__ import annotations
 
 import time
@@ -21,8 +22,13 @@ from .engine import BOResult, BOSettings, Member, build_model, member_generators
 from .kernels import PhiAugment, bak_draw, method_weights
 
 
-def reference_run(objective: Callable[[torch.Tensor], torch.Tensor], domain, transform: PhiAugment,
-                  member: Member, settings: BOSettings) -> BOResult:
+def reference_run(
+    objective: Callable[[torch.Tensor], torch.Tensor],
+    domain,
+    transform: PhiAugment,
+    member: Member,
+    settings: BOSettings,
+) -> BOResult:
     """One run of ``member.method`` with the plain BoTorch loop (box domains)."""
     s, d, T = settings, domain.dim, settings.trials
     t0 = time.perf_counter()
@@ -48,8 +54,10 @@ def reference_run(objective: Callable[[torch.Tensor], torch.Tensor], domain, tra
                 acq = UpperConfidenceBound(model, beta=s.ucb_beta)
             else:
                 acq = LogExpectedImprovement(model, best_f=Ys.max())
-            torch.manual_seed(int(torch.randint(2 ** 31 - 1, (1,), generator=g_acq)))  # optimize_acqf's own draws
-            x, _ = optimize_acqf(acq, bounds=bounds, q=1, num_restarts=s.acq_opt.restarts, raw_samples=s.acq_opt.raw_samples)
+            torch.manual_seed(int(torch.randint(2**31 - 1, (1,), generator=g_acq)))  # optimize_acqf's own draws
+            x, _ = optimize_acqf(
+                acq, bounds=bounds, q=1, num_restarts=s.acq_opt.restarts, raw_samples=s.acq_opt.raw_samples
+            )
         U[0, t] = x.reshape(-1)
         Y[0, t] = objective(U[:, t])[0]
     secs = time.perf_counter() - t0

@@ -14,6 +14,7 @@ Noise (``conf/emulate/`` ``camera.noise``; Nguyen, Izadi & Lovell 2012, Khoshelh
   degrees) and a small random ``dropout`` fraction; missing = 0 (the Kinect convention);
 * nothing nearer than ``near`` (0.5 m) or farther than ``far`` (4 m) is measured.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -48,9 +49,16 @@ def render(p, cid: int, cam: CameraSettings, rgb: bool = False):
     image [H, W, 3] uint8 when ``rgb``.  Uses PyBullet's CPU renderer (works in DIRECT mode)."""
     i = cam.intrinsics
     view, proj = _gl_matrices(cam)
-    w, h, img, zbuf, _ = p.getCameraImage(i.width, i.height, viewMatrix=view, projectionMatrix=proj,
-                                          renderer=p.ER_TINY_RENDERER, shadow=0,
-                                          flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid)
+    w, h, img, zbuf, _ = p.getCameraImage(
+        i.width,
+        i.height,
+        viewMatrix=view,
+        projectionMatrix=proj,
+        renderer=p.ER_TINY_RENDERER,
+        shadow=0,
+        flags=p.ER_NO_SEGMENTATION_MASK,
+        physicsClientId=cid,
+    )
     zb = np.asarray(zbuf, dtype=np.float64).reshape(h, w)
     n, f = cam.near * 0.5, cam.far * 1.5
     depth = f * n / (f - (f - n) * zb)

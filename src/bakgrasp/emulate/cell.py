@@ -42,6 +42,7 @@ pads get ``s_pad = (2/3) a μ_pad`` and the object ``s_obj = 0``: ``σ = (2/3) a
 (Bullet's product rule).  Checked against the analytic torque on a sphere clamped at a known force
 (tests/emulate/test_cell.py).
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -54,12 +55,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
-from ..io import atomic_open, atomic_path, quiet_stdout
 from ..grasp import Grasps
+from ..io import atomic_open, atomic_path, quiet_stdout
+from ..schema import CellSettings
 from ..sim.gripper import GripperSpec
 from ..sim.simulate import part_lookup
 from ..sim.world import BulletClient
-from ..schema import CellSettings
 from .camera import CameraSettings, render
 from .eod import Physics
 from .motion import ArmPlanner
@@ -76,8 +77,13 @@ def set_pad_friction(p, cid: int, body: int, links, mu_pad: float, patch_radius:
     """Lateral friction μ_pad and the torsional coefficient that makes Bullet's twist limit
     (s_pad μ_obj + s_obj μ_pad) N equal :func:`pad_torsion` for objects with s_obj = 0 (module docstring)."""
     for link in links:
-        p.changeDynamics(body, link, lateralFriction=mu_pad, spinningFriction=pad_torsion(mu_pad, patch_radius, 1.0),
-                         physicsClientId=cid)
+        p.changeDynamics(
+            body,
+            link,
+            lateralFriction=mu_pad,
+            spinningFriction=pad_torsion(mu_pad, patch_radius, 1.0),
+            physicsClientId=cid,
+        )
 
 
 # the snapshot's two views: (turn about the vertical from the depth camera's side, label); their elevation
@@ -116,8 +122,15 @@ class Attempt:
     joints: np.ndarray | None = None  # arm configuration at the grasp waypoint (for snapshots)
 
 
-def judge(rose: float, held: float, fingers: set[int], parts: list[str], avoid: set[str], st: CellSettings,
-          joints: np.ndarray | None = None) -> Attempt:
+def judge(
+    rose: float,
+    held: float,
+    fingers: set[int],
+    parts: list[str],
+    avoid: set[str],
+    st: CellSettings,
+    joints: np.ndarray | None = None,
+) -> Attempt:
     """The 1–4 score of an executed (planned) grasp from the object's rise at the end of the lift (``rose``)
     and of the hold (``held``), the fingers touching it at the end and the parts under those contacts."""
     top = max(rose, held)
@@ -127,8 +140,9 @@ def judge(rose: float, held: float, fingers: set[int], parts: list[str], avoid: 
         return Attempt(LIFT_FAILED, 1.0, float(held), reason="slipped or dropped during lift/hold", joints=joints)
     bad = sorted(set(parts) & set(avoid))
     if bad:
-        return Attempt(WRONG_GRASP, 1.0, float(held), list(parts), reason=f"contacts on {', '.join(bad)}",
-                       joints=joints)
+        return Attempt(
+            WRONG_GRASP, 1.0, float(held), list(parts), reason=f"contacts on {', '.join(bad)}", joints=joints
+        )
     return Attempt(SUCCESS, 1.0, float(held), list(parts), joints=joints)
 
 
@@ -162,17 +176,26 @@ class Cell(BulletClient):
         p.setPhysicsEngineParameter(numSolverIterations=80, deterministicOverlappingPairs=1, physicsClientId=cid)
         hx, hy = st.table_size[0] / 2, st.table_size[1] / 2
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, 0.02], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[hx, hy, 0.02], rgbaColor=[0.55, 0.4, 0.3, 1],
-                                  physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[hx, hy, 0.02], rgbaColor=[0.55, 0.4, 0.3, 1], physicsClientId=cid
+        )
         self.table = p.createMultiBody(0, col, vis, basePosition=[0, 0, -0.02], physicsClientId=cid)
         p.changeDynamics(self.table, -1, lateralFriction=st.table_friction, physicsClientId=cid)
-        self.arm = p.loadURDF(os.path.join(pybullet_data.getDataPath(), st.arm_urdf), basePosition=st.arm_base,
-                              useFixedBase=True, physicsClientId=cid)
-        self.joints = [j for j in range(p.getNumJoints(self.arm, physicsClientId=cid))
-                       if p.getJointInfo(self.arm, j, physicsClientId=cid)[2] == p.JOINT_REVOLUTE]
+        self.arm = p.loadURDF(
+            os.path.join(pybullet_data.getDataPath(), st.arm_urdf),
+            basePosition=st.arm_base,
+            useFixedBase=True,
+            physicsClientId=cid,
+        )
+        self.joints = [
+            j
+            for j in range(p.getNumJoints(self.arm, physicsClientId=cid))
+            if p.getJointInfo(self.arm, j, physicsClientId=cid)[2] == p.JOINT_REVOLUTE
+        ]
         if len(self.joints) != 7:
-            raise ValueError(f"emulate.cell.arm_urdf={st.arm_urdf}: expected a 7-DoF arm, found "
-                             f"{len(self.joints)} revolute joints")
+            raise ValueError(
+                f"emulate.cell.arm_urdf={st.arm_urdf}: expected a 7-DoF arm, found {len(self.joints)} revolute joints"
+            )
         info = [p.getJointInfo(self.arm, j, physicsClientId=cid) for j in self.joints]
         self.lower = np.array([i[8] for i in info])
         self.upper = np.array([i[9] for i in info])
@@ -200,8 +223,9 @@ class Cell(BulletClient):
         p, cid = self.p, self.cid
         if self.gripper >= 0:
             p.removeBody(self.gripper, physicsClientId=cid)
-        self.gripper = p.loadURDF(str(self.gripper_urdf), basePosition=[0, 0, 2], useFixedBase=False,
-                                  physicsClientId=cid)
+        self.gripper = p.loadURDF(
+            str(self.gripper_urdf), basePosition=[0, 0, 2], useFixedBase=False, physicsClientId=cid
+        )
         set_pad_friction(p, cid, self.gripper, (-1, 0, 1), self.st.finger_friction, self.st.pad_patch_radius)
         self._park_gripper()
 
@@ -211,14 +235,17 @@ class Cell(BulletClient):
         p.resetBaseVelocity(self.gripper, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
         for j in (0, 1):
             p.resetJointState(self.gripper, j, 0.0, 0.0, physicsClientId=self.cid)
-            p.setJointMotorControl2(self.gripper, j, p.VELOCITY_CONTROL, targetVelocity=0, force=0,
-                                    physicsClientId=self.cid)
+            p.setJointMotorControl2(
+                self.gripper, j, p.VELOCITY_CONTROL, targetVelocity=0, force=0, physicsClientId=self.cid
+            )
 
     def _decomposition(self, name: str, vertices: np.ndarray, faces: np.ndarray) -> tuple[Path, Path]:
         """(exact mesh .obj, convex decomposition .obj), cached by mesh content."""
-        key = hashlib.sha256(np.ascontiguousarray(vertices, np.float64).tobytes()
-                             + np.ascontiguousarray(faces, np.int64).tobytes()
-                             + str(self.st.vhacd_resolution).encode()).hexdigest()[:12]
+        key = hashlib.sha256(
+            np.ascontiguousarray(vertices, np.float64).tobytes()
+            + np.ascontiguousarray(faces, np.int64).tobytes()
+            + str(self.st.vhacd_resolution).encode()
+        ).hexdigest()[:12]
         exact = self.cache / f"{name}-{key}.obj"
         hulls = self.cache / f"{name}-{key}-vhacd.obj"
         if not exact.exists():
@@ -226,17 +253,32 @@ class Cell(BulletClient):
         if not hulls.exists():
             with atomic_path(hulls) as tmp:  # unique per process: concurrent runs may share the cache
                 with quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
-                    self.p.vhacd(str(exact), str(tmp), str(tmp) + ".log",
-                                 resolution=self.st.vhacd_resolution, physicsClientId=self.cid)
+                    self.p.vhacd(
+                        str(exact),
+                        str(tmp),
+                        str(tmp) + ".log",
+                        resolution=self.st.vhacd_resolution,
+                        physicsClientId=self.cid,
+                    )
                 with contextlib.suppress(FileNotFoundError):
                     os.unlink(str(tmp) + ".log")
                 if not tmp.exists() or tmp.stat().st_size == 0:
                     raise RuntimeError(f"V-HACD produced no decomposition for {name} ({exact})")
         return exact, hulls
 
-    def load_object(self, name: str, category: str, vertices: np.ndarray, faces: np.ndarray,
-                    face_part: np.ndarray, part_names: tuple[str, ...], physics: Physics,
-                    rng: np.random.Generator, rgba=(0.7, 0.7, 0.7, 1), settle_s: float = 3.0) -> TrueObject:
+    def load_object(
+        self,
+        name: str,
+        category: str,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        face_part: np.ndarray,
+        part_names: tuple[str, ...],
+        physics: Physics,
+        rng: np.random.Generator,
+        rgba=(0.7, 0.7, 0.7, 1),
+        settle_s: float = 3.0,
+    ) -> TrueObject:
         """Put the true object on the table: its canonical frame turned by a seeded yaw, dropped from 1 cm
         above the table at a seeded spot near the centre, stepped until it rests."""
         p, cid = self.p, self.cid
@@ -261,19 +303,29 @@ class Cell(BulletClient):
                 if np.linalg.norm(v) < 1e-3 and np.linalg.norm(w) < 1e-2:
                     break
         pose = self._object_pose(body, com)
-        self.obj = TrueObject(name, category, body, np.asarray(vertices), np.asarray(faces), np.asarray(face_part),
-                              tuple(part_names), physics, pose, shapes=(col, vis))
+        self.obj = TrueObject(
+            name,
+            category,
+            body,
+            np.asarray(vertices),
+            np.asarray(faces),
+            np.asarray(face_part),
+            tuple(part_names),
+            physics,
+            pose,
+            shapes=(col, vis),
+        )
         import trimesh
 
-        self.obj.lookup = part_lookup(trimesh.Trimesh(vertices, faces, process=False), np.asarray(face_part),
-                                      20000, seed=0)
+        self.obj.lookup = part_lookup(
+            trimesh.Trimesh(vertices, faces, process=False), np.asarray(face_part), 20000, seed=0
+        )
         self.reset_object()
         return self.obj
 
     def _set_object_pose(self, body: int, com: np.ndarray, pos: np.ndarray, quat: np.ndarray) -> None:
         R = Rotation.from_quat(quat).as_matrix()
-        self.p.resetBasePositionAndOrientation(body, (pos + R @ com).tolist(), quat.tolist(),
-                                               physicsClientId=self.cid)
+        self.p.resetBasePositionAndOrientation(body, (pos + R @ com).tolist(), quat.tolist(), physicsClientId=self.cid)
         self.p.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
 
     def _object_pose(self, body: int, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -286,11 +338,13 @@ class Cell(BulletClient):
         p, cid = self.p, self.cid
         com = np.asarray(physics.com, dtype=np.float64)
         # the body's base frame is its inertial frame (the centre of mass); the shapes sit at −com in it
-        body = p.createMultiBody(physics.mass, col, vis, basePosition=[0, 0, 0],
-                                 baseInertialFramePosition=com.tolist(), physicsClientId=cid)
+        body = p.createMultiBody(
+            physics.mass, col, vis, basePosition=[0, 0, 0], baseInertialFramePosition=com.tolist(), physicsClientId=cid
+        )
         self._set_object_pose(body, com, pos, quat)
-        p.changeDynamics(body, -1, lateralFriction=physics.friction, spinningFriction=0.0, rollingFriction=1e-4,
-                         physicsClientId=cid)  # torsion at the pads comes from the pads' patch (pad_torsion)
+        p.changeDynamics(
+            body, -1, lateralFriction=physics.friction, spinningFriction=0.0, rollingFriction=1e-4, physicsClientId=cid
+        )  # torsion at the pads comes from the pads' patch (pad_torsion)
         return body
 
     def placed(self, offset: tuple[float, float, float] | None) -> tuple[np.ndarray, np.ndarray]:
@@ -332,8 +386,9 @@ class Cell(BulletClient):
 
     def _place_gripper(self, pos: np.ndarray, R: np.ndarray, q: float = 0.0) -> None:
         p, cid = self.p, self.cid
-        p.resetBasePositionAndOrientation(self.gripper, pos.tolist(), Rotation.from_matrix(R).as_quat().tolist(),
-                                          physicsClientId=cid)
+        p.resetBasePositionAndOrientation(
+            self.gripper, pos.tolist(), Rotation.from_matrix(R).as_quat().tolist(), physicsClientId=cid
+        )
         p.resetBaseVelocity(self.gripper, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
         for j in (0, 1):
             p.resetJointState(self.gripper, j, q, 0.0, physicsClientId=cid)
@@ -348,8 +403,9 @@ class Cell(BulletClient):
                 out.append((f, np.asarray(c[6])))
         return out
 
-    def execute(self, grasp: np.ndarray, palm_offset: float, task: str,
-                offset: tuple[float, float, float] | None = None) -> Attempt:
+    def execute(
+        self, grasp: np.ndarray, palm_offset: float, task: str, offset: tuple[float, float, float] | None = None
+    ) -> Attempt:
         """Plan, then run the grasp on the true object (re-placed by ``offset``, :meth:`placed`; the plan
         is made on the scene as perceived); the paper's 0–4 score (module docstring)."""
         if self.obj is None:
@@ -367,8 +423,18 @@ class Cell(BulletClient):
         mu = st.finger_friction * max(0.05, 1.0 - st.standoff_slip * d / self.max_standoff)
         set_pad_friction(p, cid, self.gripper, (0, 1), mu, st.pad_patch_radius)
         self._place_gripper(pre, R)
-        cons = p.createConstraint(self.gripper, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pre.tolist(),
-                                  childFrameOrientation=quat, physicsClientId=cid)
+        cons = p.createConstraint(
+            self.gripper,
+            -1,
+            -1,
+            -1,
+            p.JOINT_FIXED,
+            [0, 0, 0],
+            [0, 0, 0],
+            pre.tolist(),
+            childFrameOrientation=quat,
+            physicsClientId=cid,
+        )
         try:
             z0 = self._object_pose(self.obj.body, self.obj.physics.com)[0][2]
 
@@ -380,17 +446,28 @@ class Cell(BulletClient):
                     p.stepSimulation(physicsClientId=cid)
 
             for j in (0, 1):
-                p.setJointMotorControl2(self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0,
-                                        force=spec.max_force, physicsClientId=cid)
+                p.setJointMotorControl2(
+                    self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0, force=spec.max_force, physicsClientId=cid
+                )
             move(pre, grasp_pos, st.approach_s)
             for j in (0, 1):  # force-limited closing: full speed until blocked, then the full gripping force
-                p.setJointMotorControl2(self.gripper, j, p.VELOCITY_CONTROL, targetVelocity=spec.max_velocity,
-                                        force=spec.max_force, physicsClientId=cid)
+                p.setJointMotorControl2(
+                    self.gripper,
+                    j,
+                    p.VELOCITY_CONTROL,
+                    targetVelocity=spec.max_velocity,
+                    force=spec.max_force,
+                    physicsClientId=cid,
+                )
             still = 0
             for k in range(int(st.close_s / st.dt)):
                 p.stepSimulation(physicsClientId=cid)
                 js = p.getJointStates(self.gripper, [0, 1], physicsClientId=cid)
-                if k * st.dt > 0.15 and all(abs(x[1]) < 1e-3 for x in js) or all(x[0] >= spec.stroke - 1e-4 for x in js):
+                if (
+                    k * st.dt > 0.15
+                    and all(abs(x[1]) < 1e-3 for x in js)
+                    or all(x[0] >= spec.stroke - 1e-4 for x in js)
+                ):
                     still += 1
                     if still >= 10:
                         break
@@ -422,8 +499,9 @@ class Cell(BulletClient):
 
     # ------------------------------------------------------------------ pictures
 
-    def snapshot(self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None,
-                 q_fingers: float) -> np.ndarray:
+    def snapshot(
+        self, cam: CameraSettings, grasp: np.ndarray, palm_offset: float, q_arm: np.ndarray | None, q_fingers: float
+    ) -> np.ndarray:
         """RGB image [H, 2W, 3] of the arm and the gripper at the grasp pose on the resting object, 0.45 m from
         the grasp point and 20° above the table (the arm comes from above, so a low view shows the fingers on the
         object): from ``cam``'s side (left) and from 90° round the vertical (right) — :data:`SNAPSHOT_VIEWS`."""

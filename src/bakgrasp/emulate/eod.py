@@ -17,6 +17,7 @@ documented ranges (``conf/emulate/``):
 
 Object-task pairs follow the paper's experiments.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,19 +41,27 @@ class EODObject:
     upright: bool = False  # stands on its base (mugs, pans) rather than lying flat
 
 
-EOD: dict[str, EODObject] = {o.name: o for o in (
-    EODObject("black_pan", "pan", "frying", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1), True),
-    EODObject("white_pan", "pan", "frying", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1), True),
-    EODObject("knife", "knife", "chef", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
-    EODObject("red_screwdriver", "screwdriver", "phillips", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
-    EODObject("black_screwdriver", "screwdriver", "flat", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
-    EODObject("spatula", "spatula", "turner", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
-    EODObject("red_hammer", "hammer", "claw", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
-    EODObject("black_hammer", "hammer", "ball_peen", ("handover", "pound"), (0.30, 0.45), "head",
-              (0.15, 0.15, 0.15, 1)),
-    EODObject("pen", "pen", "click", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
-    EODObject("mug", "mug", "round", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1), True),
-)}
+EOD: dict[str, EODObject] = {
+    o.name: o
+    for o in (
+        EODObject(
+            "black_pan", "pan", "frying", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1), True
+        ),
+        EODObject(
+            "white_pan", "pan", "frying", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1), True
+        ),
+        EODObject("knife", "knife", "chef", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
+        EODObject("red_screwdriver", "screwdriver", "phillips", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
+        EODObject("black_screwdriver", "screwdriver", "flat", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
+        EODObject("spatula", "spatula", "turner", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
+        EODObject("red_hammer", "hammer", "claw", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
+        EODObject(
+            "black_hammer", "hammer", "ball_peen", ("handover", "pound"), (0.30, 0.45), "head", (0.15, 0.15, 0.15, 1)
+        ),
+        EODObject("pen", "pen", "click", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
+        EODObject("mug", "mug", "round", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1), True),
+    )
+}
 
 
 @dataclass(frozen=True)
@@ -91,8 +100,17 @@ def instance(name: str, seed: int, variant: str | None = None) -> Instance:
         axis = prep.rotation @ np.array([0.0, 0.0, 1.0])
         R, _ = Rotation.align_vectors([[0.0, 0.0, 1.0]], [axis])
         V = R.apply(V)
-    return Instance(name, obj.category, variant, V, np.asarray(prep.mesh.faces), np.asarray(prep.face_part),
-                    catalog.get(obj.category).parts, canonical)
+    return Instance(
+        name,
+        obj.category,
+        variant,
+        V,
+        np.asarray(prep.mesh.faces),
+        np.asarray(prep.face_part),
+        catalog.get(obj.category).parts,
+        canonical,
+    )
+
 
 ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
 
@@ -123,9 +141,17 @@ class Physics:
     com: np.ndarray  # [3]
 
 
-def sample_physics(obj: EODObject, vertices: np.ndarray, faces: np.ndarray, face_part: np.ndarray,
-                   part_names: tuple[str, ...], rng: np.random.Generator, friction: tuple[float, float],
-                   mass_scale: float, com_shift: tuple[float, float]) -> Physics:
+def sample_physics(
+    obj: EODObject,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    face_part: np.ndarray,
+    part_names: tuple[str, ...],
+    rng: np.random.Generator,
+    friction: tuple[float, float],
+    mass_scale: float,
+    com_shift: tuple[float, float],
+) -> Physics:
     import trimesh
 
     mesh = trimesh.Trimesh(vertices, faces, process=False)

@@ -9,18 +9,22 @@ No-plan entries: planning failures were not executed), executed in that order.
 within the candidates' [min, max] (the grasp space's ranges, :class:`bakgrasp.grasp.SearchBox`) — ψ ∈ [0, π/2]
 (the training grid's rolls 0, π/4, π/2: φ, the CNN's scores, is informed only there) and d ∈ [0, 3 cm]
 (the paper's hardware runs cut the standoff from 4 to 3 cm); objective = the
-execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after filtering out planning
-failures"; three distinct grasps: where one tops two scores the next best is taken); then BO up to ``trials`` with ``se`` (k_SE), ``phi`` (k_SE on φ =
+execution score; the first three trials are the plannable candidates with the highest ξ̂1, ξ̂2 and ξ̂3 (paper: "after
+filtering out planning
+failures"; three distinct grasps: where one tops two scores the next best is taken); then BO up to ``trials`` with
+``se`` (k_SE), ``phi`` (k_SE on φ =
 the CNN's [ξ̂1, ξ̂2, ξ̂3] at x), ``bak`` (Bernoulli alternation of the two) and ``random``, over seeded
 runs — on the batched engine of :mod:`bakgrasp.bo.engine` with a :class:`~bakgrasp.bo.domains.CandidateDomain`.
 With ``plan_filter`` the robot's planner is a known constraint: a proposal it rejects (it sees only the
 perceived scene) is moved to the nearest grasp it accepts before execution, and the GP is told the grasp
 actually run — a departure from the paper, whose BO spent trials on No-plan proposals (``plan_filter:
-false`` reproduces that).  A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction, like every
+false`` reproduces that).  A new (p, n, ψ, d) gets its palm pose from the kinematic approach on the reconstruction,
+like every
 candidate.  Executions are memoised by the grasp *executed* (world pose and palm offset), not the one
 requested: requested standoffs that the table stop moves to one height are one execution, and BO's "already
 tried" check and the GP both see the executed standoff.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -29,12 +33,12 @@ import numpy as np
 
 from ..grasp import Grasps
 from ..planner import GraspSession, Planner
+from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
 from ..schema import BOSettings, ExperimentSettings, SessionSettings
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell
-from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
 
 
 def grasp_key(x: np.ndarray) -> tuple:
@@ -42,14 +46,21 @@ def grasp_key(x: np.ndarray) -> tuple:
     return tuple(np.round(x, 6).tolist())
 
 
-
-
 class PairRunner:
     """Executes grasps of one perceived pair on the cell, memoised."""
 
-    def __init__(self, cell: Cell, per: Perception, task: str, spec: GripperSpec, world: SimWorld, max_standoff: float,
-                 checks: PerceptionSettings | None = None, reject_infeasible: bool = False,
-                 placement: Callable[[int, int], tuple[float, float, float]] | None = None):
+    def __init__(
+        self,
+        cell: Cell,
+        per: Perception,
+        task: str,
+        spec: GripperSpec,
+        world: SimWorld,
+        max_standoff: float,
+        checks: PerceptionSettings | None = None,
+        reject_infeasible: bool = False,
+        placement: Callable[[int, int], tuple[float, float, float]] | None = None,
+    ):
         self.cell, self.per, self.task, self.spec, self.world = cell, per, task, spec, world
         # (run, trial) → the object's re-placement before that execution (:func:`.study.replacement`); None:
         # every execution on the settled pose, so an execution is a function of the grasp alone
@@ -73,8 +84,9 @@ class PairRunner:
             x = x_local[None].copy()
             res = close_kinematic(self.world, self.spec, x, self.radius)
             if self.checks is not None:
-                x, res = stop_at_table(self.world, self.spec, x, res, per.origin, per.plane, self.checks,
-                                       self.radius, self.max_standoff)
+                x, res = stop_at_table(
+                    self.world, self.spec, x, res, per.origin, per.plane, self.checks, self.radius, self.max_standoff
+                )
             return x[0], res
         finally:
             self.world.clear_object()
@@ -132,39 +144,74 @@ class PairRunner:
         return self.cache[memo]
 
 
-def run_topk(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray, task: str, k: int,
-             plan_filter: bool = True, runs: int = 1) -> list[list[float]]:
+def run_topk(
+    runner: PairRunner,
+    planner: Planner,
+    per: Perception,
+    F: np.ndarray,
+    task: str,
+    k: int,
+    plan_filter: bool = True,
+    runs: int = 1,
+) -> list[list[float]]:
     """Paper Table 3: the planner's top-k (plannable ones when ``plan_filter``) executed in order, once per
     run (the runs differ only where the object is re-placed) → scores [runs][≤ k]."""
     accept = runner.candidate_plannable if plan_filter else None
     ranked = planner.top(per, F, task, k, accept)
-    return [[runner.run(per.candidates[i], per.palm_offset[i], (r, t)).score for t, i in enumerate(ranked.index)]
-            for r in range(runs)]
+    return [
+        [runner.run(per.candidates[i], per.palm_offset[i], (r, t)).score for t, i in enumerate(ranked.index)]
+        for r in range(runs)
+    ]
 
 
 def session_settings(st: ExperimentSettings, bo: BOSettings) -> SessionSettings:
     """The emulated experiments' BO as grasp-session settings (the method list is the session's members)."""
     scalar = st.lengthscale or bo.lengthscale
-    return SessionSettings(method=st.methods[0], trials=st.trials, n_init=st.n_init, lengthscale=scalar,
-                           lengthscales=st.lengthscales, phi_lengthscale=st.phi_lengthscale or scalar,
-                           repair_checks=st.plan_checks)
+    return SessionSettings(
+        method=st.methods[0],
+        trials=st.trials,
+        n_init=st.n_init,
+        lengthscale=scalar,
+        lengthscales=st.lengthscales,
+        phi_lengthscale=st.phi_lengthscale or scalar,
+        repair_checks=st.plan_checks,
+    )
 
 
-def run_bo(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray, task: str,
-           st: ExperimentSettings, bo: BOSettings, pair_seed: int) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
+def run_bo(
+    runner: PairRunner,
+    planner: Planner,
+    per: Perception,
+    F: np.ndarray,
+    task: str,
+    st: ExperimentSettings,
+    bo: BOSettings,
+    pair_seed: int,
+) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
     """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
     docstring): one :class:`~bakgrasp.planner.session.GraspSession` with every run × method as a member,
     driven as a robot drives one — ask, execute on the cell, tell.  A trace lists per trial the kernel used
     ("init", "random", "se", "phi"), the candidate index of its (p, n), the object-frame grasp run (p, n, ψ,
     d; the executed standoff) and the score."""
     accept = (lambda c: runner.plannable(c.request, c.request_palm)) if st.plan_filter else None
-    session = GraspSession.from_perception(planner, per, F, task, {"kind": "emulated depth image"}, st.methods,
-                                           st.runs, pair_seed, session_settings(st, bo), accept=accept,
-                                           repair=st.plan_filter)
+    session = GraspSession.from_perception(
+        planner,
+        per,
+        F,
+        task,
+        {"kind": "emulated depth image"},
+        st.methods,
+        st.runs,
+        pair_seed,
+        session_settings(st, bo),
+        accept=accept,
+        repair=st.plan_filter,
+    )
     while not session.done:
         proposals = session.ask_batch()
-        session.tell_batch([runner.run(p.request, p.request_palm, (session.members[p.member].run, p.trial)).score
-                            for p in proposals])
+        session.tell_batch(
+            [runner.run(p.request, p.request_palm, (session.members[p.member].run, p.trial)).score for p in proposals]
+        )
     res = session.engine.result()
     best = res.best_so_far().numpy()
     out: dict[str, np.ndarray] = {}
@@ -175,9 +222,21 @@ def run_bo(runner: PairRunner, planner: Planner, per: Perception, F: np.ndarray,
         traces[m] = []
         for b in rows:
             trials = session.member_trials(b)
-            grasps = [np.round(Grasps.from_array(np.asarray(t["request"])).replace(
-                standoff=Grasps.from_array(np.asarray(t["executed"])).standoff).array()[0], 5).tolist() for t in trials]
-            traces[m].append({"kernel": [str(k) for k in res.kernel_used[b]],
-                              "candidate": [int(t["pool_candidate"]) for t in trials], "grasp": grasps,
-                              "score": [float(y) for y in res.Y[b].numpy()]})
+            grasps = [
+                np.round(
+                    Grasps.from_array(np.asarray(t["request"]))
+                    .replace(standoff=Grasps.from_array(np.asarray(t["executed"])).standoff)
+                    .array()[0],
+                    5,
+                ).tolist()
+                for t in trials
+            ]
+            traces[m].append(
+                {
+                    "kernel": [str(k) for k in res.kernel_used[b]],
+                    "candidate": [int(t["pool_candidate"]) for t in trials],
+                    "grasp": grasps,
+                    "score": [float(y) for y in res.Y[b].numpy()],
+                }
+            )
     return out, traces

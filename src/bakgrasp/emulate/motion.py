@@ -10,6 +10,7 @@ towards the target and ``ik_restarts`` fixed random starts), no joint jump above
 gripper clear of the table (and of the perceived object, when one is set).  The fraction of waypoints
 reached is the plan's score (< 1: the paper's No plan, scored 0.99·fraction).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,9 +35,13 @@ class ArmPlanner:
             self.planning_body = None
         if vertices is None:
             return
-        col = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(vertices, np.float64).tolist(),
-                                     indices=np.asarray(faces, np.int32).ravel().tolist(),
-                                     flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        col = p.createCollisionShape(
+            p.GEOM_MESH,
+            vertices=np.asarray(vertices, np.float64).tolist(),
+            indices=np.asarray(faces, np.int32).ravel().tolist(),
+            flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+            physicsClientId=cid,
+        )
         # planning only: it meets nothing during execution (its collision mask is empty)
         self.planning_body = p.createMultiBody(0, col, basePosition=[0, 0, 0], physicsClientId=cid)
         p.setCollisionFilterGroupMask(self.planning_body, -1, 0, 0, physicsClientId=cid)
@@ -50,8 +55,6 @@ class ArmPlanner:
         out = [(pos + back * st.pregrasp * (1 - k / st.approach_steps), R) for k in range(st.approach_steps + 1)]
         out += [(pos + np.array([0, 0, st.lift * k / st.lift_steps]), R) for k in range(1, st.lift_steps + 1)]
         return out
-
-
 
     def _ik(self, pos: np.ndarray, R: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Joint solution for the palm pose (pos, R) and its (position, angle°) error: PyBullet's damped
@@ -76,9 +79,18 @@ class ArmPlanner:
             c.set_arm(start)
             for _ in range(6):
                 sol = p.calculateInverseKinematics(
-                    c.arm, c.ee, flange.tolist(), quat.tolist(), lowerLimits=c.lower.tolist(),
-                    upperLimits=c.upper.tolist(), jointRanges=(c.upper - c.lower).tolist(),
-                    restPoses=start.tolist(), maxNumIterations=100, residualThreshold=1e-5, physicsClientId=cid)
+                    c.arm,
+                    c.ee,
+                    flange.tolist(),
+                    quat.tolist(),
+                    lowerLimits=c.lower.tolist(),
+                    upperLimits=c.upper.tolist(),
+                    jointRanges=(c.upper - c.lower).tolist(),
+                    restPoses=start.tolist(),
+                    maxNumIterations=100,
+                    residualThreshold=1e-5,
+                    physicsClientId=cid,
+                )
                 q = np.clip(np.asarray(sol[:7]), c.lower, c.upper)
                 c.set_arm(q)
             ls = p.getLinkState(c.arm, c.ee, computeForwardKinematics=True, physicsClientId=cid)
@@ -99,8 +111,9 @@ class ArmPlanner:
         for link in range(1, p.getNumJoints(c.arm, physicsClientId=cid)):  # link 0 stands on the table
             if p.getClosestPoints(c.arm, c.table, 0.0, linkIndexA=link, physicsClientId=cid):
                 return "arm-table"
-            if self.planning_body is not None and p.getClosestPoints(c.arm, self.planning_body, 0.0,
-                                                                      linkIndexA=link, physicsClientId=cid):
+            if self.planning_body is not None and p.getClosestPoints(
+                c.arm, self.planning_body, 0.0, linkIndexA=link, physicsClientId=cid
+            ):
                 return "arm-object"
         for link in (-1, 0, 1):
             if p.getClosestPoints(c.gripper, c.table, 0.0, linkIndexA=link, physicsClientId=cid):

@@ -3,6 +3,7 @@
 Kept apart from the experiments so that changing a figure does not invalidate the per-pair results
 (the stage's resume hash covers the code that makes them, not this file).
 """
+
 from __future__ import annotations
 
 import shutil
@@ -31,8 +32,7 @@ def _topk_success(runs: list[list[float]]) -> np.ndarray:
 def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_max: float) -> dict[str, Any]:
     """The stage summary; ``d_max``: the largest standoff BO searches (the grasp space's robot range)."""
     topk = {k: v["topk"] for k, v in results.items()}  # per unit: [runs][≤ k] scores
-    bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()}
-          for k, v in results.items()}
+    bo = {k: {m: np.mean(np.asarray(runs), axis=0).tolist() for m, runs in v["bo"].items()} for k, v in results.items()}
     rate = {"topk": float(np.mean(np.concatenate([_topk_success(s) for s in topk.values()]))) if topk else 0.0}
     mean_best = {}
     for m in exp.methods:
@@ -43,16 +43,28 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_ma
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
     ci, diff = success_intervals(results, list(mean_best), seed)
-    return {"topk": topk, "bo": bo, "success_rate": rate, "success_ci95": ci, "minus_topk_ci95": diff,
-            "mean_best": mean_best, "bo_locality": bo_locality(results, exp.n_init),
-            "by_standoff": by_standoff(results, d_max),
-            "perception_seconds": {"mean": float(np.mean(secs)) if secs else 0.0,
-                                   "max": float(np.max(secs)) if secs else 0.0},
-            "pairs": len(results), "runs": exp.runs, "trials": exp.trials}
+    return {
+        "topk": topk,
+        "bo": bo,
+        "success_rate": rate,
+        "success_ci95": ci,
+        "minus_topk_ci95": diff,
+        "mean_best": mean_best,
+        "bo_locality": bo_locality(results, exp.n_init),
+        "by_standoff": by_standoff(results, d_max),
+        "perception_seconds": {
+            "mean": float(np.mean(secs)) if secs else 0.0,
+            "max": float(np.max(secs)) if secs else 0.0,
+        },
+        "pairs": len(results),
+        "runs": exp.runs,
+        "trials": exp.trials,
+    }
 
 
-def success_intervals(results: dict[str, dict], methods: list[str], seed: int, draws: int = 4000
-                      ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+def success_intervals(
+    results: dict[str, dict], methods: list[str], seed: int, draws: int = 4000
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """95 % percentile-bootstrap intervals, resampling *pairs* (a pair's runs share its scene, so they are
     not independent): per method the success rate, and per BO method its rate minus top-10's on the same
     resampled pairs.  Per pair, every method (top-10 too: its runs differ in the object's placement) counts
@@ -69,8 +81,7 @@ def success_intervals(results: dict[str, dict], methods: list[str], seed: int, d
     def q(a: np.ndarray) -> list[float]:
         return [round(float(v), 4) for v in np.quantile(a, [0.025, 0.975])]
 
-    return ({m: q(a) for m, a in means.items()},
-            {m: q(means[m] - means["topk"]) for m in methods})
+    return ({m: q(a) for m, a in means.items()}, {m: q(means[m] - means["topk"]) for m in methods})
 
 
 def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> dict[str, dict[str, float]]:
@@ -92,8 +103,12 @@ def bo_locality(results: dict[str, dict], n_init: int, radius: float = 0.02) -> 
                     dist.setdefault(m, []).append(float(np.linalg.norm(p[t] - p[inc])))
     for m, d in dist.items():
         a = np.asarray(d)
-        out[m] = {"trials": int(len(a)), "mean_cm": round(float(a.mean()) * 100, 2),
-                  "within": round(float(np.mean(a < radius)), 4), "radius_cm": radius * 100}
+        out[m] = {
+            "trials": int(len(a)),
+            "mean_cm": round(float(a.mean()) * 100, 2),
+            "within": round(float(np.mean(a < radius)), 4),
+            "radius_cm": radius * 100,
+        }
     return out
 
 
@@ -101,8 +116,12 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
     """Outcomes of the executed (planned) grasps of every pair by standoff d in bins of ``width`` up to
     ``d_max`` or the largest d executed (grasps stopped above the table have grown ones): the paper saw
     large standoffs slip.  Shares of No lift, Lift failed, Wrong grasp and Success per d bin."""
-    rows = [(float(Grasps.from_array(e["grasp"]).standoff[0]), e["score"]) for r in results.values()
-            for e in r.get("log", []) if e["score"] >= 1.0]
+    rows = [
+        (float(Grasps.from_array(e["grasp"]).standoff[0]), e["score"])
+        for r in results.values()
+        for e in r.get("log", [])
+        if e["score"] >= 1.0
+    ]
     top = max([d_max, *(d for d, _ in rows)])
     bins = max(1, int(np.ceil(round(top / width, 6))))
     edges = width * np.arange(bins + 1)
@@ -110,16 +129,25 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
     for b in range(bins):
         sc = np.asarray([s for d, s in rows if edges[b] <= d < edges[b + 1] or (b == bins - 1 and d >= edges[-1])])
         n = len(sc)
-        out.append({"d_cm": [round(edges[b] * 100, 2), round(edges[b + 1] * 100, 2)], "executed": n,
-                    **{name: float(np.mean(sc == v)) if n else 0.0
-                       for name, v in (("no_lift", 1.0), ("lift_failed", 2.0), ("wrong_grasp", 3.0), ("success", 4.0))}})
+        out.append(
+            {
+                "d_cm": [round(edges[b] * 100, 2), round(edges[b + 1] * 100, 2)],
+                "executed": n,
+                **{
+                    name: float(np.mean(sc == v)) if n else 0.0
+                    for name, v in (("no_lift", 1.0), ("lift_failed", 2.0), ("wrong_grasp", 3.0), ("success", 4.0))
+                },
+            }
+        )
     return out
 
 
 def per_pair_table(results: dict[str, dict], methods: list[str]) -> list[str]:
     """Markdown rows: per pair, top-10's first Success (trial, or –) and each method's runs with a Success."""
-    lines = ["| draw | object | task | top-10 | " + " | ".join(methods) + " |",
-             "|---|---|---|---|" + "---|" * len(methods)]
+    lines = [
+        "| draw | object | task | top-10 | " + " | ".join(methods) + " |",
+        "|---|---|---|---|" + "---|" * len(methods),
+    ]
     for key, r in results.items():
         draw, obj, task = key.split("/")
         ok = _topk_success(r["topk"])
@@ -135,14 +163,18 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     write_json(reports / "emulate.json", summary)
     folder = reports / "emulate"
     k = st["experiments"].topk
-    lines = ["# Emulated robot experiments: top-10 CNN grasps (paper Table 3 layout)", "",
-             "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
-             "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2"
-             + (", skipping those the planner rejects on the perceived scene" if st["experiments"].plan_filter else "")
-             + "; – where fewer candidates were left. The first run of each unit (draw, pair); the object is "
-               "re-placed before every execution, so runs differ.", "",
-             "| draw | object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success (runs) |",
-             "|---|---|---|" + "---|" * k + "---|"]
+    lines = [
+        "# Emulated robot experiments: top-10 CNN grasps (paper Table 3 layout)",
+        "",
+        "Scores: 0–0.99 No plan (fraction of the plan that succeeded), 1 No lift, 2 Lift failed, "
+        "3 Wrong grasp, 4 Success. The candidates with ζ̂ > 0.5 after the table filter, by ξ̂2"
+        + (", skipping those the planner rejects on the perceived scene" if st["experiments"].plan_filter else "")
+        + "; – where fewer candidates were left. The first run of each unit (draw, pair); the object is "
+        "re-placed before every execution, so runs differ.",
+        "",
+        "| draw | object | task | " + " | ".join(str(i + 1) for i in range(k)) + " | success (runs) |",
+        "|---|---|---|" + "---|" * k + "---|",
+    ]
     for key, r in results.items():
         draw, obj, task = key.split("/")
         first = r["topk"][0] if r["topk"] else []
@@ -156,27 +188,53 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
     def pct(v) -> str:
         return f"{v[0]:+.0%} … {v[1]:+.0%}" if v else "–"
 
-    lines += ["", "| method | pairs with a Success within 10 trials | 95 % CI | minus top-10, 95 % CI |",
-              "|---|---|---|---|"]
-    lines += [f"| {m} | {v:.0%} | {ci[m][0]:.0%} … {ci[m][1]:.0%} | {pct(diff.get(m))} |" if m in ci
-              else f"| {m} | {v:.0%} | – | – |" for m, v in rate.items()]
+    lines += [
+        "",
+        "| method | pairs with a Success within 10 trials | 95 % CI | minus top-10, 95 % CI |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {m} | {v:.0%} | {ci[m][0]:.0%} … {ci[m][1]:.0%} | {pct(diff.get(m))} |"
+        if m in ci
+        else f"| {m} | {v:.0%} | – | – |"
+        for m, v in rate.items()
+    ]
     lines += ["", "Intervals: bootstrap over pairs (a pair's runs share one scene)."]
-    lines += ["", "Per pair: BO runs with a Success within the trials (of the runs), and the top-10 trial of the "
-                  "first Success:", ""] + per_pair_table(results, list(summary["mean_best"]))
+    lines += [
+        "",
+        "Per pair: BO runs with a Success within the trials (of the runs), and the top-10 trial of the first Success:",
+        "",
+    ] + per_pair_table(results, list(summary["mean_best"]))
     loc = summary.get("bo_locality", {})
     if loc:
         r = next(iter(loc.values()))["radius_cm"]
-        lines += ["", f"Where BO's own trials go while searching (after the {st['experiments'].n_init} shared ones, "
-                      "before a Success): distance of the grasp point from the run's incumbent (best so far):", "",
-                  f"| method | trials | mean distance (cm) | within {r:g} cm |", "|---|---|---|---|"]
+        lines += [
+            "",
+            f"Where BO's own trials go while searching (after the {st['experiments'].n_init} shared ones, "
+            "before a Success): distance of the grasp point from the run's incumbent (best so far):",
+            "",
+            f"| method | trials | mean distance (cm) | within {r:g} cm |",
+            "|---|---|---|---|",
+        ]
         lines += [f"| {m} | {v['trials']} | {v['mean_cm']:.1f} | {v['within']:.0%} |" for m, v in loc.items()]
     if summary.get("by_standoff") and any(b["executed"] for b in summary["by_standoff"]):
-        lines += ["", "Executed grasps of all pairs by standoff d (the paper: large standoffs slip):", "",
-                  "| d (cm) | executed | No lift | Lift failed | Wrong grasp | Success |", "|---|---|---|---|---|---|"]
-        lines += [f"| {b['d_cm'][0]:g}–{b['d_cm'][1]:g} | {b['executed']} | {b['no_lift']:.0%} | {b['lift_failed']:.0%} "
-                  f"| {b['wrong_grasp']:.0%} | {b['success']:.0%} |" for b in summary["by_standoff"]]
-    lines += ["", f"Perception + scoring: {summary['perception_seconds']['mean']:.2f} s per object on average "
-                  f"(max {summary['perception_seconds']['max']:.2f} s)."]
+        lines += [
+            "",
+            "Executed grasps of all pairs by standoff d (the paper: large standoffs slip):",
+            "",
+            "| d (cm) | executed | No lift | Lift failed | Wrong grasp | Success |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {b['d_cm'][0]:g}–{b['d_cm'][1]:g} | {b['executed']} | {b['no_lift']:.0%} | {b['lift_failed']:.0%} "
+            f"| {b['wrong_grasp']:.0%} | {b['success']:.0%} |"
+            for b in summary["by_standoff"]
+        ]
+    lines += [
+        "",
+        f"Perception + scoring: {summary['perception_seconds']['mean']:.2f} s per object on average "
+        f"(max {summary['perception_seconds']['max']:.2f} s).",
+    ]
     folder.mkdir(parents=True, exist_ok=True)
     with atomic_open(folder / "topk.md", "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
@@ -191,7 +249,7 @@ def write_reports(reports: Path, summary: dict, results: dict[str, dict], snap_d
         if r.get("object") not in shown:
             best.append(r)
             shown.add(r.get("object"))
-    for r in best[:st["snapshots"]]:
+    for r in best[: st["snapshots"]]:
         src = snap_dir / r["snapshot"]["file"]
         if src.exists():
             with atomic_path(snap / f"{src.stem}__score{r['snapshot']['score']:.0f}.png") as tmp:
@@ -212,8 +270,18 @@ def _unit_curves(summary: dict, k: int) -> tuple[np.ndarray, dict[str, np.ndarra
     """Per unit: top-10's mean best score so far per trial [units, k] (a run with fewer candidates than k keeps
     its best), and each BO method's [units, trials]."""
     units = [u for u in summary["bo"] if summary["topk"].get(u)]
-    top = np.array([np.mean([np.maximum.accumulate(np.pad(r, (0, k - len(r)), mode="edge") if r else np.zeros(k))
-                             for r in summary["topk"][u]], axis=0) for u in units])
+    top = np.array(
+        [
+            np.mean(
+                [
+                    np.maximum.accumulate(np.pad(r, (0, k - len(r)), mode="edge") if r else np.zeros(k))
+                    for r in summary["topk"][u]
+                ],
+                axis=0,
+            )
+            for u in units
+        ]
+    )
     bo = {m: np.array([summary["bo"][u][m] for u in units]) for m in summary["mean_best"]}
     return top, bo
 
@@ -245,7 +313,7 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     ax = axes[0, 0]
     band(ax, top, "k")
     ax.set(ylim=(0, 4.1), ylabel="best score so far (0–4)", title=f"top-10 ({rate.get('topk', 0):.0%} success)")
-    lim = max([0.25] + [float(np.abs(bo[m][:, :top.shape[1]] - top).mean(0).max()) * 1.6 for m in methods])
+    lim = max([0.25] + [float(np.abs(bo[m][:, : top.shape[1]] - top).mean(0).max()) * 1.6 for m in methods])
     for i, m in enumerate(methods, start=1):
         ax = axes[i // cols, i % cols]
         n = min(bo[m].shape[1], top.shape[1])
@@ -263,8 +331,11 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
         ax.set_xlabel("trial")
     for ax in axes.flat:
         ax.title.set_fontsize(9)
-    fig.suptitle(f"Emulated BO against top-10: {len(top)} units × {summary['runs']} runs; bands: 95 % t-interval "
-                 f"over units; dotted: after the CNN's first {n_init} choices BO takes over", fontsize=9)
+    fig.suptitle(
+        f"Emulated BO against top-10: {len(top)} units × {summary['runs']} runs; bands: 95 % t-interval "
+        f"over units; dotted: after the CNN's first {n_init} choices BO takes over",
+        fontsize=9,
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     save_png(fig, path, bbox_inches="tight")
 
@@ -281,8 +352,14 @@ def save_snapshot(img: np.ndarray, path: Path, title: str) -> None:
     ax.set_title(title)
     w = img.shape[1] / len(SNAPSHOT_VIEWS)
     for i, (_, label) in enumerate(SNAPSHOT_VIEWS):
-        ax.text(w * (i + 0.02), img.shape[0] * 0.03, f"view {i + 1}: {label}, {SNAPSHOT_ELEVATION:g}° above the table",
-                fontsize=8, va="top", bbox=dict(facecolor="white", alpha=0.8, lw=0))
+        ax.text(
+            w * (i + 0.02),
+            img.shape[0] * 0.03,
+            f"view {i + 1}: {label}, {SNAPSHOT_ELEVATION:g}° above the table",
+            fontsize=8,
+            va="top",
+            bbox=dict(facecolor="white", alpha=0.8, lw=0),
+        )
         if i:
             ax.axvline(w * i, color="white", lw=2)
     save_png(fig, path, dpi=100, bbox_inches="tight")

@@ -11,6 +11,7 @@ top-10's on the same units (``reports/emulate/map.png``)::
 
     python -m bakgrasp.emulate.sensitivity --params params.yaml
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,9 @@ from .study import first_successes, study_summary
 log = logging.getLogger(__name__)
 
 
-def cell_params(base: Any, key_x: str, x: Any, key_y: str, y: Any, draws: list[int], methods: list[str],
-                runs: int) -> Any:
+def cell_params(
+    base: Any, key_x: str, x: Any, key_y: str, y: Any, draws: list[int], methods: list[str], runs: int
+) -> Any:
     """The params of one map cell: ``base`` with the two dials set, the report draws and methods given."""
     c = copy.deepcopy(base)
     for key, v in ((key_x, x), (key_y, y)):
@@ -51,19 +53,25 @@ def cell_success(results: dict[str, dict], methods: list[str], trials: int, seed
     if not results:
         return {m: {"success": float("nan")} for m in ["topk", *methods]}
     st = study_summary(first_successes(results, ["topk", *methods]), trials, seed, resamples=2000)
-    return {m: {"success": v["success"], **({"vs_topk": v["vs_topk"]} if "vs_topk" in v else {})}
-            for m, v in st["methods"].items()}
+    return {
+        m: {"success": v["success"], **({"vs_topk": v["vs_topk"]} if "vs_topk" in v else {})}
+        for m, v in st["methods"].items()
+    }
 
 
 def run_sensitivity(base: Any) -> dict[str, Any]:
     cfg = bconfig.settings(base)
     sens = cfg.emulate.sensitivity
-    draws = list(cfg.emulate.study.report_seeds[:sens.draws])
+    draws = list(cfg.emulate.study.report_seeds[: sens.draws])
     methods = list(sens.methods)
     data, reports = Path(cfg.paths.data), Path(cfg.paths.reports)
-    out: dict[str, Any] = {"draws": draws, "runs": sens.runs, "methods": ["topk", *methods],
-                           "pairs": cfg.emulate.pairs if isinstance(cfg.emulate.pairs, str) else list(cfg.emulate.pairs),
-                           "slices": []}
+    out: dict[str, Any] = {
+        "draws": draws,
+        "runs": sens.runs,
+        "methods": ["topk", *methods],
+        "pairs": cfg.emulate.pairs if isinstance(cfg.emulate.pairs, str) else list(cfg.emulate.pairs),
+        "slices": [],
+    }
     for k, sl in enumerate(sens.slices):
         cells = []
         for iy, yv in enumerate(sl.y.levels):
@@ -74,11 +82,21 @@ def run_sensitivity(base: Any) -> dict[str, Any]:
                 folder = data / "emulate_map" / bconfig.section_hash(c, ("emulate",))
                 results, _, _ = run_units(c, folder, desc=f"map {name}")
                 stats = cell_success(results, methods, c.emulate.experiments.trials, c.seed)
-                cells.append({"ix": ix, "iy": iy, "x": xv, "y": yv, "units": len(results),
-                              "success": {m: v["success"] for m, v in stats.items()}, "stats": stats})
+                cells.append(
+                    {
+                        "ix": ix,
+                        "iy": iy,
+                        "x": xv,
+                        "y": yv,
+                        "units": len(results),
+                        "success": {m: v["success"] for m, v in stats.items()},
+                        "stats": stats,
+                    }
+                )
                 log.info("map %s (%s=%s, %s=%s): %s", name, sl.x.key, xv, sl.y.key, yv, cells[-1]["success"])
-        out["slices"].append({"x": sl.x.key, "y": sl.y.key, "x_levels": list(sl.x.levels),
-                              "y_levels": list(sl.y.levels), "cells": cells})
+        out["slices"].append(
+            {"x": sl.x.key, "y": sl.y.key, "x_levels": list(sl.x.levels), "y_levels": list(sl.y.levels), "cells": cells}
+        )
     write_json(reports / "emulate" / "map.json", out)
     plot_map(out, reports / "emulate" / "map.png")
     return out
@@ -95,11 +113,11 @@ def plot_map(m: dict[str, Any], path: Path, compare: tuple[str, ...] = ("bak", "
     cell annotated with the difference and top-10's own success."""
     plt = pyplot()
     comp = [c for c in compare if c in m["methods"]]
-    fig, axes = plt.subplots(len(m["slices"]), len(comp), figsize=(5.6 * len(comp), 4.2 * len(m["slices"])),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(m["slices"]), len(comp), figsize=(5.6 * len(comp), 4.2 * len(m["slices"])), squeeze=False
+    )
     fig.subplots_adjust(wspace=0.5, hspace=0.45)
-    names = {"bak": "BO-BAK", "pibo": "πBO", "se": "BO se", "random": "random", "phi": "BO phi",
-             "bak_pibo": "BAK+πBO"}
+    names = {"bak": "BO-BAK", "pibo": "πBO", "se": "BO se", "random": "random", "phi": "BO phi", "bak_pibo": "BAK+πBO"}
     im = None
     for r, sl in enumerate(m["slices"]):
         nx, ny = len(sl["x_levels"]), len(sl["y_levels"])
@@ -109,8 +127,14 @@ def plot_map(m: dict[str, Any], path: Path, compare: tuple[str, ...] = ("bak", "
             for cell in sl["cells"]:
                 s = cell["success"]
                 grid[cell["iy"], cell["ix"]] = 100 * (s[meth] - s["topk"])
-                ax.text(cell["ix"], cell["iy"], f"{100 * (s[meth] - s['topk']):+.0f}\n(top-10 {100 * s['topk']:.0f} %)",
-                        ha="center", va="center", fontsize=8)
+                ax.text(
+                    cell["ix"],
+                    cell["iy"],
+                    f"{100 * (s[meth] - s['topk']):+.0f}\n(top-10 {100 * s['topk']:.0f} %)",
+                    ha="center",
+                    va="center",
+                    fontsize=8,
+                )
             im = ax.imshow(grid, cmap="RdBu", vmin=-50, vmax=50, origin="lower")
             ax.set_xticks(range(nx), [_label(v) for v in sl["x_levels"]])
             ax.set_yticks(range(ny), [_label(v) for v in sl["y_levels"]])

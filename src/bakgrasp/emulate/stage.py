@@ -18,6 +18,7 @@ hash of everything that made it; a rerun reuses valid ones (a killed stage resum
   top-10's curve, then each BO method's difference from it per unit with a 95 % band (small multiples);
 * ``reports/emulate/snapshots/`` — RGB renders of executed grasps.
 """
+
 from __future__ import annotations
 
 import logging
@@ -29,43 +30,77 @@ import numpy as np
 from .. import config as bconfig
 from ..errors import StaleInput
 from ..io import read_json, write_json
-from ..parallel import make_executor, run_map
+from ..learn.shard import load_index
 from ..learn.train import pick_device
-from ..model import load_model
-from ..schema import GripperSpec
-from ..sim.world import world as sim_world
-from ..tracking import stage_run
 from ..metrics import emulate_metrics, write_metrics
-from .camera import add_noise, render
-from .cell import SCORE_NAMES, Cell
-from .eod import EOD, instance, parse_pairs, sample_physics
+from ..model import load_model
+from ..parallel import make_executor, run_map
 from ..planner import Planner
 from ..planner.depth import camera_pose
 from ..planner.observation import DepthFrame
-from ..planner.perception import score
+from ..planner.perception import PerceptionSettings, score, segment
+from ..schema import GripperSpec
+from ..sim.world import world as sim_world
+from ..tracking import stage_run
+from .camera import add_noise, render
+from .cell import SCORE_NAMES, Cell
+from .eod import EOD, instance, parse_pairs, sample_physics
 from .experiments import PairRunner, run_bo, run_topk
-from ..planner.perception import PerceptionSettings, segment
 from .report import save_snapshot, summarise, write_reports
 from .study import first_successes, replacement, study_summary
-from ..learn.shard import load_index
 
 log = logging.getLogger(__name__)
 # the keys the stage reads (dvc.yaml declares exactly these; a unit's hash covers them but ``paths``): of ``bo``
 # only the engine's settings — the sessions set their own trials, n_init and φ lengthscale, and never read
 # bo.runs/methods/phi_study, so a BO-benchmark sweep does not rerun the emulation
-PARAMS = ("seed", "emulate", "perception", "gripper", "planner.seed", "bo.acquisition", "bo.ucb_beta", "bo.p",
-          "bo.fit", "bo.acq_opt", "bo.prior", "bo.ties", "bo.lengthscale", "shard.holdout_variants",
-          "voxel.resolution", "voxel.padding", "paths")
-CODE = (*(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")), "planner",
-        "grasp.py", "sim/kinematic.py", "sim/sweep.py", "bo/engine.py", "bo/kernels.py", "bo/domains.py")  # not report.py
+PARAMS = (
+    "seed",
+    "emulate",
+    "perception",
+    "gripper",
+    "planner.seed",
+    "bo.acquisition",
+    "bo.ucb_beta",
+    "bo.p",
+    "bo.fit",
+    "bo.acq_opt",
+    "bo.prior",
+    "bo.ties",
+    "bo.lengthscale",
+    "shard.holdout_variants",
+    "voxel.resolution",
+    "voxel.padding",
+    "paths",
+)
+CODE = (
+    *(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")),
+    "planner",
+    "grasp.py",
+    "sim/kinematic.py",
+    "sim/sweep.py",
+    "bo/engine.py",
+    "bo/kernels.py",
+    "bo/domains.py",
+)  # not report.py
 
 
 def stage_settings(cfg: Any) -> dict[str, Any]:
     """The stage's typed sections, and the pairs it runs (checked against the EOD table)."""
     e = cfg.emulate
-    return dict(pairs=parse_pairs(e.pairs), cell=e.cell, camera=e.camera, perception=cfg.perception,
-                experiments=e.experiments, bo=cfg.bo, seed=cfg.seed, truth=e.truth, snapshots=e.snapshots,
-                device=e.device, study=e.study, holdout=dict(cfg.shard.holdout_variants))
+    return dict(
+        pairs=parse_pairs(e.pairs),
+        cell=e.cell,
+        camera=e.camera,
+        perception=cfg.perception,
+        experiments=e.experiments,
+        bo=cfg.bo,
+        seed=cfg.seed,
+        truth=e.truth,
+        snapshots=e.snapshots,
+        device=e.device,
+        study=e.study,
+        holdout=dict(cfg.shard.holdout_variants),
+    )
 
 
 def eod_variant(st: dict, name: str) -> str | None:
@@ -77,8 +112,9 @@ def _pair_seed(seed: int, name: str, task: str = "") -> int:
     return int(np.random.SeedSequence([seed, *map(ord, name), 0, *map(ord, task)]).generate_state(1)[0])
 
 
-def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict,
-                 spec: GripperSpec, draw: int) -> tuple[dict[str, Any], list]:
+def emulate_pair(
+    cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict, spec: GripperSpec, draw: int
+) -> tuple[dict[str, Any], list]:
     """Perception, top-10 and BO for one unit (draw, pair) on the scene already in ``cell``: the planner on
     the depth image, then the top-10 and one grasp session executed on the cell, as a robot would, the
     object re-placed before every execution (:func:`.study.replacement`)."""
@@ -88,17 +124,32 @@ def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.n
     per, F = planner.perceive(frame, seed)
     score(per, planner.model, task, planner.space, planner.device)
     pl = st["study"].placement
-    runner = PairRunner(cell, per, task, spec, sim_world(), planner.space.max_standoff, st["perception"],
-                        st["experiments"].reject_infeasible,
-                        placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw))
+    runner = PairRunner(
+        cell,
+        per,
+        task,
+        spec,
+        sim_world(),
+        planner.space.max_standoff,
+        st["perception"],
+        st["experiments"].reject_infeasible,
+        placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw),
+    )
     cand = planner.pool(per)
-    out: dict[str, Any] = {"perception_seconds": per.seconds, "candidates": int(len(per.candidates)),
-                           "kept": int(per.keep.sum()), "suitable": int(len(cand)),
-                           "cloud_points": per.cloud_points}
+    out: dict[str, Any] = {
+        "perception_seconds": per.seconds,
+        "candidates": int(len(per.candidates)),
+        "kept": int(per.keep.sum()),
+        "suitable": int(len(cand)),
+        "cloud_points": per.cloud_points,
+    }
     ex = st["experiments"]
     if len(cand) == 0:
-        out.update(topk=[[0.0] * ex.topk] * ex.runs, bo={m: [[0.0] * ex.trials] * ex.runs for m in ex.methods},
-                   note="every candidate collides with the table")
+        out.update(
+            topk=[[0.0] * ex.topk] * ex.runs,
+            bo={m: [[0.0] * ex.trials] * ex.runs for m in ex.methods},
+            note="every candidate collides with the table",
+        )
         return out, []
     out["topk"] = run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, ex.runs)
     bo, traces = run_bo(runner, planner, per, F, task, st["experiments"], st["bo"], seed)
@@ -106,8 +157,15 @@ def emulate_pair(cell: Cell, planner: Planner, name: str, task: str, depth: np.n
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)
     # every distinct execution: world-frame grasp (p, n, ψ, d), palm offset, score, why
-    out["log"] = [{"grasp": np.round(x, 5).tolist(), "palm_offset": round(float(s), 5), "score": float(a.score),
-                   "reason": a.reason} for x, s, a in runner.log]
+    out["log"] = [
+        {
+            "grasp": np.round(x, 5).tolist(),
+            "palm_offset": round(float(s), 5),
+            "score": float(a.score),
+            "reason": a.reason,
+        }
+        for x, s, a in runner.log
+    ]
     out["reasons"] = {}
     for _, _, a in runner.log:
         key = SCORE_NAMES[int(np.floor(a.score))] + (f": {a.reason.split(' at ')[0]}" if a.reason else "")
@@ -120,8 +178,10 @@ def check_heldout(data: Path, meta: dict) -> None:
     ``variants`` protocol, and the model trained on them."""
     index = load_index(data / "shards")
     if index.get("protocol") != "variants":
-        raise StaleInput(f"emulate.study.eod=heldout: {data / 'shards'} is split by {index.get('protocol', 'objects')!r}; "
-                         "the held-out variants were in training (run shard and train with shard.split=variants)")
+        raise StaleInput(
+            f"emulate.study.eod=heldout: {data / 'shards'} is split by {index.get('protocol', 'objects')!r}; "
+            "the held-out variants were in training (run shard and train with shard.split=variants)"
+        )
     if meta.get("shards_hash") not in (None, index["params_hash"]):
         raise StaleInput(f"{data / 'model'}: the model was trained on other shards than {data / 'shards'}")
 
@@ -171,12 +231,22 @@ def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any
     for r in results.values():
         if r.get("novelty") is not None:
             nov.setdefault(f"{r['object']} ({r['variant']})", []).append(r["novelty"])
-    out = {"dev_seeds": list(study.dev_seeds), "report_seeds": list(study.report_seeds),
-           "seeds": study.seeds, "draws": list(study.draws), "eod": study.eod,
-           "placement": study.placement.to_dict(), "pairs": [f"{n}/{t}" for n, t in st["pairs"]],
-           "runs": ex.runs, "trials": ex.trials, **stats,
-           "eod_novelty": {k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
-                           for k, v in sorted(nov.items())}}
+    out = {
+        "dev_seeds": list(study.dev_seeds),
+        "report_seeds": list(study.report_seeds),
+        "seeds": study.seeds,
+        "draws": list(study.draws),
+        "eod": study.eod,
+        "placement": study.placement.to_dict(),
+        "pairs": [f"{n}/{t}" for n, t in st["pairs"]],
+        "runs": ex.runs,
+        "trials": ex.trials,
+        **stats,
+        "eod_novelty": {
+            k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
+            for k, v in sorted(nov.items())
+        },
+    }
     write_json(path, out)
     return out
 
@@ -184,8 +254,9 @@ def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any
 def warm_up(ps: PerceptionSettings) -> None:
     """Import open3d and run its plane fit once, so the timed perception excludes one-off start-up."""
     rng = np.random.default_rng(0)
-    pts = np.concatenate([np.c_[rng.uniform(-0.3, 0.3, (2000, 2)), np.zeros(2000)],
-                          rng.uniform(-0.02, 0.02, (200, 3)) + [0, 0, 0.05]])
+    pts = np.concatenate(
+        [np.c_[rng.uniform(-0.3, 0.3, (2000, 2)), np.zeros(2000)], rng.uniform(-0.02, 0.02, (200, 3)) + [0, 0, 0.05]]
+    )
     segment(pts, ps, 0)
 
 
@@ -196,8 +267,11 @@ def run_emulate(cfg: Any) -> dict[str, Any]:
         if model.is_file():  # missing: run_units says so
             run.link_model(model, cfg)
         summary = emulate(cfg, run)
-    log.info("emulate: success within %d trials: %s", cfg.emulate.experiments.trials,
-             ", ".join(f"{m} {100 * v:.1f} %" for m, v in summary["success_rate"].items()))
+    log.info(
+        "emulate: success within %d trials: %s",
+        cfg.emulate.experiments.trials,
+        ", ".join(f"{m} {100 * v:.1f} %" for m, v in summary["success_rate"].items()),
+    )
     return summary
 
 
@@ -232,24 +306,44 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     obj = EOD[name]
     rec = instance(name, draw, eod_variant(st, name))
     rng = np.random.default_rng(_pair_seed(draw, name))
-    phys = sample_physics(obj, rec.vertices, rec.faces, rec.face_part, rec.part_names, rng,
-                          truth.friction, truth.mass_scale, truth.com_shift)
+    phys = sample_physics(
+        obj,
+        rec.vertices,
+        rec.faces,
+        rec.face_part,
+        rec.part_names,
+        rng,
+        truth.friction,
+        truth.mass_scale,
+        truth.com_shift,
+    )
     cell = Cell(spec, st["cell"], job["meshes"], planner.space.max_standoff)
     try:
-        cell.load_object(name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys,
-                         rng, rgba=obj.rgba)
+        cell.load_object(
+            name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys, rng, rgba=obj.rgba
+        )
         depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
         res, runlog = emulate_pair(cell, planner, name, task, depth, st, spec, draw)
-        res.update(params_hash=job["hash"], object=name, task=task, category=obj.category, draw=draw,
-                   variant=rec.variant, novelty=job["novelty"](rec),
-                   physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()})
+        res.update(
+            params_hash=job["hash"],
+            object=name,
+            task=task,
+            category=obj.category,
+            draw=draw,
+            variant=rec.variant,
+            novelty=job["novelty"](rec),
+            physics={"mass": phys.mass, "friction": phys.friction, "com": phys.com.tolist()},
+        )
         # a snapshot of the pair's best executed grasp, kept with the pair's result (resume keeps it)
         done = sorted((r for r in runlog if r[2].score >= 1.0), key=lambda r: -r[2].score)
         if done and st["snapshots"] > 0:
             x, s, a = done[0]
             shot = Path(job["snapshots"]) / f"{draw}__{name}__{task}.png"
-            save_snapshot(cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6), shot,
-                          f"{name} / {task} / draw {draw} / score {a.score:.0f}")
+            save_snapshot(
+                cell.snapshot(st["camera"], x, s, a.joints, spec.stroke * 0.6),
+                shot,
+                f"{name} / {task} / draw {draw} / score {a.score:.0f}",
+            )
             res["snapshot"] = {"file": shot.name, "score": float(a.score)}
         write_json(job["out"], res)
     finally:
@@ -265,13 +359,16 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     model_path = data / "model" / "model.pt"
     planner = pair_planner(cfg, model_path)  # checks the model here, before any work
     if planner.model.cfg.resolution != cfg.perception.resolution:
-        raise StaleInput(f"{model_path} takes {planner.model.cfg.resolution}³ grids, "
-                         f"perception.resolution={cfg.perception.resolution}")
+        raise StaleInput(
+            f"{model_path} takes {planner.model.cfg.resolution}³ grids, "
+            f"perception.resolution={cfg.perception.resolution}"
+        )
     study = st["study"]
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
-    want = bconfig.section_hash(cfg, tuple(k for k in PARAMS if k != "paths"),
-                                extra=[bconfig.code_fingerprint(*CODE), planner.digest])  # the weights' bytes
+    want = bconfig.section_hash(
+        cfg, tuple(k for k in PARAMS if k != "paths"), extra=[bconfig.code_fingerprint(*CODE), planner.digest]
+    )  # the weights' bytes
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}
     snap_dir = folder / "snapshots"
@@ -289,10 +386,26 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
                     continue
             except ValueError:  # BadData: a truncated or foreign pair file
                 log.warning("emulate: %s is unreadable; redoing it", path)
-        jobs.append({"cfg": cfg, "pair": (name, task), "draw": draw, "model": model_path, "hash": want, "out": path,
-                     "meshes": data / "emulate" / "meshes", "snapshots": snap_dir, "novelty": novelty})  # meshes shared
-    log.info("emulate: %d units (draw × pair) to run, %d reused; %s seeds %s", len(jobs), len(results),
-             study.seeds, list(study.draws))
+        jobs.append(
+            {
+                "cfg": cfg,
+                "pair": (name, task),
+                "draw": draw,
+                "model": model_path,
+                "hash": want,
+                "out": path,
+                "meshes": data / "emulate" / "meshes",
+                "snapshots": snap_dir,
+                "novelty": novelty,
+            }
+        )  # meshes shared
+    log.info(
+        "emulate: %d units (draw × pair) to run, %d reused; %s seeds %s",
+        len(jobs),
+        len(results),
+        study.seeds,
+        list(study.draws),
+    )
     for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc=desc) if jobs else []):
         results[f"{job['draw']}/{job['pair'][0]}/{job['pair'][1]}"] = res
     return {f"{d}/{n}/{t}": results[f"{d}/{n}/{t}"] for d, n, t in units}, st, planner  # the configured order

@@ -27,6 +27,7 @@ numbers: methods are compared on the same placements) and the robot does not re-
 * ``power``: per comparison the smallest difference in success rate the design detects with 80 % power at
   α = 0.05 (two-sided, paired normal approximation): (z₀.₉₇₅ + z₀.₈) · sd(d) / √units.
 """
+
 from __future__ import annotations
 
 from typing import Any, Sequence
@@ -55,8 +56,12 @@ def first_success(scores: Sequence[float]) -> int:
 
 def first_successes(results: dict[str, dict], methods: Sequence[str]) -> dict[str, np.ndarray]:
     """Per method (``topk`` included) the first-success trial of every run of every unit, [units, runs]."""
-    return {m: np.asarray([[first_success(run) for run in (r["topk"] if m == "topk" else r["bo"][m])]
-                           for r in results.values()]) for m in methods}
+    return {
+        m: np.asarray(
+            [[first_success(run) for run in (r["topk"] if m == "topk" else r["bo"][m])] for r in results.values()]
+        )
+        for m in methods
+    }
 
 
 def holm(p: Sequence[float]) -> list[float]:
@@ -120,8 +125,10 @@ def study_summary(first: dict[str, np.ndarray], trials: int, seed: int, resample
         for m in others:
             d = rate[m] - rate[ref]
             ps.append(wilcoxon_p(d))
-            out["methods"][m][f"vs_{ref}"] = {"diff": round(float(d.mean()), 4),
-                                              "ci95": _boot_mean(d, idx) if units > 1 else None}
+            out["methods"][m][f"vs_{ref}"] = {
+                "diff": round(float(d.mean()), 4),
+                "ci95": _boot_mean(d, idx) if units > 1 else None,
+            }
             v = mdd(d)
             out["power"][f"{m}_vs_{ref}"] = round(v, 4) if np.isfinite(v) else None
         for m, p_raw, p_adj in zip(others, ps, holm(ps) if ps else []):
@@ -133,11 +140,15 @@ def study_summary(first: dict[str, np.ndarray], trials: int, seed: int, resample
             jdx = np.random.default_rng(seed + 1).integers(0, len(fails), size=(resamples, len(fails)))
             for m in methods:
                 r = rate[m][fails]
-                sub[m] = {"success": round(float(ok[m][fails].mean()), 4),
-                          "success_ci95": _boot_mean(r, jdx) if len(fails) > 1 else None}
+                sub[m] = {
+                    "success": round(float(ok[m][fails].mean()), 4),
+                    "success_ci95": _boot_mean(r, jdx) if len(fails) > 1 else None,
+                }
         out["topk_fails"] = sub
     vals = [v for v in out["power"].values() if v is not None]
     out["power"]["detectable_at_80"] = round(max(vals), 4) if vals else None
-    out["power"]["note"] = ("smallest mean difference in per-unit success rate detected with 80 % power at "
-                            "alpha = 0.05, two-sided, paired normal approximation; detectable_at_80: the largest")
+    out["power"]["note"] = (
+        "smallest mean difference in per-unit success rate detected with 80 % power at "
+        "alpha = 0.05, two-sided, paired normal approximation; detectable_at_80: the largest"
+    )
     return out

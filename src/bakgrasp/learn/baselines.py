@@ -12,6 +12,7 @@
   method): objects are resampled with replacement and every metric recomputed on the pooled pairs, by
   weighting each object's pairs by its multiplicity (scikit-learn's metrics take sample weights).
 """
+
 from __future__ import annotations
 
 import warnings
@@ -37,10 +38,10 @@ def iou_matrix(a: np.ndarray, b: np.ndarray, chunk: int = 64) -> np.ndarray:
     nb = B.sum(1)
     out = np.zeros((len(a), len(b)))
     for i in range(0, len(a), chunk):
-        A = np.asarray(a[i:i + chunk]).reshape(-1, B.shape[1]).astype(np.float32)
+        A = np.asarray(a[i : i + chunk]).reshape(-1, B.shape[1]).astype(np.float32)
         inter = A @ B.T
         union = A.sum(1)[:, None] + nb[None, :] - inter
-        out[i:i + chunk] = np.where(union > 0, inter / np.maximum(union, 1), 0.0)
+        out[i : i + chunk] = np.where(union > 0, inter / np.maximum(union, 1), 0.0)
     return out
 
 
@@ -57,8 +58,9 @@ def novelty(iou_best: np.ndarray, categories: Sequence[str] | None = None) -> di
     return out
 
 
-def nearest_transfer(test_feats: np.ndarray, train: "np.ndarray | cKDTree", train_zeta: np.ndarray,
-                     train_xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def nearest_transfer(
+    test_feats: np.ndarray, train: "np.ndarray | cKDTree", train_zeta: np.ndarray, train_xi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(ζ [N, 6] as 0/1 with −1 where the training grasp's label is masked, ξ [N, 3]) of the training
     grasps nearest to each test grasp in feature space (``train``: their features, or a tree of them)."""
     tree = train if isinstance(train, cKDTree) else cKDTree(train)
@@ -66,8 +68,9 @@ def nearest_transfer(test_feats: np.ndarray, train: "np.ndarray | cKDTree", trai
     return train_zeta[j], train_xi[j]
 
 
-def bootstrap_ci(groups: Sequence[int], statistic: Callable[[np.ndarray], object], resamples: int,
-                 seed: int, level: float = 0.95):
+def bootstrap_ci(
+    groups: Sequence[int], statistic: Callable[[np.ndarray], object], resamples: int, seed: int, level: float = 0.95
+):
     """Percentile bootstrap interval(s) over the objects ``groups`` (their indices): ``statistic(weights)``
     gets each object's multiplicity in a resample [len(groups)] and returns the metric — a number, or a
     tuple of numbers (one interval each; None: undefined) — and the result is ``[lo, hi]`` (or a list of
@@ -86,8 +89,15 @@ def bootstrap_ci(groups: Sequence[int], statistic: Callable[[np.ndarray], object
 
     with warnings.catch_warnings():  # every resample equal (a tiny or saturated test set): [v, v], no warning
         warnings.simplefilter("ignore", stats.DegenerateDataWarning)
-        res = stats.bootstrap((np.arange(n),), stat, n_resamples=resamples, confidence_level=level,
-                              method="percentile", vectorized=False, random_state=np.random.default_rng(seed))
+        res = stats.bootstrap(
+            (np.arange(n),),
+            stat,
+            n_resamples=resamples,
+            confidence_level=level,
+            method="percentile",
+            vectorized=False,
+            random_state=np.random.default_rng(seed),
+        )
     # resamples where the metric is undefined (one class only) are left out, as long as they are rare
     dist = np.atleast_2d(res.bootstrap_distribution)
     out = []

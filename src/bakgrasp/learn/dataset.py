@@ -13,6 +13,7 @@ is fitted to the object's bounding box, so an elongated object rotated away from
 extreme tips past the grid's faces (their grasps keep features outside [−1, 1]; the network sees the
 border there).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -53,7 +54,7 @@ def rotate_voxels(vox: np.ndarray, R: np.ndarray) -> np.ndarray:
     idx = np.indices(vox.shape).reshape(3, -1).T + 0.5 - c  # cell centres, centred
     src = np.floor(idx @ R + c).astype(np.int64)  # Rᵀ·j for row vectors
     ok = ((src >= 0) & (src < D)).all(axis=1)
-    out = np.zeros(D ** 3, dtype=vox.dtype)
+    out = np.zeros(D**3, dtype=vox.dtype)
     out[ok] = vox[src[ok, 0], src[ok, 1], src[ok, 2]]
     return out.reshape(vox.shape)
 
@@ -89,8 +90,10 @@ class Shards:
         n = self.objects[-1]["stop"] if self.objects else 0
         for name in self.ARRAYS[1:]:
             if len(getattr(self, name)) != n:
-                raise BadData(f"{self.folder / (name + '.npy')}: {len(getattr(self, name))} rows where index.json "
-                              f"lists {n} grasps: run the shard stage again")
+                raise BadData(
+                    f"{self.folder / (name + '.npy')}: {len(getattr(self, name))} rows where index.json "
+                    f"lists {n} grasps: run the shard stage again"
+                )
         if len(self.voxels) != len(self.objects):
             raise BadData(f"{self.folder / 'voxels.npy'}: {len(self.voxels)} grids for {len(self.objects)} objects")
         require_finite(str(self.folder / "x.npy"), self.x)
@@ -103,8 +106,10 @@ class Shards:
         for name, want in self.index.get("files", {}).items():
             got = file_sha(self.folder / name)
             if got != want:
-                raise StaleInput(f"{self.folder / name}: its content (sha256 {got}) is not what the shard stage "
-                                 f"wrote ({want}): run the shard stage again")
+                raise StaleInput(
+                    f"{self.folder / name}: its content (sha256 {got}) is not what the shard stage "
+                    f"wrote ({want}): run the shard stage again"
+                )
 
     def split(self, name: str) -> list[int]:
         return [i for i, o in enumerate(self.objects) if o["split"] == name]
@@ -115,12 +120,21 @@ class Shards:
 
 
 class GraspDataset(torch.utils.data.Dataset):
-    """Map-style: item k = object ``ids[k mod len(ids)]`` (``repeats`` passes per epoch): voxels [1, D, D, D], ``grasps`` sampled grasps' features [G, 8],
+    """Map-style: item k = object ``ids[k mod len(ids)]`` (``repeats`` passes per epoch): voxels [1, D, D, D],
+    ``grasps`` sampled grasps' features [G, 8],
     ξ [G, 3], ζ [G, 6] (float; 0 where masked) and the task mask [G, 6].  Deterministic per
     (seed, epoch, item) — call :meth:`set_epoch` each epoch."""
 
-    def __init__(self, shards: Shards, ids: list[int], grasps: int, rotation: str = "vertical", seed: int = 0,
-                 d_scale: float = 25.0, repeats: int = 1):
+    def __init__(
+        self,
+        shards: Shards,
+        ids: list[int],
+        grasps: int,
+        rotation: str = "vertical",
+        seed: int = 0,
+        d_scale: float = 25.0,
+        repeats: int = 1,
+    ):
         if rotation not in ROTATIONS:
             raise ValueError(f"train.rotation={rotation!r} must be one of {ROTATIONS}")
         self.s, self.ids, self.grasps, self.rotation = shards, list(ids), int(grasps), rotation
@@ -145,8 +159,11 @@ class GraspDataset(torch.utils.data.Dataset):
         T = np.asarray(self.s.objects[i]["transform"])
         feats = encode(self.s.x[pick], T, self.s.resolution, self.d_scale, R)
         zeta = np.asarray(self.s.zeta[pick])
-        return dict(object=torch.tensor(i), voxels=torch.from_numpy(vox[None].astype(np.float32)),
-                    grasps=torch.from_numpy(feats),
-                    xi=torch.from_numpy(np.asarray(self.s.xi[pick], dtype=np.float32)),
-                    zeta=torch.from_numpy(np.clip(zeta, 0, 1).astype(np.float32)),
-                    mask=torch.from_numpy(zeta >= 0))
+        return dict(
+            object=torch.tensor(i),
+            voxels=torch.from_numpy(vox[None].astype(np.float32)),
+            grasps=torch.from_numpy(feats),
+            xi=torch.from_numpy(np.asarray(self.s.xi[pick], dtype=np.float32)),
+            zeta=torch.from_numpy(np.clip(zeta, 0, 1).astype(np.float32)),
+            mask=torch.from_numpy(zeta >= 0),
+        )

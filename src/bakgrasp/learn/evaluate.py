@@ -12,6 +12,7 @@ averaged over (object, task) pairs.  The paper leaves the relevance threshold op
 is scale-free (ξ ranges differ between a pen and a pan) and makes chance level visible: ``P@100_random``
 is the relevant fraction of the same candidate sets, what a random ranking scores.
 """
+
 from __future__ import annotations
 
 import logging
@@ -20,31 +21,38 @@ from typing import Any
 
 import numpy as np
 import torch
+from scipy.spatial import cKDTree
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
 from .. import catalog
 from ..config import settings
 from ..errors import MissingInput, StaleInput
+from ..grasp import encode
 from ..io import atomic_open, require_finite, write_json
+from ..metrics import evaluate_metrics, write_metrics
 from ..model import load_model, machine_info, model_space, score_grasps
 from ..objects.store import ObjectRecord
-from ..tracking import stage_run
-from ..metrics import evaluate_metrics, write_metrics
 from ..plotdata import write_pr
 from ..progress import progress
-from ..grasp import encode
-from scipy.spatial import cKDTree
-
+from ..tracking import stage_run
 from .baselines import Ranked, bootstrap_ci, chance, iou_matrix, nearest_transfer, novelty
 from .dataset import Shards
 from .train import pick_device
 
 log = logging.getLogger(__name__)
 PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samples", "paths")
-PAPER = {"task": {"handover": (0.892, 0.930), "screw": (0.988, 0.990), "cut": (0.764, 0.877),
-                  "pour": (0.874, 0.963), "support": (0.952, 0.964), "pound": (0.940, 0.948),
-                  "overall": (0.909, 0.943)},
-         "stability": {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)}}
+PAPER = {
+    "task": {
+        "handover": (0.892, 0.930),
+        "screw": (0.988, 0.990),
+        "cut": (0.764, 0.877),
+        "pour": (0.874, 0.963),
+        "support": (0.952, 0.964),
+        "pound": (0.940, 0.948),
+        "overall": (0.909, 0.943),
+    },
+    "stability": {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)},
+}
 
 
 def max_f1(y: np.ndarray, s: np.ndarray) -> float:
@@ -57,12 +65,17 @@ def max_f1(y: np.ndarray, s: np.ndarray) -> float:
 def suitability(y: np.ndarray, s: np.ndarray) -> dict[str, float]:
     if len(y) == 0 or y.min() == y.max():  # undefined without both classes (null in the JSON report)
         return {"maxF1": None, "MAP": None, "pairs": int(len(y)), "positives": int(y.sum())}
-    return {"maxF1": max_f1(y, s), "MAP": float(average_precision_score(y, s)), "pairs": int(len(y)),
-            "positives": int(y.sum())}
+    return {
+        "maxF1": max_f1(y, s),
+        "MAP": float(average_precision_score(y, s)),
+        "pairs": int(len(y)),
+        "positives": int(y.sum()),
+    }
 
 
-def precision_at(k: int, pred_xi: np.ndarray, true_xi: np.ndarray, outcome: np.ndarray, zeta_hat: np.ndarray,
-                 threshold: float = 0.5) -> tuple[float, float] | None:
+def precision_at(
+    k: int, pred_xi: np.ndarray, true_xi: np.ndarray, outcome: np.ndarray, zeta_hat: np.ndarray, threshold: float = 0.5
+) -> tuple[float, float] | None:
     """(P@k, chance level) of one object's grasps for one task and one ξ; None without candidates."""
     stable = outcome == 3
     if not stable.any():
@@ -76,11 +89,11 @@ def precision_at(k: int, pred_xi: np.ndarray, true_xi: np.ndarray, outcome: np.n
     return float(relevant[top].mean()), float(relevant[cand].mean())
 
 
-def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def score_object(model, shards: Shards, i: int, device: torch.device, d_scale: float) -> tuple[np.ndarray, np.ndarray]:
     """(ξ̂ [N, 3], ζ̂ [N, 6]) for every grasp of object i, all tasks, one encoder pass."""
-    return score_grasps(model, shards.voxels[i], shards.objects[i]["transform"], shards.x[shards.rows(i)],
-                        d_scale, device)
+    return score_grasps(
+        model, shards.voxels[i], shards.objects[i]["transform"], shards.x[shards.rows(i)], d_scale, device
+    )
 
 
 def split_scores(model, shards: Shards, ids: list[int], device: torch.device, d_scale: float) -> dict[str, float]:
@@ -106,7 +119,9 @@ def split_scores(model, shards: Shards, ids: list[int], device: torch.device, d_
     per = [suitability(np.concatenate(ys[t]), np.concatenate(ss[t]))["MAP"] for t in sorted(ys)]
     per = [v for v in per if v is not None]
     if ys:
-        pooled = suitability(np.concatenate([v for t in ys for v in ys[t]]), np.concatenate([v for t in ss for v in ss[t]]))
+        pooled = suitability(
+            np.concatenate([v for t in ys for v in ys[t]]), np.concatenate([v for t in ss for v in ss[t]])
+        )
         if pooled["maxF1"] is not None:
             out.update(maxF1=pooled["maxF1"], AP_pooled=pooled["MAP"])
     if per:
@@ -130,8 +145,12 @@ def run_evaluate(cfg: Any) -> dict[str, Any]:
         run.log_metrics({key.replace("@", "_at_"): val for key, val in flat.items()})
         for f in ("synthetic_eval.json", "synthetic_eval.md", "eval/pr_curves.png", "eval/objects.png"):
             run.log_artifact(reports / f)
-    log.info("evaluate: overall maxF1 %s MAP %s; RMSE %s", _f(task["overall"]["maxF1"]), _f(task["overall"]["MAP"]),
-             [round(v["RMSE"], 3) for v in stability.values()])
+    log.info(
+        "evaluate: overall maxF1 %s MAP %s; RMSE %s",
+        _f(task["overall"]["maxF1"]),
+        _f(task["overall"]["MAP"]),
+        [round(v["RMSE"], 3) for v in stability.values()],
+    )
     return result
 
 
@@ -153,18 +172,24 @@ def task_metrics(per_task: dict[str, list], n_objects: int, ev, where) -> tuple[
             fb, apb = Ranked(y, np.concatenate([r[3] for r in rows])).metrics()
             task[name]["baseline"] = {"maxF1": fb, "MAP": apb}
         ranked = Ranked(y, s)
-        ci = bootstrap_ci(range(n_objects), lambda w, ranked=ranked, owner=owner: ranked.metrics(w[owner]), ev.bootstrap, ev.seed)
+        ci = bootstrap_ci(
+            range(n_objects), lambda w, ranked=ranked, owner=owner: ranked.metrics(w[owner]), ev.bootstrap, ev.seed
+        )
         task[name]["ci95"] = {"maxF1": ci[0], "MAP": ci[1]}
         if name != "overall":
             curves[name] = (y, s)
     named = [task[t] for t in catalog.TASKS if t in task and task[t]["maxF1"] is not None]
-    task["mean"] = ({"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
-                    if named else {"maxF1": None, "MAP": None})
+    task["mean"] = (
+        {"maxF1": float(np.mean([v["maxF1"] for v in named])), "MAP": float(np.mean([v["MAP"] for v in named]))}
+        if named
+        else {"maxF1": None, "MAP": None}
+    )
     return task, curves
 
 
-def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards: Shards, test: list[int],
-                       device) -> dict[str, Any]:
+def evaluate_perceived(
+    cfg: Any, data: Path, reports: Path, model, space, shards: Shards, test: list[int], device
+) -> dict[str, Any]:
     """The perceived test set (:mod:`.perceived`): the test objects seen once by the emulate camera."""
     from ..sim.world import world
     from .perceived import perceived_object
@@ -176,8 +201,18 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
         oid = shards.objects[i]["object_id"]
         rec = ObjectRecord.load(data / "objects" / f"{oid}.npz")
         seed = int(np.random.SeedSequence([ev.seed, *map(ord, oid)]).generate_state(1)[0])
-        got = perceived_object(rec, model, space, cfg.perception, cfg.emulate.camera, cfg.gripper, world(), seed,
-                               cfg.sim.label_samples, device)
+        got = perceived_object(
+            rec,
+            model,
+            space,
+            cfg.perception,
+            cfg.emulate.camera,
+            cfg.gripper,
+            world(),
+            seed,
+            cfg.sim.label_samples,
+            device,
+        )
         if "failed" in got:
             failed.append({"object_id": oid, "reason": got["failed"]})
             continue
@@ -188,21 +223,34 @@ def evaluate_perceived(cfg: Any, data: Path, reports: Path, model, space, shards
             if m.any():
                 per_task[name].append((o, got["zeta"][m, t], got["zeta_hat"][m, t], None))
     task, curves = task_metrics(per_task, len(test), ev, shards.folder)
-    result = {"task": task, "stability": {}, "protocol": f"perceived ({shards.index.get('protocol', 'objects')} split)",
-              "perceived": {"objects": len(test) - len(failed), "failed": failed,
-                            "candidates_per_object": float(np.mean(cands)) if cands else None,
-                            "surface_error_mm": float(np.mean(errors)) if errors else None},
-              "test": {"objects": len(test), "grasps": int(sum(cands)),
-                       "categories": sorted({shards.objects[i]["category"] for i in test})},
-              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
-              "machine": machine_info(device, "auto")}  # scoring's precision (TOGCNN.score)
+    result = {
+        "task": task,
+        "stability": {},
+        "protocol": f"perceived ({shards.index.get('protocol', 'objects')} split)",
+        "perceived": {
+            "objects": len(test) - len(failed),
+            "failed": failed,
+            "candidates_per_object": float(np.mean(cands)) if cands else None,
+            "surface_error_mm": float(np.mean(errors)) if errors else None,
+        },
+        "test": {
+            "objects": len(test),
+            "grasps": int(sum(cands)),
+            "categories": sorted({shards.objects[i]["category"] for i in test}),
+        },
+        "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
+        "machine": machine_info(device, "auto"),
+    }  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, ev.precision_at)
     from .figures import pr_figure
 
     write_pr(reports, curves)
-    pr_figure(curves, reports / "eval" / "pr_curves.png",
-              f"perceived views, {result['protocol']}, {result['perceived']['objects']} objects")
+    pr_figure(
+        curves,
+        reports / "eval" / "pr_curves.png",
+        f"perceived views, {result['protocol']}, {result['perceived']['objects']} objects",
+    )
     return result
 
 
@@ -220,8 +268,12 @@ class _Baseline:
         self.shards, self.train, self.d_scale = shards, train, d_scale
         self.iou = iou_matrix(np.asarray(shards.voxels[test]) > 0, np.asarray(shards.voxels[train]) > 0)
         self.row = {i: r for r, i in enumerate(test)}
-        self.has_task = np.array([[bool((np.asarray(shards.zeta[shards.rows(j)][:, t]) >= 0).any())
-                                   for t in range(len(catalog.TASKS))] for j in train])
+        self.has_task = np.array(
+            [
+                [bool((np.asarray(shards.zeta[shards.rows(j)][:, t]) >= 0).any()) for t in range(len(catalog.TASKS))]
+                for j in train
+            ]
+        )
         self._trees: dict[int, tuple] = {}  # training object → (KD-tree of its grasp features, ζ, ξ)
 
     def nearest(self, i: int) -> float:
@@ -231,8 +283,11 @@ class _Baseline:
         """(ζ, ξ) of training object j's grasps nearest to ``feats`` (its tree built once)."""
         if j not in self._trees:
             rows = self.shards.rows(j)
-            self._trees[j] = (cKDTree(_features(self.shards, j, self.d_scale)), np.asarray(self.shards.zeta[rows]),
-                              np.asarray(self.shards.xi[rows]))
+            self._trees[j] = (
+                cKDTree(_features(self.shards, j, self.d_scale)),
+                np.asarray(self.shards.zeta[rows]),
+                np.asarray(self.shards.xi[rows]),
+            )
         tree, zeta, xi = self._trees[j]
         return nearest_transfer(feats, tree, zeta, xi)
 
@@ -257,14 +312,17 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     d_scale = model_space(meta, data / "model" / "model.pt").d_scale
     shards = Shards(data / "shards")
     if meta.get("shards_hash") not in (None, shards.index["params_hash"]):
-        raise StaleInput(f"{data / 'model' / 'model.pt'} was trained on other shards than {shards.folder} "
-                         f"({meta['shards_hash']} vs {shards.index['params_hash']}): run the train stage again")
+        raise StaleInput(
+            f"{data / 'model' / 'model.pt'} was trained on other shards than {shards.folder} "
+            f"({meta['shards_hash']} vs {shards.index['params_hash']}): run the train stage again"
+        )
     test = shards.split(cfg.evaluate.split)
     if not test:
         raise MissingInput(f"no objects in the {cfg.evaluate.split!r} split of {shards.folder}")
     if cfg.evaluate.views == "perceived":
-        return evaluate_perceived(cfg, data, reports, model, model_space(meta, data / "model" / "model.pt"), shards,
-                                  test, device)
+        return evaluate_perceived(
+            cfg, data, reports, model, model_space(meta, data / "model" / "model.pt"), shards, test, device
+        )
     train = shards.split("train")
     k = cfg.evaluate.precision_at
     ev = cfg.evaluate
@@ -278,8 +336,10 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
     scored = []
     for o, i in enumerate(progress(test, desc="evaluate", unit="obj", mininterval=1.0)):
         xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
-        require_finite(f"predictions of {data / 'model' / 'model.pt'} on {shards.objects[i]['object_id']}",
-                       np.concatenate([xi_hat, z_hat], axis=1))
+        require_finite(
+            f"predictions of {data / 'model' / 'model.pt'} on {shards.objects[i]['object_id']}",
+            np.concatenate([xi_hat, z_hat], axis=1),
+        )
         z_base, xi_base = base.predict(i)
         rows = shards.rows(i)
         xi, zeta, outcome = np.asarray(shards.xi[rows]), np.asarray(shards.zeta[rows]), np.asarray(shards.outcome[rows])
@@ -303,29 +363,52 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
         key = f"xi{j + 1}"
         pr = np.asarray(prec[key]) if prec[key] else None
         rmse = float(np.sqrt(sq[:, j].sum() / max(count.sum(), 1)))
-        ci = {"RMSE": bootstrap_ci(groups, lambda w, j=j: float(np.sqrt((w * sq[:, j]).sum() / max((w * count).sum(), 1e-12))),
-                                   ev.bootstrap, ev.seed)}
+        ci = {
+            "RMSE": bootstrap_ci(
+                groups,
+                lambda w, j=j: float(np.sqrt((w * sq[:, j]).sum() / max((w * count).sum(), 1e-12))),
+                ev.bootstrap,
+                ev.seed,
+            )
+        }
         if pr is not None:
             own = pr[:, 0].astype(np.int64)
-            ci[f"P@{k}"] = bootstrap_ci(groups, lambda w, own=own, pr=pr: (
-                float(np.average(pr[:, 1], weights=w[own])) if w[own].sum() > 0 else None), ev.bootstrap, ev.seed)
-        stability[key] = {"RMSE": rmse, f"P@{k}": None if pr is None else float(pr[:, 1].mean()),
-                          f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()), "pairs": len(prec[key]),
-                          "baseline": {"RMSE": float(np.sqrt(sq_base[:, j].sum() / max(count.sum(), 1)))}, "ci95": ci}
+            ci[f"P@{k}"] = bootstrap_ci(
+                groups,
+                lambda w, own=own, pr=pr: float(np.average(pr[:, 1], weights=w[own])) if w[own].sum() > 0 else None,
+                ev.bootstrap,
+                ev.seed,
+            )
+        stability[key] = {
+            "RMSE": rmse,
+            f"P@{k}": None if pr is None else float(pr[:, 1].mean()),
+            f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()),
+            "pairs": len(prec[key]),
+            "baseline": {"RMSE": float(np.sqrt(sq_base[:, j].sum() / max(count.sum(), 1)))},
+            "ci95": ci,
+        }
     nearest = np.array([base.nearest(i) for i in test])
-    result = {"task": task, "stability": stability, "protocol": shards.index.get("protocol", "objects"),
-              "novelty": novelty(nearest, [shards.objects[i]["category"] for i in test]),
-              "test": {"objects": len(test), "grasps": int(count.sum()),
-                       "categories": sorted({shards.objects[i]["category"] for i in test})},
-              "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
-              "machine": machine_info(device, "auto")}  # scoring's precision (TOGCNN.score)
+    result = {
+        "task": task,
+        "stability": stability,
+        "protocol": shards.index.get("protocol", "objects"),
+        "novelty": novelty(nearest, [shards.objects[i]["category"] for i in test]),
+        "test": {
+            "objects": len(test),
+            "grasps": int(count.sum()),
+            "categories": sorted({shards.objects[i]["category"] for i in test}),
+        },
+        "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
+        "machine": machine_info(device, "auto"),
+    }  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, k)
     from .figures import objects_figure, pr_figure
 
     write_pr(reports, curves)
-    pr_figure(curves, reports / "eval" / "pr_curves.png",
-              f"test objects, protocol {result['protocol']}, {len(test)} objects")
+    pr_figure(
+        curves, reports / "eval" / "pr_curves.png", f"test objects, protocol {result['protocol']}, {len(test)} objects"
+    )
     objects_figure(shards, scored, reports / "eval" / "objects.png", n=cfg.evaluate.figure_objects, k=k)
     return result
 
@@ -334,14 +417,23 @@ def write_table(path: Path, r: dict[str, Any], k: int) -> None:
     """The paper's table layout with the chance level, the geometric baseline, 95 % intervals and the paper's
     numbers beside ours."""
     nv = r.get("novelty")
-    near = ("" if nv is None else f"; their nearest training object's voxel IoU: median {nv['iou_median']:.3f} "
-            f"(10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f})")
-    lines = [f"# Synthetic evaluation (test split, protocol `{r['protocol']}`)", "",
-             f"{r['test']['objects']} held-out objects, {r['test']['grasps']:,} grasps{near}. "
-             "Intervals: 95 % bootstrap over test objects. Chance: the all-positive predictor. Baseline: "
-             "nearest-neighbour transfer from the most similar training object. Paper: Antonova et al. 2018.", "",
-             "| Task | maxF1 [95 % CI] | MAP [95 % CI] | chance maxF1 / MAP | baseline maxF1 / MAP | paper maxF1 | paper MAP |",
-             "|---|---|---|---|---|---|---|"]
+    near = (
+        ""
+        if nv is None
+        else f"; their nearest training object's voxel IoU: median {nv['iou_median']:.3f} "
+        f"(10–90 %: {nv['iou_q10']:.3f}–{nv['iou_q90']:.3f})"
+    )
+    lines = [
+        f"# Synthetic evaluation (test split, protocol `{r['protocol']}`)",
+        "",
+        f"{r['test']['objects']} held-out objects, {r['test']['grasps']:,} grasps{near}. "
+        "Intervals: 95 % bootstrap over test objects. Chance: the all-positive predictor. Baseline: "
+        "nearest-neighbour transfer from the most similar training object. Paper: Antonova et al. 2018.",
+        "",
+        "| Task | maxF1 [95 % CI] | MAP [95 % CI] | chance maxF1 / MAP | baseline maxF1 / MAP | paper maxF1 | "
+        "paper MAP |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for t in (*catalog.TASKS, "overall", "mean"):
         if t not in r["task"]:
             continue
@@ -350,18 +442,29 @@ def write_table(path: Path, r: dict[str, Any], k: int) -> None:
         name = f"**{t}**" if t in ("overall", "mean") else t
         if "ci95" in v:
             c, b = v["chance"], v.get("baseline", {"maxF1": None, "MAP": None})
-            lines.append(f"| {name} | {_f(v['maxF1'])} {_ci(v['ci95']['maxF1'])} | {_f(v['MAP'])} {_ci(v['ci95']['MAP'])} | "
-                         f"{_f(c['maxF1'])} / {_f(c['MAP'])} | {_f(b['maxF1'])} / {_f(b['MAP'])} | {p[0]} | {p[1]} |")
+            lines.append(
+                f"| {name} | {_f(v['maxF1'])} {_ci(v['ci95']['maxF1'])} | {_f(v['MAP'])} {_ci(v['ci95']['MAP'])} | "
+                f"{_f(c['maxF1'])} / {_f(c['MAP'])} | {_f(b['maxF1'])} / {_f(b['MAP'])} | {p[0]} | {p[1]} |"
+            )
         else:
             lines.append(f"| {name} | {_f(v['maxF1'])} | {_f(v['MAP'])} | | | {p[0]} | {p[1]} |")
-    lines += ["", f"| Stability | RMSE [95 % CI] | baseline RMSE | P@{k} [95 % CI] | P@{k} random ranking | paper RMSE | paper P@100 |",
-              "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        f"| Stability | RMSE [95 % CI] | baseline RMSE | P@{k} [95 % CI] | P@{k} random ranking | paper RMSE | "
+        "paper P@100 |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for x, v in r["stability"].items():
         p = PAPER["stability"][x]
-        lines.append(f"| ξ{x[-1]} | {_f(v['RMSE'])} {_ci(v['ci95']['RMSE'])} | {_f(v['baseline']['RMSE'])} | "
-                     f"{_f(v[f'P@{k}'])} {_ci(v['ci95'].get(f'P@{k}'))} | {_f(v[f'P@{k}_random'])} | {p[0]} | {p[1]} |")
-    lines += ["", f"P@{k}: among grasps predicted task-appropriate (ζ̂ > 0.5), the top {k} by ξ̂; relevant = a real "
-              "grasp whose true ξ is at least the object's median over its grasps (docs/metrics.md)."]
+        lines.append(
+            f"| ξ{x[-1]} | {_f(v['RMSE'])} {_ci(v['ci95']['RMSE'])} | {_f(v['baseline']['RMSE'])} | "
+            f"{_f(v[f'P@{k}'])} {_ci(v['ci95'].get(f'P@{k}'))} | {_f(v[f'P@{k}_random'])} | {p[0]} | {p[1]} |"
+        )
+    lines += [
+        "",
+        f"P@{k}: among grasps predicted task-appropriate (ζ̂ > 0.5), the top {k} by ξ̂; relevant = a real "
+        "grasp whose true ξ is at least the object's median over its grasps (docs/metrics.md).",
+    ]
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
 

@@ -1,9 +1,11 @@
 """Evaluation figures: PR curves per task, and test objects coloured by predicted ζ̂ and by ξ̂2 (top-k)."""
+
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+
 from .. import catalog
 from ..grasp import Grasps
 from ..objects.gallery import equal_axes
@@ -25,15 +27,27 @@ def pr_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, titl
         if y.min() == y.max():
             continue
         r, p = interpolated_curve(y, sc)
-        drawn.append((r, p, dict(color=f"C{i}", ls=DASHES[i % len(DASHES)], lw=1.5,
-                                 label=f"{name} ({int(y.sum())}/{len(y)} positive)")))
+        drawn.append(
+            (
+                r,
+                p,
+                dict(
+                    color=f"C{i}",
+                    ls=DASHES[i % len(DASHES)],
+                    lw=1.5,
+                    label=f"{name} ({int(y.sum())}/{len(y)} positive)",
+                ),
+            )
+        )
     y = np.concatenate([c[0] for c in curves.values()])
     sc = np.concatenate([c[1] for c in curves.values()])
     r, p = interpolated_curve(y, sc)
     drawn.append((r, p, dict(color="k", ls="--", lw=2, label="overall (pooled)")))
     band = [pp[(rr >= 0.5) & (rr <= 0.98)] for rr, pp, _ in drawn]  # the tail at recall 1 is the prevalence
     lo = min((float(b.min()) for b in band if len(b)), default=0.0)
-    for ax, (xlim, ylim) in zip(axes, (((0, 1.0), (0, 1.06)), ((0.5, 1.0), (max(0.0, lo - 0.01), 1 + max(0.01, (1 - lo) * 0.06))))):
+    for ax, (xlim, ylim) in zip(
+        axes, (((0, 1.0), (0, 1.06)), ((0.5, 1.0), (max(0.0, lo - 0.01), 1 + max(0.01, (1 - lo) * 0.06))))
+    ):
         for rr, pp, kw in drawn:
             ax.step(rr, pp, where="post", **kw)
         ax.axhline(1.0, color="0.75", lw=0.6, zorder=0)
@@ -45,8 +59,9 @@ def pr_figure(curves: dict[str, tuple[np.ndarray, np.ndarray]], path: Path, titl
     save_png(fig, path, bbox_inches="tight")
 
 
-def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], path: Path, n: int = 4,
-                   k: int = 100) -> None:
+def objects_figure(
+    shards, scored: list[tuple[int, np.ndarray, np.ndarray]], path: Path, n: int = 4, k: int = 100
+) -> None:
     """Per test object: grasp points coloured by ζ̂ for its main task, and the top-k grasps by ξ̂2 among
     those with ζ̂ > 0.5 (as the paper's figure of its everyday objects)."""
     plt = pyplot()
@@ -74,8 +89,17 @@ def objects_figure(shards, scored: list[tuple[int, np.ndarray, np.ndarray]], pat
         ax.scatter(*p.T, c="0.85", s=2, alpha=0.6, depthshade=False)
         if len(top):
             v = xi_hat[top, 1]
-            sc = ax.scatter(*p[top].T, c=v, cmap="viridis", vmin=float(v.min()), vmax=max(float(v.max()), float(v.min()) + 1e-3),
-                            s=22, edgecolors="k", linewidths=0.4, depthshade=False)
+            sc = ax.scatter(
+                *p[top].T,
+                c=v,
+                cmap="viridis",
+                vmin=float(v.min()),
+                vmax=max(float(v.max()), float(v.min()) + 1e-3),
+                s=22,
+                edgecolors="k",
+                linewidths=0.4,
+                depthshade=False,
+            )
             fig.colorbar(sc, ax=ax, shrink=0.6).set_label("ξ̂2 (predicted lift stability)", fontsize=8)
             ax.set_title(f"top {len(top)} by ξ̂2 among ζ̂ > 0.5 (grey: the rest)", fontsize=8)
         else:

@@ -3,7 +3,8 @@
 
 Input (a dict of arrays, any real dtype — cast by :func:`model_inputs`): ``voxels`` [D, D, D] occupancy of
 one object, ``transform`` [4, 4] its object → voxel-grid frame (``shards.objects[i]["transform"]``),
-``grasps`` [G, 8] object-frame grasps (point, approach normal, roll ψ, standoff d).  Output: a DataFrame with one row per
+``grasps`` [G, 8] object-frame grasps (point, approach normal, roll ψ, standoff d).  Output: a DataFrame with one row
+per
 grasp, columns ``xi1``–``xi3`` (predicted stability ξ̂) and ``zeta_<task>`` (task suitability ζ̂, six tasks).
 
 The weights travel as the ``model.pt`` file the train stage writes (weights-only torch file: loading it
@@ -13,6 +14,7 @@ never unpickles code); the pyfunc wrapper needs ``bakgrasp`` importable where it
     scorer = mlflow.pyfunc.load_model("models:/bakgrasp-togcnn/latest")
     scores = scorer.predict({"voxels": vox, "transform": T, "grasps": g})
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -32,10 +34,18 @@ except ImportError:  # pragma: no cover - mlflow is a pinned dependency
 COLUMNS = ["xi1", "xi2", "xi3", *(f"zeta_{t}" for t in catalog.TASKS)]
 
 
-def score_grasps(model, meta: dict, path: str | Path, voxels: np.ndarray, transform: np.ndarray,
-                 grasps: np.ndarray, device: str = "cpu") -> np.ndarray:
+def score_grasps(
+    model,
+    meta: dict,
+    path: str | Path,
+    voxels: np.ndarray,
+    transform: np.ndarray,
+    grasps: np.ndarray,
+    device: str = "cpu",
+) -> np.ndarray:
     """[G, 3 + tasks]: ξ̂ and ζ̂ of object-frame ``grasps`` on one object's ``voxels``."""
-    from ..model import model_space, score_grasps as score
+    from ..model import model_space
+    from ..model import score_grasps as score
 
     xi, z = score(model, voxels, transform, grasps, model_space(meta, path).d_scale, device)
     return np.concatenate([xi, z], axis=1)
@@ -45,9 +55,11 @@ def model_inputs(model_input: Any, resolution: int) -> dict[str, np.ndarray]:
     """The pyfunc's input checked and cast: ``voxels`` [D, D, D] → float32, ``transform`` [4, 4] and
     ``grasps`` [G, 8] → float64, from any real dtype (bool, integers, float16/32/64); an error names the
     field, its dtype or shape, and what it must be."""
-    spec = {"voxels": ((resolution,) * 3, np.float32, f"occupancy [{resolution}, {resolution}, {resolution}]"),
-            "transform": ((4, 4), np.float64, "object → voxel-grid frame [4, 4]"),
-            "grasps": ((None, 8), np.float64, "object-frame grasps [G, 8]")}
+    spec = {
+        "voxels": ((resolution,) * 3, np.float32, f"occupancy [{resolution}, {resolution}, {resolution}]"),
+        "transform": ((4, 4), np.float64, "object → voxel-grid frame [4, 4]"),
+        "grasps": ((None, 8), np.float64, "object-frame grasps [G, 8]"),
+    }
     if not hasattr(model_input, "keys"):
         raise TypeError(f"bakgrasp model input: a dict of arrays {list(spec)}, got {type(model_input).__name__}")
     out = {}
@@ -108,8 +120,9 @@ with _without_type_hint_notice():
 ALIAS = "pipeline"  # the registered version the pipeline's train stage made last
 
 
-def log_scorer(weights: Path, example: dict[str, np.ndarray], registered_name: str | None,
-               tags: dict[str, str] | None = None) -> str:
+def log_scorer(
+    weights: Path, example: dict[str, np.ndarray], registered_name: str | None, tags: dict[str, str] | None = None
+) -> str:
     """Log ``weights`` as the active run's pyfunc model ``model`` (signature from ``example``); when
     ``registered_name`` is given, register it, point the alias ``pipeline`` at the new version and tag it
     (the git commit and ``tags``).  Returns the model's URI (``runs:/<run id>/model``)."""
@@ -122,15 +135,29 @@ def log_scorer(weights: Path, example: dict[str, np.ndarray], registered_name: s
 
     model, meta = load_model(weights, "cpu")
     # outputs only: MLflow would enforce the example's exact input dtypes; model_inputs checks and casts them
-    sig = ModelSignature(outputs=infer_signature(
-        example, pd.DataFrame(score_grasps(model, meta, weights, **example), columns=COLUMNS)).outputs)
-    requirements = [f"torch=={torch.__version__.split('+')[0]}", f"mlflow=={mlflow.__version__}", "numpy", "pandas",
-                    "bakgrasp"]
+    sig = ModelSignature(
+        outputs=infer_signature(
+            example, pd.DataFrame(score_grasps(model, meta, weights, **example), columns=COLUMNS)
+        ).outputs
+    )
+    requirements = [
+        f"torch=={torch.__version__.split('+')[0]}",
+        f"mlflow=={mlflow.__version__}",
+        "numpy",
+        "pandas",
+        "bakgrasp",
+    ]
     # "models from code": the model is the script mlflow_scorer.py, not a pickled object
     with _quiet_mlflow():
-        info = mlflow.pyfunc.log_model(name="model", python_model=str(Path(__file__).with_name("mlflow_scorer.py")),
-                                       artifacts={"weights": str(weights)}, signature=sig, input_example=example,
-                                       registered_model_name=registered_name, pip_requirements=requirements)
+        info = mlflow.pyfunc.log_model(
+            name="model",
+            python_model=str(Path(__file__).with_name("mlflow_scorer.py")),
+            artifacts={"weights": str(weights)},
+            signature=sig,
+            input_example=example,
+            registered_model_name=registered_name,
+            pip_requirements=requirements,
+        )
     if registered_name and info.registered_model_version is not None:
         from ..tracking import _git_commit
 

@@ -11,6 +11,7 @@ candidates on the perceived voxels.  The drop from the full-mesh evaluation of t
 perception part of the sim-to-real gap.  ξ needs a simulation of each candidate on the true object and is
 not reported here.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -45,17 +46,27 @@ def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np
     with BulletClient() as client:
         p, cid = client.p, client.cid
         box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
-        p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, **box), p.createVisualShape(p.GEOM_BOX, **box),
-                          basePosition=[0, 0, -0.02], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_MESH, vertices=(v + offset).tolist(), indices=np.asarray(rec.faces).ravel().tolist(),
-                                  physicsClientId=cid)
+        p.createMultiBody(
+            0,
+            p.createCollisionShape(p.GEOM_BOX, **box),
+            p.createVisualShape(p.GEOM_BOX, **box),
+            basePosition=[0, 0, -0.02],
+            physicsClientId=cid,
+        )
+        vis = p.createVisualShape(
+            p.GEOM_MESH,
+            vertices=(v + offset).tolist(),
+            indices=np.asarray(rec.faces).ravel().tolist(),
+            physicsClientId=cid,
+        )
         p.createMultiBody(0, -1, vis, physicsClientId=cid)
         depth = render(p, cid, cam)
     return add_noise(depth, cam, rng), offset
 
 
-def perceived_object(rec: ObjectRecord, model, space, perception, cam, spec, world, seed: int, label_samples: int,
-                     device) -> dict[str, Any] | None:
+def perceived_object(
+    rec: ObjectRecord, model, space, perception, cam, spec, world, seed: int, label_samples: int, device
+) -> dict[str, Any] | None:
     """One test object seen once: its candidates' true labels ζ [N, 6] and the network's ζ̂ [N, 6], the
     reconstruction's IoU-relevant voxels, and the mean distance of candidate points to the true surface;
     None when perception finds no object (the reason under ``failed``)."""
@@ -81,5 +92,10 @@ def perceived_object(rec: ObjectRecord, model, space, perception, cam, spec, wor
             score(per, model, name, space, device)
             z_hat[:, t] = per.zeta[idx]
     dist = np.abs(trimesh.proximity.signed_distance(mesh, pts_true[: min(len(pts_true), 500)]))
-    return {"zeta": zeta, "zeta_hat": z_hat, "voxels": per.voxels, "candidates": len(idx),
-            "surface_error_mm": float(1000 * np.mean(dist))}
+    return {
+        "zeta": zeta,
+        "zeta_hat": z_hat,
+        "voxels": per.voxels,
+        "candidates": len(idx),
+        "surface_error_mm": float(1000 * np.mean(dist)),
+    }

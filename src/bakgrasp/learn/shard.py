@@ -30,6 +30,7 @@ Every table is checked against ``data/grasps/manifest.json`` (:func:`read_table`
 sim settings, for another version of its object, with another grasp count, or holding NaN/inf or ξ
 outside [0, 1] stops the stage with the file named — tables are never mixed.
 """
+
 from __future__ import annotations
 
 import logging
@@ -39,13 +40,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from .. import catalog
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, ConfigError, MissingInput, StaleInput
 from ..io import file_sha, read_json, require_finite, write_json, write_npy
+from ..metrics import shard_metrics, write_metrics
 from ..objects.store import ObjectRecord
 from ..tracking import stage_run
-from ..metrics import shard_metrics, write_metrics
 
 log = logging.getLogger(__name__)
 SPLITS = ("train", "val", "test")
@@ -57,8 +59,9 @@ class ShardError(ConfigError):
     pass
 
 
-def split_objects(object_ids: list[str], categories: list[str], fractions: tuple[float, float, float],
-                  seed: int) -> dict[str, str]:
+def split_objects(
+    object_ids: list[str], categories: list[str], fractions: tuple[float, float, float], seed: int
+) -> dict[str, str]:
     """object_id → split, stratified by category (seeded; see the module docstring)."""
     f = np.asarray(fractions, dtype=float)
     if f.shape != (3,) or (f < 0).any() or not np.isclose(f.sum(), 1.0):
@@ -69,8 +72,12 @@ def split_objects(object_ids: list[str], categories: list[str], fractions: tuple
     out: dict[str, str] = {}
     for cat in sorted(by_cat):
         ids = sorted(by_cat[cat])
-        rng = np.random.default_rng([int(seed), catalog.CATEGORY_NAMES.index(cat) if cat in catalog.CATEGORY_NAMES
-                                     else len(catalog.CATEGORY_NAMES)])
+        rng = np.random.default_rng(
+            [
+                int(seed),
+                catalog.CATEGORY_NAMES.index(cat) if cat in catalog.CATEGORY_NAMES else len(catalog.CATEGORY_NAMES),
+            ]
+        )
         ids = [ids[i] for i in rng.permutation(len(ids))]
         n = len(ids)
         n_val, n_test = int(round(f[1] * n)), int(round(f[2] * n))
@@ -101,12 +108,15 @@ def protocol_split(object_ids: list[str], categories: list[str], variants: list[
     else:
         held = [c in st.holdout_categories for c in categories]
     if not any(held):
-        raise ShardError(f"shard.split={st.split}: no object is held out (shard.holdout_{st.split} matches none "
-                         "of the ingested objects)")
+        raise ShardError(
+            f"shard.split={st.split}: no object is held out (shard.holdout_{st.split} matches none "
+            "of the ingested objects)"
+        )
     rest = [k for k, h in enumerate(held) if not h]
     tv = fr[0] + fr[1]
-    out = split_objects([object_ids[k] for k in rest], [categories[k] for k in rest], (fr[0] / tv, fr[1] / tv, 0.0),
-                        int(st.seed))
+    out = split_objects(
+        [object_ids[k] for k in rest], [categories[k] for k in rest], (fr[0] / tv, fr[1] / tv, 0.0), int(st.seed)
+    )
     out.update({object_ids[k]: "test" for k, h in enumerate(held) if h})
     return out
 
@@ -123,13 +133,19 @@ def read_table(path: Path, settings_hash: str, object_hash: str, grasps: int) ->
             got = (str(z["settings_hash"]), str(z["object_hash"]))
             arr = {k: np.asarray(z[k], dtype=dt) for k, dt in ARRAYS.items()}
     except Exception as exc:  # noqa: BLE001 — truncated, foreign, a key missing
-        raise BadData(f"{path}: unreadable grasp table ({type(exc).__name__}: {exc}); run the simulate stage again") from exc
+        raise BadData(
+            f"{path}: unreadable grasp table ({type(exc).__name__}: {exc}); run the simulate stage again"
+        ) from exc
     if got[0] != settings_hash:
-        raise StaleInput(f"{path}: made with other sim/gripper settings than the simulate run's "
-                         f"({got[0]} vs {settings_hash}); run the simulate stage again")
+        raise StaleInput(
+            f"{path}: made with other sim/gripper settings than the simulate run's "
+            f"({got[0]} vs {settings_hash}); run the simulate stage again"
+        )
     if got[1] != object_hash:
-        raise StaleInput(f"{path}: made for another version of its object file ({got[1]} vs {object_hash}); "
-                         "run the simulate stage again")
+        raise StaleInput(
+            f"{path}: made for another version of its object file ({got[1]} vs {object_hash}); "
+            "run the simulate stage again"
+        )
     n = len(arr["x"])
     if n != grasps:
         raise StaleInput(f"{path}: {n} grasps where the simulate run made {grasps} per object")
@@ -153,38 +169,63 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         recs, arrays, tables = [], {k: [] for k in ARRAYS}, {}
         for t in sorted(manifest["tables"], key=lambda t: t["file"]):  # object-id order, whatever made them
             rec = ObjectRecord.load(obj_dir / f"{t['object_id']}.npz")
-            arr = read_table(grasp_dir / t["file"], manifest["settings_hash"], rec.params_hash,
-                             int(manifest["grasps_per_object"]))
+            arr = read_table(
+                grasp_dir / t["file"], manifest["settings_hash"], rec.params_hash, int(manifest["grasps_per_object"])
+            )
             tables[t["file"]] = file_sha(grasp_dir / t["file"])
             recs.append(rec)
             for k in ARRAYS:
                 arrays[k].append(arr[k])
-        split = protocol_split([r.object_id for r in recs], [r.category for r in recs], [r.variant for r in recs],
-                               cfg.shard)
+        split = protocol_split(
+            [r.object_id for r in recs], [r.category for r in recs], [r.variant for r in recs], cfg.shard
+        )
         starts = np.cumsum([0] + [len(a) for a in arrays["x"]])
-        objects = [dict(object_id=r.object_id, category=r.category, variant=r.variant, split=split[r.object_id],
-                        start=int(starts[i]), stop=int(starts[i + 1]),
-                        transform=np.asarray(r.voxel_transform).tolist(), labelled=bool(r.labelled),
-                        radius=float(np.linalg.norm(r.vertices, axis=1).max()))
-                   for i, r in enumerate(recs)]
+        objects = [
+            dict(
+                object_id=r.object_id,
+                category=r.category,
+                variant=r.variant,
+                split=split[r.object_id],
+                start=int(starts[i]),
+                stop=int(starts[i + 1]),
+                transform=np.asarray(r.voxel_transform).tolist(),
+                labelled=bool(r.labelled),
+                radius=float(np.linalg.norm(r.vertices, axis=1).max()),
+            )
+            for i, r in enumerate(recs)
+        ]
         out.mkdir(parents=True, exist_ok=True)
         write_npy(out / "voxels.npy", np.stack([np.asarray(r.voxels, dtype=np.uint8) for r in recs]))
         for k in ARRAYS:
             write_npy(out / f"{k}.npy", np.concatenate(arrays[k]))
         counts = {s: sum(o["split"] == s for o in objects) for s in SPLITS}
         inputs = [manifest["settings_hash"], *(r.params_hash for r in recs), tables]  # content digests
-        index = dict(objects=objects, tasks=list(catalog.TASKS), splits=counts, protocol=cfg.shard.split,
-                     params_hash=shard_hash(cfg, inputs), grasps_settings_hash=manifest["settings_hash"],
-                     resolution=int(recs[0].voxels.shape[0]), failed_upstream=manifest.get("failed", []),
-                     tables=tables, files={f"{k}.npy": file_sha(out / f"{k}.npy") for k in ("voxels", *ARRAYS)})
+        index = dict(
+            objects=objects,
+            tasks=list(catalog.TASKS),
+            splits=counts,
+            protocol=cfg.shard.split,
+            params_hash=shard_hash(cfg, inputs),
+            grasps_settings_hash=manifest["settings_hash"],
+            resolution=int(recs[0].voxels.shape[0]),
+            failed_upstream=manifest.get("failed", []),
+            tables=tables,
+            files={f"{k}.npy": file_sha(out / f"{k}.npy") for k in ("voxels", *ARRAYS)},
+        )
         write_json(out / "index.json", index)
-        report = dict(objects=len(objects), grasps=int(starts[-1]), splits=counts, protocol=cfg.shard.split,
-                      categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
-                      seconds=time.perf_counter() - t0)
+        report = dict(
+            objects=len(objects),
+            grasps=int(starts[-1]),
+            splits=counts,
+            protocol=cfg.shard.split,
+            categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
+            seconds=time.perf_counter() - t0,
+        )
         write_json(Path(cfg.paths.reports) / "shard.json", report)
         write_metrics(cfg.paths.reports, "shard", shard_metrics(report))
-        run.log_metrics({"objects": len(objects), "grasps": int(starts[-1]),
-                         **{f"objects_{s}": c for s, c in counts.items()}})
+        run.log_metrics(
+            {"objects": len(objects), "grasps": int(starts[-1]), **{f"objects_{s}": c for s, c in counts.items()}}
+        )
     log.info("shard: %d objects (%s), %d grasps", len(objects), counts, starts[-1])
     return report
 

@@ -12,6 +12,7 @@ history; resumed when its params hash matches) and ``model.pt`` (best-validation
 ``torch.load(..., weights_only=True)``).  Report ``reports/train.json``; per-epoch losses and validation
 metrics go to MLflow with step = epoch.
 """
+
 from __future__ import annotations
 
 import logging
@@ -26,11 +27,11 @@ import torch.nn.functional as F
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import BadData, MissingInput, StaleInput
 from ..io import atomic_path, write_json
+from ..metrics import train_metrics, write_metrics
 from ..model import TOGCNN, autocast, machine_info, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
+from ..progress import progress
 from ..schema import ModelConfig, TrainSettings
 from ..tracking import stage_run
-from ..metrics import train_metrics, write_metrics
-from ..progress import progress
 from .dataset import GraspDataset, Shards
 
 log = logging.getLogger(__name__)
@@ -46,13 +47,16 @@ def pick_device(name: str) -> torch.device:
 def model_config(cfg: Any, resolution: int) -> ModelConfig:
     """The model section, checked against the shards' grid (a network is built for one input size)."""
     if cfg.model.resolution != resolution:
-        raise StaleInput(f"model.resolution={cfg.model.resolution} but the shards hold {resolution}³ voxel grids "
-                         "(made with another voxel.resolution): run ingest and its successors again")
+        raise StaleInput(
+            f"model.resolution={cfg.model.resolution} but the shards hold {resolution}³ voxel grids "
+            "(made with another voxel.resolution): run ingest and its successors again"
+        )
     return cfg.model
 
 
-def forward(model: TOGCNN, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
-                                                                     torch.Tensor]:
+def forward(
+    model: TOGCNN, batch: dict[str, torch.Tensor]
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(ξ̂, ζ logits, ζ, mask) of a batch for the tasks that apply to one of its objects: the task head runs
     only for those (a batch of 4 objects rarely needs all 6), the others would be masked out anyway."""
     m = batch["mask"]
@@ -61,13 +65,13 @@ def forward(model: TOGCNN, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor
     return xi_hat, z, batch["zeta"][..., tasks], m[..., tasks]
 
 
-def losses(model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings,
-           outputs: tuple[torch.Tensor, ...] | None = None) -> dict[str, torch.Tensor]:
+def losses(
+    model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings, outputs: tuple[torch.Tensor, ...] | None = None
+) -> dict[str, torch.Tensor]:
     """The loss terms of a batch; ``outputs`` = :func:`forward`'s when the caller already ran the network."""
     xi_hat, z, zeta, m = outputs if outputs is not None else forward(model, batch)
     mse = F.mse_loss(xi_hat.float(), batch["xi"])
-    bce = (F.binary_cross_entropy_with_logits(z.float()[m], zeta[m]) if m.any()
-           else torch.zeros((), device=z.device))
+    bce = F.binary_cross_entropy_with_logits(z.float()[m], zeta[m]) if m.any() else torch.zeros((), device=z.device)
     return {"loss": st.xi_weight * mse + st.zeta_weight * bce, "xi_mse": mse, "zeta_bce": bce}
 
 
@@ -116,8 +120,15 @@ def log_epoch(live, row: dict[str, Any]) -> None:
     live.next_step()
 
 
-def train_epoch(model: TOGCNN, opt: torch.optim.Optimizer, train_set: GraspDataset, st: TrainSettings,
-                device: torch.device, epoch: int, names: list[str]) -> tuple[dict[str, float], int]:
+def train_epoch(
+    model: TOGCNN,
+    opt: torch.optim.Optimizer,
+    train_set: GraspDataset,
+    st: TrainSettings,
+    device: torch.device,
+    epoch: int,
+    names: list[str],
+) -> tuple[dict[str, float], int]:
     """One pass over the training set: (mean loss terms, grasp samples seen).  Seeded by (seed, epoch): the
     batch order, each item's grasps and rotation, and the dropout masks."""
     model.train()
@@ -159,8 +170,10 @@ def check_finite_loss(out: dict[str, torch.Tensor], batch: dict[str, Any], names
     if not bool(torch.isfinite(out["loss"].detach())):
         terms = {k: float(v.detach()) for k, v in out.items()}
         objs = sorted({names[int(i)] for i in batch["object"].tolist()})
-        raise BadData(f"train: non-finite loss {terms} at epoch {epoch} on a batch of objects {objs} "
-                      f"(check their grasp tables, or lower train.lr={float(batch['lr'])})")
+        raise BadData(
+            f"train: non-finite loss {terms} at epoch {epoch} on a batch of objects {objs} "
+            f"(check their grasp tables, or lower train.lr={float(batch['lr'])})"
+        )
 
 
 def run_train(cfg: Any) -> dict[str, Any]:
@@ -209,8 +222,9 @@ def run_train(cfg: Any) -> dict[str, Any]:
         for h in state["history"]:  # a resumed run shows the whole curve
             run.log_metrics({k: v for k, v in h.items() if k != "epoch"}, step=int(h["epoch"]))
             log_epoch(live, h)
-        bar = progress(range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"],
-                       total=st.epochs)
+        bar = progress(
+            range(state["epoch"], st.epochs), desc="train", unit="epoch", initial=state["epoch"], total=st.epochs
+        )
         for epoch in bar:
             if state["bad"] >= st.patience:
                 break
@@ -218,8 +232,12 @@ def run_train(cfg: Any) -> dict[str, Any]:
             means, samples = train_epoch(model, opt, train_set, st, device, epoch, names)
             state["samples"] += samples
             sched.step()
-            row = {"epoch": epoch, **{f"train_{k}": v for k, v in means.items()},
-                   **validate(model, val_loader, st, device), "lr": float(opt.param_groups[0]["lr"])}
+            row = {
+                "epoch": epoch,
+                **{f"train_{k}": v for k, v in means.items()},
+                **validate(model, val_loader, st, device),
+                "lr": float(opt.param_groups[0]["lr"]),
+            }
             state["seconds"] += time.perf_counter() - t0
             if row["val_loss"] < state["best"] - 1e-5:
                 state["best"], state["best_epoch"], state["bad"] = row["val_loss"], epoch, 0
@@ -229,8 +247,17 @@ def run_train(cfg: Any) -> dict[str, Any]:
             state["epoch"] = epoch + 1
             state["history"].append(row)
             with atomic_path(ckpt_path) as tmp:
-                torch.save(dict(model=model.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(),
-                                best_model=best_state, state=state, params_hash=want), tmp)
+                torch.save(
+                    dict(
+                        model=model.state_dict(),
+                        optimizer=opt.state_dict(),
+                        scheduler=sched.state_dict(),
+                        best_model=best_state,
+                        state=state,
+                        params_hash=want,
+                    ),
+                    tmp,
+                )
             run.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
             log_epoch(live, row)
             bar.set_postfix(train=f"{row['train_loss']:.4f}", val=f"{row['val_loss']:.4f}")
@@ -239,38 +266,59 @@ def run_train(cfg: Any) -> dict[str, Any]:
         from .evaluate import split_scores  # evaluate imports this module
 
         val_scores = split_scores(model, shards, val_ids, device, d_scale) if val_ids else {}
-        meta = dict(params_hash=want, best_epoch=int(state["best_epoch"]), best_val_loss=float(state["best"]),
-                    grasp=cfg.grasp.to_dict(), shards_hash=shards.index["params_hash"])
+        meta = dict(
+            params_hash=want,
+            best_epoch=int(state["best_epoch"]),
+            best_val_loss=float(state["best"]),
+            grasp=cfg.grasp.to_dict(),
+            shards_hash=shards.index["params_hash"],
+        )
         save_model(out / "model.pt", model, meta)
-        report = dict(epochs=int(state["epoch"]), best_epoch=int(state["best_epoch"]),
-                      best_val_loss=float(state["best"]), early_stopped=bool(state["bad"] >= st.patience),
-                      train_objects=len(train_ids), val_objects=len(val_ids), device=str(device),
-                      seconds=float(state["seconds"]),
-                      train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
-                      machine=machine_info(device, st.precision),
-                      final=state["history"][-1] if state["history"] else {},
-                      validation=val_scores)  # the best model on the validation split (learn.evaluate.split_scores)
+        report = dict(
+            epochs=int(state["epoch"]),
+            best_epoch=int(state["best_epoch"]),
+            best_val_loss=float(state["best"]),
+            early_stopped=bool(state["bad"] >= st.patience),
+            train_objects=len(train_ids),
+            val_objects=len(val_ids),
+            device=str(device),
+            seconds=float(state["seconds"]),
+            train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
+            machine=machine_info(device, st.precision),
+            final=state["history"][-1] if state["history"] else {},
+            validation=val_scores,
+        )  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
         write_metrics(cfg.paths.reports, "train", train_metrics(report))
         run.log_metrics({f"val_{k}": v for k, v in val_scores.items()})
-        run.log_metrics({"best_val_loss": report["best_val_loss"], "best_epoch": report["best_epoch"],
-                         "train_samples_per_s": report["train_samples_per_s"]})
+        run.log_metrics(
+            {
+                "best_val_loss": report["best_val_loss"],
+                "best_epoch": report["best_epoch"],
+                "train_samples_per_s": report["train_samples_per_s"],
+            }
+        )
         run.mark_model(out / "model.pt")
         run.set_tags({"bakgrasp.input.shards": shards.index["params_hash"]})
         if run.run is not None:
             from .mlflow_model import log_scorer
 
             i = (val_ids or train_ids)[0]
-            example = {"voxels": np.asarray(shards.voxels[i], dtype=np.float32),
-                       "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
-                       "grasps": np.asarray(shards.x[shards.rows(i)][:4], dtype=np.float64)}
+            example = {
+                "voxels": np.asarray(shards.voxels[i], dtype=np.float32),
+                "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
+                "grasps": np.asarray(shards.x[shards.rows(i)][:4], dtype=np.float64),
+            }
             from ..tracking import in_sweep
 
             # only the pipeline's train stage registers (alias "pipeline"); a sweep's jobs log their model
             register = None if in_sweep() else cfg.tracking.register_model
             uri = log_scorer(out / "model.pt", example, register, {"bakgrasp.params_hash": want})
             log.info("train: MLflow model %s%s", uri, f" (registered as {register}@pipeline)" if register else "")
-    log.info("train: best val loss %.4f at epoch %d; validation %s", state["best"], state["best_epoch"],
-             ", ".join(f"{k} {v:.3f}" for k, v in report["validation"].items()) or "–")
+    log.info(
+        "train: best val loss %.4f at epoch %d; validation %s",
+        state["best"],
+        state["best_epoch"],
+        ", ".join(f"{k} {v:.3f}" for k, v in report["validation"].items()) or "–",
+    )
     return report
-

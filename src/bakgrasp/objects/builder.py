@@ -5,6 +5,7 @@ of output triangles which original solid it came from (``run_original_id``/``run
 of the union knows its part exactly — no nearest-surface guessing.  Cavities (``cut``) label the faces
 they create with the part they belong to (a mug's inside is its body).
 """
+
 from __future__ import annotations
 
 from typing import Callable, Sequence
@@ -46,8 +47,9 @@ def box(sx: float, sy: float, sz: float) -> m3d.Manifold:
     return m3d.Manifold.cube((sx, sy, sz), True)
 
 
-def cylinder(radius: float, height: float, radius_top: float | None = None, segments: int = SEGMENTS,
-             center: bool = False) -> m3d.Manifold:
+def cylinder(
+    radius: float, height: float, radius_top: float | None = None, segments: int = SEGMENTS, center: bool = False
+) -> m3d.Manifold:
     """Cylinder (or frustum) along z."""
     return m3d.Manifold.cylinder(height, radius, radius if radius_top is None else radius_top, segments, center)
 
@@ -56,8 +58,14 @@ def ellipsoid(a: float, b: float, c: float, segments: int = SEGMENTS) -> m3d.Man
     return m3d.Manifold.sphere(1.0, segments).scale((a, b, c))
 
 
-def ellipse(a: float, b: float, n: int = 32, start: float = 0.0, stop: float = 2 * np.pi,
-            center: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+def ellipse(
+    a: float,
+    b: float,
+    n: int = 32,
+    start: float = 0.0,
+    stop: float = 2 * np.pi,
+    center: tuple[float, float] = (0.0, 0.0),
+) -> np.ndarray:
     t = np.linspace(start, stop, n, endpoint=(stop - start) < 2 * np.pi - 1e-9)
     return np.stack([center[0] + a * np.cos(t), center[1] + b * np.sin(t)], axis=1)
 
@@ -66,8 +74,12 @@ def rounded_rect(w: float, h: float, r: float, n: int = 6) -> np.ndarray:
     """Rectangle w×h centred at the origin with corner radius r."""
     r = min(r, w / 2 * 0.999, h / 2 * 0.999)
     pts = []
-    for cx, cy, a0 in ((w / 2 - r, h / 2 - r, 0.0), (-w / 2 + r, h / 2 - r, np.pi / 2),
-                       (-w / 2 + r, -h / 2 + r, np.pi), (w / 2 - r, -h / 2 + r, 1.5 * np.pi)):
+    for cx, cy, a0 in (
+        (w / 2 - r, h / 2 - r, 0.0),
+        (-w / 2 + r, h / 2 - r, np.pi / 2),
+        (-w / 2 + r, -h / 2 + r, np.pi),
+        (w / 2 - r, -h / 2 + r, 1.5 * np.pi),
+    ):
         for t in np.linspace(a0, a0 + np.pi / 2, n):
             pts.append((cx + r * np.cos(t), cy + r * np.sin(t)))
     return np.asarray(pts)
@@ -96,8 +108,9 @@ class PartBuilder:
         self._cuts.append(self._tag(part, solid))
         return self
 
-    def build(self, relabel: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
-              ) -> tuple[trimesh.Trimesh, np.ndarray]:
+    def build(
+        self, relabel: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    ) -> tuple[trimesh.Trimesh, np.ndarray]:
         """Union of the parts minus the cavities → (watertight mesh, int16 part id per face).
 
         ``relabel(face_centroids, part_ids) → part_ids`` refines labels by geometry (e.g. a rim band).
@@ -115,7 +128,7 @@ class PartBuilder:
         labels = np.full(len(faces), -1, dtype=np.int16)
         starts = np.asarray(out.run_index, dtype=np.int64) // 3
         for k, orig in enumerate(out.run_original_id):
-            labels[starts[k]:starts[k + 1]] = self._part_of.get(int(orig), -1)
+            labels[starts[k] : starts[k + 1]] = self._part_of.get(int(orig), -1)
         mesh = trimesh.Trimesh(verts, faces, process=False)
         if relabel is not None:
             labels = relabel(mesh.triangles_center, labels).astype(np.int16)
@@ -123,8 +136,9 @@ class PartBuilder:
             raise ValueError(f"{self.category.name}: {int((labels < 0).sum())} faces without a part")
         return mesh, labels
 
-    def band(self, part: str, axis: int, lo: float = -np.inf, hi: float = np.inf,
-             only: Sequence[str] | None = None) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    def band(
+        self, part: str, axis: int, lo: float = -np.inf, hi: float = np.inf, only: Sequence[str] | None = None
+    ) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
         """A relabel rule: faces with centroid coordinate ``axis`` in [lo, hi] become ``part``
         (restricted to faces currently labelled one of ``only`` when given)."""
         pid = self.category.part_id(part)

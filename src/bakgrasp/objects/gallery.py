@@ -1,4 +1,5 @@
 """A picture of the dataset: a grid of objects, faces coloured by part, with a legend per object."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,9 +10,18 @@ import numpy as np
 from ..plotting import pyplot, save_png
 from .store import ObjectRecord
 
-PART_COLOURS = np.array([
-    (0.22, 0.49, 0.72), (0.89, 0.10, 0.11), (0.30, 0.69, 0.29), (1.00, 0.50, 0.00),
-    (0.60, 0.31, 0.64), (0.65, 0.34, 0.16), (0.97, 0.51, 0.75), (0.60, 0.60, 0.60)])
+PART_COLOURS = np.array(
+    [
+        (0.22, 0.49, 0.72),
+        (0.89, 0.10, 0.11),
+        (0.30, 0.69, 0.29),
+        (1.00, 0.50, 0.00),
+        (0.60, 0.31, 0.64),
+        (0.65, 0.34, 0.16),
+        (0.97, 0.51, 0.75),
+        (0.60, 0.60, 0.60),
+    ]
+)
 UNLABELLED = (0.75, 0.75, 0.75)
 
 
@@ -25,8 +35,9 @@ def _pick(entries: list[dict[str, Any]], per_category: int, max_objects: int) ->
     return picked[:max_objects]
 
 
-def draw_mesh(ax: Any, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarray,
-              view: tuple[float, float] = (22.0, -60.0)) -> None:
+def draw_mesh(
+    ax: Any, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarray, view: tuple[float, float] = (22.0, -60.0)
+) -> None:
     """Shaded triangles on a 3-D axis (Lambert shading against a fixed light), equal aspect."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
@@ -59,8 +70,9 @@ def part_colours(face_part: np.ndarray) -> np.ndarray:
     return col
 
 
-def render_gallery(folder: Path, entries: list[dict[str, Any]], out: Path, per_category: int = 2,
-                   max_objects: int = 26, cols: int = 6) -> Path:
+def render_gallery(
+    folder: Path, entries: list[dict[str, Any]], out: Path, per_category: int = 2, max_objects: int = 26, cols: int = 6
+) -> Path:
     plt = pyplot()
     from matplotlib.patches import Patch
 
@@ -77,8 +89,16 @@ def render_gallery(folder: Path, entries: list[dict[str, Any]], out: Path, per_c
         handles = [Patch(color=PART_COLOURS[p % len(PART_COLOURS)], label=rec.part_names[p]) for p in present]
         if not handles:
             handles = [Patch(color=UNLABELLED, label="unlabelled (task labels masked)")]
-        ax.legend(handles=handles, loc="lower center", fontsize=6, ncol=len(handles), frameon=False,
-                  bbox_to_anchor=(0.5, -0.02), handlelength=1.0, columnspacing=0.8)
+        ax.legend(
+            handles=handles,
+            loc="lower center",
+            fontsize=6,
+            ncol=len(handles),
+            frameon=False,
+            bbox_to_anchor=(0.5, -0.02),
+            handlelength=1.0,
+            columnspacing=0.8,
+        )
     fig.suptitle("bakgrasp objects, coloured by part", fontsize=11)
     fig.subplots_adjust(left=0.01, right=0.99, bottom=0.02, top=1 - 0.5 / (rows * 3.1 + 0.6), wspace=0.02, hspace=0.12)
     return save_png(fig, out)

@@ -24,6 +24,7 @@ hammer     claw, ball_peen, mallet
 pen        click, capped, marker, pencil (hexagonal), highlighter (flat, chisel tip)
 ========== =====================================================
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -32,8 +33,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
-from .builder import (PartBuilder, box, chain, cylinder, ellipse, ellipsoid, extrude, revolve,
-                      rounded_rect, section)
+from .builder import PartBuilder, box, chain, cylinder, ellipse, ellipsoid, extrude, revolve, rounded_rect, section
 
 
 @dataclass
@@ -121,7 +121,9 @@ def can(rng: np.random.Generator, variant: str) -> Generated:
         r = d * _u(rng, 0.15, 0.5)
         rim = min(0.004, 0.15 * H)
         b.add("body", extrude(rounded_rect(w, d, r), H - rim, center=False))
-        b.add("body", extrude(rounded_rect(w + 0.004, d + 0.004, r + 0.002), rim, center=False).translate((0, 0, H - rim)))
+        b.add(
+            "body", extrude(rounded_rect(w + 0.004, d + 0.004, r + 0.002), rim, center=False).translate((0, 0, H - rim))
+        )
         mesh, lab = b.build(chain(b.band("bottom", 2, hi=0.12 * H), b.band("top", 2, lo=0.85 * H)))
         return Generated(mesh, lab, variant, dict(width=w, height=H))
     if variant == "aerosol":  # a domed shoulder and a narrower cap
@@ -130,17 +132,19 @@ def can(rng: np.random.Generator, variant: str) -> Generated:
         hc = _u(rng, 0.02, 0.045)
         prof = [(0, 0.002), (R * 0.8, 0), (R, 0.004), (R, H)]
         for t in np.linspace(0.2, 1.0, 5):
-            prof.append((R - (R - rc * 0.9) * t ** 2, H + dome * np.sin(t * np.pi / 2)))
+            prof.append((R - (R - rc * 0.9) * t**2, H + dome * np.sin(t * np.pi / 2)))
         prof.append((0, H + dome))
         b.add("body", revolve(prof))
         b.add("top", cylinder(rc, hc).translate((0, 0, H + dome * 0.8)))
         mesh, lab = b.build(b.band("bottom", 2, hi=0.08 * H))
         return Generated(mesh, lab, variant, dict(radius=R, height=H + dome * 0.8 + hc))
-    R, H = {"soda": (_u(rng, 0.028, 0.036), _u(rng, 0.10, 0.14)),
-            "slim": (_u(rng, 0.022, 0.030), _u(rng, 0.13, 0.20)),
-            "food": (_u(rng, 0.036, 0.050), _u(rng, 0.07, 0.13)),
-            "tuna": (_u(rng, 0.040, 0.050), _u(rng, 0.03, 0.055)),
-            "tapered": (_u(rng, 0.035, 0.045), _u(rng, 0.08, 0.12))}[variant]
+    R, H = {
+        "soda": (_u(rng, 0.028, 0.036), _u(rng, 0.10, 0.14)),
+        "slim": (_u(rng, 0.022, 0.030), _u(rng, 0.13, 0.20)),
+        "food": (_u(rng, 0.036, 0.050), _u(rng, 0.07, 0.13)),
+        "tuna": (_u(rng, 0.040, 0.050), _u(rng, 0.03, 0.055)),
+        "tapered": (_u(rng, 0.035, 0.045), _u(rng, 0.08, 0.12)),
+    }[variant]
     beverage = variant in ("soda", "slim")
     neck = R * (_u(rng, 0.74, 0.88) if beverage else 0.96)
     z_neck = H * (_u(rng, 0.82, 0.93) if beverage else 0.96)
@@ -187,8 +191,9 @@ def mug(rng: np.random.Generator, variant: str) -> Generated:
         else:  # D: straight inner side on the mug, rounded outside
             outer = ellipse(reach + w / 2, span / 2 + w / 2, 40, -np.pi / 2, np.pi / 2)
             inner = ellipse(reach - w / 2, span / 2 - w / 2, 40, -np.pi / 2, np.pi / 2)
-            shape = section(np.vstack([outer, [(0, span / 2 + w / 2)], [(0, -span / 2 - w / 2)]])) - \
-                section(np.vstack([inner, [(w * 0.3, span / 2 - w / 2)], [(w * 0.3, -span / 2 + w / 2)]]))
+            shape = section(np.vstack([outer, [(0, span / 2 + w / 2)], [(0, -span / 2 - w / 2)]])) - section(
+                np.vstack([inner, [(w * 0.3, span / 2 - w / 2)], [(w * 0.3, -span / 2 + w / 2)]])
+            )
         slab = extrude(shape, w * 1.4).rotate((90, 0, 0))  # the (x, y) shape into the x–z plane
         b.add("handle", slab.translate((x0 - w * 0.5, 0, hz)))
     rim = H - max(0.1 * H, 1.5 * t)
@@ -206,9 +211,11 @@ def wine_glass(rng: np.random.Generator, variant: str) -> Generated:
     hs = _u(rng, 0.06, 0.09) if variant != "coupe" else _u(rng, 0.08, 0.11)
     b.add("stem", cylinder(rs, hs + 0.002).translate((0, 0, tb - 0.001)))
     z0 = tb + hs
-    Rb, Hb = {"tulip": (_u(rng, 0.035, 0.045), _u(rng, 0.08, 0.1)),
-              "flute": (_u(rng, 0.022, 0.028), _u(rng, 0.11, 0.14)),
-              "coupe": (_u(rng, 0.05, 0.06), _u(rng, 0.03, 0.045))}[variant]
+    Rb, Hb = {
+        "tulip": (_u(rng, 0.035, 0.045), _u(rng, 0.08, 0.1)),
+        "flute": (_u(rng, 0.022, 0.028), _u(rng, 0.11, 0.14)),
+        "coupe": (_u(rng, 0.05, 0.06), _u(rng, 0.03, 0.045)),
+    }[variant]
     t = 0.0025
     s = np.linspace(0, 1, 12)
     if variant == "tulip":
@@ -220,8 +227,11 @@ def wine_glass(rng: np.random.Generator, variant: str) -> Generated:
     r = np.maximum(r, rs * 1.2)
     outer = [(0, z0)] + list(zip(r, z0 + Hb * s)) + [(0, z0 + Hb)]
     b.add("bowl", revolve(outer, 40))
-    inner = [(0, z0 + 0.006)] + list(zip(np.maximum(r[1:] - t, 1e-3), z0 + 0.006 + (Hb - 0.006) * s[1:])) + \
-        [(max(r[-1] - t, 1e-3), z0 + Hb + 0.01), (0, z0 + Hb + 0.01)]
+    inner = (
+        [(0, z0 + 0.006)]
+        + list(zip(np.maximum(r[1:] - t, 1e-3), z0 + 0.006 + (Hb - 0.006) * s[1:]))
+        + [(max(r[-1] - t, 1e-3), z0 + Hb + 0.01), (0, z0 + Hb + 0.01)]
+    )
     b.cut("bowl", revolve(inner, 40))
     mesh, lab = b.build(b.band("rim", 2, lo=z0 + Hb * 0.85, only=("bowl",)))
     return Generated(mesh, lab, variant, dict(height=z0 + Hb))
@@ -242,24 +252,26 @@ def knife(rng: np.random.Generator, variant: str) -> Generated:
     """A flat blade along +x and a handle bar along −x.  Blade height / length spans 0.07 (fillet) to 0.6
     (cleaver) (chef / paring / bread alone gave near-copies of the training knives)."""
     b = PartBuilder("knife")
-    Lb, hb = {"chef": (_u(rng, 0.15, 0.22), _u(rng, 0.032, 0.055)),
-              "paring": (_u(rng, 0.07, 0.11), _u(rng, 0.015, 0.024)),
-              "bread": (_u(rng, 0.18, 0.24), _u(rng, 0.022, 0.034)),
-              "cleaver": (_u(rng, 0.14, 0.20), _u(rng, 0.07, 0.10)),
-              "fillet": (_u(rng, 0.15, 0.21), _u(rng, 0.012, 0.02))}[variant]
+    Lb, hb = {
+        "chef": (_u(rng, 0.15, 0.22), _u(rng, 0.032, 0.055)),
+        "paring": (_u(rng, 0.07, 0.11), _u(rng, 0.015, 0.024)),
+        "bread": (_u(rng, 0.18, 0.24), _u(rng, 0.022, 0.034)),
+        "cleaver": (_u(rng, 0.14, 0.20), _u(rng, 0.07, 0.10)),
+        "fillet": (_u(rng, 0.15, 0.21), _u(rng, 0.012, 0.02)),
+    }[variant]
     tb = _u(rng, 0.0015, 0.0025)
     x = np.linspace(0, 1, 14)
     if variant == "chef":  # spine straight, edge curving up to a tip at the spine
         edge = np.where(x < 0.6, 0.0, hb * ((x - 0.6) / 0.4) ** 2)
         spine = np.full_like(x, hb)
     elif variant == "paring":
-        edge = hb * 0.5 * x ** 2
-        spine = hb * (1 - 0.5 * x ** 2)
+        edge = hb * 0.5 * x**2
+        spine = hb * (1 - 0.5 * x**2)
     elif variant == "cleaver":  # rectangular, the front corner rounded off at the spine
         edge = np.zeros_like(x)
         spine = np.where(x < 0.85, hb, hb * (1 - 0.4 * ((x - 0.85) / 0.15) ** 2))
     elif variant == "fillet":  # narrow, the tip swept up to the spine
-        edge = hb * 0.7 * x ** 3
+        edge = hb * 0.7 * x**3
         spine = np.full_like(x, hb)
     else:  # bread: parallel, rounded tip
         edge = np.where(x < 0.9, 0.0, hb * 0.5 * ((x - 0.9) / 0.1) ** 2)
@@ -285,16 +297,26 @@ def scissors(rng: np.random.Generator, variant: str) -> Generated:
     b.add("blades", extrude(blade * [1, -1], t, center=False).rotate((0, 0, -ang)).translate((0, 0, t * 0.8)))
     b.add("pivot", cylinder(wb * 0.35, 2.4 * t, segments=20).translate((0, 0, -0.3 * t)))
     ring_t = t * 1.8 + 0.001
-    sizes = {"symmetric": ((0.014, 0.011), (0.014, 0.011)),
-             "asymmetric": ((0.013, 0.011), (0.024, 0.011)),
-             "kitchen": ((0.018, 0.013), (0.022, 0.013))}[variant]
+    sizes = {
+        "symmetric": ((0.014, 0.011), (0.014, 0.011)),
+        "asymmetric": ((0.013, 0.011), (0.024, 0.011)),
+        "kitchen": ((0.018, 0.013), (0.022, 0.013)),
+    }[variant]
     for side, (a, c) in zip((1, -1), sizes):
         a, c = a * _u(rng, 0.9, 1.1), c * _u(rng, 0.9, 1.1)
         bar = _u(rng, 0.004, 0.006)
         cx, cy = -0.02 - a, side * (c + 0.003)
         ring = section(ellipse(a, c, 28, center=(cx, cy))) - section(ellipse(a - bar, c - bar, 28, center=(cx, cy)))
-        arm = section(np.array([(-0.012, side * 0.001), (-0.012, side * (wb / 2 + 0.001)),
-                                (cx + a * 0.3, cy), (cx + a * 0.9, cy - side * c * 0.6)]))
+        arm = section(
+            np.array(
+                [
+                    (-0.012, side * 0.001),
+                    (-0.012, side * (wb / 2 + 0.001)),
+                    (cx + a * 0.3, cy),
+                    (cx + a * 0.9, cy - side * c * 0.6),
+                ]
+            )
+        )
         b.add("handles", extrude(ring + arm, ring_t, center=False).translate((0, 0, -0.0005)))
     mesh, lab = b.build()
     return Generated(mesh, lab, variant, dict(blade=Lb))
@@ -380,9 +402,11 @@ def spatula(rng: np.random.Generator, variant: str) -> Generated:
 @register("spoon", ("tea", "table", "soup"))
 def spoon(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("spoon")
-    a, c = {"tea": (_u(rng, 0.018, 0.022), _u(rng, 0.012, 0.015)),
-            "table": (_u(rng, 0.028, 0.034), _u(rng, 0.018, 0.022)),
-            "soup": (_u(rng, 0.025, 0.03), _u(rng, 0.023, 0.027))}[variant]
+    a, c = {
+        "tea": (_u(rng, 0.018, 0.022), _u(rng, 0.012, 0.015)),
+        "table": (_u(rng, 0.028, 0.034), _u(rng, 0.018, 0.022)),
+        "soup": (_u(rng, 0.025, 0.03), _u(rng, 0.023, 0.027)),
+    }[variant]
     depth = c * _u(rng, 0.35, 0.5)
     t = 0.0015
     outer = ellipsoid(a, c, depth, 40)
@@ -391,8 +415,17 @@ def spoon(rng: np.random.Generator, variant: str) -> Generated:
     b.add("bowl", bowl.translate((a, 0, 0)))
     L = {"tea": _u(rng, 0.09, 0.11), "table": _u(rng, 0.12, 0.15), "soup": _u(rng, 0.12, 0.14)}[variant]
     hw = _u(rng, 0.008, 0.012)
-    prof = np.array([(0.004, -0.003), (0.004, 0.003), (-L * 0.4, hw * 0.35), (-L, hw * 0.5), (-L - hw * 0.3, 0),
-                     (-L, -hw * 0.5), (-L * 0.4, -hw * 0.35)])
+    prof = np.array(
+        [
+            (0.004, -0.003),
+            (0.004, 0.003),
+            (-L * 0.4, hw * 0.35),
+            (-L, hw * 0.5),
+            (-L - hw * 0.3, 0),
+            (-L, -hw * 0.5),
+            (-L * 0.4, -hw * 0.35),
+        ]
+    )
     bar = extrude(prof, _u(rng, 0.002, 0.003)).rotate((0, _u(rng, -12.0, -6.0), 0))
     b.add("handle", bar.translate((0, 0, -0.0008)))
     mesh, lab = b.build()
@@ -414,8 +447,17 @@ def fork(rng: np.random.Generator, variant: str) -> Generated:
     b.add("tines", extrude(head, t).translate((lt / 2 + 0.01, 0, 0)))
     L = _u(rng, 0.11, 0.14)
     hw = _u(rng, 0.009, 0.013)
-    prof = np.array([(0.012, -w * 0.35), (0.012, w * 0.35), (-L * 0.4, hw * 0.3), (-L, hw * 0.5), (-L - hw * 0.3, 0),
-                     (-L, -hw * 0.5), (-L * 0.4, -hw * 0.3)])
+    prof = np.array(
+        [
+            (0.012, -w * 0.35),
+            (0.012, w * 0.35),
+            (-L * 0.4, hw * 0.3),
+            (-L, hw * 0.5),
+            (-L - hw * 0.3, 0),
+            (-L, -hw * 0.5),
+            (-L * 0.4, -hw * 0.3),
+        ]
+    )
     b.add("handle", extrude(prof, t * 1.1).rotate((0, _u(rng, -10.0, -4.0), 0)))
     mesh, lab = b.build()
     return Generated(mesh, lab, variant, dict(tines=lt, handle=L))
@@ -433,7 +475,7 @@ def hammer(rng: np.random.Generator, variant: str) -> Generated:
         face = cylinder(sh * 0.6, lh * 0.45, segments=24).rotate((0, 90, 0))
         claw_pts = [(0, sh / 2), (0, -sh / 2)]
         for s in np.linspace(0, 1, 8):
-            claw_pts.append((-lh * 0.55 * s, -sh / 2 + sh * 0.9 * s ** 2))
+            claw_pts.append((-lh * 0.55 * s, -sh / 2 + sh * 0.9 * s**2))
         claw = extrude(np.array(claw_pts), sh * 0.9)
         claw = claw - box(lh * 0.5, sh * 0.5, sh * 0.18).translate((-lh * 0.45, sh * 0.2, 0))
         head = face + box(sh * 1.1, sh * 0.9, sh).translate((0, 0, 0)) + claw.rotate((90, 0, 0))
@@ -464,12 +506,16 @@ def pen(rng: np.random.Generator, variant: str) -> Generated:
         pencil = variant == "pencil"
         L = _u(rng, 0.15, 0.19) if pencil else _u(rng, 0.10, 0.13)
         a = _u(rng, 0.0032, 0.0042) if pencil else _u(rng, 0.008, 0.011)  # half-width
-        c = a if pencil else a * _u(rng, 0.5, 0.75)                        # half-depth
+        c = a if pencil else a * _u(rng, 0.5, 0.75)  # half-depth
         lt = _u(rng, 0.015, 0.025) if pencil else _u(rng, 0.008, 0.014)
         xs = ellipse(a, c, 6) if pencil else rounded_rect(2 * a, 2 * c, c * 0.8)
         tip = [(0, 0), (a * 0.2, 0), (a, lt), (0, lt)]
-        b.add("tip", revolve(tip, 20) if pencil else extrude(np.array([(-a * 0.3, 0), (a * 0.3, 0), (a, lt), (-a, lt)]),
-                                                                 2 * c).rotate((90, 0, 0)))
+        b.add(
+            "tip",
+            revolve(tip, 20)
+            if pencil
+            else extrude(np.array([(-a * 0.3, 0), (a * 0.3, 0), (a, lt), (-a, lt)]), 2 * c).rotate((90, 0, 0)),
+        )
         lg = _u(rng, 0.03, 0.05)
         b.add("grip", extrude(xs, lg + 1e-4, center=False).translate((0, 0, lt - 1e-4)))
         b.add("barrel", extrude(xs, L - lt - lg, center=False).translate((0, 0, lt + lg - 1e-4)))

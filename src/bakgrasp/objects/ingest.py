@@ -19,6 +19,7 @@ mesh never stops the other objects: it lands in ``skipped`` with the reason; the
 when no object could be made or more than ``objects.max_failed_fraction`` of the inputs were skipped
 (everything made is kept).  Each repaired mesh lists its repairs under ``repaired``.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -37,9 +38,9 @@ from .. import catalog
 from ..config import code_fingerprint, defaults, section_hash, settings
 from ..errors import StageFailed
 from ..io import prune, read_json, write_json
+from ..metrics import ingest_metrics, write_metrics
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
-from ..metrics import ingest_metrics, write_metrics
 from .generators import generate
 from .prepare import MeshError, prepare
 from .sources import Unit, list_units, obj_polygons, object_seed, read_labels
@@ -56,8 +57,9 @@ HASHES = ".source_hashes.json"  # data/: content hashes by (path, size, mtime), 
 def build_hash(objects: Any, voxel: Any) -> str:
     """What makes one object's file: the object and voxel settings except the counts, and the code."""
     o = {k: v for k, v in objects.to_dict().items() if k not in COUNT_KEYS}
-    code = code_fingerprint(*(f"objects/{m}.py" for m in ("generators", "builder", "prepare", "voxels", "sources",
-                                                         "store")), "catalog.py")  # not the gallery
+    code = code_fingerprint(
+        *(f"objects/{m}.py" for m in ("generators", "builder", "prepare", "voxels", "sources", "store")), "catalog.py"
+    )  # not the gallery
     blob = json.dumps([voxel.to_dict(), o, code], sort_keys=True).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -72,8 +74,8 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
     size = path.stat().st_size
     if size == 0:
         raise MeshError("empty file (0 bytes)")
-    if size > max_file_mb * 2 ** 20:
-        raise MeshError(f"file is {size / 2 ** 20:.0f} MiB, over objects.max_file_mb={max_file_mb:g}")
+    if size > max_file_mb * 2**20:
+        raise MeshError(f"file is {size / 2**20:.0f} MiB, over objects.max_file_mb={max_file_mb:g}")
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except IndexError:  # the parser indexing vertices with a face's entry
@@ -83,8 +85,10 @@ def _load_mesh(path: Path, max_file_mb: float) -> trimesh.Trimesh:
     if not isinstance(loaded, trimesh.Trimesh):
         raise MeshError(f"unreadable {path.suffix} file: no triangle mesh in it (got {type(loaded).__name__})")
     if len(loaded.faces) == 0:
-        raise MeshError(f"unreadable {path.suffix} file: no faces parsed from {size:,} bytes "
-                        "(corrupt, or another format under this extension)")
+        raise MeshError(
+            f"unreadable {path.suffix} file: no faces parsed from {size:,} bytes "
+            "(corrupt, or another format under this extension)"
+        )
     return loaded
 
 
@@ -104,6 +108,7 @@ def _per_polygon(path: Path, category: str, mesh: trimesh.Trimesh, labels, why: 
 @dataclass(frozen=True)
 class BuildSettings:
     """What a worker needs to make one object (picklable)."""
+
     objects: Any  # the typed objects section
     voxel: Any  # the typed voxel section
     out_dir: str = ""
@@ -130,8 +135,9 @@ def build_object(unit: Unit, st: BuildSettings) -> tuple[ObjectRecord, float]:
             notes.append(why)
         variant = path.stem
         scale, units, tol = o.scale, o.units, o.size_tolerance
-    prep = prepare(mesh, labels, unit.category, rng, scale=scale, units=units, max_faces=o.max_faces,
-                   size_tolerance=tol)
+    prep = prepare(
+        mesh, labels, unit.category, rng, scale=scale, units=units, max_faces=o.max_faces, size_tolerance=tol
+    )
     t1 = time.perf_counter()
     m = prep.mesh
     grid, T = voxelize(m.vertices, m.faces, st.voxel.resolution, st.voxel.padding)
@@ -139,11 +145,25 @@ def build_object(unit: Unit, st: BuildSettings) -> tuple[ObjectRecord, float]:
     cat = catalog.get(unit.category)
     labelled = bool((prep.face_part >= 0).all())
     rec = ObjectRecord(
-        object_id=unit.object_id, category=unit.category, source=unit.source, variant=variant,
-        source_path=unit.path, vertices=m.vertices, faces=m.faces, face_part=prep.face_part,
-        part_names=cat.parts, labelled=labelled, scale=prep.scale, volume=float(m.volume),
-        center_mass=m.center_mass, inertia=m.moment_inertia, voxels=grid, voxel_transform=T,
-        params_hash=_unit_hash(st, unit), seed=unit.seed, repairs=tuple(prep.repairs + notes),
+        object_id=unit.object_id,
+        category=unit.category,
+        source=unit.source,
+        variant=variant,
+        source_path=unit.path,
+        vertices=m.vertices,
+        faces=m.faces,
+        face_part=prep.face_part,
+        part_names=cat.parts,
+        labelled=labelled,
+        scale=prep.scale,
+        volume=float(m.volume),
+        center_mass=m.center_mass,
+        inertia=m.moment_inertia,
+        voxels=grid,
+        voxel_transform=T,
+        params_hash=_unit_hash(st, unit),
+        seed=unit.seed,
+        repairs=tuple(prep.repairs + notes),
     )
     return rec, t_vox
 
@@ -152,8 +172,13 @@ def procedural_record(category: str, index: int = 0, seed: int = 0) -> ObjectRec
     """The procedural object ``<category>_<index>`` exactly as ``ingest`` builds it with the settings of
     ``conf/``, in memory (for tests, benchmarks and the emulated cell)."""
     cfg = defaults()
-    unit = Unit(object_id=f"{category}_{index:04d}", category=category, source="procedural",
-                seed=object_seed(seed, category, index), index=index)
+    unit = Unit(
+        object_id=f"{category}_{index:04d}",
+        category=category,
+        source="procedural",
+        seed=object_seed(seed, category, index),
+        index=index,
+    )
     return build_object(unit, BuildSettings(cfg.objects, cfg.voxel))[0]
 
 
@@ -179,11 +204,21 @@ def _unit_hash(st: BuildSettings, unit: Unit) -> str:
 
 
 def _entry(rec: ObjectRecord, path: Path) -> dict[str, Any]:
-    return dict(object_id=rec.object_id, file=path.name, category=rec.category, variant=rec.variant,
-                source=rec.source, source_path=rec.source_path, faces=int(len(rec.faces)),
-                extent_m=[round(float(x), 5) for x in rec.extents], volume_m3=float(rec.volume),
-                labelled=rec.labelled, occupied_voxels=int(rec.voxels.sum()), repairs=list(rec.repairs),
-                params_hash=rec.params_hash)
+    return dict(
+        object_id=rec.object_id,
+        file=path.name,
+        category=rec.category,
+        variant=rec.variant,
+        source=rec.source,
+        source_path=rec.source_path,
+        faces=int(len(rec.faces)),
+        extent_m=[round(float(x), 5) for x in rec.extents],
+        volume_m3=float(rec.volume),
+        labelled=rec.labelled,
+        occupied_voxels=int(rec.voxels.sum()),
+        repairs=list(rec.repairs),
+        params_hash=rec.params_hash,
+    )
 
 
 def _reusable(path: Path, want_hash: str) -> dict[str, Any] | None:
@@ -215,9 +250,13 @@ def scan_sources(cfg: Any) -> dict[str, Any]:
     units, skipped = list_units(cfg.objects, previous, used)
     if used != previous:  # only the current files' entries are kept
         write_json(cache_path, used)
-    return {"sources_hash": sources_hash(cfg), "source": cfg.objects.source,
-            "root": str(Path(cfg.objects.root).expanduser().resolve()) if getattr(cfg.objects, "root", None) else None,
-            "units": [u.to_dict() for u in units], "skipped": [dict(path=s.path, reason=s.reason) for s in skipped]}
+    return {
+        "sources_hash": sources_hash(cfg),
+        "source": cfg.objects.source,
+        "root": str(Path(cfg.objects.root).expanduser().resolve()) if getattr(cfg.objects, "root", None) else None,
+        "units": [u.to_dict() for u in units],
+        "skipped": [dict(path=s.path, reason=s.reason) for s in skipped],
+    }
 
 
 def run_sources(cfg: Any) -> dict[str, Any]:
@@ -283,8 +322,11 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
             "objects": len(made),
             "categories": {c: n for c, n in counts.items() if n > 0},
             "skipped": skipped,
-            "repaired": [{"object_id": e["object_id"], "source_path": e["source_path"], "repairs": e["repairs"]}
-                         for e in made if e["repairs"]],
+            "repaired": [
+                {"object_id": e["object_id"], "source_path": e["source_path"], "repairs": e["repairs"]}
+                for e in made
+                if e["repairs"]
+            ],
             "labelled": sum(1 for e in made if e["labelled"]),
             "reused": len(units) - len(todo),
             "seconds": round(time.perf_counter() - t0, 3),
@@ -296,18 +338,37 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
         if made:
             from .gallery import render_gallery
 
-            render_gallery(out_dir, made, reports / "ingest" / "gallery.png",
-                           per_category=cfg.ingest.gallery.per_category, max_objects=cfg.ingest.gallery.max_objects)
-        run.log_metrics({"objects": len(made), "skipped": len(skipped), "seconds": report["seconds"],
-                         **{f"category.{c}": n for c, n in report["categories"].items()}})
+            render_gallery(
+                out_dir,
+                made,
+                reports / "ingest" / "gallery.png",
+                per_category=cfg.ingest.gallery.per_category,
+                max_objects=cfg.ingest.gallery.max_objects,
+            )
+        run.log_metrics(
+            {
+                "objects": len(made),
+                "skipped": len(skipped),
+                "seconds": report["seconds"],
+                **{f"category.{c}": n for c, n in report["categories"].items()},
+            }
+        )
         run.log_artifact(reports / "ingest.json")
         run.log_artifact(reports / "ingest" / "gallery.png", "ingest")
-        log.info("ingest: %d objects in %d categories, %d skipped, %d repaired (%s)", len(made),
-                 len(report["categories"]), len(skipped), len(report["repaired"]), reports / "ingest.json")
+        log.info(
+            "ingest: %d objects in %d categories, %d skipped, %d repaired (%s)",
+            len(made),
+            len(report["categories"]),
+            len(skipped),
+            len(report["repaired"]),
+            reports / "ingest.json",
+        )
         failed = n_inputs - len(made)
         if not made or failed > cfg.objects.max_failed_fraction * n_inputs:
             first = "; ".join(f"{s['path']}: {s['reason']}" for s in skipped[:3])
-            raise StageFailed(f"ingest: {len(made)} usable meshes among {n_inputs} inputs, {failed} failed — over "
-                              f"objects.max_failed_fraction={cfg.objects.max_failed_fraction:g}"
-                              f"{': ' + first if first else ''}. Every skip is listed in {reports / 'ingest.json'}.")
+            raise StageFailed(
+                f"ingest: {len(made)} usable meshes among {n_inputs} inputs, {failed} failed — over "
+                f"objects.max_failed_fraction={cfg.objects.max_failed_fraction:g}"
+                f"{': ' + first if first else ''}. Every skip is listed in {reports / 'ingest.json'}."
+            )
     return report

@@ -17,6 +17,7 @@ Steps (every object, generated or imported):
 Part labels travel with the faces: dropped faces drop their labels, faces added by hole filling take
 the label of the nearest original face.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -50,8 +51,9 @@ def validate(mesh: trimesh.Trimesh, max_faces: int) -> None:
     if bad:
         raise MeshError(f"{bad} vertices have non-finite coordinates (NaN/inf)")
     if len(mesh.faces) > max_faces:
-        raise MeshError(f"{len(mesh.faces):,} faces exceeds objects.max_faces={max_faces:,} "
-                        "(decimate the mesh or raise the limit)")
+        raise MeshError(
+            f"{len(mesh.faces):,} faces exceeds objects.max_faces={max_faces:,} (decimate the mesh or raise the limit)"
+        )
     if mesh.faces.max() >= len(mesh.vertices) or mesh.faces.min() < 0:
         raise MeshError("face indices out of range of the vertex list")
     ext = float(np.max(mesh.extents))
@@ -174,9 +176,11 @@ def _meshfix(part: trimesh.Trimesh) -> trimesh.Trimesh | None:
     import pymeshfix
 
     try:
-        v, f = pymeshfix.clean_from_arrays(np.ascontiguousarray(part.vertices, np.float64),
-                                           np.ascontiguousarray(part.faces, np.int32),
-                                           remove_smallest_components=False)
+        v, f = pymeshfix.clean_from_arrays(
+            np.ascontiguousarray(part.vertices, np.float64),
+            np.ascontiguousarray(part.faces, np.int32),
+            remove_smallest_components=False,
+        )
     except Exception:  # noqa: BLE001 — MeshFix gives up on some inputs: the next rung takes over
         return None
     if len(f) == 0:
@@ -191,14 +195,17 @@ def _meshfix(part: trimesh.Trimesh) -> trimesh.Trimesh | None:
 def _remesh(mesh: trimesh.Trimesh, labels, done: list[str], open_edges: int):
     import point_cloud_utils as pcu
 
-    v, f = pcu.make_mesh_watertight(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int32),
-                                    resolution=20_000)
+    v, f = pcu.make_mesh_watertight(
+        np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int32), resolution=20_000
+    )
     out = trimesh.Trimesh(v, f, process=True)
     ext0 = mesh.extents
     change = float(np.abs(out.extents - ext0).max() / ext0.max())
     if not out.is_watertight or change > 0.05:
-        raise MeshError(f"not watertight beyond repair: {open_edges} open edges; the Manifold remesh "
-                        f"{'is still open' if not out.is_watertight else f'changed the size by {change:.0%}'}")
+        raise MeshError(
+            f"not watertight beyond repair: {open_edges} open edges; the Manifold remesh "
+            f"{'is still open' if not out.is_watertight else f'changed the size by {change:.0%}'}"
+        )
     lab = _nearest_labels(labels, mesh.triangles_center, out)
     done.append(f"remeshed watertight with Manifold ({open_edges} open edges; size changed {change:.1%})")
     return out, lab
@@ -235,7 +242,7 @@ def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
     # most skewed axes, the third follows from right-handedness (a mirror-symmetric axis has no sign).
     c = (mesh.triangles_center - com) @ V
     a = mesh.area_faces / mesh.area_faces.sum()
-    skew = (a @ c ** 3) / np.maximum(a @ c ** 2, 1e-300) ** 1.5
+    skew = (a @ c**3) / np.maximum(a @ c**2, 1e-300) ** 1.5
     i, j = sorted(np.argsort(-np.abs(skew), kind="stable")[:2])
     k = 3 - i - j
     for ax in (i, j):
@@ -248,9 +255,17 @@ def principal_frame(mesh: trimesh.Trimesh) -> np.ndarray:
     return T
 
 
-def prepare(mesh: trimesh.Trimesh, face_part: np.ndarray | None, category: str, rng: np.random.Generator,
-            *, scale: str = "category", units: str = "m", max_faces: int = 500_000,
-            size_tolerance: float = 2.0) -> Prepared:
+def prepare(
+    mesh: trimesh.Trimesh,
+    face_part: np.ndarray | None,
+    category: str,
+    rng: np.random.Generator,
+    *,
+    scale: str = "category",
+    units: str = "m",
+    max_faces: int = 500_000,
+    size_tolerance: float = 2.0,
+) -> Prepared:
     """Validate, repair, align, scale; raises :class:`MeshError` with the reason when it cannot."""
     cat = catalog.get(category)
     if face_part is not None and len(face_part) != len(mesh.faces):
@@ -278,8 +293,10 @@ def prepare(mesh: trimesh.Trimesh, face_part: np.ndarray | None, category: str, 
                 if lo / size_tolerance <= extent * f <= hi * size_tolerance and u != units:
                     hint = f"; in {u} it would be {extent * f:.3g} m — units in {u}? set objects.units={u}"
                     break
-            raise MeshError(f"absurd size: largest extent {size:.4g} m is outside the plausible range for "
-                            f"{category} ({lo}–{hi} m, ×{size_tolerance} slack){hint}")
+            raise MeshError(
+                f"absurd size: largest extent {size:.4g} m is outside the plausible range for "
+                f"{category} ({lo}–{hi} m, ×{size_tolerance} slack){hint}"
+            )
     else:
         raise MeshError(f"objects.scale={scale!r} must be 'category' or 'source'")
     mesh.apply_scale(s)

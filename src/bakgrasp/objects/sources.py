@@ -16,6 +16,7 @@ the face order of the file, each line a part name of the category (``handle``) o
 blank lines and lines starting with ``#`` are ignored.  Without that file the object is kept for
 stability learning and its task labels are masked (``labelled = False``).
 """
+
 from __future__ import annotations
 
 import os
@@ -86,8 +87,9 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-") or "x"
 
 
-def list_units(objects: Any, previous: dict[str, str] | None = None, used: dict[str, str] | None = None
-               ) -> tuple[list[Unit], list[Skip]]:
+def list_units(
+    objects: Any, previous: dict[str, str] | None = None, used: dict[str, str] | None = None
+) -> tuple[list[Unit], list[Skip]]:
     """The work units ``objects`` (the typed section) asks for, and what was refused before any mesh was
     read.  ``previous`` maps ``"<path>|<size>|<mtime_ns>"`` to a content hash already computed, so an
     unchanged file is not read again; ``used`` receives the entries of this scan's files."""
@@ -96,18 +98,24 @@ def list_units(objects: Any, previous: dict[str, str] | None = None, used: dict[
     per_cat, total = objects.per_category, objects.total
     if objects.source == "procedural":
         counts = category_counts(cats, int(per_cat), total)
-        units = [Unit(f"{c}_{i:04d}", c, "procedural", object_seed(seed, c, i), index=i)
-                 for c in cats for i in range(counts[c])]
+        units = [
+            Unit(f"{c}_{i:04d}", c, "procedural", object_seed(seed, c, i), index=i)
+            for c in cats
+            for i in range(counts[c])
+        ]
         return units, []
     if not objects.root:
-        raise ConfigError(f"objects.root is not set: point it at your copy, e.g. objects={objects.source} "
-                           f"objects.root=/data/{'ModelNet40' if objects.source == 'files' else 'ShapeNetCore.v2'}")
+        raise ConfigError(
+            f"objects.root is not set: point it at your copy, e.g. objects={objects.source} "
+            f"objects.root=/data/{'ModelNet40' if objects.source == 'files' else 'ShapeNetCore.v2'}"
+        )
     rootp = Path(str(objects.root)).expanduser()
     if not rootp.is_dir():
         raise ConfigError(f"objects.root={str(rootp)!r} is not a folder")
     rootp = rootp.resolve()
-    found, skipped = (_scan_files(rootp, objects, cats) if objects.source == "files"
-                      else _scan_shapenet(rootp, objects, cats))
+    found, skipped = (
+        _scan_files(rootp, objects, cats) if objects.source == "files" else _scan_shapenet(rootp, objects, cats)
+    )
     units: list[Unit] = []
     taken: dict[str, int] = {}
     used_ids: set[str] = set()
@@ -123,8 +131,17 @@ def list_units(objects: Any, previous: dict[str, str] | None = None, used: dict[
             k += 1
             oid = f"{base}-{k}"
         used_ids.add(oid)
-        units.append(Unit(oid, cat, objects.source, object_seed(seed, cat, taken.get(cat, 0)),
-                          index=taken.get(cat, 0), path=str(path), fingerprint=content_hash(path, previous, used)))
+        units.append(
+            Unit(
+                oid,
+                cat,
+                objects.source,
+                object_seed(seed, cat, taken.get(cat, 0)),
+                index=taken.get(cat, 0),
+                path=str(path),
+                fingerprint=content_hash(path, previous, used),
+            )
+        )
         taken[cat] = taken.get(cat, 0) + 1
     return units, skipped
 
@@ -133,8 +150,7 @@ def content_hash(path: Path, previous: dict[str, str] | None = None, used: dict[
     """sha256 of a file's bytes (and of its part-label file beside it), reused from ``previous`` while the
     files' sizes and modification times are unchanged; ``used`` receives the entry."""
     lab = path.with_name(path.stem + LABEL_SUFFIX)
-    key = "|".join(f"{p}|{st.st_size}|{st.st_mtime_ns}" for p in (path, lab) if p.is_file()
-                   for st in (p.stat(),))
+    key = "|".join(f"{p}|{st.st_size}|{st.st_mtime_ns}" for p in (path, lab) if p.is_file() for st in (p.stat(),))
     if previous and key in previous:
         if used is not None:
             used[key] = previous[key]
@@ -159,7 +175,9 @@ def walk_meshes(root: Path, folder: Path, exts: tuple[str, ...]) -> tuple[list[t
     def visit(d: Path, shown: Path) -> None:
         real = d.resolve()
         if real in seen_dirs:
-            skipped.append(Skip(str(shown), f"folder already scanned as {real} (a symbolic-link loop or a second link to it)"))
+            skipped.append(
+                Skip(str(shown), f"folder already scanned as {real} (a symbolic-link loop or a second link to it)")
+            )
             return
         seen_dirs.add(real)
         for entry in sorted(d.iterdir(), key=lambda p: p.name):
@@ -172,8 +190,12 @@ def walk_meshes(root: Path, folder: Path, exts: tuple[str, ...]) -> tuple[list[t
             elif entry.name.endswith(LABEL_SUFFIX):
                 continue
             elif entry.suffix.lower() not in exts:
-                skipped.append(Skip(str(s), f"unsupported extension {entry.suffix or '(none)'!r} "
-                                            f"(expected one of {', '.join(exts)})"))
+                skipped.append(
+                    Skip(
+                        str(s),
+                        f"unsupported extension {entry.suffix or '(none)'!r} (expected one of {', '.join(exts)})",
+                    )
+                )
             else:
                 r = entry.resolve()
                 if r in seen_files:
@@ -230,8 +252,13 @@ def _scan_files(root: Path, objects: Any, cats: list[str]) -> tuple[list[tuple[s
             continue
         cat = cmap.get(folder.name, folder.name)
         if cat not in catalog.CATEGORIES:
-            skipped.append(Skip(str(folder), f"unknown category folder {folder.name!r} "
-                                             f"(known: {', '.join(catalog.CATEGORY_NAMES)}; map it in objects.category_map)"))
+            skipped.append(
+                Skip(
+                    str(folder),
+                    f"unknown category folder {folder.name!r} "
+                    f"(known: {', '.join(catalog.CATEGORY_NAMES)}; map it in objects.category_map)",
+                )
+            )
             continue
         if cat not in cats:
             continue
@@ -262,8 +289,13 @@ def _scan_shapenet(root: Path, objects: Any, cats: list[str]) -> tuple[list[tupl
             continue
         cat = synsets.get(folder.name)
         if cat is None:
-            skipped.append(Skip(str(folder), f"synset {folder.name!r} is not in objects.synsets "
-                                             f"(mapped: {', '.join(sorted(synsets)) or 'none'})"))
+            skipped.append(
+                Skip(
+                    str(folder),
+                    f"synset {folder.name!r} is not in objects.synsets "
+                    f"(mapped: {', '.join(sorted(synsets)) or 'none'})",
+                )
+            )
             continue
         if cat not in cats:
             continue
@@ -306,8 +338,9 @@ def read_labels(mesh_path: Path, category: str, n_faces: int) -> tuple[np.ndarra
         elif tok in cat.parts:
             ids.append(cat.parts.index(tok))
         else:
-            return None, (f"{lab_path}:{ln}: {tok!r} is not a part of {category} ({', '.join(cat.parts)}); "
-                          "task labels masked")
+            return None, (
+                f"{lab_path}:{ln}: {tok!r} is not a part of {category} ({', '.join(cat.parts)}); task labels masked"
+            )
     if len(ids) != n_faces:
         return None, f"{lab_path}: {len(ids)} labels for {n_faces} faces; task labels masked"
     return np.asarray(ids, dtype=np.int16), None

@@ -22,6 +22,7 @@ repairs                 str [K]          repairs applied on the way in
 
 Files contain no pickled objects: they load with ``allow_pickle=False``.
 """
+
 from __future__ import annotations
 
 import zipfile
@@ -34,10 +35,29 @@ import trimesh
 from ..errors import BadData, MissingInput
 from ..io import write_npz
 
-ARRAY_KEYS = ("vertices", "faces", "face_part", "part_names", "center_mass", "inertia", "voxels",
-              "voxel_transform", "repairs")
-SCALAR_KEYS = ("object_id", "category", "source", "variant", "source_path", "labelled", "scale", "volume",
-               "params_hash", "seed")
+ARRAY_KEYS = (
+    "vertices",
+    "faces",
+    "face_part",
+    "part_names",
+    "center_mass",
+    "inertia",
+    "voxels",
+    "voxel_transform",
+    "repairs",
+)
+SCALAR_KEYS = (
+    "object_id",
+    "category",
+    "source",
+    "variant",
+    "source_path",
+    "labelled",
+    "scale",
+    "volume",
+    "params_hash",
+    "seed",
+)
 
 
 @dataclass
@@ -72,10 +92,14 @@ class ObjectRecord:
 
     def save(self, path: str | Path) -> None:
         arrays = dict(
-            vertices=np.asarray(self.vertices, np.float64), faces=np.asarray(self.faces, np.int32),
-            face_part=np.asarray(self.face_part, np.int16), part_names=np.asarray(self.part_names, dtype=str),
-            center_mass=np.asarray(self.center_mass, np.float64), inertia=np.asarray(self.inertia, np.float64),
-            voxels=np.asarray(self.voxels, np.uint8), voxel_transform=np.asarray(self.voxel_transform, np.float64),
+            vertices=np.asarray(self.vertices, np.float64),
+            faces=np.asarray(self.faces, np.int32),
+            face_part=np.asarray(self.face_part, np.int16),
+            part_names=np.asarray(self.part_names, dtype=str),
+            center_mass=np.asarray(self.center_mass, np.float64),
+            inertia=np.asarray(self.inertia, np.float64),
+            voxels=np.asarray(self.voxels, np.uint8),
+            voxel_transform=np.asarray(self.voxel_transform, np.float64),
             repairs=np.asarray(list(self.repairs), dtype=str),
         )
         for k in SCALAR_KEYS:

@@ -13,6 +13,7 @@ A cell is occupied when it meets the solid: every cell the surface passes throug
 triangle with a barycentric lattice finer than half a cell, so a 2 mm knife blade still shows up) plus
 every cell enclosed by those (``scipy.ndimage.binary_fill_holes``).  About 5–40 ms per object.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -56,12 +57,16 @@ def surface_points(triangles: np.ndarray, spacing: float, max_div: int = 128) ->
     return np.concatenate(out, axis=0)
 
 
-def voxelize(vertices: np.ndarray, faces: np.ndarray, resolution: int = 50, padding: int = 1,
-             transform: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def voxelize(
+    vertices: np.ndarray, faces: np.ndarray, resolution: int = 50, padding: int = 1, transform: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(occupancy bool [R,R,R], 4×4 transform) of a closed triangle mesh."""
     vertices = np.asarray(vertices, dtype=np.float64)
-    T = transform if transform is not None else voxel_transform(
-        np.stack([vertices.min(0), vertices.max(0)]), resolution, padding)
+    T = (
+        transform
+        if transform is not None
+        else voxel_transform(np.stack([vertices.min(0), vertices.max(0)]), resolution, padding)
+    )
     uv = apply(T, vertices)
     tris = uv[np.asarray(faces)]
     pts = surface_points(tris, spacing=0.5)

@@ -7,8 +7,18 @@
 * :mod:`.ranking` — the paper's choice of grasps from the scores;
 * :mod:`.depth` — pinhole back-projection.
 """
+
 from .observation import CloudObservation, DepthObservation, MeshObservation, observe
 from .planner import Planner, Ranking
 from .session import GraspSession, Proposal
 
-__all__ = ["Planner", "Ranking", "GraspSession", "Proposal", "MeshObservation", "CloudObservation", "DepthObservation", "observe"]
+__all__ = [
+    "Planner",
+    "Ranking",
+    "GraspSession",
+    "Proposal",
+    "MeshObservation",
+    "CloudObservation",
+    "DepthObservation",
+    "observe",
+]

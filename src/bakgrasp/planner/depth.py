@@ -5,6 +5,7 @@ centre at (u, v).  A point at depth z images at u = f_x·X/z + c_x, v = f_y·Y/z
 is X = (u − c_x)·z/f_x, Y = (v − c_y)·z/f_y, Z = z.  A camera pose is the 4 × 4 optical-frame → world
 transform.
 """
+
 from __future__ import annotations
 
 import numpy as np

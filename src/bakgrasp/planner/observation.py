@@ -14,6 +14,7 @@
 Every observation has a ``digest`` (the files' bytes and the settings) that a grasp session stores, and
 loading it raises :class:`~bakgrasp.errors.InputError` naming the file and what is wrong.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -56,8 +57,9 @@ def _file(path, kinds: tuple[str, ...], what: str) -> Path:
     if p.suffix.lower() not in kinds:
         raise InputError(f"{p}: a {what} must be one of {', '.join(kinds)} (got {p.suffix or 'no extension'})")
     if p.stat().st_size > MAX_FILE_BYTES:
-        raise InputError(f"{p}: {p.stat().st_size / 2 ** 20:.0f} MiB: a {what} is read only below "
-                         f"{MAX_FILE_BYTES >> 20} MiB")
+        raise InputError(
+            f"{p}: {p.stat().st_size / 2**20:.0f} MiB: a {what} is read only below {MAX_FILE_BYTES >> 20} MiB"
+        )
     return p
 
 
@@ -72,8 +74,10 @@ def _digest(*parts: Union[Path, str]) -> str:
 def _check_size(points: np.ndarray, path: Path, units) -> None:
     ext = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
     if ext > MAX_EXTENT_M:
-        raise InputError(f"{path}: {ext:.3g} m across in units={units!r}: an object to grasp is smaller than "
-                         f"{MAX_EXTENT_M:g} m — are the units right (e.g. units=mm)?")
+        raise InputError(
+            f"{path}: {ext:.3g} m across in units={units!r}: an object to grasp is smaller than "
+            f"{MAX_EXTENT_M:g} m — are the units right (e.g. units=mm)?"
+        )
 
 
 @dataclass(frozen=True)
@@ -101,8 +105,10 @@ class MeshObservation:
         if bad:
             raise InputError(f"{p}: {bad:,} of {len(mesh.vertices):,} vertices are NaN or infinite")
         if len(mesh.faces) > MAX_MESH_FACES:
-            raise InputError(f"{p}: {len(mesh.faces):,} faces: the planner takes at most {MAX_MESH_FACES:,} "
-                             "(decimate it first, e.g. trimesh's simplify_quadric_decimation)")
+            raise InputError(
+                f"{p}: {len(mesh.faces):,} faces: the planner takes at most {MAX_MESH_FACES:,} "
+                "(decimate it first, e.g. trimesh's simplify_quadric_decimation)"
+            )
         mesh = trimesh.Trimesh(np.asarray(mesh.vertices, np.float64) * s, mesh.faces, process=True)
         degenerate = len(mesh.faces) - int(mesh.nondegenerate_faces().sum())
         if degenerate == len(mesh.faces):
@@ -158,8 +164,14 @@ class CloudObservation:
         return _digest(Path(self.path), "cloud", self.scale, self.table, self.eye)
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "path": str(self.path), "units": self.units, "table": self.table,
-                "eye": self.eye, "digest": self.digest()}
+        return {
+            "kind": self.kind,
+            "path": str(self.path),
+            "units": self.units,
+            "table": self.table,
+            "eye": self.eye,
+            "digest": self.digest(),
+        }
 
 
 def read_intrinsics(path) -> Intrinsics:
@@ -167,8 +179,9 @@ def read_intrinsics(path) -> Intrinsics:
     try:
         return Intrinsics.model_validate(json.loads(p.read_text()))
     except Exception as exc:  # noqa: BLE001 — JSON or validation error: one line naming the file
-        raise InputError(f"{p}: intrinsics must be {{width, height, fx, fy, cx, cy}} ({str(exc).splitlines()[0][:160]})"
-                         ) from None
+        raise InputError(
+            f"{p}: intrinsics must be {{width, height, fx, fy, cx, cy}} ({str(exc).splitlines()[0][:160]})"
+        ) from None
 
 
 def read_pose(path) -> np.ndarray:
@@ -177,8 +190,9 @@ def read_pose(path) -> np.ndarray:
         blob = json.loads(p.read_text())
         T = np.asarray(blob["matrix"] if isinstance(blob, dict) else blob, dtype=np.float64)
     except Exception as exc:  # noqa: BLE001
-        raise InputError(f"{p}: a camera pose is a 4×4 matrix (list of rows) or {{\"matrix\": ...}} "
-                         f"({type(exc).__name__})") from None
+        raise InputError(
+            f'{p}: a camera pose is a 4×4 matrix (list of rows) or {{"matrix": ...}} ({type(exc).__name__})'
+        ) from None
     if T.shape != (4, 4) or not np.isfinite(T).all():
         raise InputError(f"{p}: a camera pose is a finite 4×4 matrix, got shape {T.shape}")
     R = T[:3, :3]
@@ -233,22 +247,29 @@ class DepthObservation:
         K = read_intrinsics(self.intrinsics)
         T = read_pose(self.camera_pose)
         if d.shape != (K.height, K.width):
-            raise InputError(f"{self.depth}: {d.shape[1]}×{d.shape[0]} px, the intrinsics {self.intrinsics} say "
-                             f"{K.width}×{K.height}")
+            raise InputError(
+                f"{self.depth}: {d.shape[1]}×{d.shape[0]} px, the intrinsics {self.intrinsics} say {K.width}×{K.height}"
+            )
         return backproject(d, K, T), T[:3, 3].copy()
 
     def digest(self) -> str:
         return _digest(Path(self.depth), Path(self.intrinsics), Path(self.camera_pose), "depth")
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "depth": str(self.depth), "intrinsics": str(self.intrinsics),
-                "camera_pose": str(self.camera_pose), "digest": self.digest()}
+        return {
+            "kind": self.kind,
+            "depth": str(self.depth),
+            "intrinsics": str(self.intrinsics),
+            "camera_pose": str(self.camera_pose),
+            "digest": self.digest(),
+        }
 
 
 @dataclass(frozen=True, eq=False)
 class DepthFrame:
     """A depth image in memory (metres, 0 = missing) with its intrinsics and 4 × 4 camera pose (optical →
     world): what a camera driver hands over (and what the emulated cell renders)."""
+
     depth: np.ndarray
     intrinsics: Intrinsics
     camera_pose: np.ndarray
@@ -257,8 +278,10 @@ class DepthFrame:
     def check(self) -> "DepthFrame":
         d = np.asarray(self.depth)
         if d.shape != (self.intrinsics.height, self.intrinsics.width):
-            raise InputError(f"depth frame: {d.shape[1] if d.ndim == 2 else d.shape}×… px, the intrinsics say "
-                             f"{self.intrinsics.width}×{self.intrinsics.height}")
+            raise InputError(
+                f"depth frame: {d.shape[1] if d.ndim == 2 else d.shape}×… px, the intrinsics say "
+                f"{self.intrinsics.width}×{self.intrinsics.height}"
+            )
         if np.asarray(self.camera_pose).shape != (4, 4):
             raise InputError("depth frame: the camera pose must be 4×4")
         return self
@@ -271,7 +294,9 @@ class DepthFrame:
 
     def digest(self) -> str:
         pixels = hashlib.sha256(np.ascontiguousarray(self.depth, np.float64).tobytes()).hexdigest()
-        return _digest(pixels, self.intrinsics.model_dump_json(), np.asarray(self.camera_pose, np.float64).round(9).tolist())
+        return _digest(
+            pixels, self.intrinsics.model_dump_json(), np.asarray(self.camera_pose, np.float64).round(9).tolist()
+        )
 
     def describe(self) -> dict:
         return {"kind": "depth frame", "shape": list(np.shape(self.depth)), "digest": self.digest()}
@@ -280,8 +305,9 @@ class DepthFrame:
 Observation = Union[MeshObservation, CloudObservation, DepthObservation, DepthFrame]
 
 
-def observe(mesh=None, cloud=None, depth=None, intrinsics=None, camera_pose=None, units="m", table=True,
-            eye=None) -> Observation:
+def observe(
+    mesh=None, cloud=None, depth=None, intrinsics=None, camera_pose=None, units="m", table=True, eye=None
+) -> Observation:
     """One observation from the file arguments the CLI takes (exactly one of mesh, cloud, depth)."""
     given = [n for n, v in (("mesh", mesh), ("cloud", cloud), ("depth", depth)) if v is not None]
     if len(given) != 1:
@@ -289,7 +315,9 @@ def observe(mesh=None, cloud=None, depth=None, intrinsics=None, camera_pose=None
     if mesh is not None:
         return MeshObservation(Path(mesh), units).check()
     if cloud is not None:
-        return CloudObservation(Path(cloud), units, table, None if eye is None else tuple(float(v) for v in eye)).check()
+        return CloudObservation(
+            Path(cloud), units, table, None if eye is None else tuple(float(v) for v in eye)
+        ).check()
     missing = [n for n, v in (("--intrinsics", intrinsics), ("--camera-pose", camera_pose)) if v is None]
     if missing:
         raise InputError(f"a depth image needs {' and '.join(missing)} (the camera that took {depth})")
@@ -308,8 +336,10 @@ def as_observation(obs) -> Observation:
         return MeshObservation(p).check()
     if suf in CLOUD_TYPES:
         return CloudObservation(p).check()
-    raise InputError(f"{p}: not a mesh ({', '.join(MESH_TYPES)}) or point cloud ({', '.join(CLOUD_TYPES)}); "
-                     "for a depth image pass a DepthObservation (depth, intrinsics, camera pose)")
+    raise InputError(
+        f"{p}: not a mesh ({', '.join(MESH_TYPES)}) or point cloud ({', '.join(CLOUD_TYPES)}); "
+        "for a depth image pass a DepthObservation (depth, intrinsics, camera pose)"
+    )
 
 
 def _ply_has_faces(p: Path) -> bool:

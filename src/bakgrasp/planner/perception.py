@@ -22,11 +22,13 @@
    4,500 grasps (:meth:`bakgrasp.grasp.GraspSpace.robot`); the approach of each is run kinematically on
    the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a downward
    approach whose gripper would reach into the table stops ``table_margin`` above it instead (its standoff
-   grows, up to the largest standoff the network was trained on: :func:`stop_at_table`, what a robot's grasp planner does for flat objects);
+   grows, up to the largest standoff the network was trained on: :func:`stop_at_table`, what a robot's grasp planner
+   does for flat objects);
    a candidate whose gripper (palm and open fingers at that pose) still reaches below the table plane is
    removed;
 8. **scores** — the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for the task, all candidates in one call.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -42,11 +44,10 @@ from .. import catalog
 from ..grasp import Grasps, GraspSpace, to_world
 from ..model import score_grasps
 from ..objects.voxels import voxelize
+from ..schema import CameraSettings, PerceptionSettings
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import COLLISION, GRASP, close_kinematic
 from ..sim.world import SimWorld
-from ..schema import PerceptionSettings
-from ..schema import CameraSettings
 from .depth import backproject, camera_pose
 
 
@@ -126,8 +127,16 @@ def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.n
     return P[above][labels == big], plane
 
 
-def free_space_bound(points: np.ndarray, eye: np.ndarray, plane: np.ndarray, lo: np.ndarray, cell: float,
-                     shape: tuple[int, int], keep_off: float = 1.5, chunk: int = 4096) -> np.ndarray:
+def free_space_bound(
+    points: np.ndarray,
+    eye: np.ndarray,
+    plane: np.ndarray,
+    lo: np.ndarray,
+    cell: float,
+    shape: tuple[int, int],
+    keep_off: float = 1.5,
+    chunk: int = 4096,
+) -> np.ndarray:
     """[nx, ny] upper bound on the surface height of each xy cell from what the camera saw through it: the
     segment from the eye to an observed point crosses free space, so a cell it passes over at height z has
     its surface below z.  Sampled every half cell from where the ray comes below the highest point to
@@ -138,7 +147,7 @@ def free_space_bound(points: np.ndarray, eye: np.ndarray, plane: np.ndarray, lo:
     ceiling = float(h.max()) + cell
     bound = np.full(shape, np.inf)
     for a in range(0, len(points), chunk):
-        P, hp = points[a:a + chunk], h[a:a + chunk]
+        P, hp = points[a : a + chunk], h[a : a + chunk]
         V = P - eye
         lxy = np.linalg.norm(V[:, :2], axis=1)
         t0 = np.clip((h_eye - ceiling) / np.maximum(h_eye - hp, 1e-9), 0.0, 1.0)
@@ -156,8 +165,9 @@ def free_space_bound(points: np.ndarray, eye: np.ndarray, plane: np.ndarray, lo:
     return bound
 
 
-def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettings,
-                     eye: np.ndarray | None = None) -> tuple[trimesh.Trimesh, np.ndarray]:
+def heightfield_mesh(
+    points: np.ndarray, plane: np.ndarray, st: PerceptionSettings, eye: np.ndarray | None = None
+) -> tuple[trimesh.Trimesh, np.ndarray]:
     """(closed mesh in the world, bool [F] bottom faces) of the height field of ``points`` over ``plane``.
 
     Heights h = n·x + d above the plane; per cell of the xy grid the highest point; holes of the footprint
@@ -213,8 +223,12 @@ def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettin
     occ_p = np.pad(occ, 1)
     # boundary edges: (cell, neighbour) with the neighbour empty; the edge's corners ordered so the wall
     # faces outward
-    for di, dj, e0, e1 in ((1, 0, (1, 0), (1, 1)), (-1, 0, (0, 1), (0, 0)), (0, 1, (1, 1), (0, 1)),
-                           (0, -1, (0, 0), (1, 0))):
+    for di, dj, e0, e1 in (
+        (1, 0, (1, 0), (1, 1)),
+        (-1, 0, (0, 1), (0, 0)),
+        (0, 1, (1, 1), (0, 1)),
+        (0, -1, (0, 0), (1, 0)),
+    ):
         nb = occ_p[1 + I + di, 1 + J + dj]
         sel = ~nb
         a = idx[I[sel] + e0[0], J[sel] + e0[1]]
@@ -223,7 +237,7 @@ def heightfield_mesh(points: np.ndarray, plane: np.ndarray, st: PerceptionSettin
     F = np.concatenate(faces + bottom + walls)
     is_bottom = np.zeros(len(F), dtype=bool)
     n_top = 2 * len(I)
-    is_bottom[n_top:2 * n_top] = True
+    is_bottom[n_top : 2 * n_top] = True
     # (x, y, height) → world: lift each vertex from its plane foot along the normal
     foot_z = -(d + n[0] * verts_h[:, 0] + n[1] * verts_h[:, 1]) / n[2]
     world = np.stack([verts_h[:, 0], verts_h[:, 1], foot_z], 1) + verts_h[:, 2:3] * n
@@ -248,27 +262,32 @@ def simplify(mesh: trimesh.Trimesh, bottom: np.ndarray, max_faces: int) -> tuple
 
 def gripper_boxes(spec: GripperSpec) -> np.ndarray:
     """Corners [24, 3] (gripper frame) of the palm and the two open fingers."""
+
     def corners(lo, hi):
         g = np.stack(np.meshgrid(*[[a, b] for a, b in zip(lo, hi)], indexing="ij"), -1)
         return g.reshape(-1, 3)
 
     o2, ft, fw, fl = spec.opening / 2, spec.finger_thickness, spec.finger_width / 2, spec.finger_length
-    palm = corners((-spec.palm_height / 2, -spec.palm_width / 2, -spec.palm_depth),
-                   (spec.palm_height / 2, spec.palm_width / 2, 0.0))
+    palm = corners(
+        (-spec.palm_height / 2, -spec.palm_width / 2, -spec.palm_depth),
+        (spec.palm_height / 2, spec.palm_width / 2, 0.0),
+    )
     f0 = corners((-fw, o2, 0.0), (fw, o2 + ft, fl))
     f1 = corners((-fw, -o2 - ft, 0.0), (fw, -o2, fl))
     return np.concatenate([palm, f0, f1])
 
 
-def table_clear(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec, plane: np.ndarray,
-                margin: float = 0.0) -> np.ndarray:
+def table_clear(
+    grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec, plane: np.ndarray, margin: float = 0.0
+) -> np.ndarray:
     """bool [N]: the gripper (palm + open fingers, boxes) at each grasp's palm pose stays above the table
     plane (every corner's height ≥ ``margin``); boxes are convex, so their corners decide."""
     return gripper_clearance(grasps_world, palm_offset, spec, plane) >= margin
 
 
-def gripper_clearance(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec,
-                      plane: np.ndarray) -> np.ndarray:
+def gripper_clearance(
+    grasps_world: np.ndarray, palm_offset: np.ndarray, spec: GripperSpec, plane: np.ndarray
+) -> np.ndarray:
     """[N] height above the table plane of the gripper's lowest corner (palm + open fingers) at each pose."""
     g = Grasps.from_array(grasps_world)
     palm = g.poses(palm_offset)
@@ -276,12 +295,22 @@ def gripper_clearance(grasps_world: np.ndarray, palm_offset: np.ndarray, spec: G
     return (pts @ plane[:3] + plane[3]).min(axis=1)
 
 
-def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin: np.ndarray, plane: np.ndarray,
-                  st: PerceptionSettings, radius: float, max_standoff: float):
+def stop_at_table(
+    world: SimWorld,
+    spec: GripperSpec,
+    x: np.ndarray,
+    res,
+    origin: np.ndarray,
+    plane: np.ndarray,
+    st: PerceptionSettings,
+    radius: float,
+    max_standoff: float,
+):
     """(grasps, kinematic result) with the approach stopped above the table: a grasp whose gripper would
     reach below ``table_margin`` at the contact pose and whose approach axis −n points down (n·up ≥
     ``table_stop_min_up``) is moved back along n by Δ = (margin − h_min) / (n·up) — its standoff grows
-    d → d + Δ while d + Δ ≤ ``max_standoff`` (the training grid's largest) — and closed again on the reconstruction.  The training data had
+    d → d + Δ while d + Δ ≤ ``max_standoff`` (the training grid's largest) — and closed again on the reconstruction.
+    The training data had
     no table; a robot grasps a knife lying flat with its fingertips just above the table, not through it.
     ``x`` and ``res`` are object-frame grasps [N, 8] and their :func:`close_kinematic` result; both are
     returned updated (copies) where a grasp moved.  Grasps differing only in a standoff below the stop
@@ -292,8 +321,12 @@ def stop_at_table(world: SimWorld, spec: GripperSpec, x: np.ndarray, res, origin
     h = gripper_clearance(g.moved(origin).array(), res.palm_offset, spec, plane)
     up = g.unit_normals() @ plane[:3]
     delta = (st.table_margin - h) / np.maximum(up, 1e-9) + 1e-5
-    move = (h < st.table_margin) & (res.outcome != COLLISION) & (up >= st.table_stop_min_up) \
+    move = (
+        (h < st.table_margin)
+        & (res.outcome != COLLISION)
+        & (up >= st.table_stop_min_up)
         & (g.standoff + delta <= max_standoff)
+    )
     if not move.any():
         return x, res
     idx = np.nonzero(move)[0]
@@ -316,8 +349,9 @@ def first_occurrence(x: np.ndarray) -> np.ndarray:
     return first
 
 
-def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray, st: PerceptionSettings
-             ) -> tuple[np.ndarray, np.ndarray]:
+def feasible(
+    res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray, st: PerceptionSettings
+) -> tuple[np.ndarray, np.ndarray]:
     """(clear, keep) bool [N] from the kinematic result on the reconstruction: *clear* = the gripper keeps
     ``table_margin`` from the table and the approach is not blocked before the fingers reach the point (no
     planner sends the gripper into the object); *keep* = clear and, with ``require_grasp``, both pads touch
@@ -333,19 +367,37 @@ def feasible(res, grasps_world: np.ndarray, spec: GripperSpec, plane: np.ndarray
     return clear, keep
 
 
-def perceive(depth: np.ndarray, cam: CameraSettings, st: PerceptionSettings, spec: GripperSpec,
-             world: SimWorld, seed: int, space: GraspSpace, model=None, task: str | None = None,
-             device: str | torch.device = "cpu") -> Perception:
+def perceive(
+    depth: np.ndarray,
+    cam: CameraSettings,
+    st: PerceptionSettings,
+    spec: GripperSpec,
+    world: SimWorld,
+    seed: int,
+    space: GraspSpace,
+    model=None,
+    task: str | None = None,
+    device: str | torch.device = "cpu",
+) -> Perception:
     """The whole pipeline of the module docstring on one depth image; ``model`` scores the candidates."""
     t0 = time.perf_counter()
     cloud = backproject(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
-    return perceive_cloud(cloud, st, spec, world, seed, space, np.asarray(cam.eye, np.float64), model, task,
-                          device, t0)
+    return perceive_cloud(cloud, st, spec, world, seed, space, np.asarray(cam.eye, np.float64), model, task, device, t0)
 
 
-def perceive_cloud(cloud: np.ndarray, st: PerceptionSettings, spec: GripperSpec, world: SimWorld, seed: int,
-                   space: GraspSpace, eye: np.ndarray | None = None, model=None, task: str | None = None,
-                   device: str | torch.device = "cpu", t0: float | None = None) -> Perception:
+def perceive_cloud(
+    cloud: np.ndarray,
+    st: PerceptionSettings,
+    spec: GripperSpec,
+    world: SimWorld,
+    seed: int,
+    space: GraspSpace,
+    eye: np.ndarray | None = None,
+    model=None,
+    task: str | None = None,
+    device: str | torch.device = "cpu",
+    t0: float | None = None,
+) -> Perception:
     """Steps 2–8 on a world-frame cloud of a tabletop scene; ``eye`` (the camera's position) caps the
     height field's unseen cells (``carve``)."""
     secs: dict[str, float] = {}
@@ -363,9 +415,18 @@ def perceive_cloud(cloud: np.ndarray, st: PerceptionSettings, spec: GripperSpec,
     return out
 
 
-def object_candidates(mesh_w: trimesh.Trimesh, bottom: np.ndarray, plane: np.ndarray | None,
-                      st: PerceptionSettings, spec: GripperSpec, world: SimWorld, seed: int, space: GraspSpace,
-                      secs: dict[str, float] | None = None, t1: float | None = None) -> Perception:
+def object_candidates(
+    mesh_w: trimesh.Trimesh,
+    bottom: np.ndarray,
+    plane: np.ndarray | None,
+    st: PerceptionSettings,
+    spec: GripperSpec,
+    world: SimWorld,
+    seed: int,
+    space: GraspSpace,
+    secs: dict[str, float] | None = None,
+    t1: float | None = None,
+) -> Perception:
     """Steps 5–7 on an object mesh (world frame; ``bottom`` marks faces on the table, never sampled):
     the object frame, its voxels and the robot grid's candidates, approached and closed on the mesh and
     checked (stopped above and kept clear of the table ``plane``; no table when None)."""
@@ -399,15 +460,33 @@ def object_candidates(mesh_w: trimesh.Trimesh, bottom: np.ndarray, plane: np.nda
     clear &= first
     keep &= first
     secs["candidates"] = time.perf_counter() - t2
-    return Perception(origin=origin, mesh=mesh, plane=plane, voxels=vox, transform=T, candidates=x,
-                      palm_offset=res.palm_offset, keep=keep, clear=clear, outcome=res.outcome, seconds=secs)
+    return Perception(
+        origin=origin,
+        mesh=mesh,
+        plane=plane,
+        voxels=vox,
+        transform=T,
+        candidates=x,
+        palm_offset=res.palm_offset,
+        keep=keep,
+        clear=clear,
+        outcome=res.outcome,
+        seconds=secs,
+    )
 
 
 def score(per: Perception, model, task: str, space: GraspSpace, device: str | torch.device = "cpu") -> Perception:
     """Step 8: the TOG-CNN's ξ̂1–ξ̂3 and ζ̂ for ``task`` at every candidate, in one call (``per`` updated)."""
     t0 = time.perf_counter()
-    xi, z = score_grasps(model, per.voxels, per.transform, per.candidates, space.d_scale, device,
-                         torch.tensor([catalog.TASK_INDEX[task]]))
+    xi, z = score_grasps(
+        model,
+        per.voxels,
+        per.transform,
+        per.candidates,
+        space.d_scale,
+        device,
+        torch.tensor([catalog.TASK_INDEX[task]]),
+    )
     per.xi, per.zeta = xi.astype(np.float64), z[:, 0].astype(np.float64)
     per.seconds["cnn"] = time.perf_counter() - t0
     if "total" in per.seconds:  # perception + scoring

@@ -12,6 +12,7 @@ the TOG-CNN in one call after each candidate was approached and closed on the me
 the approach is not blocked, the gripper stays clear of the table).  The ranking is the paper's top-k
 (:mod:`.ranking`): the ζ̂ > 0.5 pool by ξ̂2.  An object category is never needed.
 """
+
 from __future__ import annotations
 
 import time
@@ -25,13 +26,12 @@ import trimesh
 
 from .. import catalog
 from ..errors import InputError, MissingInput
-from ..io import file_sha
 from ..grasp import Grasps, GraspSpace
+from ..io import file_sha
 from ..model import load_model, model_space
 from ..schema import BOSettings, PerceptionSettings, PlannerSettings
 from ..sim.gripper import GripperSpec
-from .observation import (CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation,
-                          as_observation)
+from .observation import CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation, as_observation
 from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
 from .ranking import candidate_set, first_choices
 
@@ -44,6 +44,7 @@ class Ranking:
     frame (metres scaled back to its units); ``xi`` [K, 3], ``zeta`` [K] the CNN's scores; ``index`` [K]
     the candidates' rows in ``perception`` (object frame, metres), which keeps every candidate and the
     mesh and voxels it was scored on; ``frame`` maps the object frame to the input's."""
+
     task: str
     grasps: Grasps
     poses: np.ndarray
@@ -62,9 +63,19 @@ class Ranking:
         checked (it passed the checks on the reconstruction)."""
         out = []
         for r, (g, T, xi, z, i) in enumerate(zip(self.grasps.records(), self.poses, self.xi, self.zeta, self.index)):
-            out.append({"rank": r + 1, "pose": np.round(T, 6).tolist(), **_rounded(g),
-                        "xi1": float(xi[0]), "xi2": float(xi[1]), "xi3": float(xi[2]), "zeta": float(z),
-                        "candidate": int(i), "checked": bool(self.perception.keep[i])})
+            out.append(
+                {
+                    "rank": r + 1,
+                    "pose": np.round(T, 6).tolist(),
+                    **_rounded(g),
+                    "xi1": float(xi[0]),
+                    "xi2": float(xi[1]),
+                    "xi3": float(xi[2]),
+                    "zeta": float(z),
+                    "candidate": int(i),
+                    "checked": bool(self.perception.keep[i]),
+                }
+            )
         return out
 
     def mesh(self) -> trimesh.Trimesh:
@@ -89,11 +100,14 @@ def resolve_model(model: str | Path) -> Path:
         try:
             local = Path(mlflow.artifacts.download_artifacts(artifact_uri=s))
         except Exception as exc:  # noqa: BLE001 — unknown run, no such artifact, no server
-            raise MissingInput(f"{s}: cannot fetch the model from MLflow ({type(exc).__name__}: {str(exc)[:160]})"
-                               ) from None
+            raise MissingInput(
+                f"{s}: cannot fetch the model from MLflow ({type(exc).__name__}: {str(exc)[:160]})"
+            ) from None
         if local.is_dir():
-            return next((p for p in (local / "artifacts" / "model.pt", local / "model.pt") if p.is_file()),
-                        local / "artifacts" / "model.pt")
+            return next(
+                (p for p in (local / "artifacts" / "model.pt", local / "model.pt") if p.is_file()),
+                local / "artifacts" / "model.pt",
+            )
         return local
     return Path(s)
 
@@ -101,15 +115,25 @@ def resolve_model(model: str | Path) -> Path:
 class Planner:
     """A trained TOG-CNN with the perception and gripper it plans for (module docstring)."""
 
-    def __init__(self, model, meta: dict, source: Path, perception: PerceptionSettings, gripper: GripperSpec,
-                 settings: PlannerSettings, bo: BOSettings, device: torch.device):
+    def __init__(
+        self,
+        model,
+        meta: dict,
+        source: Path,
+        perception: PerceptionSettings,
+        gripper: GripperSpec,
+        settings: PlannerSettings,
+        bo: BOSettings,
+        device: torch.device,
+    ):
         self.model, self.meta, self.source, self.bo = model, meta, source, bo
         self.space: GraspSpace = model_space(meta, source)
         self.perception, self.gripper, self.settings, self.device = perception, gripper, settings, device
         self.digest = file_sha(source)
         if model.cfg.resolution != perception.resolution:
-            raise InputError(f"{source} takes {model.cfg.resolution}³ grids, perception.resolution="
-                             f"{perception.resolution}")
+            raise InputError(
+                f"{source} takes {model.cfg.resolution}³ grids, perception.resolution={perception.resolution}"
+            )
 
     @classmethod
     def load(cls, model: str | Path = "data/model/model.pt", overrides: list[str] | None = None) -> "Planner":
@@ -141,16 +165,25 @@ class Planner:
         try:
             if isinstance(obs, MeshObservation):
                 mesh = obs.load()
-                per = object_candidates(mesh, np.zeros(len(mesh.faces), dtype=bool), None, st, spec, sim_world(), seed,
-                                        space, t1=t0)
+                per = object_candidates(
+                    mesh, np.zeros(len(mesh.faces), dtype=bool), None, st, spec, sim_world(), seed, space, t1=t0
+                )
                 scale = obs.scale
             elif isinstance(obs, CloudObservation):
                 pts = obs.load()
                 if not obs.table:  # the object alone: a horizontal support just below its lowest point
                     floor = float(pts[:, 2].min()) - 2.0 * st.plane_threshold
                     pts = np.concatenate([pts, _support(pts, floor, st.downsample)])
-                per = perceive_cloud(pts, st, spec, sim_world(), seed, space,
-                                     None if obs.eye is None else np.asarray(obs.eye) * obs.scale, t0=t0)
+                per = perceive_cloud(
+                    pts,
+                    st,
+                    spec,
+                    sim_world(),
+                    seed,
+                    space,
+                    None if obs.eye is None else np.asarray(obs.eye) * obs.scale,
+                    t0=t0,
+                )
                 scale = obs.scale
             elif isinstance(obs, (DepthObservation, DepthFrame)):
                 pts, eye = obs.load()
@@ -172,8 +205,15 @@ class Planner:
             raise InputError(f"task={task!r}: the network knows {', '.join(catalog.TASKS)}")
         return catalog.TASK_INDEX[task]
 
-    def rank(self, observation: Observation | str | Path, task: str, top: int | None = None, by: str = "xi2",
-             seed: int | None = None, unchecked: bool = False) -> Ranking:
+    def rank(
+        self,
+        observation: Observation | str | Path,
+        task: str,
+        top: int | None = None,
+        by: str = "xi2",
+        seed: int | None = None,
+        unchecked: bool = False,
+    ) -> Ranking:
         """The paper's top-``top`` grasps (module docstring) for ``task``; ``by`` xi1 | xi2 | xi3.  When no
         candidate passes the checks on the reconstruction it raises (:func:`require_checked`), unless
         ``unchecked``: then the pool's fallback is ranked, each record's ``checked`` False."""
@@ -188,8 +228,10 @@ class Planner:
             require_checked(per, _name(as_observation(observation)))
         score(per, self.model, task, self.space, self.device)
         if len(self.pool(per)) == 0:
-            raise InputError(f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
-                             "reconstruction (every approach collides or misses)")
+            raise InputError(
+                f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
+                "reconstruction (every approach collides or misses)"
+            )
         return self.top(per, F, task, top, by=by)
 
     def pool(self, per: Perception) -> np.ndarray:
@@ -204,18 +246,28 @@ class Planner:
     def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:
         """Rows ``idx`` of a scored perception as a :class:`Ranking` in the input's frame."""
         g = Grasps.from_array(per.candidates[idx])
-        return Ranking(task=task, grasps=g.transformed(F), poses=poses_in(F, g, per.palm_offset[idx]),
-                       xi=per.xi[idx], zeta=per.zeta[idx], index=np.asarray(idx, dtype=np.int64), perception=per,
-                       frame=F, seconds=dict(per.seconds))
+        return Ranking(
+            task=task,
+            grasps=g.transformed(F),
+            poses=poses_in(F, g, per.palm_offset[idx]),
+            xi=per.xi[idx],
+            zeta=per.zeta[idx],
+            index=np.asarray(idx, dtype=np.int64),
+            perception=per,
+            frame=F,
+            seconds=dict(per.seconds),
+        )
 
 
 def require_checked(per: Perception, name: str) -> None:
     """Refuse a perception none of whose candidates passes the checks (both pads on the object, the approach
     clear, the gripper clear of the table): ranking the misses would hand a robot grasps known to fail."""
     if not per.keep.any():
-        raise InputError(f"{name}: none of the {len(per.keep):,} candidate grasps passes the checks on the "
-                         "reconstruction (flat, tiny or huge for the gripper? check the units); "
-                         "--unchecked ranks them anyway, marked")
+        raise InputError(
+            f"{name}: none of the {len(per.keep):,} candidate grasps passes the checks on the "
+            "reconstruction (flat, tiny or huge for the gripper? check the units); "
+            "--unchecked ranks them anyway, marked"
+        )
 
 
 def poses_in(F: np.ndarray, g: Grasps, palm_offset: np.ndarray) -> np.ndarray:

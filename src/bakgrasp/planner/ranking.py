@@ -6,6 +6,7 @@
 * top-k: the pool's k highest ξ̂2 (ties by index) that the robot accepts;
 * BO's first trials: the pool's top candidate by ξ̂1, ξ̂2, ξ̂3 (cycling), each distinct from the earlier ones.
 """
+
 from __future__ import annotations
 
 from typing import Callable, Optional
@@ -51,7 +52,7 @@ def first_choices(xi: np.ndarray, cand: np.ndarray, k: int, accept: Accept = Non
     good = top_k(xi, cand, k, score, accept)
     if len(good) < k:
         rest = [i for i in top_k(xi, cand, len(cand), score) if i not in set(good.tolist())]
-        good = np.concatenate([good, np.asarray(rest[:k - len(good)], dtype=np.int64)])
+        good = np.concatenate([good, np.asarray(rest[: k - len(good)], dtype=np.int64)])
     return good
 
 

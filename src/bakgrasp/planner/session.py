@@ -27,6 +27,7 @@ the grasp space, the pool (candidates, palm offsets, scores), the object's mesh 
 (kernel, grasp, pose, score) and the engine's state (data, generator states, the GP's warm start, the
 pending proposal).  Loading needs no perception: with the same planner a session continues identically.
 """
+
 from __future__ import annotations
 
 import re
@@ -48,10 +49,12 @@ from ..grasp import Grasps, SearchBox, encode
 from ..io import write_json
 from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
 from .observation import as_observation
-from .perception import Perception, feasible, score as score_candidates, stop_at_table
+from .perception import Perception, feasible, stop_at_table
+from .perception import score as score_candidates
 from .planner import require_checked
 from .ranking import candidate_set, initial_choices
-from .session_file import check_document, pack as _pack, read_document, seal
+from .session_file import check_document, read_document, seal
+from .session_file import pack as _pack
 
 VERSION = 2  # 1: the same document without its digest (still read)
 MAX_SCORE = 4.0
@@ -63,6 +66,7 @@ class Candidate:
     """A grasp offered to the robot's check: ``grasp`` (a batch of one) and ``pose`` (4 × 4) in the input's
     frame; ``request`` the object-frame grasp asked for and ``request_palm`` its palm offset when it is a
     candidate's own (None: a new ψ or d, approached on the mesh)."""
+
     grasp: Grasps
     pose: np.ndarray
     request: np.ndarray
@@ -74,6 +78,7 @@ class Proposal(Candidate):
     """The grasp to execute next (a :class:`Candidate`) with its ``trial`` (0-based), ``member``, the
     ``kernel`` that chose it, the CNN's ``xi`` (ξ̂1–ξ̂3 at the grasp) and ``zeta`` (ζ̂ of its candidate point),
     and ``candidate`` (its row in the pool)."""
+
     trial: int = 0
     member: int = 0
     kernel: str = "init"
@@ -83,11 +88,21 @@ class Proposal(Candidate):
 
     def record(self) -> dict[str, Any]:
         g = self.grasp.records()[0]
-        return {"trial": self.trial, "member": self.member, "kernel": self.kernel,
-                "pose": np.round(self.pose, 6).tolist(), "point": np.round(g["point"], 6).tolist(),
-                "normal": np.round(g["normal"], 6).tolist(), "roll": round(g["roll"], 6),
-                "standoff": round(g["standoff"], 6), "xi1": self.xi[0], "xi2": self.xi[1], "xi3": self.xi[2],
-                "zeta": self.zeta, "candidate": self.candidate}
+        return {
+            "trial": self.trial,
+            "member": self.member,
+            "kernel": self.kernel,
+            "pose": np.round(self.pose, 6).tolist(),
+            "point": np.round(g["point"], 6).tolist(),
+            "normal": np.round(g["normal"], 6).tolist(),
+            "roll": round(g["roll"], 6),
+            "standoff": round(g["standoff"], 6),
+            "xi1": self.xi[0],
+            "xi2": self.xi[1],
+            "xi3": self.xi[2],
+            "zeta": self.zeta,
+            "candidate": self.candidate,
+        }
 
 
 Accept = Optional[Callable[[Candidate], bool]]
@@ -121,8 +136,15 @@ class GraspSession:
         domain = CandidateDomain(torch.from_numpy(self.upoints), SearchBox.CONTINUOUS)
         transform = self._phi_transform()
         prior = self._prior(domain, transform) if any(m.method in PRIOR_METHODS for m in self.members) else None
-        self.engine = BatchedBO(None, domain, transform, self.members, self.settings,
-                                initial=lambda b, t: self._unit(int(self.state["initial"][t])), prior=prior)
+        self.engine = BatchedBO(
+            None,
+            domain,
+            transform,
+            self.members,
+            self.settings,
+            initial=lambda b, t: self._unit(int(self.state["initial"][t])),
+            prior=prior,
+        )
         if state["engine"] is not None:
             self.engine.load_state_dict(state["engine"])
         self._prepared: dict[tuple, tuple] = {}
@@ -130,8 +152,17 @@ class GraspSession:
     # ------------------------------------------------------------------ creation and loading
 
     @classmethod
-    def start(cls, planner, observation, task: str, method: str | None = None, seed: int = 0,
-              path: str | Path | None = None, trials: int | None = None, accept: Accept = None) -> "GraspSession":
+    def start(
+        cls,
+        planner,
+        observation,
+        task: str,
+        method: str | None = None,
+        seed: int = 0,
+        path: str | Path | None = None,
+        trials: int | None = None,
+        accept: Accept = None,
+    ) -> "GraspSession":
         """Perceive ``observation``, score it for ``task``, choose the first trials, save: a robot's session."""
         if method is not None and method not in METHODS:
             raise InputError(f"method={method!r}: one of {', '.join(METHODS)}")
@@ -145,36 +176,81 @@ class GraspSession:
         per, F = planner.perceive(obs, seed)
         require_checked(per, str(obs.describe().get("path", "observation")))
         score_candidates(per, planner.model, task, planner.space, planner.device)
-        return cls.from_perception(planner, per, F, task, obs.describe(), [st.method], 1, seed, st, path, accept,
-                                   perception_seconds=time.perf_counter() - t0)
+        return cls.from_perception(
+            planner,
+            per,
+            F,
+            task,
+            obs.describe(),
+            [st.method],
+            1,
+            seed,
+            st,
+            path,
+            accept,
+            perception_seconds=time.perf_counter() - t0,
+        )
 
     @classmethod
-    def from_perception(cls, planner, per: Perception, F: np.ndarray, task: str, observation: dict,
-                        methods: Sequence[str], runs: int, seed: int, settings: SessionSettings,
-                        path: str | Path | None = None, accept: Accept = None, repair: bool = True,
-                        perception_seconds: float | None = None) -> "GraspSession":
+    def from_perception(
+        cls,
+        planner,
+        per: Perception,
+        F: np.ndarray,
+        task: str,
+        observation: dict,
+        methods: Sequence[str],
+        runs: int,
+        seed: int,
+        settings: SessionSettings,
+        path: str | Path | None = None,
+        accept: Accept = None,
+        repair: bool = True,
+        perception_seconds: float | None = None,
+    ) -> "GraspSession":
         """A session on a scored perception (``per`` object frame, ``F`` object → input frame): members
         ``runs`` × ``methods`` (run-major), seeded by ``seed``."""
         pool = candidate_set(per.keep, per.clear, per.zeta, planner.settings.min_candidates)
         if len(pool) == 0:
             raise InputError(f"{observation}: no candidate grasp passes the checks on the reconstruction")
-        arrays = {"pool": pool, "candidates": per.candidates[pool], "palm_offset": per.palm_offset[pool],
-                  "xi": per.xi[pool], "zeta": per.zeta[pool], "voxels": per.voxels, "transform": per.transform,
-                  "vertices": np.asarray(per.mesh.vertices), "faces": np.asarray(per.mesh.faces)}
+        arrays = {
+            "pool": pool,
+            "candidates": per.candidates[pool],
+            "palm_offset": per.palm_offset[pool],
+            "xi": per.xi[pool],
+            "zeta": per.zeta[pool],
+            "voxels": per.voxels,
+            "transform": per.transform,
+            "vertices": np.asarray(per.mesh.vertices),
+            "faces": np.asarray(per.mesh.faces),
+        }
         state = {
-            "version": VERSION, "task": task, "seed": int(seed),
-            "members": [[m, r] for r in range(int(runs)) for m in methods], "repair": bool(repair),
+            "version": VERSION,
+            "task": task,
+            "seed": int(seed),
+            "members": [[m, r] for r in range(int(runs)) for m in methods],
+            "repair": bool(repair),
             "model": {"source": str(planner.source), "digest": planner.digest},
-            "grasp_space": planner.space.to_dict(), "observation": observation,
-            "settings": settings.to_dict(), "frame": np.asarray(F).tolist(), "perception_seconds": perception_seconds,
-            "scene": {"origin": per.origin.tolist(), "plane": None if per.plane is None else per.plane.tolist(),
-                      **{k: _pack(v) for k, v in arrays.items()}},
-            "initial": [], "trials": [], "pending": None, "engine": None,
+            "grasp_space": planner.space.to_dict(),
+            "observation": observation,
+            "settings": settings.to_dict(),
+            "frame": np.asarray(F).tolist(),
+            "perception_seconds": perception_seconds,
+            "scene": {
+                "origin": per.origin.tolist(),
+                "plane": None if per.plane is None else per.plane.tolist(),
+                **{k: _pack(v) for k, v in arrays.items()},
+            },
+            "initial": [],
+            "trials": [],
+            "pending": None,
+            "engine": None,
         }
         session = cls(planner, None if path is None else Path(path), state, accept, arrays)
         session._sealed = None if path is None else _digest_on_disk(Path(path))  # a new session replaces the file
-        state["initial"] = initial_choices(session.xi, np.arange(len(pool)), settings.n_init,
-                                           None if accept is None else session._accept_candidate)
+        state["initial"] = initial_choices(
+            session.xi, np.arange(len(pool)), settings.n_init, None if accept is None else session._accept_candidate
+        )
         session.save()
         return session
 
@@ -187,8 +263,10 @@ class GraspSession:
             raise BadData(f"{p}: not a bakgrasp session file (version {VERSION})")
         arrays = check_document(p, state, planner)
         if state["model"]["digest"] != planner.digest:
-            raise StaleInput(f"{p}: the session was started with another model ({state['model']['source']}, "
-                             f"{state['model']['digest']}); this planner's is {planner.source} ({planner.digest})")
+            raise StaleInput(
+                f"{p}: the session was started with another model ({state['model']['source']}, "
+                f"{state['model']['digest']}); this planner's is {planner.source} ({planner.digest})"
+            )
         if state["grasp_space"] != planner.space.to_dict():
             raise StaleInput(f"{p}: the session's grasp grid differs from the model's")
         try:
@@ -207,8 +285,10 @@ class GraspSession:
         with session_lock(self.path):
             on_disk = _digest_on_disk(self.path)
             if on_disk != self._sealed:
-                raise StaleInput(f"{self.path}: changed by another process since this session read it: reload "
-                                 "it (its last trial may already be told)")
+                raise StaleInput(
+                    f"{self.path}: changed by another process since this session read it: reload "
+                    "it (its last trial may already be told)"
+                )
             write_json(self.path, self.state)
         self._sealed = self.state["digest"]
 
@@ -254,8 +334,19 @@ class GraspSession:
             k = self._index(u)
             request, palm = self._decode(u, k)
             x, s, _ = self._execution(request, palm)
-            pending.append({"trial": t, "member": b, "kernel": kinds[b], "u": u.tolist(), "candidate": k,
-                            "request": request.tolist(), "request_palm": palm, "grasp": x.tolist(), "palm_offset": s})
+            pending.append(
+                {
+                    "trial": t,
+                    "member": b,
+                    "kernel": kinds[b],
+                    "u": u.tolist(),
+                    "candidate": k,
+                    "request": request.tolist(),
+                    "request_palm": palm,
+                    "grasp": x.tolist(),
+                    "palm_offset": s,
+                }
+            )
         self.state["pending"] = pending
         self.save()
         return [self._proposal(p) for p in pending]
@@ -272,8 +363,13 @@ class GraspSession:
         self.engine.tell(U, torch.tensor(ys, dtype=torch.float64))
         for p, y in zip(pending, ys):
             rec = self._proposal(p).record()
-            rec.update(score=y, executed=p["grasp"], palm_offset=p["palm_offset"], request=p["request"],
-                       pool_candidate=int(self.pool_index[p["candidate"]]))
+            rec.update(
+                score=y,
+                executed=p["grasp"],
+                palm_offset=p["palm_offset"],
+                request=p["request"],
+                pool_candidate=int(self.pool_index[p["candidate"]]),
+            )
             self.state["trials"].append(rec)
         self.state["pending"] = None
         self.save()
@@ -284,12 +380,20 @@ class GraspSession:
     def summary(self) -> dict[str, Any]:
         mine = self.member_trials(0)
         scores = [t["score"] for t in mine]
-        return {"task": self.state["task"], "method": self.members[0].method, "seed": self.state["seed"],
-                "members": len(self.members), "observation": self.state["observation"], "model": self.state["model"],
-                "trials_told": len(scores), "trials": self.settings.trials, "best": max(scores) if scores else None,
-                "success": bool(scores) and max(scores) >= MAX_SCORE, "pending": self.state["pending"] is not None,
-                "history": [{k: t[k] for k in ("trial", "kernel", "score", "candidate", "roll", "standoff")}
-                            for t in mine]}
+        return {
+            "task": self.state["task"],
+            "method": self.members[0].method,
+            "seed": self.state["seed"],
+            "members": len(self.members),
+            "observation": self.state["observation"],
+            "model": self.state["model"],
+            "trials_told": len(scores),
+            "trials": self.settings.trials,
+            "best": max(scores) if scores else None,
+            "success": bool(scores) and max(scores) >= MAX_SCORE,
+            "pending": self.state["pending"] is not None,
+            "history": [{k: t[k] for k in ("trial", "kernel", "score", "candidate", "roll", "standoff")} for t in mine],
+        }
 
     # ------------------------------------------------------------------ internals
 
@@ -298,7 +402,7 @@ class GraspSession:
 
     def _index(self, u: np.ndarray) -> int:
         """The pool candidate whose (p, n) u sits on (the first of equal ones)."""
-        return int(((self.upoints - u[:SearchBox.SURFACE]) ** 2).sum(1).argmin())
+        return int(((self.upoints - u[: SearchBox.SURFACE]) ** 2).sum(1).argmin())
 
     def _prior(self, domain: CandidateDomain, transform: PhiAugment) -> RankPrior:
         """πBO's prior: the CNN's ζ̂ (of the grasp's candidate point) × ξ̂2 (at the grasp), ranked over every
@@ -325,8 +429,12 @@ class GraspSession:
             xi, _ = model.heads(model.grasp_code(enc, feats.to(dev)), task0)
             return xi.reshape(*shape, 3).to(x)
 
-        return PhiAugment(phi, torch.from_numpy(self.box.bounds()), torch.zeros(3, dtype=torch.float64),
-                          torch.ones(3, dtype=torch.float64))
+        return PhiAugment(
+            phi,
+            torch.from_numpy(self.box.bounds()),
+            torch.zeros(3, dtype=torch.float64),
+            torch.ones(3, dtype=torch.float64),
+        )
 
     def _decode(self, u: np.ndarray, k: int) -> tuple[np.ndarray, float | None]:
         """(object-frame grasp requested, its palm offset when it is pool candidate k's own, else None) of
@@ -359,8 +467,9 @@ class GraspSession:
         try:
             res = close_kinematic(w, spec, x, radius)
             if self.plane is not None:
-                x, res = stop_at_table(w, spec, x, res, self.origin, self.plane, st, radius,
-                                       self.planner.space.max_standoff)
+                x, res = stop_at_table(
+                    w, spec, x, res, self.origin, self.plane, st, radius, self.planner.space.max_standoff
+                )
         finally:
             w.clear_object()
         ok = bool(feasible(res, Grasps.from_array(x).moved(self.origin).array(), spec, self.plane, st)[1][0])
@@ -389,9 +498,18 @@ class GraspSession:
             u = torch.tensor(p["u"], dtype=torch.float64)
             xi = self.engine.transform.phi(self.engine.transform.to_domain(u[None]))[0].tolist()
         k = int(p["candidate"])
-        return Proposal(g, pose, np.asarray(p["request"], dtype=np.float64), p["request_palm"], int(p["trial"]),
-                        int(p["member"]), str(p["kernel"]), tuple(round(v, 6) for v in xi),
-                        round(float(self.zeta[k]), 6), k)
+        return Proposal(
+            g,
+            pose,
+            np.asarray(p["request"], dtype=np.float64),
+            p["request_palm"],
+            int(p["trial"]),
+            int(p["member"]),
+            str(p["kernel"]),
+            tuple(round(v, 6) for v in xi),
+            round(float(self.zeta[k]), 6),
+            k,
+        )
 
     def _acceptable(self, b: int, u: np.ndarray, k: int) -> bool:
         """Not tried by member b, passes the candidates' checks on the reconstruction and the robot's."""
@@ -414,9 +532,9 @@ class GraspSession:
         if self._acceptable(b, u, k):
             return u, k
         u_pool = np.stack([self._unit(i).numpy() for i in range(len(self.pool))])
-        alts = np.concatenate([np.c_[np.repeat(u[None, :SearchBox.SURFACE], len(GRID), 0), GRID], u_pool])
+        alts = np.concatenate([np.c_[np.repeat(u[None, : SearchBox.SURFACE], len(GRID), 0), GRID], u_pool])
         ks = np.r_[np.full(len(GRID), k), np.arange(len(self.pool))]
-        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[:self.session_settings.repair_checks]
+        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[: self.session_settings.repair_checks]
         for j in order:
             if self._acceptable(b, alts[j], int(ks[j])):
                 return alts[j], int(ks[j])
@@ -449,11 +567,16 @@ def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSetting
     if st.lengthscales is not None:
         b = box.bounds()
         L = st.lengthscales
-        phys = Grasps(point=np.full((1, 3), L.point), normal=np.full((1, 3), L.normal), roll=np.array([L.roll]),
-                      standoff=np.array([L.standoff])).array()[0]
+        phys = Grasps(
+            point=np.full((1, 3), L.point),
+            normal=np.full((1, 3), L.normal),
+            roll=np.array([L.roll]),
+            standoff=np.array([L.standoff]),
+        ).array()[0]
         ls = tuple((phys / (b[1] - b[0])).tolist())
-    return BOSettings.of(bo, trials=st.trials, n_init=st.n_init, lengthscale=ls,
-                         phi_lengthscale=st.phi_lengthscale or st.lengthscale)
+    return BOSettings.of(
+        bo, trials=st.trials, n_init=st.n_init, lengthscale=ls, phi_lengthscale=st.phi_lengthscale or st.lengthscale
+    )
 
 
 def session_lock(path: Path, timeout: float = 120.0):

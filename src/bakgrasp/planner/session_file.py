@@ -18,6 +18,7 @@ naming the file and what is wrong (the CLI prints one line and exits 2):
 The digest is a seal against accidents, not a signature: a crafted file can carry a valid one, and then
 steps 2, 4 and 5 bound what it can make bakgrasp do.
 """
+
 from __future__ import annotations
 
 import base64
@@ -143,13 +144,15 @@ class EngineState(_Doc):
     used: list[list[Kernel]]
     fallbacks: dict[Kernel, Index]
     gp_state: Optional[Annotated[dict[Annotated[str, Field(max_length=200)], GPTensor], Field(max_length=64)]]
-    generators: list[tuple[Annotated[str, Field(max_length=65536)], Annotated[str, Field(max_length=65536)],
-                           NumpyGenerator]]
+    generators: list[
+        tuple[Annotated[str, Field(max_length=65536)], Annotated[str, Field(max_length=65536)], NumpyGenerator]
+    ]
     pending: Optional[EnginePending]
 
 
 class SessionDoc(_Doc):
     """The session file's schema (:mod:`.session` documents each part)."""
+
     version: Literal[1, 2]
     digest: Optional[Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]] = None
     task: Literal[catalog.TASKS]  # type: ignore[valid-type]
@@ -171,6 +174,7 @@ class SessionDoc(_Doc):
 
 # ------------------------------------------------------------------ the seal
 
+
 def seal(state: dict) -> str:
     """The SHA-256 of the document without its ``digest`` (keys sorted, compact separators)."""
     body = {k: v for k, v in state.items() if k != "digest"}
@@ -178,6 +182,7 @@ def seal(state: dict) -> str:
 
 
 # ------------------------------------------------------------------ arrays
+
 
 def pack(a: np.ndarray) -> dict:
     """An array as JSON: compressed .npy bytes in base64 (exact, any non-object dtype)."""
@@ -232,8 +237,14 @@ def decode_scene(scene: dict, resolution: int, max_candidates: int) -> dict[str,
     """The scene's arrays, each checked against its bound (:func:`unpack`) and its range."""
     out = {"pool": unpack(scene["pool"], "scene.pool", "iu", (None,), max_candidates)}
     n = len(out["pool"])
-    specs = {"candidates": ("f", (n, GRASP_DIM)), "palm_offset": ("f", (n,)), "xi": ("f", (n, 3)),
-             "zeta": ("f", (n,)), "voxels": ("buf", (resolution,) * 3), "transform": ("f", (4, 4))}
+    specs = {
+        "candidates": ("f", (n, GRASP_DIM)),
+        "palm_offset": ("f", (n,)),
+        "xi": ("f", (n, 3)),
+        "zeta": ("f", (n,)),
+        "voxels": ("buf", (resolution,) * 3),
+        "transform": ("f", (4, 4)),
+    }
     for key, (kinds, shape) in specs.items():
         out[key] = unpack(scene[key], f"scene.{key}", kinds, shape)
     out["vertices"] = unpack(scene["vertices"], "scene.vertices", "f", (None, 3), MAX_MESH_VERTICES)
@@ -258,6 +269,7 @@ def _ranges(a: dict[str, np.ndarray], max_candidates: int) -> None:
 
 # ------------------------------------------------------------------ the whole document
 
+
 def read_document(path: Path) -> dict:
     """The session file's JSON, size-capped before it is parsed."""
     from ..io import read_json
@@ -278,11 +290,15 @@ def check_document(path: Path, state: Any, planner) -> dict[str, np.ndarray]:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
         where = where if exc.title == "SessionDoc" else f"settings.{where}"
-        raise BadData(f"{path}: not a valid session file: {where}: {err['msg']} "
-                      f"({exc.error_count()} problem{'s' if exc.error_count() > 1 else ''})") from None
+        raise BadData(
+            f"{path}: not a valid session file: {where}: {err['msg']} "
+            f"({exc.error_count()} problem{'s' if exc.error_count() > 1 else ''})"
+        ) from None
     if doc.version >= 2 and doc.digest != seal(state):
-        raise BadData(f"{path}: its contents do not match its digest — edited outside bakgrasp or damaged; "
-                      "refusing it (start a new session, or restore the file)")
+        raise BadData(
+            f"{path}: its contents do not match its digest — edited outside bakgrasp or damaged; "
+            "refusing it (start a new session, or restore the file)"
+        )
     try:
         arrays = decode_scene(state["scene"], planner.model.cfg.resolution, planner.space.robot().grasps_per_object)
         _consistent(doc, arrays)
@@ -309,11 +325,13 @@ def _consistent(doc: SessionDoc, arrays: dict[str, np.ndarray]) -> None:
         raise ValueError(f"trials: {len(doc.trials)} records, the engine holds {t} trials × {B} members")
     for k, rec in enumerate(doc.trials):
         if (rec.trial, rec.member) != (k // B, k % B) or rec.candidate >= n:
-            raise ValueError(f"trials[{k}]: trial {rec.trial}, member {rec.member}, candidate {rec.candidate} out "
-                             f"of order or range")
+            raise ValueError(
+                f"trials[{k}]: trial {rec.trial}, member {rec.member}, candidate {rec.candidate} out of order or range"
+            )
         if rec.score != e.Y[rec.member][rec.trial]:
-            raise ValueError(f"trials[{k}]: score {rec.score:g}, the engine's data holds "
-                             f"{e.Y[rec.member][rec.trial]:g}")
+            raise ValueError(
+                f"trials[{k}]: score {rec.score:g}, the engine's data holds {e.Y[rec.member][rec.trial]:g}"
+            )
     _pending(doc, B, n, t)
 
 
@@ -343,5 +361,6 @@ def _pending(doc: SessionDoc, B: int, n: int, t: int) -> None:
         raise ValueError(f"pending: {len(doc.pending)} proposals, expected one per member ({B}) in both parts")
     for b, p in enumerate(doc.pending):
         if (p.trial, p.member) != (t, b) or p.candidate >= n:
-            raise ValueError(f"pending[{b}]: trial {p.trial}, member {p.member}, candidate {p.candidate} out of "
-                             "order or range")
+            raise ValueError(
+                f"pending[{b}]: trial {p.trial}, member {p.member}, candidate {p.candidate} out of order or range"
+            )

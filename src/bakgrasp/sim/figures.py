@@ -1,4 +1,5 @@
 """Figures of the simulated dataset, as the paper's data-generation figure: grasp points by ξ2 and by task."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,11 +8,10 @@ import numpy as np
 
 from .. import catalog
 from ..grasp import Grasps
-from ..plotting import pyplot, save_png
 from ..objects.gallery import equal_axes
 from ..objects.store import ObjectRecord
+from ..plotting import pyplot, save_png
 from .kinematic import OUTCOMES
-
 
 PREFERRED = ("mug", "hammer", "spatula", "screwdriver", "knife", "pan", "spoon", "scissors")
 
@@ -42,8 +42,9 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
         p = Grasps.from_array(x[first]).point
         task = _task_for(rec.category)
         z_t = zeta[first, catalog.TASK_INDEX[task]]
-        for j, (vals, cmap, title) in enumerate(((xi[first, 1], "viridis", "ξ2 (distance from CoM)"),
-                                                 (z_t.astype(float), "RdYlGn", f"suitable for {task}"))):
+        for j, (vals, cmap, title) in enumerate(
+            ((xi[first, 1], "viridis", "ξ2 (distance from CoM)"), (z_t.astype(float), "RdYlGn", f"suitable for {task}"))
+        ):
             ax = fig.add_subplot(len(picked), 2, 2 * i + j + 1, projection="3d")
             sc = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=vals, cmap=cmap, s=9, vmin=0, vmax=1, depthshade=True)
             equal_axes(ax, rec.vertices, view=(25.0, -60.0), zoom=1.5)
@@ -52,8 +53,14 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
                 xi_points = sc
             elif i == 0:
                 cm = plt.get_cmap(cmap)
-                fig.legend(handles=[Patch(color=cm(1.0), label="suitable"), Patch(color=cm(0.0), label="not suitable")],
-                           loc="lower center", bbox_to_anchor=(0.75, 0.0), ncol=2, fontsize=8, frameon=False)
+                fig.legend(
+                    handles=[Patch(color=cm(1.0), label="suitable"), Patch(color=cm(0.0), label="not suitable")],
+                    loc="lower center",
+                    bbox_to_anchor=(0.75, 0.0),
+                    ncol=2,
+                    fontsize=8,
+                    frameon=False,
+                )
     fig.subplots_adjust(left=0.0, right=1.0, top=0.97, bottom=0.06, wspace=0.02, hspace=0.12)
     # one colour scale for every ξ2 panel, under its column: a bar beside a 3-D panel covers its points
     cax = fig.add_axes((0.1, 0.035, 0.3, 0.012))

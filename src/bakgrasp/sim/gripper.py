@@ -10,6 +10,7 @@ The default (``conf/gripper/yumi.yaml``) follows the ABB YuMi smart gripper: rig
 25 mm stroke per finger (50 mm maximum opening), 20 N maximum gripping force; palm and finger sizes are
 approximate measurements of the gripper body (see docs/metrics.md).
 """
+
 from __future__ import annotations
 
 from typing import Annotated
@@ -64,28 +65,43 @@ class GripperSpec(Section):
 
     def urdf(self) -> str:
         """URDF text: palm (base link) and two prismatic fingers with limits, effort and velocity."""
-        def box(name: str, size: tuple[float, float, float], xyz: tuple[float, float, float], mass: float,
-                inertial_at_origin: bool = False) -> str:
+
+        def box(
+            name: str,
+            size: tuple[float, float, float],
+            xyz: tuple[float, float, float],
+            mass: float,
+            inertial_at_origin: bool = False,
+        ) -> str:
             sx, sy, sz = size
-            ixx = mass * (sy ** 2 + sz ** 2) / 12
-            iyy = mass * (sx ** 2 + sz ** 2) / 12
-            izz = mass * (sx ** 2 + sy ** 2) / 12
+            ixx = mass * (sy**2 + sz**2) / 12
+            iyy = mass * (sx**2 + sz**2) / 12
+            izz = mass * (sx**2 + sy**2) / 12
             geo = f'<geometry><box size="{sx:.6f} {sy:.6f} {sz:.6f}"/></geometry>'
             org = f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
             iorg = '<origin xyz="0 0 0" rpy="0 0 0"/>' if inertial_at_origin else org
-            return (f'  <link name="{name}">\n'
-                    f'    <inertial>{iorg}<mass value="{mass:.6f}"/>'
-                    f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
-                    f'    <visual>{org}{geo}</visual>\n'
-                    f'    <collision>{org}{geo}</collision>\n'
-                    f'  </link>\n')
+            return (
+                f'  <link name="{name}">\n'
+                f'    <inertial>{iorg}<mass value="{mass:.6f}"/>'
+                f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
+                f"    <visual>{org}{geo}</visual>\n"
+                f"    <collision>{org}{geo}</collision>\n"
+                f"  </link>\n"
+            )
 
         ft = self.finger_thickness
         finger_size = (self.finger_width, ft, self.finger_length)
-        parts = [f'<?xml version="1.0"?>\n<robot name="{self.name}">\n',
-                 # the base's inertial frame at the link origin: PyBullet places a base by its inertial frame
-                 box("palm", (self.palm_height, self.palm_width, self.palm_depth), (0, 0, -self.palm_depth / 2),
-                     self.palm_mass, inertial_at_origin=True)]
+        parts = [
+            f'<?xml version="1.0"?>\n<robot name="{self.name}">\n',
+            # the base's inertial frame at the link origin: PyBullet places a base by its inertial frame
+            box(
+                "palm",
+                (self.palm_height, self.palm_width, self.palm_depth),
+                (0, 0, -self.palm_depth / 2),
+                self.palm_mass,
+                inertial_at_origin=True,
+            ),
+        ]
         for i, sign in ((0, 1.0), (1, -1.0)):
             # the finger link's origin sits at its inner pad face when open; the box extends outwards
             y0 = sign * self.opening / 2
@@ -96,6 +112,7 @@ class GripperSpec(Section):
                 f'    <origin xyz="0 {y0:.6f} 0" rpy="0 0 0"/><axis xyz="0 {-sign:.0f} 0"/>\n'
                 f'    <limit lower="0" upper="{self.stroke:.6f}" effort="{self.max_force:.3f}" '
                 f'velocity="{self.max_velocity:.3f}"/>\n'
-                f'  </joint>\n')
+                f"  </joint>\n"
+            )
         parts.append("</robot>\n")
         return "".join(parts)

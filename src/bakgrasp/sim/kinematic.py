@@ -17,6 +17,7 @@ The contact patch of a finger (for ξ1, ξ2 and part labels) is the exact first-
 of a 3 × 5 grid on the pad that hits within ``patch_tol`` of it (``rayTestBatch`` in chunks ≤ 8,192).
 Only triangles whose bounding box meets a footprint are tested.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,9 +43,17 @@ class ClosingResult:
     contact_mask: np.ndarray  # bool [N, 2, K]
 
 
-def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
-                    pad_grid: tuple[int, int] = (3, 5), block_tol: float = 0.005,
-                    patch_tol: float = 0.0015, touch_tol: float = 1e-3, chunk: int = 64) -> ClosingResult:
+def close_kinematic(
+    world: SimWorld,
+    spec: GripperSpec,
+    grasps: np.ndarray,
+    radius: float,
+    pad_grid: tuple[int, int] = (3, 5),
+    block_tol: float = 0.005,
+    patch_tol: float = 0.0015,
+    touch_tol: float = 1e-3,
+    chunk: int = 64,
+) -> ClosingResult:
     """Kinematic approach + closing of ``grasps`` [N, 8] on the object loaded in ``world`` (module docstring)."""
     N = len(grasps)
     G = Grasps.from_array(grasps)
@@ -68,12 +77,14 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
     touched = np.zeros((N, 2), dtype=bool)
     first = np.full((N, 2, 3), np.nan)
     first_n = np.full((N, 2, 3), np.nan)
-    links = [((-spec.palm_height / 2, -spec.palm_width / 2), (spec.palm_height / 2, spec.palm_width / 2), 0.0),
-             ((-fx, o2), (fx, o2 + spec.finger_thickness), L),
-             ((-fx, -o2 - spec.finger_thickness), (fx, -o2), L)]
+    links = [
+        ((-spec.palm_height / 2, -spec.palm_width / 2), (spec.palm_height / 2, spec.palm_width / 2), 0.0),
+        ((-fx, o2), (fx, o2 + spec.finger_thickness), L),
+        ((-fx, -o2 - spec.finger_thickness), (fx, -o2), L),
+    ]
     for u0 in range(0, len(uniq), chunk):
         u1 = min(u0 + chunk, len(uniq))
-        rows = order[bounds[u0]:bounds[u1]]  # grasps of these poses
+        rows = order[bounds[u0] : bounds[u1]]  # grasps of these poses
         Ru = R[rows[np.searchsorted(inv[rows], np.arange(u0, u1))]]  # one rotation per pose
         lv = np.matmul(Ru.transpose(0, 2, 1), (verts[None] - uniq[u0:u1, None, :3]).transpose(0, 2, 1))  # [U, 3, V]
         C = [[lv[:, c, faces[:, i]] for i in range(3)] for c in range(3)]  # C[coord][corner]: [U, T]
@@ -88,8 +99,9 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
             s_u = np.maximum(s_u, np.where(inside, tip - mn[2], -np.inf).max(axis=1))  # whole triangle in
             ui, ti = np.nonzero(ok & ~inside)
             if len(ui):
-                ab = np.stack([np.stack([C[0][i][ui, ti], C[1][i][ui, ti], tip - C[2][i][ui, ti]], -1)
-                               for i in range(3)], axis=1)
+                ab = np.stack(
+                    [np.stack([C[0][i][ui, ti], C[1][i][ui, ti], tip - C[2][i][ui, ti]], -1) for i in range(3)], axis=1
+                )
                 h, _ = prism_max(ab, lo, hi)
                 np.maximum.at(s_u, ui, h)
         k = inv[rows] - u0  # pose of each grasp within the chunk
@@ -109,8 +121,9 @@ def close_kinematic(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radi
             pts = np.zeros((len(rows), T, 3))
             if len(gi):
                 ui = k[gi]
-                ab = np.stack([np.stack([C[0][i][ui, ti], C[2][i][ui, ti], sign * C[1][i][ui, ti]], -1)
-                               for i in range(3)], axis=1)
+                ab = np.stack(
+                    [np.stack([C[0][i][ui, ti], C[2][i][ui, ti], sign * C[1][i][ui, ti]], -1) for i in range(3)], axis=1
+                )
                 h, arg = prism_max(ab, lo[gi], hi[gi])
                 h = np.where(h > o2 + touch_tol, -np.inf, h)  # beyond the pad: outside the gripper
                 hv[gi, ti], pts[gi, ti] = h, arg

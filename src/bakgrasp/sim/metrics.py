@@ -17,6 +17,7 @@ docs/metrics.md.
 ξ3 — grasp finger posture (Cornellà & Suárez 2005; Liu 2000): per finger 1 − |2 (q − q_min)/(q_max −
     q_min) − 1| (1 at mid-range, 0 at either limit), averaged over the fingers.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,8 +40,14 @@ def grasp_matrix(points: np.ndarray, normals: np.ndarray, com: np.ndarray, lengt
     return np.swapaxes(W, -1, -2)
 
 
-def isotropy_index(points: np.ndarray, normals: np.ndarray, com: np.ndarray, length: float,
-                   ok: np.ndarray | bool = True, weights: np.ndarray | None = None) -> np.ndarray:
+def isotropy_index(
+    points: np.ndarray,
+    normals: np.ndarray,
+    com: np.ndarray,
+    length: float,
+    ok: np.ndarray | bool = True,
+    weights: np.ndarray | None = None,
+) -> np.ndarray:
     """ξ1 = σ_min(G)/σ_max(G) per grasp (batched over leading dims); 0 where not ``ok``.
 
     ``weights`` [..., k] scale each contact's wrenches by √w (0 drops a padded contact), so a pad with
@@ -61,8 +68,9 @@ def isotropy_index(points: np.ndarray, normals: np.ndarray, com: np.ndarray, len
     return np.where(ok, np.clip(xi, 0.0, 1.0), 0.0)
 
 
-def com_distance_score(points: np.ndarray, com: np.ndarray, length: float, ok: np.ndarray | bool = True,
-                       weights: np.ndarray | None = None) -> np.ndarray:
+def com_distance_score(
+    points: np.ndarray, com: np.ndarray, length: float, ok: np.ndarray | bool = True, weights: np.ndarray | None = None
+) -> np.ndarray:
     """ξ2 = 1 − ‖centroid of contacts − CoM‖ / L, clipped; 0 where not ``ok``.  ``weights`` [..., k]
     mask padded contacts."""
     p = np.asarray(points, dtype=np.float64)

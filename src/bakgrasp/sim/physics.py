@@ -6,7 +6,8 @@ Per grasp, with the gripper URDF as a dynamic multibody and the object static:
    gripper is placed at palm offset s on the approach line; ``getClosestPoints`` gives the gap g to the
    object, and s decreases by g (a safe step: nothing is nearer than g in any direction; at least
    0.5 mm so a feature grazing the side is slid past) until a touching contact faces the motion (or
-   the gripper penetrates by more than 1 mm).  Blocked more than a finger length (+ ``block_tol``) short of p: **collision**.
+   the gripper penetrates by more than 1 mm).  Blocked more than a finger length (+ ``block_tol``) short of p:
+   **collision**.
 2. **back off** by d;
 3. **close**: the palm is held by a fixed constraint, both finger joints are driven towards the limit
    by position motors (force ``max_force``, speed ``max_velocity``) and the world is stepped until both
@@ -16,6 +17,7 @@ Per grasp, with the gripper URDF as a dynamic multibody and the object static:
    stalled motor presses with up to ``max_force``; a fingertip grazing a ridge as it reaches its limit
    does not); contact points are the points on the object.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -32,9 +34,16 @@ def _quat(R: np.ndarray) -> list[float]:
     return Rotation.from_matrix(R).as_quat().tolist()  # x, y, z, w as PyBullet wants
 
 
-def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius: float,
-                  block_tol: float = 0.005, max_steps: int = 480, dt: float = 1.0 / 240.0,
-                  min_force: float = 0.5) -> ClosingResult:
+def close_physics(
+    world: SimWorld,
+    spec: GripperSpec,
+    grasps: np.ndarray,
+    radius: float,
+    block_tol: float = 0.005,
+    max_steps: int = 480,
+    dt: float = 1.0 / 240.0,
+    min_force: float = 0.5,
+) -> ClosingResult:
     p, cid = world.p, world.cid
     gid = world.gripper(spec.urdf())
     body = world.body
@@ -85,12 +94,20 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
         s_f_all[i] = s_f
         place(s_f)
         pos = (pt + n * s_f).tolist()
-        cons = p.createConstraint(gid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos,
-                                  childFrameOrientation=quat, physicsClientId=cid)
+        cons = p.createConstraint(
+            gid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], pos, childFrameOrientation=quat, physicsClientId=cid
+        )
         p.changeConstraint(cons, pos, quat, maxForce=1e4, physicsClientId=cid)
         for j in range(2):
-            p.setJointMotorControl2(gid, j, p.POSITION_CONTROL, targetPosition=spec.stroke, force=spec.max_force,
-                                    maxVelocity=spec.max_velocity, physicsClientId=cid)
+            p.setJointMotorControl2(
+                gid,
+                j,
+                p.POSITION_CONTROL,
+                targetPosition=spec.stroke,
+                force=spec.max_force,
+                maxVelocity=spec.max_velocity,
+                physicsClientId=cid,
+            )
         still = 0
         for _ in range(max_steps):
             p.stepSimulation(physicsClientId=cid)
@@ -109,9 +126,13 @@ def close_physics(world: SimWorld, spec: GripperSpec, grasps: np.ndarray, radius
             # pad contacts only: the object's surface must face the closing finger (a fingertip resting on
             # a face parallel to the closing direction is not a grasp contact)
             close_dir = -np.sign(float(spec.pad_y(f, 0.0))) * R_all[i][:, 1]
-            cs = [c for c in p.getContactPoints(gid, body, f, -1, physicsClientId=cid)
-                  if c[8] < 1e-3 and float(np.dot(c[7], close_dir)) < -0.5  # normal on B: object → finger
-                  and c[9] > min_force]  # it carries load: a graze at the end of the stroke does not
+            cs = [
+                c
+                for c in p.getContactPoints(gid, body, f, -1, physicsClientId=cid)
+                if c[8] < 1e-3
+                and float(np.dot(c[7], close_dir)) < -0.5  # normal on B: object → finger
+                and c[9] > min_force
+            ]  # it carries load: a graze at the end of the stroke does not
             touched.append(bool(cs))
             for k, c in enumerate(cs[:K]):
                 cpts[i, f, k] = c[6]  # on the object

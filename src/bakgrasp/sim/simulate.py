@@ -21,6 +21,7 @@ settings_hash          str             sim + gripper params and simulation code 
 object_hash            str             the object file's params_hash
 =====================  ==============  ====================================================
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,9 +29,9 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .. import catalog
+from ..grasp import GraspSpace, sample_surface
 from ..objects.store import ObjectRecord
 from ..schema import SimSettings
-from ..grasp import GraspSpace, sample_surface
 from .gripper import GripperSpec
 from .kinematic import GRASP, ClosingResult, close_kinematic
 from .metrics import com_distance_score, finger_posture_score, isotropy_index
@@ -70,8 +71,9 @@ def score(res: ClosingResult, spec: GripperSpec, length: float) -> np.ndarray:
     return np.stack([xi1, xi2, xi3], axis=1)
 
 
-def task_labels(category: str, point_part: np.ndarray, contact_parts: np.ndarray, labelled: bool
-                ) -> tuple[np.ndarray, np.ndarray]:
+def task_labels(
+    category: str, point_part: np.ndarray, contact_parts: np.ndarray, labelled: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """(ζ [N,6], contact_unsuitable [N,6]) with −1 for tasks that do not apply (or an unlabelled object)."""
     cat = catalog.get(category)
     N = len(point_part)
@@ -88,8 +90,9 @@ def task_labels(category: str, point_part: np.ndarray, contact_parts: np.ndarray
     return zeta, bad
 
 
-def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, space: GraspSpace, world: SimWorld
-                    ) -> dict[str, np.ndarray]:
+def simulate_object(
+    rec: ObjectRecord, spec: GripperSpec, st: SimSettings, space: GraspSpace, world: SimWorld
+) -> dict[str, np.ndarray]:
     """The grasp table of one object (module docstring), on this process's PyBullet client."""
     mesh = rec.mesh
     pts, nrm, fid = sample_surface(mesh, space.points, seed=rec.seed ^ st.seed)
@@ -99,8 +102,9 @@ def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, space
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())
     world.load_object(rec.vertices, rec.faces)
     try:
-        res = close_kinematic(world, spec, x, radius, pad_grid=st.pad_grid, block_tol=st.block_tol,
-                              patch_tol=st.patch_tol)
+        res = close_kinematic(
+            world, spec, x, radius, pad_grid=st.pad_grid, block_tol=st.block_tol, patch_tol=st.patch_tol
+        )
     finally:
         world.clear_object()
     xi = score(res, spec, radius)
@@ -121,8 +125,16 @@ def simulate_object(rec: ObjectRecord, spec: GripperSpec, st: SimSettings, space
         has = hist.sum(axis=1) > 0
         majority[has, f] = hist[has].argmax(axis=1)
     return dict(
-        x=x.astype(np.float32), point_face=point_face.astype(np.int32), point_part=point_part,
-        outcome=res.outcome, xi=xi.astype(np.float32), q=res.q.astype(np.float32),
-        palm_offset=res.palm_offset.astype(np.float32), contact_centroid=centroid.astype(np.float32),
-        contact_count=count.astype(np.int16), contact_part=majority, zeta=zeta, contact_unsuitable=bad,
+        x=x.astype(np.float32),
+        point_face=point_face.astype(np.int32),
+        point_part=point_part,
+        outcome=res.outcome,
+        xi=xi.astype(np.float32),
+        q=res.q.astype(np.float32),
+        palm_offset=res.palm_offset.astype(np.float32),
+        contact_centroid=centroid.astype(np.float32),
+        contact_count=count.astype(np.int16),
+        contact_part=majority,
+        zeta=zeta,
+        contact_unsuitable=bad,
     )

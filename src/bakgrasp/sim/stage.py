@@ -13,6 +13,7 @@ stage exits non-zero when more than ``sim.max_failed_fraction`` of the objects f
 Report ``reports/simulate.json`` = ``{objects, grasps, grasps_per_object, seconds, grasps_per_s_per_core,
 outcomes{code: n}, simulated, reused, failed[{object_id, reason}]}``; figures in ``reports/simulate/``.
 """
+
 from __future__ import annotations
 
 import logging
@@ -21,13 +22,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from ..config import code_fingerprint, section_hash, settings
 from ..errors import MissingInput, StageFailed
 from ..io import prune, read_json, require_finite, write_json, write_npz
+from ..metrics import simulate_metrics, write_metrics
 from ..objects.store import ObjectRecord
 from ..parallel import make_executor, run_map
 from ..tracking import stage_run
-from ..metrics import simulate_metrics, write_metrics
 from .kinematic import OUTCOMES
 from .simulate import simulate_object
 
@@ -38,8 +40,11 @@ MANIFEST = "manifest.json"  # data/grasps/manifest.json: the tables of this run 
 
 def settings_hash(cfg: Any) -> str:
     """What makes every table of a run alike: the grasp grid, the sim and gripper settings and the simulation code."""
-    code = code_fingerprint(*(f"sim/{m}.py" for m in ("simulate", "kinematic", "gripper", "metrics",
-                                                      "world", "sweep")), "grasp.py", "catalog.py")  # what shapes a table
+    code = code_fingerprint(
+        *(f"sim/{m}.py" for m in ("simulate", "kinematic", "gripper", "metrics", "world", "sweep")),
+        "grasp.py",
+        "catalog.py",
+    )  # what shapes a table
     return section_hash(cfg, ("grasp", "sim", "gripper"), extra=[code])
 
 
@@ -78,11 +83,21 @@ def simulate_unit(job: dict[str, Any]) -> dict[str, Any]:
         check_table(table, job["object_id"])
     except Exception as exc:  # noqa: BLE001 — one bad object must not stop the others
         return {"object_id": job["object_id"], "failed": f"{type(exc).__name__}: {exc}"}
-    write_npz(job["out"], settings_hash=np.asarray(job["settings_hash"]), object_hash=np.asarray(job["object_hash"]),
-              object_id=np.asarray(job["object_id"]), category=np.asarray(rec.category), **table)
+    write_npz(
+        job["out"],
+        settings_hash=np.asarray(job["settings_hash"]),
+        object_hash=np.asarray(job["object_hash"]),
+        object_id=np.asarray(job["object_id"]),
+        category=np.asarray(rec.category),
+        **table,
+    )
     counts = np.bincount(table["outcome"], minlength=len(OUTCOMES))
-    return {"object_id": job["object_id"], "grasps": int(len(table["x"])), "seconds": time.perf_counter() - t0,
-            "outcomes": counts.tolist()}
+    return {
+        "object_id": job["object_id"],
+        "grasps": int(len(table["x"])),
+        "seconds": time.perf_counter() - t0,
+        "outcomes": counts.tolist(),
+    }
 
 
 def run_simulate(cfg: Any) -> dict[str, Any]:
@@ -110,9 +125,18 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
             if stored_hashes(out) == (want, obj_hash):
                 reused.append(e["object_id"])
                 continue
-            jobs.append({"object_id": e["object_id"], "object_path": str(obj_path), "out": str(out),
-                         "settings_hash": want, "object_hash": obj_hash, "gripper": cfg.gripper,
-                         "settings": cfg.sim, "space": cfg.grasp})
+            jobs.append(
+                {
+                    "object_id": e["object_id"],
+                    "object_path": str(obj_path),
+                    "out": str(out),
+                    "settings_hash": want,
+                    "object_hash": obj_hash,
+                    "gripper": cfg.gripper,
+                    "settings": cfg.sim,
+                    "space": cfg.grasp,
+                }
+            )
         if reused:
             log.info("simulate: reusing %d grasp tables made with the same params", len(reused))
         results = run_map(make_executor(cfg), simulate_unit, jobs, desc="simulate") if jobs else []
@@ -131,10 +155,23 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
                 with np.load(path, allow_pickle=False) as z:
                     oc = z["outcome"]
                 outcomes += np.bincount(oc, minlength=len(OUTCOMES))
-                tables.append({"object_id": e["object_id"], "file": path.name, "grasps": int(len(oc)),
-                               "object_hash": obj_hashes[e["object_id"]]})
-        write_json(out_dir / MANIFEST, {"settings_hash": want, "grasps_per_object": cfg.grasp.grasps_per_object,
-                                        "tables": tables, "failed": failed})
+                tables.append(
+                    {
+                        "object_id": e["object_id"],
+                        "file": path.name,
+                        "grasps": int(len(oc)),
+                        "object_hash": obj_hashes[e["object_id"]],
+                    }
+                )
+        write_json(
+            out_dir / MANIFEST,
+            {
+                "settings_hash": want,
+                "grasps_per_object": cfg.grasp.grasps_per_object,
+                "tables": tables,
+                "failed": failed,
+            },
+        )
         busy = sum(r["seconds"] for r in done)
         sim_grasps = sum(r["grasps"] for r in done)
         report = {
@@ -153,17 +190,28 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
         if tables:
             from .figures import render_figures
 
-            render_figures([out_dir / t["file"] for t in tables], objects_dir, reports / "simulate",
-                           n_objects=cfg.sim.figures.objects)
+            render_figures(
+                [out_dir / t["file"] for t in tables],
+                objects_dir,
+                reports / "simulate",
+                n_objects=cfg.sim.figures.objects,
+            )
         run.log_metrics({k: v for k, v in report.items() if isinstance(v, (int, float)) and v is not None})
         run.log_metrics({f"outcome.{k}": v for k, v in report["outcomes"].items()})
         run.log_artifact(reports / "simulate.json")
         total = max(report["grasps"], 1)
-        log.info("simulate: %d objects, %d grasps (%s), %d failed", report["objects"], report["grasps"],
-                 ", ".join(f"{k} {100 * v / total:.1f} %" for k, v in report["outcomes"].items()), len(failed))
+        log.info(
+            "simulate: %d objects, %d grasps (%s), %d failed",
+            report["objects"],
+            report["grasps"],
+            ", ".join(f"{k} {100 * v / total:.1f} %" for k, v in report["outcomes"].items()),
+            len(failed),
+        )
         run.log_artifact(reports / "simulate", "simulate")
         if entries and (not tables or len(failed) > cfg.sim.max_failed_fraction * len(entries)):
-            raise StageFailed(f"simulate: {len(failed)} of {len(entries)} objects failed (sim.max_failed_fraction="
-                              f"{cfg.sim.max_failed_fraction:g}); first: {failed[0]['object_id']}: {failed[0]['reason']}"
-                              f" — all in {reports / 'simulate.json'}; the {len(tables)} tables made are kept")
+            raise StageFailed(
+                f"simulate: {len(failed)} of {len(entries)} objects failed (sim.max_failed_fraction="
+                f"{cfg.sim.max_failed_fraction:g}); first: {failed[0]['object_id']}: {failed[0]['reason']}"
+                f" — all in {reports / 'simulate.json'}; the {len(tables)} tables made are kept"
+            )
     return report

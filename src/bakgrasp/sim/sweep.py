@@ -13,6 +13,7 @@ or a footprint corner inside the triangle's projection (a ray from the corner al
 those 3 + 12 + 4 candidates is exact, for any mesh, including edge–edge contacts that ray grids and point
 samples miss.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,7 +29,7 @@ def prism_max(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
     hi = np.broadcast_to(np.asarray(hi, dtype=float), (T, 2))
 
     def within(x: np.ndarray, c: int) -> np.ndarray:  # x [T, k]: coordinate c inside [lo, hi]
-        return (x >= lo[:, c:c + 1] - _EPS) & (x <= hi[:, c:c + 1] + _EPS)
+        return (x >= lo[:, c : c + 1] - _EPS) & (x <= hi[:, c : c + 1] + _EPS)
 
     cands = [tri]  # vertices inside
     oks = [within(tri[..., 0], 0) & within(tri[..., 1], 1)]
@@ -37,7 +38,7 @@ def prism_max(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
         den = D[..., c]
         nz = np.abs(den) > _EPS
         safe = np.where(nz, den, 1.0)
-        for bound in (lo[:, c:c + 1], hi[:, c:c + 1]):
+        for bound in (lo[:, c : c + 1], hi[:, c : c + 1]):
             t = (bound - P[..., c]) / safe
             X = P + t[..., None] * D
             cands.append(X)
@@ -58,4 +59,3 @@ def prism_max(tri: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarr
     j = v.argmax(axis=1)
     rows = np.arange(T)
     return v[rows, j], pts[rows, j]
-

@@ -6,10 +6,12 @@ Objects are swapped with ``removeBody`` (never ``resetSimulation``, which would 
 Ray batches are split into chunks of at most 8,192 rays (``rayTestBatch`` silently drops rays past
 16,384).
 """
+
 from __future__ import annotations
 
 import os
 import tempfile
+
 import numpy as np
 
 RAY_CHUNK = 8192
@@ -66,11 +68,17 @@ class SimWorld(BulletClient):
         f = np.ascontiguousarray(faces, dtype=np.int32).ravel()
         if len(v) == 0 or len(f) == 0 or not np.isfinite(v).all():
             raise SimulationError("empty or non-finite mesh")
-        shape = p.createCollisionShape(p.GEOM_MESH, vertices=v.tolist(), indices=f.tolist(),
-                                       flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=self.cid)
+        shape = p.createCollisionShape(
+            p.GEOM_MESH,
+            vertices=v.tolist(),
+            indices=f.tolist(),
+            flags=p.GEOM_FORCE_CONCAVE_TRIMESH,
+            physicsClientId=self.cid,
+        )
         if shape < 0:
-            raise SimulationError(f"PyBullet could not build a collision shape from {len(v)} vertices / "
-                                  f"{len(f) // 3} faces")
+            raise SimulationError(
+                f"PyBullet could not build a collision shape from {len(v)} vertices / {len(f) // 3} faces"
+            )
         body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, physicsClientId=self.cid)
         if body < 0:
             raise SimulationError("PyBullet could not create the object body")
@@ -90,8 +98,9 @@ class SimWorld(BulletClient):
 
     # ------------------------------------------------------------------ rays
 
-    def ray_batch(self, origins: np.ndarray, directions: np.ndarray, lengths: np.ndarray | float,
-                  points: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    def ray_batch(
+        self, origins: np.ndarray, directions: np.ndarray, lengths: np.ndarray | float, points: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
         """Rays against the object: (hit distance [M] (inf = miss), hit points [M,3], outward-or-inward hit
         normals [M,3]); ``points=False`` skips the last two (cheaper)."""
         o = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
@@ -104,8 +113,11 @@ class SimWorld(BulletClient):
         pts = np.empty((M, 3)) if points else None
         nrm = np.empty((M, 3)) if points else None
         for i in range(0, M, RAY_CHUNK):
-            res = self.p.rayTestBatch(o[i:i + RAY_CHUNK], ends[i:i + RAY_CHUNK],  # numpy in: no list copy
-                                      physicsClientId=self.cid)
+            res = self.p.rayTestBatch(
+                o[i : i + RAY_CHUNK],
+                ends[i : i + RAY_CHUNK],  # numpy in: no list copy
+                physicsClientId=self.cid,
+            )
             j = i + len(res)
             ids[i:j] = [r[0] for r in res]
             frac[i:j] = [r[2] for r in res]
