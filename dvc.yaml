@@ -239,6 +239,9 @@ stages:
       - perception
       - gripper
       - planner.seed
+      - planner.session.lengthscale
+      - planner.session.lengthscales
+      - planner.session.phi_lengthscale
       - bo.acquisition
       - bo.ucb_beta
       - bo.p
@@ -246,7 +249,6 @@ stages:
       - bo.acq_opt
       - bo.prior
       - bo.ties
-      - bo.lengthscale
       - shard.holdout_variants
       - voxel.resolution
       - voxel.padding

@@ -163,7 +163,7 @@ bo:
   ucb_beta: 2.0
   p: 0.5
   seed: 0
-  lengthscale: 0.0
+  lengthscale: null
   phi_lengthscale: null
   fit:
     method: adam
@@ -242,7 +242,7 @@ planner:
     n_init: 3
     lengthscale: 0.2
     lengthscales: null
-    phi_lengthscale: 0.0
+    phi_lengthscale: null
     repair_checks: 30
 emulate:
   pairs:
@@ -382,9 +382,6 @@ emulate:
     min_candidates: 20
     plan_checks: 30
     plan_filter: true
-    lengthscale: 0.2
-    lengthscales: null
-    phi_lengthscale: 0.0
     reject_infeasible: false
 executor:
   name: local

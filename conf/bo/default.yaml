@@ -8,8 +8,8 @@ acquisition: logei           # logei | ucb
 ucb_beta: 2.0
 p: 0.5                       # BAK: P(k_SE) at each trial (eq. 2)
 seed: ${seed}
-lengthscale: 0.0             # k_SE lengthscale prior median (unit cube); 0 = BoTorch's dimension-scaled prior
-phi_lengthscale: null        # k_φ's; null = lengthscale
+lengthscale: null            # k_SE lengthscale prior median (unit cube); null = BoTorch's dimension-scaled prior
+phi_lengthscale: null        # k_φ's; null = lengthscale (when one number, else BoTorch's)
 fit:                         # marginal-likelihood refit every trial, warm-started
   method: adam               # adam (steps below) | lbfgs (fit_gpytorch_mll, L-BFGS-B to convergence)
   steps_first: 60

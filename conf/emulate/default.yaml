@@ -70,9 +70,5 @@ experiments:
   plan_checks: ${planner.session.repair_checks}               # at most this many plans tried per BO proposal the planner rejects
   plan_filter: true                # top-10 and the first 3 BO trials skip candidates the planner rejects (paper);
                                    # BO proposals it rejects move to the nearest grasp it accepts
-  lengthscale: ${planner.session.lengthscale}              # GP lengthscale prior median, unit cube, every dim of k_SE and k_φ: 3 mm of d,
-                                   # 9° of roll, ~11° of approach, 10 % of the object's box along it
-  lengthscales: ${planner.session.lengthscales}   # k_SE's in physical units instead, e.g. {point: 0.02, normal: 0.5, roll: 0.5,
-                                   # standoff: 0.01} (m, unit-normal component, rad, m); README: measured, no gain
-  phi_lengthscale: ${planner.session.phi_lengthscale}          # k_φ's (ξ̂ units); 0: lengthscale
+                                   # the GP's lengthscale priors: planner.session's (one setting for robot and cell)
   reject_infeasible: false         # true: BO proposals failing the candidates' checks on the reconstruction score 0 unexecuted

@@ -10,8 +10,11 @@ session:
   method: bak                # se | phi | sum | bak | random | pibo | bak_pibo (BO after the first trials)
   trials: 10                 # the paper's robot runs: 10 attempts per object-task pair
   n_init: 3                  # the top candidates by xi1, xi2, xi3 first (paper Sec. 4.4)
-  lengthscale: 0.2           # GP lengthscale prior median (unit cube, k_SE and k_phi); chosen on the emulation
-                             # study's dev draws from 0.05 / 0.1 / 0.2 (README, reports/paper/emulate_study/dev/)
+  lengthscale: 0.2           # GP lengthscale prior median (unit cube, k_SE and k_phi: 3 mm of d, 9° of roll, ~11°
+                             # of approach, 10 % of the object's box along it); chosen on the emulation study's dev
+                             # draws from 0.05 / 0.1 / 0.2 (docs/results.md, reports/paper/emulate_study/dev/); the
+                             # emulated experiments use these three keys too
   lengthscales: null         # k_SE's in physical units instead, e.g. {point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}
-  phi_lengthscale: 0.0       # k_phi's (xi units); 0: lengthscale
+                             # (m, unit-normal component, rad, m); measured on the emulation, no gain
+  phi_lengthscale: null      # k_phi's (xi units); null: lengthscale
   repair_checks: 30          # a rejected proposal moves to the nearest accepted grasp: at most this many checks

@@ -306,8 +306,8 @@ class BOSettings(Section):
     acq_opt: AcqOpt
     prior: PriorSettings
     ties: Literal["uninformative", "standardize"]  # a member whose observations are all equal (module bo.engine)
-    lengthscale: Union[NonNegFloat, tuple[PosFloat, ...]]  # k_SE prior median; 0: BoTorch's dimension-scaled prior
-    phi_lengthscale: Optional[NonNegFloat]  # k_φ's; null: ``lengthscale`` when one number, else BoTorch's
+    lengthscale: Optional[Union[PosFloat, tuple[PosFloat, ...]]]  # k_SE prior median; null: BoTorch's prior
+    phi_lengthscale: Optional[PosFloat]  # k_φ's; null: ``lengthscale`` when one number, else BoTorch's
 
     @model_validator(mode="after")
     def _init(self):
@@ -452,9 +452,6 @@ class ExperimentSettings(Section):
     methods: Annotated[tuple[BOMethod, ...], Field(min_length=1)]
     plan_filter: bool  # top-10 and the first BO trials skip what the planner rejects; BO's proposals move
     plan_checks: PosInt  # to the nearest plannable grasp (at most this many plans per proposal)
-    lengthscale: NonNegFloat  # GP lengthscale prior median (unit cube, both kernels); 0: the bo section's
-    lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead
-    phi_lengthscale: NonNegFloat  # k_φ's (ξ̂ units); 0: ``lengthscale``
     reject_infeasible: bool  # BO proposals failing the candidates' checks are not executed (score 0)
 
     @model_validator(mode="after")
@@ -468,9 +465,10 @@ class SessionSettings(Section):
     method: BOMethod
     trials: Trials
     n_init: PosInt
-    lengthscale: PosFloat  # GP lengthscale prior median (unit cube, both kernels)
-    lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead of ``lengthscale``
-    phi_lengthscale: NonNegFloat  # k_φ's (ξ̂ units); 0: ``lengthscale``
+    # the GP's lengthscale priors, for sessions and for the emulated experiments alike (one place)
+    lengthscale: PosFloat  # prior median (unit cube, both kernels)
+    lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead of ``lengthscale``; null: none
+    phi_lengthscale: Optional[PosFloat]  # k_φ's (ξ̂ units); null: ``lengthscale``
     repair_checks: PosInt  # a rejected proposal moves to the nearest accepted grasp: at most this many checks
 
     @model_validator(mode="after")

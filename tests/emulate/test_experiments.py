@@ -21,16 +21,21 @@ def test_unit_lengthscales_keep_one_physical_scale_per_coordinate():
     import pytest
 
     from bakgrasp.config import ConfigError, compose, settings
+    from bakgrasp.emulate.experiments import session_settings
     from bakgrasp.grasp import SearchBox
     from bakgrasp.planner.session import session_bo
 
-    ls_keys = "emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}"
-    cfg = settings(compose([ls_keys.replace("emulate.experiments", "planner.session")]))
-    assert cfg.emulate.experiments.lengthscales == cfg.planner.session.lengthscales  # one setting, two users
+    ls_keys = "planner.session.lengthscales={point: 0.02, normal: 0.5, roll: 0.5, standoff: 0.01}"
+    cfg = settings(compose([ls_keys]))
+    # one setting, two users: the emulated experiments' sessions take the planner session's priors
+    assert "lengthscales" not in cfg.emulate.experiments.model_fields
+    ex = session_settings(cfg.emulate.experiments, cfg.planner.session)
+    assert (ex.lengthscale, ex.lengthscales, ex.phi_lengthscale) == (0.2, cfg.planner.session.lengthscales, None)
+    assert (ex.trials, ex.method) == (cfg.emulate.experiments.trials, cfg.emulate.experiments.methods[0])
     box = SearchBox(np.array([-0.1, -0.2, 0.0]), np.array([0.1, 0.2, 0.05]), (0.0, np.pi / 2), (0.0, 0.03))
     ls = session_bo(cfg.bo, cfg.planner.session, box).lengthscale
     np.testing.assert_allclose(ls, [0.1, 0.05, 0.4, 0.25, 0.25, 0.25, 0.5 / (np.pi / 2), 1 / 3])
-    with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.standoff: missing"):
-        settings(compose(["emulate.experiments.lengthscales={point: 0.02, normal: 0.5, roll: 0.5}"]))
-    with pytest.raises(ConfigError, match="emulate.experiments.lengthscales.roll=0.0: Input should be greater than 0"):
+    with pytest.raises(ConfigError, match="planner.session.lengthscales.standoff: missing"):
+        settings(compose(["planner.session.lengthscales={point: 0.02, normal: 0.5, roll: 0.5}"]))
+    with pytest.raises(ConfigError, match="planner.session.lengthscales.roll=0.0: Input should be greater than 0"):
         settings(compose([ls_keys.replace("roll: 0.5", "roll: 0.0")]))

@@ -125,6 +125,20 @@ def test_a_version_1_file_without_a_digest_still_loads(told, planner, tmp_path):
     assert len(s.trials) == 4
 
 
+def test_a_version_2_file_with_the_old_unset_phi_lengthscale_still_loads(told, planner, tmp_path):
+    """Version 2 wrote ``phi_lengthscale: 0`` for "the same as lengthscale"; it reads as null now, and the
+    session goes on as the file left it."""
+
+    def old(d):
+        d["version"] = 2
+        d["settings"]["phi_lengthscale"] = 0.0
+
+    f = _variant(told, tmp_path / "v2.json", old)
+    s = GraspSession.load(f, planner)
+    assert s.session_settings.phi_lengthscale is None and len(s.trials) == 4
+    assert s.ask().record() == GraspSession.load(told, planner).ask().record()
+
+
 def test_the_command_line_refuses_a_crafted_file_in_one_line(told, tiny_model, tmp_path, clean_env):
     f = _variant(told, tmp_path / "crafted.json", TAMPERINGS["huge voxels"][0])
     from planner.conftest import cli

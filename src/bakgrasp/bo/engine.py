@@ -103,7 +103,7 @@ def build_model(
     transform: PhiAugment,
     weights: torch.Tensor,
     state: dict | None = None,
-    lengthscale: float | tuple[float, ...] = 0.0,
+    lengthscale: float | tuple[float, ...] | None = None,
     phi_lengthscale: float | None = None,
 ) -> SingleTaskGP:
     """A batched SingleTaskGP on u [G, n, d] → standardised y [G, n]; warm-started from ``state``."""

@@ -94,13 +94,14 @@ class SwitchKernel(_FixedBatchShape, Kernel):
         m: int,
         batch_shape: torch.Size = torch.Size(),  # noqa: B008 — immutable
         weights: torch.Tensor | None = None,
-        lengthscale: float | Sequence[float] = 0.0,
+        lengthscale: float | Sequence[float] | None = None,
         phi_lengthscale: float | None = None,
     ):
-        """``lengthscale``: prior median(s) of k_SE (one, or one per u dim; 0: BoTorch's prior);
+        """``lengthscale``: prior median(s) of k_SE (one, or one per u dim; None: BoTorch's prior);
         ``phi_lengthscale``: that of k_φ (None: ``lengthscale`` when it is one number, else BoTorch's)."""
         super().__init__(batch_shape=batch_shape)
         self.d, self.m = d, m
+        lengthscale = 0.0 if lengthscale is None else lengthscale  # _scaled's 0: BoTorch's prior
         self.k_se = _scaled(list(range(d)), batch_shape, lengthscale)
         if phi_lengthscale is None:
             phi_lengthscale = lengthscale if np.ndim(lengthscale) == 0 else 0.0

@@ -34,7 +34,7 @@ import numpy as np
 from ..grasp import Grasps
 from ..planner import GraspSession, Planner
 from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
-from ..schema import BOSettings, ExperimentSettings, SessionSettings
+from ..schema import ExperimentSettings, SessionSettings
 from ..sim.gripper import GripperSpec
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
@@ -164,18 +164,11 @@ def run_topk(
     ]
 
 
-def session_settings(st: ExperimentSettings, bo: BOSettings) -> SessionSettings:
-    """The emulated experiments' BO as grasp-session settings (the method list is the session's members)."""
-    scalar = st.lengthscale or bo.lengthscale
-    return SessionSettings(
-        method=st.methods[0],
-        trials=st.trials,
-        n_init=st.n_init,
-        lengthscale=scalar,
-        lengthscales=st.lengthscales,
-        phi_lengthscale=st.phi_lengthscale or scalar,
-        repair_checks=st.plan_checks,
-    )
+def session_settings(st: ExperimentSettings, gp: SessionSettings) -> SessionSettings:
+    """The emulated experiments' BO as grasp-session settings (the method list is the session's members):
+    the experiments' trials and checks, the planner session's lengthscale priors (``gp``; one setting for
+    both)."""
+    return gp.replace(method=st.methods[0], trials=st.trials, n_init=st.n_init, repair_checks=st.plan_checks)
 
 
 def run_bo(
@@ -185,7 +178,7 @@ def run_bo(
     F: np.ndarray,
     task: str,
     st: ExperimentSettings,
-    bo: BOSettings,
+    gp: SessionSettings,
     pair_seed: int,
 ) -> tuple[dict[str, np.ndarray], dict[str, list[dict]]]:
     """({method: best score so far per trial [runs, trials]}, {method: per run its trace}) (module
@@ -203,7 +196,7 @@ def run_bo(
         st.methods,
         st.runs,
         pair_seed,
-        session_settings(st, bo),
+        session_settings(st, gp),
         accept=accept,
         repair=st.plan_filter,
     )

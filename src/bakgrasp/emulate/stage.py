@@ -51,14 +51,17 @@ from .study import first_successes, replacement, study_summary
 
 log = logging.getLogger(__name__)
 # the keys the stage reads (dvc.yaml declares exactly these; a unit's hash covers them but ``paths``): of ``bo``
-# only the engine's settings — the sessions set their own trials, n_init and φ lengthscale, and never read
-# bo.runs/methods/phi_study, so a BO-benchmark sweep does not rerun the emulation
+# only the engine's settings — the sessions set their own trials and n_init, take the planner session's
+# lengthscale priors, and never read bo.runs/methods/phi_study, so a BO-benchmark sweep does not rerun them
 PARAMS = (
     "seed",
     "emulate",
     "perception",
     "gripper",
     "planner.seed",
+    "planner.session.lengthscale",
+    "planner.session.lengthscales",
+    "planner.session.phi_lengthscale",
     "bo.acquisition",
     "bo.ucb_beta",
     "bo.p",
@@ -66,7 +69,6 @@ PARAMS = (
     "bo.acq_opt",
     "bo.prior",
     "bo.ties",
-    "bo.lengthscale",
     "shard.holdout_variants",
     "voxel.resolution",
     "voxel.padding",
@@ -93,6 +95,7 @@ def stage_settings(cfg: Any) -> dict[str, Any]:
         camera=e.camera,
         perception=cfg.perception,
         experiments=e.experiments,
+        session=cfg.planner.session,
         bo=cfg.bo,
         seed=cfg.seed,
         truth=e.truth,
@@ -152,7 +155,7 @@ def emulate_pair(
         )
         return out, []
     out["topk"] = run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, ex.runs)
-    bo, traces = run_bo(runner, planner, per, F, task, st["experiments"], st["bo"], seed)
+    bo, traces = run_bo(runner, planner, per, F, task, st["experiments"], st["session"], seed)
     out["bo"] = {m: v.tolist() for m, v in bo.items()}
     out["bo_trace"] = traces  # per method and run: kernel, candidate, grasp and score of every trial
     out["executions"] = len(runner.log)

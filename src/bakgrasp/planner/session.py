@@ -53,10 +53,10 @@ from .perception import Perception, feasible, stop_at_table
 from .perception import score as score_candidates
 from .planner import require_checked
 from .ranking import candidate_set, initial_choices
-from .session_file import check_document, read_document, seal
+from .session_file import check_document, read_document, seal, settings_of
 from .session_file import pack as _pack
 
-VERSION = 2  # 1: the same document without its digest (still read)
+VERSION = 3  # still read: 2 (phi_lengthscale 0 meant null, session_file.settings_of), 1 (no digest either)
 MAX_SCORE = 4.0
 GRID = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
 
@@ -259,9 +259,10 @@ class GraspSession:
         """A saved session, checked against ``planner`` (the same model and grasp space)."""
         p = Path(path)
         state = read_document(p)
-        if not isinstance(state, dict) or state.get("version") not in (1, VERSION):
+        if not isinstance(state, dict) or state.get("version") not in (1, 2, VERSION):
             raise BadData(f"{p}: not a bakgrasp session file (version {VERSION})")
         arrays = check_document(p, state, planner)
+        state["settings"] = settings_of(state["version"], state["settings"])
         if state["model"]["digest"] != planner.digest:
             raise StaleInput(
                 f"{p}: the session was started with another model ({state['model']['source']}, "
@@ -575,7 +576,11 @@ def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSetting
         ).array()[0]
         ls = tuple((phys / (b[1] - b[0])).tolist())
     return BOSettings.of(
-        bo, trials=st.trials, n_init=st.n_init, lengthscale=ls, phi_lengthscale=st.phi_lengthscale or st.lengthscale
+        bo,
+        trials=st.trials,
+        n_init=st.n_init,
+        lengthscale=ls,
+        phi_lengthscale=st.lengthscale if st.phi_lengthscale is None else st.phi_lengthscale,
     )
 
 

@@ -153,7 +153,7 @@ class EngineState(_Doc):
 class SessionDoc(_Doc):
     """The session file's schema (:mod:`.session` documents each part)."""
 
-    version: Literal[1, 2]
+    version: Literal[1, 2, 3]
     digest: Optional[Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]] = None
     task: Literal[catalog.TASKS]  # type: ignore[valid-type]
     seed: Seed
@@ -279,13 +279,21 @@ def read_document(path: Path) -> dict:
     return read_json(path)
 
 
+def settings_of(version: int, settings: dict[str, Any]) -> dict[str, Any]:
+    """A file's session settings in today's meaning: files before version 3 wrote ``phi_lengthscale: 0`` for
+    "the same as ``lengthscale``", which is null now (one meaning of unset)."""
+    if version < 3 and settings.get("phi_lengthscale") == 0:
+        return {**settings, "phi_lengthscale": None}
+    return settings
+
+
 def check_document(path: Path, state: Any, planner) -> dict[str, np.ndarray]:
     """Steps 2–5 of the module docstring for a parsed ``state``; returns the scene's decoded arrays."""
     from ..schema import SessionSettings
 
     try:
         doc = SessionDoc.model_validate(state)
-        SessionSettings.model_validate(doc.settings)
+        SessionSettings.model_validate(settings_of(doc.version, doc.settings))
     except ValidationError as exc:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "(top level)"
@@ -311,7 +319,7 @@ def _consistent(doc: SessionDoc, arrays: dict[str, np.ndarray]) -> None:
     """The parts against each other (step 5)."""
     from ..schema import SessionSettings
 
-    st = SessionSettings.model_validate(doc.settings)
+    st = SessionSettings.model_validate(settings_of(doc.version, doc.settings))
     B, n = len(doc.members), len(arrays["pool"])
     if len(doc.initial) != st.n_init or any(i >= n for i in doc.initial):
         raise ValueError(f"initial: {st.n_init} candidate indices in [0, {n}) expected")
