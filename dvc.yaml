@@ -177,6 +177,7 @@ stages:
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/evaluate.py
+      - src/bakgrasp/paper.py
       - src/bakgrasp/learn/baselines.py
       - src/bakgrasp/learn/perceived.py
       - src/bakgrasp/learn/figures.py

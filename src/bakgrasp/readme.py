@@ -22,21 +22,13 @@ from typing import Callable
 
 import numpy as np
 
+from . import paper
 from .io import read_json
 
 BLOCK = re.compile(
     r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- END generated: (?P=name) -->)", re.S
 )
-PAPER_TASK = {
-    "handover": (0.892, 0.930),
-    "screw": (0.988, 0.990),
-    "cut": (0.764, 0.877),
-    "pour": (0.874, 0.963),
-    "support": (0.952, 0.964),
-    "pound": (0.940, 0.948),
-    "overall": (0.909, 0.943),
-}
-PAPER_XI = {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)}
+PAPER_TASK, PAPER_XI = paper.TASK, paper.XI
 QUICK_GOALS = {"maxF1": 0.8, "MAP": 0.85, "RMSE": 0.25}
 TABLES: dict[str, Callable[[Path], str]] = {}
 
@@ -912,7 +904,7 @@ def standoff(root: Path) -> str:
 
 # ------------------------------------------------------------------ timings
 
-PAPER_TOP10 = "15 of 15 pairs"  # the paper's Table 3: every object-task pair had a Success among its top 10
+PAPER_TOP10 = paper.TOP10
 
 
 def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:

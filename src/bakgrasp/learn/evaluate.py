@@ -24,7 +24,7 @@ import torch
 from scipy.spatial import cKDTree
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
-from .. import catalog
+from .. import catalog, paper
 from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..grasp import encode
@@ -41,18 +41,7 @@ from .train import pick_device
 
 log = logging.getLogger(__name__)
 PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samples", "paths")
-PAPER = {
-    "task": {
-        "handover": (0.892, 0.930),
-        "screw": (0.988, 0.990),
-        "cut": (0.764, 0.877),
-        "pour": (0.874, 0.963),
-        "support": (0.952, 0.964),
-        "pound": (0.940, 0.948),
-        "overall": (0.909, 0.943),
-    },
-    "stability": {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)},
-}
+PAPER = {"task": paper.TASK, "stability": paper.XI}
 
 
 def max_f1(y: np.ndarray, s: np.ndarray) -> float:

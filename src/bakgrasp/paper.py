@@ -1,0 +1,17 @@
+"""The paper's published numbers (Antonova, Kokic, Stork, Kragic, CoRL 2018) that reports set ours beside:
+written once, read by the evaluation's table and the generated pages."""
+
+# the synthetic evaluation, per task: (maxF1, MAP) on the paper's test objects
+TASK = {
+    "handover": (0.892, 0.930),
+    "screw": (0.988, 0.990),
+    "cut": (0.764, 0.877),
+    "pour": (0.874, 0.963),
+    "support": (0.952, 0.964),
+    "pound": (0.940, 0.948),
+    "overall": (0.909, 0.943),
+}
+# the same evaluation, per stability metric: (RMSE, P@100)
+XI = {"xi1": (0.184, 0.651), "xi2": (0.173, 0.902), "xi3": (0.206, 0.688)}
+# the robot's top-10 grasps on the everyday objects (Table 3): every object-task pair had a Success
+TOP10 = "15 of 15 pairs"
