@@ -42,29 +42,13 @@ def _model(path: str, tmp: Path) -> Path:
 
 def _depth_scene(mesh, tmp: Path) -> DepthObservation:
     import open3d as o3d
-    import pybullet as p
 
-    from bakgrasp.emulate.camera import add_noise, camera_pose, render
+    from bakgrasp.emulate.camera import add_noise, camera_pose
+    from bakgrasp.learn.perceived import depth_on_table
 
     cam = defaults().emulate.camera
     v = mesh.vertices - [0, 0, mesh.vertices[:, 2].min()]
-    cid = p.connect(p.DIRECT)
-    try:
-        box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
-        p.createMultiBody(
-            0,
-            p.createCollisionShape(p.GEOM_BOX, **box),
-            p.createVisualShape(p.GEOM_BOX, **box),
-            basePosition=[0, 0, -0.02],
-            physicsClientId=cid,
-        )
-        vis = p.createVisualShape(
-            p.GEOM_MESH, vertices=v.tolist(), indices=mesh.faces.ravel().tolist(), physicsClientId=cid
-        )
-        p.createMultiBody(0, -1, vis, physicsClientId=cid)
-        depth = add_noise(render(p, cid, cam), cam, np.random.default_rng(0))
-    finally:
-        p.disconnect(cid)
+    depth = add_noise(depth_on_table(v, mesh.faces, cam), cam, np.random.default_rng(0))
     o3d.io.write_image(str(tmp / "depth.png"), o3d.geometry.Image(np.round(depth * 1000).astype(np.uint16)))
     (tmp / "K.json").write_text(json.dumps(cam.intrinsics.to_dict()))
     (tmp / "T.json").write_text(json.dumps(camera_pose(cam.eye, cam.target).tolist()))

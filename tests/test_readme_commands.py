@@ -47,6 +47,11 @@ def _fresh_env() -> dict:
     return env
 
 
+def _fresh(argv: list[str]) -> subprocess.CompletedProcess:
+    """``argv`` run in the repository root from a fresh shell (:func:`_fresh_env`)."""
+    return subprocess.run(argv, cwd=ROOT, env=_fresh_env(), capture_output=True, text=True, timeout=300)
+
+
 STAGES = [c for c in readme_commands() if c.startswith(".venv/bin/python stages/")]
 EXPERIMENTS = [c for c in readme_commands() if c.startswith(".venv/bin/dvc exp run")]
 COMPOSE = [c.split(" && ")[0] for c in readme_commands() if c.startswith(".venv/bin/python -m bakgrasp.config compose")]
@@ -67,9 +72,7 @@ def test_a_readme_composition_composes(command, tmp_path):
     argv = [a for a in shlex.split(command) if a != "params.yaml"]
     argv = [str(tmp_path / "params.yaml") if a == "--out" else a for a in argv]  # never the project's file
     argv.insert(argv.index(str(tmp_path / "params.yaml")), "--out")
-    r = subprocess.run(
-        [str(ROOT / argv[0]), *argv[1:]], cwd=ROOT, env=_fresh_env(), capture_output=True, text=True, timeout=300
-    )
+    r = _fresh([str(ROOT / argv[0]), *argv[1:]])
     assert r.returncode == 0 and (tmp_path / "params.yaml").is_file(), f"{command}\n{r.stderr[-1500:]}"
 
 
@@ -90,14 +93,7 @@ def _first_values(args: list[str]) -> list[str]:
 def test_a_readme_stage_command_composes(command, tmp_path):
     argv = shlex.split(command)
     args = _first_values(argv[2:])
-    r = subprocess.run(
-        [str(ROOT / argv[0]), argv[1], *args, "--cfg", "job"],
-        cwd=ROOT,
-        env=_fresh_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = _fresh([str(ROOT / argv[0]), argv[1], *args, "--cfg", "job"])
     assert r.returncode == 0, f"{command}\n{r.stderr[-1500:]}"
     assert "paths:" in r.stdout
 
@@ -106,21 +102,12 @@ def test_a_readme_stage_command_composes(command, tmp_path):
 def test_a_readme_experiment_composes(command):
     argv = shlex.split(command)
     sets = _first_values([argv[i + 1] for i, a in enumerate(argv) if a == "-S"])  # a queued grid: its first
-    r = subprocess.run(
-        [str(VENV_BIN / "python"), "-m", "bakgrasp.config", "compose", *sets],
-        cwd=ROOT,
-        env=_fresh_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    r = _fresh([str(VENV_BIN / "python"), "-m", "bakgrasp.config", "compose", *sets])
     assert r.returncode == 0, f"{command}\n{r.stderr[-1500:]}"
 
 
 @pytest.mark.parametrize("command", [".venv/bin/dvc stage list", ".venv/bin/bakgrasp --help"])
 def test_cheap_commands_run_from_a_fresh_shell(command):
     argv = shlex.split(command)
-    r = subprocess.run(
-        [str(ROOT / argv[0]), *argv[1:]], cwd=ROOT, env=_fresh_env(), capture_output=True, text=True, timeout=300
-    )
+    r = _fresh([str(ROOT / argv[0]), *argv[1:]])
     assert r.returncode == 0, r.stderr[-1500:]

@@ -47,26 +47,15 @@ def mallet_obj(tmp_path_factory) -> Path:
 def depth_scene(tmp_path_factory) -> dict:
     """The mallet lying on a table, seen by the emulated Kinect: a 16-bit PNG (mm), intrinsics and pose JSON."""
     import open3d as o3d
-    import pybullet as p
 
-    from bakgrasp.emulate.camera import camera_pose, render
+    from bakgrasp.emulate.camera import camera_pose
+    from bakgrasp.learn.perceived import depth_on_table
 
     d = tmp_path_factory.mktemp("planner-depth")
     cam = defaults().emulate.camera
     m = mallet()
     m.apply_translation([0.0, 0.0, -m.bounds[0, 2]])  # resting on z = 0
-    cid = p.connect(p.DIRECT)
-    try:
-        table = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
-        tv = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
-        p.createMultiBody(0, table, tv, basePosition=[0, 0, -0.02], physicsClientId=cid)
-        vis = p.createVisualShape(
-            p.GEOM_MESH, vertices=m.vertices.tolist(), indices=m.faces.ravel().tolist(), physicsClientId=cid
-        )
-        p.createMultiBody(0, -1, vis, basePosition=[0, 0, 0], physicsClientId=cid)
-        depth = render(p, cid, cam)
-    finally:
-        p.disconnect(cid)
+    depth = depth_on_table(m.vertices, m.faces, cam)
     png = d / "depth.png"
     o3d.io.write_image(str(png), o3d.geometry.Image(np.round(depth * 1000).astype(np.uint16)))
     (d / "intrinsics.json").write_text(json.dumps(cam.intrinsics.to_dict()))
@@ -74,14 +63,7 @@ def depth_scene(tmp_path_factory) -> dict:
     return {"depth": png, "intrinsics": d / "intrinsics.json", "pose": d / "pose.json", "mesh": m}
 
 
-class Ran:
-    """A command's exit status, stdout and stderr."""
-
-    def __init__(self, returncode: int, stdout: str, stderr: str):
-        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
-
-
-def cli(*args, check=True) -> Ran:
+def cli(*args, check=True) -> subprocess.CompletedProcess:
     """``bakgrasp ARGS`` in this process (click's CliRunner: the same command, exit status and streams; no
     interpreter and torch import per call).  An exception the command does not turn into its one-line error
     propagates and fails the test, as a traceback would."""
@@ -90,7 +72,7 @@ def cli(*args, check=True) -> Ran:
     from bakgrasp.cli import main
 
     r = CliRunner().invoke(main, [str(a) for a in args], catch_exceptions=False)
-    ran = Ran(r.exit_code, r.stdout, r.stderr)
+    ran = subprocess.CompletedProcess(args, r.exit_code, r.stdout, r.stderr)
     if check:
         assert ran.returncode == 0, ran.stderr[-2000:]
     return ran

@@ -129,26 +129,9 @@ def test_a_repaired_mesh_keeps_the_size_alignment_and_mass_of_the_clean_one():
     faces = np.concatenate([broken.faces[keep], broken.faces[:1]])  # two holes, one duplicate face
     labels = np.concatenate([g.face_part[keep], g.face_part[:1]])
     broken = trimesh.Trimesh(broken.vertices, faces, process=False)
-    a = prepare(
-        clean,
-        g.face_part,
-        "mug",
-        np.random.default_rng(0),
-        scale="category",
-        units="m",
-        max_faces=500_000,
-        size_tolerance=2.0,
-    )
-    b = prepare(
-        broken,
-        labels,
-        "mug",
-        np.random.default_rng(0),
-        scale="category",
-        units="m",
-        max_faces=500_000,
-        size_tolerance=2.0,
-    )
+    kw = dict(scale="category", units="m", max_faces=500_000, size_tolerance=2.0)
+    a = prepare(clean, g.face_part, "mug", np.random.default_rng(0), **kw)
+    b = prepare(broken, labels, "mug", np.random.default_rng(0), **kw)
     assert b.repairs and b.mesh.is_watertight
     np.testing.assert_allclose(b.mesh.extents, a.mesh.extents, rtol=1e-3)
     np.testing.assert_allclose(b.mesh.volume, a.mesh.volume, rtol=1e-3)

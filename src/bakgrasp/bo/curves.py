@@ -87,9 +87,9 @@ def plot_curves(stats: Stats, title: str, out: Path, ax=None, legend: bool = Tru
 
 
 def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, Any]]:
+    """The CSV rows of :func:`curve_stats` (what :func:`read_stats` reads back)."""
     rows = []
-    for m, c in curves.items():
-        mean, half = mean_ci(c)
+    for m, (mean, lo, hi) in curve_stats(curves).items():
         for t in range(len(mean)):
             rows.append(
                 {
@@ -97,8 +97,8 @@ def curve_rows(curves: dict[str, np.ndarray], **extra: Any) -> list[dict[str, An
                     "method": m,
                     "trial": t + 1,
                     "mean": round(float(mean[t]), 6),
-                    "lo": round(float(max(mean[t] - half[t], 0.0)), 6),
-                    "hi": round(float(mean[t] + half[t]), 6),
+                    "lo": round(float(lo[t]), 6),
+                    "hi": round(float(hi[t]), 6),
                 }
             )
     return rows

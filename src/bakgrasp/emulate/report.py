@@ -290,7 +290,7 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     """Small multiples: top-10's best score so far, then each BO method's difference from it on the same
     units (mean and 95 % t-band over units; above 0: BO ahead).  ``k``: top-k's length (None: the longest
     top-k run, at least the trials)."""
-    from scipy import stats
+    from ..bo.curves import mean_ci
 
     plt = pyplot()
     k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
@@ -303,8 +303,7 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
 
     def band(ax, a, colour):
         t = np.arange(1, a.shape[1] + 1)
-        mean = a.mean(0)
-        half = stats.t.ppf(0.975, len(a) - 1) * a.std(0, ddof=1) / np.sqrt(len(a)) if len(a) > 1 else 0 * mean
+        mean, half = mean_ci(a)  # Student-t over units
         ax.plot(t, mean, color=colour, lw=1.6, marker="o", ms=3)
         ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
         ax.axvline(n_init + 0.5, color="0.6", lw=0.8, ls=":")

@@ -35,14 +35,12 @@ def true_labels(rec: ObjectRecord, points: np.ndarray, samples: int) -> np.ndarr
     return task_labels(rec.category, parts, np.full((len(parts), 1), -1), rec.labelled)[0]
 
 
-def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """(noisy depth image [H, W] of the object resting on a table at the cell's origin, the placement
-    offset: world = object frame + offset)."""
-    from ..emulate.camera import add_noise, render
+def depth_on_table(vertices: np.ndarray, faces: np.ndarray, cam) -> np.ndarray:
+    """The camera's noise-free depth image [H, W] (m) of a mesh (world frame) on the cell's table (a
+    1.4 × 1.0 m slab with its top at z = 0); :func:`render_resting` places an object first."""
+    from ..emulate.camera import render
     from ..sim.world import BulletClient
 
-    v = np.asarray(rec.vertices, np.float64)
-    offset = np.array([-(v[:, 0].min() + v[:, 0].max()) / 2, -(v[:, 1].min() + v[:, 1].max()) / 2, -v[:, 2].min()])
     with BulletClient() as client:
         p, cid = client.p, client.cid
         box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
@@ -55,13 +53,22 @@ def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np
         )
         vis = p.createVisualShape(
             p.GEOM_MESH,
-            vertices=(v + offset).tolist(),
-            indices=np.asarray(rec.faces).ravel().tolist(),
+            vertices=np.asarray(vertices, np.float64).tolist(),
+            indices=np.asarray(faces).ravel().tolist(),
             physicsClientId=cid,
         )
         p.createMultiBody(0, -1, vis, physicsClientId=cid)
-        depth = render(p, cid, cam)
-    return add_noise(depth, cam, rng), offset
+        return render(p, cid, cam)
+
+
+def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(noisy depth image [H, W] of the object resting on a table at the cell's origin, the placement
+    offset: world = object frame + offset)."""
+    from ..emulate.camera import add_noise
+
+    v = np.asarray(rec.vertices, np.float64)
+    offset = np.array([-(v[:, 0].min() + v[:, 0].max()) / 2, -(v[:, 1].min() + v[:, 1].max()) / 2, -v[:, 2].min()])
+    return add_noise(depth_on_table(v + offset, rec.faces, cam), cam, rng), offset
 
 
 def perceived_object(
