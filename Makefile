@@ -34,7 +34,7 @@ repro: setup
 	BAKGRASP_PYTHON="$(abspath $(PY))" $(VENV)/bin/dvc repro
 	@echo "[repro] your metrics against the committed ones (dvc metrics diff HEAD), then their 95 % intervals:"
 	-@$(VENV)/bin/dvc metrics diff HEAD --precision 4
-	@$(PY) -m bakgrasp.repro_check
+	@$(PY) -m bakgrasp.pipeline.repro_check
 
 ## make test: the whole suite (tiny configs, two workers; under 10 minutes on 2 cores), the 15 slowest listed
 test: setup
@@ -62,10 +62,10 @@ bench: setup
 
 ## make readme: rewrite README's generated blocks from the committed reports; readme-check: fail if they differ
 readme: setup
-	$(PY) -m bakgrasp.readme
+	$(PY) -m bakgrasp.pipeline.readme
 
 readme-check: setup
-	$(PY) -m bakgrasp.readme --check
+	$(PY) -m bakgrasp.pipeline.readme --check
 
 ## make lock: refresh requirements.lock from the current venv (after changing pins in pyproject.toml)
 lock: $(VENV)/bin/python

@@ -69,6 +69,7 @@ stages:
     always_changed: true
     deps:
       - stages/sources.py
+      - src/bakgrasp/pipeline/ingest.py
       - src/bakgrasp/objects/sources.py
     params:
       - objects
@@ -82,6 +83,7 @@ stages:
     cmd: stages/py stages/ingest.py
     deps:
       - stages/ingest.py
+      - src/bakgrasp/pipeline/ingest.py
       - src/bakgrasp/catalog.py
       - src/bakgrasp/objects
       - data/sources.json
@@ -106,6 +108,7 @@ stages:
     cmd: stages/py stages/simulate.py
     deps:
       - stages/simulate.py
+      - src/bakgrasp/pipeline/simulate.py
       - src/bakgrasp/sim
       - src/bakgrasp/grasp.py
       - src/bakgrasp/catalog.py
@@ -130,7 +133,7 @@ stages:
     cmd: stages/py stages/shard.py
     deps:
       - stages/shard.py
-      - src/bakgrasp/learn/shard.py
+      - src/bakgrasp/pipeline/shard.py
       - data/objects
       - data/grasps
     params:
@@ -149,6 +152,7 @@ stages:
     cmd: stages/py stages/train.py
     deps:
       - stages/train.py
+      - src/bakgrasp/pipeline/train.py
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/train.py
@@ -174,6 +178,7 @@ stages:
     cmd: stages/py stages/evaluate.py
     deps:
       - stages/evaluate.py
+      - src/bakgrasp/pipeline/evaluate.py
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/learn/evaluate.py
@@ -182,6 +187,9 @@ stages:
       - src/bakgrasp/learn/perceived.py
       - src/bakgrasp/learn/figures.py
       - src/bakgrasp/learn/dataset.py
+      - src/bakgrasp/planner/perception.py   # evaluate.views=perceived
+      - src/bakgrasp/sim/camera.py
+      - src/bakgrasp/pinhole.py
       - data/model
       - data/shards
       - data/objects        # evaluate.views=perceived renders the test objects
@@ -209,6 +217,7 @@ stages:
     cmd: stages/py stages/bo_bench.py
     deps:
       - stages/bo_bench.py
+      - src/bakgrasp/pipeline/bo_bench.py
       - src/bakgrasp/bo
     params:
       - bench
@@ -226,12 +235,16 @@ stages:
     cmd: stages/py stages/emulate.py
     deps:
       - stages/emulate.py
+      - src/bakgrasp/pipeline/emulate.py
       - src/bakgrasp/emulate
       - src/bakgrasp/bo
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/planner
       - src/bakgrasp/parallel.py
+      - src/bakgrasp/catalog.py      # the EOD objects
+      - src/bakgrasp/sim/camera.py
+      - src/bakgrasp/pinhole.py
       - data/model
       - data/shards          # the training objects: the EOD instances' novelty; the held-out check
     params:

@@ -2,6 +2,7 @@ seed: 0
 paths:
   data: data
   reports: reports
+  model: data/model/model.pt
 profile:
   name: quick
   objects_per_category: 6

@@ -23,7 +23,7 @@ import torch
 
 from bakgrasp import catalog
 from bakgrasp.config import defaults
-from bakgrasp.grasp import encode, sample_surface
+from bakgrasp.grasp import encode, grid, sample_surface
 from bakgrasp.model import TOGCNN, load_model
 from bakgrasp.objects.ingest import procedural_record
 
@@ -45,7 +45,7 @@ def main() -> None:
     for c in cats:
         rec = procedural_record(c, 0)
         pts, nrm, _ = sample_surface(rec.mesh, space.points, seed=rec.seed)
-        feats = torch.from_numpy(encode(space.grid(pts, nrm), rec.voxel_transform, 50, space.d_scale))
+        feats = torch.from_numpy(encode(grid(space, pts, nrm), rec.voxel_transform, 50, space.d_scale))
         tasks = torch.tensor([catalog.TASK_INDEX[t] for t in catalog.get(c).tasks])
         items.append((torch.from_numpy(rec.voxels.astype(np.float32))[None, None], feats, tasks))
     with torch.no_grad():

@@ -18,14 +18,16 @@ import time
 import numpy as np
 import torch
 
+from bakgrasp.catalog import EOD
 from bakgrasp.config import defaults
-from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
 from bakgrasp.emulate.cell import Cell
-from bakgrasp.emulate.eod import EOD, EOD_INDEX, sample_physics
-from bakgrasp.emulate.stage import warm_up
+from bakgrasp.emulate.eod import EOD_INDEX, sample_physics
 from bakgrasp.model import TOGCNN
 from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.pinhole import backproject, camera_pose
+from bakgrasp.pipeline.emulate import warm_up
 from bakgrasp.planner.perception import PerceptionSettings, heightfield_mesh, perceive, segment
+from bakgrasp.sim.camera import add_noise, render
 from bakgrasp.sim.world import world
 
 

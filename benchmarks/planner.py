@@ -43,8 +43,9 @@ def _model(path: str, tmp: Path) -> Path:
 def _depth_scene(mesh, tmp: Path) -> DepthObservation:
     import open3d as o3d
 
-    from bakgrasp.emulate.camera import add_noise, camera_pose
     from bakgrasp.learn.perceived import depth_on_table
+    from bakgrasp.pinhole import camera_pose
+    from bakgrasp.sim.camera import add_noise
 
     cam = defaults().emulate.camera
     v = mesh.vertices - [0, 0, mesh.vertices[:, 2].min()]

@@ -19,7 +19,7 @@ import torch
 
 from bakgrasp import catalog
 from bakgrasp.config import defaults
-from bakgrasp.grasp import sample_surface
+from bakgrasp.grasp import grid, sample_surface
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.simulate import simulate_object
@@ -45,7 +45,7 @@ def main() -> None:
     ref = 0
     for rec in recs:
         pts, nrm, _ = sample_surface(rec.mesh, space.points, seed=rec.seed)
-        g = space.grid(pts, nrm).array()[:: max(1, 4500 // a.physics_grasps)][: a.physics_grasps]
+        g = grid(space, pts, nrm).array()[:: max(1, 4500 // a.physics_grasps)][: a.physics_grasps]
         world.load_object(rec.vertices, rec.faces)
         close_physics(world, spec, g, float(np.linalg.norm(rec.vertices, axis=1).max()))
         world.clear_object()

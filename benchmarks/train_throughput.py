@@ -37,7 +37,7 @@ from bakgrasp.grasp import Grasps
 from bakgrasp.io import write_json, write_npy
 from bakgrasp.learn import dataset as D
 from bakgrasp.learn import train as T
-from bakgrasp.model import TOGCNN
+from bakgrasp.model import TOGCNN, use_bf16
 
 TASKS = ["handover", "screw", "cut", "pour", "support", "pound"]
 
@@ -185,7 +185,7 @@ def main() -> None:
             ref_s, ref = epochs(
                 shards, st.replace(precision="fp32"), ReferenceTOGCNN, fused=False, cached_val=False, repeats=a.repeats
             )
-    bf16 = T.use_bf16(torch.device("cpu"), st.precision)
+    bf16 = use_bf16(torch.device("cpu"), st.precision)
     print(
         f"epoch of {a.train} objects x {a.grasps} grasps + validation on {a.val} objects, "
         f"{torch.get_num_threads()} threads"

@@ -27,6 +27,7 @@ seed: 0
 paths:
   data: data        # DVC outputs (git-ignored)
   reports: reports  # metrics and plots that dvc repro regenerates
+  model: ${paths.data}/model/model.pt  # the TOG-CNN: train writes it; evaluate, emulate and the planner read it
 
 hydra:
   job:
@@ -40,4 +41,4 @@ hydra:
     subdir: ${hydra.job.num}
   callbacks:
     mlflow_sweep:
-      _target_: bakgrasp.tracking.MlflowSweepCallback
+      _target_: bakgrasp.pipeline.tracking.MlflowSweepCallback

@@ -1,4 +1,4 @@
-"""The reports of a BO suite's first N runs from its raw curves (``bakgrasp.bo.bench.first_runs``).
+"""The reports of a BO suite's first N runs from its raw curves (``bakgrasp.pipeline.bo_bench.first_runs``).
 
     python scripts/bo_first_runs.py DATA_BO_DIR OUT_DIR RUNS [METHOD ...]
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from bakgrasp.bo.bench import first_runs
+from bakgrasp.pipeline.bo_bench import first_runs
 
 
 def main(argv: list[str]) -> int:

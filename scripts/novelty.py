@@ -19,8 +19,8 @@ from omegaconf import OmegaConf
 
 from bakgrasp.config import load_params
 from bakgrasp.learn.baselines import iou_matrix, novelty
-from bakgrasp.learn.shard import protocol_split
 from bakgrasp.objects.store import load_objects
+from bakgrasp.pipeline.shard import protocol_split
 
 
 def protocol_novelty(objs, shard_cfg, protocol: str) -> dict:

@@ -5,7 +5,7 @@ python stages/bo_bench.py bench=ackley2d bo.runs=8               # Hydra overrid
 python stages/bo_bench.py -m bench=ackley2d,rastrigin10d bo.method=se,bak hydra/launcher=joblib
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("bo_bench", "bakgrasp.bo.bench:run_bo_bench")  # imported after the arguments are read
+    stage_main("bo_bench", "bakgrasp.pipeline.bo_bench:run_bo_bench")  # imported after the arguments are read

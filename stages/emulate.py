@@ -4,7 +4,7 @@ python stages/emulate.py                  # reads params.yaml (dvc repro)
 python stages/emulate.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("emulate", "bakgrasp.emulate.stage:run_emulate")  # imported after the arguments are read
+    stage_main("emulate", "bakgrasp.pipeline.emulate:run_emulate")  # imported after the arguments are read

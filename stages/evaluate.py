@@ -4,7 +4,7 @@ python stages/evaluate.py                  # reads params.yaml (dvc repro)
 python stages/evaluate.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("evaluate", "bakgrasp.learn.evaluate:run_evaluate")  # imported after the arguments are read
+    stage_main("evaluate", "bakgrasp.pipeline.evaluate:run_evaluate")  # imported after the arguments are read

@@ -4,7 +4,7 @@ python stages/shard.py                  # reads params.yaml (dvc repro)
 python stages/shard.py key=value ...    # Hydra overrides of conf/ (also -m sweeps)
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("shard", "bakgrasp.learn.shard:run_shard")  # imported after the arguments are read
+    stage_main("shard", "bakgrasp.pipeline.shard:run_shard")  # imported after the arguments are read

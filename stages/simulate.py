@@ -5,7 +5,7 @@ python stages/simulate.py executor=ray                    # Ray: joins $RAY_ADDR
 python stages/simulate.py sim.points=100 gripper.opening=0.08
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("simulate", "bakgrasp.sim.stage:run_simulate")  # imported after the arguments are read
+    stage_main("simulate", "bakgrasp.pipeline.simulate:run_simulate")  # imported after the arguments are read

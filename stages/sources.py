@@ -7,7 +7,7 @@ added to, removed from or edited in `objects.root` reruns ingest and everything 
     python stages/sources.py objects=files objects.root=/data/ModelNet40
 """
 
-from bakgrasp.config import stage_main
+from bakgrasp.pipeline.stage import stage_main
 
 if __name__ == "__main__":
-    stage_main("sources", "bakgrasp.objects.ingest:run_sources")  # imported after the arguments are read
+    stage_main("sources", "bakgrasp.pipeline.ingest:run_sources")  # imported after the arguments are read

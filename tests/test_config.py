@@ -5,6 +5,7 @@ import pytest
 import yaml
 
 from bakgrasp import config
+from bakgrasp.pipeline.stage import section_hash
 
 
 def test_committed_params_equal_the_composition_of_conf(root, tmp_path):
@@ -45,8 +46,8 @@ def test_load_params_errors_name_the_file(tmp_path):
 def test_section_hash_follows_the_sections(root):
     a = config.compose([], root=root)
     b = config.compose(["objects.per_category=9"], root=root)
-    assert config.section_hash(a, ["voxel"]) == config.section_hash(b, ["voxel"])
-    assert config.section_hash(a, ["objects"]) != config.section_hash(b, ["objects"])
+    assert section_hash(a, ["voxel"]) == section_hash(b, ["voxel"])
+    assert section_hash(a, ["objects"]) != section_hash(b, ["objects"])
 
 
 def test_compose_cli_prints_yaml(root, clean_env):
@@ -80,14 +81,14 @@ def test_stage_help_lists_only_choosable_options(root, clean_env):
 def test_each_stage_declares_in_dvc_yaml_exactly_the_keys_its_module_reads(root):
     import yaml
 
-    from bakgrasp.bo.bench import PARAMS as BO
-    from bakgrasp.emulate.stage import PARAMS as EM
-    from bakgrasp.learn.evaluate import PARAMS as EV
-    from bakgrasp.learn.shard import PARAMS as SH
-    from bakgrasp.learn.train import PARAMS as TR
-    from bakgrasp.objects.ingest import PARAMS as ING
-    from bakgrasp.objects.ingest import SOURCES_PARAMS as SRC
-    from bakgrasp.sim.stage import PARAMS as SIM
+    from bakgrasp.pipeline.bo_bench import PARAMS as BO
+    from bakgrasp.pipeline.emulate import PARAMS as EM
+    from bakgrasp.pipeline.evaluate import PARAMS as EV
+    from bakgrasp.pipeline.ingest import PARAMS as ING
+    from bakgrasp.pipeline.ingest import SOURCES_PARAMS as SRC
+    from bakgrasp.pipeline.shard import PARAMS as SH
+    from bakgrasp.pipeline.simulate import PARAMS as SIM
+    from bakgrasp.pipeline.train import PARAMS as TR
 
     stages = yaml.safe_load((root / "dvc.yaml").read_text())["stages"]
     want = dict(sources=SRC, ingest=ING, simulate=SIM, shard=SH, train=TR, evaluate=EV, bo_bench=BO, emulate=EM)

@@ -164,7 +164,7 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
     newest = client.get_model_version_by_alias("bakgrasp-togcnn", "pipeline")
     assert len(versions) == 2 and int(newest.version) == max(int(v.version) for v in versions)
     assert newest.run_id == trains[0].info.run_id and {"bakgrasp.commit", "bakgrasp.params_hash"} <= set(newest.tags)
-    from bakgrasp import tracking
+    from bakgrasp.pipeline import tracking
     from bakgrasp.planner.planner import resolve_model
 
     tracking._set_uri(f"sqlite:///{proj / 'mlflow.db'}")  # as the stages do (later stages ignore the exported env)

@@ -11,7 +11,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from bakgrasp.config import defaults
-from bakgrasp.grasp import Grasps, SearchBox, encode, gripper_rotation, sample_surface
+from bakgrasp.grasp import Grasps, SearchBox, encode, grid, gripper_rotation, sample_surface
 
 ROOT = Path(__file__).resolve().parents[1]
 SPACE = defaults().grasp
@@ -27,12 +27,12 @@ def _random_grasps(n: int, seed: int) -> Grasps:
 def test_grid_is_the_papers_4500_point_major():
     box = trimesh.creation.box(extents=(0.1, 0.05, 0.04))
     pts, nrm, _ = sample_surface(box, SPACE.points, seed=1)
-    g = SPACE.grid(pts, nrm)
+    g = grid(SPACE, pts, nrm)
     assert len(g) == SPACE.grasps_per_object == 4500 and g.array().shape == (4500, 8)
     np.testing.assert_allclose(g.point[:9], np.repeat(pts[:1], 9, 0))
     assert list(g.roll[:9]) == [0, 0, 0, np.pi / 4, np.pi / 4, np.pi / 4, np.pi / 2, np.pi / 2, np.pi / 2]
     assert list(g.standoff[:3]) == [0.0, 0.02, 0.04]
-    assert list(SPACE.robot().grid(pts, nrm).standoff[:3]) == [0.0, 0.015, 0.03]
+    assert list(grid(SPACE.robot(), pts, nrm).standoff[:3]) == [0.0, 0.015, 0.03]
     assert SPACE.max_standoff == 0.04 and SPACE.standoff_range == (0.0, 0.03) and SPACE.roll_range == (0, np.pi / 2)
     a, b = sample_surface(box, 500, seed=1), sample_surface(box, 500, seed=1)
     np.testing.assert_array_equal(a[0], b[0])

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from bakgrasp.io import read_json
-from bakgrasp.metrics import write_metrics
-from bakgrasp.plotdata import interpolated_pr
+from bakgrasp.learn.evaluate import interpolated_pr
+from bakgrasp.pipeline.metrics import write_metrics
 
 
 def test_metrics_files_hold_results_rounded_and_refuse_timings(tmp_path):
@@ -39,7 +39,7 @@ def _dvc_plot_specs(tmp_path, names):
     from pathlib import Path
 
     from bakgrasp import catalog
-    from bakgrasp.plotdata import write_bo, write_pr
+    from bakgrasp.pipeline.plotdata import write_bo, write_pr
 
     root = Path(__file__).resolve().parents[1]
     shutil.copy(root / "dvc.yaml", tmp_path / "dvc.yaml")

@@ -6,7 +6,7 @@ import shutil
 import subprocess
 import sys
 
-from bakgrasp import readme
+from bakgrasp.pipeline import readme
 
 
 def test_readme_matches_the_committed_reports(root):
@@ -57,7 +57,7 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     data["task"]["overall"]["MAP"] = 0.123
     ev.write_text(json.dumps(data))
     r = subprocess.run(
-        [sys.executable, "-m", "bakgrasp.readme", "--check", "--root", str(tmp_path)],
+        [sys.executable, "-m", "bakgrasp.pipeline.readme", "--check", "--root", str(tmp_path)],
         capture_output=True,
         text=True,
         env=clean_env,
@@ -65,7 +65,9 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
     assert r.returncode == 1 and "**0.123" in r.stdout and "make readme" in r.stderr
     assert (
         subprocess.run(
-            [sys.executable, "-m", "bakgrasp.readme", "--root", str(tmp_path)], env=clean_env, capture_output=True
+            [sys.executable, "-m", "bakgrasp.pipeline.readme", "--root", str(tmp_path)],
+            env=clean_env,
+            capture_output=True,
         ).returncode
         == 0
     )

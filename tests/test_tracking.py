@@ -2,8 +2,8 @@
 
 import mlflow
 
-from bakgrasp import tracking
-from bakgrasp.objects.ingest import run_ingest
+from bakgrasp.pipeline import tracking
+from bakgrasp.pipeline.ingest import run_ingest
 
 
 def test_default_uri_is_sqlite_at_the_repo_root_and_env_wins(root, monkeypatch):
@@ -34,7 +34,7 @@ def test_ingest_logs_a_run_with_params_and_metrics(compose, tmp_path, monkeypatc
 
 
 def test_run_names_round_the_floats_a_search_proposes():
-    from bakgrasp.tracking import short_override
+    from bakgrasp.pipeline.tracking import short_override
 
     assert short_override("train.lr=0.0012345678901234567") == "train.lr=0.001235"
     assert short_override("train.weight_decay=1.5e-05") == "train.weight_decay=1.5e-05"
@@ -52,10 +52,10 @@ def test_a_moved_or_copied_project_keeps_its_models_loadable(tmp_path):
     import numpy as np
     import torch
 
-    from bakgrasp import tracking
     from bakgrasp.config import defaults
-    from bakgrasp.learn.mlflow_model import log_scorer
     from bakgrasp.model import TOGCNN, save_model
+    from bakgrasp.pipeline import tracking
+    from bakgrasp.pipeline.mlflow_model import log_scorer
 
     first = tmp_path / "first"
     first.mkdir()

@@ -11,7 +11,7 @@ study:                             # pre-registered draws (bakgrasp.emulate.stud
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
 sensitivity:                       # where BO + a learned prior beats the CNN's ranking (declared before it is run;
-  draws: 1                         # python -m bakgrasp.emulate.sensitivity): the first report seeds, per cell
+  draws: 1                         # python -m bakgrasp.pipeline.sensitivity): the first report seeds, per cell
                                    # (1 x 16 pairs: ~50 min on 2 cores; 3 draws would take ~2.5 h here)
   runs: 1
   methods: [se, bak, random, pibo] # and top-10
@@ -24,7 +24,7 @@ truth:                             # hidden physical truth per object (sim-to-re
   friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
   mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)
   com_shift: [0.3, 0.6]            # CoM moved this fraction towards the heavy part (hammer head, pan body)
-camera:                            # Kinect-like depth camera (bakgrasp.emulate.camera)
+camera:                            # Kinect-like depth camera (bakgrasp.sim.camera)
   intrinsics: {width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5}
   eye: [0.55, 0.0, 0.60]
   target: [0.0, 0.0, 0.0]

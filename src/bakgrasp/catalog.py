@@ -136,5 +136,85 @@ def markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+# ---------------------------------------------------------------------------------------------------------
+# The procedural library's structural variants of each category (bakgrasp.objects.generators builds each one)
+
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "bottle": ("wine", "water", "square"),
+    "can": ("soda", "slim", "food", "tuna", "tapered", "oval", "aerosol"),
+    "mug": ("round", "square", "d_handle", "tapered_round"),
+    "wine_glass": ("tulip", "flute", "coupe"),
+    "knife": ("chef", "paring", "bread", "cleaver", "fillet"),
+    "scissors": ("symmetric", "asymmetric", "kitchen"),
+    "screwdriver": ("flat", "phillips", "stubby"),
+    "pan": ("frying", "saucepan", "paella"),
+    "spatula": ("flat", "slotted", "turner"),
+    "spoon": ("tea", "table", "soup"),
+    "fork": ("three_tine", "four_tine", "salad"),
+    "hammer": ("claw", "ball_peen", "mallet"),
+    "pen": ("click", "capped", "marker", "pencil", "highlighter"),
+}
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The everyday objects (EOD) of the paper's robot experiments, with the tasks each was tried for (Table 3);
+# bakgrasp.emulate.eod makes their stand-ins and their hidden physics
+
+
+@dataclass(frozen=True)
+class EODObject:
+    name: str
+    category: str
+    variant: str  # the generator variant (objects.generators.VARIANTS)
+    tasks: tuple[str, ...]
+    mass: tuple[float, float]  # kg
+    heavy_part: str | None
+    rgba: tuple[float, float, float, float]
+    upright: bool = False  # stands on its base (mugs, pans) rather than lying flat
+
+
+EOD: dict[str, EODObject] = {
+    o.name: o
+    for o in (
+        EODObject(
+            "black_pan", "pan", "frying", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1), True
+        ),
+        EODObject(
+            "white_pan", "pan", "frying", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1), True
+        ),
+        EODObject("knife", "knife", "chef", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
+        EODObject("red_screwdriver", "screwdriver", "phillips", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
+        EODObject("black_screwdriver", "screwdriver", "flat", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
+        EODObject("spatula", "spatula", "turner", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
+        EODObject("red_hammer", "hammer", "claw", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
+        EODObject(
+            "black_hammer", "hammer", "ball_peen", ("handover", "pound"), (0.30, 0.45), "head", (0.15, 0.15, 0.15, 1)
+        ),
+        EODObject("pen", "pen", "click", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
+        EODObject("mug", "mug", "round", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1), True),
+    )
+}
+
+
+def parse_pairs(spec: str | list[str]) -> list[tuple[str, str]]:
+    """``"all"`` or a list of ``"<object>/<task>"`` → [(object, task)], checked against the EOD table."""
+    items = list(ALL_PAIRS) if spec == "all" else list(spec)
+    out = []
+    for item in items:
+        name, _, task = str(item).partition("/")
+        if name not in EOD:
+            raise ValueError(f"emulate.pairs: unknown object {name!r} in {item!r} (known: {', '.join(EOD)})")
+        if task not in EOD[name].tasks:
+            raise ValueError(f"emulate.pairs: {item!r}: the paper pairs {name} with {', '.join(EOD[name].tasks)}")
+        get(EOD[name].category).suitable_parts(task)  # raises if the catalog disagrees
+        out.append((name, task))
+    if not out:
+        raise ValueError("emulate.pairs is empty")
+    return out
+
+
+ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
+
+
 if __name__ == "__main__":
     print(markdown(), end="")

@@ -9,10 +9,9 @@
     bakgrasp session show FILE [--json] [--picture P.png]
 
 ``--model`` everywhere: a model file or an MLflow URI (``runs:/<id>/model``, ``models:/bakgrasp-togcnn/<v>``);
-default the pipeline's
-``data/model/model.pt``.  Poses are 4 × 4 gripper poses in the input's frame (the mesh or cloud file's; a
-depth image's camera-pose world).  Every failure is one line on stderr naming the file or value, exit 2;
-``--unchecked`` rankings none of whose grasps passed the checks exit 3.
+default ``paths.model`` of ``conf/``, the pipeline's ``data/model/model.pt``.  Poses are 4 × 4 gripper poses
+in the input's frame (the mesh or cloud file's; a depth image's camera-pose world).  Every failure is one
+line on stderr naming the file or value, exit 2; ``--unchecked`` rankings none of whose grasps passed the checks exit 3.
 Shell completion: ``eval "$(_BAKGRASP_COMPLETE=bash_source bakgrasp)"`` (zsh: ``zsh_source``).
 """
 
@@ -25,11 +24,10 @@ from pathlib import Path
 
 import click
 import numpy as np
+from filelock import Timeout
 
 from . import catalog
 from .errors import InputError
-
-DEFAULT_MODEL = "data/model/model.pt"
 
 
 def _fail(msg: str) -> None:
@@ -37,7 +35,8 @@ def _fail(msg: str) -> None:
     sys.exit(2)
 
 
-def _planner(model: str, workspace: str | None = None):
+def _planner(model: str | None, workspace: str | None = None):
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner import Planner
 
     over = [] if workspace is None else [f"planner.workspace={workspace}"]
@@ -71,9 +70,9 @@ class _Guard(click.Group):
 task_option = click.option("--task", required=True, type=click.Choice(catalog.TASKS), help="the task to grasp for")
 model_option = click.option(
     "--model",
-    default=DEFAULT_MODEL,
-    show_default=True,
-    help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)",
+    default=None,
+    help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)  "
+    "[default: conf/'s paths.model, data/model/model.pt]",
 )
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
 units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
@@ -120,6 +119,7 @@ def _print_ranking(r, as_json: bool) -> None:
 @json_option
 def score(observation, task, top, by, units, no_table, workspace, unchecked, model, as_json):
     """Rank grasps on a mesh (obj/stl/ply/off) or a point cloud (ply/pcd)."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import CloudObservation, MeshObservation, as_observation
 
     obs = as_observation(observation)
@@ -143,6 +143,7 @@ def score(observation, task, top, by, units, no_table, workspace, unchecked, mod
 @json_option
 def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json):
     """Rank grasps seen in a depth image (the table is found and removed)."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import DepthObservation
 
     obs = DepthObservation(Path(depth), Path(intrinsics), Path(camera_pose)).check()
@@ -173,6 +174,7 @@ def session_new(
     file, mesh, cloud, depth, intrinsics, camera_pose, task, method, seed, trials, units, workspace, force, model
 ):
     """Perceive the scene and start a session in FILE."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner import GraspSession
     from .planner.observation import observe
 
@@ -185,6 +187,7 @@ def session_new(
 
 
 def _load(file: str, model: str):
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner import GraspSession
 
     return GraspSession.load(file, _planner(model))
@@ -194,8 +197,7 @@ def _load(file: str, model: str):
 def _locked(file: str):
     """The session file's lock, held across load → ask/tell → save: a second process waits for it (then
     sees the first one's result: a second tell of one grasp is refused, never lost)."""
-    from filelock import Timeout
-
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.session import session_lock
 
     lock = session_lock(Path(file))
@@ -234,6 +236,7 @@ def session_ask(file, model, as_json):
 @model_option
 def session_tell(file, score, model):
     """The 0–4 score of the grasp last asked for (plain decimal: 0, 2.5, 4)."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.session import parse_score
 
     y = parse_score(score)
@@ -274,6 +277,7 @@ def session_show(file, picture, model, as_json):
 
 def session_picture(s, path: Path) -> None:
     """The object's mesh (input frame) with every tried grasp's point and approach, coloured by score."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .objects.gallery import equal_axes
     from .plotting import pyplot, save_png
 

@@ -12,11 +12,11 @@ o = p + s·n, the palm front s along the normal from p: s = the palm offset of t
 where known (the gripper stops at first contact, then backs off by d), else s = d.  A parallel gripper is
 symmetric under ψ → ψ + π; rolls are kept in [0, 2π) so a transformed pose is the same matrix.
 
-Grid (:class:`GraspSpace`, ``conf/grasp/``): per object ``points`` area-uniform surface points × ``rolls``
-× ``standoffs`` (4,500 = 500 × 3 × 3), point-major: grasp g = (i·|ψ| + j)·|d| + k.  The robot's
-candidates take ``robot_standoffs`` instead (the paper cut the standoff from 4 to 3 cm on the hardware);
-BO searches ψ and d continuously within the robot grid's [min, max]; the largest standoff the network was
-trained on is ``max(standoffs)``.
+Grid (:func:`grid` of a :class:`~bakgrasp.schema.GraspSpace`, ``conf/grasp/``): per object ``points``
+area-uniform surface points × ``rolls`` × ``standoffs`` (4,500 = 500 × 3 × 3), point-major: grasp
+g = (i·|ψ| + j)·|d| + k.  The robot's candidates take ``robot_standoffs`` instead (the paper cut the
+standoff from 4 to 3 cm on the hardware); BO searches ψ and d continuously within the robot grid's
+[min, max]; the largest standoff the network was trained on is ``max(standoffs)``.
 
 Network encoding (paper Sec. 3.2: "we scale an object mesh to fit inside 50³ … we also scale the grasping
 points"):  f = ((u − c)/c, n, ψ/π mod 1, d·d_scale) ∈ R⁸ with u = T·p in voxel coordinates, c = D/2 and T
@@ -26,66 +26,16 @@ the object's voxel transform (:func:`encode`, numpy or differentiable torch).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated, Any
+from typing import Any
 
 import numpy as np
 import torch
 import trimesh
-from pydantic import Field
 
-from .settings import Section
+from .schema import GraspSpace
 
 _P, _N, _PSI, _D = slice(0, 3), slice(3, 6), 6, 7  # the [N, 8] layout (only here)
 WIDTH = 8
-
-
-class GraspSpace(Section):
-    """The grasp grid, the robot's grid, the ranges BO searches and the feature scaling (``conf/grasp/``);
-    stored with every trained model (``meta["grasp"]``)."""
-
-    points: Annotated[int, Field(gt=0)]  # surface points per object
-    rolls: Annotated[tuple[float, ...], Field(min_length=1)]  # ψ of the grid (rad)
-    standoffs: Annotated[tuple[Annotated[float, Field(ge=0)], ...], Field(min_length=1)]  # d of the training grid (m)
-    d_scale: Annotated[float, Field(gt=0)]  # network feature d·d_scale
-    robot_standoffs: Annotated[tuple[Annotated[float, Field(ge=0)], ...], Field(min_length=1)]  # the robot's d (m)
-
-    @property
-    def per_point(self) -> int:
-        return len(self.rolls) * len(self.standoffs)
-
-    @property
-    def grasps_per_object(self) -> int:
-        return self.points * self.per_point
-
-    @property
-    def max_standoff(self) -> float:
-        """The largest standoff the network was trained on (a robot's table stop may grow d up to it)."""
-        return float(max(self.standoffs))
-
-    @property
-    def roll_range(self) -> tuple[float, float]:
-        """BO's continuous ψ: the grid's [min, max] (the CNN's ξ̂ is informed only there)."""
-        return float(min(self.rolls)), float(max(self.rolls))
-
-    @property
-    def standoff_range(self) -> tuple[float, float]:
-        """BO's continuous d: the robot grid's [min, max]."""
-        return float(min(self.robot_standoffs)), float(max(self.robot_standoffs))
-
-    def robot(self) -> "GraspSpace":
-        """The space of the robot's candidates: the grid with the robot's standoffs."""
-        return self.replace(standoffs=self.robot_standoffs)
-
-    def grid(self, points: np.ndarray, normals: np.ndarray) -> "Grasps":
-        """[P·|ψ|·|d|] grasps (p, n, ψ, d) of surface points [P, 3] with their normals, point-major."""
-        P, R, D = len(points), len(self.rolls), len(self.standoffs)
-        shape = (P, R, D)
-        return Grasps(
-            point=np.broadcast_to(np.asarray(points, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
-            normal=np.broadcast_to(np.asarray(normals, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
-            roll=np.broadcast_to(np.asarray(self.rolls, np.float64)[None, :, None], shape).reshape(-1),
-            standoff=np.broadcast_to(np.asarray(self.standoffs, np.float64)[None, None, :], shape).reshape(-1),
-        )
 
 
 def tangent_frame(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -236,6 +186,19 @@ class Grasps:
     def moved(self, offset: np.ndarray) -> "Grasps":
         """Translated by ``offset`` [3] (e.g. an object frame's origin in the world)."""
         return Grasps(self.point + np.asarray(offset, np.float64), self.normal, self.roll, self.standoff)
+
+
+def grid(space: GraspSpace, points: np.ndarray, normals: np.ndarray) -> Grasps:
+    """[P·|ψ|·|d|] grasps (p, n, ψ, d) of surface points [P, 3] with their normals on the grid of ``space``,
+    point-major."""
+    P, R, D = len(points), len(space.rolls), len(space.standoffs)
+    shape = (P, R, D)
+    return Grasps(
+        point=np.broadcast_to(np.asarray(points, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
+        normal=np.broadcast_to(np.asarray(normals, np.float64)[:, None, None, :], (*shape, 3)).reshape(-1, 3),
+        roll=np.broadcast_to(np.asarray(space.rolls, np.float64)[None, :, None], shape).reshape(-1),
+        standoff=np.broadcast_to(np.asarray(space.standoffs, np.float64)[None, None, :], shape).reshape(-1),
+    )
 
 
 def rotated_roll(n: np.ndarray, psi: np.ndarray, R: np.ndarray) -> np.ndarray:

@@ -9,13 +9,19 @@ readers name the file they could not read.
 from __future__ import annotations
 
 import contextlib
+import csv
+import ctypes
+import hashlib
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import IO, Any, Iterator
 
 import numpy as np
+
+from .errors import BadData, MissingInput
 
 
 def _umask() -> int:
@@ -86,8 +92,6 @@ def _first_nonfinite(d: Any, where: str = "") -> str | None:
 
 def read_json(path: str | os.PathLike) -> Any:
     """Parse a JSON file; a missing, truncated or foreign file raises naming it."""
-    from .errors import BadData, MissingInput
-
     p = Path(path)
     if not p.is_file():
         raise MissingInput(f"{p} is missing")
@@ -104,8 +108,6 @@ def _no_constant(name: str) -> Any:
 def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
     """``np.load`` of one array (memory-mapped by default); a missing, truncated or foreign file raises an
     error naming it instead of numpy's ``mmap length is greater than file size``."""
-    from .errors import BadData, MissingInput
-
     p = Path(path)
     if not p.is_file():
         raise MissingInput(f"{p} is missing")
@@ -120,8 +122,6 @@ def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
 
 def require_finite(name: str, arr: np.ndarray, lo: float | None = None, hi: float | None = None) -> None:
     """Refuse NaN/inf (and values outside [lo, hi]) in ``arr``; the message names ``name`` and the count."""
-    from .errors import BadData
-
     a = np.asarray(arr)
     if not np.issubdtype(a.dtype, np.floating):
         return
@@ -171,8 +171,6 @@ def _json_default(o: Any) -> Any:
 def file_sha(*paths: str | os.PathLike, digits: int = 16, names: bool = False) -> str:
     """The first ``digits`` hex digits of the SHA-256 of the files' bytes in order (each preceded by its
     file name when ``names``), read in 1 MiB blocks."""
-    import hashlib
-
     h = hashlib.sha256()
     for path in paths:
         if names:
@@ -185,8 +183,6 @@ def file_sha(*paths: str | os.PathLike, digits: int = 16, names: bool = False) -
 
 def write_csv(path: str | os.PathLike, rows: list[dict[str, Any]]) -> None:
     """Rows of dicts (the first one's keys are the header) as CSV, atomically."""
-    import csv
-
     with atomic_open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -199,9 +195,6 @@ def quiet_stdout(stderr: bool = False) -> Iterator[None]:
     PyBullet prints its build time on import (to stderr) and V-HACD its progress (to stdout), which would
     corrupt a command's JSON output and bury a stage's summary.  The C library's buffers are flushed before
     the descriptors are restored, so nothing printed inside leaks out later."""
-    import ctypes
-    import sys
-
     fds = (1, 2) if stderr else (1,)
     sys.stdout.flush()
     sys.stderr.flush()
@@ -225,6 +218,7 @@ def quiet_stdout(stderr: bool = False) -> Iterator[None]:
 def import_pybullet() -> Any:
     """``pybullet``, imported without its build-time banner."""
     with quiet_stdout(stderr=True):
+        # lazy: imported under quiet_stdout, which keeps its build banner off the console
         import pybullet
 
     return pybullet

@@ -18,15 +18,28 @@ local question.
 
 from __future__ import annotations
 
+import platform
+from pathlib import Path
+
 import numpy as np
 import torch
 import torch.nn.functional as F
+from pydantic import ValidationError
 from torch import nn
 
-from .grasp import GraspSpace, encode, feature_point
-from .schema import ModelConfig
+from .errors import BadData, MissingInput
+from .grasp import encode, feature_point
+from .io import atomic_path
+from .schema import GraspSpace, ModelConfig
 
 N_TASKS = 6
+
+
+def pick_device(name: str) -> torch.device:
+    """``auto`` → CUDA when present, else CPU; any other name as torch spells it."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
 
 
 class MaskDropout(nn.Module):
@@ -251,8 +264,6 @@ def use_bf16(device: torch.device, precision: str) -> bool:
 def machine_info(device: str | torch.device, precision: str) -> dict:
     """What a report's numbers depend on beyond the config: the precision ``precision`` resolves to here
     (bf16 autocast only where the CPU has bf16 instructions), the device, the CPU and torch."""
-    import platform
-
     dev = torch.device(device)
     cpu = platform.processor() or platform.machine()
     try:
@@ -279,16 +290,12 @@ def autocast(device: torch.device, precision: str):
 
 def save_model(path, model: TOGCNN, meta: dict) -> None:
     """Weights + architecture as plain tensors and primitives (loadable with ``weights_only=True``)."""
-    from .io import atomic_path
-
     with atomic_path(path) as tmp:
         torch.save({"state_dict": model.state_dict(), "config": model.cfg.to_dict(), "meta": meta}, tmp)
 
 
 def model_space(meta: dict, path="model") -> GraspSpace:
     """The grasp space a model was trained with (``meta["grasp"]``); a model without one raises naming it."""
-    from .errors import BadData
-
     if "grasp" not in meta:
         raise BadData(
             f"{path}: the model has no grasp space in its metadata (trained by an older bakgrasp): "
@@ -306,10 +313,6 @@ def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
     The file is read with ``weights_only=True`` (no code runs); its architecture is validated
     (:class:`~bakgrasp.schema.ModelConfig`'s bounds) and every tensor's shape and dtype compared with the
     network that architecture builds on the ``meta`` device (no memory) before the real one is built."""
-    from pathlib import Path
-
-    from .errors import BadData, MissingInput
-
     p = Path(path)
     if not p.is_file():
         raise MissingInput(f"{p} is missing: run the train stage first (or point at a trained model)")
@@ -332,8 +335,6 @@ def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
 
 def _reason(exc: Exception) -> str:
     """One line: a configuration error names its key (``config.hidden: …``)."""
-    from pydantic import ValidationError
-
     if isinstance(exc, ValidationError):
         err = exc.errors()[0]
         return f"config.{'.'.join(str(x) for x in err['loc'])}: {err['msg']}"

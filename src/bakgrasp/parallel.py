@@ -16,8 +16,13 @@ that escapes is re-raised here with the item's index attached.
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import logging
 import multiprocessing as mp
 import os
+import signal
+import threading
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator, Sequence
 
@@ -40,13 +45,7 @@ def cpu_count() -> int:
 def die_with_parent(parent: int) -> None:
     """Make this (worker) process end when its parent does, however the parent ends (``kill -9`` too):
     Linux's parent-death signal, and a watchdog thread for the case the parent died before it was set."""
-    import signal
-    import threading
-    import time
-
     with contextlib.suppress(Exception):
-        import ctypes
-
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     if os.getppid() != parent:
@@ -67,6 +66,7 @@ def _init_worker(threads: int, parent: int) -> None:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[var] = str(threads)
     try:
+        # lazy: a worker that never runs torch does not import it
         import torch
 
         torch.set_num_threads(threads)
@@ -158,8 +158,7 @@ class RayExecutor:
         return kw, f"ray: a local cluster on {self.LOCAL_IP} with {kw['num_cpus']} CPUs"
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        import logging
-
+        # lazy: an optional executor (executor=ray)
         import ray
 
         if not ray.is_initialized():

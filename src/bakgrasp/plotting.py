@@ -11,9 +11,11 @@ from .io import atomic_path
 
 def pyplot() -> Any:
     """``matplotlib.pyplot`` on the non-interactive Agg backend (stages run headless)."""
+    # lazy: the Agg backend is chosen before pyplot is first imported
     import matplotlib
 
     matplotlib.use("Agg")
+    # lazy: the Agg backend is chosen before pyplot is first imported
     import matplotlib.pyplot as plt
 
     return plt

@@ -14,6 +14,8 @@ import sys
 import time
 from typing import Any, Iterable, Iterator
 
+from tqdm.auto import tqdm
+
 PLAIN_INTERVAL = 30.0  # seconds between plain lines
 
 
@@ -89,7 +91,5 @@ def progress(
     if os.environ.get("TQDM_DISABLE", "").lower() in ("1", "true", "yes"):
         return _Silent(iterable, total, desc, unit, initial)
     if sys.stderr.isatty():
-        from tqdm.auto import tqdm
-
         return tqdm(iterable, total=total, desc=desc, unit=unit, initial=initial, **bar)
     return PlainProgress(iterable, total, desc, unit, initial)

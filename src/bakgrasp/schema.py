@@ -6,22 +6,21 @@ types and ranges are checked, enums name what is allowed, unknown keys are refus
 (``+sim.nonexistent=1`` included), and every error names the full key and the value.  Library code takes
 the typed sections (``cfg.train``, ``cfg.gripper`` …), never a raw mapping.
 
-The models are pydantic v2 (``extra="forbid"``, frozen); lists become tuples.  Models that also carry
-behaviour (the gripper geometry :class:`bakgrasp.sim.gripper.GripperSpec`, the grasp space
-:class:`bakgrasp.grasp.GraspSpace`) subclass :class:`Section`
-where that behaviour lives.
+The models are pydantic v2 (``extra="forbid"``, frozen); lists become tuples.  What a section
+means is computed where that meaning lives: the grasp grid of a :class:`GraspSpace` by
+:func:`bakgrasp.grasp.grid`, the gripper's URDF and pad geometry of a :class:`GripperSpec` by
+:mod:`bakgrasp.sim.gripper`; a section keeps only properties derived from its own values.
 """
 
 from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Optional, Union
 
+import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from . import catalog
-from .grasp import GraspSpace
 from .settings import Section
-from .sim.gripper import GripperSpec
 
 # ------------------------------------------------------------------ value types
 
@@ -82,9 +81,73 @@ Range = tuple[float, float]
 # ------------------------------------------------------------------ small sections
 
 
+class GraspSpace(Section):
+    """The grasp grid, the robot's grid, the ranges BO searches and the feature scaling (``conf/grasp/``);
+    stored with every trained model (``meta["grasp"]``)."""
+
+    points: Annotated[int, Field(gt=0)]  # surface points per object
+    rolls: Annotated[tuple[float, ...], Field(min_length=1)]  # ψ of the grid (rad)
+    standoffs: Annotated[tuple[Annotated[float, Field(ge=0)], ...], Field(min_length=1)]  # d of the training grid (m)
+    d_scale: Annotated[float, Field(gt=0)]  # network feature d·d_scale
+    robot_standoffs: Annotated[tuple[Annotated[float, Field(ge=0)], ...], Field(min_length=1)]  # the robot's d (m)
+
+    @property
+    def per_point(self) -> int:
+        return len(self.rolls) * len(self.standoffs)
+
+    @property
+    def grasps_per_object(self) -> int:
+        return self.points * self.per_point
+
+    @property
+    def max_standoff(self) -> float:
+        """The largest standoff the network was trained on (a robot's table stop may grow d up to it)."""
+        return float(max(self.standoffs))
+
+    @property
+    def roll_range(self) -> tuple[float, float]:
+        """BO's continuous ψ: the grid's [min, max] (the CNN's ξ̂ is informed only there)."""
+        return float(min(self.rolls)), float(max(self.rolls))
+
+    @property
+    def standoff_range(self) -> tuple[float, float]:
+        """BO's continuous d: the robot grid's [min, max]."""
+        return float(min(self.robot_standoffs)), float(max(self.robot_standoffs))
+
+    def robot(self) -> "GraspSpace":
+        """The space of the robot's candidates: the grid with the robot's standoffs."""
+        return self.replace(standoffs=self.robot_standoffs)
+
+
+class GripperSpec(Section):
+    """The gripper's geometry and drive (``conf/gripper/``), and the geometry derived from it."""
+
+    name: str
+    opening: PosFloat  # m between the inner pad faces when fully open
+    stroke: PosFloat  # m per finger
+    finger_length: PosFloat  # along z
+    finger_width: PosFloat  # along x
+    finger_thickness: PosFloat  # along y
+    palm_depth: PosFloat  # along z (behind z = 0)
+    palm_width: PosFloat  # along y
+    palm_height: PosFloat  # along x
+    palm_mass: PosFloat
+    finger_mass: PosFloat
+    max_force: PosFloat  # N per finger
+    max_velocity: PosFloat  # m/s
+    friction: Annotated[float, Field(ge=0)]  # rigid plastic
+
+    @model_validator(mode="after")
+    def _stroke(self) -> "GripperSpec":
+        if self.stroke * 2 > self.opening + 1e-9:
+            raise ValueError(f"gripper.stroke={self.stroke} must be at most half of gripper.opening={self.opening}")
+        return self
+
+
 class Paths(Section):
     data: str
     reports: str
+    model: str  # the trained network's file (train writes it beside its checkpoints)
 
 
 class Profile(Section):
@@ -187,14 +250,12 @@ class SimSettings(Section):
 
 
 def _holdout_variants(v: dict) -> dict:
-    from .objects.generators import VARIANTS
-
     for cat, var in v.items():
-        if cat not in VARIANTS:
-            raise ValueError(f"shard.holdout_variants.{cat}: not a category (known: {', '.join(VARIANTS)})")
-        if var not in VARIANTS[cat]:
+        if cat not in catalog.VARIANTS:
+            raise ValueError(f"shard.holdout_variants.{cat}: not a category (known: {', '.join(catalog.VARIANTS)})")
+        if var not in catalog.VARIANTS[cat]:
             raise ValueError(
-                f"shard.holdout_variants.{cat}={var!r}: not one of its variants ({', '.join(VARIANTS[cat])})"
+                f"shard.holdout_variants.{cat}={var!r}: not one of its variants ({', '.join(catalog.VARIANTS[cat])})"
             )
     return v
 
@@ -359,13 +420,11 @@ class Intrinsics(Section):
 
     @property
     def K(self):
-        import numpy as np
-
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
 
 class CameraSettings(Section):
-    """A Kinect-like depth camera (:mod:`bakgrasp.emulate.camera`)."""
+    """A Kinect-like depth camera (:mod:`bakgrasp.sim.camera`)."""
 
     intrinsics: Intrinsics
     eye: tuple[float, float, float]  # world position (m)
@@ -488,9 +547,7 @@ class PlannerSettings(Section):
 
 
 def _pairs(v):
-    from .emulate.eod import parse_pairs
-
-    parse_pairs(v)  # raises naming the pair
+    catalog.parse_pairs(v)  # raises naming the pair
     return v
 
 
@@ -536,7 +593,7 @@ class MapSlice(Section):
 
 
 class Sensitivity(Section):
-    """The sensitivity map (bakgrasp.emulate.sensitivity): declared before it is run."""
+    """The sensitivity map (bakgrasp.pipeline.sensitivity): declared before it is run."""
 
     draws: PosInt  # the first this many report seeds per cell
     runs: PosInt

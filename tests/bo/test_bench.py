@@ -9,8 +9,8 @@ import mlflow
 import numpy as np
 import pytest
 
-from bakgrasp.bo.bench import run_bo_bench
 from bakgrasp.bo.curves import mean_ci
+from bakgrasp.pipeline.bo_bench import run_bo_bench
 
 TINY = [
     "bo.runs=2",
@@ -120,7 +120,7 @@ def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, t
     members are seeded by run index, and the batched engine treats them separately."""
     import json
 
-    from bakgrasp.bo.bench import first_runs, run_bo_bench
+    from bakgrasp.pipeline.bo_bench import first_runs, run_bo_bench
 
     base = [*TINY, "bench.names=[ackley2d]", "bo.phi_study.enabled=false", "bo.methods=[random,se,bak]"]
     big = compose(*base, "bo.runs=3", f"paths.data={tmp_path / 'big'}", f"paths.reports={tmp_path / 'big'}")

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from bakgrasp.catalog import EOD
 from bakgrasp.config import defaults
 from bakgrasp.emulate.cell import Cell
-from bakgrasp.emulate.eod import EOD, Physics, instance, sample_physics
+from bakgrasp.emulate.eod import Physics, instance, sample_physics
 
 
 @pytest.fixture(scope="session")

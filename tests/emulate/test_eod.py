@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from bakgrasp import catalog
+from bakgrasp.catalog import EOD
 from bakgrasp.config import defaults
-from bakgrasp.emulate.eod import EOD, instance
+from bakgrasp.emulate.eod import instance
 from bakgrasp.objects.ingest import procedural_record
 
 

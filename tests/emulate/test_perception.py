@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from bakgrasp.config import defaults
-from bakgrasp.emulate.camera import add_noise, backproject, camera_pose, render
 from bakgrasp.grasp import Grasps
+from bakgrasp.pinhole import backproject, camera_pose
 from bakgrasp.planner.perception import gripper_boxes, heightfield_mesh, perceive, table_clear
+from bakgrasp.sim.camera import add_noise, render
 from bakgrasp.sim.world import world
 
 MAX_D = defaults().grasp.max_standoff

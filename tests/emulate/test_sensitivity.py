@@ -6,7 +6,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from bakgrasp.config import compose, settings
-from bakgrasp.emulate.sensitivity import cell_params, cell_success, plot_map
+from bakgrasp.pipeline.sensitivity import cell_params, cell_success, plot_map
 
 
 def test_a_cell_sets_its_two_dials_the_report_draws_and_the_methods():

@@ -7,8 +7,8 @@ import numpy as np
 import torch
 
 from bakgrasp.config import compose, defaults
-from bakgrasp.emulate.stage import run_emulate
 from bakgrasp.model import TOGCNN, save_model
+from bakgrasp.pipeline.emulate import run_emulate
 
 TINY = [
     "emulate.pairs=[knife/cut]",
@@ -86,7 +86,7 @@ def test_bad_emulate_config_names_the_key():
     import pytest
 
     from bakgrasp.config import ConfigError, settings
-    from bakgrasp.emulate.stage import stage_settings
+    from bakgrasp.pipeline.emulate import stage_settings
 
     with pytest.raises(ConfigError, match="unknown object 'teapot'"):
         settings(compose(["emulate.pairs=[teapot/pour]"]))

@@ -43,9 +43,9 @@ def overrides(base: Path) -> list[str]:
 @pytest.fixture(scope="session")
 def dataset(tmp_path_factory) -> Path:
     from bakgrasp.config import compose
-    from bakgrasp.learn.shard import run_shard
-    from bakgrasp.objects.ingest import run_ingest
-    from bakgrasp.sim.stage import run_simulate
+    from bakgrasp.pipeline.ingest import run_ingest
+    from bakgrasp.pipeline.shard import run_shard
+    from bakgrasp.pipeline.simulate import run_simulate
 
     base = tmp_path_factory.mktemp("learn")
     cfg = compose(overrides(base), root=ROOT)

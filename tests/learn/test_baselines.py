@@ -65,9 +65,9 @@ def test_iou_novelty_and_nearest_transfer_on_constructed_grids():
 
 
 def test_variants_and_categories_protocols_never_share_with_training():
+    from bakgrasp.catalog import VARIANTS
     from bakgrasp.config import defaults
-    from bakgrasp.learn.shard import ShardError, protocol_split
-    from bakgrasp.objects.generators import VARIANTS
+    from bakgrasp.pipeline.shard import ShardError, protocol_split
 
     ids, cats, vars_ = [], [], []
     for c, vs in VARIANTS.items():

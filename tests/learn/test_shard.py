@@ -5,7 +5,7 @@ import pytest
 
 from bakgrasp.io import read_json
 from bakgrasp.learn.dataset import Shards
-from bakgrasp.learn.shard import ShardError, split_objects
+from bakgrasp.pipeline.shard import ShardError, split_objects
 
 
 def test_split_never_shares_an_object_and_covers_every_category():

@@ -5,9 +5,10 @@ import pytest
 import torch
 
 from bakgrasp.io import read_json
-from bakgrasp.learn import train as train_mod
-from bakgrasp.learn.evaluate import max_f1, precision_at, run_evaluate, suitability
-from bakgrasp.learn.train import run_train
+from bakgrasp.learn.evaluate import max_f1, precision_at, suitability
+from bakgrasp.pipeline import train as train_mod
+from bakgrasp.pipeline.evaluate import run_evaluate
+from bakgrasp.pipeline.train import run_train
 
 
 def _weights(path):

@@ -57,8 +57,8 @@ def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_pare
     assert best.data.metrics["best_val_MAP"] == max(vals.values())
 
     # the logged model loads by URI (and by the registry's name) and scores grasps like the file it wraps
-    from bakgrasp.learn.mlflow_model import COLUMNS, score_grasps
     from bakgrasp.model import load_model
+    from bakgrasp.pipeline.mlflow_model import COLUMNS, score_grasps
 
     child = children[0]
     shards = Shards(data / "shards")
@@ -69,7 +69,7 @@ def test_a_two_job_train_sweep_logs_validation_metrics_and_models_under_one_pare
         "transform": np.asarray(shards.objects[i]["transform"], dtype=np.float64),
         "grasps": grasps,
     }
-    from bakgrasp import tracking
+    from bakgrasp.pipeline import tracking
 
     tracking._set_uri(f"sqlite:///{db}")  # as the stages do: later stages in this process ignore the exported env
     loaded = mlflow.pyfunc.load_model(f"runs:/{child.info.run_id}/model")

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from bakgrasp import catalog
-from bakgrasp.objects.generators import GENERATORS, VARIANTS, generate
+from bakgrasp.catalog import VARIANTS
+from bakgrasp.objects.generators import GENERATORS, generate
 
 ALL = [(c, v) for c in catalog.CATEGORY_NAMES for v in VARIANTS[c]]
 

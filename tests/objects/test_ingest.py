@@ -14,8 +14,8 @@ from bakgrasp import catalog
 from bakgrasp.errors import StageFailed
 from bakgrasp.io import read_json
 from bakgrasp.objects.generators import generate
-from bakgrasp.objects.ingest import run_ingest
 from bakgrasp.objects.store import ObjectRecord, load_objects
+from bakgrasp.pipeline.ingest import run_ingest
 
 
 def test_procedural_ingest_writes_objects_manifest_report_and_gallery(compose, tmp_path):

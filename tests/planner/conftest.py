@@ -48,8 +48,8 @@ def depth_scene(tmp_path_factory) -> dict:
     """The mallet lying on a table, seen by the emulated Kinect: a 16-bit PNG (mm), intrinsics and pose JSON."""
     import open3d as o3d
 
-    from bakgrasp.emulate.camera import camera_pose
     from bakgrasp.learn.perceived import depth_on_table
+    from bakgrasp.pinhole import camera_pose
 
     d = tmp_path_factory.mktemp("planner-depth")
     cam = defaults().emulate.camera

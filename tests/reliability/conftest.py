@@ -45,10 +45,10 @@ def base(tmp: Path) -> list[str]:
 def pipeline(tmp_path_factory) -> Path:
     """ingest → simulate → shard → train of the tiny config, once."""
     from bakgrasp.config import compose
-    from bakgrasp.learn.shard import run_shard
-    from bakgrasp.learn.train import run_train
-    from bakgrasp.objects.ingest import run_ingest
-    from bakgrasp.sim.stage import run_simulate
+    from bakgrasp.pipeline.ingest import run_ingest
+    from bakgrasp.pipeline.shard import run_shard
+    from bakgrasp.pipeline.simulate import run_simulate
+    from bakgrasp.pipeline.train import run_train
 
     tmp = tmp_path_factory.mktemp("pipeline")
     cfg = compose(base(tmp), root=ROOT)

@@ -11,6 +11,7 @@ import yaml
 
 from bakgrasp import config
 from bakgrasp.config import ConfigError, compose, settings
+from bakgrasp.pipeline.stage import section_hash
 
 from .conftest import ROOT, base, run_stage
 
@@ -79,7 +80,8 @@ def test_no_schema_holds_a_default_so_conf_is_the_only_source():
 def test_configuration_reaches_code_one_way():
     """No module reads a raw config node (OmegaConf.select, from_config/from_dict copies, cfg.get)."""
     src = ROOT / "src" / "bakgrasp"
-    allowed = {"config.py", "tracking.py"}  # the loader itself; Hydra's callback gets a raw config
+    # the loader and the stage entry; Hydra's callback gets a raw config
+    allowed = {"config.py", "stage.py", "tracking.py"}
     offenders = []
     for f in src.rglob("*.py"):
         text = f.read_text()
@@ -112,7 +114,7 @@ def test_params_yaml_with_a_bad_key_is_refused_naming_the_file(tmp_path, clean_e
 
 def test_the_validated_config_is_what_the_stages_hash_and_log(tmp_path):
     cfg = settings(compose(base(tmp_path), root=ROOT))
-    assert config.section_hash(cfg, ["sim"]) == config.section_hash(compose(base(tmp_path), root=ROOT), ["sim"])
+    assert section_hash(cfg, ["sim"]) == section_hash(compose(base(tmp_path), root=ROOT), ["sim"])
     assert Path(cfg.paths.data) == tmp_path / "data"
     assert cfg.to_dict()["grasp"]["rolls"] == [0.0, 0.7853981633974483, 1.5707963267948966]
 

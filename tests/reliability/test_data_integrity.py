@@ -12,11 +12,12 @@ import torch
 
 from bakgrasp.errors import BadData, MissingInput, StageFailed, StaleInput
 from bakgrasp.io import read_json, write_json
-from bakgrasp.learn.evaluate import run_evaluate
-from bakgrasp.learn.shard import run_shard
-from bakgrasp.learn.train import check_finite_loss, run_train
+from bakgrasp.learn.train import check_finite_loss
 from bakgrasp.model import load_model
-from bakgrasp.sim.stage import run_simulate
+from bakgrasp.pipeline.evaluate import run_evaluate
+from bakgrasp.pipeline.shard import run_shard
+from bakgrasp.pipeline.simulate import run_simulate
+from bakgrasp.pipeline.train import run_train
 
 from .conftest import base, run_stage
 

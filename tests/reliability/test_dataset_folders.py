@@ -16,9 +16,9 @@ import trimesh
 from bakgrasp.config import settings
 from bakgrasp.io import read_json
 from bakgrasp.objects.generators import generate
-from bakgrasp.objects.ingest import run_ingest, run_sources
 from bakgrasp.objects.prepare import prepare
 from bakgrasp.objects.store import load_objects
+from bakgrasp.pipeline.ingest import run_ingest, run_sources
 
 
 def _mesh(path: Path, category: str, seed: int = 0) -> Path:

@@ -13,8 +13,8 @@ import mlflow
 import psutil
 import pytest
 
-from bakgrasp import tracking
 from bakgrasp.config import compose, settings
+from bakgrasp.pipeline import tracking
 
 from .conftest import ROOT, base
 
@@ -51,7 +51,7 @@ def test_pool_workers_die_with_a_killed_parent(tmp_path, clean_env):
 
 RACE = textwrap.dedent("""
     import sys
-    from bakgrasp.tracking import ensure_store
+    from bakgrasp.pipeline.tracking import ensure_store
     ensure_store(sys.argv[1])
 """)
 
@@ -80,7 +80,7 @@ def _runs(db, stage):
 
 def test_a_failing_stage_leaves_a_failed_run_opened_before_its_work(tmp_path):
     cfg = settings(compose([*base(tmp_path), "tracking.enabled=true"], root=ROOT))
-    from bakgrasp.learn.shard import run_shard
+    from bakgrasp.pipeline.shard import run_shard
 
     with pytest.raises(FileNotFoundError):
         run_shard(cfg)  # no grasp tables: fails at once, after its run was opened
@@ -95,7 +95,7 @@ def test_a_failing_stage_leaves_a_failed_run_opened_before_its_work(tmp_path):
 HOLD = textwrap.dedent("""
     import sys, time
     from bakgrasp.config import compose, settings
-    from bakgrasp.tracking import stage_run
+    from bakgrasp.pipeline.tracking import stage_run
     cfg = settings(compose(sys.argv[1:]))
     with stage_run("evaluate", cfg):
         print("open", flush=True)

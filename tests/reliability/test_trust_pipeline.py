@@ -35,7 +35,7 @@ def test_a_shard_array_swapped_for_another_runs_is_refused(work):
 
 def test_a_swapped_grasp_table_gives_new_shards_and_a_new_training(work):
     """The shard stage's hash covers the grasp tables' digests: another table's content is another input."""
-    from bakgrasp.learn.shard import run_shard
+    from bakgrasp.pipeline.shard import run_shard
 
     tmp, make = work
     before = json.loads((tmp / "data" / "shards" / "index.json").read_text())
@@ -79,8 +79,9 @@ def test_a_file_size_limit_is_one_line_and_exit_2(work):
 
 
 def test_temporary_files_of_a_killed_run_do_not_survive_a_successful_rerun(work):
-    from bakgrasp.config import _run_checked, compose
-    from bakgrasp.learn.shard import run_shard
+    from bakgrasp.config import compose
+    from bakgrasp.pipeline.shard import run_shard
+    from bakgrasp.pipeline.stage import _run_checked
 
     tmp, _ = work
     stale = tmp / "data" / "shards" / ".xi.npy.k3j2h1.tmp"
@@ -93,7 +94,7 @@ def test_temporary_files_of_a_killed_run_do_not_survive_a_successful_rerun(work)
 
 def test_a_store_created_under_a_size_limit_is_never_half_made(tmp_path, clean_env):
     db = tmp_path / "mlflow.db"
-    code = f"from bakgrasp.tracking import ensure_store; ensure_store('sqlite:///{db}')"
+    code = f"from bakgrasp.pipeline.tracking import ensure_store; ensure_store('sqlite:///{db}')"
     r = subprocess.run(
         ["bash", "-c", f'ulimit -f 300; exec {sys.executable} -c "{code}"'],
         env=clean_env,
@@ -121,7 +122,7 @@ def test_a_half_made_store_is_repaired_with_a_message(tmp_path, clean_env, limit
     )
     assert db.is_file()
     code = (
-        f"from bakgrasp.tracking import ensure_store; import mlflow; ensure_store('sqlite:///{db}'); "
+        f"from bakgrasp.pipeline.tracking import ensure_store; import mlflow; ensure_store('sqlite:///{db}'); "
         f"print(mlflow.MlflowClient('sqlite:///{db}').create_experiment('x'))"
     )
     r = subprocess.run([sys.executable, "-c", code], env=clean_env, capture_output=True, text=True, timeout=300)

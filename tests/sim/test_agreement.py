@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from bakgrasp.config import defaults
-from bakgrasp.grasp import Grasps, sample_surface
+from bakgrasp.grasp import Grasps, grid, sample_surface
 from bakgrasp.objects.ingest import procedural_record
+from bakgrasp.sim.gripper import pad_y
 from bakgrasp.sim.kinematic import GRASP, close_kinematic
 from bakgrasp.sim.physics import close_physics
 from bakgrasp.sim.world import SimWorld
@@ -25,7 +26,7 @@ def _pad_distance(spec, grasps, res, i, f, pts):
     loc = (pts - palm) @ R
     dx = np.maximum(np.abs(loc[:, 0]) - spec.finger_width / 2, 0.0)
     dz = np.maximum(np.maximum(-loc[:, 2], loc[:, 2] - spec.finger_length), 0.0)
-    dy = loc[:, 1] - spec.pad_y(f, res.q[i, f])
+    dy = loc[:, 1] - pad_y(spec, f, res.q[i, f])
     return np.sqrt(dx**2 + dy**2 + dz**2)
 
 
@@ -37,7 +38,7 @@ def test_fast_path_agrees_with_the_physics_reference():
         for k, cat in enumerate(CATEGORIES):
             rec = procedural_record(cat, 0)
             pts, nrm, _ = sample_surface(rec.mesh, 8, seed=11 + k)
-            g = defaults().grasp.grid(pts, nrm).array()  # 8 points × 3 rolls × 3 standoffs
+            g = grid(defaults().grasp, pts, nrm).array()  # 8 points × 3 rolls × 3 standoffs
             radius = float(np.linalg.norm(rec.vertices, axis=1).max())
             world.load_object(rec.vertices, rec.faces)
             kin = close_kinematic(world, spec, g, radius)

@@ -6,6 +6,7 @@ import trimesh
 
 from bakgrasp.config import defaults
 from bakgrasp.grasp import gripper_rotation
+from bakgrasp.sim.gripper import urdf
 from bakgrasp.sim.kinematic import COLLISION, GRASP, NO_CONTACT, close_kinematic
 from bakgrasp.sim.world import SimWorld
 
@@ -20,7 +21,7 @@ def world():
 
 
 def test_urdf_loads_with_two_limited_prismatic_fingers(world):
-    gid = world.gripper(SPEC.urdf())
+    gid = world.gripper(urdf(SPEC))
     p = world.p
     assert p.getNumJoints(gid, physicsClientId=world.cid) == 2
     for j in range(2):

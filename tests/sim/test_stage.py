@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from bakgrasp.io import read_json
-from bakgrasp.objects.ingest import run_ingest
-from bakgrasp.sim.stage import run_simulate
+from bakgrasp.pipeline.ingest import run_ingest
+from bakgrasp.pipeline.simulate import run_simulate
 
 TINY = ("grasp.points=20", "sim.label_samples=2000")
 

@@ -3,6 +3,8 @@ figure (mean best cost per trial with 95 % bands), long-format CSV rows for ``dv
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 from typing import Any
 
@@ -135,8 +137,6 @@ def plot_study(panels: dict[tuple[str, str], Stats], out: Path, runs: int, engin
 
 def read_stats(path: Path) -> dict[tuple[str, str], Stats]:
     """The statistics a curve CSV (:func:`curve_rows`) holds, keyed by (bench, variant) ("" where absent)."""
-    import csv
-
     acc: dict[tuple[str, str], dict[str, list]] = {}
     with open(path, newline="", encoding="utf-8") as f:
         for r in csv.DictReader(f):
@@ -178,8 +178,6 @@ def bench_title(name: str, runs: int | None, engine: str) -> str:
 
 
 def _runs(folder: Path, name: str) -> int | None:
-    import json
-
     s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     if name == "phi_study":
         first = next(iter(next(iter(s.get("phi_study", {}).values())).values()))

@@ -33,6 +33,7 @@ point. Each fallback is counted in :attr:`BOResult.fallbacks`.
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import time
 from dataclasses import dataclass, field
@@ -173,6 +174,7 @@ def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
 def fit_lbfgs(model: SingleTaskGP) -> None:
     """BoTorch's ``fit_gpytorch_mll`` (L-BFGS-B to convergence on the members' summed loss: separable, so each
     member reaches its own optimum); the members' idle sub-kernels are put back as they were."""
+    # lazy: BoTorch takes ~2 s to import; only fitting and the optimiser need it
     from botorch.fit import fit_gpytorch_mll
 
     idle = [(p, keep, p.detach().clone()) for p, keep in _idle_masks(model)]
@@ -272,6 +274,7 @@ def refine_lbfgs(
     ``gen_candidates_scipy`` uses for independent restarts).  An objective value depends only on its own point,
     so the summed objective's gradient is each problem's; the converged problems drop out of the batch (the
     batch is still evaluated whole, with the dropped ones at their start: cheaper than regrouping the GP)."""
+    # lazy: BoTorch takes ~2 s to import; only fitting and the optimiser need it
     from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
 
     G, R, d = starts.shape
@@ -312,14 +315,10 @@ def _json_values(v: torch.Tensor) -> list:
 
 
 def _torch_gen_state(g: torch.Generator) -> str:
-    import base64
-
     return base64.b64encode(g.get_state().numpy().tobytes()).decode("ascii")
 
 
 def _torch_gen_tensor(text: str) -> torch.Tensor:
-    import base64
-
     return torch.frombuffer(bytearray(base64.b64decode(text)), dtype=torch.uint8)
 
 

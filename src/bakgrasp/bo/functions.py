@@ -31,6 +31,7 @@ from typing import Callable
 import torch
 from botorch.test_functions import Ackley, Rastrigin
 from botorch.test_functions.synthetic import SyntheticTestFunction
+from torch.quasirandom import SobolEngine
 
 from ..schema import BENCHMARKS, PHI_VARIANTS  # noqa: F401 — the names config may use
 
@@ -128,8 +129,6 @@ class FourierField:
 
 def phi_spread(bench: Benchmark, n: int = 4096, seed: int = 0) -> tuple[Tensor, Tensor]:
     """(min, max) of φ over a Sobol sample of the domain: the normalisation of φ to [0, 1]."""
-    from torch.quasirandom import SobolEngine
-
     u = SobolEngine(bench.dim, scramble=True, seed=seed).draw(n, dtype=torch.float64)
     x = bench.bounds[0] + u * (bench.bounds[1] - bench.bounds[0])
     p = bench.phi(x)

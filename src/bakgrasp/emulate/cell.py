@@ -52,16 +52,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pybullet_data
+import trimesh
 from scipy.spatial.transform import Rotation
 
 from .. import catalog
 from ..grasp import Grasps
 from ..io import atomic_open, atomic_path, quiet_stdout
-from ..schema import CellSettings
-from ..sim.gripper import GripperSpec
+from ..schema import CellSettings, GripperSpec
+from ..sim.camera import CameraSettings, render
+from ..sim.gripper import urdf
 from ..sim.simulate import part_lookup
 from ..sim.world import BulletClient
-from .camera import CameraSettings, render
 from .eod import Physics
 from .motion import ArmPlanner
 
@@ -163,8 +165,6 @@ class Cell(BulletClient):
     """One PyBullet client with the table, the arm and the gripper; objects are swapped in and out."""
 
     def __init__(self, spec: GripperSpec, st: CellSettings, cache: str | os.PathLike, max_standoff: float):
-        import pybullet_data
-
         super().__init__()
         p, cid = self.p, self.cid
         self.spec, self.st = spec, st
@@ -206,7 +206,7 @@ class Cell(BulletClient):
         self.gripper_urdf = self.cache / f"{spec.name}.urdf"
         if not self.gripper_urdf.exists():
             with atomic_open(self.gripper_urdf) as f:
-                f.write(spec.urdf())
+                f.write(urdf(spec))
         self.gripper = -1
         self._load_gripper()
         self.obj: TrueObject | None = None
@@ -315,7 +315,6 @@ class Cell(BulletClient):
             pose,
             shapes=(col, vis),
         )
-        import trimesh
 
         self.obj.lookup = part_lookup(
             trimesh.Trimesh(vertices, faces, process=False), np.asarray(face_part), 20000, seed=0

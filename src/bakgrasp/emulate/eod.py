@@ -15,7 +15,7 @@ documented ranges (``conf/emulate/``):
 * centre of mass: the uniform-density centroid moved towards the heavy part's centroid by a fraction
   α ~ U(``com_shift``) — heavy hammer heads and pan bodies; objects without a heavy part keep it.
 
-Object-task pairs follow the paper's experiments.
+The objects, their tasks and their masses are the catalog's (:data:`bakgrasp.catalog.EOD`).
 """
 
 from __future__ import annotations
@@ -23,45 +23,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
+from scipy.spatial.transform import Rotation
 
 from .. import catalog
+from ..catalog import EOD, EODObject
+from ..objects.generators import generate
+from ..objects.prepare import prepare
+from ..objects.sources import object_seed
 
 EOD_INDEX = 10_000  # procedural index offset: never used by a training set
-
-
-@dataclass(frozen=True)
-class EODObject:
-    name: str
-    category: str
-    variant: str  # the generator variant (objects.generators.VARIANTS)
-    tasks: tuple[str, ...]
-    mass: tuple[float, float]  # kg
-    heavy_part: str | None
-    rgba: tuple[float, float, float, float]
-    upright: bool = False  # stands on its base (mugs, pans) rather than lying flat
-
-
-EOD: dict[str, EODObject] = {
-    o.name: o
-    for o in (
-        EODObject(
-            "black_pan", "pan", "frying", ("handover", "support"), (0.30, 0.45), "body", (0.1, 0.1, 0.1, 1), True
-        ),
-        EODObject(
-            "white_pan", "pan", "frying", ("handover", "support"), (0.25, 0.40), "body", (0.9, 0.9, 0.9, 1), True
-        ),
-        EODObject("knife", "knife", "chef", ("cut",), (0.06, 0.12), "blade", (0.7, 0.7, 0.75, 1)),
-        EODObject("red_screwdriver", "screwdriver", "phillips", ("screw",), (0.05, 0.10), None, (0.8, 0.1, 0.1, 1)),
-        EODObject("black_screwdriver", "screwdriver", "flat", ("screw",), (0.05, 0.10), None, (0.15, 0.15, 0.15, 1)),
-        EODObject("spatula", "spatula", "turner", ("handover", "support"), (0.05, 0.10), None, (0.2, 0.2, 0.2, 1)),
-        EODObject("red_hammer", "hammer", "claw", ("handover", "pound"), (0.30, 0.45), "head", (0.8, 0.15, 0.1, 1)),
-        EODObject(
-            "black_hammer", "hammer", "ball_peen", ("handover", "pound"), (0.30, 0.45), "head", (0.15, 0.15, 0.15, 1)
-        ),
-        EODObject("pen", "pen", "click", ("handover",), (0.01, 0.02), None, (0.1, 0.2, 0.7, 1)),
-        EODObject("mug", "mug", "round", ("handover", "pour"), (0.25, 0.35), None, (0.9, 0.85, 0.7, 1), True),
-    )
-}
 
 
 @dataclass(frozen=True)
@@ -84,12 +55,6 @@ def instance(name: str, seed: int, variant: str | None = None) -> Instance:
     every ingested object (:func:`bakgrasp.objects.prepare.prepare` with ``scale="source"``), then, for
     upright objects, turned so the generator's z axis (a mug's or pan's axis of revolution, base at the
     bottom) points up."""
-    from scipy.spatial.transform import Rotation
-
-    from ..objects.generators import generate
-    from ..objects.prepare import prepare
-    from ..objects.sources import object_seed
-
     obj = EOD[name]
     rng = np.random.default_rng(object_seed(seed, obj.category, EOD_INDEX + list(EOD).index(name)))
     variant = variant or obj.variant
@@ -112,26 +77,6 @@ def instance(name: str, seed: int, variant: str | None = None) -> Instance:
     )
 
 
-ALL_PAIRS: tuple[str, ...] = tuple(f"{o.name}/{t}" for o in EOD.values() for t in o.tasks)
-
-
-def parse_pairs(spec: str | list[str]) -> list[tuple[str, str]]:
-    """``"all"`` or a list of ``"<object>/<task>"`` → [(object, task)], checked against the EOD table."""
-    items = list(ALL_PAIRS) if spec == "all" else list(spec)
-    out = []
-    for item in items:
-        name, _, task = str(item).partition("/")
-        if name not in EOD:
-            raise ValueError(f"emulate.pairs: unknown object {name!r} in {item!r} (known: {', '.join(EOD)})")
-        if task not in EOD[name].tasks:
-            raise ValueError(f"emulate.pairs: {item!r}: the paper pairs {name} with {', '.join(EOD[name].tasks)}")
-        catalog.get(EOD[name].category).suitable_parts(task)  # raises if the catalog disagrees
-        out.append((name, task))
-    if not out:
-        raise ValueError("emulate.pairs is empty")
-    return out
-
-
 @dataclass(frozen=True)
 class Physics:
     """The hidden physical truth of one object (object frame: the dataset's principal frame)."""
@@ -152,8 +97,6 @@ def sample_physics(
     mass_scale: float,
     com_shift: tuple[float, float],
 ) -> Physics:
-    import trimesh
-
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     com = np.asarray(mesh.center_mass if mesh.is_volume else mesh.centroid, dtype=np.float64)
     mass = float(rng.uniform(*obj.mass)) * float(mass_scale)

@@ -34,8 +34,7 @@ import numpy as np
 from ..grasp import Grasps
 from ..planner import GraspSession, Planner
 from ..planner.perception import Perception, PerceptionSettings, feasible, stop_at_table
-from ..schema import ExperimentSettings, SessionSettings
-from ..sim.gripper import GripperSpec
+from ..schema import ExperimentSettings, GripperSpec, SessionSettings
 from ..sim.kinematic import close_kinematic
 from ..sim.world import SimWorld
 from .cell import Attempt, Cell

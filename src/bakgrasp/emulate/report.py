@@ -12,10 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from ..bo.curves import mean_ci
 from ..grasp import Grasps
 from ..io import atomic_open, atomic_path, write_json
 from ..plotting import pyplot, save_png
-from .cell import SUCCESS
+from .cell import SNAPSHOT_ELEVATION, SNAPSHOT_VIEWS, SUCCESS
 from .experiments import ExperimentSettings
 
 
@@ -290,8 +291,6 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     """Small multiples: top-10's best score so far, then each BO method's difference from it on the same
     units (mean and 95 % t-band over units; above 0: BO ahead).  ``k``: top-k's length (None: the longest
     top-k run, at least the trials)."""
-    from ..bo.curves import mean_ci
-
     plt = pyplot()
     k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
     top, bo = _unit_curves(summary, k)
@@ -342,8 +341,6 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
 def save_snapshot(img: np.ndarray, path: Path, title: str) -> None:
     """An RGB render [H, W, 3] (the two views of :data:`.cell.SNAPSHOT_VIEWS` side by side) as a titled PNG,
     each view labelled."""
-    from .cell import SNAPSHOT_ELEVATION, SNAPSHOT_VIEWS
-
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4 * img.shape[1] / max(img.shape[0] * 4 / 3, 1), 4.8))
     ax.imshow(img)

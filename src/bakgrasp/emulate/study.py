@@ -66,6 +66,7 @@ def first_successes(results: dict[str, dict], methods: Sequence[str]) -> dict[st
 
 def holm(p: Sequence[float]) -> list[float]:
     """Holm's step-down adjustment of p-values (family-wise error control; statsmodels' ``multipletests``)."""
+    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
     from statsmodels.stats.multitest import multipletests
 
     return multipletests(np.asarray(p, dtype=np.float64), method="holm")[1].tolist() if len(p) else []
@@ -88,6 +89,7 @@ def mdd(d: np.ndarray, alpha: float = 0.05, power: float = 0.8) -> float:
     """The smallest mean paired difference detectable with ``power`` at two-sided ``alpha`` by the paired
     z-test: statsmodels' standardised effect size for one sample of n differences, times sd(d)
     (≈ (z_{1−α/2} + z_power) · sd(d) / √n)."""
+    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
     from statsmodels.stats.power import NormalIndPower
 
     n = len(d)

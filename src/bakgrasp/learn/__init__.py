@@ -1,1 +1,2 @@
-"""Learning: dataset shards, training of the TOG-CNN, the synthetic evaluation."""
+"""Learning: reading the shards, training the TOG-CNN, the evaluation's metrics and baselines (the stages:
+:mod:`bakgrasp.pipeline.shard`, :mod:`~bakgrasp.pipeline.train`, :mod:`~bakgrasp.pipeline.evaluate`)."""

@@ -23,10 +23,9 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from ..errors import BadData, StaleInput
+from ..errors import BadData, MissingInput, StaleInput
 from ..grasp import encode
-from ..io import file_sha, load_npy, require_finite
-from .shard import load_index
+from ..io import file_sha, load_npy, read_json, require_finite
 
 ROTATIONS = ("vertical", "so3", "none")
 
@@ -72,6 +71,14 @@ def _rotate_about_z(vox: np.ndarray, R: np.ndarray) -> np.ndarray:
     out = np.zeros((D * D, D), dtype=vox.dtype)
     out[ok] = vox[src[ok, 0], src[ok, 1], :]
     return out.reshape(vox.shape)
+
+
+def load_index(folder: str | Path) -> dict[str, Any]:
+    """The shards' ``index.json`` (the contract above); missing → :class:`MissingInput` naming the file."""
+    path = Path(folder) / "index.json"
+    if not path.exists():
+        raise MissingInput(f"{path} is missing: run the shard stage first")
+    return read_json(path)
 
 
 class Shards:

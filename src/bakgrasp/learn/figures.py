@@ -9,9 +9,9 @@ import numpy as np
 from .. import catalog
 from ..grasp import Grasps
 from ..objects.gallery import equal_axes
-from ..plotdata import interpolated_curve
 from ..plotting import pyplot, save_png
 from ..sim.figures import PREFERRED, _task_for
+from .evaluate import interpolated_curve
 
 DASHES = ["-", (0, (5, 2)), (0, (1, 1.2)), (0, (6, 2, 1.5, 2)), (0, (3, 1)), (0, (8, 2, 1.5, 2, 1.5, 2))]
 

@@ -2,7 +2,7 @@
 
 Each test object rests on the emulated cell's table in its dataset pose (its lowest point on the table,
 centred), and is seen once by the emulate camera (the rendered depth image with the Kinect-like noise of
-:mod:`bakgrasp.emulate.camera`, seeded per object); the planner's perception reconstructs it (table plane,
+:mod:`bakgrasp.sim.camera`, seeded per object); the planner's perception reconstructs it (table plane,
 cluster, height field, voxels) and makes the robot's candidates on the reconstruction
 (:func:`bakgrasp.planner.perception.perceive_cloud`).  Each candidate takes the **true object's label**: the
 part of the true surface point nearest its grasp point (``sim.label_samples`` dense samples, as the dataset's
@@ -22,9 +22,11 @@ import trimesh
 from .. import catalog
 from ..grasp import Grasps
 from ..objects.store import ObjectRecord
-from ..planner.depth import camera_pose
+from ..pinhole import backproject, camera_pose
 from ..planner.perception import PerceptionError, perceive_cloud, score
+from ..sim.camera import add_noise, render
 from ..sim.simulate import part_lookup, task_labels
+from ..sim.world import BulletClient
 
 
 def true_labels(rec: ObjectRecord, points: np.ndarray, samples: int) -> np.ndarray:
@@ -38,9 +40,6 @@ def true_labels(rec: ObjectRecord, points: np.ndarray, samples: int) -> np.ndarr
 def depth_on_table(vertices: np.ndarray, faces: np.ndarray, cam) -> np.ndarray:
     """The camera's noise-free depth image [H, W] (m) of a mesh (world frame) on the cell's table (a
     1.4 × 1.0 m slab with its top at z = 0); :func:`render_resting` places an object first."""
-    from ..emulate.camera import render
-    from ..sim.world import BulletClient
-
     with BulletClient() as client:
         p, cid = client.p, client.cid
         box = dict(halfExtents=[0.7, 0.5, 0.02], physicsClientId=cid)
@@ -64,8 +63,6 @@ def depth_on_table(vertices: np.ndarray, faces: np.ndarray, cam) -> np.ndarray:
 def render_resting(rec: ObjectRecord, cam, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """(noisy depth image [H, W] of the object resting on a table at the cell's origin, the placement
     offset: world = object frame + offset)."""
-    from ..emulate.camera import add_noise
-
     v = np.asarray(rec.vertices, np.float64)
     offset = np.array([-(v[:, 0].min() + v[:, 0].max()) / 2, -(v[:, 1].min() + v[:, 1].max()) / 2, -v[:, 2].min()])
     return add_noise(depth_on_table(v + offset, rec.faces, cam), cam, rng), offset
@@ -77,8 +74,6 @@ def perceived_object(
     """One test object seen once: its candidates' true labels ζ [N, 6] and the network's ζ̂ [N, 6], the
     reconstruction's IoU-relevant voxels, and the mean distance of candidate points to the true surface;
     None when perception finds no object (the reason under ``failed``)."""
-    from ..emulate.camera import backproject
-
     rng = np.random.default_rng(seed)
     depth, offset = render_resting(rec, cam, rng)
     cloud = backproject(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))

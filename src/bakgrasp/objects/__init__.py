@@ -1,1 +1,2 @@
-"""Objects: procedural library, importers, alignment, voxels, the ingest stage."""
+"""Objects: procedural library, importers, alignment, voxels, one object ingested
+(the stage: :mod:`bakgrasp.pipeline.ingest`)."""

@@ -6,6 +6,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.patches import Patch
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ..plotting import pyplot, save_png
 from .store import ObjectRecord
@@ -39,8 +41,6 @@ def draw_mesh(
     ax: Any, vertices: np.ndarray, faces: np.ndarray, colours: np.ndarray, view: tuple[float, float] = (22.0, -60.0)
 ) -> None:
     """Shaded triangles on a 3-D axis (Lambert shading against a fixed light), equal aspect."""
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
     tris = vertices[faces]
     n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
@@ -74,7 +74,6 @@ def render_gallery(
     folder: Path, entries: list[dict[str, Any]], out: Path, per_category: int = 2, max_objects: int = 26, cols: int = 6
 ) -> Path:
     plt = pyplot()
-    from matplotlib.patches import Patch
 
     picked = _pick(entries, per_category, max_objects)
     rows = max(1, int(np.ceil(len(picked) / cols)))

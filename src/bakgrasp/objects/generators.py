@@ -5,7 +5,7 @@ pure function of its seed), builds labelled parts with :class:`~bakgrasp.objects
 and returns a watertight mesh with a part id on every face.  Sizes here are nominal metres; ingest
 rescales every object to a size drawn from its category's real-world range (``bakgrasp.catalog``).
 
-Variants (``VARIANTS``):
+Variants (``bakgrasp.catalog.VARIANTS``):
 
 ========== =====================================================
 bottle     wine (long neck), water (short neck), square (flask)
@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 import trimesh
 
+from ..catalog import VARIANTS
 from .builder import PartBuilder, box, chain, cylinder, ellipse, ellipsoid, extrude, revolve, rounded_rect, section
 
 
@@ -46,13 +47,13 @@ class Generated:
 
 Gen = Callable[[np.random.Generator, str], Generated]
 GENERATORS: dict[str, Gen] = {}
-VARIANTS: dict[str, tuple[str, ...]] = {}
 
 
-def register(category: str, variants: tuple[str, ...]) -> Callable[[Gen], Gen]:
+def register(category: str) -> Callable[[Gen], Gen]:
+    """The generator of ``category``: it builds each of the catalog's variants of it."""
+
     def deco(fn: Gen) -> Gen:
         GENERATORS[category] = fn
-        VARIANTS[category] = variants
         return fn
 
     return deco
@@ -77,7 +78,7 @@ def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
 # ---------------------------------------------------------------- containers (revolved along z)
 
 
-@register("bottle", ("wine", "water", "square"))
+@register("bottle")
 def bottle(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("bottle")
     R = _u(rng, 0.030, 0.045)
@@ -108,7 +109,7 @@ def bottle(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(radius=R, height=z0 + neck + hc))
 
 
-@register("can", ("soda", "slim", "food", "tuna", "tapered", "oval", "aerosol"))
+@register("can")
 def can(rng: np.random.Generator, variant: str) -> Generated:
     """Revolved cans.  The body's aspect (height / diameter) spans 0.3 (tuna) to 3.3 (slim); the necked
     top's depth and the food can's ribs are drawn too, and the tapered (stackable) can narrows towards its
@@ -163,7 +164,7 @@ def can(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(radius=R, height=H))
 
 
-@register("mug", ("round", "square", "d_handle", "tapered_round"))
+@register("mug")
 def mug(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("mug")
     R = _u(rng, 0.035, 0.045)
@@ -201,7 +202,7 @@ def mug(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(radius=R, height=H, wall=t))
 
 
-@register("wine_glass", ("tulip", "flute", "coupe"))
+@register("wine_glass")
 def wine_glass(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("wine_glass")
     rb = _u(rng, 0.03, 0.04)
@@ -247,7 +248,7 @@ def _handle_bar(length: float, height: float, width: float, taper: float = 0.85)
     return extrude(prof, width).translate((-length / 2, 0, 0))
 
 
-@register("knife", ("chef", "paring", "bread", "cleaver", "fillet"))
+@register("knife")
 def knife(rng: np.random.Generator, variant: str) -> Generated:
     """A flat blade along +x and a handle bar along −x.  Blade height / length spans 0.07 (fillet) to 0.6
     (cleaver) (chef / paring / bread alone gave near-copies of the training knives)."""
@@ -285,7 +286,7 @@ def knife(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(blade=Lb, handle=Lh))
 
 
-@register("scissors", ("symmetric", "asymmetric", "kitchen"))
+@register("scissors")
 def scissors(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("scissors")
     Lb = _u(rng, 0.07, 0.1) if variant != "kitchen" else _u(rng, 0.09, 0.12)
@@ -322,7 +323,7 @@ def scissors(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(blade=Lb))
 
 
-@register("screwdriver", ("flat", "phillips", "stubby"))
+@register("screwdriver")
 def screwdriver(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("screwdriver")
     Lh = _u(rng, 0.08, 0.11) if variant != "stubby" else _u(rng, 0.05, 0.065)
@@ -347,7 +348,7 @@ def screwdriver(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(handle=Lh, shaft=Ls))
 
 
-@register("pan", ("frying", "saucepan", "paella"))
+@register("pan")
 def pan(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("pan")
     Rt = _u(rng, 0.10, 0.14) if variant != "paella" else _u(rng, 0.14, 0.18)
@@ -372,7 +373,7 @@ def pan(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(radius=Rt, height=H))
 
 
-@register("spatula", ("flat", "slotted", "turner"))
+@register("spatula")
 def spatula(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("spatula")
     Lh = _u(rng, 0.14, 0.2)
@@ -399,7 +400,7 @@ def spatula(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(head=lw, handle=Lh))
 
 
-@register("spoon", ("tea", "table", "soup"))
+@register("spoon")
 def spoon(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("spoon")
     a, c = {
@@ -432,7 +433,7 @@ def spoon(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(bowl=2 * a, handle=L))
 
 
-@register("fork", ("three_tine", "four_tine", "salad"))
+@register("fork")
 def fork(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("fork")
     n = {"three_tine": 3, "four_tine": 4, "salad": 4}[variant]
@@ -463,7 +464,7 @@ def fork(rng: np.random.Generator, variant: str) -> Generated:
     return Generated(mesh, lab, variant, dict(tines=lt, handle=L))
 
 
-@register("hammer", ("claw", "ball_peen", "mallet"))
+@register("hammer")
 def hammer(rng: np.random.Generator, variant: str) -> Generated:
     b = PartBuilder("hammer")
     L = _u(rng, 0.24, 0.32)
@@ -496,7 +497,7 @@ def m3d_sphere(r: float):
     return ellipsoid(r, r, r, 24)
 
 
-@register("pen", ("click", "capped", "marker", "pencil", "highlighter"))
+@register("pen")
 def pen(rng: np.random.Generator, variant: str) -> Generated:
     """Writing tools along +z, tip at z = 0.  The slenderness (length / diameter) spans 7 (highlighter) to 30
     (pencil) and the cross-section is round, hexagonal (pencil) or flattened (highlighter), so a test pen is

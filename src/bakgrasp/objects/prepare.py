@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pymeshfix
 import trimesh
 from scipy.spatial import cKDTree
 
@@ -173,8 +174,6 @@ def _close_parts(mesh: trimesh.Trimesh, labels, done: list[str]):
 
 
 def _meshfix(part: trimesh.Trimesh) -> trimesh.Trimesh | None:
-    import pymeshfix
-
     try:
         v, f = pymeshfix.clean_from_arrays(
             np.ascontiguousarray(part.vertices, np.float64),
@@ -193,6 +192,7 @@ def _meshfix(part: trimesh.Trimesh) -> trimesh.Trimesh | None:
 
 
 def _remesh(mesh: trimesh.Trimesh, labels, done: list[str], open_edges: int):
+    # lazy: ~1 s to import; only a mesh that needs the watertight fallback uses it
     import point_cloud_utils as pcu
 
     v, f = pcu.make_mesh_watertight(

@@ -33,7 +33,7 @@ import numpy as np
 import trimesh
 
 from ..errors import BadData, MissingInput
-from ..io import write_npz
+from ..io import read_json, write_npz
 
 ARRAY_KEYS = (
     "vertices",
@@ -131,8 +131,6 @@ class ObjectRecord:
 
 def load_objects(folder: str | Path) -> list[ObjectRecord]:
     """Every object listed in ``<folder>/manifest.json``, in manifest order."""
-    from ..io import read_json
-
     folder = Path(folder)
     manifest = read_json(folder / "manifest.json")
     return [ObjectRecord.load(folder / e["file"]) for e in manifest["objects"]]

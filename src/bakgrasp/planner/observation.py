@@ -27,6 +27,7 @@ import numpy as np
 import trimesh
 
 from ..errors import InputError
+from ..pinhole import backproject
 from ..schema import Intrinsics
 
 UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
@@ -144,6 +145,7 @@ class CloudObservation:
 
     def load(self) -> np.ndarray:
         """Points [M, 3] in metres, in the file's frame (non-finite points dropped)."""
+        # lazy: open3d takes ~1 s to import; only meshing a cloud needs it
         import open3d as o3d
 
         p = _file(self.path, CLOUD_TYPES, "point cloud")
@@ -210,6 +212,7 @@ def read_depth(path) -> np.ndarray:
         except Exception as exc:  # noqa: BLE001
             raise InputError(f"{p}: not a readable .npy depth image ({type(exc).__name__})") from None
     else:
+        # lazy: open3d takes ~1 s to import; only meshing a cloud needs it
         import open3d as o3d
 
         img = np.asarray(o3d.io.read_image(str(p)))
@@ -241,8 +244,6 @@ class DepthObservation:
 
     def load(self) -> tuple[np.ndarray, np.ndarray]:
         """(world-frame points [M, 3] of the valid pixels, the camera's position in the world)."""
-        from .depth import backproject
-
         d = read_depth(self.depth)
         K = read_intrinsics(self.intrinsics)
         T = read_pose(self.camera_pose)
@@ -287,8 +288,6 @@ class DepthFrame:
         return self
 
     def load(self) -> tuple[np.ndarray, np.ndarray]:
-        from .depth import backproject
-
         T = np.asarray(self.camera_pose, dtype=np.float64)
         return backproject(np.asarray(self.depth, dtype=np.float64), self.intrinsics, T), T[:3, 3].copy()
 

@@ -19,7 +19,7 @@
 6. **voxels** — the dataset's 50³ occupancy (:func:`bakgrasp.objects.voxels.voxelize`);
 7. **candidates** — the grasp space's ``points`` area-uniform surface points (not on the bottom face: that
    is the table) × its rolls × the robot's standoffs (0, 1.5, 3 cm: the paper cut 4 cm to 3 on the robot) =
-   4,500 grasps (:meth:`bakgrasp.grasp.GraspSpace.robot`); the approach of each is run kinematically on
+   4,500 grasps (:meth:`bakgrasp.schema.GraspSpace.robot`); the approach of each is run kinematically on
    the reconstruction (:func:`bakgrasp.sim.kinematic.close_kinematic`) to place the palm; a downward
    approach whose gripper would reach into the table stops ``table_margin`` above it instead (its standoff
    grows, up to the largest standoff the network was trained on: :func:`stop_at_table`, what a robot's grasp planner
@@ -41,14 +41,13 @@ import trimesh
 from scipy import ndimage
 
 from .. import catalog
-from ..grasp import Grasps, GraspSpace, to_world
+from ..grasp import Grasps, grid, to_world
 from ..model import score_grasps
 from ..objects.voxels import voxelize
-from ..schema import CameraSettings, PerceptionSettings
-from ..sim.gripper import GripperSpec
+from ..pinhole import backproject, camera_pose
+from ..schema import CameraSettings, GraspSpace, GripperSpec, PerceptionSettings
 from ..sim.kinematic import COLLISION, GRASP, close_kinematic
 from ..sim.world import SimWorld
-from .depth import backproject, camera_pose
 
 
 class PerceptionError(RuntimeError):
@@ -94,6 +93,7 @@ def refine_plane(P: np.ndarray, plane: np.ndarray, threshold: float, rounds: int
 
 def segment(points: np.ndarray, st: PerceptionSettings, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """(object points [M, 3], table plane [4] with a unit upward normal) from a world-frame cloud."""
+    # lazy: open3d takes ~1 s to import; only meshing a cloud needs it
     import open3d as o3d
 
     if st.workspace is None:
@@ -250,6 +250,7 @@ def simplify(mesh: trimesh.Trimesh, bottom: np.ndarray, max_faces: int) -> tuple
     within 1 mm of the lowest vertex."""
     if len(mesh.faces) <= max_faces:
         return mesh, bottom
+    # lazy: open3d takes ~1 s to import; only meshing a cloud needs it
     import open3d as o3d
 
     m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces))
@@ -445,7 +446,7 @@ def object_candidates(
     s1 = np.sqrt(r1)
     tri = mesh.triangles[fid]
     pts = (1 - s1)[:, None] * tri[:, 0] + (s1 * (1 - r2))[:, None] * tri[:, 1] + (s1 * r2)[:, None] * tri[:, 2]
-    x = robot.grid(pts, mesh.face_normals[fid]).array()
+    x = grid(robot, pts, mesh.face_normals[fid]).array()
     world.load_object(mesh.vertices, mesh.faces)
     try:
         radius = float(np.linalg.norm(mesh.vertices, axis=1).max())

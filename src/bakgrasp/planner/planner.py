@@ -1,13 +1,13 @@
 """The grasp planner: an observation and a task in, the paper's ranked grasps out — in the input's frame.
 
-    planner = Planner.load("data/model/model.pt")            # or an MLflow URI: runs:/<id>/model
+    planner = Planner.load()    # paths.model (data/model/model.pt); or a file, or an MLflow URI: runs:/<id>/model
     ranking = planner.rank("mug.obj", "pour", top=10)        # a mesh, a cloud, or a DepthObservation
     ranking.poses[0]                                         # 4 × 4 gripper pose in the file's frame
 
 Pipeline (:mod:`.perception`): a mesh is used as it is (metres, z up); a cloud or a depth image is
 segmented (table plane, largest cluster) and reconstructed as a closed height field over the table.  The
 object frame is the mesh's bounding-box centre with the input's axes (the paper's footnote); its 50³ voxels
-and the grasp space's robot grid (:meth:`~bakgrasp.grasp.GraspSpace.robot`, 4,500 candidates) are scored by
+and the grasp space's robot grid (:meth:`~bakgrasp.schema.GraspSpace.robot`, 4,500 candidates) are scored by
 the TOG-CNN in one call after each candidate was approached and closed on the mesh (kept: both pads touch,
 the approach is not blocked, the gripper stays clear of the table).  The ranking is the paper's top-k
 (:mod:`.ranking`): the ζ̂ > 0.5 pool by ξ̂2.  An object category is never needed.
@@ -25,12 +25,13 @@ import torch
 import trimesh
 
 from .. import catalog
+from ..config import defaults
 from ..errors import InputError, MissingInput
-from ..grasp import Grasps, GraspSpace
+from ..grasp import Grasps
 from ..io import file_sha
-from ..model import load_model, model_space
-from ..schema import BOSettings, PerceptionSettings, PlannerSettings
-from ..sim.gripper import GripperSpec
+from ..model import load_model, model_space, pick_device
+from ..schema import BOSettings, GraspSpace, GripperSpec, PerceptionSettings, PlannerSettings
+from ..sim.world import world as sim_world
 from .observation import CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation, as_observation
 from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
 from .ranking import candidate_set, first_choices
@@ -95,6 +96,7 @@ def resolve_model(model: str | Path) -> Path:
     through MLflow's client."""
     s = str(model)
     if ":/" in s and not Path(s).exists():
+        # lazy: MLflow takes ~2 s to import; only tracked runs need it
         import mlflow
 
         try:
@@ -136,15 +138,13 @@ class Planner:
             )
 
     @classmethod
-    def load(cls, model: str | Path = "data/model/model.pt", overrides: list[str] | None = None) -> "Planner":
-        """The planner of a model file or MLflow URI, with ``conf/``'s perception, gripper and planner
-        settings (``overrides``: Hydra-style ``key=value`` changes, e.g. ``planner.workspace=null``)."""
-        from ..config import defaults
-        from ..learn.train import pick_device
-
+    def load(cls, model: str | Path | None = None, overrides: list[str] | None = None) -> "Planner":
+        """The planner of a model file or MLflow URI (default: ``paths.model``), with ``conf/``'s perception,
+        gripper and planner settings (``overrides``: Hydra-style ``key=value`` changes, e.g.
+        ``planner.workspace=null``)."""
         cfg = defaults(list(overrides or []))
         device = pick_device(cfg.planner.device)
-        path = resolve_model(model)
+        path = resolve_model(cfg.paths.model if model is None else model)
         net, meta = load_model(path, device)
         net.requires_grad_(False)
         perception = cfg.perception.replace(workspace=cfg.planner.workspace)
@@ -156,8 +156,6 @@ class Planner:
         """(the scene's candidates on the object's mesh in the object frame, the 4 × 4 object → input
         frame map).  Raises :class:`~bakgrasp.errors.InputError` naming the file when the observation
         cannot be read or shows no object."""
-        from ..sim.world import world as sim_world
-
         obs = as_observation(observation)
         seed = self.settings.seed if seed is None else int(seed)
         st, spec, space = self.perception, self.gripper, self.space

@@ -30,6 +30,7 @@ pending proposal).  Loading needs no perception: with the same planner a session
 
 from __future__ import annotations
 
+import json
 import re
 import time
 from dataclasses import dataclass
@@ -39,6 +40,7 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 import torch
 import trimesh
+from filelock import FileLock
 
 from ..bo.domains import CandidateDomain
 from ..bo.engine import BatchedBO, Member
@@ -48,10 +50,12 @@ from ..errors import BadData, InputError, StaleInput
 from ..grasp import Grasps, SearchBox, encode
 from ..io import write_json
 from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
+from ..sim.kinematic import close_kinematic
+from ..sim.world import world as sim_world
 from .observation import as_observation
 from .perception import Perception, feasible, stop_at_table
 from .perception import score as score_candidates
-from .planner import require_checked
+from .planner import poses_in, require_checked
 from .ranking import candidate_set, initial_choices
 from .session_file import check_document, read_document, seal, settings_of
 from .session_file import pack as _pack
@@ -459,9 +463,6 @@ class GraspSession:
         return self._execution(*self._decode(u, k))
 
     def _close(self, x: np.ndarray) -> tuple[np.ndarray, float, bool]:
-        from ..sim.kinematic import close_kinematic
-        from ..sim.world import world as sim_world
-
         w, spec, st = sim_world(), self.planner.gripper, self.planner.perception
         radius = float(np.linalg.norm(self.mesh.vertices, axis=1).max())
         w.load_object(self.mesh.vertices, self.mesh.faces)
@@ -482,8 +483,6 @@ class GraspSession:
         return _key(np.r_[Grasps.from_array(x).moved(self.origin).array()[0], palm])
 
     def _input_frame(self, x: np.ndarray, palm: float) -> tuple[Grasps, np.ndarray]:
-        from .planner import poses_in
-
         g = Grasps.from_array(x)
         return g.transformed(self.frame), poses_in(self.frame, g, np.array([palm]))[0]
 
@@ -587,15 +586,11 @@ def session_bo(bo: BOSettings, st: SessionSettings, box: SearchBox) -> BOSetting
 def session_lock(path: Path, timeout: float = 120.0):
     """The inter-process lock of a session file (``FILE.lock`` beside it; re-entrant in one process): hold it
     across load → ask/tell → save so that two processes never act on one state."""
-    from filelock import FileLock
-
     return FileLock(f"{path}.lock", timeout=timeout, is_singleton=True)
 
 
 def _digest_on_disk(path: Path) -> str | None:
     """The digest field of the session file now on disk (None: no file yet, or a file without one)."""
-    import json
-
     if not path.is_file():
         return None
     try:

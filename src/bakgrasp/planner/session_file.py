@@ -36,7 +36,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from .. import catalog
 from ..errors import BadData
 from ..grasp import SearchBox
-from ..schema import BO_METHODS, MAX_TRIALS, Seed
+from ..io import read_json
+from ..schema import BO_METHODS, MAX_TRIALS, Seed, SessionSettings
 
 MAX_FILE_BYTES = 64 << 20  # a session of a 200k-face mesh is ~10 MB
 MAX_MEMBERS = 256  # runs × methods of one emulated pair
@@ -272,8 +273,6 @@ def _ranges(a: dict[str, np.ndarray], max_candidates: int) -> None:
 
 def read_document(path: Path) -> dict:
     """The session file's JSON, size-capped before it is parsed."""
-    from ..io import read_json
-
     if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
         raise BadData(f"{path}: {path.stat().st_size:,} bytes: a session file is at most {MAX_FILE_BYTES:,}")
     return read_json(path)
@@ -289,8 +288,6 @@ def settings_of(version: int, settings: dict[str, Any]) -> dict[str, Any]:
 
 def check_document(path: Path, state: Any, planner) -> dict[str, np.ndarray]:
     """Steps 2–5 of the module docstring for a parsed ``state``; returns the scene's decoded arrays."""
-    from ..schema import SessionSettings
-
     try:
         doc = SessionDoc.model_validate(state)
         SessionSettings.model_validate(settings_of(doc.version, doc.settings))
@@ -317,8 +314,6 @@ def check_document(path: Path, state: Any, planner) -> dict[str, np.ndarray]:
 
 def _consistent(doc: SessionDoc, arrays: dict[str, np.ndarray]) -> None:
     """The parts against each other (step 5)."""
-    from ..schema import SessionSettings
-
     st = SessionSettings.model_validate(settings_of(doc.version, doc.settings))
     B, n = len(doc.members), len(arrays["pool"])
     if len(doc.initial) != st.n_init or any(i >= n for i in doc.initial):

@@ -1,1 +1,1 @@
-"""Grasp simulation: gripper model, PyBullet world, grasp sampling, closing, stability metrics."""
+"""Grasp simulation: gripper model, PyBullet world, grasp sampling, closing, stability metrics, the depth camera."""

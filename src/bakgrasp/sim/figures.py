@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.patches import Patch
 
 from .. import catalog
 from ..grasp import Grasps
@@ -31,7 +32,6 @@ def render_figures(tables: list[Path], objects_dir: Path, out_dir: Path, n_objec
             by_cat.setdefault(str(z["category"]), t)
     order = [c for c in PREFERRED if c in by_cat] + [c for c in by_cat if c not in PREFERRED]
     picked = [by_cat[c] for c in order[:n_objects]]
-    from matplotlib.patches import Patch
 
     fig = plt.figure(figsize=(8.0, 2.7 * len(picked)), dpi=110)
     for i, t in enumerate(picked):

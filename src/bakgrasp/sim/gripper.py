@@ -13,106 +13,80 @@ approximate measurements of the gripper body (see docs/metrics.md).
 
 from __future__ import annotations
 
-from typing import Annotated
-
 import numpy as np
-from pydantic import Field, model_validator
 
-from ..settings import Section
+from ..schema import GripperSpec
 
-PosFloat = Annotated[float, Field(gt=0)]
+# ------------------------------------------------------------------ geometry in the gripper frame
 
 
-class GripperSpec(Section):
-    """The gripper's geometry and drive (``conf/gripper/``), and the geometry derived from it."""
+def pad_y(spec: GripperSpec, finger: int, q: np.ndarray | float) -> np.ndarray:
+    """y of finger ``finger``'s inner pad face at joint position q."""
+    sign = 1.0 if finger == 0 else -1.0
+    return sign * (spec.opening / 2.0 - np.asarray(q, dtype=np.float64))
 
-    name: str
-    opening: PosFloat  # m between the inner pad faces when fully open
-    stroke: PosFloat  # m per finger
-    finger_length: PosFloat  # along z
-    finger_width: PosFloat  # along x
-    finger_thickness: PosFloat  # along y
-    palm_depth: PosFloat  # along z (behind z = 0)
-    palm_width: PosFloat  # along y
-    palm_height: PosFloat  # along x
-    palm_mass: PosFloat
-    finger_mass: PosFloat
-    max_force: PosFloat  # N per finger
-    max_velocity: PosFloat  # m/s
-    friction: Annotated[float, Field(ge=0)]  # rigid plastic
 
-    @model_validator(mode="after")
-    def _stroke(self) -> "GripperSpec":
-        if self.stroke * 2 > self.opening + 1e-9:
-            raise ValueError(f"gripper.stroke={self.stroke} must be at most half of gripper.opening={self.opening}")
-        return self
+def pad_grid(spec: GripperSpec, nx: int = 3, nz: int = 5) -> np.ndarray:
+    """(x, z) sample points [nx·nz, 2] on a finger's inner pad face (inset 1 mm from the edges)."""
+    xs = np.linspace(-spec.finger_width / 2 + 1e-3, spec.finger_width / 2 - 1e-3, nx)
+    zs = np.linspace(1e-3, spec.finger_length - 1e-3, nz)
+    X, Z = np.meshgrid(xs, zs, indexing="ij")
+    return np.stack([X.ravel(), Z.ravel()], axis=1)
 
-    # ------------------------------------------------------------------ geometry in the gripper frame
 
-    def pad_y(self, finger: int, q: np.ndarray | float) -> np.ndarray:
-        """y of finger ``finger``'s inner pad face at joint position q."""
-        sign = 1.0 if finger == 0 else -1.0
-        return sign * (self.opening / 2.0 - np.asarray(q, dtype=np.float64))
+# ------------------------------------------------------------------ URDF
 
-    def pad_grid(self, nx: int = 3, nz: int = 5) -> np.ndarray:
-        """(x, z) sample points [nx·nz, 2] on a finger's inner pad face (inset 1 mm from the edges)."""
-        xs = np.linspace(-self.finger_width / 2 + 1e-3, self.finger_width / 2 - 1e-3, nx)
-        zs = np.linspace(1e-3, self.finger_length - 1e-3, nz)
-        X, Z = np.meshgrid(xs, zs, indexing="ij")
-        return np.stack([X.ravel(), Z.ravel()], axis=1)
 
-    # ------------------------------------------------------------------ URDF
+def urdf(spec: GripperSpec) -> str:
+    """URDF text: palm (base link) and two prismatic fingers with limits, effort and velocity."""
 
-    def urdf(self) -> str:
-        """URDF text: palm (base link) and two prismatic fingers with limits, effort and velocity."""
+    def box(
+        name: str,
+        size: tuple[float, float, float],
+        xyz: tuple[float, float, float],
+        mass: float,
+        inertial_at_origin: bool = False,
+    ) -> str:
+        sx, sy, sz = size
+        ixx = mass * (sy**2 + sz**2) / 12
+        iyy = mass * (sx**2 + sz**2) / 12
+        izz = mass * (sx**2 + sy**2) / 12
+        geo = f'<geometry><box size="{sx:.6f} {sy:.6f} {sz:.6f}"/></geometry>'
+        org = f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
+        iorg = '<origin xyz="0 0 0" rpy="0 0 0"/>' if inertial_at_origin else org
+        return (
+            f'  <link name="{name}">\n'
+            f'    <inertial>{iorg}<mass value="{mass:.6f}"/>'
+            f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
+            f"    <visual>{org}{geo}</visual>\n"
+            f"    <collision>{org}{geo}</collision>\n"
+            f"  </link>\n"
+        )
 
-        def box(
-            name: str,
-            size: tuple[float, float, float],
-            xyz: tuple[float, float, float],
-            mass: float,
-            inertial_at_origin: bool = False,
-        ) -> str:
-            sx, sy, sz = size
-            ixx = mass * (sy**2 + sz**2) / 12
-            iyy = mass * (sx**2 + sz**2) / 12
-            izz = mass * (sx**2 + sy**2) / 12
-            geo = f'<geometry><box size="{sx:.6f} {sy:.6f} {sz:.6f}"/></geometry>'
-            org = f'<origin xyz="{xyz[0]:.6f} {xyz[1]:.6f} {xyz[2]:.6f}" rpy="0 0 0"/>'
-            iorg = '<origin xyz="0 0 0" rpy="0 0 0"/>' if inertial_at_origin else org
-            return (
-                f'  <link name="{name}">\n'
-                f'    <inertial>{iorg}<mass value="{mass:.6f}"/>'
-                f'<inertia ixx="{ixx:.3e}" ixy="0" ixz="0" iyy="{iyy:.3e}" iyz="0" izz="{izz:.3e}"/></inertial>\n'
-                f"    <visual>{org}{geo}</visual>\n"
-                f"    <collision>{org}{geo}</collision>\n"
-                f"  </link>\n"
-            )
-
-        ft = self.finger_thickness
-        finger_size = (self.finger_width, ft, self.finger_length)
-        parts = [
-            f'<?xml version="1.0"?>\n<robot name="{self.name}">\n',
-            # the base's inertial frame at the link origin: PyBullet places a base by its inertial frame
-            box(
-                "palm",
-                (self.palm_height, self.palm_width, self.palm_depth),
-                (0, 0, -self.palm_depth / 2),
-                self.palm_mass,
-                inertial_at_origin=True,
-            ),
-        ]
-        for i, sign in ((0, 1.0), (1, -1.0)):
-            # the finger link's origin sits at its inner pad face when open; the box extends outwards
-            y0 = sign * self.opening / 2
-            parts.append(box(f"finger_{i}", finger_size, (0, sign * ft / 2, self.finger_length / 2), self.finger_mass))
-            parts.append(
-                f'  <joint name="finger_{i}_joint" type="prismatic">\n'
-                f'    <parent link="palm"/><child link="finger_{i}"/>\n'
-                f'    <origin xyz="0 {y0:.6f} 0" rpy="0 0 0"/><axis xyz="0 {-sign:.0f} 0"/>\n'
-                f'    <limit lower="0" upper="{self.stroke:.6f}" effort="{self.max_force:.3f}" '
-                f'velocity="{self.max_velocity:.3f}"/>\n'
-                f"  </joint>\n"
-            )
-        parts.append("</robot>\n")
-        return "".join(parts)
+    ft = spec.finger_thickness
+    finger_size = (spec.finger_width, ft, spec.finger_length)
+    parts = [
+        f'<?xml version="1.0"?>\n<robot name="{spec.name}">\n',
+        # the base's inertial frame at the link origin: PyBullet places a base by its inertial frame
+        box(
+            "palm",
+            (spec.palm_height, spec.palm_width, spec.palm_depth),
+            (0, 0, -spec.palm_depth / 2),
+            spec.palm_mass,
+            inertial_at_origin=True,
+        ),
+    ]
+    for i, sign in ((0, 1.0), (1, -1.0)):
+        # the finger link's origin sits at its inner pad face when open; the box extends outwards
+        y0 = sign * spec.opening / 2
+        parts.append(box(f"finger_{i}", finger_size, (0, sign * ft / 2, spec.finger_length / 2), spec.finger_mass))
+        parts.append(
+            f'  <joint name="finger_{i}_joint" type="prismatic">\n'
+            f'    <parent link="palm"/><child link="finger_{i}"/>\n'
+            f'    <origin xyz="0 {y0:.6f} 0" rpy="0 0 0"/><axis xyz="0 {-sign:.0f} 0"/>\n'
+            f'    <limit lower="0" upper="{spec.stroke:.6f}" effort="{spec.max_force:.3f}" '
+            f'velocity="{spec.max_velocity:.3f}"/>\n'
+            f"  </joint>\n"
+        )
+    parts.append("</robot>\n")
+    return "".join(parts)

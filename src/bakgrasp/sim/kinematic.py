@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..grasp import Grasps, to_world
-from .gripper import GripperSpec
+from ..schema import GripperSpec
+from . import gripper
 from .sweep import prism_max
 from .world import SimWorld
 
@@ -145,7 +146,7 @@ def close_kinematic(
 
     # contact patches: the exact first touch + pad rays that hit within patch_tol of it
     palm = p + n * s_f[:, None]
-    grid = spec.pad_grid(*pad_grid)  # [K, 2] (x, z) on a pad
+    grid = gripper.pad_grid(spec, *pad_grid)  # [K, 2] (x, z) on a pad
     K = len(grid) + 1
     cpts = np.full((N, 2, K, 3), np.nan)
     cnrm = np.full((N, 2, K, 3), np.nan)
@@ -155,7 +156,7 @@ def close_kinematic(
         g = np.nonzero(touched[:, f])[0]  # rays only where the finger touches
         if not len(g):
             continue
-        y0 = float(spec.pad_y(f, 0.0))
+        y0 = float(gripper.pad_y(spec, f, 0.0))
         local = np.stack([grid[:, 0], np.full(len(grid), y0), grid[:, 1]], axis=1)
         o = to_world(R[g], palm[g], local)
         close_dir = -np.sign(y0) * R[g, :, 1]  # towards the centre line

@@ -21,16 +21,16 @@ Per grasp, with the gripper URDF as a dynamic multibody and the object static:
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..grasp import Grasps, gripper_rotation
-from .gripper import GripperSpec
+from ..schema import GripperSpec
+from .gripper import pad_y, urdf
 from .kinematic import COLLISION, GRASP, NO_CONTACT, ONE_FINGER, ClosingResult
 from .world import SimWorld
 
 
 def _quat(R: np.ndarray) -> list[float]:
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_matrix(R).as_quat().tolist()  # x, y, z, w as PyBullet wants
 
 
@@ -45,7 +45,7 @@ def close_physics(
     min_force: float = 0.5,
 ) -> ClosingResult:
     p, cid = world.p, world.cid
-    gid = world.gripper(spec.urdf())
+    gid = world.gripper(urdf(spec))
     body = world.body
     N = len(grasps)
     K = 8  # contact slots per finger
@@ -125,7 +125,7 @@ def close_physics(
         for f in range(2):
             # pad contacts only: the object's surface must face the closing finger (a fingertip resting on
             # a face parallel to the closing direction is not a grasp contact)
-            close_dir = -np.sign(float(spec.pad_y(f, 0.0))) * R_all[i][:, 1]
+            close_dir = -np.sign(float(pad_y(spec, f, 0.0))) * R_all[i][:, 1]
             cs = [
                 c
                 for c in p.getContactPoints(gid, body, f, -1, physicsClientId=cid)

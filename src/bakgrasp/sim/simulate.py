@@ -29,10 +29,9 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .. import catalog
-from ..grasp import GraspSpace, sample_surface
+from ..grasp import grid, sample_surface
 from ..objects.store import ObjectRecord
-from ..schema import SimSettings
-from .gripper import GripperSpec
+from ..schema import GraspSpace, GripperSpec, SimSettings
 from .kinematic import GRASP, ClosingResult, close_kinematic
 from .metrics import com_distance_score, finger_posture_score, isotropy_index
 from .world import SimWorld
@@ -96,7 +95,7 @@ def simulate_object(
     """The grasp table of one object (module docstring), on this process's PyBullet client."""
     mesh = rec.mesh
     pts, nrm, fid = sample_surface(mesh, space.points, seed=rec.seed ^ st.seed)
-    x = space.grid(pts, nrm).array()
+    x = grid(space, pts, nrm).array()
     point_face = np.repeat(fid, space.per_point)
     point_part = rec.face_part[point_face].astype(np.int16)
     radius = float(np.linalg.norm(rec.vertices, axis=1).max())

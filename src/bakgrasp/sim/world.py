@@ -14,6 +14,8 @@ import tempfile
 
 import numpy as np
 
+from ..io import import_pybullet, quiet_stdout
+
 RAY_CHUNK = 8192
 
 _WORLD: "SimWorld | None" = None
@@ -28,8 +30,6 @@ class BulletClient:
     disconnects it, and does nothing when it is already gone."""
 
     def __init__(self) -> None:
-        from ..io import import_pybullet, quiet_stdout
-
         p = self.p = import_pybullet()
         with quiet_stdout():
             self.cid = p.connect(p.DIRECT)

@@ -9,7 +9,7 @@ default cell runs once); the map is each method's success within
 10 trials per cell (``reports/emulate/map.json``) and, per slice, BO-BAK's and πBO's success minus
 top-10's on the same units (``reports/emulate/map.png``)::
 
-    python -m bakgrasp.emulate.sensitivity --params params.yaml
+    python -m bakgrasp.pipeline.sensitivity --params params.yaml
 """
 
 from __future__ import annotations
@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from .. import config as bconfig
+from ..config import load_params, settings
+from ..emulate.study import first_successes, study_summary
 from ..io import write_json
 from ..plotting import pyplot, save_png
-from .stage import run_units
-from .study import first_successes, study_summary
+from .emulate import run_units
+from .stage import section_hash
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +61,7 @@ def cell_success(results: dict[str, dict], methods: list[str], trials: int, seed
 
 
 def run_sensitivity(base: Any) -> dict[str, Any]:
-    cfg = bconfig.settings(base)
+    cfg = settings(base)
     sens = cfg.emulate.sensitivity
     draws = list(cfg.emulate.study.report_seeds[: sens.draws])
     methods = list(sens.methods)
@@ -76,10 +77,10 @@ def run_sensitivity(base: Any) -> dict[str, Any]:
         cells = []
         for iy, yv in enumerate(sl.y.levels):
             for ix, xv in enumerate(sl.x.levels):
-                c = bconfig.settings(cell_params(base, sl.x.key, xv, sl.y.key, yv, draws, methods, sens.runs))
+                c = settings(cell_params(base, sl.x.key, xv, sl.y.key, yv, draws, methods, sens.runs))
                 name = f"s{k}_x{ix}_y{iy}"
                 # a cell's folder is named by its emulate settings: the slices' shared default cell runs once
-                folder = data / "emulate_map" / bconfig.section_hash(c, ("emulate",))
+                folder = data / "emulate_map" / section_hash(c, ("emulate",))
                 results, _, _ = run_units(c, folder, desc=f"map {name}")
                 stats = cell_success(results, methods, c.emulate.experiments.trials, c.seed)
                 cells.append(
@@ -149,11 +150,11 @@ def plot_map(m: dict[str, Any], path: Path, compare: tuple[str, ...] = ("bak", "
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(prog="python -m bakgrasp.emulate.sensitivity", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m bakgrasp.pipeline.sensitivity", description=__doc__.splitlines()[0])
     ap.add_argument("--params", default="params.yaml")
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    res = run_sensitivity(bconfig.load_params(a.params))
+    res = run_sensitivity(load_params(a.params))
     log.info("map: %d slices, %d cells", len(res["slices"]), sum(len(s["cells"]) for s in res["slices"]))
 
 

@@ -13,24 +13,41 @@ child of it (tag ``mlflow.parentRunId``), so the MLflow UI shows the sweep as on
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import logging
 import os
+import signal
 import socket
+import sqlite3
 import subprocess
+import threading
 import time
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
+from filelock import FileLock
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from .config import repo_root
-from .io import file_sha
-from .schema import Tracking
+from ..config import repo_root
+from ..errors import InputError
+from ..io import file_sha
+from ..schema import Tracking
 
 log = logging.getLogger(__name__)
 PARENT_ENV = "BAKGRASP_MLFLOW_PARENT_RUN_ID"
 PARENT_FILE = "mlflow_parent_run_id"
 SWEEP_KEYS_FILE = "mlflow_sweep_keys"  # the keys a multirun varies: its jobs' run names show only those
+
+
+def _mlflow() -> Any:
+    """MLflow, imported on first use: it takes ~2 s, and a stage with tracking off never needs it."""
+    import mlflow  # lazy: see above
+
+    return mlflow
 
 
 def _tracking(cfg: Any) -> Any:
@@ -65,14 +82,13 @@ def ensure_store(uri: str) -> None:
     """Create/migrate the tracking store now, under a file lock beside a SQLite database, so that two
     processes starting on a fresh store never race through MLflow's schema migration (alembic's "Online
     migration expected to match one row"), and parallel writers later find it ready."""
-    import mlflow
+    mlflow = _mlflow()
 
     for name in ("mlflow.store.db.utils", "alembic"):  # "Creating initial MLflow database tables…" at INFO
         logging.getLogger(name).setLevel(logging.WARNING)
     if uri.startswith("sqlite:///"):
         db = Path(uri[len("sqlite:///") :])
         db.parent.mkdir(parents=True, exist_ok=True)
-        from filelock import FileLock
 
         with FileLock(str(db) + ".lock", timeout=120):
             if not db.exists():
@@ -89,7 +105,7 @@ def _create_sqlite_store(db: Path) -> None:
     """A new SQLite store made and migrated in a temporary file, then renamed into place: a creation that
     fails (a full disk, a kill) leaves no half-made ``mlflow.db`` behind, only a temporary file the next
     creation removes."""
-    import mlflow
+    mlflow = _mlflow()
 
     for old in db.parent.glob(f".{db.name}.*.tmp"):
         old.unlink(missing_ok=True)
@@ -107,9 +123,7 @@ def _open_store(uri: str, db: Path) -> None:
     is repaired with a message: alembic's leftover ``_alembic_tmp_*`` tables are dropped and the migration
     retried; a store that still fails and holds no runs is moved aside (``mlflow.db.broken-<time>``) and
     made anew.  One that holds runs is never touched: the error names the file."""
-    import mlflow
-
-    from .errors import InputError
+    mlflow = _mlflow()
 
     def attempt() -> Exception | None:
         try:
@@ -156,8 +170,6 @@ def relocate_store(db: Path) -> list[str]:
     copy's new runs would write into the original's folder.  Every text value starting with an
     ``…/mlartifacts`` prefix other than this store's (``<db folder>/mlartifacts``) is rewritten to it, with
     a message; returns the prefixes moved."""
-    import sqlite3
-
     here = (db.parent / ARTIFACTS).resolve().as_uri()
     marker = f"/{ARTIFACTS}/"
     with contextlib.closing(sqlite3.connect(db)) as con, con:
@@ -189,6 +201,7 @@ def relocate_store(db: Path) -> list[str]:
 
 
 def _forget_engines(uri: str) -> None:
+    # lazy: MLflow takes ~2 s to import; only tracked runs need it
     from mlflow.store.model_registry.sqlalchemy_store import SqlAlchemyStore as RegistryStore
     from mlflow.store.tracking.sqlalchemy_store import SqlAlchemyStore
 
@@ -199,8 +212,6 @@ def _forget_engines(uri: str) -> None:
 
 
 def _drop_alembic_tmp(db: Path) -> str:
-    import sqlite3
-
     with contextlib.closing(sqlite3.connect(db)) as con, con:
         names = [
             r[0]
@@ -214,8 +225,6 @@ def _drop_alembic_tmp(db: Path) -> str:
 
 def _runs_in(db: Path) -> bool:
     """Whether a (possibly damaged) SQLite store holds any run: unreadable counts as yes (leave it)."""
-    import sqlite3
-
     try:
         with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as con:
             tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
@@ -225,7 +234,7 @@ def _runs_in(db: Path) -> bool:
 
 
 def _set_uri(uri: str) -> None:
-    import mlflow
+    mlflow = _mlflow()
 
     _SET_HERE.add(uri)
     mlflow.set_tracking_uri(uri)
@@ -242,7 +251,7 @@ def artifact_location(uri: str, experiment: str) -> str | None:
 
 def use_experiment(uri: str, name: str) -> str:
     """The id of experiment ``name`` (created with its artifacts beside the store), made active."""
-    import mlflow
+    mlflow = _mlflow()
 
     client = mlflow.MlflowClient(uri)
     exp = client.get_experiment_by_name(name)
@@ -295,9 +304,6 @@ def run_tags(stage: str, cfg: Any, params: Mapping[str, Any]) -> dict[str, str]:
     """Tags every stage run carries: stage, profile, the hash of the params it read, the DVC experiment
     (``dvc exp run`` sets ``DVC_EXP_NAME``/``DVC_EXP_BASELINE_REV`` for the stages it runs), the git commit,
     and this process (so a killed run can be found and closed)."""
-    import hashlib
-    import json
-
     tags = {
         "bakgrasp.stage": stage,
         "bakgrasp.profile": cfg.profile.name,
@@ -323,9 +329,6 @@ def run_name(stage: str) -> str:
     if os.environ.get("DVC_EXP_NAME"):
         name = f"{stage} · {os.environ['DVC_EXP_NAME']}"
     try:
-        from hydra.core.hydra_config import HydraConfig
-        from hydra.types import RunMode
-
         hc = HydraConfig.get() if HydraConfig.initialized() else None
         if hc is not None and hc.mode == RunMode.MULTIRUN:
             f = Path(hc.sweep.dir) / SWEEP_KEYS_FILE
@@ -354,9 +357,6 @@ def short_override(override: str) -> str:
 def in_sweep() -> bool:
     """Whether this process runs a Hydra multirun job (a sweep or an Optuna search)."""
     try:
-        from hydra.core.hydra_config import HydraConfig
-        from hydra.types import RunMode
-
         return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN
     except Exception:  # noqa: BLE001 — no Hydra context
         return False
@@ -379,8 +379,6 @@ def _parent_run_id() -> str | None:
     if env:
         return env
     try:  # inside a Hydra multirun job: the callback left the parent id in the sweep folder
-        from hydra.core.hydra_config import HydraConfig
-
         if HydraConfig.initialized():
             hc = HydraConfig.get()
             f = Path(hc.sweep.dir) / PARENT_FILE
@@ -404,7 +402,7 @@ class StageRun:
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
         if self.run is None:
             return
-        import mlflow
+        mlflow = _mlflow()
 
         clean = {k: float(v) for k, v in flatten(metrics).items() if isinstance(v, (int, float))}
         if clean:
@@ -413,7 +411,7 @@ class StageRun:
     def log_artifact(self, path: str | os.PathLike, artifact_path: str | None = None) -> None:
         if self.run is None or not Path(path).exists():
             return
-        import mlflow
+        mlflow = _mlflow()
 
         if Path(path).is_dir():
             mlflow.log_artifacts(str(path), artifact_path=artifact_path)
@@ -423,7 +421,7 @@ class StageRun:
     def set_tags(self, tags: Mapping[str, Any]) -> None:
         if self.run is None:
             return
-        import mlflow
+        mlflow = _mlflow()
 
         mlflow.set_tags({k: str(v) for k, v in tags.items()})
 
@@ -436,7 +434,7 @@ class StageRun:
         (``bakgrasp.upstream.train_run_id``; the latest such run): lineage from content, not from order."""
         if self.run is None:
             return None
-        import mlflow
+        mlflow = _mlflow()
 
         sha = file_sha(path)
         tags = {f"bakgrasp.input.{Path(path).name}": sha}
@@ -468,7 +466,7 @@ def stage_run(stage: str, cfg: Any, params_keys: tuple[str, ...] | None = None) 
         with _terminate_as_interrupt():
             yield StageRun(None)
         return
-    import mlflow
+    mlflow = _mlflow()
 
     uri = tracking_uri(cfg)
     ensure_store(uri)
@@ -502,9 +500,6 @@ class _Terminated(KeyboardInterrupt):
 
 @contextlib.contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
-    import signal
-    import threading
-
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -561,7 +556,7 @@ class MlflowSweepCallback(_HydraCallback):
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         if not enabled(config):
             return
-        import mlflow
+        mlflow = _mlflow()
 
         hc = config.hydra  # HydraConfig is not set yet at this point; the config carries its node
         uri = tracking_uri(config)
@@ -584,7 +579,7 @@ class MlflowSweepCallback(_HydraCallback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         if self._run_id is None:
             return
-        import mlflow
+        mlflow = _mlflow()
 
         client = mlflow.MlflowClient(tracking_uri(config))
         t = _tracking(config)
@@ -598,8 +593,6 @@ class MlflowSweepCallback(_HydraCallback):
 def swept_keys(config: DictConfig) -> list[str]:
     """The keys a multirun varies: sweep overrides on the command line (``a=1,2``, ``range(…)``) and an
     Optuna sweeper's ``params``."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
     raw = OmegaConf.to_container(config.hydra.overrides.task, resolve=False)
     keys = [o.key_or_group for o in OverridesParser.create().parse_overrides(raw) if o.is_sweep_override()]
     params = OmegaConf.select(config, "hydra.sweeper.params", default=None)

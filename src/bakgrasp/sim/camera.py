@@ -1,5 +1,5 @@
 """A Kinect-like depth camera: pinhole intrinsics, PyBullet rendering, a sensor noise model (back-projection and
-the optical frame: :mod:`bakgrasp.planner.depth`).
+the optical frame: :mod:`bakgrasp.pinhole`).
 
 Intrinsics (Kinect v1 depth stream, the usual calibration): 640 × 480 px, f_x = f_y = 525 px,
 c_x = 319.5, c_y = 239.5 (pixel (u, v) = column, row from the top-left; its centre is at (u, v)).
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..planner.depth import backproject, camera_pose  # noqa: F401 — the pinhole geometry (the planner's)
+from ..pinhole import camera_pose
 from ..schema import CameraSettings, Intrinsics  # noqa: F401 — the camera's settings (conf/emulate/)
 
 

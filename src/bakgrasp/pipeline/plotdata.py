@@ -10,7 +10,7 @@ diff`` overlays two experiments' curves.  The PNG figures beside them are for re
   makes two experiments' curves share x);
 
 The train stage's per-epoch losses are dvclive's (``reports/train_live/plots/metrics/*.tsv``,
-:func:`bakgrasp.learn.train.epoch_plots`).
+:func:`bakgrasp.pipeline.train.epoch_plots`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,10 @@ from typing import Mapping
 
 import numpy as np
 
-from .io import write_csv
-
-RECALL_GRID = np.linspace(0.0, 1.0, 101)
+from .. import catalog
+from ..bo.kernels import METHODS
+from ..io import write_csv
+from ..learn.evaluate import RECALL_GRID, interpolated_pr
 
 
 def folder(reports: str | Path) -> Path:
@@ -31,8 +32,6 @@ def folder(reports: str | Path) -> Path:
 
 def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray]) -> Path:
     """``<bo reports>/plots/<bench>.csv`` from per-method [runs, trials] best-so-far regret arrays."""
-    from .bo.kernels import METHODS
-
     means = {m: np.asarray(c, dtype=float).mean(axis=0) for m, c in curves.items()}
     trials = len(next(iter(means.values())))
     # every method a column (empty where not run): dvc.yaml names them all, and DVC refuses a missing field
@@ -43,23 +42,6 @@ def write_bo(bo_reports: str | Path, bench: str, curves: Mapping[str, np.ndarray
     path = Path(bo_reports) / "plots" / f"{bench}.csv"
     write_csv(path, rows)
     return path
-
-
-def interpolated_curve(y: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """sklearn's PR curve's recalls (ascending) and the interpolated precision at each: the best at recall ≥ r."""
-    from sklearn.metrics import precision_recall_curve
-
-    p, r, _ = precision_recall_curve(y, s)
-    order = np.argsort(r, kind="stable")
-    r, p = r[order], p[order]
-    return r, np.maximum.accumulate(p[::-1])[::-1]
-
-
-def interpolated_pr(y: np.ndarray, s: np.ndarray, grid: np.ndarray = RECALL_GRID) -> np.ndarray:
-    """Interpolated precision at each recall of ``grid``: the best precision at any recall ≥ r."""
-    r, best = interpolated_curve(y, s)
-    idx = np.searchsorted(r, grid, side="left")
-    return np.where(idx < len(r), best[np.minimum(idx, len(r) - 1)], 0.0)
 
 
 def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> Path:
@@ -73,8 +55,6 @@ def write_pr(reports: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndar
         s = np.concatenate([c[1] for c in curves.values()])
         if y.min() != y.max():
             cols["overall"] = interpolated_pr(y, s)
-    from . import catalog
-
     names = [*catalog.TASKS, "overall"]  # every task a column (empty when absent from the test set), as above
     rows = [
         {"recall": round(float(r), 2), **{k: round(float(cols[k][i]), 6) if k in cols else "" for k in names}}

@@ -42,12 +42,13 @@ from typing import Any
 import numpy as np
 
 from .. import catalog
-from ..config import code_fingerprint, section_hash, settings
+from ..config import settings
 from ..errors import BadData, ConfigError, MissingInput, StaleInput
 from ..io import file_sha, read_json, require_finite, write_json, write_npy
-from ..metrics import shard_metrics, write_metrics
 from ..objects.store import ObjectRecord
-from ..tracking import stage_run
+from .metrics import shard_metrics, write_metrics
+from .stage import code_fingerprint, section_hash
+from .tracking import stage_run
 
 log = logging.getLogger(__name__)
 SPLITS = ("train", "val", "test")
@@ -122,7 +123,7 @@ def protocol_split(object_ids: list[str], categories: list[str], variants: list[
 
 
 def shard_hash(cfg: Any, inputs: list[str]) -> str:
-    return section_hash(cfg, ("shard", "seed"), extra=[inputs, code_fingerprint("learn/shard.py")])
+    return section_hash(cfg, ("shard", "seed"), extra=[inputs, code_fingerprint("pipeline/shard.py")])
 
 
 def read_table(path: Path, settings_hash: str, object_hash: str, grasps: int) -> dict[str, np.ndarray]:
@@ -228,10 +229,3 @@ def run_shard(cfg: Any) -> dict[str, Any]:
         )
     log.info("shard: %d objects (%s), %d grasps", len(objects), counts, starts[-1])
     return report
-
-
-def load_index(folder: str | Path) -> dict[str, Any]:
-    path = Path(folder) / "index.json"
-    if not path.exists():
-        raise MissingInput(f"{path} is missing: run the shard stage first")
-    return read_json(path)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from .io import write_json
+from ..io import write_json
 
 WORK_KEYS = (
     "seconds",

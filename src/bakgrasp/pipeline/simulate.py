@@ -23,15 +23,18 @@ from typing import Any
 
 import numpy as np
 
-from ..config import code_fingerprint, section_hash, settings
+from ..config import settings
 from ..errors import MissingInput, StageFailed
 from ..io import prune, read_json, require_finite, write_json, write_npz
-from ..metrics import simulate_metrics, write_metrics
 from ..objects.store import ObjectRecord
 from ..parallel import make_executor, run_map
-from ..tracking import stage_run
-from .kinematic import OUTCOMES
-from .simulate import simulate_object
+from ..sim.figures import render_figures
+from ..sim.kinematic import OUTCOMES
+from ..sim.simulate import simulate_object
+from ..sim.world import world
+from .metrics import simulate_metrics, write_metrics
+from .stage import code_fingerprint, section_hash
+from .tracking import stage_run
 
 log = logging.getLogger(__name__)
 PARAMS = ("grasp", "sim", "gripper", "paths")
@@ -74,8 +77,6 @@ def check_table(table: dict[str, np.ndarray], where: str) -> None:
 
 def simulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     """Worker: one object → its grasp table file; returns a summary (or the failure reason)."""
-    from .world import world
-
     t0 = time.perf_counter()
     try:
         rec = ObjectRecord.load(job["object_path"])
@@ -188,8 +189,6 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
         write_json(reports / "simulate.json", report)
         write_metrics(reports, "simulate", simulate_metrics(report))
         if tables:
-            from .figures import render_figures
-
             render_figures(
                 [out_dir / t["file"] for t in tables],
                 objects_dir,

@@ -27,27 +27,30 @@ from typing import Any
 
 import numpy as np
 
-from .. import config as bconfig
+from ..catalog import EOD, parse_pairs
+from ..config import settings
+from ..emulate.cell import SCORE_NAMES, Cell
+from ..emulate.eod import instance, sample_physics
+from ..emulate.experiments import PairRunner, run_bo, run_topk
+from ..emulate.report import save_snapshot, summarise, write_reports
+from ..emulate.study import first_successes, replacement, study_summary
 from ..errors import StaleInput
-from ..io import read_json, write_json
-from ..learn.shard import load_index
-from ..learn.train import pick_device
-from ..metrics import emulate_metrics, write_metrics
-from ..model import load_model
+from ..io import load_npy, read_json, write_json
+from ..learn.baselines import iou_matrix
+from ..learn.dataset import load_index
+from ..model import load_model, pick_device
+from ..objects.voxels import voxelize
 from ..parallel import make_executor, run_map
+from ..pinhole import camera_pose
 from ..planner import Planner
-from ..planner.depth import camera_pose
 from ..planner.observation import DepthFrame
 from ..planner.perception import PerceptionSettings, score, segment
 from ..schema import GripperSpec
+from ..sim.camera import add_noise, render
 from ..sim.world import world as sim_world
-from ..tracking import stage_run
-from .camera import add_noise, render
-from .cell import SCORE_NAMES, Cell
-from .eod import EOD, instance, parse_pairs, sample_physics
-from .experiments import PairRunner, run_bo, run_topk
-from .report import save_snapshot, summarise, write_reports
-from .study import first_successes, replacement, study_summary
+from .metrics import emulate_metrics, write_metrics
+from .stage import code_fingerprint, section_hash
+from .tracking import stage_run
 
 log = logging.getLogger(__name__)
 # the keys the stage reads (dvc.yaml declares exactly these; a unit's hash covers them but ``paths``): of ``bo``
@@ -75,9 +78,15 @@ PARAMS = (
     "paths",
 )
 CODE = (
-    *(f"emulate/{m}.py" for m in ("camera", "cell", "eod", "experiments", "stage")),
+    *(f"emulate/{m}.py" for m in ("cell", "eod", "experiments")),
+    "pipeline/emulate.py",
     "planner",
     "grasp.py",
+    "schema.py",
+    "catalog.py",
+    "pinhole.py",
+    "sim/camera.py",
+    "sim/gripper.py",
     "sim/kinematic.py",
     "sim/sweep.py",
     "bo/engine.py",
@@ -201,8 +210,6 @@ class NoveltyProbe:
         self.folder, self.resolution, self.padding = Path(shards), int(resolution), int(padding)
 
     def _train_grids(self) -> np.ndarray | None:
-        from ..io import load_npy
-
         index = self.folder / "index.json"
         if not index.is_file():
             return None
@@ -214,9 +221,6 @@ class NoveltyProbe:
         return _TRAIN_GRIDS[key]
 
     def __call__(self, inst) -> float | None:
-        from ..learn.baselines import iou_matrix
-        from ..objects.voxels import voxelize
-
         grids = self._train_grids()
         if grids is None:
             return None
@@ -264,9 +268,9 @@ def warm_up(ps: PerceptionSettings) -> None:
 
 
 def run_emulate(cfg: Any) -> dict[str, Any]:
-    cfg = bconfig.settings(cfg)
+    cfg = settings(cfg)
     with stage_run("emulate", cfg, PARAMS) as run:
-        model = Path(cfg.paths.data) / "model" / "model.pt"
+        model = Path(cfg.paths.model)
         if model.is_file():  # missing: run_units says so
             run.link_model(model, cfg)
         summary = emulate(cfg, run)
@@ -286,7 +290,7 @@ def pair_planner(cfg: Any, model_path: Path) -> Planner:
     the experiments' candidate pool — loaded once per process."""
 
     stamp = model_path.stat().st_mtime_ns if model_path.is_file() else None  # missing: load_model says so
-    key = (str(model_path), stamp, bconfig.section_hash(cfg, ("emulate", "perception")))
+    key = (str(model_path), stamp, section_hash(cfg, ("emulate", "perception")))
     if key not in _PLANNER:
         device = pick_device(cfg.emulate.device)
         model, meta = load_model(model_path, device)
@@ -359,7 +363,7 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     and pairs, reusing ``folder/pairs/<draw>/<object>__<task>.json`` made with the same params and code."""
     data = Path(cfg.paths.data)
     st = stage_settings(cfg)
-    model_path = data / "model" / "model.pt"
+    model_path = Path(cfg.paths.model)
     planner = pair_planner(cfg, model_path)  # checks the model here, before any work
     if planner.model.cfg.resolution != cfg.perception.resolution:
         raise StaleInput(
@@ -369,8 +373,8 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     study = st["study"]
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
-    want = bconfig.section_hash(
-        cfg, tuple(k for k in PARAMS if k != "paths"), extra=[bconfig.code_fingerprint(*CODE), planner.digest]
+    want = section_hash(
+        cfg, tuple(k for k in PARAMS if k != "paths"), extra=[code_fingerprint(*CODE), planner.digest]
     )  # the weights' bytes
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}

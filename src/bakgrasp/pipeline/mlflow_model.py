@@ -18,13 +18,21 @@ never unpickles code); the pyfunc wrapper needs ``bakgrasp`` importable where it
 from __future__ import annotations
 
 import contextlib
+import io
+import logging
+import os
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
+import torch
 
 from .. import catalog
+from ..model import load_model, model_space
+from ..model import score_grasps as score
+from .tracking import _git_commit
 
 try:
     from mlflow.pyfunc import PythonModel
@@ -44,9 +52,6 @@ def score_grasps(
     device: str = "cpu",
 ) -> np.ndarray:
     """[G, 3 + tasks]: ξ̂ and ζ̂ of object-frame ``grasps`` on one object's ``voxels``."""
-    from ..model import model_space
-    from ..model import score_grasps as score
-
     xi, z = score(model, voxels, transform, grasps, model_space(meta, path).d_scale, device)
     return np.concatenate([xi, z], axis=1)
 
@@ -103,14 +108,11 @@ with _without_type_hint_notice():
         """MLflow pyfunc around ``model.pt`` (artifact ``weights``); input checked by :func:`model_inputs`."""
 
         def load_context(self, context: Any) -> None:
-            from ..model import load_model
-
             self.path = context.artifacts["weights"]
             self.model, self.meta = load_model(self.path, "cpu")
             self.model.requires_grad_(False)
 
         def predict(self, context, model_input, params=None):  # noqa: ARG002
-            import pandas as pd
 
             x = model_inputs(model_input, self.model.cfg.resolution)
             out = score_grasps(self.model, self.meta, self.path, x["voxels"], x["transform"], x["grasps"])
@@ -126,12 +128,9 @@ def log_scorer(
     """Log ``weights`` as the active run's pyfunc model ``model`` (signature from ``example``); when
     ``registered_name`` is given, register it, point the alias ``pipeline`` at the new version and tag it
     (the git commit and ``tags``).  Returns the model's URI (``runs:/<run id>/model``)."""
+    # lazy: MLflow takes ~2 s to import; only tracked runs need it
     import mlflow
-    import pandas as pd
-    import torch
     from mlflow.models import ModelSignature, infer_signature
-
-    from ..model import load_model
 
     model, meta = load_model(weights, "cpu")
     # outputs only: MLflow would enforce the example's exact input dtypes; model_inputs checks and casts them
@@ -159,8 +158,6 @@ def log_scorer(
             pip_requirements=requirements,
         )
     if registered_name and info.registered_model_version is not None:
-        from ..tracking import _git_commit
-
         client, version = mlflow.MlflowClient(), str(info.registered_model_version)
         client.set_registered_model_alias(registered_name, ALIAS, version)
         for key, value in {"bakgrasp.commit": _git_commit() or "unknown", **(tags or {})}.items():
@@ -172,11 +169,6 @@ def log_scorer(
 def _quiet_mlflow():
     """MLflow's chatter while logging a model (the type-hint warning, "Validating input example", the
     artifact progress bar, "Successfully registered model …") kept off the console; errors still raise."""
-    import io
-    import logging
-    import os
-    import warnings
-
     lg = logging.getLogger("mlflow")
     level, bar = lg.level, os.environ.get("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR")
     lg.setLevel(logging.WARNING)

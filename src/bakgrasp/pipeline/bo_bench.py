@@ -23,20 +23,30 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch.quasirandom import SobolEngine
 
+from ..bo.curves import (
+    bench_title,
+    curve_rows,
+    curve_stats,
+    engine_label,
+    mean_ci,
+    plot_curves,
+    plot_study,
+    summary_row,
+)
+from ..bo.domains import BoxDomain
+from ..bo.engine import BatchedBO, Member, float64_default
+from ..bo.functions import NAMES, get, make_phi, phi_spread
+from ..bo.kernels import METHODS, PhiAugment
+from ..bo.prior import RankPrior
 from ..config import settings as load_settings
 from ..io import write_csv, write_json, write_npz
-from ..metrics import bo_metrics, write_metrics
-from ..plotdata import write_bo
 from ..progress import progress
 from ..schema import PRIOR_METHODS, BOSettings
-from ..tracking import stage_run
-from .curves import bench_title, curve_rows, curve_stats, engine_label, mean_ci, plot_curves, plot_study, summary_row
-from .domains import BoxDomain
-from .engine import BatchedBO, Member, float64_default
-from .functions import NAMES, get, make_phi, phi_spread
-from .kernels import METHODS, PhiAugment
-from .prior import RankPrior
+from .metrics import bo_metrics, write_metrics
+from .plotdata import write_bo
+from .tracking import stage_run
 
 log = logging.getLogger(__name__)
 PARAMS = ("bench", "bo", "paths")
@@ -70,8 +80,6 @@ def run_benchmark(
 
     prior = None
     if any(m in PRIOR_METHODS for m in methods):  # πBO: π from the simulator's cost −f(φ(x)), ranked
-        from torch.quasirandom import SobolEngine
-
         ref = SobolEngine(bench.dim, scramble=True, seed=bench_seed % 2**31).draw(
             settings.prior.reference, dtype=torch.float64
         )
@@ -257,6 +265,7 @@ def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) 
     """A nested MLflow run per (bench, method, φ variant): mean best-so-far per trial and its CI."""
     if run.run is None:
         return
+    # lazy: MLflow takes ~2 s to import; only tracked runs need it
     import mlflow
 
     for m, c in curves.items():
@@ -267,6 +276,7 @@ def _log_children(run, bench: str, variant: str, curves: dict[str, np.ndarray]) 
             tags={"bakgrasp.stage": "bo_bench", "bench": bench, "method": m, "phi_variant": variant},
         ):
             mlflow.log_params({"bench": bench, "method": m, "phi_variant": variant, "runs": c.shape[0]})
+            # lazy: MLflow takes ~2 s to import; only tracked runs need it
             from mlflow.entities import Metric
 
             ts = int(time.time() * 1000)

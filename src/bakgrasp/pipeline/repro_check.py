@@ -1,4 +1,4 @@
-"""Does a reproduction hold?  ``python -m bakgrasp.repro_check`` (the last step of ``make repro``).
+"""Does a reproduction hold?  ``python -m bakgrasp.pipeline.repro_check`` (the last step of ``make repro``).
 
 Every number a committed report gives with a 95 % interval (a ``ci95`` beside it: ``[lo, hi]``, or a
 half-width) is looked up in the same report of the working tree — the user's run — and judged: inside the
@@ -77,7 +77,7 @@ def machine_line(report: Any) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bakgrasp.repro_check", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m bakgrasp.pipeline.repro_check", description=__doc__.split("\n")[0])
     ap.add_argument("--root", type=Path, default=Path.cwd())
     ap.add_argument("--rev", default="HEAD", help="the commit whose reports are the reference")
     a = ap.parse_args(argv)

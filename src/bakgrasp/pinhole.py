@@ -1,4 +1,4 @@
-"""Depth images: the pinhole camera's geometry, and reading a depth image with its intrinsics and pose.
+"""The pinhole camera's geometry, shared by the planner's depth input and the simulated camera.
 
 Optical frame (OpenCV's): x right, y down, z forward; pixel (u, v) = (column, row) from the top-left, its
 centre at (u, v).  A point at depth z images at u = f_x·X/z + c_x, v = f_y·Y/z + c_y, so back-projection
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..schema import Intrinsics
+from .schema import Intrinsics
 
 
 def camera_pose(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:

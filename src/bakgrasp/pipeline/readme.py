@@ -1,4 +1,4 @@
-"""README's and docs/results.md's figures from the committed reports: ``python -m bakgrasp.readme [--check]``.
+"""README's and docs/results.md's figures from the committed reports: ``python -m bakgrasp.pipeline.readme [--check]``.
 
 The pages (:data:`PAGES`) hold blocks between ``<!-- BEGIN generated: NAME -->`` and
 ``<!-- END generated: NAME -->``; each NAME is a function here that reads report files under ``reports/`` and returns
@@ -16,14 +16,17 @@ import csv
 import difflib
 import io
 import re
+import subprocess
 import sys
+import tarfile
+import tempfile
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from . import paper
-from .io import read_json
+from .. import paper
+from ..io import atomic_open, read_json
 
 BLOCK = re.compile(
     r"(<!-- BEGIN generated: (?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- END generated: (?P=name) -->)", re.S
@@ -459,8 +462,8 @@ def paper_bo_claims(root: Path) -> str:
     folder = "reports/paper/bo"
     c = _suite_curves(root, folder)
     lines = [
-        f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.readme.BO_CLAIMS`; ± the "
-        "95 % Student-t half-width at that trial):",
+        f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.pipeline.readme.BO_CLAIMS`; "
+        "± the 95 % Student-t half-width at that trial):",
         "",
         "| the paper (Sec. 4.1) | rule | here | numbers |",
         "|---|---|---|---|",
@@ -1111,10 +1114,6 @@ def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = (*PAG
     """A temporary folder holding ``paths`` as committed at ``rev`` (``git archive``): what the README check
     compares, so that a user's own ``make repro`` (which rewrites ``reports/``) never fails ``make test``.
     Outside a git checkout: ``root`` itself."""
-    import subprocess
-    import tarfile
-    import tempfile
-
     try:
         blob = subprocess.run(
             ["git", "-C", str(root), "archive", "--format=tar", rev, "--", *paths], capture_output=True, check=True
@@ -1129,7 +1128,7 @@ def committed_tree(root: Path, rev: str = "HEAD", paths: tuple[str, ...] = (*PAG
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bakgrasp.readme", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m bakgrasp.pipeline.readme", description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="exit 1 (showing the difference) if a page is stale")
     ap.add_argument("--root", type=Path, default=Path.cwd())
     a = ap.parse_args(argv)
@@ -1152,8 +1151,6 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name} matches the reports ({blocks} generated blocks)")
             continue
         if new != old:
-            from .io import atomic_open
-
             with atomic_open(path, "w", encoding="utf-8") as f:
                 f.write(new)
         print(f"{name}: {blocks} generated blocks written")
