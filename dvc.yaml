@@ -184,6 +184,8 @@ stages:
       - src/bakgrasp/learn/evaluate.py
       - src/bakgrasp/paper.py
       - src/bakgrasp/learn/baselines.py
+      - src/bakgrasp/learn/transfer.py
+      - src/bakgrasp/planner/ranking.py
       - src/bakgrasp/learn/perceived.py
       - src/bakgrasp/learn/figures.py
       - src/bakgrasp/learn/dataset.py
@@ -199,6 +201,7 @@ stages:
       - emulate.camera
       - gripper
       - sim.label_samples
+      - planner.min_candidates   # the ranking rule of the top-10 precision
       - paths
     outs:
       - reports/plots/pr.csv:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from sklearn.metrics import average_precision_score
 
-from bakgrasp.learn.baselines import Ranked, bootstrap_ci, chance, iou_matrix, nearest_transfer, novelty
+from bakgrasp.learn.baselines import Ranked, bootstrap_ci, chance, iou_matrix, novelty
 from bakgrasp.learn.evaluate import max_f1
 
 
@@ -43,7 +43,7 @@ def test_bootstrap_interval_covers_the_mean_and_shrinks_with_more_objects():
     assert bootstrap_ci([0], lambda w: 1.0, 100, 0) is None
 
 
-def test_iou_novelty_and_nearest_transfer_on_constructed_grids():
+def test_iou_and_novelty_on_constructed_grids():
     a = np.zeros((2, 4, 4, 4), bool)
     a[0, :2] = True  # half the grid
     a[1, :, :2] = True  # another half
@@ -57,11 +57,6 @@ def test_iou_novelty_and_nearest_transfer_on_constructed_grids():
     assert novelty(np.array([0.9, 0.5, 0.7]), ["mug", "pan", "mug"])["by_category"] == pytest.approx(
         {"mug": 0.8, "pan": 0.5}
     )
-    train = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0]])
-    z, xi = nearest_transfer(
-        np.array([[0.9, 0.1, 0], [0.1, 0.8, 0]]), train, np.array([[0], [1], [-1]]), np.array([[0.1], [0.2], [0.3]])
-    )
-    assert z.ravel().tolist() == [1, -1] and xi.ravel().tolist() == [0.2, 0.3]
 
 
 def test_variants_and_categories_protocols_never_share_with_training():

@@ -8,8 +8,8 @@ import torch.nn.functional as F
 
 from bakgrasp.config import defaults
 from bakgrasp.learn import dataset as D
-from bakgrasp.learn.train import forward, losses, use_bf16
-from bakgrasp.model import TOGCNN, MaskDropout, sample_trilinear
+from bakgrasp.learn.train import forward, losses
+from bakgrasp.model import TOGCNN, MaskDropout, sample_trilinear, use_bf16
 
 SMALL = dict(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
 
@@ -92,7 +92,7 @@ def test_the_task_subset_gives_the_all_task_loss():
         "zeta": (torch.rand(2, 32, 6) > 0.5).float(),
         "mask": mask,
     }
-    _, z, _, m = forward(net, batch)
+    _, z, _, m, _ = forward(net, batch)
     assert z.shape[-1] == 2 and m.shape[-1] == 2
     with torch.no_grad():
         xi_hat, z_all = net(batch["voxels"], batch["grasps"])

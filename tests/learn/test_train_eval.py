@@ -6,6 +6,7 @@ import torch
 
 from bakgrasp.io import read_json
 from bakgrasp.learn.evaluate import max_f1, precision_at, suitability
+from bakgrasp.learn.transfer import KS
 from bakgrasp.pipeline import train as train_mod
 from bakgrasp.pipeline.evaluate import run_evaluate
 from bakgrasp.pipeline.train import run_train
@@ -123,6 +124,26 @@ def test_evaluate_reports_chance_baseline_intervals_novelty_and_the_perceived_se
             assert v["ci95"]["MAP"][0] <= v["MAP"] <= v["ci95"]["MAP"][1]
     for x in ("xi1", "xi2", "xi3"):
         assert set(saved["stability"][x]["ci95"]) >= {"RMSE"} and saved["stability"][x]["baseline"]["RMSE"] >= 0
+    # every baseline on every judged metric, with the verdict against all of them
+    names = ["network", "nearest", "grasp_knn", "local_knn"]
+    judged = [saved["task"]["overall"]["compare"][m] for m in ("maxF1", "MAP")]
+    judged += [saved["stability"][x]["compare"]["RMSE"] for x in ("xi1", "xi2", "xi3")]
+    judged += [saved["ranking"][k] for k in ("spearman_xi2", "top10_precision")]
+    for c in judged:
+        assert list(c["values"]) == names and set(c["diff_ci95"]) == set(names[1:])
+        assert c["verdict"] in ("ahead", "behind", "no difference shown") and c["best_baseline"] in names[1:]
+    assert (
+        saved["stability"]["xi1"]["compare"]["RMSE"]["values"]["network"]["value"] == saved["stability"]["xi1"]["RMSE"]
+    )
+    assert (
+        saved["task"]["overall"]["compare"]["MAP"]["values"]["nearest"]["value"]
+        == saved["task"]["overall"]["baseline"]["MAP"]
+    )
+    for b in ("grasp_knn", "local_knn"):
+        assert {g["k"] for g in saved["baselines"][b]["grid"]} == set(KS)
+    assert 0 <= saved["ranking"]["top10_precision"]["chance"] <= 1
+    text = (tmp_path / "reports" / "synthetic_eval.md").read_text()
+    assert "## The network against the baselines" in text and "| ξ2 RMSE |" in text
     shutil.copytree(dataset / "data" / "objects", tmp_path / "data" / "objects")
     per = run_evaluate(learn_cfg("evaluate.bootstrap=100", "evaluate.views=perceived"))
     assert (

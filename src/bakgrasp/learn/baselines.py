@@ -2,11 +2,9 @@
 
 * **chance** — the all-positive predictor (every grasp "suitable"): maxF1 = 2π/(1 + π), MAP = π for a
   positive share π of the (grasp, task) pairs.
-* **nearest-neighbour transfer** (the geometric baseline) — each test object takes, per task, the training
-  object most similar to it by voxel IoU among those the task applies to; each test grasp takes the label
-  ζ and ξ of the nearest grasp on it in the network's feature space (grid-normalised position, approach
-  normal, ψ/π, d·d_scale: :func:`bakgrasp.grasp.encode`).  It uses only geometry and training labels —
-  never the test object's parts — and shows how much of a score memorising near-copies gives.
+* **label transfer** (:mod:`.transfer`) — nearest-neighbour and soft k-NN baselines built from these
+  pieces: :func:`nearest_labels` pools neighbour lists, :func:`prefix_means` gives every k at once, and
+  :func:`verdict` judges a predictor against them all from paired intervals.
 * **novelty** — each test object's IoU with its most similar training object (1 = a copy).
 * **intervals** — 95 % bootstrap intervals over test objects (``scipy.stats.bootstrap``, percentile
   method): objects are resampled with replacement and every metric recomputed on the pooled pairs, by
@@ -20,7 +18,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 from scipy import stats
-from scipy.spatial import cKDTree
 
 
 def chance(y: np.ndarray) -> dict[str, float | None]:
@@ -56,16 +53,6 @@ def novelty(iou_best: np.ndarray, categories: Sequence[str] | None = None) -> di
             by_cat.setdefault(c, []).append(float(v))
         out["by_category"] = {c: float(np.median(v)) for c, v in sorted(by_cat.items())}
     return out
-
-
-def nearest_transfer(
-    test_feats: np.ndarray, train: "np.ndarray | cKDTree", train_zeta: np.ndarray, train_xi: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """(ζ [N, 6] as 0/1 with −1 where the training grasp's label is masked, ξ [N, 3]) of the training
-    grasps nearest to each test grasp in feature space (``train``: their features, or a tree of them)."""
-    tree = train if isinstance(train, cKDTree) else cKDTree(train)
-    _, j = tree.query(test_feats, k=1)
-    return train_zeta[j], train_xi[j]
 
 
 def bootstrap_ci(
@@ -141,3 +128,37 @@ class Ranked:
         f = np.where(precision + recall > 0, 2 * precision * recall / np.maximum(precision + recall, 1e-300), 0.0)
         ap = float(np.sum(np.diff(np.r_[0.0, recall]) * precision))
         return float(f.max()), ap
+
+
+def nearest_labels(dists: Sequence[np.ndarray], labels: Sequence[np.ndarray], k: int) -> np.ndarray:
+    """The labels [N, k, C] of the ``k`` nearest neighbours pooled over several neighbour lists (each
+    ``dists[i]`` [N, k_i] with ``labels[i]`` [N, k_i, C]), nearest first (ties: the earlier list)."""
+    d = np.concatenate(dists, axis=1)
+    lab = np.concatenate(labels, axis=1)
+    order = np.argsort(d, axis=1, kind="stable")[:, :k]
+    return np.take_along_axis(lab, order[:, :, None], axis=1)
+
+
+def prefix_means(labels: np.ndarray, ks: Sequence[int]) -> dict[int, np.ndarray]:
+    """``labels`` [N, K, C] ordered nearest first → {k: the mean of the first k} ([N, C]) for each k ≤ K: the
+    soft k-NN prediction of every k in one pass."""
+    c = np.cumsum(labels, axis=1, dtype=np.float64)
+    return {k: c[:, min(k, labels.shape[1]) - 1] / min(k, labels.shape[1]) for k in ks}
+
+
+def verdict(diff_ci: Sequence[Sequence[float] | None], higher_is_better: bool) -> str:
+    """The verdict of a predictor against several others from the 95 % intervals of its paired differences
+    (predictor − other, one interval per other, bootstrap over the same test objects):
+
+    * ``"ahead"`` — every interval lies on the better side of 0 (it beats each, so the best of them too);
+    * ``"behind"`` — some interval lies on the worse side of 0 (some other beats it);
+    * ``"no difference shown"`` — otherwise, or when an interval is undefined.
+    """
+    if not diff_ci or any(ci is None for ci in diff_ci):
+        return "no difference shown"
+    better = [(lo, hi) if higher_is_better else (-hi, -lo) for lo, hi in diff_ci]  # > 0: the predictor is better
+    if any(hi < 0 for _, hi in better):
+        return "behind"
+    if all(lo > 0 for lo, _ in better):
+        return "ahead"
+    return "no difference shown"

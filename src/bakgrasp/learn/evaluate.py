@@ -16,18 +16,19 @@ is the relevant fraction of the same candidate sets, what a random ranking score
 from __future__ import annotations
 
 import logging
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
+from scipy import stats
 from sklearn.metrics import average_precision_score, precision_recall_curve
 
 from .. import catalog
 from ..errors import MissingInput
-from ..grasp import encode
 from ..model import score_grasps
-from .baselines import Ranked, bootstrap_ci, chance, iou_matrix, nearest_transfer
+from ..planner.ranking import candidate_set, top_k
+from ..sim.kinematic import GRASP, OUTCOMES
+from .baselines import Ranked, bootstrap_ci, chance, verdict
 from .dataset import Shards
 
 log = logging.getLogger(__name__)
@@ -160,53 +161,201 @@ def task_metrics(per_task: dict[str, list], n_objects: int, ev, where) -> tuple[
     return task, curves
 
 
-def _features(shards: Shards, i: int, d_scale: float) -> np.ndarray:
-    rows = shards.rows(i)
-    return encode(shards.x[rows], np.asarray(shards.objects[i]["transform"]), shards.resolution, d_scale)
+# ------------------------------------------------------------------ the network against the baselines
+
+TOP = 10  # the top-10 experiment's list length (paper Sec. 4.3)
 
 
-class Baseline:
-    """The geometric baseline's predictions for test objects (:mod:`.baselines`): per task, the most
-    similar training object by voxel IoU among those the task applies to; per test grasp, the label and
-    ξ of its nearest grasp there."""
+def _differences(values: list) -> list:
+    """[value 0 − value j for j ≥ 1] (None where either is undefined)."""
+    return [None if values[0] is None or v is None else values[0] - v for v in values[1:]]
 
-    def __init__(self, shards: Shards, train: list[int], test: list[int], d_scale: float):
-        self.shards, self.train, self.d_scale = shards, train, d_scale
-        self.iou = iou_matrix(np.asarray(shards.voxels[test]) > 0, np.asarray(shards.voxels[train]) > 0)
-        self.row = {i: r for r, i in enumerate(test)}
-        self.has_task = np.array(
-            [
-                [bool((np.asarray(shards.zeta[shards.rows(j)][:, t]) >= 0).any()) for t in range(len(catalog.TASKS))]
-                for j in train
-            ]
-        )
-        self._trees: dict[int, tuple] = {}  # training object → (KD-tree of its grasp features, ζ, ξ)
 
-    def nearest(self, i: int) -> float:
-        return float(self.iou[self.row[i]].max())
+def _bootstrap_groups(n_objects: int, stat: Callable[[np.ndarray], list], ev) -> list[tuple[list, list]]:
+    """``stat(w)`` → one list of values (one per predictor) per metric; → per metric (the values' 95 %
+    intervals, the paired differences' intervals: predictor 0 − each other), from one bootstrap over the
+    test objects."""
+    sizes = [len(g) for g in stat(np.ones(n_objects))]
 
-    def _transfer(self, j: int, feats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ, ξ) of training object j's grasps nearest to ``feats`` (its tree built once)."""
-        if j not in self._trees:
-            rows = self.shards.rows(j)
-            self._trees[j] = (
-                cKDTree(_features(self.shards, j, self.d_scale)),
-                np.asarray(self.shards.zeta[rows]),
-                np.asarray(self.shards.xi[rows]),
+    def flat(w: np.ndarray) -> tuple:
+        return tuple(x for g in stat(w) for x in (*g, *_differences(list(g))))
+
+    ci = bootstrap_ci(range(n_objects), flat, ev.bootstrap, ev.seed)
+    out, at = [], 0
+    for size in sizes:
+        out.append((ci[at : at + size], ci[at + size : at + 2 * size - 1]))
+        at += 2 * size - 1
+    return out
+
+
+def _comparison(names: list[str], point: list, ci: list, diff_ci: list, higher_is_better: bool) -> dict:
+    """The first predictor against the others on one metric: each value with its interval, the best other
+    on the test objects, the paired differences' intervals and the :func:`.baselines.verdict`."""
+    ok = [(n, v) for n, v in zip(names[1:], point[1:]) if v is not None]
+    best = (max if higher_is_better else min)(ok, key=lambda nv: nv[1])[0] if ok else None
+    return {
+        "values": {n: {"value": v, "ci95": c} for n, v, c in zip(names, point, ci)},
+        "best_baseline": best,
+        "diff_ci95": dict(zip(names[1:], diff_ci)),
+        "verdict": verdict(diff_ci, higher_is_better),
+    }
+
+
+def _weighted(v: np.ndarray, w: np.ndarray) -> float | None:
+    ok = np.isfinite(v) & (w > 0)
+    return float(np.average(v[ok], weights=w[ok])) if ok.any() else None
+
+
+def compare_tasks(objects: list[dict], names: list[str], ev) -> tuple[dict, dict]:
+    """Per task and pooled (``overall``): maxF1 and MAP of every predictor, with intervals and the verdicts
+    of ``names[0]`` against the rest; and the first predictor's (labels, scores) per task for the figures."""
+    rows: dict[str, list] = {t: [] for t in catalog.TASKS}
+    for o, ob in enumerate(objects):
+        for t, name in enumerate(catalog.TASKS):
+            m = ob["zeta"][:, t] >= 0
+            if m.any():
+                rows[name].append((o, ob["zeta"][m, t], [ob["pred"][p][0][m, t] for p in names]))
+    sets = {t: r for t, r in rows.items() if r}
+    if not sets:
+        raise MissingInput("no test object has task labels (all masked)")
+    sets["overall"] = [r for rs in sets.values() for r in rs]
+    task, curves = {}, {}
+    for name, rs in sets.items():
+        owner = np.concatenate([np.full(len(r[1]), r[0]) for r in rs])
+        y = np.concatenate([r[1] for r in rs])
+        scores = [np.concatenate([r[2][p] for r in rs]) for p in range(len(names))]
+        ranked = [Ranked(y, s) for s in scores]
+        point = [r.metrics() for r in ranked]
+
+        def stat(w, ranked=ranked, owner=owner):
+            m = [r.metrics(w[owner]) for r in ranked]
+            return [[v[0] for v in m], [v[1] for v in m]]
+
+        (f_ci, f_diff), (ap_ci, ap_diff) = _bootstrap_groups(len(objects), stat, ev)
+        task[name] = {
+            "maxF1": point[0][0],
+            "MAP": point[0][1],
+            "chance": chance(y),
+            "baseline": {"maxF1": point[1][0], "MAP": point[1][1]},  # the nearest-neighbour transfer
+            "ci95": {"maxF1": f_ci[0], "MAP": ap_ci[0]},
+            "compare": {
+                "maxF1": _comparison(names, [v[0] for v in point], f_ci, f_diff, True),
+                "MAP": _comparison(names, [v[1] for v in point], ap_ci, ap_diff, True),
+            },
+        }
+        if name != "overall":
+            curves[name] = (y, scores[0])
+    named = [task[t] for t in catalog.TASKS if t in task and task[t]["maxF1"] is not None]
+    task["mean"] = {m: float(np.mean([v[m] for v in named])) if named else None for m in ("maxF1", "MAP")}
+    return task, curves
+
+
+def compare_stability(objects: list[dict], names: list[str], ev, k: int) -> dict:
+    """Per ξ: RMSE of every predictor with intervals and verdicts, and the first predictor's P@k."""
+    sq = np.array([[((ob["pred"][p][1] - ob["xi"]) ** 2).sum(axis=0) for p in names] for ob in objects])
+    count = np.array([len(ob["xi"]) for ob in objects], dtype=np.float64)
+
+    def stat(w):
+        tot = max(float((w * count).sum()), 1e-12)
+        return [[float(np.sqrt((w * sq[:, p, j]).sum() / tot)) for p in range(len(names))] for j in range(3)]
+
+    point = stat(np.ones(len(objects)))
+    groups = _bootstrap_groups(len(objects), stat, ev)
+    out = {}
+    for j in range(3):
+        prec = []
+        for o, ob in enumerate(objects):
+            zeta_hat, xi_hat = ob["pred"][names[0]]
+            for t in range(len(catalog.TASKS)):
+                r = precision_at(k, xi_hat[:, j], ob["xi"][:, j], ob["outcome"], zeta_hat[:, t])
+                if (ob["zeta"][:, t] >= 0).any() and r is not None:
+                    prec.append((o, *r))
+        pr = np.asarray(prec) if prec else None
+        ci = {"RMSE": groups[j][0][0]}
+        if pr is not None:
+            own = pr[:, 0].astype(np.int64)
+            ci[f"P@{k}"] = bootstrap_ci(
+                range(len(objects)), lambda w, own=own, pr=pr: _weighted(pr[:, 1], w[own]), ev.bootstrap, ev.seed
             )
-        tree, zeta, xi = self._trees[j]
-        return nearest_transfer(feats, tree, zeta, xi)
+        out[f"xi{j + 1}"] = {
+            "RMSE": point[j][0],
+            f"P@{k}": None if pr is None else float(pr[:, 1].mean()),
+            f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()),
+            "pairs": len(prec),
+            "baseline": {"RMSE": point[j][1]},
+            "ci95": ci,
+            "compare": {"RMSE": _comparison(names, point[j], groups[j][0], groups[j][1], False)},
+        }
+    return out
 
-    def predict(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """(ζ scores [N, 6] (the neighbours' labels; 0 where none applies), ξ [N, 3]) for test object i."""
-        feats = _features(self.shards, i, self.d_scale)
-        sim = self.iou[self.row[i]]
-        zeta = np.zeros((len(feats), len(catalog.TASKS)))
-        _, xi = self._transfer(self.train[int(sim.argmax())], feats)
+
+def top_precision(zeta_hat: np.ndarray, xi_hat: np.ndarray, relevant: np.ndarray, min_candidates: int) -> float:
+    """The share of relevant grasps among the planner's top 10 (:mod:`bakgrasp.planner.ranking`: the pool
+    of ζ̂ > 0.5, or the ``min_candidates`` best by ζ̂; then the highest ξ̂2)."""
+    everything = np.ones(len(zeta_hat), dtype=bool)
+    top = top_k(xi_hat, candidate_set(everything, everything, zeta_hat, min_candidates), TOP)
+    return float(relevant[top].mean())
+
+
+def compare_ranking(objects: list[dict], names: list[str], ev, min_candidates: int) -> dict:
+    """What the top-10 experiment and k_φ consume: per object the Spearman correlation of ξ̂2 with ξ2 (mean
+    over objects), and per (object, task) the precision of the planner's top 10 against the simulated labels
+    (relevant = a held grasp, outcome GRASP, on a part suitable for the task), for every predictor."""
+    rho = np.array(
+        [[_spearman(ob["pred"][p][1][:, 1], ob["xi"][:, 1]) for p in names] for ob in objects], dtype=np.float64
+    )
+    pairs, owner, chance_top = [], [], []
+    for o, ob in enumerate(objects):
         for t in range(len(catalog.TASKS)):
-            ok = self.has_task[:, t]
-            if ok.any():
-                j = self.train[int(np.where(ok, sim, -1).argmax())]
-                z, _ = self._transfer(j, feats)
-                zeta[:, t] = np.clip(z[:, t], 0, 1)
-        return zeta, xi
+            if not (ob["zeta"][:, t] >= 0).any():
+                continue
+            relevant = (ob["zeta"][:, t] == 1) & (ob["outcome"] == GRASP)
+            pairs.append(
+                [top_precision(ob["pred"][p][0][:, t], ob["pred"][p][1], relevant, min_candidates) for p in names]
+            )
+            owner.append(o)
+            chance_top.append(float(relevant.mean()))
+    pairs_a, owner_a = np.asarray(pairs, dtype=np.float64).reshape(-1, len(names)), np.asarray(owner, dtype=np.int64)
+
+    def stat(w):
+        return [
+            [_weighted(rho[:, p], w) for p in range(len(names))],
+            [_weighted(pairs_a[:, p], w[owner_a]) if len(owner_a) else None for p in range(len(names))],
+        ]
+
+    point = stat(np.ones(len(objects)))
+    (r_ci, r_diff), (t_ci, t_diff) = _bootstrap_groups(len(objects), stat, ev)
+    return {
+        "spearman_xi2": _comparison(names, point[0], r_ci, r_diff, True),
+        f"top{TOP}_precision": {
+            **_comparison(names, point[1], t_ci, t_diff, True),
+            "chance": float(np.mean(chance_top)) if chance_top else None,
+            "pairs": len(pairs),
+        },
+    }
+
+
+def _spearman(a: np.ndarray, b: np.ndarray) -> float:
+    if np.ptp(a) == 0 or np.ptp(b) == 0:
+        return float("nan")
+    return float(stats.spearmanr(a, b).statistic)
+
+
+def error_breakdown(objects: list[dict], names: list[str]) -> dict:
+    """Each predictor's RMSE of ξ1–ξ3 over the pooled test grasps, by the grasp's simulated outcome and by
+    its standoff: where the error comes from (docs/model.md's diagnosis)."""
+    outcome = np.concatenate([ob["outcome"] for ob in objects])
+    standoff = np.concatenate([ob["standoff"] for ob in objects])
+    xi = np.concatenate([ob["xi"] for ob in objects])
+    pred = {p: np.concatenate([ob["pred"][p][1] for ob in objects]) for p in names}
+
+    def rows(mask: np.ndarray) -> dict:
+        return {
+            "grasps": int(mask.sum()),
+            **{p: np.sqrt(((pred[p][mask] - xi[mask]) ** 2).mean(axis=0)).tolist() for p in names},
+        }
+
+    return {
+        "by_outcome": {OUTCOMES[int(c)]: rows(outcome == c) for c in np.unique(outcome)},
+        "by_standoff": {f"{d:.3f}": rows(np.isclose(standoff, d)) for d in np.unique(np.round(standoff, 6))},
+    }

@@ -21,8 +21,9 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 
+from .. import catalog
 from ..errors import BadData, StaleInput
-from ..model import TOGCNN, autocast, machine_info, pick_device, save_model, use_bf16  # noqa: F401 — the precision policy lives with the network
+from ..model import TOGCNN, autocast
 from ..schema import ModelConfig, TrainSettings
 from .dataset import GraspDataset
 
@@ -41,23 +42,46 @@ def model_config(cfg: Any, resolution: int) -> ModelConfig:
 
 def forward(
     model: TOGCNN, batch: dict[str, torch.Tensor]
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(ξ̂, ζ logits, ζ, mask) of a batch for the tasks that apply to one of its objects: the task head runs
-    only for those (a batch of 4 objects rarely needs all 6), the others would be masked out anyway."""
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(ξ̂, ζ logits, ζ, mask, the task indices) of a batch for the tasks that apply to one of its objects:
+    the task head runs only for those (a batch of 4 objects rarely needs all 6), the others would be masked
+    out anyway."""
     m = batch["mask"]
     tasks = torch.nonzero(m.flatten(0, 1).any(0)).flatten()
     xi_hat, z = model(batch["voxels"], batch["grasps"], tasks)
-    return xi_hat, z, batch["zeta"][..., tasks], m[..., tasks]
+    return xi_hat, z, batch["zeta"][..., tasks], m[..., tasks], tasks
 
 
 def losses(
     model: TOGCNN, batch: dict[str, torch.Tensor], st: TrainSettings, outputs: tuple[torch.Tensor, ...] | None = None
 ) -> dict[str, torch.Tensor]:
     """The loss terms of a batch; ``outputs`` = :func:`forward`'s when the caller already ran the network."""
-    xi_hat, z, zeta, m = outputs if outputs is not None else forward(model, batch)
+    xi_hat, z, zeta, m, _ = outputs if outputs is not None else forward(model, batch)
     mse = F.mse_loss(xi_hat.float(), batch["xi"])
     bce = F.binary_cross_entropy_with_logits(z.float()[m], zeta[m]) if m.any() else torch.zeros((), device=z.device)
     return {"loss": st.xi_weight * mse + st.zeta_weight * bce, "xi_mse": mse, "zeta_bce": bce}
+
+
+@torch.no_grad()
+def diagnostics(batch: dict[str, torch.Tensor], outputs: tuple[torch.Tensor, ...]) -> dict[str, tuple[float, int]]:
+    """The learning curves' terms of a batch as (sum, count): the squared error of each ξ and the BCE of
+    each task over its applicable pairs (not part of the loss: what the diagnosis in docs/model.md reads)."""
+    xi_hat, z, zeta, m, tasks = outputs
+    err = (xi_hat.float() - batch["xi"]) ** 2
+    out = {f"xi{j + 1}_mse": (float(err[..., j].sum()), int(err[..., j].numel())) for j in range(err.shape[-1])}
+    for c, t in enumerate(tasks.tolist()):
+        mc = m[..., c]
+        if mc.any():
+            bce = F.binary_cross_entropy_with_logits(z.float()[..., c][mc], zeta[..., c][mc], reduction="sum")
+            out[f"bce_{catalog.TASKS[t]}"] = (float(bce), int(mc.sum()))
+    return out
+
+
+def _add(tot: dict[str, list[float]], terms: dict[str, tuple[float, int]]) -> None:
+    for k, (v, n) in terms.items():
+        acc = tot.setdefault(k, [0.0, 0])
+        acc[0] += v
+        acc[1] += n
 
 
 def to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
@@ -70,6 +94,7 @@ def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> 
     same every epoch, so the trainer builds them once)."""
     model.eval()
     tot: dict[str, float] = {}
+    terms: dict[str, list[float]] = {}
     n = 0
     correct, count = 0.0, 0
     for batch in loader:
@@ -79,12 +104,14 @@ def validate(model: TOGCNN, loader, st: TrainSettings, device: torch.device) -> 
             out = losses(model, batch, st, outputs)
         for k, v in out.items():
             tot[k] = tot.get(k, 0.0) + float(v)
-        _, z, zeta, m = outputs
+        _add(terms, diagnostics(batch, outputs))
+        _, z, zeta, m, _ = outputs
         correct += float(((z.float()[m] > 0) == (zeta[m] > 0.5)).sum())
         count += int(m.sum())
         n += 1
     res = {f"val_{k}": v / max(n, 1) for k, v in tot.items()}
     res["val_zeta_accuracy"] = correct / max(count, 1)
+    res.update({f"val_{k}": v / max(c, 1) for k, (v, c) in terms.items()})
     return res
 
 
@@ -105,11 +132,14 @@ def train_epoch(
     gen = torch.Generator().manual_seed(st.seed * 100_003 + epoch)
     loader = torch.utils.data.DataLoader(train_set, batch_size=st.batch_objects, shuffle=True, generator=gen)
     tot: dict[str, float] = {}
+    terms: dict[str, list[float]] = {}
     nb = samples = 0
     for batch in loader:
         batch = to_device(batch, device)
         with autocast(device, st.precision):
-            out = losses(model, batch, st)
+            outputs = forward(model, batch)
+            out = losses(model, batch, st, outputs)
+        _add(terms, diagnostics(batch, outputs))
         check_finite_loss(out, {**batch, "lr": opt.param_groups[0]["lr"]}, names, epoch)
         opt.zero_grad(set_to_none=True)
         out["loss"].backward()
@@ -118,7 +148,8 @@ def train_epoch(
             tot[k] = tot.get(k, 0.0) + float(v.detach())
         nb += 1
         samples += int(batch["grasps"].shape[0] * batch["grasps"].shape[1])
-    return {k: v / max(nb, 1) for k, v in tot.items()}, samples
+    means = {k: v / max(nb, 1) for k, v in tot.items()}
+    return {**means, **{k: v / max(c, 1) for k, (v, c) in terms.items()}}, samples
 
 
 def check_finite_loss(out: dict[str, torch.Tensor], batch: dict[str, Any], names: list[str], epoch: int) -> None:

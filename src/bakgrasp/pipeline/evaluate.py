@@ -13,11 +13,19 @@ from .. import catalog, paper
 from ..config import settings
 from ..errors import MissingInput, StaleInput
 from ..io import atomic_open, require_finite, write_json
-from ..learn.baselines import bootstrap_ci, novelty
+from ..learn.baselines import novelty
 from ..learn.dataset import Shards
-from ..learn.evaluate import Baseline, precision_at, score_object, task_metrics
+from ..learn.evaluate import (
+    compare_ranking,
+    compare_stability,
+    compare_tasks,
+    error_breakdown,
+    score_object,
+    task_metrics,
+)
 from ..learn.figures import objects_figure, pr_figure
 from ..learn.perceived import perceived_object
+from ..learn.transfer import Baselines
 from ..model import load_model, machine_info, model_space, pick_device
 from ..objects.store import ObjectRecord
 from ..progress import progress
@@ -28,7 +36,7 @@ from .tracking import stage_run
 
 log = logging.getLogger(__name__)
 
-PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samples", "paths")
+PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samples", "planner.min_candidates", "paths")
 
 
 PAPER = {"task": paper.TASK, "stability": paper.XI}
@@ -136,79 +144,44 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
         raise MissingInput(f"no objects in the {cfg.evaluate.split!r} split of {shards.folder}")
     if cfg.evaluate.views == "perceived":
         return evaluate_perceived(cfg, data, reports, model, model_space(meta, model_file), shards, test, device)
-    train = shards.split("train")
-    k = cfg.evaluate.precision_at
-    ev = cfg.evaluate
-    base = Baseline(shards, train, test, d_scale)
-    # per task: (object position, labels, CNN scores, baseline scores) of every test object
-    per_task: dict[str, list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]] = {t: [] for t in catalog.TASKS}
-    sq = np.zeros((len(test), 3))
-    sq_base = np.zeros((len(test), 3))
-    count = np.zeros(len(test))
-    prec: dict[str, list[tuple[int, float, float]]] = {f"xi{j + 1}": [] for j in range(3)}
-    scored = []
-    for o, i in enumerate(progress(test, desc="evaluate", unit="obj", mininterval=1.0)):
+    train, val = shards.split("train"), shards.split("val")
+    k, ev = cfg.evaluate.precision_at, cfg.evaluate
+    base = Baselines(shards, train, val, test, d_scale, ev.seed)
+    names = ["network", *Baselines.NAMES]
+    objects, scored = [], []
+    for i in progress(test, desc="evaluate", unit="obj", mininterval=1.0):
         xi_hat, z_hat = score_object(model, shards, i, device, d_scale)
         require_finite(
             f"predictions of {model_file} on {shards.objects[i]['object_id']}",
             np.concatenate([xi_hat, z_hat], axis=1),
         )
-        z_base, xi_base = base.predict(i)
         rows = shards.rows(i)
-        xi, zeta, outcome = np.asarray(shards.xi[rows]), np.asarray(shards.zeta[rows]), np.asarray(shards.outcome[rows])
-        sq[o] = ((xi_hat - xi) ** 2).sum(axis=0)
-        sq_base[o] = ((xi_base - xi) ** 2).sum(axis=0)
-        count[o] = len(xi)
-        for t, name in enumerate(catalog.TASKS):
-            m = zeta[:, t] >= 0
-            if not m.any():
-                continue
-            per_task[name].append((o, zeta[m, t], z_hat[m, t], z_base[m, t]))
-            for j in range(3):
-                r = precision_at(k, xi_hat[:, j], xi[:, j], outcome, z_hat[:, t])
-                if r is not None:
-                    prec[f"xi{j + 1}"].append((o, *r))
+        objects.append(
+            {
+                "zeta": np.asarray(shards.zeta[rows]),
+                "xi": np.asarray(shards.xi[rows]),
+                "outcome": np.asarray(shards.outcome[rows]),
+                "standoff": np.asarray(shards.x[rows])[:, 7],
+                "pred": {"network": (z_hat, xi_hat), **base.predict(i)},
+            }
+        )
         scored.append((i, xi_hat, z_hat))
-    groups = range(len(test))
-    task, curves = task_metrics(per_task, len(test), ev, shards.folder)
-    stability = {}
-    for j in range(3):
-        key = f"xi{j + 1}"
-        pr = np.asarray(prec[key]) if prec[key] else None
-        rmse = float(np.sqrt(sq[:, j].sum() / max(count.sum(), 1)))
-        ci = {
-            "RMSE": bootstrap_ci(
-                groups,
-                lambda w, j=j: float(np.sqrt((w * sq[:, j]).sum() / max((w * count).sum(), 1e-12))),
-                ev.bootstrap,
-                ev.seed,
-            )
-        }
-        if pr is not None:
-            own = pr[:, 0].astype(np.int64)
-            ci[f"P@{k}"] = bootstrap_ci(
-                groups,
-                lambda w, own=own, pr=pr: float(np.average(pr[:, 1], weights=w[own])) if w[own].sum() > 0 else None,
-                ev.bootstrap,
-                ev.seed,
-            )
-        stability[key] = {
-            "RMSE": rmse,
-            f"P@{k}": None if pr is None else float(pr[:, 1].mean()),
-            f"P@{k}_random": None if pr is None else float(pr[:, 2].mean()),
-            "pairs": len(prec[key]),
-            "baseline": {"RMSE": float(np.sqrt(sq_base[:, j].sum() / max(count.sum(), 1)))},
-            "ci95": ci,
-        }
+    task, curves = compare_tasks(objects, names, ev)
+    stability = compare_stability(objects, names, ev, k)
+    ranking = compare_ranking(objects, names, ev, cfg.planner.min_candidates)
+    diagnosis = error_breakdown(objects, names)
     nearest = np.array([base.nearest(i) for i in test])
     result = {
         "task": task,
         "stability": stability,
+        "ranking": ranking,
+        "diagnosis": diagnosis,
+        "baselines": {"chosen_on": "validation split", **base.choice},
         "protocol": shards.index.get("protocol", "objects"),
         "novelty": novelty(nearest, [shards.objects[i]["category"] for i in test]),
         "test": {
             "objects": len(test),
-            "grasps": int(count.sum()),
+            "grasps": int(sum(len(o["xi"]) for o in objects)),
             "categories": sorted({shards.objects[i]["category"] for i in test}),
         },
         "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
@@ -277,8 +250,56 @@ def write_table(path: Path, r: dict[str, Any], k: int) -> None:
         f"P@{k}: among grasps predicted task-appropriate (ζ̂ > 0.5), the top {k} by ξ̂; relevant = a real "
         "grasp whose true ξ is at least the object's median over its grasps (docs/metrics.md).",
     ]
+    lines += compare_table(r)
     with atomic_open(path, "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
+
+
+BASELINE_NAMES = {
+    "nearest": "nearest transfer",
+    "grasp_knn": "soft k-NN transfer",
+    "local_knn": "local-geometry k-NN",
+}
+
+
+def comparisons(r: dict[str, Any]) -> list[tuple[str, dict]]:
+    """(row label, comparison) of every metric the network is judged on, in the report's order."""
+    task = {t: v for t, v in r["task"].items() if "compare" in v}
+    rows = [(f"{t} maxF1", task[t]["compare"]["maxF1"]) for t in (*catalog.TASKS, "overall") if t in task]
+    if "overall" in task:
+        rows.append(("overall MAP", task["overall"]["compare"]["MAP"]))
+    rows += [(f"ξ{x[-1]} RMSE", v["compare"]["RMSE"]) for x, v in r["stability"].items() if "compare" in v]
+    for key, label in (("spearman_xi2", "Spearman ξ̂2–ξ2"), ("top10_precision", "top-10 precision")):
+        if key in r.get("ranking", {}):
+            rows.append((label, r["ranking"][key]))
+    return rows
+
+
+def compare_table(r: dict[str, Any]) -> list[str]:
+    """The network against every baseline, one metric a row: values with 95 % intervals, the best baseline
+    on the test objects, the paired difference to it and the verdict against all of them."""
+    rows = comparisons(r)
+    if not rows:
+        return []
+    names = list(rows[0][1]["values"])
+    out = [
+        "",
+        "## The network against the baselines",
+        "",
+        "Baselines (k and m chosen on the validation split, `baselines` in the JSON): "
+        + "; ".join(f"{n} = {BASELINE_NAMES[n]}" for n in names[1:])
+        + ". Verdict: *ahead* when the paired 95 % interval of network − baseline lies on the better side of 0 "
+        "for every baseline, *behind* when it lies on the worse side for some baseline.",
+        "",
+        "| metric | " + " | ".join(names) + " | network − best baseline | verdict |",
+        "|---|" + "---|" * (len(names) + 2),
+    ]
+    for label, c in rows:
+        vals = [f"{_f(c['values'][n]['value'])} {_ci(c['values'][n]['ci95'])}" for n in names]
+        best = c["best_baseline"]
+        diff = _ci(c["diff_ci95"].get(best)) if best else ""
+        out.append(f"| {label} | " + " | ".join(vals) + f" | {best or '–'} {diff} | {c['verdict']} |")
+    return out
 
 
 def _ci(v) -> str:

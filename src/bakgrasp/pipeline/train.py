@@ -167,6 +167,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
             train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
             machine=machine_info(device, st.precision),
             final=state["history"][-1] if state["history"] else {},
+            history=state["history"],  # the learning curves, every epoch (docs/model.md's diagnosis)
             validation=val_scores,
         )  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
