@@ -105,6 +105,7 @@ shard:
   holdout_categories:
   - spatula
   - scissors
+  - mug
 model:
   channels:
   - 16

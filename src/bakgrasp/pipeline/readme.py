@@ -905,6 +905,111 @@ def standoff(root: Path) -> str:
     return "\n".join(lines)
 
 
+# ------------------------------------------------------------------ the network against the baselines
+
+VERDICT_ROWS = (
+    ("overall maxF1", ("task", "overall", "maxF1")),
+    ("overall MAP", ("task", "overall", "MAP")),
+    ("ξ1 RMSE", ("stability", "xi1", "RMSE")),
+    ("ξ2 RMSE", ("stability", "xi2", "RMSE")),
+    ("ξ3 RMSE", ("stability", "xi3", "RMSE")),
+    ("Spearman ξ̂2–ξ2", ("ranking", "spearman_xi2", None)),
+    ("top-10 precision", ("ranking", "top10_precision", None)),
+)
+
+
+def _comparison(ev: dict, where: tuple[str, str, str | None]) -> dict | None:
+    section, key, metric = where
+    node = ev.get(section, {}).get(key)
+    if node is None:
+        return None
+    return node.get("compare", {}).get(metric) if metric else node
+
+
+def protocol_goals(p: str, ev: dict) -> list[tuple[str, bool]]:
+    """The learned prior's goals (stated before the paper-profile runs that judge them), as (goal, met):
+
+    * ``objects`` and ``variants``: on every ξ the network's RMSE is *ahead* of every baseline (the paired
+      95 % interval of the difference below 0 for each, so its interval excludes the best baseline's
+      value); overall maxF1 at or above the best baseline's; ξ2 RMSE ≤ 0.15;
+    * ``categories``: maxF1 *ahead* of every baseline on at least 4 of the 6 tasks (a task its test set
+      lacks cannot count).
+    """
+    if p == "categories":
+        ahead = [t for t in PAPER_TASK if t != "overall" and ev["task"].get(t, {}).get("compare")]
+        won = [t for t in ahead if ev["task"][t]["compare"]["maxF1"]["verdict"] == "ahead"]
+        return [
+            (f"maxF1 ahead of every baseline on ≥ 4 of 6 tasks ({len(won)}: {', '.join(won) or 'none'})", len(won) >= 4)
+        ]
+    rmse = [ev["stability"][x]["compare"]["RMSE"]["verdict"] == "ahead" for x in ("xi1", "xi2", "xi3")]
+    f1 = ev["task"]["overall"]["compare"]["maxF1"]
+    best = f1["best_baseline"]
+    return [
+        ("RMSE ahead of every baseline on every ξ", all(rmse)),
+        (
+            f"overall maxF1 ≥ the best baseline's ({_f(f1['values']['network']['value'])} vs "
+            f"{_f(f1['values'][best]['value'])}, {best})",
+            f1["values"]["network"]["value"] >= f1["values"][best]["value"],
+        ),
+        (f"ξ2 RMSE ≤ 0.15 ({_f(ev['stability']['xi2']['RMSE'])})", ev["stability"]["xi2"]["RMSE"] <= 0.15),
+    ]
+
+
+def verdict_table(ev: dict) -> list[str]:
+    """One row a judged metric: the network and the best baseline with their intervals, the paired
+    difference and the verdict against every baseline."""
+    lines = [
+        "| metric | network [95 % CI] | best baseline [95 % CI] | network − best [95 % CI] | verdict (all baselines) |",
+        "|---|---|---|---|---|",
+    ]
+    tasks = [(f"{t} maxF1", ("task", t, "maxF1")) for t in PAPER_TASK if t != "overall" and t in ev["task"]]
+    for label, where in (*VERDICT_ROWS[:2], *tasks, *VERDICT_ROWS[2:]):
+        c = _comparison(ev, where)
+        if not c:
+            continue
+        b = c["best_baseline"]
+        net, base = c["values"]["network"], c["values"][b]
+        lines.append(
+            f"| {label} | {_f(net['value'])}{_ci(net['ci95'])} | {_f(base['value'])}{_ci(base['ci95'])} ({b}) | "
+            f"{_ci(c['diff_ci95'][b]).strip() or '–'} | {c['verdict']} |"
+        )
+    return lines
+
+
+@table("paper-verdicts")
+def paper_verdicts(root: Path) -> str:
+    """Per protocol of the paper profile: the network against the nearest, soft k-NN and local-geometry
+    baselines on every judged metric, and the goals' verdicts (:func:`protocol_goals`)."""
+    base = root / "reports/paper/learn"
+    out = []
+    for p in PROTOCOLS:
+        f = base / p / "synthetic_eval.json"
+        ev = read_json(f) if f.is_file() else None
+        if not ev or "ranking" not in ev:
+            out.append(f"- `{p}`: no report with the baselines' comparison committed yet (`{f.relative_to(root)}`).")
+            continue
+        ch = ev["baselines"]
+        chosen = "; ".join(
+            f"{n}: ξ k={c['xi']['k']}"
+            + (f", m={c['xi']['m']}" if c["xi"]["m"] else "")
+            + f", ζ k={c['zeta']['k']}"
+            + (f", m={c['zeta']['m']}" if c["zeta"]["m"] else "")
+            for n, c in ch.items()
+            if n != "chosen_on"
+        )
+        top = ev["ranking"]["top10_precision"]
+        out += [
+            f"**`{p}`** ({ev['test']['objects']} test objects; k and m chosen on the validation split — {chosen}; "
+            f"top-10 precision's chance: {_f(top['chance'])}):",
+            "",
+            *verdict_table(ev),
+            "",
+            *(f"- goal: {g} — **{'met' if ok else 'not met'}**" for g, ok in protocol_goals(p, ev)),
+            "",
+        ]
+    return "\n".join(out).rstrip()
+
+
 # ------------------------------------------------------------------ timings
 
 PAPER_TOP10 = paper.TOP10
