@@ -116,3 +116,30 @@ def test_the_bo_claim_rules_read_the_curves(tmp_path):
     assert not rules["10-D Ackley: BAK ends below SE, k_φ and k_sum"]
     assert rules["10-D Ackley: k_φ and k_sum stagnate after trial 50 (< 10 % gain) and SE ends below them"]
     assert readme._level_vs((2.0, 0.1), (3.0, 0.1)) == "lower" and readme._level_vs((2.9, 0.1), (3.0, 0.1)) == "level"
+
+
+def _cmp(net, base, diff, verdict):
+    return {
+        "values": {"network": {"value": net, "ci95": None}, "grasp_knn": {"value": base, "ci95": None}},
+        "best_baseline": "grasp_knn",
+        "diff_ci95": {"grasp_knn": diff},
+        "verdict": verdict,
+    }
+
+
+def test_the_learned_prior_goals_follow_the_verdicts():
+    ahead = _cmp(0.1, 0.2, [-0.15, -0.05], "ahead")
+    ev = {
+        "task": {"overall": {"compare": {"maxF1": _cmp(0.95, 0.94, [-0.01, 0.03], "no difference shown")}}},
+        "stability": {x: {"RMSE": 0.14, "compare": {"RMSE": ahead}} for x in ("xi1", "xi2", "xi3")},
+    }
+    assert [ok for _, ok in readme.protocol_goals("objects", ev)] == [True, True, True]
+    ev["stability"]["xi2"] = {"RMSE": 0.16, "compare": {"RMSE": _cmp(0.16, 0.15, [-0.01, 0.02], "no difference shown")}}
+    assert [ok for _, ok in readme.protocol_goals("variants", ev)] == [False, True, False]
+    cats = {t: {"compare": {"maxF1": _cmp(0.9, 0.8, [0.05, 0.15], "ahead")}} for t in ("handover", "cut", "pour")}
+    cats["support"] = {"compare": {"maxF1": _cmp(0.7, 0.8, [-0.15, -0.05], "behind")}}
+    assert not readme.protocol_goals("categories", {"task": cats})[0][1]
+    cats["support"]["compare"]["maxF1"]["verdict"] = "ahead"
+    assert readme.protocol_goals("categories", {"task": cats})[0][1]
+    table = readme.verdict_table({**ev, "task": {**ev["task"], **cats}})
+    assert any(r.startswith("| ξ1 RMSE | 0.100 | 0.200 (grasp_knn) | [-0.150, -0.050] | ahead |") for r in table)

@@ -15,7 +15,7 @@ def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
-    # lazy: the Agg backend is chosen before pyplot is first imported
+    # lazy: only now that the backend is set
     import matplotlib.pyplot as plt
 
     return plt

@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from .. import paper
+from .. import catalog, paper
 from ..io import atomic_open, read_json
 
 BLOCK = re.compile(
@@ -165,7 +165,20 @@ def quick_learning(root: Path) -> str:
 
 
 def baseline_verdict(ev: dict) -> str:
-    """Where the network stands against the geometric baseline (MAP), per task and overall."""
+    """Where the network stands against the baselines: from the paired verdicts when the report has them,
+    else the nearest-neighbour transfer's MAP per task and overall."""
+    judged = [(label, _comparison(ev, where)) for label, where in VERDICT_ROWS]
+    judged = [(label, c) for label, c in judged if c]
+    if judged:
+        by = {
+            v: [label for label, c in judged if c["verdict"] == v] for v in ("ahead", "behind", "no difference shown")
+        }
+        return (
+            "Against every baseline (nearest, soft k-NN and local-geometry transfer; paired 95 % intervals) the "
+            f"network is ahead on {', '.join(by['ahead']) or 'nothing'}, behind on "
+            f"{', '.join(by['behind']) or 'nothing'}; no difference is shown on "
+            f"{', '.join(by['no difference shown']) or 'nothing'}."
+        )
     rows = [(t, v) for t, v in ev["task"].items() if t not in ("mean",) and v.get("baseline") and v["MAP"] is not None]
     if not rows:
         return ""
@@ -1010,6 +1023,46 @@ def paper_verdicts(root: Path) -> str:
     return "\n".join(out).rstrip()
 
 
+@table("learn-diagnosis")
+def learn_diagnosis(root: Path) -> str:
+    """Per protocol of the paper profile: the last epoch's training and validation error per ξ and BCE per
+    task (a gap = over-fitting, both high = under-fitting), the best epoch, and ξ2's RMSE by simulated
+    outcome and by standoff for the network and the best baseline (``scripts/diagnose.py`` draws them)."""
+    base = root / "reports/paper/learn"
+    out = []
+    for p in PROTOCOLS:
+        ev_f, tr_f = base / p / "synthetic_eval.json", base / p / "train.json"
+        if not (ev_f.is_file() and tr_f.is_file()):
+            continue
+        ev, tr = read_json(ev_f), read_json(tr_f)
+        if "diagnosis" not in ev or not tr.get("history"):
+            out.append(f"- `{p}`: its committed reports predate the diagnosis (`{tr_f.relative_to(root)}`).")
+            continue
+        last = tr["history"][-1]
+        keys = [f"xi{j}_mse" for j in (1, 2, 3)] + [f"bce_{t}" for t in catalog.TASKS if f"val_bce_{t}" in last]
+        b = ev["stability"]["xi2"]["compare"]["RMSE"]["best_baseline"]
+        out += [
+            f"**`{p}`** ({tr['epochs']} epochs, best validation epoch {tr['best_epoch'] + 1}; "
+            f"figure: `reports/paper/learn/{p}/diagnosis.png`):",
+            "",
+            "| last epoch | "
+            + " | ".join(k.replace("_mse", " sq. error").replace("bce_", "BCE ") for k in keys)
+            + " |",
+            "|---|" + "---|" * len(keys),
+            "| train | " + " | ".join(_f(last.get(f"train_{k}"), 4) for k in keys) + " |",
+            "| validation | " + " | ".join(_f(last.get(f"val_{k}"), 4) for k in keys) + " |",
+            "",
+            f"| ξ2 RMSE by | grasps | network | {b} (best baseline) |",
+            "|---|---|---|---|",
+        ]
+        for kind, groups in (("outcome", ev["diagnosis"]["by_outcome"]), ("standoff", ev["diagnosis"]["by_standoff"])):
+            for name, g in groups.items():
+                label = name if kind == "outcome" else f"d = {float(name) * 100:.1f} cm"
+                out.append(f"| {kind}: {label} | {g['grasps']:,} | {_f(g['network'][1])} | {_f(g[b][1])} |")
+        out.append("")
+    return "\n".join(out).rstrip() or "No protocol's reports with the diagnosis committed yet."
+
+
 # ------------------------------------------------------------------ timings
 
 PAPER_TOP10 = paper.TOP10
@@ -1022,6 +1075,14 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
         return [], []
     ev, src = read_json(f), "`reports/paper/learn/synthetic_eval.json`"
     o, x2, behind = ev["task"]["overall"], ev["stability"]["xi2"], []
+
+    def best(node: dict, m: str) -> str:
+        c = node.get("compare", {}).get(m)
+        if not c:
+            return _f(node["baseline"][m])
+        b = c["best_baseline"]
+        return f"{_f(c['values'][b]['value'])} ({b}; {c['verdict']})"
+
     rows = []
     for j, m in enumerate(("maxF1", "MAP")):
         rows.append(
@@ -1029,27 +1090,34 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
                 f"TOG-CNN, paper profile, held-out objects: overall {m}",
                 f"{o[m]:.3f}{_ci(o['ci95'][m])}",
                 f"{o['chance'][m]:.3f}",
-                _f(o["baseline"][m]),
+                best(o, m),
                 f"{PAPER_TASK['overall'][j]:.3f}",
                 src,
             )
         )
-        if o["baseline"][m] is not None and o["baseline"][m] > o[m]:
-            behind.append(m)
-    for x in ("xi1", "xi2", "xi3"):
-        v = ev["stability"][x]
-        if v["baseline"]["RMSE"] < v["RMSE"]:
-            behind.append(f"ξ{x[-1]} RMSE")
     rows.append(
         (
             "the same network: ξ2 RMSE (lower is better)",
             f"{x2['RMSE']:.3f}{_ci(x2['ci95']['RMSE'])}",
             "–",
-            _f(x2["baseline"]["RMSE"]),
+            best(x2, "RMSE"),
             f"{PAPER_XI['xi2'][0]:.3f}",
             src,
         )
     )
+    for label, where in VERDICT_ROWS:
+        c = _comparison(ev, where)
+        if c and c["verdict"] == "behind":
+            behind.append(label)
+        elif not c and where[0] != "ranking":  # a report from before the comparison: the nearest transfer's values
+            node = ev[where[0]][where[1]]
+            worse = node["baseline"][where[2]] is not None and (
+                node["baseline"][where[2]] < node[where[2]]
+                if where[2] == "RMSE"
+                else node["baseline"][where[2]] > node[where[2]]
+            )
+            if worse:
+                behind.append(label)
     return rows, behind
 
 
@@ -1123,12 +1191,12 @@ def summary(root: Path) -> str:
     if learn:
         lines += [
             "",
-            "Baseline: each test grasp takes the label of its nearest grasp on the most similar training "
-            "object. "
+            "Baseline: the best of the nearest, soft k-NN and local-geometry label transfers (docs/metrics.md), "
+            "with the network's verdict against all of them. "
             + (
-                f"It is ahead of the network on {', '.join(behind)}."
+                f"A baseline is ahead of the network on {', '.join(behind)}."
                 if behind
-                else "The network is ahead of it on every headline metric."
+                else "No baseline is ahead of the network on a judged metric."
             ),
         ]
     return "\n".join(lines)
@@ -1211,7 +1279,7 @@ def render(readme: str, root: Path) -> str:
     return BLOCK.sub(fill, readme)
 
 
-PAGES = ("README.md", "docs/results.md")  # the pages with generated blocks
+PAGES = ("README.md", "docs/results.md", "docs/model.md")  # the pages with generated blocks
 
 
 @contextlib.contextmanager
