@@ -1042,7 +1042,7 @@ def learn_diagnosis(root: Path) -> str:
         keys = [f"xi{j}_mse" for j in (1, 2, 3)] + [f"bce_{t}" for t in catalog.TASKS if f"val_bce_{t}" in last]
         b = ev["stability"]["xi2"]["compare"]["RMSE"]["best_baseline"]
         out += [
-            f"**`{p}`** ({tr['epochs']} epochs, best validation epoch {tr['best_epoch'] + 1}; "
+            f"**`{p}`** ({tr['epochs']} epochs, best epoch {tr['best_epoch']}; "
             f"figure: `reports/paper/learn/{p}/diagnosis.png`):",
             "",
             "| last epoch | "
