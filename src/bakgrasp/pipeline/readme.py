@@ -1068,6 +1068,17 @@ def learn_diagnosis(root: Path) -> str:
 PAPER_TOP10 = paper.TOP10
 
 
+def best_baseline(node: dict, m: str) -> str:
+    """The best baseline's value on metric ``m`` of a report node, with the network's verdict against all
+    of them (the nearest transfer's value for a report from before the comparison)."""
+    c = node.get("compare", {}).get(m)
+    if not c:
+        return _f(node["baseline"][m])
+    b = c["best_baseline"]
+    said = c["verdict"] if c["verdict"] == "no difference shown" else f"network {c['verdict']}"
+    return f"{_f(c['values'][b]['value'])} ({b}; {said})"
+
+
 def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
     """The paper-profile network's headline rows and the metrics on which the baseline is ahead."""
     f = root / "reports/paper/learn/synthetic_eval.json"
@@ -1076,13 +1087,6 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
     ev, src = read_json(f), "`reports/paper/learn/synthetic_eval.json`"
     o, x2, behind = ev["task"]["overall"], ev["stability"]["xi2"], []
 
-    def best(node: dict, m: str) -> str:
-        c = node.get("compare", {}).get(m)
-        if not c:
-            return _f(node["baseline"][m])
-        b = c["best_baseline"]
-        return f"{_f(c['values'][b]['value'])} ({b}; {c['verdict']})"
-
     rows = []
     for j, m in enumerate(("maxF1", "MAP")):
         rows.append(
@@ -1090,7 +1094,7 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
                 f"TOG-CNN, paper profile, held-out objects: overall {m}",
                 f"{o[m]:.3f}{_ci(o['ci95'][m])}",
                 f"{o['chance'][m]:.3f}",
-                best(o, m),
+                best_baseline(o, m),
                 f"{PAPER_TASK['overall'][j]:.3f}",
                 src,
             )
@@ -1100,7 +1104,7 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
             "the same network: ξ2 RMSE (lower is better)",
             f"{x2['RMSE']:.3f}{_ci(x2['ci95']['RMSE'])}",
             "–",
-            best(x2, "RMSE"),
+            best_baseline(x2, "RMSE"),
             f"{PAPER_XI['xi2'][0]:.3f}",
             src,
         )
@@ -1168,7 +1172,7 @@ def summary(root: Path) -> str:
                 f"quick profile (`make repro`, {ev['test']['objects']} test objects): overall MAP",
                 f"{o['MAP']:.3f}{_ci(o['ci95']['MAP'])}",
                 f"{o['chance']['MAP']:.3f}",
-                _f(o["baseline"]["MAP"]),
+                best_baseline(o, "MAP"),
                 f"{PAPER_TASK['overall'][1]:.3f}",
                 "`reports/synthetic_eval.json`",
             )
