@@ -2,9 +2,7 @@
 
 :func:`compose` composes ``conf/`` with Hydra overrides as DVC does; :func:`settings` validates a composition
 against :class:`bakgrasp.schema.Config` (every error names the key); :func:`defaults` is ``conf/``'s
-validated composition, where the planner and tests get a section's defaults.  How a stage reads its
-configuration (``params.yaml`` under ``dvc repro``, Hydra overrides by hand) is
-:func:`bakgrasp.pipeline.stage.stage_main`.
+validated composition, where the planner and tests get a section's defaults.
 
 ``python -m bakgrasp.config compose [overrides…] --out params.yaml`` writes the composition exactly as
 ``dvc exp run -S`` does (it calls DVC's own ``compose_and_dump``), which is how ``make repro

@@ -1,7 +1,7 @@
 """Errors a stage reports to its user: what is wrong with an input, naming the file (or key) and the fix.
 
-Library code raises these; the stage entry (:func:`bakgrasp.pipeline.stage.stage_main`) prints the message on one
-line and exits with status 2, so a bad input never ends in a traceback from deep inside numpy or torch.
+Library code raises these; a stage's entry prints the message on one line and exits with status 2, so a bad
+input never ends in a traceback from deep inside numpy or torch.
 """
 
 from __future__ import annotations

@@ -593,7 +593,7 @@ class MapSlice(Section):
 
 
 class Sensitivity(Section):
-    """The sensitivity map (bakgrasp.pipeline.sensitivity): declared before it is run."""
+    """The cell's sensitivity map: declared before it is run."""
 
     draws: PosInt  # the first this many report seeds per cell
     runs: PosInt

@@ -6,5 +6,5 @@
   :mod:`bakgrasp.planner.perception`;
 * :mod:`.cell`       — table + 7-DoF arm + gripper; planning (IK + collisions) and execution → 0–4 score;
 * :mod:`.experiments`— the top-10 table and the BO runs (se, phi, bak, random);
-* :mod:`.report`     — the stage's summaries, figures and snapshots; the stage is :mod:`bakgrasp.pipeline.emulate`.
+* :mod:`.report`     — the experiments' summaries, figures and snapshots.
 """

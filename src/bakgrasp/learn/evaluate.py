@@ -1,4 +1,4 @@
-"""The synthetic evaluation's metrics (paper Sec. 4.2) and its baseline (the stage: :mod:`bakgrasp.pipeline.evaluate`).
+"""The synthetic evaluation's metrics (paper Sec. 4.2) and the network's comparison with the baselines.
 
 Task suitability, per task and overall: **maxF1** = max over thresholds of 2PR/(P+R) on scikit-learn's
 ``precision_recall_curve``, **MAP** = ``average_precision_score``; "overall" pools every applicable
@@ -34,7 +34,7 @@ from .dataset import Shards
 log = logging.getLogger(__name__)
 
 
-RECALL_GRID = np.linspace(0.0, 1.0, 101)  # the recalls of pr.csv (bakgrasp.pipeline.plotdata)
+RECALL_GRID = np.linspace(0.0, 1.0, 101)  # the recalls of the PR plot data
 
 
 def interpolated_curve(y: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

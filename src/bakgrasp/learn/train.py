@@ -1,4 +1,4 @@
-"""Training the TOG-CNN: the losses, one epoch, the validation pass (the stage: :mod:`bakgrasp.pipeline.train`).
+"""Training the TOG-CNN: the losses, one epoch, the validation pass.
 
 Loss per batch (objects × grasps):  L = w_ξ · mean‖ξ̂ − ξ‖² (all grasps; ξ = 0 for failed grasps)
 + w_ζ · BCE(ζ̂, ζ) over the (grasp, task) pairs whose task applies to the object.

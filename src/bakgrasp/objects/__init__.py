@@ -1,2 +1,1 @@
-"""Objects: procedural library, importers, alignment, voxels, one object ingested
-(the stage: :mod:`bakgrasp.pipeline.ingest`)."""
+"""Objects: procedural library, importers, alignment, voxels, one object ingested."""

@@ -1,6 +1,5 @@
 """One object ingested: a mesh (a file, or the procedural library's) → aligned, scaled, part-labelled object
-with its voxels (:class:`~bakgrasp.objects.store.ObjectRecord`); a bad mesh raises :class:`MeshError` naming why.
-The ``ingest`` stage (:mod:`bakgrasp.pipeline.ingest`) runs it over every input."""
+with its voxels (:class:`~bakgrasp.objects.store.ObjectRecord`); a bad mesh raises :class:`MeshError` naming why."""
 
 from __future__ import annotations
 

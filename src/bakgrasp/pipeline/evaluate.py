@@ -12,6 +12,7 @@ import numpy as np
 from .. import catalog, paper
 from ..config import settings
 from ..errors import MissingInput, StaleInput
+from ..grasp import Grasps
 from ..io import atomic_open, require_finite, write_json
 from ..learn.baselines import novelty
 from ..learn.dataset import Shards
@@ -161,7 +162,7 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
                 "zeta": np.asarray(shards.zeta[rows]),
                 "xi": np.asarray(shards.xi[rows]),
                 "outcome": np.asarray(shards.outcome[rows]),
-                "standoff": np.asarray(shards.x[rows])[:, 7],
+                "standoff": Grasps.from_array(np.asarray(shards.x[rows])).standoff,
                 "pred": {"network": (z_hat, xi_hat), **base.predict(i)},
             }
         )
