@@ -118,6 +118,15 @@ model:
   task_hidden: 64
   dropout: 0.5
   resolution: 50
+  crop_dim: 0
+  crop:
+  - 2
+  - 12
+  - 6
+  crop_span:
+  - 4.0
+  - 24.0
+  - 16.0
 train:
   epochs: 16
   batch_objects: 4

@@ -243,6 +243,22 @@ def feature_point(f):
     return f[..., _P]
 
 
+def feature_axes(f: torch.Tensor) -> torch.Tensor:
+    """The gripper axes (x_g, y_g, z_g) as columns [..., 3, 3] of encoded grasps f [..., 8] (torch), in the
+    grid's frame: :func:`gripper_rotation` of the feature's normal and roll ψ = π·f_ψ (:func:`tangent_frame`'s
+    arithmetic; the roll is mod π, and a parallel gripper's pose is the same under ψ → ψ + π)."""
+    n = f[..., _N] / f[..., _N].norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    ez, ex = n.new_tensor([0.0, 0.0, 1.0]), n.new_tensor([1.0, 0.0, 0.0])
+    helper = torch.where(n[..., 2:3].abs() < 0.9, ez, ex)
+    t1 = torch.linalg.cross(n, helper)
+    t1 = t1 / t1.norm(dim=-1, keepdim=True)
+    t2 = torch.linalg.cross(n, t1)
+    psi = f[..., _PSI : _PSI + 1] * torch.pi
+    y = torch.cos(psi) * t1 + torch.sin(psi) * t2
+    z = -n
+    return torch.stack([torch.linalg.cross(y, z), y, z], dim=-1)
+
+
 @dataclass(frozen=True)
 class SearchBox:
     """BO's unit cube over the grasps of one object, u = (u_p, u_n, u_ψ, u_d) ∈ [0, 1]⁸:

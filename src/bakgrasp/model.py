@@ -28,7 +28,7 @@ from pydantic import ValidationError
 from torch import nn
 
 from .errors import BadData, MissingInput
-from .grasp import encode, feature_point
+from .grasp import encode, feature_axes, feature_point
 from .io import atomic_path
 from .schema import GraspSpace, ModelConfig
 
@@ -120,8 +120,50 @@ class _Trilinear(torch.autograd.Function):
         return out, None, None
 
 
+def crop_offsets(lattice: tuple[int, int, int], span: tuple[float, float, float]) -> torch.Tensor:
+    """[K, 3] gripper-frame offsets (x_g, y_g, z_g), in voxels, of a ``lattice`` of points evenly spanning
+    ``span`` and centred on the contact (one point on an axis sits at 0); K = the lattice's product, x-major."""
+    axes = [torch.linspace(-s / 2, s / 2, n) if n > 1 else torch.zeros(1) for n, s in zip(lattice, span)]
+    return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, 3)
+
+
+def gripper_crop(padded: torch.Tensor, f: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
+    """The occupancy [B, G, K] at each grasp's gripper-frame lattice ``offsets`` [K, 3] (voxels) about its
+    contact: grasps f [B, G, 8] (the grid frame of :func:`~bakgrasp.grasp.encode`), ``padded`` [B, 1, D+2,
+    D+2, D+2] the grid with a border of empty cells.  Trilinear, zero outside the grid: exactly
+    ``scipy.ndimage.map_coordinates(vox, T·p + R·o − ½, order=1, mode="grid-constant")``."""
+    B, S = padded.shape[0], padded.shape[-1]
+    c = (S - 2) / 2.0
+    f = f.float()
+    q = feature_point(f)[..., None, :] + torch.einsum("bgij,kj->bgki", feature_axes(f), offsets) / c
+    occ = sample_grid(padded[:, 0], (q * ((S - 2) / S)).reshape(B, -1, 3))  # the padded grid's coordinates
+    return occ.reshape(B, f.shape[1], len(offsets))
+
+
+def sample_grid(grid: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Trilinear values of one-channel grids [B, S, S, S] at normalised points u [B, N, 3] → [B, N], as
+    :func:`sample_trilinear` (border-clamped, differentiable in u): eight ``torch.take`` of the flat grid
+    and three lerps — for one channel ~30× faster than a gather of 8 rows per point."""
+    B, S = grid.shape[0], grid.shape[-1]
+    i = (((u.float() + 1.0) * S - 1.0) / 2.0).clamp(0, S - 1)
+    i0 = i.detach().floor().clamp(max=S - 2)
+    fr = i - i0  # in [0, 1]; 1 on the last cell (the border clamp)
+    i0 = i0.long()
+    base = (i0[..., 0] * S + i0[..., 1]) * S + i0[..., 2] + torch.arange(B, device=u.device)[:, None] * S**3
+    flat = grid.reshape(-1).float()
+    fx, fy, fz = fr[..., 0], fr[..., 1], fr[..., 2]
+
+    def plane(b: torch.Tensor) -> torch.Tensor:  # bilinear in (y, z) on the x-slice at b
+        v00, v01 = torch.take(flat, b), torch.take(flat, b + 1)
+        v10, v11 = torch.take(flat, b + S), torch.take(flat, b + S + 1)
+        return torch.lerp(torch.lerp(v00, v01, fz), torch.lerp(v10, v11, fz), fy)
+
+    return torch.lerp(plane(base), plane(base + S * S), fx)
+
+
 class VoxelEncoding(dict):
-    """Per-object encoder outputs: ``g`` [B, global_dim] and feature maps ``maps`` (list of [B, C, D, D, D])."""
+    """Per-object encoder outputs: ``g`` [B, global_dim], feature maps ``maps`` (list of [B, C, D, D, D]) and,
+    for a network with the gripper-frame crop, the zero-bordered grid ``padded`` [B, 1, D+2, D+2, D+2]."""
 
 
 class TOGCNN(nn.Module):
@@ -142,7 +184,13 @@ class TOGCNN(nn.Module):
         self.grasp_mlp = nn.Sequential(
             nn.Linear(8, cfg.grasp_dim), nn.ReLU(), nn.Linear(cfg.grasp_dim, cfg.grasp_dim), nn.ReLU()
         )
-        trunk_in = cfg.global_dim + c1 + c2 + c3 + cfg.grasp_dim
+        self.crop_mlp = None
+        if cfg.crop_dim:  # the gripper-frame occupancy crop (module docstring)
+            self.register_buffer("crop_offsets", crop_offsets(cfg.crop, cfg.crop_span), persistent=False)
+            self.crop_mlp = nn.Sequential(
+                nn.Linear(len(self.crop_offsets), cfg.crop_dim), nn.ReLU(), nn.Linear(cfg.crop_dim, cfg.crop_dim), nn.ReLU()
+            )
+        trunk_in = cfg.global_dim + c1 + c2 + c3 + cfg.crop_dim + cfg.grasp_dim
         self.trunk = nn.Sequential(
             nn.Linear(trunk_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU()
         )
@@ -163,7 +211,10 @@ class TOGCNN(nn.Module):
         f3 = F.relu(n3(self.conv3(f2)))
         f4 = F.relu(n4(self.conv4(f3)))
         g = F.relu(self.fc(f4.flatten(1)))
-        return VoxelEncoding(g=g, maps=[f1, f2, f3])
+        enc = VoxelEncoding(g=g, maps=[f1, f2, f3])
+        if self.crop_mlp is not None:
+            enc["padded"] = F.pad(voxels.float(), (1,) * 6)
+        return enc
 
     def grasp_code(self, enc: VoxelEncoding, grasps: torch.Tensor) -> torch.Tensor:
         """grasps [B, G, 8] (features of :mod:`bakgrasp.learn.dataset`) → trunk h [B, G, hidden].
@@ -175,6 +226,8 @@ class TOGCNN(nn.Module):
         local = [sample_trilinear(m, feature_point(grasps)).to(dtype) for m in enc["maps"]]
         first, gd = self.trunk[0], enc["g"].shape[-1]
         per_object = F.linear(enc["g"], first.weight[:, :gd], first.bias)[:, None, :]  # [B, 1, hidden]
+        if self.crop_mlp is not None:
+            local.append(self.crop_mlp(gripper_crop(enc["padded"], grasps, self.crop_offsets).to(dtype)).to(dtype))
         r = torch.cat([*local, self.grasp_mlp(grasps).to(dtype)], dim=-1)
         h = F.relu(F.linear(r, first.weight[:, gd:]) + per_object)
         return self.trunk[3](self.trunk[2](h))

@@ -34,6 +34,8 @@ MAX_TRIALS = 1000  # BO trials of one run: the engine allocates members × trial
 Trials = Annotated[int, Field(gt=0, le=MAX_TRIALS)]
 Channels = Annotated[int, Field(gt=0, le=512)]
 Width = Annotated[int, Field(gt=0, le=4096)]  # a layer's width: a model file's config is bounded before it is built
+CropSide = Annotated[int, Field(gt=0, le=16)]  # ≤ 16³ crop samples per grasp
+CropSpan = Annotated[float, Field(gt=0, le=128)]
 Device = Annotated[str, AfterValidator(lambda v: _device(v))]
 
 # names the configuration may use (light constants: the heavy modules import them from here)
@@ -287,6 +289,11 @@ class ModelConfig(Section):
     task_hidden: Width
     dropout: Annotated[float, Field(ge=0, lt=1)]
     resolution: Annotated[int, Field(ge=8, le=128)]
+    # the gripper-frame occupancy crop (docs/model.md): its code width (0: no crop, the network before it),
+    # its lattice (pad width, closing, approach axis) and the lattice's extent along each, in voxels
+    crop_dim: Annotated[int, Field(ge=0, le=4096)] = 0
+    crop: tuple[CropSide, CropSide, CropSide] = (2, 12, 6)
+    crop_span: tuple[CropSpan, CropSpan, CropSpan] = (4.0, 24.0, 16.0)
 
 
 class TrainSettings(Section):
