@@ -118,7 +118,7 @@ model:
   task_hidden: 64
   dropout: 0.5
   resolution: 50
-  crop_dim: 0
+  crop_dim: 64
   crop:
   - 2
   - 12

@@ -68,8 +68,9 @@ def test_crop_offsets_lattice():
 
 
 def _cfg(crop_dim):
-    return defaults().model.replace(channels=(4, 4, 4, 4), global_dim=8, grasp_dim=8, hidden=16,
-                                    task_hidden=8, resolution=24, crop_dim=crop_dim)
+    return defaults().model.replace(
+        channels=(4, 4, 4, 4), global_dim=8, grasp_dim=8, hidden=16, task_hidden=8, resolution=24, crop_dim=crop_dim
+    )
 
 
 def test_network_with_crop_learns_from_the_crop_and_round_trips(tmp_path):

@@ -143,3 +143,30 @@ def test_the_learned_prior_goals_follow_the_verdicts():
     assert readme.protocol_goals("categories", {"task": cats})[0][1]
     table = readme.verdict_table({**ev, "task": {**ev["task"], **cats}})
     assert any(r.startswith("| ξ1 RMSE | 0.100 | 0.200 (grasp_knn) | [-0.150, -0.050] | ahead |") for r in table)
+
+
+def test_a_network_candidate_is_kept_only_below_the_reference_validation_loss(tmp_path):
+    def put(name, loss, reference=False):
+        d = tmp_path / "reports/paper/learn/tried" / name
+        d.mkdir(parents=True)
+        ch = {"name": name, "change": f"change {name}", "overrides": [], "command": f"make {name}"}
+        (d / "change.json").write_text(json.dumps({**ch, **({"reference": True} if reference else {})}))
+        tr = {
+            "epochs": 40,
+            "best_epoch": 30,
+            "best_val_loss": loss,
+            "seconds": 600.0,
+            "val_objects": 9,
+            "validation": {"maxF1": 0.9, "RMSE_xi2": 0.2},
+        }
+        (d / "train.json").write_text(json.dumps(tr))
+
+    assert readme.tried_rows(tmp_path) == []
+    put("a_worse", 0.21)
+    assert readme.tried_rows(tmp_path) == []  # no reference: no verdict
+    put("z_before", 0.20, reference=True)
+    put("b_better", 0.19)
+    rows = readme.tried_rows(tmp_path)
+    assert [(r[0], r[3]) for r in rows] == [("z_before", None), ("a_worse", False), ("b_better", True)]
+    page = readme.learn_tried(tmp_path)
+    assert "| b_better | change b_better | 40 (30) | 0.1900 |" in page and "**yes**" in page

@@ -4,8 +4,10 @@
                           │ F1 25³                    │ F2 13³          │ F3 7³
     (every conv: GroupNorm + ReLU; F1 is tapped before the dropout)
     grasp f ∈ R⁸ ── local features: F1, F2, F3 sampled trilinearly at the grasp point (16+32+64)
+               ├── crop (model.crop_dim > 0): V's occupancy on a lattice in the gripper frame about the
+               │   contact (:func:`gripper_crop`) → MLP → crop_dim
                └── MLP 8→64
-    trunk  h = MLP([g, local, grasp code]) → 256 → 256          (once per grasp)
+    trunk  h = MLP([g, local, crop, grasp code]) → 256 → 256    (once per grasp)
     ξ̂ = sigmoid(W_ξ h) ∈ [0,1]³                                  (task-independent)
     ζ̂ = sigmoid(MLP([h, one-hot(t)]) → 64 → 1)                   (per grasp × task)
 
@@ -13,7 +15,8 @@ The voxel encoder runs once per object for all its grasps and tasks (:meth:`TOGC
 once per grasp, only the small task head per (grasp, task) pair: scoring an object's 4,500 grasps × its
 tasks is one :meth:`TOGCNN.score` call.  Beyond the paper's global code g, the head sees the encoder's
 feature maps at the grasp point (as in convolutional occupancy networks): which part a point lies on is a
-local question.
+local question; and, with the crop, the occupancy the fingers meet, at the grid's own resolution, in the
+gripper's frame (as VGN, GIGA and GQ-CNN feed their heads gripper-aligned local geometry).
 """
 
 from __future__ import annotations
@@ -188,7 +191,10 @@ class TOGCNN(nn.Module):
         if cfg.crop_dim:  # the gripper-frame occupancy crop (module docstring)
             self.register_buffer("crop_offsets", crop_offsets(cfg.crop, cfg.crop_span), persistent=False)
             self.crop_mlp = nn.Sequential(
-                nn.Linear(len(self.crop_offsets), cfg.crop_dim), nn.ReLU(), nn.Linear(cfg.crop_dim, cfg.crop_dim), nn.ReLU()
+                nn.Linear(len(self.crop_offsets), cfg.crop_dim),
+                nn.ReLU(),
+                nn.Linear(cfg.crop_dim, cfg.crop_dim),
+                nn.ReLU(),
             )
         trunk_in = cfg.global_dim + c1 + c2 + c3 + cfg.crop_dim + cfg.grasp_dim
         self.trunk = nn.Sequential(

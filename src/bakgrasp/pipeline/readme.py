@@ -1063,6 +1063,53 @@ def learn_diagnosis(root: Path) -> str:
     return "\n".join(out).rstrip() or "No protocol's reports with the diagnosis committed yet."
 
 
+def tried_rows(root: Path) -> list[tuple[str, str, dict, bool | None]]:
+    """(name, change, train report, kept) of each network tried on the ``objects`` protocol
+    (``reports/paper/learn/tried/<name>/``, made by ``scripts/paper_candidate.sh``), the reference (its
+    ``change.json`` says ``"reference": true``: the network before the changes) first: a candidate is kept
+    when its best validation loss is below the reference's (docs/model.md's rule; ``None`` for the reference)."""
+    found = []
+    for d in sorted((root / "reports/paper/learn/tried").glob("*/change.json")):
+        found.append((read_json(d), read_json(d.parent / "train.json")))
+    refs = [tr for ch, tr in found if ch.get("reference")]
+    if not refs:
+        return []
+    best = refs[0]["best_val_loss"]
+    found.sort(key=lambda r: not r[0].get("reference"))
+    return [
+        (ch["name"], ch["change"], tr, None if ch.get("reference") else tr["best_val_loss"] < best) for ch, tr in found
+    ]
+
+
+@table("learn-tried")
+def learn_tried(root: Path) -> str:
+    """The changes tried on the network, each on the ``objects`` protocol's validation split: best
+    validation loss (the rule's criterion), the validation split's maxF1 and ξ RMSE, epochs and train time."""
+    rows = tried_rows(root)
+    if len(rows) < 2:
+        return "No candidate's report committed yet (`scripts/paper_candidate.sh`)."
+    out = [
+        "| network | change | epochs (best) | best val. loss | val. maxF1 | val. RMSE ξ1 | ξ2 | ξ3 "
+        "| train time | kept |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, change, tr, kept in rows:
+        v = tr.get("validation", {})
+        out.append(
+            f"| {name} | {change} | {tr['epochs']} ({tr['best_epoch']}) | {_f(tr['best_val_loss'], 4)} | "
+            f"{_f(v.get('maxF1'))} | {_f(v.get('RMSE_xi1'))} | {_f(v.get('RMSE_xi2'))} | {_f(v.get('RMSE_xi3'))} | "
+            f"{tr['seconds'] / 60:.1f} min | {'–' if kept is None else ('**yes**' if kept else 'no')} |"
+        )
+    cmds = [read_json(d)["command"] for d in sorted((root / "reports/paper/learn/tried").glob("*/change.json"))]
+    machine = rows[0][2].get("machine", {})
+    out += [
+        "",
+        f"Validation split of `objects` ({rows[0][2]['val_objects']} objects); times on {machine.get('cpu', '?')} "
+        f"({machine.get('precision', '?')}). Made by: " + "; ".join(f"`{c}`" for c in cmds) + ".",
+    ]
+    return "\n".join(out)
+
+
 # ------------------------------------------------------------------ timings
 
 PAPER_TOP10 = paper.TOP10
