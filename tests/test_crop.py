@@ -50,8 +50,7 @@ def test_gripper_crop_is_scipy_trilinear_with_empty_outside(lattice, span):
     g = _grasps(rng, 40)
     f = torch.from_numpy(encode(g, T, D, 25.0))
     off = crop_offsets(lattice, span)
-    padded = torch.nn.functional.pad(torch.from_numpy(vox)[None, None], (1,) * 6)
-    got = gripper_crop(padded, f[None], off)[0].numpy()
+    got = gripper_crop(torch.from_numpy(vox)[None, None], f[None], off)[0].numpy()
     R = gripper_rotation(g.unit_normals(), np.mod(g.roll, np.pi))
     u = (g.point @ T[:3, :3].T + T[:3, 3])[:, None, :] + np.einsum("nij,kj->nki", R, off.double().numpy()) - 0.5
     want = ndimage.map_coordinates(vox, u.reshape(-1, 3).T, order=1, mode="grid-constant").reshape(len(g), -1)

@@ -130,43 +130,36 @@ def crop_offsets(lattice: tuple[int, int, int], span: tuple[float, float, float]
     return torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1).reshape(-1, 3)
 
 
-def gripper_crop(padded: torch.Tensor, f: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
+def gripper_crop(voxels: torch.Tensor, f: torch.Tensor, offsets: torch.Tensor) -> torch.Tensor:
     """The occupancy [B, G, K] at each grasp's gripper-frame lattice ``offsets`` [K, 3] (voxels) about its
-    contact: grasps f [B, G, 8] (the grid frame of :func:`~bakgrasp.grasp.encode`), ``padded`` [B, 1, D+2,
-    D+2, D+2] the grid with a border of empty cells.  Trilinear, zero outside the grid: exactly
-    ``scipy.ndimage.map_coordinates(vox, T·p + R·o − ½, order=1, mode="grid-constant")``."""
-    B, S = padded.shape[0], padded.shape[-1]
-    c = (S - 2) / 2.0
+    contact: grasps f [B, G, 8] (the grid frame of :func:`~bakgrasp.grasp.encode`) on ``voxels`` [B, 1, D,
+    D, D].  Trilinear, zero outside the grid: exactly ``scipy.ndimage.map_coordinates(vox, T·p + R·o − ½,
+    order=1, mode="grid-constant")``; differentiable in f."""
+    B, G, D = f.shape[0], f.shape[1], voxels.shape[-1]
     f = f.float()
-    q = feature_point(f)[..., None, :] + torch.einsum("bgij,kj->bgki", feature_axes(f), offsets) / c
-    occ = sample_grid(padded[:, 0], (q * ((S - 2) / S)).reshape(B, -1, 3))  # the padded grid's coordinates
-    return occ.reshape(B, f.shape[1], len(offsets))
+    # in grid_sample's axis order (W, H, D): the small per-grasp tensors reversed, not the K-fold points
+    R = feature_axes(f).flip(-2) / (D / 2.0)  # rows: the axes' W, H, D components, per normalised unit
+    q = torch.matmul(R, offsets.T).transpose(-1, -2) + feature_point(f).flip(-1)[..., None, :]
+    return sample_occupancy(voxels.float(), q.reshape(B, -1, 3)).reshape(B, G, len(offsets))
 
 
-def sample_grid(grid: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
-    """Trilinear values of one-channel grids [B, S, S, S] at normalised points u [B, N, 3] → [B, N], as
-    :func:`sample_trilinear` (border-clamped, differentiable in u): eight ``torch.take`` of the flat grid
-    and three lerps — for one channel ~30× faster than a gather of 8 rows per point."""
-    B, S = grid.shape[0], grid.shape[-1]
-    i = (((u.float() + 1.0) * S - 1.0) / 2.0).clamp(0, S - 1)
-    i0 = i.detach().floor().clamp(max=S - 2)
-    fr = i - i0  # in [0, 1]; 1 on the last cell (the border clamp)
-    i0 = i0.long()
-    base = (i0[..., 0] * S + i0[..., 1]) * S + i0[..., 2] + torch.arange(B, device=u.device)[:, None] * S**3
-    flat = grid.reshape(-1).float()
-    fx, fy, fz = fr[..., 0], fr[..., 1], fr[..., 2]
-
-    def plane(b: torch.Tensor) -> torch.Tensor:  # bilinear in (y, z) on the x-slice at b
-        v00, v01 = torch.take(flat, b), torch.take(flat, b + 1)
-        v10, v11 = torch.take(flat, b + S), torch.take(flat, b + S + 1)
-        return torch.lerp(torch.lerp(v00, v01, fz), torch.lerp(v10, v11, fz), fy)
-
-    return torch.lerp(plane(base), plane(base + S * S), fx)
+def sample_occupancy(voxels: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Trilinear values [B, N] of one-channel grids [B, 1, D, H, W] at normalised points u [B, N, 3] in
+    grid_sample's axis order (W, H, D), zero outside: ``F.grid_sample`` (for one channel its kernel beats a
+    gather of 8 rows per point), the points split over the CPU threads (the kernel runs one grid per thread)."""
+    B, N = u.shape[:2]
+    threads = torch.get_num_threads()
+    split = max(1, min(threads, N // 4096)) if B < threads else 1
+    pad = (-N) % split
+    g = (F.pad(u, (0, 0, 0, pad)) if pad else u).reshape(B * split, -1, 1, 1, 3)
+    v = voxels.repeat_interleave(split, dim=0) if split > 1 else voxels
+    out = F.grid_sample(v, g, mode="bilinear", padding_mode="zeros", align_corners=False)
+    return out.reshape(B, -1)[:, :N]
 
 
 class VoxelEncoding(dict):
     """Per-object encoder outputs: ``g`` [B, global_dim], feature maps ``maps`` (list of [B, C, D, D, D]) and,
-    for a network with the gripper-frame crop, the zero-bordered grid ``padded`` [B, 1, D+2, D+2, D+2]."""
+    for a network with the gripper-frame crop, the grid ``voxels`` [B, 1, D, D, D] it samples."""
 
 
 class TOGCNN(nn.Module):
@@ -219,7 +212,7 @@ class TOGCNN(nn.Module):
         g = F.relu(self.fc(f4.flatten(1)))
         enc = VoxelEncoding(g=g, maps=[f1, f2, f3])
         if self.crop_mlp is not None:
-            enc["padded"] = F.pad(voxels.float(), (1,) * 6)
+            enc["voxels"] = voxels
         return enc
 
     def grasp_code(self, enc: VoxelEncoding, grasps: torch.Tensor) -> torch.Tensor:
@@ -233,7 +226,7 @@ class TOGCNN(nn.Module):
         first, gd = self.trunk[0], enc["g"].shape[-1]
         per_object = F.linear(enc["g"], first.weight[:, :gd], first.bias)[:, None, :]  # [B, 1, hidden]
         if self.crop_mlp is not None:
-            local.append(self.crop_mlp(gripper_crop(enc["padded"], grasps, self.crop_offsets).to(dtype)).to(dtype))
+            local.append(self.crop_mlp(gripper_crop(enc["voxels"], grasps, self.crop_offsets).to(dtype)).to(dtype))
         r = torch.cat([*local, self.grasp_mlp(grasps).to(dtype)], dim=-1)
         h = F.relu(F.linear(r, first.weight[:, gd:]) + per_object)
         return self.trunk[3](self.trunk[2](h))
