@@ -255,6 +255,7 @@ planner:
     lengthscales: null
     phi_lengthscale: null
     repair_checks: 30
+    unaccepted: raise
 emulate:
   pairs:
   - red_screwdriver/screw

@@ -18,3 +18,5 @@ session:
                              # (m, unit-normal component, rad, m); measured on the emulation, no gain
   phi_lengthscale: null      # k_phi's (xi units); null: lengthscale
   repair_checks: 30          # a rejected proposal moves to the nearest accepted grasp: at most this many checks
+  unaccepted: raise          # none accepted within them: raise (exit 3) | search (every alternative, nearest
+                             # first, then raise) | keep (returned flagged accepted=False; the emulated cell's)

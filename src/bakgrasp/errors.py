@@ -27,5 +27,9 @@ class BadData(InputError, ValueError):
     """Values that are not finite or out of their range where they are written or read."""
 
 
+class NoAcceptedGrasp(InputError):
+    """A grasp session found no grasp the robot's check accepts within its budget (``session.unaccepted``)."""
+
+
 class StageFailed(InputError):
     """A stage whose work units failed beyond the configured fraction (the report lists each failure)."""

@@ -536,6 +536,9 @@ class SessionSettings(Section):
     lengthscales: Optional[Lengthscales]  # k_SE's in physical units instead of ``lengthscale``; null: none
     phi_lengthscale: Optional[PosFloat]  # k_φ's (ξ̂ units); null: ``lengthscale``
     repair_checks: PosInt  # a rejected proposal moves to the nearest accepted grasp: at most this many checks
+    # none accepted within them: raise NoAcceptedGrasp | search every alternative, nearest first, then raise |
+    # keep the proposal, flagged accepted=False (the emulated cell's protocol: its executor scores it)
+    unaccepted: Literal["raise", "search", "keep"]
 
     @model_validator(mode="after")
     def _init(self):

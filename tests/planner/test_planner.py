@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from bakgrasp.errors import InputError, StaleInput
+from bakgrasp.errors import InputError, NoAcceptedGrasp, StaleInput
 from bakgrasp.planner import CloudObservation, DepthObservation, GraspSession, MeshObservation, Planner
 from bakgrasp.planner.session import Proposal
 from bakgrasp.planner.session_file import seal
@@ -122,6 +122,50 @@ def test_a_robot_check_moves_rejected_proposals(tiny_model, mallet_obj):
         g = s.ask()
         assert g.grasp.point[0, 0] <= 0.0
         s.tell(1.0)
+
+
+def test_a_proposal_the_robot_rejects_is_never_returned(tiny_model, mallet_obj, tmp_path):
+    """A check that rejects every grasp: the first ask raises NoAcceptedGrasp and leaves the file as it was
+    (a second ask raises the same); under ``unaccepted=keep`` the proposal comes flagged accepted=False."""
+    planner = Planner.load(tiny_model, ["planner.session.repair_checks=3"])
+    path = tmp_path / "s.json"
+    s = GraspSession.start(
+        planner, mallet_obj, "pound", method="se", seed=0, trials=4, path=path, accept=lambda c: False
+    )
+    before = path.read_bytes()
+    for _ in range(2):
+        with pytest.raises(NoAcceptedGrasp, match="trial 0, member 0: the robot's check rejected"):
+            s.ask()
+        assert path.read_bytes() == before and s.state["pending"] is None
+    keep = Planner.load(tiny_model, ["planner.session.repair_checks=3", "planner.session.unaccepted=keep"])
+    k = GraspSession.start(keep, mallet_obj, "pound", method="se", seed=0, trials=4, accept=lambda c: False)
+    g = k.ask()
+    assert g.accepted is False and g.record()["accepted"] is False
+    k.tell(0.0)
+    assert k.trials[0]["accepted"] is False
+
+
+def test_search_finds_an_accepted_grasp_past_the_budget(tiny_model, mallet_obj, tmp_path):
+    """``unaccepted=search`` with a budget of one check: every proposal is still on the accepted half (x ≤ 0);
+    and a session loaded with a check its start did not have skips a rejected first-trial candidate."""
+    planner = Planner.load(
+        tiny_model,
+        ["planner.session.repair_checks=1", "planner.session.unaccepted=search", "planner.min_candidates=200"],
+    )
+    accept = lambda c: bool(c.grasp.point[0, 0] <= 0.0)
+    s = GraspSession.start(planner, mallet_obj, "pound", method="se", seed=0, trials=5, accept=accept)
+    for _ in range(5):
+        g = s.ask()
+        assert g.grasp.point[0, 0] <= 0.0 and g.accepted is True
+        s.tell(1.0)
+    path = tmp_path / "late.json"
+    plain = GraspSession.start(planner, mallet_obj, "pound", method="se", seed=0, trials=5, path=path)
+    first = plain.ask()
+    assert plain.state["pending"][0]["accepted"] is None  # no check: no verdict
+    later = GraspSession.load(path, planner, accept=lambda c: not np.allclose(c.grasp.point, first.grasp.point))
+    later.state["pending"] = None  # ask again, now with the robot's check
+    g = later.ask()
+    assert g.accepted is True and not np.allclose(g.grasp.point, first.grasp.point) and g.kernel == "init"
 
 
 def test_a_model_logged_to_mlflow_loads_from_its_run_uri(tiny_model, tmp_path, monkeypatch):

@@ -166,8 +166,11 @@ def run_topk(
 def session_settings(st: ExperimentSettings, gp: SessionSettings) -> SessionSettings:
     """The emulated experiments' BO as grasp-session settings (the method list is the session's members):
     the experiments' trials and checks, the planner session's lengthscale priors (``gp``; one setting for
-    both)."""
-    return gp.replace(method=st.methods[0], trials=st.trials, n_init=st.n_init, repair_checks=st.plan_checks)
+    both); a proposal no plannable grasp replaces is executed anyway (``unaccepted: keep``): the cell scores
+    it No plan, as the robot's protocol counts it."""
+    return gp.replace(
+        method=st.methods[0], trials=st.trials, n_init=st.n_init, repair_checks=st.plan_checks, unaccepted="keep"
+    )
 
 
 def run_bo(

@@ -46,7 +46,7 @@ from ..bo.domains import CandidateDomain
 from ..bo.engine import BatchedBO, Member
 from ..bo.kernels import METHODS, PhiAugment
 from ..bo.prior import RankPrior
-from ..errors import BadData, InputError, StaleInput
+from ..errors import BadData, InputError, NoAcceptedGrasp, StaleInput
 from ..grasp import Grasps, SearchBox, encode
 from ..io import write_json
 from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
@@ -56,11 +56,11 @@ from .observation import as_observation
 from .perception import Perception, feasible, stop_at_table
 from .perception import score as score_candidates
 from .planner import poses_in, require_checked
-from .ranking import candidate_set, initial_choices
+from .ranking import candidate_set, first_choices, initial_choices
 from .session_file import check_document, read_document, seal, settings_of
 from .session_file import pack as _pack
 
-VERSION = 3  # still read: 2 (phi_lengthscale 0 meant null, session_file.settings_of), 1 (no digest either)
+VERSION = 4  # still read: 3 (no `unaccepted`), 2 (phi_lengthscale 0 meant null: session_file.settings_of), 1
 MAX_SCORE = 4.0
 GRID = np.stack(np.meshgrid(np.linspace(0, 1, 5), np.linspace(0, 1, 5), indexing="ij"), -1).reshape(-1, 2)
 
@@ -81,7 +81,8 @@ class Candidate:
 class Proposal(Candidate):
     """The grasp to execute next (a :class:`Candidate`) with its ``trial`` (0-based), ``member``, the
     ``kernel`` that chose it, the CNN's ``xi`` (ξ̂1–ξ̂3 at the grasp) and ``zeta`` (ζ̂ of its candidate point),
-    and ``candidate`` (its row in the pool)."""
+    and ``candidate`` (its row in the pool); ``accepted`` the robot's check's verdict (None: no check; False
+    only under ``session.unaccepted: keep``)."""
 
     trial: int = 0
     member: int = 0
@@ -89,6 +90,7 @@ class Proposal(Candidate):
     xi: tuple[float, float, float] = (0.0, 0.0, 0.0)
     zeta: float = 0.0
     candidate: int = 0
+    accepted: bool | None = None
 
     def record(self) -> dict[str, Any]:
         g = self.grasp.records()[0]
@@ -106,6 +108,7 @@ class Proposal(Candidate):
             "xi3": self.xi[2],
             "zeta": self.zeta,
             "candidate": self.candidate,
+            "accepted": self.accepted,
         }
 
 
@@ -263,7 +266,7 @@ class GraspSession:
         """A saved session, checked against ``planner`` (the same model and grasp space)."""
         p = Path(path)
         state = read_document(p)
-        if not isinstance(state, dict) or state.get("version") not in (1, 2, VERSION):
+        if not isinstance(state, dict) or state.get("version") not in (1, 2, 3, VERSION):
             raise BadData(f"{p}: not a bakgrasp session file (version {VERSION})")
         arrays = check_document(p, state, planner)
         state["settings"] = settings_of(state["version"], state["settings"])
@@ -336,7 +339,10 @@ class GraspSession:
                 u, k = self._repair(b, u, self._index(u))
                 # the GP is told the standoff executed (grown where the table stops the approach)
                 u = self.box.set_standoff(u, float(Grasps.from_array(self._prepare(u, k)[0]).standoff[0]))
+            elif t < self.settings.n_init and self.accept is not None:
+                u = self._initial_accepted(b, t, u)
             k = self._index(u)
+            accepted = self._binds(b, t, u, k)
             request, palm = self._decode(u, k)
             x, s, _ = self._execution(request, palm)
             pending.append(
@@ -350,6 +356,7 @@ class GraspSession:
                     "request_palm": palm,
                     "grasp": x.tolist(),
                     "palm_offset": s,
+                    "accepted": accepted,
                 }
             )
         self.state["pending"] = pending
@@ -509,6 +516,7 @@ class GraspSession:
             tuple(round(v, 6) for v in xi),
             round(float(self.zeta[k]), 6),
             k,
+            p.get("accepted"),
         )
 
     def _acceptable(self, b: int, u: np.ndarray, k: int) -> bool:
@@ -525,20 +533,55 @@ class GraspSession:
     def _accept_candidate(self, i: int) -> bool:
         return bool(self.accept(self._candidate(self.pool[i].array()[0], float(self.palm[i]))))
 
+    def _checks(self) -> int | None:
+        """How many alternatives a rejected proposal may try (None: all, ``unaccepted: search``)."""
+        st = self.session_settings
+        return None if st.unaccepted == "search" else st.repair_checks
+
     def _repair(self, b: int, u: np.ndarray, k: int) -> tuple[np.ndarray, int]:
         """Member b's proposal (u on pool candidate k), or the nearest acceptable grasp among its own (p, n)
-        with ψ, d on a 5 × 5 grid and the pool's candidates (at most ``repair_checks`` checks; else the
-        proposal stands)."""
+        with ψ, d on a 5 × 5 grid and the pool's candidates (at most :meth:`_checks` checks; else the
+        proposal, which :meth:`_binds` then judges)."""
         if self._acceptable(b, u, k):
             return u, k
         u_pool = np.stack([self._unit(i).numpy() for i in range(len(self.pool))])
         alts = np.concatenate([np.c_[np.repeat(u[None, : SearchBox.SURFACE], len(GRID), 0), GRID], u_pool])
         ks = np.r_[np.full(len(GRID), k), np.arange(len(self.pool))]
-        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[: self.session_settings.repair_checks]
+        order = np.argsort(((alts - u) ** 2).sum(1), kind="stable")[: self._checks()]
         for j in order:
             if self._acceptable(b, alts[j], int(ks[j])):
                 return alts[j], int(ks[j])
         return u, k
+
+    def _initial_accepted(self, b: int, t: int, u: np.ndarray) -> np.ndarray:
+        """A first trial's candidate, or — when the robot's check (maybe another than at the start) rejects
+        it — the next by the same ξ̂ that it accepts and this member has not tried (the paper skips them;
+        at most :meth:`_checks` checks; else the candidate, which :meth:`_binds` then judges)."""
+        if self._acceptable(b, u, self._index(u)):
+            return u
+        ranked = first_choices(self.xi, np.arange(len(self.pool)), len(self.pool), None, t % 3)
+        for i in ranked[: self._checks()]:
+            if self._acceptable(b, self._unit(int(i)).numpy(), int(i)):
+                return self._unit(int(i)).numpy()
+        return u
+
+    def _binds(self, b: int, t: int, u: np.ndarray, k: int) -> bool | None:
+        """The robot's verdict on the grasp about to be proposed (None: no check).  A rejected one is never
+        returned as accepted: under ``unaccepted: keep`` it is flagged False, else :class:`NoAcceptedGrasp`
+        is raised and the session stays as it was (the engine's proposal is put back)."""
+        if self.accept is None:
+            return None
+        if self.accept(self._candidate(*self._decode(u, k))):
+            return True
+        if self.session_settings.unaccepted == "keep":
+            return False
+        self.engine.load_state_dict(self.state["engine"])  # this ask did not happen
+        checks = "every alternative" if self._checks() is None else f"{self._checks()} alternatives"
+        raise NoAcceptedGrasp(
+            f"{self.path or 'session'}: trial {t}, member {b}: the robot's check rejected the proposal and "
+            f"{checks} nearest to it (session.repair_checks, session.unaccepted="
+            f"{self.session_settings.unaccepted}): search further (unaccepted=search) or reject it"
+        )
 
 
 _DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)")

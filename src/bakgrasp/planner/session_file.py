@@ -106,6 +106,7 @@ class Trial(_Doc):
     palm_offset: Finite
     request: GraspVec
     pool_candidate: Index
+    accepted: Optional[bool] = None  # the robot's check's verdict (version 4; None: no check)
 
 
 class Pending(_Doc):
@@ -118,6 +119,7 @@ class Pending(_Doc):
     request_palm: Optional[Finite]
     grasp: GraspVec
     palm_offset: Finite
+    accepted: Optional[bool] = None  # the robot's check's verdict (None: no check); False only under "keep"
 
 
 class GPTensor(_Doc):
@@ -154,7 +156,7 @@ class EngineState(_Doc):
 class SessionDoc(_Doc):
     """The session file's schema (:mod:`.session` documents each part)."""
 
-    version: Literal[1, 2, 3]
+    version: Literal[1, 2, 3, 4]
     digest: Optional[Annotated[str, Field(pattern=r"^[0-9a-f]{64}$")]] = None
     task: Literal[catalog.TASKS]  # type: ignore[valid-type]
     seed: Seed
@@ -280,9 +282,12 @@ def read_document(path: Path) -> dict:
 
 def settings_of(version: int, settings: dict[str, Any]) -> dict[str, Any]:
     """A file's session settings in today's meaning: files before version 3 wrote ``phi_lengthscale: 0`` for
-    "the same as ``lengthscale``", which is null now (one meaning of unset)."""
+    "the same as ``lengthscale``", which is null now (one meaning of unset); files before version 4 have no
+    ``unaccepted`` and take ``raise`` (their proposals the robot rejected stood — the fault version 4 fixes)."""
     if version < 3 and settings.get("phi_lengthscale") == 0:
-        return {**settings, "phi_lengthscale": None}
+        settings = {**settings, "phi_lengthscale": None}
+    if version < 4 and "unaccepted" not in settings:
+        settings = {**settings, "unaccepted": "raise"}
     return settings
 
 
