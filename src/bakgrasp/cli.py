@@ -247,6 +247,32 @@ def session_tell(file, score, model):
     click.echo(f"{file}: trial {sm['trials_told']}/{sm['trials']} scored {y:g}; best so far {sm['best']:g}")
 
 
+@session.command("reject")
+@click.argument("file", type=click.Path(dir_okay=False))
+@click.option("--reason", default="", help="why the robot could not plan it (kept in the session file)")
+@click.option(
+    "--count-as",
+    "count_as",
+    default=None,
+    type=str,
+    help="tell it as a trial with this 0–4 score (e.g. 0, No plan) instead of skipping it",
+)
+@model_option
+def session_reject(file, reason, count_as, model):
+    """The robot could not plan the grasp last asked for: the next ask moves to the nearest other grasp
+    (a first trial: the next candidate by the same score), as the paper's protocol skips these."""
+    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
+    from .planner.session import parse_score
+
+    y = None if count_as is None else parse_score(count_as)
+    with _locked(file):
+        s = _load(file, model)
+        s.reject(reason, y)
+    sm = s.summary()
+    told = "not counted as a trial" if y is None else f"told as trial {sm['trials_told']} with score {y:g}"
+    click.echo(f"{file}: the proposal is rejected ({told}); ask for the next grasp")
+
+
 @session.command("show")
 @click.argument("file", type=click.Path(dir_okay=False))
 @click.option("--picture", type=click.Path(dir_okay=False), help="PNG of the object with the tried grasps by score")

@@ -103,6 +103,37 @@ def test_a_session_across_processes_equals_one_in_process(tiny_model, mallet_obj
         s.tell(y)
 
 
+def test_session_reject_skips_or_counts_a_proposal_the_robot_cannot_plan(tiny_model, mallet_obj, tmp_path):
+    """``session reject``: a first trial's candidate gives way to the next by the same score, a BO proposal
+    to the nearest grasp not rejected; neither is a trial. ``--count-as 0`` tells it as a trial instead."""
+    f = tmp_path / "r.json"
+    m = ("--model", tiny_model)
+    cli("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--method", "se", "--trials", "5", *m)
+    ask = lambda: json.loads(cli("session", "ask", f, "--json", *m).stdout)
+    first = ask()
+    out = cli("session", "reject", f, "--reason", "IK failed", *m).stdout
+    assert "not counted as a trial" in out
+    second = ask()
+    grasp = lambda g: (g["point"], g["normal"], g["roll"], g["standoff"])
+    assert second["trial"] == 0 and second["kernel"] == "init" and grasp(second) != grasp(first)
+    for y in (1, 2, 0):
+        cli("session", "tell", f, y, *m)
+        ask()
+    bo = ask()  # trial 3: BO's first proposal
+    assert bo["trial"] == 3 and bo["kernel"] != "init"
+    cli("session", "reject", f, *m)
+    moved = ask()
+    assert moved["trial"] == 3 and grasp(moved) != grasp(bo)
+    out = cli("session", "reject", f, "--count-as", "0", "--reason", "collision", *m).stdout
+    assert "told as trial 4 with score 0" in out
+    doc = json.loads(f.read_text())
+    assert [r["reason"] for r in doc["rejected"]] == ["IK failed", ""] and doc["trials"][-1]["rejected"] == "collision"
+    shown = json.loads(cli("session", "show", f, "--json", *m).stdout)
+    assert [h["score"] for h in shown["history"]] == [1, 2, 0, 0] and shown["rejected"] == 2
+    r = cli("session", "reject", f, *m, check=False)
+    assert r.returncode == 2 and "reject without ask" in r.stderr
+
+
 def test_bad_inputs_are_one_line_and_non_zero(tiny_model, mallet_obj, depth_scene, tmp_path):
     def fails(*args, match):
         r = cli(*args, check=False)

@@ -250,6 +250,7 @@ class GraspSession:
             },
             "initial": [],
             "trials": [],
+            "rejected": [],
             "pending": None,
             "engine": None,
         }
@@ -335,11 +336,12 @@ class GraspSession:
         t = self.engine.t
         pending = []
         for b, u in enumerate(U.numpy()):
-            if t >= self.settings.n_init and self.state["repair"]:
+            moved = self.state["repair"] or self._was_rejected(b, u, self._index(u))
+            if t >= self.settings.n_init and moved:
                 u, k = self._repair(b, u, self._index(u))
                 # the GP is told the standoff executed (grown where the table stops the approach)
                 u = self.box.set_standoff(u, float(Grasps.from_array(self._prepare(u, k)[0]).standoff[0]))
-            elif t < self.settings.n_init and self.accept is not None:
+            elif t < self.settings.n_init and (self.accept is not None or self._rejections(b)):
                 u = self._initial_accepted(b, t, u)
             k = self._index(u)
             accepted = self._binds(b, t, u, k)
@@ -363,8 +365,34 @@ class GraspSession:
         self.save()
         return [self._proposal(p) for p in pending]
 
-    def tell_batch(self, scores: Sequence[float]) -> None:
-        """The execution scores of the pending proposals, one per member."""
+    def reject(self, reason: str = "", count_as: float | None = None) -> None:
+        """The robot could not plan the pending proposal (one member).  By default it is not a trial: the
+        next ask moves to the nearest grasp not rejected (a first trial: the next candidate by the same ξ̂;
+        the paper's protocol skips these); ``count_as`` (e.g. 0, No plan) tells it as a trial instead."""
+        self._single()
+        pending = self.state["pending"]
+        if pending is None:
+            raise InputError(f"{self.path or 'session'}: reject without ask: ask for the grasp first")
+        reason = str(reason)[:500]
+        if count_as is not None:
+            self.tell_batch([count_as], rejected=reason or "rejected")
+            return
+        p = pending[0]
+        self.state.setdefault("rejected", []).append(
+            {
+                "trial": int(p["trial"]),
+                "member": int(p["member"]),
+                "executed": p["grasp"],
+                "palm_offset": p["palm_offset"],
+                "reason": reason,
+            }
+        )
+        self.state["pending"] = None
+        self.save()
+
+    def tell_batch(self, scores: Sequence[float], rejected: str | None = None) -> None:
+        """The execution scores of the pending proposals, one per member (``rejected``: the reason, for a
+        proposal the robot could not plan told as a trial: :meth:`reject`)."""
         pending = self.state["pending"]
         if pending is None:
             raise InputError(f"{self.path or 'session'}: tell without ask: ask for the grasp to execute first")
@@ -381,6 +409,7 @@ class GraspSession:
                 palm_offset=p["palm_offset"],
                 request=p["request"],
                 pool_candidate=int(self.pool_index[p["candidate"]]),
+                **({} if rejected is None else {"rejected": rejected}),
             )
             self.state["trials"].append(rec)
         self.state["pending"] = None
@@ -404,6 +433,7 @@ class GraspSession:
             "best": max(scores) if scores else None,
             "success": bool(scores) and max(scores) >= MAX_SCORE,
             "pending": self.state["pending"] is not None,
+            "rejected": len(self._rejections(0)),  # proposals the robot could not plan, not trials
             "history": [{k: t[k] for k in ("trial", "kernel", "score", "candidate", "roll", "standoff")} for t in mine],
         }
 
@@ -528,7 +558,19 @@ class GraspSession:
         return ok and (self.accept is None or bool(self.accept(self._candidate(request, palm))))
 
     def _tried(self, b: int) -> set:
-        return {self._execution_key(np.asarray(t["executed"]), t["palm_offset"]) for t in self.member_trials(b)}
+        """Member b's executions: told trials and proposals the robot rejected (:meth:`reject`)."""
+        done = [*self.member_trials(b), *self._rejections(b)]
+        return {self._execution_key(np.asarray(t["executed"]), t["palm_offset"]) for t in done}
+
+    def _rejections(self, b: int) -> list[dict]:
+        return [r for r in self.state.get("rejected", []) if r["member"] == b]
+
+    def _was_rejected(self, b: int, u: np.ndarray, k: int) -> bool:
+        if not self._rejections(b):
+            return False
+        x, s, _ = self._prepare(u, k)
+        keys = {self._execution_key(np.asarray(r["executed"]), r["palm_offset"]) for r in self._rejections(b)}
+        return self._execution_key(x, s) in keys
 
     def _accept_candidate(self, i: int) -> bool:
         return bool(self.accept(self._candidate(self.pool[i].array()[0], float(self.palm[i]))))
@@ -569,9 +611,13 @@ class GraspSession:
         """The robot's verdict on the grasp about to be proposed (None: no check).  A rejected one is never
         returned as accepted: under ``unaccepted: keep`` it is flagged False, else :class:`NoAcceptedGrasp`
         is raised and the session stays as it was (the engine's proposal is put back)."""
-        if self.accept is None:
+        if self._was_rejected(b, u, k):
+            verdict = False
+        elif self.accept is None:
             return None
-        if self.accept(self._candidate(*self._decode(u, k))):
+        else:
+            verdict = bool(self.accept(self._candidate(*self._decode(u, k))))
+        if verdict:
             return True
         if self.session_settings.unaccepted == "keep":
             return False

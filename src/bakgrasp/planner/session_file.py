@@ -107,6 +107,17 @@ class Trial(_Doc):
     request: GraspVec
     pool_candidate: Index
     accepted: Optional[bool] = None  # the robot's check's verdict (version 4; None: no check)
+    rejected: Optional[Annotated[str, Field(max_length=500)]] = None  # told as a trial by `reject --count-as`
+
+
+class Rejection(_Doc):
+    """A proposal the robot could not plan, not counted as a trial (version 4: ``GraspSession.reject``)."""
+
+    trial: Index
+    member: Index
+    executed: GraspVec
+    palm_offset: Finite
+    reason: Annotated[str, Field(max_length=500)]
 
 
 class Pending(_Doc):
@@ -171,6 +182,7 @@ class SessionDoc(_Doc):
     scene: Scene
     initial: Annotated[list[Index], Field(max_length=MAX_TRIALS)]
     trials: Annotated[list[Trial], Field(max_length=MAX_MEMBERS * MAX_TRIALS)]
+    rejected: Annotated[list[Rejection], Field(max_length=MAX_MEMBERS * MAX_TRIALS * 10)] = []
     pending: Optional[Annotated[list[Pending], Field(max_length=MAX_MEMBERS)]]
     engine: Optional[EngineState]
 
@@ -361,8 +373,8 @@ def _engine_shapes(e: EngineState, B: int, trials: int) -> None:
 
 def _pending(doc: SessionDoc, B: int, n: int, t: int) -> None:
     ep = None if doc.engine is None else doc.engine.pending
-    if doc.pending is None:
-        if ep is not None:
+    if doc.pending is None:  # the engine may hold this trial's proposal once the robot rejected it
+        if ep is not None and not any(r.trial == t for r in doc.rejected):
             raise ValueError("engine.pending: a proposal the session does not hold")
         return
     if ep is None or len(doc.pending) != B or len(ep.x) != B or len(ep.kernels) != B:
