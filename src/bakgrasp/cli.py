@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -72,7 +73,8 @@ model_option = click.option(
     "--model",
     default=None,
     help="trained model: a file or an MLflow URI (runs:/<id>/model, models:/bakgrasp-togcnn/<v>)  "
-    "[default: conf/'s paths.model, data/model/model.pt]",
+    "[default: $BAKGRASP_MODEL; a session: the model it was started with; in a bakgrasp project: its "
+    "data/model/model.pt]",
 )
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
 units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
@@ -82,6 +84,7 @@ workspace_option = click.option(
 
 
 @click.group(cls=_Guard, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="bakgrasp", prog_name="bakgrasp")
 def main() -> None:
     """Task-oriented grasping: the TOG-CNN's ranked grasps and BO-BAK sessions for a robot."""
 
@@ -186,10 +189,16 @@ def session_new(
     click.echo(f"{file}: {task} with {method}, {s.settings.trials} trials, {len(s.pool)} candidate grasps")
 
 
-def _load(file: str, model: str):
+def _load(file: str, model: str | None):
+    """The session in ``file`` with its planner: ``--model``, else ``$BAKGRASP_MODEL``, else the model the
+    session was started with (its file or MLflow URI; the digest is checked on load)."""
     # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner import GraspSession
+    from .planner.planner import MODEL_ENV
+    from .planner.session import session_model
 
+    if model is None and not os.environ.get(MODEL_ENV):
+        model = session_model(file)
     return GraspSession.load(file, _planner(model))
 
 

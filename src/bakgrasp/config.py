@@ -43,8 +43,20 @@ def repo_root(start: str | os.PathLike | None = None) -> Path:
     return here
 
 
+PACKAGED_CONF = Path(__file__).resolve().parent / "conf"  # the project's conf/ is a link to it
+
+
 def config_dir(root: Path | None = None) -> Path:
-    return (root or repo_root()) / "conf"
+    """The project's ``conf/`` (``root``, else :func:`repo_root`'s); outside a project — an installed
+    planner run from any folder — the package's own copy (the same files: ``conf/`` links to it)."""
+    conf = (root or repo_root()) / "conf"
+    return conf if (conf / f"{CONFIG_NAME}.yaml").is_file() or root is not None else PACKAGED_CONF
+
+
+def in_project(start: str | os.PathLike | None = None) -> Path | None:
+    """The bakgrasp project around ``start`` (default: the current folder; ``$BAKGRASP_ROOT`` wins), or None."""
+    root = repo_root(start)
+    return root if (root / "conf" / f"{CONFIG_NAME}.yaml").is_file() else None
 
 
 def compose(overrides: Iterable[str] = (), root: Path | None = None) -> DictConfig:

@@ -15,6 +15,7 @@ the approach is not blocked, the gripper stays clear of the table).  The ranking
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,7 @@ import torch
 import trimesh
 
 from .. import catalog
-from ..config import defaults
+from ..config import defaults, in_project
 from ..errors import InputError, MissingInput
 from ..grasp import Grasps
 from ..io import file_sha
@@ -114,6 +115,27 @@ def resolve_model(model: str | Path) -> Path:
     return Path(s)
 
 
+MODEL_ENV = "BAKGRASP_MODEL"
+
+
+def default_model(model_path: str) -> str:
+    """The model when none is named: ``$BAKGRASP_MODEL`` (a file or an MLflow URI), else — inside a bakgrasp
+    project — its trained model (``paths.model``, ``model_path``, under the project's root, wherever in it
+    the command runs); outside one there is no default."""
+    env = os.environ.get(MODEL_ENV)
+    if env:
+        return env
+    root = in_project()
+    if root is None:
+        raise MissingInput(
+            f"no model given: pass --model FILE|URI (a trained model.pt, runs:/<id>/model, "
+            f"models:/bakgrasp-togcnn/<version>) or set {MODEL_ENV}; only inside a bakgrasp project is its "
+            "trained model the default"
+        )
+    p = Path(model_path)
+    return str(p if p.is_absolute() else root / p)
+
+
 class Planner:
     """A trained TOG-CNN with the perception and gripper it plans for (module docstring)."""
 
@@ -127,8 +149,11 @@ class Planner:
         settings: PlannerSettings,
         bo: BOSettings,
         device: torch.device,
+        uri: str | None = None,
     ):
         self.model, self.meta, self.source, self.bo = model, meta, source, bo
+        # what finds the model again (a session remembers it): the MLflow URI it came from, else its file
+        self.uri = uri or str(Path(source).resolve())
         self.space: GraspSpace = model_space(meta, source)
         self.perception, self.gripper, self.settings, self.device = perception, gripper, settings, device
         self.digest = file_sha(source)
@@ -139,16 +164,18 @@ class Planner:
 
     @classmethod
     def load(cls, model: str | Path | None = None, overrides: list[str] | None = None) -> "Planner":
-        """The planner of a model file or MLflow URI (default: ``paths.model``), with ``conf/``'s perception,
-        gripper and planner settings (``overrides``: Hydra-style ``key=value`` changes, e.g.
-        ``planner.workspace=null``)."""
+        """The planner of a model file or MLflow URI (default: :func:`default_model`), with the configuration's
+        perception, gripper and planner settings — the project's ``conf/``, else the package's own —
+        (``overrides``: Hydra-style ``key=value`` changes, e.g. ``planner.workspace=null``)."""
         cfg = defaults(list(overrides or []))
         device = pick_device(cfg.planner.device)
-        path = resolve_model(cfg.paths.model if model is None else model)
+        given = str(default_model(cfg.paths.model) if model is None else model)
+        path = resolve_model(given)
         net, meta = load_model(path, device)
         net.requires_grad_(False)
         perception = cfg.perception.replace(workspace=cfg.planner.workspace)
-        return cls(net, meta, path, perception, cfg.gripper, cfg.planner, cfg.bo, device)
+        uri = given if ":/" in given and not Path(given).exists() else None
+        return cls(net, meta, path, perception, cfg.gripper, cfg.planner, cfg.bo, device, uri)
 
     # ------------------------------------------------------------------ perception
 

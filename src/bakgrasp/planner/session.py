@@ -237,7 +237,7 @@ class GraspSession:
             "seed": int(seed),
             "members": [[m, r] for r in range(int(runs)) for m in methods],
             "repair": bool(repair),
-            "model": {"source": str(planner.source), "digest": planner.digest},
+            "model": {"source": planner.uri, "digest": planner.digest},
             "grasp_space": planner.space.to_dict(),
             "observation": observation,
             "settings": settings.to_dict(),
@@ -628,6 +628,15 @@ class GraspSession:
             f"{checks} nearest to it (session.repair_checks, session.unaccepted="
             f"{self.session_settings.unaccepted}): search further (unaccepted=search) or reject it"
         )
+
+
+def session_model(path: str | Path) -> str:
+    """The model a session file was started with (its file or MLflow URI), to load it again."""
+    state = read_document(Path(path))
+    try:
+        return str(state["model"]["source"])
+    except (KeyError, TypeError):
+        raise BadData(f"{path}: not a bakgrasp session file (no model.source)") from None
 
 
 _DECIMAL = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)")
