@@ -7,6 +7,14 @@ input never ends in a traceback from deep inside numpy or torch.
 from __future__ import annotations
 
 
+def field_error(exc) -> str:
+    """A pydantic ``ValidationError``'s first problem as ``key.path: message`` (and how many more)."""
+    err = exc.errors()[0]
+    where = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    more = exc.error_count() - 1
+    return f"{where}: {err['msg']}" + (f" (and {more} more)" if more else "")
+
+
 class InputError(RuntimeError):
     """An input a stage cannot use: missing, unreadable, made with other settings, or not finite."""
 

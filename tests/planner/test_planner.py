@@ -186,3 +186,24 @@ def test_a_model_logged_to_mlflow_loads_from_its_run_uri(tiny_model, tmp_path, m
             Planner.load(f"runs:/{'0' * 32}/model.pt")
     finally:
         mlflow.set_tracking_uri(before)
+
+
+def test_a_bad_intrinsics_file_names_the_key(tmp_path):
+    from bakgrasp.planner.observation import read_intrinsics
+
+    k = tmp_path / "K.json"
+    k.write_text(json.dumps({"width": 640, "height": 480, "fx": 500, "fy": 500, "cx": 320}))
+    with pytest.raises(InputError, match=r"K\.json: cy: Field required"):
+        read_intrinsics(k)
+    k.write_text(json.dumps({"width": 640, "height": 480, "fx": "wide", "fy": 500, "cx": 320, "cy": 240}))
+    with pytest.raises(InputError, match=r"K\.json: fx: "):
+        read_intrinsics(k)
+    k.write_text("{not json")
+    with pytest.raises(InputError, match=r"K\.json: not JSON"):
+        read_intrinsics(k)
+    assert read_intrinsics(_write(k, cy=240)).cy == 240
+
+
+def _write(path, **extra):
+    path.write_text(json.dumps({"width": 640, "height": 480, "fx": 500, "fy": 500, "cx": 320, **extra}))
+    return path

@@ -25,8 +25,9 @@ from typing import Union
 
 import numpy as np
 import trimesh
+from pydantic import ValidationError
 
-from ..errors import InputError
+from ..errors import InputError, field_error
 from ..pinhole import backproject
 from ..schema import Intrinsics
 
@@ -179,8 +180,14 @@ class CloudObservation:
 def read_intrinsics(path) -> Intrinsics:
     p = _file(path, (".json",), "intrinsics file")
     try:
-        return Intrinsics.model_validate(json.loads(p.read_text()))
-    except Exception as exc:  # noqa: BLE001 — JSON or validation error: one line naming the file
+        blob = json.loads(p.read_text())
+    except Exception as exc:  # noqa: BLE001 — not JSON: one line naming the file
+        raise InputError(f"{p}: not JSON ({str(exc).splitlines()[0][:160]})") from None
+    try:
+        return Intrinsics.model_validate(blob)
+    except ValidationError as exc:  # the key that is missing or wrong
+        raise InputError(f"{p}: {field_error(exc)} (intrinsics are {{width, height, fx, fy, cx, cy}})") from None
+    except Exception as exc:  # noqa: BLE001 — not a mapping
         raise InputError(
             f"{p}: intrinsics must be {{width, height, fx, fy, cx, cy}} ({str(exc).splitlines()[0][:160]})"
         ) from None
