@@ -77,6 +77,35 @@ model_option = click.option(
     "data/model/model.pt]",
 )
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
+
+
+def ros_options(frame_default: str):
+    """--format (table | json | ros), --frame-id and --approach of the ranking commands."""
+
+    def wrap(f):
+        f = click.option(
+            "--approach",
+            default=0.10,
+            show_default=True,
+            type=click.FloatRange(min=0),
+            help="ros: the pre-grasp pose's distance back along the approach (m)",
+        )(f)
+        f = click.option(
+            "--frame-id", default=frame_default, show_default=True, help="ros: the poses' header.frame_id"
+        )(f)
+        return click.option(
+            "--format",
+            "fmt",
+            default="table",
+            show_default=True,
+            type=click.Choice(["table", "json", "ros"]),
+            help="ros: geometry_msgs/PoseStamped fields (position in metres, quaternion x, y, z, w) with the "
+            "pre-grasp pose",
+        )(f)
+
+    return wrap
+
+
 units_option = click.option("--units", default="m", show_default=True, help="mesh/cloud units: m, cm, mm or a factor")
 workspace_option = click.option(
     "--workspace", default=None, help="world box [[x0,x1],[y0,y1],[z0,z1]] (m) to look for the object in"
@@ -94,10 +123,15 @@ unchecked_option = click.option(
 )
 
 
-def _print_ranking(r, as_json: bool) -> None:
+def _print_ranking(r, as_json: bool, ros: tuple[str, str, float] | None = None) -> None:
+    """The ranking as a table, JSON, or (``ros`` = (format, frame id, pre-grasp distance)) PoseStamped
+    fields per grasp."""
     rows = r.records()
     passed = int(r.perception.keep.sum())
-    if as_json:
+    if ros is not None and ros[0] == "ros":
+        grasps = r.ros(ros[1], ros[2])
+        click.echo(json.dumps({"task": r.task, "frame_id": ros[1], "grasps": grasps, "checked": passed}))
+    elif as_json or (ros is not None and ros[0] == "json"):
         click.echo(json.dumps({"task": r.task, "grasps": rows, "checked": passed, "seconds": r.seconds}))
     else:
         click.echo(
@@ -120,7 +154,8 @@ def _print_ranking(r, as_json: bool) -> None:
 @unchecked_option
 @model_option
 @json_option
-def score(observation, task, top, by, units, no_table, workspace, unchecked, model, as_json):
+@ros_options("object")
+def score(observation, task, top, by, units, no_table, workspace, unchecked, model, as_json, fmt, frame_id, approach):
     """Rank grasps on a mesh (obj/stl/ply/off) or a point cloud (ply/pcd)."""
     # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import CloudObservation, MeshObservation, as_observation
@@ -131,7 +166,8 @@ def score(observation, task, top, by, units, no_table, workspace, unchecked, mod
         if isinstance(obs, MeshObservation)
         else CloudObservation(obs.path, units, table=not no_table)
     ).check()
-    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, by=by, unchecked=unchecked), as_json)
+    ranking = _planner(model, workspace).rank(obs, task, top=top, by=by, unchecked=unchecked)
+    _print_ranking(ranking, as_json, (fmt, frame_id, approach))
 
 
 @main.command()
@@ -144,13 +180,15 @@ def score(observation, task, top, by, units, no_table, workspace, unchecked, mod
 @unchecked_option
 @model_option
 @json_option
-def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json):
+@ros_options("world")
+def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json, fmt, frame_id, approach):
     """Rank grasps seen in a depth image (the table is found and removed)."""
     # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import DepthObservation
 
     obs = DepthObservation(Path(depth), Path(intrinsics), Path(camera_pose)).check()
-    _print_ranking(_planner(model, workspace).rank(obs, task, top=top, unchecked=unchecked), as_json)
+    ranking = _planner(model, workspace).rank(obs, task, top=top, unchecked=unchecked)
+    _print_ranking(ranking, as_json, (fmt, frame_id, approach))
 
 
 @main.group()

@@ -44,6 +44,31 @@ def test_score_json_on_a_mesh_in_millimetres(tiny_model, mallet_obj, tmp_path):
     assert "xi2" in human and len(human.strip().splitlines()) == 3 + 3  # title, header, rule, 3 rows
 
 
+def test_ros_poses_are_the_json_poses_in_metres_with_a_pre_grasp(tiny_model, mallet_obj, tmp_path):
+    """``--format ros`` on a mesh in mm: PoseStamped fields whose quaternion is the pose's rotation and whose
+    position is the pose's in metres; the pre-grasp 0.05 m back along the approach axis z_g."""
+    from scipy.spatial.transform import Rotation
+
+    m = trimesh.load(mallet_obj, force="mesh")
+    m.apply_scale(1000.0)
+    mm = tmp_path / "m.ply"
+    m.export(mm)
+    args = ("score", mm, "--task", "pound", "--top", "3", "--units", "mm", "--model", tiny_model)
+    poses = [np.asarray(g["pose"]) for g in json.loads(cli(*args, "--json").stdout)["grasps"]]
+    ros = json.loads(cli(*args, "--format", "ros", "--frame-id", "mallet", "--approach", "0.05").stdout)
+    assert ros["frame_id"] == "mallet" and len(ros["grasps"]) == 3
+    for T, g in zip(poses, ros["grasps"]):
+        for key, back in (("grasp", 0.0), ("pre_grasp", 0.05)):
+            msg = g[key]
+            assert msg["header"]["frame_id"] == "mallet"
+            q = msg["pose"]["orientation"]
+            R = Rotation.from_quat([q["x"], q["y"], q["z"], q["w"]]).as_matrix()
+            np.testing.assert_allclose(R, T[:3, :3], atol=1e-5)
+            assert q["w"] >= 0
+            p = np.array([msg["pose"]["position"][c] for c in "xyz"])
+            np.testing.assert_allclose(p, T[:3, 3] / 1000.0 - back * T[:3, 2], atol=1e-6)
+
+
 def test_plan_on_a_depth_image(tiny_model, depth_scene):
     out = json.loads(
         cli(

@@ -35,6 +35,7 @@ from ..schema import BOSettings, GraspSpace, GripperSpec, PerceptionSettings, Pl
 from ..sim.world import world as sim_world
 from .observation import CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation, as_observation
 from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
+from .poses import pose_stamped, pre_grasp
 from .ranking import candidate_set, first_choices
 
 RANK_BY = {"xi1": 0, "xi2": 1, "xi3": 2}
@@ -79,6 +80,21 @@ class Ranking:
                 }
             )
         return out
+
+    def ros(self, frame_id: str, approach: float = 0.10) -> list[dict[str, Any]]:
+        """Per grasp, in rank order: ``grasp`` and ``pre_grasp`` as geometry_msgs/PoseStamped fields in
+        ``frame_id`` (the input's frame, position in metres; :mod:`.poses`), the pre-grasp ``approach``
+        metres back along the approach axis, with rank, ξ̂, ζ̂ and whether it passed the checks."""
+        scale = float(np.cbrt(np.linalg.det(self.frame[:3, :3])))  # input units per metre
+        return [
+            {
+                "rank": r["rank"],
+                "grasp": pose_stamped(T, frame_id, scale),
+                "pre_grasp": pose_stamped(pre_grasp(T, approach, scale), frame_id, scale),
+                **{k: r[k] for k in ("xi1", "xi2", "xi3", "zeta", "checked")},
+            }
+            for r, T in zip(self.records(), self.poses)
+        ]
 
     def mesh(self) -> trimesh.Trimesh:
         """The (perceived) object mesh in the input's frame."""
