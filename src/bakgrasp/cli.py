@@ -191,6 +191,28 @@ def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model,
     _print_ranking(ranking, as_json, (fmt, frame_id, approach))
 
 
+@main.command()
+@click.option("--host", default="127.0.0.1", show_default=True, help="address to listen on (0.0.0.0: every one)")
+@click.option("--port", default=8765, show_default=True, type=click.IntRange(1, 65535))
+@click.option(
+    "--root",
+    default=".",
+    show_default=True,
+    type=click.Path(file_okay=False, exists=True),
+    help="the folder every path in a request is relative to (and must stay inside)",
+)
+@model_option
+def serve(host, port, root, model):
+    """Serve the planner over HTTP + JSON, the model loaded once, with the operator page at / (API at /docs)."""
+    # lazy: FastAPI, uvicorn and torch load only for the service
+    import uvicorn
+    from .planner.service import create_app  # lazy: as above
+
+    app = create_app(_planner(model), Path(root))
+    click.echo(f"bakgrasp serve: http://{host}:{port}/  (API: /docs; root {Path(root).resolve()})", err=True)
+    uvicorn.run(app, host=host, port=port, log_level="warning")
+
+
 @main.group()
 def session() -> None:
     """Ask/tell BO-BAK sessions over a session file (persisted after every call)."""
