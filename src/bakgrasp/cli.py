@@ -206,7 +206,9 @@ def serve(host, port, root, model):
     """Serve the planner over HTTP + JSON, the model loaded once, with the operator page at / (API at /docs)."""
     # lazy: FastAPI, uvicorn and torch load only for the service
     import uvicorn
-    from .planner.service import create_app  # lazy: as above
+
+    # lazy: the service module imports FastAPI
+    from .planner.service import create_app
 
     app = create_app(_planner(model), Path(root))
     click.echo(f"bakgrasp serve: http://{host}:{port}/  (API: /docs; root {Path(root).resolve()})", err=True)
