@@ -244,6 +244,7 @@ perception:
 planner:
   device: auto
   top: 10
+  rank_by: xi2
   min_candidates: 20
   workspace: null
   seed: 0

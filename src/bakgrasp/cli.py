@@ -147,7 +147,13 @@ def _print_ranking(r, as_json: bool, ros: tuple[str, str, float] | None = None) 
 @click.argument("observation", type=click.Path(dir_okay=False))
 @task_option
 @click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
-@click.option("--by", default="xi2", show_default=True, type=click.Choice(["xi1", "xi2", "xi3"]))
+@click.option(
+    "--by",
+    default=None,
+    type=click.Choice(["xi1", "xi2", "xi3", "zeta_xi2"]),
+    help="order: xi1|xi2|xi3 (the paper's: the pool of zeta > 0.5 by that score) or zeta_xi2 (zeta * xi2)  "
+    "[default: planner.rank_by]",
+)
 @units_option
 @click.option("--no-table", is_flag=True, help="a cloud of the object alone (no table in it)")
 @workspace_option

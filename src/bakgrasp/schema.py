@@ -550,6 +550,7 @@ class PlannerSettings(Section):
 
     device: Device
     top: PosInt
+    rank_by: Literal["xi1", "xi2", "xi3", "zeta_xi2"]  # score/plan's order (the experiments keep the paper's xi2)
     min_candidates: PosInt
     workspace: Optional[tuple[Range, Range, Range]]
     seed: Seed

@@ -113,3 +113,31 @@ def test_perceived_labels_are_the_true_parts_away_from_part_boundaries():
         good = np.isin(part[far], [cat.part_id(p) for p in cat.suitable_parts(t)])
         np.testing.assert_array_equal(z[:, catalog.TASK_INDEX[t]], good.astype(np.int8))
     assert far.mean() > 0.5 and (z[:, catalog.TASK_INDEX["pour"]] == -1).all()  # pour does not apply to hammers
+
+
+def test_task_ranking_on_a_constructed_case():
+    """Two objects, two tasks, 40 checked grasps each: grasps 0–19 suit task 0, 20–39 task 1, and the network
+    is sure of the task (ζ̂ 0.9 / 0.6) but ranks ξ̂2 the same for both tasks, best on grasps 20–39. The
+    paper's order (ζ̂ > 0.5, then ξ̂2) gives both tasks the same top 10, on task 1's parts: task 0 scores 0,
+    the overlap is 1. ζ̂ · ξ̂2 puts each task's own grasps first: 1 and 1, overlap 0."""
+    from types import SimpleNamespace
+
+    from bakgrasp.learn.evaluate import task_ranking
+    from bakgrasp.sim.kinematic import GRASP
+
+    n = 40
+    zeta = np.full((n, 6), -1, dtype=np.int8)
+    zeta[:, 0] = np.r_[np.ones(20), np.zeros(20)]
+    zeta[:, 1] = 1 - zeta[:, 0]
+    z_hat = np.zeros((n, 6))
+    z_hat[:, 0] = np.where(zeta[:, 0] == 1, 0.9, 0.6)
+    z_hat[:, 1] = np.where(zeta[:, 1] == 1, 0.9, 0.6)
+    xi_hat = np.zeros((n, 3))
+    xi_hat[:, 1] = np.r_[np.linspace(0.5, 0.6, 20), np.linspace(0.7, 0.8, 20)]
+    ob = {"zeta": zeta, "outcome": np.full(n, GRASP), "pred": {"network": (z_hat, xi_hat)}}
+    out = task_ranking([ob, ob], SimpleNamespace(bootstrap=200, seed=0), min_candidates=5)
+    s = out["suitable_top10"]
+    assert s["handover"]["xi2"]["mean"] == 0.0 and s["screw"]["xi2"]["mean"] == 1.0
+    assert s["handover"]["zeta_xi2"]["mean"] == 1.0 and s["screw"]["zeta_xi2"]["mean"] == 1.0
+    assert s["handover"]["chance"] == 0.5 and s["handover"]["xi2"]["objects"] == 2
+    assert out["overlap_top10"]["xi2"]["mean"] == 1.0 and out["overlap_top10"]["zeta_xi2"]["mean"] == 0.0

@@ -26,7 +26,7 @@ from sklearn.metrics import average_precision_score, precision_recall_curve
 from .. import catalog
 from ..errors import MissingInput
 from ..model import score_grasps
-from ..planner.ranking import candidate_set, top_k
+from ..planner.ranking import candidate_set, checked, product_top, top_k
 from ..sim.kinematic import GRASP, OUTCOMES
 from .baselines import Ranked, bootstrap_ci, chance, verdict
 from .dataset import Shards
@@ -333,6 +333,60 @@ def compare_ranking(objects: list[dict], names: list[str], ev, min_candidates: i
             "pairs": len(pairs),
         },
     }
+
+
+RANK_RULES = ("xi2", "zeta_xi2")  # the planner's orders (bakgrasp.planner.ranking): the paper's, and ζ̂ · ξ̂2
+
+
+def rule_top(xi_hat: np.ndarray, zeta_hat: np.ndarray, outcome: np.ndarray, rule: str, min_candidates: int):
+    """The planner's top 10 of one object's grasps for one task under ``rule``, the candidates checked as the
+    planner checks them on a full mesh (the kinematic approach: both pads on the object, no collision)."""
+    keep, clear = outcome == GRASP, outcome != OUTCOMES.index("collision")
+    if rule == "xi2":
+        return top_k(xi_hat, candidate_set(keep, clear, zeta_hat, min_candidates), TOP)
+    return product_top(xi_hat, zeta_hat, checked(keep, clear), TOP)
+
+
+def task_ranking(objects: list[dict], ev, min_candidates: int, predictor: str = "network") -> dict:
+    """How task-aware the planner's top 10 is, per rule (:data:`RANK_RULES`): per task the share of the top
+    10 on parts suitable for it (ζ_t = 1, the simulation's part labels) with its 95 % interval over objects
+    and the chance level (the share among the checked candidates), and the mean share of an object's top 10
+    that two of its tasks have in common (1: the order ignores the task)."""
+    shares: dict[tuple[str, int], list[tuple[int, float]]] = {}
+    overlap: dict[str, list[tuple[int, float]]] = {r: [] for r in RANK_RULES}
+    chance_t: dict[int, list[float]] = {}
+    for o, ob in enumerate(objects):
+        z_hat, xi_hat = ob["pred"][predictor]
+        tasks = [t for t in range(len(catalog.TASKS)) if (ob["zeta"][:, t] >= 0).any()]
+        kept = ob["outcome"] == GRASP
+        for rule in RANK_RULES:
+            tops = {t: rule_top(xi_hat, z_hat[:, t], ob["outcome"], rule, min_candidates) for t in tasks}
+            for t, top in tops.items():
+                shares.setdefault((rule, t), []).append((o, float((ob["zeta"][top, t] == 1).mean())))
+            pairs = [(a, b) for i, a in enumerate(tasks) for b in tasks[i + 1 :]]
+            if pairs:
+                common = [len(np.intersect1d(tops[a], tops[b])) / TOP for a, b in pairs]
+                overlap[rule].append((o, float(np.mean(common))))
+        for t in tasks:
+            chance_t.setdefault(t, []).append(float((ob["zeta"][kept, t] == 1).mean()) if kept.any() else np.nan)
+
+    def summary(rows: list[tuple[int, float]]) -> dict:
+        owner = np.array([o for o, _ in rows], dtype=np.int64)
+        v = np.array([x for _, x in rows], dtype=np.float64)
+        ci = bootstrap_ci(np.arange(len(objects)), lambda w: _weighted(v, w[owner]), ev.bootstrap, ev.seed)
+        return {"mean": _weighted(v, np.ones(len(v))), "ci95": ci, "objects": len(rows)}
+
+    out: dict[str, Any] = {"suitable_top10": {}, "overlap_top10": {}}
+    for t, name in enumerate(catalog.TASKS):
+        if t not in chance_t:
+            continue
+        out["suitable_top10"][name] = {
+            **{rule: summary(shares[(rule, t)]) for rule in RANK_RULES},
+            "chance": float(np.nanmean(chance_t[t])),
+        }
+    for rule in RANK_RULES:
+        out["overlap_top10"][rule] = summary(overlap[rule]) if overlap[rule] else None
+    return out
 
 
 def _spearman(a: np.ndarray, b: np.ndarray) -> float:

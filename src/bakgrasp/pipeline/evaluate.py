@@ -23,6 +23,7 @@ from ..learn.evaluate import (
     error_breakdown,
     score_object,
     task_metrics,
+    task_ranking,
 )
 from ..learn.figures import objects_figure, pr_figure
 from ..learn.perceived import perceived_object
@@ -176,6 +177,7 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
         "task": task,
         "stability": stability,
         "ranking": ranking,
+        "task_ranking": task_ranking(objects, ev, cfg.planner.min_candidates),  # the planner's orders, #32
         "diagnosis": diagnosis,
         "baselines": {"chosen_on": "validation split", **base.choice},
         "protocol": shards.index.get("protocol", "objects"),

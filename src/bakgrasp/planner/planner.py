@@ -36,9 +36,10 @@ from ..sim.world import world as sim_world
 from .observation import CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation, as_observation
 from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
 from .poses import pose_stamped, pre_grasp
-from .ranking import candidate_set, first_choices
+from .ranking import candidate_set, checked, first_choices, product_top
 
-RANK_BY = {"xi1": 0, "xi2": 1, "xi3": 2}
+RANK_BY = {"xi1": 0, "xi2": 1, "xi3": 2}  # the paper's rule: the pool (ζ̂ > 0.5), then the highest ξ̂_i
+BY = (*RANK_BY, "zeta_xi2")  # zeta_xi2: the checked candidates' highest ζ̂ · ξ̂2 (ranking.product_top)
 
 
 @dataclass
@@ -251,16 +252,18 @@ class Planner:
         observation: Observation | str | Path,
         task: str,
         top: int | None = None,
-        by: str = "xi2",
+        by: str | None = None,
         seed: int | None = None,
         unchecked: bool = False,
     ) -> Ranking:
-        """The paper's top-``top`` grasps (module docstring) for ``task``; ``by`` xi1 | xi2 | xi3.  When no
+        """The top-``top`` grasps (module docstring) for ``task``; ``by`` (default ``planner.rank_by``) xi1 |
+        xi2 | xi3 (the paper's rule by that score) | zeta_xi2 (:func:`~.ranking.product_top`).  When no
         candidate passes the checks on the reconstruction it raises (:func:`require_checked`), unless
         ``unchecked``: then the pool's fallback is ranked, each record's ``checked`` False."""
         self.check_task(task)
-        if by not in RANK_BY:
-            raise InputError(f"by={by!r}: rank by one of {', '.join(RANK_BY)}")
+        by = self.settings.rank_by if by is None else by
+        if by not in BY:
+            raise InputError(f"by={by!r}: rank by one of {', '.join(BY)}")
         top = self.settings.top if top is None else int(top)
         if top <= 0:
             raise InputError(f"top={top}: must be positive")
@@ -282,6 +285,8 @@ class Planner:
     def top(self, per: Perception, F: np.ndarray, task: str, k: int, accept=None, by: str = "xi2") -> Ranking:
         """The top ``k`` of a scored perception's pool by ``by``; with ``accept(i)`` (the robot's check of
         candidate i) the accepted ones, topped up with the best rejected when fewer than ``k`` pass."""
+        if by == "zeta_xi2":
+            return self.ranking(per, F, task, product_top(per.xi, per.zeta, checked(per.keep, per.clear), k, accept))
         return self.ranking(per, F, task, first_choices(per.xi, self.pool(per), k, accept, RANK_BY[by]))
 
     def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:

@@ -3,7 +3,9 @@
 * the pool: candidates kept by the checks on the reconstruction with ζ̂ > 0.5 — or, when fewer than
   ``min_candidates`` pass, the ``min_candidates`` with the highest ζ̂ (when no candidate passes the pad
   check, those clear of the table);
-* top-k: the pool's k highest ξ̂2 (ties by index) that the robot accepts;
+* top-k: the pool's k highest ξ̂2 (ties by index) that the robot accepts — or, by ``zeta_xi2``
+  (:func:`product_top`), the checked candidates' k highest ζ̂ · ξ̂2, which keeps the task in the order
+  when many candidates pass ζ̂ > 0.5;
 * BO's first trials: the pool's top candidate by ξ̂1, ξ̂2, ξ̂3 (cycling), each distinct from the earlier ones.
 """
 
@@ -27,6 +29,18 @@ def candidate_set(keep: np.ndarray, clear: np.ndarray, zeta: np.ndarray, min_can
     if len(good) >= min(min_candidates, len(kept)):
         return good
     return kept[np.argsort(-zeta[kept], kind="stable")[:min_candidates]]
+
+
+def checked(keep: np.ndarray, clear: np.ndarray) -> np.ndarray:
+    """The candidates that pass the checks (those clear of the table when none does)."""
+    kept = np.nonzero(keep)[0]
+    return kept if len(kept) else np.nonzero(clear)[0]
+
+
+def product_top(xi: np.ndarray, zeta: np.ndarray, cand: np.ndarray, k: int, accept: Accept = None) -> np.ndarray:
+    """The ``k`` of ``cand`` with the highest ζ̂ · ξ̂2 (ties by index), as :func:`first_choices` (accepted
+    ones, topped up with the best rejected)."""
+    return first_choices((np.asarray(zeta) * np.asarray(xi)[:, 1])[:, None], cand, k, accept, 0)
 
 
 def top_k(xi: np.ndarray, cand: np.ndarray, k: int, score: int = 1, accept: Accept = None) -> np.ndarray:

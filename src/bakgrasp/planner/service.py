@@ -60,7 +60,7 @@ class Observe(_Body):
 class Rank(Observe):
     task: str
     top: int = Field(10, ge=1, le=1000)
-    by: Literal["xi1", "xi2", "xi3"] = "xi2"
+    by: Optional[Literal["xi1", "xi2", "xi3", "zeta_xi2"]] = None  # None: planner.rank_by
     format: Literal["json", "ros"] = "json"
     frame_id: Optional[str] = None
     approach: float = Field(0.10, ge=0)
