@@ -77,6 +77,18 @@ model_option = click.option(
     "data/model/model.pt]",
 )
 json_option = click.option("--json", "as_json", is_flag=True, help="machine-readable output")
+picture_option = click.option(
+    "--picture", type=click.Path(dir_okay=False), help="PNG: the object with the top grippers by score, two views"
+)
+
+
+def _picture(planner, ranking, path: str | None, by: str | None) -> None:
+    if path:
+        # lazy: matplotlib loads only for a picture
+        from .planner.figures import ranking_picture
+
+        ranking_picture(ranking, planner.gripper, Path(path), by or planner.settings.rank_by)
+        click.echo(f"picture: {path}", err=True)
 
 
 def ros_options(frame_default: str):
@@ -123,28 +135,38 @@ unchecked_option = click.option(
 )
 
 
-def _print_ranking(r, as_json: bool, ros: tuple[str, str, float] | None = None) -> None:
+def _print_ranking(r, as_json: bool, ros: tuple[str, str, float] | None = None, name: str | None = None) -> bool:
     """The ranking as a table, JSON, or (``ros`` = (format, frame id, pre-grasp distance)) PoseStamped
-    fields per grasp."""
+    fields per grasp (``name``: the observation's, one of a batch); whether a grasp passed the checks."""
     rows = r.records()
     passed = int(r.perception.keep.sum())
+    tag = {} if name is None else {"observation": name}
     if ros is not None and ros[0] == "ros":
         grasps = r.ros(ros[1], ros[2])
-        click.echo(json.dumps({"task": r.task, "frame_id": ros[1], "grasps": grasps, "checked": passed}))
+        click.echo(json.dumps({**tag, "task": r.task, "frame_id": ros[1], "grasps": grasps, "checked": passed}))
     elif as_json or (ros is not None and ros[0] == "json"):
-        click.echo(json.dumps({"task": r.task, "grasps": rows, "checked": passed, "seconds": r.seconds}))
+        click.echo(json.dumps({**tag, "task": r.task, "grasps": rows, "checked": passed, "seconds": r.seconds}))
     else:
         click.echo(
-            f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, {passed} pass the checks):"
+            ("" if name is None else f"{name}: ")
+            + f"{len(rows)} grasps for {r.task} (of {len(r.perception.candidates)} candidates, "
+            f"{passed} pass the checks):"
         )
         click.echo(_table(rows))
     if passed == 0:
-        click.echo("bakgrasp: warning: no grasp above passed the checks on the reconstruction", err=True)
+        click.echo(
+            f"bakgrasp: warning: {name or 'no grasp above'}: none passed the checks on the reconstruction", err=True
+        )
+    return passed > 0
+
+
+def _done(checked: bool) -> None:
+    if not checked:
         sys.exit(3)
 
 
 @main.command()
-@click.argument("observation", type=click.Path(dir_okay=False))
+@click.argument("observations", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @task_option
 @click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
 @click.option(
@@ -161,19 +183,39 @@ def _print_ranking(r, as_json: bool, ros: tuple[str, str, float] | None = None) 
 @model_option
 @json_option
 @ros_options("object")
-def score(observation, task, top, by, units, no_table, workspace, unchecked, model, as_json, fmt, frame_id, approach):
-    """Rank grasps on a mesh (obj/stl/ply/off) or a point cloud (ply/pcd)."""
+@picture_option
+def score(
+    observations, task, top, by, units, no_table, workspace, unchecked, model, as_json, fmt, frame_id, approach, picture
+):
+    """Rank grasps on meshes (obj/stl/ply/off) or point clouds (ply/pcd): several files in one call share the
+    loaded model (with --json or --format ros: one JSON object per line, each naming its file; a file that
+    fails is reported on one line and the rest go on, exit 2 at the end)."""
     # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import CloudObservation, MeshObservation, as_observation
 
-    obs = as_observation(observation)
-    obs = (
-        MeshObservation(obs.path, units)
-        if isinstance(obs, MeshObservation)
-        else CloudObservation(obs.path, units, table=not no_table)
-    ).check()
-    ranking = _planner(model, workspace).rank(obs, task, top=top, by=by, unchecked=unchecked)
-    _print_ranking(ranking, as_json, (fmt, frame_id, approach))
+    planner = _planner(model, workspace)
+    batch, checked, failed = len(observations) > 1, True, []
+    for k, observation in enumerate(observations):
+        try:
+            obs = as_observation(observation)
+            obs = (
+                MeshObservation(obs.path, units)
+                if isinstance(obs, MeshObservation)
+                else CloudObservation(obs.path, units, table=not no_table)
+            ).check()
+            ranking = planner.rank(obs, task, top=top, by=by, unchecked=unchecked)
+        except InputError as exc:
+            if not batch:
+                raise
+            click.echo(f"bakgrasp: error: {exc}", err=True)
+            failed.append(observation)
+            continue
+        pic = picture if not (batch and picture) else str(Path(picture).with_name(f"{Path(picture).stem}-{k + 1}.png"))
+        _picture(planner, ranking, pic, by)
+        checked &= _print_ranking(ranking, as_json, (fmt, frame_id, approach), observation if batch else None)
+    if failed:
+        sys.exit(2)
+    _done(checked)
 
 
 @main.command()
@@ -187,14 +229,19 @@ def score(observation, task, top, by, units, no_table, workspace, unchecked, mod
 @model_option
 @json_option
 @ros_options("world")
-def plan(depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json, fmt, frame_id, approach):
+@picture_option
+def plan(
+    depth, intrinsics, camera_pose, task, top, workspace, unchecked, model, as_json, fmt, frame_id, approach, picture
+):
     """Rank grasps seen in a depth image (the table is found and removed)."""
     # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
     from .planner.observation import DepthObservation
 
     obs = DepthObservation(Path(depth), Path(intrinsics), Path(camera_pose)).check()
-    ranking = _planner(model, workspace).rank(obs, task, top=top, unchecked=unchecked)
-    _print_ranking(ranking, as_json, (fmt, frame_id, approach))
+    planner = _planner(model, workspace)
+    ranking = planner.rank(obs, task, top=top, unchecked=unchecked)
+    _picture(planner, ranking, picture, None)
+    _done(_print_ranking(ranking, as_json, (fmt, frame_id, approach)))
 
 
 @main.command()
@@ -361,6 +408,9 @@ def session_show(file, picture, model, as_json):
         s = _load(file, model)
     sm = s.summary()
     if picture:
+        # lazy: matplotlib loads only for a picture
+        from .planner.figures import session_picture
+
         session_picture(s, Path(picture))
         sm["picture"] = str(picture)
     if as_json:
@@ -376,37 +426,6 @@ def session_show(file, picture, model, as_json):
             f"  {h['trial'] + 1:>2}  {h['kernel']:<6}  score {h['score']:g}  candidate {h['candidate']}  "
             f"roll {np.degrees(h['roll']):.0f}°  d {h['standoff']:.4g}"
         )
-
-
-def session_picture(s, path: Path) -> None:
-    """The object's mesh (input frame) with every tried grasp's point and approach, coloured by score."""
-    # lazy: torch and open3d load only for a command that needs them (fast --help and completion)
-    from .objects.gallery import equal_axes
-    from .plotting import pyplot, save_png
-
-    plt = pyplot()
-    mesh = s.mesh.copy()
-    mesh.apply_transform(s.frame)
-    fig = plt.figure(figsize=(6, 5))
-    ax = fig.add_subplot(111, projection="3d", computed_zorder=False)  # the grasps drawn over the mesh
-    ax.plot_trisurf(*mesh.vertices.T, triangles=mesh.faces, color=(0.8, 0.8, 0.85), alpha=0.2, linewidth=0)
-    trials = s.member_trials(0)
-    if trials:
-        P = np.array([t["point"] for t in trials])
-        N = np.array([t["normal"] for t in trials])
-        sc = np.array([t["score"] for t in trials])
-        L = 0.15 * float(np.ptp(mesh.vertices, axis=0).max())
-        for p, n in zip(P, N):
-            ax.plot(*np.stack([p, p + L * n]).T, color="0.3", lw=0.8)
-        h = ax.scatter(
-            *P.T, c=sc, cmap="RdYlGn", vmin=0, vmax=4, s=70, edgecolors="k", linewidths=0.6, depthshade=False
-        )
-        fig.colorbar(h, ax=ax, shrink=0.7, label="score (0 no plan … 4 success)")
-        for k, p in enumerate(P):
-            ax.text(*p, f" {k + 1}", fontsize=7)
-    equal_axes(ax, mesh.vertices)
-    ax.set_title(f"{s.state['task']} with {s.members[0].method}: {len(trials)} trials (labels: trial number)")
-    save_png(fig, path)
 
 
 if __name__ == "__main__":

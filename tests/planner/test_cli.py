@@ -2,6 +2,7 @@
 processes.  Most calls run in this process (click's CliRunner); the session test alternates with real ones."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -67,6 +68,38 @@ def test_ros_poses_are_the_json_poses_in_metres_with_a_pre_grasp(tiny_model, mal
             assert q["w"] >= 0
             p = np.array([msg["pose"]["position"][c] for c in "xyz"])
             np.testing.assert_allclose(p, T[:3, 3] / 1000.0 - back * T[:3, 2], atol=1e-6)
+
+
+def test_score_draws_the_ranked_grippers(tiny_model, mallet_obj, tmp_path):
+    png = tmp_path / "top.png"
+    r = cli("score", mallet_obj, "--task", "pound", "--top", "4", "--picture", png, "--model", tiny_model)
+    assert png.stat().st_size > 20_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert f"picture: {png}" in r.stderr
+
+
+def test_score_several_files_in_one_call_goes_on_past_a_bad_one(tiny_model, mallet_obj, tmp_path):
+    """One model load for a batch: one JSON object per line, each naming its file; a missing file is one
+    line on stderr, the others are scored, the exit status is 2."""
+    other = tmp_path / "m2.obj"
+    other.write_bytes(Path(mallet_obj).read_bytes())
+    r = cli(
+        "score",
+        mallet_obj,
+        tmp_path / "missing.obj",
+        other,
+        "--task",
+        "pound",
+        "--top",
+        "2",
+        "--json",
+        "--model",
+        tiny_model,
+        check=False,
+    )
+    assert r.returncode == 2 and "missing.obj" in r.stderr
+    lines = [json.loads(x) for x in r.stdout.strip().splitlines()]
+    assert [x["observation"] for x in lines] == [str(mallet_obj), str(other)]
+    assert lines[0]["grasps"] == lines[1]["grasps"]  # the same mesh, the same ranking
 
 
 def test_plan_on_a_depth_image(tiny_model, depth_scene):
