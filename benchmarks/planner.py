@@ -8,13 +8,22 @@ a table rendered by the emulated Kinect (640 × 480, noisy), ``Planner.rank(Dept
 back-projection, table plane and object cluster (open3d), height-field mesh, then the same.  The
 fastest of ``--repeats`` after one warm-up (a shared VM's timings wander).  The weights are the trained
 model when it has a grasp space, else random ones of the same size (speed does not depend on them).
-Goals: mesh ≤ 1 s, depth ≤ 2 s.  Last line: JSON.
+Goals: mesh ≤ 1 s, depth ≤ 2 s.
+
+Cold against warm (#32): the ``bakgrasp`` command run afresh (``--help``; ``score`` of a 10k-face mesh;
+``session ask`` / ``tell``: each pays the imports and the model load) beside the warm service
+(``bakgrasp serve`` on 127.0.0.1: the same requests over HTTP once it runs).  Goals: cold ``--help`` ≤ 0.5 s,
+warm ``score`` of the 10k-face mesh ≤ 1.5 s, warm ``ask`` / ``tell`` ≤ 1 s (the slowest BO trial's).
+Last line: JSON.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import socket
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -66,6 +75,67 @@ def _time(f, repeats: int) -> tuple[float, object]:
     return best, out
 
 
+def _cli(*args: str) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "bakgrasp.cli", *args], check=True, capture_output=True, timeout=600)
+    return time.perf_counter() - t0
+
+
+def cold_and_warm(model: Path, mesh_path: Path, tmp: Path, repeats: int) -> dict:
+    """The CLI's cold calls beside the warm service's (module docstring)."""
+    import requests
+
+    out = {"cold_help_s": min(_cli("--help") for _ in range(repeats))}
+    out["cold_score_s"] = _cli("score", str(mesh_path), "--task", "pour", "--json", "--model", str(model))
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    cmd = [
+        sys.executable,
+        "-m",
+        "bakgrasp.cli",
+        "serve",
+        "--model",
+        str(model),
+        "--port",
+        str(port),
+        "--root",
+        str(tmp),
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(600):
+            try:
+                requests.get(url + "/health", timeout=1)
+                break
+            except requests.ConnectionError:
+                time.sleep(0.2)
+
+        def post(path: str, **body) -> float:
+            t0 = time.perf_counter()
+            requests.post(url + path, json=body, timeout=600).raise_for_status()
+            return time.perf_counter() - t0
+
+        post("/score", mesh=mesh_path.name, task="pour")  # warm-up
+        out["warm_score_s"] = min(post("/score", mesh=mesh_path.name, task="pour") for _ in range(repeats))
+        post("/session/new", file="s.json", mesh=mesh_path.name, task="pour", method="bak", trials=8, force=True)
+        asks, tells = [], []
+        for _ in range(8):
+            asks.append(post("/session/ask", file="s.json"))
+            tells.append(post("/session/tell", file="s.json", score=1))
+        out["warm_ask_s"], out["warm_tell_s"] = max(asks), max(tells)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    out["cold_ask_s"] = _cli(
+        "session", "new", str(tmp / "c.json"), "--mesh", str(mesh_path), "--task", "pour", "--model", str(model)
+    )
+    out["cold_ask_s"] = _cli("session", "ask", str(tmp / "c.json"), "--model", str(model))
+    out["cold_tell_s"] = _cli("session", "tell", str(tmp / "c.json"), "1", "--model", str(model))
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="data/model/model.pt")
@@ -83,6 +153,12 @@ def main() -> None:
         mesh_steps = r.seconds
         depth = _depth_scene(mesh, tmp)
         depth_s, r2 = _time(lambda: planner.rank(depth, "pour", top=10), a.repeats)
+        big = mesh
+        while len(big.faces) < 10_000:
+            big = big.subdivide()
+        big.export(tmp / "mug10k.obj")
+        service = cold_and_warm(planner.source, tmp / "mug10k.obj", tmp, a.repeats)
+        service["faces"] = int(len(big.faces))
     out = {
         "candidates": int(len(r.perception.candidates)),
         "mesh_s": mesh_s,
@@ -92,10 +168,23 @@ def main() -> None:
         "threads": torch.get_num_threads(),
         "goal_mesh_s": 1.0,
         "goal_depth_s": 2.0,
+        **service,
+        "goal_cold_help_s": 0.5,
+        "goal_warm_score_s": 1.5,
+        "goal_warm_ask_tell_s": 1.0,
     }
     out["summary"] = (
         f"planner: {out['candidates']:,} candidates ranked from a mesh in {mesh_s:.2f} s (goal 1 s), "
-        f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s)"
+        f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s); cold --help {service['cold_help_s']:.2f} s "
+        f"(goal 0.5), warm score of {service['faces']:,} faces {service['warm_score_s']:.2f} s (goal 1.5), warm "
+        f"ask/tell ≤ {max(service['warm_ask_s'], service['warm_tell_s']):.2f} s (goal 1)"
+    )
+    print(
+        f"cold (a fresh bakgrasp process) vs warm (bakgrasp serve), {service['faces']:,}-face mesh: "
+        f"--help {service['cold_help_s']:.2f} s; "
+        f"score {service['cold_score_s']:.2f} vs {service['warm_score_s']:.2f} s; "
+        f"ask {service['cold_ask_s']:.2f} vs {service['warm_ask_s']:.2f} s; "
+        f"tell {service['cold_tell_s']:.2f} vs {service['warm_tell_s']:.2f} s"
     )
     print(f"mesh : {mesh_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in mesh_steps.items())})")
     print(f"depth: {depth_s:.3f} s  ({', '.join(f'{k} {v:.3f}' for k, v in r2.seconds.items())})")
