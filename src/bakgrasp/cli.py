@@ -168,7 +168,7 @@ def _done(checked: bool) -> None:
 @main.command()
 @click.argument("observations", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @task_option
-@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
+@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1), help="how many grasps to list")
 @click.option(
     "--by",
     default=None,
@@ -223,7 +223,7 @@ def score(
 @click.option("--intrinsics", required=True, type=click.Path(dir_okay=False), help="JSON {width,height,fx,fy,cx,cy}")
 @click.option("--camera-pose", required=True, type=click.Path(dir_okay=False), help="JSON 4x4 optical->world")
 @task_option
-@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1))
+@click.option("--top", default=10, show_default=True, type=click.IntRange(min=1), help="how many grasps to list")
 @workspace_option
 @unchecked_option
 @model_option
@@ -246,7 +246,7 @@ def plan(
 
 @main.command()
 @click.option("--host", default="127.0.0.1", show_default=True, help="address to listen on (0.0.0.0: every one)")
-@click.option("--port", default=8765, show_default=True, type=click.IntRange(1, 65535))
+@click.option("--port", default=8765, show_default=True, type=click.IntRange(1, 65535), help="TCP port to listen on")
 @click.option(
     "--root",
     default=".",
@@ -275,14 +275,22 @@ def session() -> None:
 
 @session.command("new")
 @click.argument("file", type=click.Path(dir_okay=False))
-@click.option("--mesh", type=click.Path(dir_okay=False))
-@click.option("--cloud", type=click.Path(dir_okay=False))
-@click.option("--depth", type=click.Path(dir_okay=False))
-@click.option("--intrinsics", type=click.Path(dir_okay=False))
-@click.option("--camera-pose", type=click.Path(dir_okay=False))
+@click.option("--mesh", type=click.Path(dir_okay=False), help="the object as a mesh (obj/stl/ply/off), z up")
+@click.option("--cloud", type=click.Path(dir_okay=False), help="the scene as a point cloud (ply/pcd), z up")
+@click.option("--depth", type=click.Path(dir_okay=False), help="a depth image: 16-bit PNG (mm) or .npy (m); 0 = none")
+@click.option("--intrinsics", type=click.Path(dir_okay=False), help="with --depth: JSON {width,height,fx,fy,cx,cy}")
+@click.option(
+    "--camera-pose", type=click.Path(dir_okay=False), help="with --depth: JSON 4x4 camera (optical frame) -> world"
+)
 @task_option
-@click.option("--method", default="bak", show_default=True, type=click.Choice(["se", "phi", "sum", "bak", "random"]))
-@click.option("--seed", default=0, show_default=True, type=int)
+@click.option(
+    "--method",
+    default="bak",
+    show_default=True,
+    type=click.Choice(["se", "phi", "sum", "bak", "random", "pibo", "bak_pibo"]),
+    help="BO after the first trials: k_SE, k_phi, k_sum, BAK (the paper's), random search, or with the CNN prior",
+)
+@click.option("--seed", default=0, show_default=True, type=int, help="perception's and BO's random draws")
 @click.option("--trials", default=None, type=click.IntRange(min=1), help="default: planner.session.trials")
 @units_option
 @workspace_option

@@ -237,3 +237,16 @@ def test_bad_inputs_are_one_line_and_non_zero(tiny_model, mallet_obj, depth_scen
     fails("session", "ask", f, "--model", other, match="another model")
     fails("session", "new", f, "--mesh", mallet_obj, "--task", "pound", "--model", tiny_model, match="already there")
     assert f.read_bytes() == before
+
+
+def test_every_option_of_every_command_has_help():
+    import click
+
+    from bakgrasp.cli import main
+
+    def bare(cmd, path=()):
+        if isinstance(cmd, click.Group):
+            return [b for n, c in cmd.commands.items() for b in bare(c, (*path, n))]
+        return [(" ".join(path), p.opts[0]) for p in cmd.params if isinstance(p, click.Option) and not p.help]
+
+    assert bare(main) == []
