@@ -244,7 +244,7 @@ perception:
 planner:
   device: auto
   top: 10
-  rank_by: xi2
+  rank_by: zeta_xi2
   min_candidates: 20
   workspace: null
   seed: 0

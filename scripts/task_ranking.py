@@ -13,16 +13,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 
 from bakgrasp.config import defaults
-from bakgrasp.io import write_json
+from bakgrasp.io import file_sha, write_json
 from bakgrasp.learn.dataset import Shards
 from bakgrasp.learn.evaluate import RANK_RULES, score_object, task_ranking
-from bakgrasp.model import load_model, model_space
+from bakgrasp.model import load_model, machine_info, model_space
 
 
 def split_ranking(model, shards: Shards, split: str, d_scale: float, ev, min_candidates: int) -> dict:
@@ -51,9 +53,17 @@ def main() -> None:
     shards = Shards(a.shards)
     ev = SimpleNamespace(bootstrap=cfg.evaluate.bootstrap, seed=cfg.evaluate.seed)
     d_scale = model_space(meta, a.model).d_scale
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     out = {
         "protocol": shards.index.get("protocol"),
-        "model_digest": meta.get("params_hash"),
+        "provenance": {
+            "commit": commit,
+            "command": " ".join(["python", *sys.argv]),
+            "model_sha256": file_sha(a.model),
+            "model_params_hash": meta.get("params_hash"),
+            "shards_params_hash": shards.index["params_hash"],
+            "machine": machine_info("cpu", "auto"),
+        },
         "rules": list(RANK_RULES),
         **{s: split_ranking(model, shards, s, d_scale, ev, cfg.planner.min_candidates) for s in ("val", "test")},
     }

@@ -1110,6 +1110,39 @@ def learn_tried(root: Path) -> str:
     return "\n".join(out)
 
 
+@table("planner-task-ranking")
+def planner_task_ranking(root: Path) -> str:
+    """The planner's orders on the ``variants`` protocol (``scripts/task_ranking.py``): per task the share of
+    the top 10 on suitable parts, per rule, on the validation objects (what chose the default) and the test
+    objects (the goal: ≥ 90 % on every task), with the chance level and the tasks' top-10 overlap."""
+    f = root / "reports/paper/learn/variants/task_ranking.json"
+    if not f.is_file():
+        return "No task-ranking report committed yet (`scripts/task_ranking.py`)."
+    d = read_json(f)
+    ch = d["chosen_on_validation"]
+    out = [
+        "| task | split | objects | paper's order (ζ̂ > 0.5, then ξ̂2) | ζ̂ · ξ̂2 | chance |",
+        "|---|---|---|---|---|---|",
+    ]
+    for split in ("val", "test"):
+        for t, v in d[split]["suitable_top10"].items():
+            cells = [f"{_f(v[r]['mean'])}{_ci(v[r]['ci95'])}" for r in ("xi2", "zeta_xi2")]
+            out.append(f"| {t} | {split} | {v['xi2']['objects']} | {cells[0]} | {cells[1]} | {_f(v['chance'])} |")
+    ov = {s: d[s]["overlap_top10"] for s in ("val", "test")}
+    test = d["test"]["suitable_top10"]
+    short = [t for t, v in test.items() if v[ch["default"]]["mean"] < 0.9]
+    out += [
+        "",
+        f"Top-10 overlap between two tasks of one object (1: the order ignores the task): paper's "
+        f"{_f(ov['test']['xi2']['mean'])}, ζ̂ · ξ̂2 {_f(ov['test']['zeta_xi2']['mean'])} (test). Mean share on "
+        f"the validation objects: paper's {_f(ch['mean_suitable']['xi2'])}, ζ̂ · ξ̂2 "
+        f"{_f(ch['mean_suitable']['zeta_xi2'])} — the rule makes **{ch['default']}** the planner's default. "
+        f"Goal (≥ 90 % on every task, test): **{'met' if not short else 'not met'}**"
+        + (f" (below on {', '.join(short)})." if short else "."),
+    ]
+    return "\n".join(out)
+
+
 # ------------------------------------------------------------------ timings
 
 PAPER_TOP10 = paper.TOP10

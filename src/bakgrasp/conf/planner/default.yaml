@@ -2,8 +2,9 @@
 # The emulated experiments (conf/emulate/) take their ranking and BO settings from here.
 device: auto                 # auto: cuda when present, else cpu
 top: 10                      # grasps `bakgrasp score` lists
-rank_by: xi2                 # their order: xi2 (the paper's: the pool of zeta > 0.5, then xi2; xi1, xi3 alike) |
-                             # zeta_xi2 (the checked candidates by zeta * xi2); the emulated experiments keep xi2
+rank_by: zeta_xi2            # their order: zeta_xi2 (the checked candidates by zeta * xi2; chosen on the variants
+                             # validation objects, docs/planner.md) | xi2 (the paper's: the pool of zeta > 0.5,
+                             # then xi2; xi1, xi3 alike); the emulated experiments keep xi2
 min_candidates: 20           # the ranking's pool: candidates with zeta > 0.5, or the best this many by zeta
 workspace: null              # world box [[x0, x1], [y0, y1], [z0, z1]] (m) the object is looked for in a cloud or
                              # depth image; null: anywhere (the emulated cell sets its own: perception.workspace)
