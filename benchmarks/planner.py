@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,7 @@ from bakgrasp.errors import InputError
 from bakgrasp.model import TOGCNN, save_model
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.planner import DepthObservation, Planner
+from bakgrasp.planner.service import spawn
 
 
 def _model(path: str, tmp: Path) -> Path:
@@ -87,30 +87,8 @@ def cold_and_warm(model: Path, mesh_path: Path, tmp: Path, repeats: int) -> dict
 
     out = {"cold_help_s": min(_cli("--help") for _ in range(repeats))}
     out["cold_score_s"] = _cli("score", str(mesh_path), "--task", "pour", "--json", "--model", str(model))
-    with socket.socket() as sk:
-        sk.bind(("127.0.0.1", 0))
-        port = sk.getsockname()[1]
-    cmd = [
-        sys.executable,
-        "-m",
-        "bakgrasp.cli",
-        "serve",
-        "--model",
-        str(model),
-        "--port",
-        str(port),
-        "--root",
-        str(tmp),
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
+    proc, url = spawn(model, tmp)
     try:
-        for _ in range(600):
-            try:
-                requests.get(url + "/health", timeout=1)
-                break
-            except requests.ConnectionError:
-                time.sleep(0.2)
 
         def post(path: str, **body) -> float:
             t0 = time.perf_counter()

@@ -3,23 +3,15 @@ CLI on the same session files, and the operator page in a real headless browser 
 
 import json
 import shutil
-import socket
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import requests
 
+from bakgrasp.planner.service import spawn
+
 from .conftest import cli
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -30,30 +22,8 @@ def service(tiny_model, mallet_obj, depth_scene, tmp_path_factory):
     shutil.copy(mallet_obj, root / "mallet.obj")
     for k in ("depth", "intrinsics", "pose"):
         shutil.copy(depth_scene[k], root / Path(depth_scene[k]).name)
-    port = _free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "bakgrasp.cli",
-        "serve",
-        "--model",
-        str(tiny_model),
-        "--port",
-        str(port),
-        "--root",
-        str(root),
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    url = f"http://127.0.0.1:{port}"
+    proc, url = spawn(tiny_model, root)
     try:
-        for _ in range(240):
-            try:
-                if requests.get(url + "/health", timeout=1).ok:
-                    break
-            except requests.ConnectionError:
-                time.sleep(0.5)
-        else:
-            raise RuntimeError(f"the service did not start: {proc.stdout.read() if proc.poll() is not None else ''}")
         yield url, root
     finally:
         proc.terminate()

@@ -26,7 +26,12 @@ missing file, 409 for a session another process changed, 422 for a malformed req
 
 from __future__ import annotations
 
+import socket
+import subprocess
+import sys
 import threading
+import time
+import urllib.request
 from pathlib import Path
 from typing import Any, Literal, Optional
 
@@ -236,3 +241,25 @@ def create_app(planner: Planner, root: Path) -> FastAPI:
 
 
 PAGE = (Path(__file__).with_name("operator.html")).read_text(encoding="utf-8")
+
+
+def spawn(model: str | Path, root: str | Path, wait: float = 120.0) -> tuple[subprocess.Popen, str]:
+    """A ``bakgrasp serve`` process on a free 127.0.0.1 port (tests, benchmarks), once it answers
+    ``/health``: (the process, its base URL).  Terminate the process when done."""
+    with socket.socket() as sk:
+        sk.bind(("127.0.0.1", 0))
+        port = sk.getsockname()[1]
+    cmd = [sys.executable, "-m", "bakgrasp.cli", "serve", "--model", str(model), "--port", str(port)]
+    proc = subprocess.Popen([*cmd, "--root", str(root)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + wait
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"bakgrasp serve exited ({proc.returncode}): {proc.stdout.read()[-2000:]}")
+        try:
+            with urllib.request.urlopen(url + "/health", timeout=1):
+                return proc, url
+        except OSError:
+            time.sleep(0.2)
+    proc.terminate()
+    raise RuntimeError(f"bakgrasp serve did not answer on {url} within {wait:g} s")
