@@ -372,7 +372,7 @@ def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
         raise BadData(f"{p}: {p.stat().st_size:,} bytes: a bakgrasp model is at most {MAX_MODEL_BYTES:,}")
     try:
         blob = torch.load(p, map_location="cpu", weights_only=True)
-        cfg = ModelConfig.model_validate(blob["config"])
+        cfg = ModelConfig.model_validate(_before_crop(blob["config"]))
         _check_tensors(cfg, blob["state_dict"])
         model = TOGCNN(cfg)
         model.load_state_dict(blob["state_dict"])
@@ -383,6 +383,16 @@ def load_model(path, device: str | torch.device = "cpu") -> tuple[TOGCNN, dict]:
     if not isinstance(meta, dict):
         raise BadData(f"{p}: the model's metadata is not a mapping")
     return model, meta
+
+
+NO_CROP = {"crop_dim": 0, "crop": (1, 1, 1), "crop_span": (1.0, 1.0, 1.0)}  # a model saved before the crop
+
+
+def _before_crop(config):
+    """A model file from before the gripper-frame crop has no crop keys: it is a network without one."""
+    if isinstance(config, dict) and not any(k in config for k in NO_CROP):
+        return {**config, **NO_CROP}
+    return config
 
 
 def _reason(exc: Exception) -> str:

@@ -291,9 +291,9 @@ class ModelConfig(Section):
     resolution: Annotated[int, Field(ge=8, le=128)]
     # the gripper-frame occupancy crop (docs/model.md): its code width (0: no crop, the network before it),
     # its lattice (pad width, closing, approach axis) and the lattice's extent along each, in voxels
-    crop_dim: Annotated[int, Field(ge=0, le=4096)] = 0
-    crop: tuple[CropSide, CropSide, CropSide] = (2, 12, 6)
-    crop_span: tuple[CropSpan, CropSpan, CropSpan] = (4.0, 24.0, 16.0)
+    crop_dim: Annotated[int, Field(ge=0, le=4096)]
+    crop: tuple[CropSide, CropSide, CropSide]
+    crop_span: tuple[CropSpan, CropSpan, CropSpan]
 
 
 class TrainSettings(Section):
