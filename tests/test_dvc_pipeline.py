@@ -5,6 +5,7 @@ The pipeline is the smallest that crosses every stage boundary (``TINY``): the t
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -61,7 +62,10 @@ def project(root: Path, tmp_path: Path, clean_env: dict) -> tuple[Path, dict]:
     dst = tmp_path / "proj"
     for f in files:
         src = root / f
-        if src.is_file() and not f.startswith(("data/", "reports/")):
+        if src.is_symlink() and not f.startswith(("data/", "reports/")):  # conf/ → src/bakgrasp/conf
+            (dst / f).parent.mkdir(parents=True, exist_ok=True)
+            (dst / f).symlink_to(os.readlink(src))
+        elif src.is_file() and not f.startswith(("data/", "reports/")):
             (dst / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst / f)
     (dst / ".venv").symlink_to(VENV_BIN.parent, target_is_directory=True)  # the clone's own venv, as make sets up

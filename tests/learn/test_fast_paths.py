@@ -9,7 +9,7 @@ import torch.nn.functional as F
 from bakgrasp.config import defaults
 from bakgrasp.learn import dataset as D
 from bakgrasp.learn.train import forward, losses
-from bakgrasp.model import TOGCNN, MaskDropout, sample_trilinear, use_bf16
+from bakgrasp.model import TOGCNN, MaskDropout, gripper_crop, sample_trilinear, use_bf16
 
 SMALL = dict(channels=(4, 8, 8, 8), global_dim=16, grasp_dim=16, hidden=32, task_hidden=16)
 
@@ -74,7 +74,8 @@ def test_split_trunk_equals_the_full_trunk_on_the_concatenated_input():
     with torch.no_grad():
         enc = net.encode(vox)
         local = [sample_trilinear(m, g[..., 0:3]) for m in enc["maps"]]
-        full = net.trunk(torch.cat([enc["g"][:, None].expand(2, 64, -1), *local, net.grasp_mlp(g)], dim=-1))
+        crop = [net.crop_mlp(gripper_crop(enc["voxels"], g, net.crop_offsets))] if net.crop_mlp is not None else []
+        full = net.trunk(torch.cat([enc["g"][:, None].expand(2, 64, -1), *local, *crop, net.grasp_mlp(g)], dim=-1))
         torch.testing.assert_close(net.grasp_code(enc, g), full, atol=1e-5, rtol=1e-5)
 
 

@@ -22,7 +22,7 @@ def _check_ranking(r, top):
     R = r.poses[:, :3, :3]
     np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.broadcast_to(np.eye(3), R.shape), atol=1e-9)
     np.testing.assert_allclose(R[:, :, 2], -r.grasps.unit_normals(), atol=1e-9)  # approach against the normal
-    assert (np.diff(r.xi[:, 1]) <= 1e-12).all()  # the paper's top-k: by ξ̂2
+    assert (np.diff(r.zeta * r.xi[:, 1]) <= 1e-12).all()  # the planner's default order: ζ̂ · ξ̂2
 
 
 def test_a_mesh_ranking_in_its_own_frame_and_units(planner, mallet_obj, tmp_path):
