@@ -247,6 +247,7 @@ planner:
   rank_by: zeta_xi2
   min_candidates: 20
   workspace: null
+  screen_faces: 1500
   seed: 0
   session:
     method: bak

@@ -14,7 +14,10 @@ Cold against warm (#32): the ``bakgrasp`` command run afresh (``--help``; ``scor
 ``session ask`` / ``tell``: each pays the imports and the model load) beside the warm service
 (``bakgrasp serve`` on 127.0.0.1: the same requests over HTTP once it runs).  Goals: cold ``--help`` ≤ 0.5 s,
 warm ``score`` of the 10k-face mesh ≤ 1.5 s, warm ``ask`` / ``tell`` ≤ 1 s (the slowest BO trial's).
-Last line: JSON.
+A mesh with more than ``planner.screen_faces`` faces is screened (its candidates approached on a decimated
+copy, the ranked ones again on the mesh): the 10k-face mesh ranked in-process screened beside exact
+(``planner.screen_faces=null``), with the top-10 overlap and the screen's keep precision and recall against
+the mesh's.  Last line: JSON.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from bakgrasp.errors import InputError
 from bakgrasp.model import TOGCNN, save_model
 from bakgrasp.objects.ingest import procedural_record
 from bakgrasp.planner import DepthObservation, Planner
+from bakgrasp.planner.perception import decimate
 from bakgrasp.planner.service import spawn
 
 
@@ -114,6 +118,30 @@ def cold_and_warm(model: Path, mesh_path: Path, tmp: Path, repeats: int) -> dict
     return out
 
 
+def screening(planner: Planner, path: Path, repeats: int) -> dict:
+    """The 10k-face mesh ranked in-process screened (``planner.screen_faces``) and exact (null) — the fastest
+    of ``repeats`` each — and how far the screen agrees with the mesh: the top-10 sets' overlap, and of the
+    candidates the screen keeps, the share the mesh keeps (and of the mesh's, the share the screen keeps)."""
+    exact = Planner.load(planner.source, ["planner.screen_faces=null"])
+    screened_s, r = _time(lambda: planner.rank(path, "pour", top=10), repeats)
+    exact_s, e = _time(lambda: exact.rank(path, "pour", top=10), repeats)
+    kept, truth = _screen_keep(planner, path), e.perception.keep
+    return {
+        "screen_faces": int(r.perception.screen_faces),
+        "rank_screened_s": screened_s,
+        "rank_exact_s": exact_s,
+        "screen_top10_overlap": int(np.isin(r.index, e.index).sum()),
+        "screen_keep_precision": float(truth[kept].mean()),
+        "screen_keep_recall": float(kept[truth].mean()),
+    }
+
+
+def _screen_keep(planner: Planner, path: Path) -> np.ndarray:
+    """The keep mask of the screen alone (before any candidate is verified on the mesh)."""
+    per, _ = planner.perceive(path)
+    return per.keep.copy()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default="data/model/model.pt")
@@ -134,7 +162,9 @@ def main() -> None:
         big = mesh
         while len(big.faces) < 10_000:
             big = big.subdivide()
+        big = decimate(big, 10_000)  # a fine mug of 10k faces, the scans and CAD files a lab has
         big.export(tmp / "mug10k.obj")
+        screen = screening(planner, tmp / "mug10k.obj", a.repeats)
         service = cold_and_warm(planner.source, tmp / "mug10k.obj", tmp, a.repeats)
         service["faces"] = int(len(big.faces))
     out = {
@@ -147,6 +177,7 @@ def main() -> None:
         "goal_mesh_s": 1.0,
         "goal_depth_s": 2.0,
         **service,
+        **screen,
         "goal_cold_help_s": 0.5,
         "goal_warm_score_s": 1.5,
         "goal_warm_ask_tell_s": 1.0,
@@ -155,7 +186,9 @@ def main() -> None:
         f"planner: {out['candidates']:,} candidates ranked from a mesh in {mesh_s:.2f} s (goal 1 s), "
         f"from a 640×480 depth image in {depth_s:.2f} s (goal 2 s); cold --help {service['cold_help_s']:.2f} s "
         f"(goal 0.5), warm score of {service['faces']:,} faces {service['warm_score_s']:.2f} s (goal 1.5), warm "
-        f"ask/tell ≤ {max(service['warm_ask_s'], service['warm_tell_s']):.2f} s (goal 1)"
+        f"ask/tell ≤ {max(service['warm_ask_s'], service['warm_tell_s']):.2f} s (goal 1); in-process "
+        f"{screen['rank_screened_s']:.2f} s screened on {screen['screen_faces']:,} faces vs "
+        f"{screen['rank_exact_s']:.2f} s exact, top-10 overlap {screen['screen_top10_overlap']}/10"
     )
     print(
         f"cold (a fresh bakgrasp process) vs warm (bakgrasp serve), {service['faces']:,}-face mesh: "

@@ -553,6 +553,7 @@ class PlannerSettings(Section):
     rank_by: Literal["xi1", "xi2", "xi3", "zeta_xi2"]  # score/plan's order (the experiments keep the paper's xi2)
     min_candidates: PosInt
     workspace: Optional[tuple[Range, Range, Range]]
+    screen_faces: Optional[PosInt]  # a mesh input with more faces is screened on a decimated copy (None: never)
     seed: Seed
     session: SessionSettings
 

@@ -207,3 +207,30 @@ def test_a_bad_intrinsics_file_names_the_key(tmp_path):
 def _write(path, **extra):
     path.write_text(json.dumps({"width": 640, "height": 480, "fx": 500, "fy": 500, "cx": 320, **extra}))
     return path
+
+
+def test_a_fine_mesh_is_screened_and_what_is_given_is_exact(tiny_model, mallet_obj, tmp_path):
+    """A mesh with more than ``planner.screen_faces`` faces: its candidates (sampled on the mesh itself)
+    are approached on a decimated copy; the ranked grasps and a session's pool are approached again on the
+    mesh, and equal, bit for bit, what the unscreened planner finds for them."""
+    import trimesh
+
+    fine = tmp_path / "fine.obj"
+    trimesh.load(mallet_obj, force="mesh").subdivide().subdivide().export(fine)
+    screened = Planner.load(tiny_model, ["planner.screen_faces=300"])
+    exact = Planner.load(tiny_model, ["planner.screen_faces=null"])
+    r, e = screened.rank(fine, "pound", top=8), exact.rank(fine, "pound", top=8)
+    per, ref = r.perception, e.perception
+    assert 0 < per.screen_faces <= 300 and ref.screen_faces == 0 and ref.exact is None
+    np.testing.assert_array_equal(per.candidates, ref.candidates)
+    assert per.exact[r.index].all() and not per.exact.all()
+    for name in ("palm_offset", "outcome", "keep", "clear"):
+        np.testing.assert_array_equal(getattr(per, name)[r.index], getattr(ref, name)[r.index])
+    assert ref.keep[r.index].all()
+    common = [(i, int(np.nonzero(e.index == k)[0][0])) for i, k in enumerate(r.index) if k in e.index]
+    assert len(common) >= 6  # the screen keeps nearly what the mesh keeps (here: all 8)
+    for i, j in common:
+        np.testing.assert_array_equal(r.poses[i], e.poses[j])
+    s = GraspSession.start(screened, fine, "pound", path=tmp_path / "s.json")
+    np.testing.assert_array_equal(s.palm, ref.palm_offset[s.pool_index])
+    assert ref.clear[s.pool_index].all()

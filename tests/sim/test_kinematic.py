@@ -143,3 +143,68 @@ def test_faces_the_fingertips_rest_on_are_not_pad_contacts(world):
     r = close_kinematic(world, SPEC, g, radius=0.11)
     assert list(r.outcome) == [NO_CONTACT, NO_CONTACT]  # at d = 4 cm the fingertips are level with the top
     assert (r.q == SPEC.stroke).all()
+
+
+def _brute_force(world, g: np.ndarray, spec, eps=2e-4, touch_tol=1e-3) -> tuple[np.ndarray, ...]:
+    """(s_c [N], q [N, 2], touched [N, 2]) by :func:`prism_max` over every triangle for every grasp: no
+    shortcut, no pruning (touched: a triangle facing the pad within touch_tol of the finger's stop)."""
+    from bakgrasp.grasp import Grasps
+    from bakgrasp.sim.sweep import prism_max
+
+    G = Grasps.from_array(g)
+    o2, L, fx = spec.opening / 2, spec.finger_length, spec.finger_width / 2
+    links = [
+        ((-spec.palm_height / 2, -spec.palm_width / 2), (spec.palm_height / 2, spec.palm_width / 2), 0.0),
+        ((-fx, o2), (fx, o2 + spec.finger_thickness), L),
+        ((-fx, -o2 - spec.finger_thickness), (fx, -o2), L),
+    ]
+    s_c, q = np.zeros(len(g)), np.full((len(g), 2), spec.stroke)
+    touched = np.zeros((len(g), 2), dtype=bool)
+    for j, (R, p, d) in enumerate(zip(G.rotations(), G.point, G.standoff)):
+        lt = (world.triangles - p) @ R  # [T, 3, 3] gripper-frame corners
+        for lo, hi, tip in links:
+            ab = np.concatenate([lt[..., :2], tip - lt[..., 2:]], axis=-1)
+            s_c[j] = max(s_c[j], prism_max(ab, np.array(lo), np.array(hi))[0].max())
+        s_f = s_c[j] + d
+        for f, sign in ((0, 1.0), (1, -1.0)):
+            ab = np.stack([lt[..., 0], lt[..., 2], sign * lt[..., 1]], axis=-1)
+            h = prism_max(ab, np.array([-fx, -s_f + eps]), np.array([fx, -s_f + L - eps]))[0]
+            h = np.where(h <= o2 + touch_tol, h, -np.inf)
+            stop = h.max()
+            if stop >= o2 - spec.stroke:
+                q[j, f] = np.clip(o2 - stop, 0.0, spec.stroke)
+                touched[j, f] = ((sign * world.face_normals @ R[:, 1] > 0.5) & (h >= stop - touch_tol)).any()
+    return s_c, q, touched
+
+
+def test_the_pruned_sweep_equals_brute_force_on_a_fine_mesh(world):
+    """The approach and the fingers' stops skip triangles that cannot decide them: on a fine mesh (small
+    triangles, most crossing a footprint's side) every grasp's palm offset and finger positions equal the
+    brute-force maximum over all triangles."""
+    from bakgrasp.grasp import grid
+
+    mesh = trimesh.creation.capsule(height=0.08, radius=0.025, count=[24, 24]).subdivide()
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(0.4, [1, 1, 0]))
+    world.load_object(mesh.vertices, mesh.faces)
+    pts, fid = trimesh.sample.sample_surface(mesh, 40, seed=3)
+    space = defaults().grasp.robot()
+    g = grid(space.replace(points=40), pts, mesh.face_normals[fid]).array()
+    g = np.concatenate([g, [[0.3, 0.3, 0.3, 1.0, 0.0, 0.0, 0.0, 0.0]]])  # far from the object: nothing met
+    r = close_kinematic(world, SPEC, g, radius=0.1)
+    s_c, q, touched = _brute_force(world, g, SPEC)
+    np.testing.assert_allclose(r.palm_offset - g[:, 7], s_c, rtol=0, atol=1e-12)
+    free = r.outcome != COLLISION
+    np.testing.assert_allclose(r.q[free], q[free], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(r.contact_mask[free, :, 0], touched[free])
+    assert free.sum() > 40 and (r.outcome == GRASP).sum() > 20 and r.outcome[-1] == NO_CONTACT
+
+
+def test_reloading_a_geometry_reuses_its_shape_and_answers_for_it(world):
+    """The world keeps the last collision shape: a, b, a again — each load's rays hit that object."""
+    a, b = trimesh.creation.icosphere(2, 0.05), trimesh.creation.box((0.2, 0.2, 0.2))
+    down = np.array([[0.0, 0.0, 1.0]]), np.array([[0.0, 0.0, -1.0]])
+    for mesh, top in ((a, 0.05), (b, 0.1), (a, 0.05), (a, 0.05)):
+        world.load_object(mesh.vertices, mesh.faces)
+        assert world.ray_batch(*down, 2.0)[0][0] == pytest.approx(1.0 - top, abs=2e-3)
+        assert len(world.triangles) == len(mesh.faces)
+        world.clear_object()

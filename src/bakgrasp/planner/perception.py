@@ -66,6 +66,9 @@ class Perception:
     keep: np.ndarray  # bool [N]: clear of the table and reachable on the reconstruction (first copy only)
     outcome: np.ndarray  # int8 [N]: the kinematic outcome on the reconstruction (sim.kinematic codes)
     clear: np.ndarray  # bool [N]: clear of the table and reachable (``keep`` without the grasp check)
+    exact: np.ndarray | None = None  # bool [N]: the kinematic result is ``mesh``'s own (None: all are); False:
+    # the screening mesh's (:func:`object_candidates`' ``screen_faces``) until :func:`verify` reruns it
+    screen_faces: int = 0  # faces of the screening mesh (0: none; the candidates were closed on ``mesh``)
     xi: np.ndarray | None = None  # [N, 3]
     zeta: np.ndarray | None = None  # [N]
     cloud_points: int = 0
@@ -246,19 +249,26 @@ def heightfield_mesh(
 
 
 def simplify(mesh: trimesh.Trimesh, bottom: np.ndarray, max_faces: int) -> tuple[trimesh.Trimesh, np.ndarray]:
-    """Quadric decimation (open3d) to at most ``max_faces`` faces; bottom faces are those facing down
-    within 1 mm of the lowest vertex."""
+    """:func:`decimate` to at most ``max_faces`` faces; bottom faces are those facing down within 1 mm of the
+    lowest vertex."""
     if len(mesh.faces) <= max_faces:
         return mesh, bottom
-    # lazy: open3d takes ~1 s to import; only meshing a cloud needs it
+    out = decimate(mesh, max_faces)
+    low = out.vertices[:, 2].min()
+    bottom = (out.face_normals[:, 2] < -0.9) & (out.triangles[:, :, 2].max(axis=1) < low + 1e-3)
+    return out, bottom
+
+
+def decimate(mesh: trimesh.Trimesh, max_faces: int) -> trimesh.Trimesh:
+    """Quadric decimation (open3d) to at most ``max_faces`` faces; the mesh itself when it has no more."""
+    if len(mesh.faces) <= max_faces:
+        return mesh
+    # lazy: open3d takes ~1 s to import; only meshing a cloud or screening a large mesh needs it
     import open3d as o3d
 
     m = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces))
     m = m.simplify_quadric_decimation(target_number_of_triangles=int(max_faces))
-    out = trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=False)
-    low = out.vertices[:, 2].min()
-    bottom = (out.face_normals[:, 2] < -0.9) & (out.triangles[:, :, 2].max(axis=1) < low + 1e-3)
-    return out, bottom
+    return trimesh.Trimesh(np.asarray(m.vertices), np.asarray(m.triangles), process=False)
 
 
 def gripper_boxes(spec: GripperSpec) -> np.ndarray:
@@ -427,10 +437,16 @@ def object_candidates(
     space: GraspSpace,
     secs: dict[str, float] | None = None,
     t1: float | None = None,
+    screen_faces: int | None = None,
 ) -> Perception:
     """Steps 5–7 on an object mesh (world frame; ``bottom`` marks faces on the table, never sampled):
     the object frame, its voxels and the robot grid's candidates, approached and closed on the mesh and
-    checked (stopped above and kept clear of the table ``plane``; no table when None)."""
+    checked (stopped above and kept clear of the table ``plane``; no table when None).
+
+    ``screen_faces`` (no table only): a mesh with more faces is *screened* — the candidates are sampled on
+    it and its voxels made from it, but approached and closed on its :func:`decimate` copy (the approach
+    costs time in proportion to the faces); ``exact`` marks them False, and :func:`verify` reruns any of
+    them on the mesh itself before it is given to a robot."""
     secs = {} if secs is None else secs
     t1 = time.perf_counter() if t1 is None else t1
     origin = mesh_w.bounds.mean(axis=0)
@@ -447,7 +463,10 @@ def object_candidates(
     tri = mesh.triangles[fid]
     pts = (1 - s1)[:, None] * tri[:, 0] + (s1 * (1 - r2))[:, None] * tri[:, 1] + (s1 * r2)[:, None] * tri[:, 2]
     x = grid(robot, pts, mesh.face_normals[fid]).array()
-    world.load_object(mesh.vertices, mesh.faces)
+    if screen_faces is not None and plane is not None:
+        raise ValueError("screening is for a mesh without a table (plane=None)")
+    screen = mesh if screen_faces is None else decimate(mesh, screen_faces)
+    world.load_object(screen.vertices, screen.faces)
     try:
         radius = float(np.linalg.norm(mesh.vertices, axis=1).max())
         res = close_kinematic(world, spec, x, radius)
@@ -472,8 +491,34 @@ def object_candidates(
         keep=keep,
         clear=clear,
         outcome=res.outcome,
+        exact=None if screen is mesh else np.zeros(len(x), dtype=bool),
+        screen_faces=0 if screen is mesh else len(screen.faces),
         seconds=secs,
     )
+
+
+def verify(per: Perception, rows: np.ndarray, world: SimWorld, spec: GripperSpec, st: PerceptionSettings) -> None:
+    """Rerun the kinematic approach and checks of candidates ``rows`` whose result is the screening mesh's
+    (``per.exact`` False) on the perception's own mesh: their palm offsets, outcomes and checks are
+    replaced in place, and they are marked exact."""
+    if per.exact is None:
+        return
+    rows = np.asarray(rows, dtype=np.int64)
+    rows = rows[~per.exact[rows]]
+    if not len(rows):
+        return
+    t0 = time.perf_counter()
+    x = per.candidates[rows]
+    world.load_object(per.mesh.vertices, per.mesh.faces)
+    try:
+        res = close_kinematic(world, spec, x, float(np.linalg.norm(per.mesh.vertices, axis=1).max()))
+    finally:
+        world.clear_object()
+    clear, keep = feasible(res, Grasps.from_array(x).moved(per.origin).array(), spec, per.plane, st)
+    per.palm_offset[rows], per.outcome[rows] = res.palm_offset, res.outcome
+    per.clear[rows], per.keep[rows] = clear, keep
+    per.exact[rows] = True
+    per.seconds["verify"] = per.seconds.get("verify", 0.0) + time.perf_counter() - t0
 
 
 def score(per: Perception, model, task: str, space: GraspSpace, device: str | torch.device = "cpu") -> Perception:

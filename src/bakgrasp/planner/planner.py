@@ -34,7 +34,7 @@ from ..model import load_model, model_space, pick_device
 from ..schema import BOSettings, GraspSpace, GripperSpec, PerceptionSettings, PlannerSettings
 from ..sim.world import world as sim_world
 from .observation import CloudObservation, DepthFrame, DepthObservation, MeshObservation, Observation, as_observation
-from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score
+from .perception import Perception, PerceptionError, object_candidates, perceive_cloud, score, verify
 from .poses import pose_stamped, pre_grasp
 from .ranking import candidate_set, checked, first_choices, product_top
 
@@ -208,7 +208,16 @@ class Planner:
             if isinstance(obs, MeshObservation):
                 mesh = obs.load()
                 per = object_candidates(
-                    mesh, np.zeros(len(mesh.faces), dtype=bool), None, st, spec, sim_world(), seed, space, t1=t0
+                    mesh,
+                    np.zeros(len(mesh.faces), dtype=bool),
+                    None,
+                    st,
+                    spec,
+                    sim_world(),
+                    seed,
+                    space,
+                    t1=t0,
+                    screen_faces=self.settings.screen_faces,
                 )
                 scale = obs.scale
             elif isinstance(obs, CloudObservation):
@@ -276,7 +285,10 @@ class Planner:
                 f"{_name(as_observation(observation))}: no candidate grasp passes the checks on the "
                 "reconstruction (every approach collides or misses)"
             )
-        return self.top(per, F, task, top, by=by)
+        ranked = self.top(per, F, task, top, by=by)
+        if not unchecked:  # a screened mesh's candidates may all fail on the mesh itself
+            require_checked(per, _name(as_observation(observation)))
+        return ranked
 
     def pool(self, per: Perception) -> np.ndarray:
         """The candidates the ranking and BO choose from (:func:`~.ranking.candidate_set`)."""
@@ -284,10 +296,17 @@ class Planner:
 
     def top(self, per: Perception, F: np.ndarray, task: str, k: int, accept=None, by: str = "xi2") -> Ranking:
         """The top ``k`` of a scored perception's pool by ``by``; with ``accept(i)`` (the robot's check of
-        candidate i) the accepted ones, topped up with the best rejected when fewer than ``k`` pass."""
-        if by == "zeta_xi2":
-            return self.ranking(per, F, task, product_top(per.xi, per.zeta, checked(per.keep, per.clear), k, accept))
-        return self.ranking(per, F, task, first_choices(per.xi, self.pool(per), k, accept, RANK_BY[by]))
+        candidate i) the accepted ones, topped up with the best rejected when fewer than ``k`` pass.  Candidates
+        of a screened mesh are verified on the mesh itself (:func:`~.perception.verify`) and the choice made
+        again until every one chosen is exact."""
+        while True:
+            if by == "zeta_xi2":
+                idx = product_top(per.xi, per.zeta, checked(per.keep, per.clear), k, accept)
+            else:
+                idx = first_choices(per.xi, self.pool(per), k, accept, RANK_BY[by])
+            if per.exact is None or per.exact[idx].all():
+                return self.ranking(per, F, task, idx)
+            verify(per, idx, sim_world(), self.gripper, self.perception)
 
     def ranking(self, per: Perception, F: np.ndarray, task: str, idx: np.ndarray) -> Ranking:
         """Rows ``idx`` of a scored perception as a :class:`Ranking` in the input's frame."""

@@ -53,7 +53,7 @@ from ..schema import PRIOR_METHODS, BOSettings, SessionSettings
 from ..sim.kinematic import close_kinematic
 from ..sim.world import world as sim_world
 from .observation import as_observation
-from .perception import Perception, feasible, stop_at_table
+from .perception import Perception, feasible, stop_at_table, verify
 from .perception import score as score_candidates
 from .planner import poses_in, require_checked
 from .ranking import candidate_set, first_choices, initial_choices
@@ -181,6 +181,9 @@ class GraspSession:
         obs = as_observation(observation)
         t0 = time.perf_counter()
         per, F = planner.perceive(obs, seed)
+        require_checked(per, str(obs.describe().get("path", "observation")))
+        # a screened mesh: every candidate the session may propose is approached on the mesh itself
+        verify(per, np.nonzero(per.clear)[0], sim_world(), planner.gripper, planner.perception)
         require_checked(per, str(obs.describe().get("path", "observation")))
         score_candidates(per, planner.model, task, planner.space, planner.device)
         return cls.from_perception(

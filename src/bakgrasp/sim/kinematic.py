@@ -15,7 +15,8 @@ For every grasp (p, n, ψ, d), with the fingers fully open, in the gripper frame
 
 The contact patch of a finger (for ξ1, ξ2 and part labels) is the exact first-touch point plus every ray
 of a 3 × 5 grid on the pad that hits within ``patch_tol`` of it (``rayTestBatch`` in chunks ≤ 8,192).
-Only triangles whose bounding box meets a footprint are tested.
+Only triangles whose bounding box meets a footprint are tested, and of those only the ones that could
+still move the first contact (a bound from the triangles wholly inside the footprint; exact).
 """
 
 from __future__ import annotations
@@ -60,10 +61,7 @@ def close_kinematic(
     G = Grasps.from_array(grasps)
     p, n, psi, d = G.point, G.unit_normals(), G.roll, G.standoff
     R = G.rotations()
-    tris, normals = world.triangles, world.face_normals
-    verts, faces = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
-    faces = faces.reshape(-1, 3)
-    T = len(tris)
+    normals, verts, faces = world.face_normals, world.unique_vertices, world.vertex_faces
     o2, L, fx = spec.opening / 2, spec.finger_length, spec.finger_width / 2
     eps = 2e-4  # faces the palm front or the fingertips merely rest on are not pad contacts
 
@@ -92,54 +90,23 @@ def close_kinematic(
         mn = [np.minimum(np.minimum(*C[c][:2]), C[c][2]) for c in range(3)]
         mx = [np.maximum(np.maximum(*C[c][:2]), C[c][2]) for c in range(3)]
         ny = Ru[:, :, 1] @ normals.T  # outward normals' closing-axis component
-        # 1. approach along +z: a link's leading face at z = L_link − s touches u at s = L_link − u_z
-        s_u = np.zeros(u1 - u0)
-        for lo, hi, tip in links:
-            ok = (mx[0] >= lo[0]) & (mn[0] <= hi[0]) & (mx[1] >= lo[1]) & (mn[1] <= hi[1])
-            inside = (mn[0] >= lo[0]) & (mx[0] <= hi[0]) & (mn[1] >= lo[1]) & (mx[1] <= hi[1])
-            s_u = np.maximum(s_u, np.where(inside, tip - mn[2], -np.inf).max(axis=1))  # whole triangle in
-            ui, ti = np.nonzero(ok & ~inside)
-            if len(ui):
-                ab = np.stack(
-                    [np.stack([C[0][i][ui, ti], C[1][i][ui, ti], tip - C[2][i][ui, ti]], -1) for i in range(3)], axis=1
-                )
-                h, _ = prism_max(ab, lo, hi)
-                np.maximum.at(s_u, ui, h)
+        s_u = _approach(C, mn, mx, links)
         k = inv[rows] - u0  # pose of each grasp within the chunk
         s_c[rows] = s_u[k]
         # 3. closing: finger f moves along sign·y; coordinates (x, z, sign·y), pad rectangle over x × z
         s_f = s_u[k] + d[rows]
         zlo, zhi = -s_f + eps, -s_f + L - eps
-        lo = np.stack([np.full(len(rows), -fx), zlo], axis=1)
-        hi = np.stack([np.full(len(rows), fx), zhi], axis=1)
-        x_ok = (mx[0] >= -fx) & (mn[0] <= fx)
         for f, sign in ((0, 1.0), (1, -1.0)):
-            h_mn, h_mx = (mn[1], mx[1]) if sign > 0 else (-mx[1], -mn[1])
-            pose_ok = x_ok & (h_mx >= o2 - spec.stroke) & (h_mn <= o2 + touch_tol)
-            ok = pose_ok[k] & (mx[2][k] >= zlo[:, None]) & (mn[2][k] <= zhi[:, None])
-            gi, ti = np.nonzero(ok)
-            hv = np.full((len(rows), T), -np.inf)
-            pts = np.zeros((len(rows), T, 3))
-            if len(gi):
-                ui = k[gi]
-                ab = np.stack(
-                    [np.stack([C[0][i][ui, ti], C[2][i][ui, ti], sign * C[1][i][ui, ti]], -1) for i in range(3)], axis=1
-                )
-                h, arg = prism_max(ab, lo[gi], hi[gi])
-                h = np.where(h > o2 + touch_tol, -np.inf, h)  # beyond the pad: outside the gripper
-                hv[gi, ti], pts[gi, ti] = h, arg
-            stop = hv.max(axis=1)
+            stop, gi, ti, a = _pad_contact(C, mn, mx, ny, k, zlo, zhi, sign, spec, touch_tol)
             reach = stop >= o2 - spec.stroke
-            facing = (sign * ny[k] > 0.5) & (hv >= stop[:, None] - touch_tol)
-            j = np.where(facing, hv, -np.inf).argmax(axis=1)
-            t_ok = reach & facing.any(axis=1)
             q[rows[reach], f] = np.clip(o2 - stop[reach], 0.0, spec.stroke)
-            g = rows[t_ok]
+            t_ok = reach[gi]
+            g = rows[gi[t_ok]]
             touched[g, f] = True
-            a = pts[np.nonzero(t_ok)[0], j[t_ok]]  # (x, z, sign·y) → gripper frame → world
+            a = a[t_ok]  # (x, z, sign·y) → gripper frame → world
             local = np.stack([a[:, 0], sign * a[:, 2], a[:, 1]], axis=1)
             first[g, f] = p[g] + np.einsum("nij,nj->ni", R[g], local)
-            first_n[g, f] = normals[j[t_ok]]
+            first_n[g, f] = normals[ti[t_ok]]
     blocked = s_c > spec.finger_length + block_tol
     s_f = s_c + d
     touched &= ~blocked[:, None]
@@ -170,6 +137,61 @@ def close_kinematic(
         cpts[g, f, 1:] = np.where(m[..., None], hit, np.nan)
         cnrm[g, f, 1:] = np.where(m[..., None], nrm, np.nan)
     return _result(blocked, q, s_f, cpts, cnrm, mask)
+
+
+def _approach(C, mn, mx, links) -> np.ndarray:
+    """[U] palm offsets s of first contact: each link (footprint lo–hi, leading face at z = tip − s) moving
+    along +z touches triangle u at s = tip − u_z; a triangle wholly inside a footprint meets it at its lowest
+    z; a crossing one at :func:`prism_max`'s, computed only where its lowest z could pass the contact
+    found so far (exact; 1e-9 covers prism_max's rounding)."""
+    s_u = np.zeros(len(C[0][0]))
+    crossing = []
+    for lo, hi, tip in links:
+        ok = (mx[0] >= lo[0]) & (mn[0] <= hi[0]) & (mx[1] >= lo[1]) & (mn[1] <= hi[1])
+        inside = (mn[0] >= lo[0]) & (mx[0] <= hi[0]) & (mn[1] >= lo[1]) & (mx[1] <= hi[1])
+        s_u = np.maximum(s_u, np.where(inside, tip - mn[2], -np.inf).max(axis=1))
+        crossing.append(ok & ~inside)
+    for (lo, hi, tip), cross in zip(links, crossing):
+        ui, ti = np.nonzero(cross & (tip - mn[2] + 1e-9 > s_u[:, None]))
+        if len(ui):
+            corners = [np.stack([C[0][i][ui, ti], C[1][i][ui, ti], tip - C[2][i][ui, ti]], -1) for i in range(3)]
+            ab = np.stack(corners, axis=1)
+            np.maximum.at(s_u, ui, prism_max(ab, lo, hi)[0])
+    return s_u
+
+
+def _pad_contact(C, mn, mx, ny, k, zlo, zhi, sign, spec, touch_tol):
+    """One finger's closing for the grasps of a chunk (``k``: each one's pose; its pad spans x ∈ ±w/2,
+    z ∈ [zlo, zhi]; it moves along sign·y): (stop [G] — the largest sign·y any triangle reaches on the pad
+    (−inf: none), and for each grasp with a touching triangle — one whose outward normal faces the pad
+    within 60° and that lies within ``touch_tol`` of the stop, the highest, then the lowest index — its
+    grasp, triangle and first-touch point in (x, z, sign·y)).  The (grasp, triangle) pairs are sparse;
+    a pair whose highest corner is more than ``touch_tol`` below a triangle wholly on the pad cannot
+    decide either and is skipped (exact)."""
+    o2, fx = spec.opening / 2, spec.finger_width / 2
+    h_mn, h_mx = (mn[1], mx[1]) if sign > 0 else (-mx[1], -mn[1])
+    pu, ti = np.nonzero((mx[0] >= -fx) & (mn[0] <= fx) & (h_mx >= o2 - spec.stroke) & (h_mn <= o2 + touch_tol))
+    starts = np.searchsorted(k, np.arange(len(C[0][0]) + 1))  # the grasps of pose u: starts[u]:starts[u+1]
+    rep = starts[pu + 1] - starts[pu]
+    gi = np.repeat(starts[pu], rep) + np.arange(rep.sum()) - np.repeat(np.cumsum(rep) - rep, rep)
+    pu, ti = np.repeat(pu, rep), np.repeat(ti, rep)
+    z_in = (mx[2][pu, ti] >= zlo[gi]) & (mn[2][pu, ti] <= zhi[gi])
+    gi, pu, ti = gi[z_in], pu[z_in], ti[z_in]
+    top = h_mx[pu, ti]
+    whole = (mn[0][pu, ti] >= -fx) & (mx[0][pu, ti] <= fx) & (mn[2][pu, ti] >= zlo[gi]) & (mx[2][pu, ti] <= zhi[gi])
+    bound = np.full(len(k), -np.inf)
+    np.maximum.at(bound, gi[whole & (top <= o2 + touch_tol - 1e-9)], top[whole & (top <= o2 + touch_tol - 1e-9)])
+    live = top + 1e-9 >= bound[gi] - touch_tol
+    gi, pu, ti = gi[live], pu[live], ti[live]
+    ab = np.stack([np.stack([C[0][i][pu, ti], C[2][i][pu, ti], sign * C[1][i][pu, ti]], -1) for i in range(3)], 1)
+    h, arg = prism_max(ab, np.stack([np.full(len(gi), -fx), zlo[gi]], 1), np.stack([np.full(len(gi), fx), zhi[gi]], 1))
+    h = np.where(h > o2 + touch_tol, -np.inf, h)  # beyond the pad: outside the gripper
+    stop = np.full(len(k), -np.inf)
+    np.maximum.at(stop, gi, h)
+    facing = np.nonzero((sign * ny[pu, ti] > 0.5) & (h >= stop[gi] - touch_tol) & np.isfinite(h))[0]
+    order = facing[np.lexsort((ti[facing], -h[facing], gi[facing]))]
+    best = order[np.r_[True, gi[order][1:] != gi[order][:-1]]] if len(order) else order
+    return stop, gi[best], ti[best], arg[best]
 
 
 def _result(blocked, q, s_f, cpts, cnrm, mask) -> ClosingResult:

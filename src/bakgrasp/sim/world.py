@@ -9,6 +9,7 @@ Ray batches are split into chunks of at most 8,192 rays (``rayTestBatch`` silent
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 
@@ -57,17 +58,38 @@ class SimWorld(BulletClient):
         self.body: int | None = None
         self.triangles: np.ndarray | None = None  # [T, 3, 3] of the loaded object
         self.face_normals: np.ndarray | None = None  # [T, 3]
+        self.unique_vertices: np.ndarray | None = None  # [V, 3]: the triangles' distinct corners
+        self.vertex_faces: np.ndarray | None = None  # [T, 3] indices into unique_vertices
+        self._shape: tuple | None = None  # (geometry key, collision shape id, the four arrays above)
         self._gripper: dict[str, int] = {}
 
     # ------------------------------------------------------------------ object
 
     def load_object(self, vertices: np.ndarray, faces: np.ndarray, friction: float = 0.5) -> int:
+        """The object as a static concave-mesh body (any loaded one is removed first).  The collision shape
+        of the last geometry is kept: loading the same vertices and faces again (a session's repeated
+        checks) makes only the body."""
         p = self.p
         self.clear_object()
         v = np.ascontiguousarray(vertices, dtype=np.float64)
         f = np.ascontiguousarray(faces, dtype=np.int32).ravel()
         if len(v) == 0 or len(f) == 0 or not np.isfinite(v).all():
             raise SimulationError("empty or non-finite mesh")
+        key = hashlib.blake2b(v.tobytes() + b"|" + f.tobytes(), digest_size=16).hexdigest() + str(v.shape)
+        if self._shape is None or self._shape[0] != key:
+            self._shape = (key, self._collision_shape(v, f), *_geometry(v, f))
+        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape[1], physicsClientId=self.cid)
+        if body < 0:
+            raise SimulationError("PyBullet could not create the object body")
+        p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.cid)
+        self.body = body
+        self.triangles, self.face_normals, self.unique_vertices, self.vertex_faces = self._shape[2:]
+        return body
+
+    def _collision_shape(self, v: np.ndarray, f: np.ndarray) -> int:
+        # the replaced shape stays: PyBullet refuses removeCollisionShape once a body has used it ("it is
+        # used"), even after removeBody
+        p = self.p
         shape = p.createCollisionShape(
             p.GEOM_MESH,
             vertices=v.tolist(),
@@ -79,22 +101,13 @@ class SimWorld(BulletClient):
             raise SimulationError(
                 f"PyBullet could not build a collision shape from {len(v)} vertices / {len(f) // 3} faces"
             )
-        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, physicsClientId=self.cid)
-        if body < 0:
-            raise SimulationError("PyBullet could not create the object body")
-        p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.cid)
-        self.body = body
-        # the same geometry for the exact sweep tests of the kinematic path (outward normals by winding)
-        self.triangles = v[f.reshape(-1, 3)]
-        cross = np.cross(self.triangles[:, 1] - self.triangles[:, 0], self.triangles[:, 2] - self.triangles[:, 0])
-        self.face_normals = cross / np.maximum(np.linalg.norm(cross, axis=1, keepdims=True), 1e-300)
-        return body
+        return shape
 
     def clear_object(self) -> None:
         if self.body is not None:
             self.p.removeBody(self.body, physicsClientId=self.cid)
             self.body = None
-            self.triangles = self.face_normals = None
+            self.triangles = self.face_normals = self.unique_vertices = self.vertex_faces = None
 
     # ------------------------------------------------------------------ rays
 
@@ -154,3 +167,13 @@ def world() -> SimWorld:
     if _WORLD is None:
         _WORLD = SimWorld()
     return _WORLD
+
+
+def _geometry(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(triangles [T, 3, 3], outward unit normals by winding [T, 3], distinct corners [V, 3], faces into
+    them [T, 3]) — the geometry of the kinematic path's exact sweep tests."""
+    tris = v[f.reshape(-1, 3)]
+    cross = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    normals = cross / np.maximum(np.linalg.norm(cross, axis=1, keepdims=True), 1e-300)
+    verts, inv = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
+    return tris, normals, verts, inv.reshape(-1, 3)

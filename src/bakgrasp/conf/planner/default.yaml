@@ -8,6 +8,9 @@ rank_by: zeta_xi2            # their order: zeta_xi2 (the checked candidates by 
 min_candidates: 20           # the ranking's pool: candidates with zeta > 0.5, or the best this many by zeta
 workspace: null              # world box [[x0, x1], [y0, y1], [z0, z1]] (m) the object is looked for in a cloud or
                              # depth image; null: anywhere (the emulated cell sets its own: perception.workspace)
+screen_faces: 1500           # a mesh file with more faces: its 4,500 candidates are approached on a decimated copy
+                             # of this many (the approach's time grows with the faces) and those ranked or proposed
+                             # are approached again on the mesh itself (docs/planner.md); null: never
 seed: ${seed}                # perception's RANSAC and surface sampling
 session:
   method: bak                # se | phi | sum | bak | random | pibo | bak_pibo (BO after the first trials)
