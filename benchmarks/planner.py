@@ -159,10 +159,9 @@ def main() -> None:
         mesh_steps = r.seconds
         depth = _depth_scene(mesh, tmp)
         depth_s, r2 = _time(lambda: planner.rank(depth, "pour", top=10), a.repeats)
-        big = mesh
-        while len(big.faces) < 10_000:
-            big = big.subdivide()
-        big = decimate(big, 10_000)  # a fine mug of 10k faces, the scans and CAD files a lab has
+        # a smooth mug of 10k faces (Loop subdivision rounds it: a midpoint one would add no shape, and
+        # the screen would agree with it trivially), like the scans and CAD files a lab has
+        big = decimate(mesh.subdivide_loop(iterations=2), 10_000)
         big.export(tmp / "mug10k.obj")
         screen = screening(planner, tmp / "mug10k.obj", a.repeats)
         service = cold_and_warm(planner.source, tmp / "mug10k.obj", tmp, a.repeats)
