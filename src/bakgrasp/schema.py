@@ -335,7 +335,7 @@ class Fit(Section):
     """Marginal-likelihood refit every trial, warm-started: a few Adam steps, or L-BFGS-B to convergence
     (``method: lbfgs``, BoTorch's ``fit_gpytorch_mll``)."""
 
-    method: Literal["adam", "lbfgs"]
+    method: Literal["adam", "lbfgs", "converged"]  # converged: bakgrasp.bo.fused (per member, to convergence)
     steps_first: PosInt
     steps: NonNegInt
     lr: PosFloat
@@ -345,7 +345,8 @@ class AcqOpt(Section):
     """Acquisition maximisation per member: random points (or, on a candidate domain with ``grid`` > 0,
     every candidate × a grid of ``grid`` values per continuous dimension), the best refined by Adam."""
 
-    method: Literal["adam", "lbfgs"]  # refinement: Adam steps, or L-BFGS-B (BoTorch's gen_candidates_scipy)
+    method: Literal["adam", "lbfgs", "converged"]  # refinement: Adam steps, L-BFGS-B (gen_candidates_scipy), or
+    # L-BFGS-B on the fused posterior, the converged members dropping out (bakgrasp.bo.fused)
     raw_samples: PosInt
     grid: NonNegInt
     restarts: PosInt

@@ -49,6 +49,7 @@ from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
 
 from ..schema import PRIOR_METHODS, BOSettings
+from .fused import FusedPosterior, fit_converged, refine_converged
 from .kernels import GP_METHODS, METHODS, PhiAugment, SwitchKernel, bak_draw, method_weights
 from .prior import RankPrior, prior_weight
 
@@ -203,8 +204,14 @@ def acquisition(
             dim=1,
         )
     post = model.posterior(U)
-    mean = post.mean.squeeze(-1)
-    sigma = post.variance.squeeze(-1).clamp_min(1e-12).sqrt()
+    return acquisition_value(post.mean.squeeze(-1), post.variance.squeeze(-1), best_f, settings)
+
+
+def acquisition_value(
+    mean: torch.Tensor, var: torch.Tensor, best_f: torch.Tensor, settings: BOSettings
+) -> torch.Tensor:
+    """log-EI (or UCB) [G, R] from the posterior mean and variance [G, R]; best_f [G]."""
+    sigma = var.clamp_min(1e-12).sqrt()
     if settings.acquisition == "ucb":
         return mean + settings.ucb_beta**0.5 * sigma
     u = (mean - best_f.unsqueeze(-1)) / sigma
@@ -247,7 +254,16 @@ def maximize_acquisition(
     top = a.topk(k, dim=-1).indices
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
     free = domain.free.to(starts.device)
-    if settings.acq_opt.method == "lbfgs" and bool(free.any()):
+    if settings.acq_opt.method == "converged" and bool(free.any()):
+        post = FusedPosterior(model)
+
+        def sub_objective(idx: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
+            a = acquisition_value(*post(idx, X), best_f[idx], settings)
+            return a + w_prior[idx].unsqueeze(-1) * prior.log_pi(X) if use_prior else a
+
+        with single_thread():
+            starts = domain.project(refine_converged(sub_objective, starts, free))
+    elif settings.acq_opt.method == "lbfgs" and bool(free.any()):
         starts = domain.project(refine_lbfgs(objective, starts, free))
     elif settings.acq_opt.steps > 0 and bool(free.any()):
         x = starts.clone().requires_grad_(True)
@@ -296,6 +312,19 @@ def refine_lbfgs(
     out = x0.clone()
     out[:, cols] = torch.as_tensor(np.asarray(xs), dtype=out.dtype).reshape(G * R, len(cols))
     return out.reshape(G, R, d)
+
+
+@contextlib.contextmanager
+def single_thread():
+    """torch on one thread inside the block.  The converged fit and acquisition alternate small batched
+    tensor programs with scipy's per-problem L-BFGS-B steps; a second torch thread only contends with
+    them (measured here: a 4-member fit 0.33 s on one thread, 1.9 s on two)."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
 
 
 @contextlib.contextmanager
@@ -574,7 +603,10 @@ class BatchedBO:
 
         model = fresh()
         try:
-            if s.fit.method == "lbfgs":
+            if s.fit.method == "converged":
+                with single_thread():
+                    fit_converged(model)
+            elif s.fit.method == "lbfgs":
                 fit_lbfgs(model)
             else:
                 fit_adam(model, steps, s.fit.lr)

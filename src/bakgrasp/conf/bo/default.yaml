@@ -11,12 +11,14 @@ seed: ${seed}
 lengthscale: null            # k_SE lengthscale prior median (unit cube); null = BoTorch's dimension-scaled prior
 phi_lengthscale: null        # k_φ's; null = lengthscale (when one number, else BoTorch's)
 fit:                         # marginal-likelihood refit every trial, warm-started
-  method: adam               # adam (steps below) | lbfgs (fit_gpytorch_mll, L-BFGS-B to convergence)
+  method: adam               # adam (steps below) | lbfgs (fit_gpytorch_mll, L-BFGS-B to convergence) | converged
+                             # (the same optimum per member, fused and converged members dropping out: bo.fused)
   steps_first: 60
   steps: 10
   lr: 0.1
 acq_opt:                     # acquisition maximisation per member: random points, best refined by Adam
-  method: adam               # adam (steps below) | lbfgs (BoTorch's gen_candidates_scipy, as optimize_acqf)
+  method: adam               # adam (steps below) | lbfgs (BoTorch's gen_candidates_scipy, as optimize_acqf) |
+                             # converged (the same L-BFGS-B on a fused posterior, converged members dropping out)
   raw_samples: 256
   grid: 3                    # candidate domains (grasps): every candidate x 3 values per continuous dim instead
   restarts: 4
