@@ -1,10 +1,17 @@
-"""Batched BO engine vs the plain per-run BoTorch loop, side by side on one subset.
+"""BO engine speed, like for like, in one run.
 
-    python benchmarks/bo_speed.py [--bench ackley2d] [--method se] [--runs 16] [--trials 30]
+    python benchmarks/bo_speed.py [--bench ackley10d] [--runs 40] [--trials 30] [--loop-runs 8] [--loop-trials 30]
 
-Both advance the same runs (same initial points, same kernel and acquisition); the loop is
-SingleTaskGP + fit_gpytorch_mll + optimize_acqf, one run after the other. "Seconds per trial" is the
-time to advance all runs by one trial. Last line: JSON.
+1. **The suite's shape**: ``--runs`` runs × the seven methods on ``--bench``, advanced by the converged engine
+   (``bo.fit.method`` and ``bo.acq_opt.method`` = converged: :mod:`bakgrasp.bo.fused`) and by the fast one
+   (Adam steps, the shortcut): seconds per trial (all members advanced by one trial) and the final regret.
+2. **Against the loop**: ``--loop-runs`` runs of k_SE advanced by the converged engine and by the plain per-run
+   BoTorch loop at the same settings (:mod:`bakgrasp.bo.reference`: the same fit, warm start, acquisition
+   optimiser and starts): seconds per trial, and the mean regret at trials 25/50/100 (those within
+   ``--loop-trials``, and the last) with its 95 % t-interval over the runs.
+
+Goals (#33): converged ≤ 2× the fast engine's time per trial (part 1), ≥ 10× faster than the loop (part 2).
+Last line: JSON.
 """
 
 from __future__ import annotations
@@ -13,7 +20,9 @@ import argparse
 import json
 import time
 
+import numpy as np
 import torch
+from scipy import stats
 
 from bakgrasp.bo.domains import BoxDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member
@@ -21,61 +30,111 @@ from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.kernels import PhiAugment
 from bakgrasp.bo.reference import reference_run
 from bakgrasp.config import defaults
+from bakgrasp.pipeline.bo_bench import run_benchmark
+
+CHECKPOINTS = (25, 50, 100)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--bench", default="ackley2d")
-    ap.add_argument("--method", default="se")
-    ap.add_argument("--runs", type=int, default=16)
-    ap.add_argument("--trials", type=int, default=30)
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args()
-    torch.set_default_dtype(torch.float64)
-    bench = get(a.bench)
+def engine_settings(engine: str, trials: int) -> BOSettings:
+    bo = defaults().bo
+    method = "converged" if engine == "converged" else "adam"
+    return BOSettings.of(
+        bo,
+        trials=trials,
+        fit={**bo.fit.to_dict(), "method": method},
+        acq_opt={**bo.acq_opt.to_dict(), "method": method},
+    )
+
+
+def suite_shape(bench: str, runs: int, trials: int, seed: int) -> dict:
+    """Part 1: seconds per trial and final mean regret of both engines on runs × the seven methods."""
+    out = {}
+    methods = list(defaults().bo.methods)
+    for engine in ("fast", "converged"):
+        r = run_benchmark(bench, methods, runs, engine_settings(engine, trials), seed)
+        final = np.concatenate([c[:, -1] for c in r["curves"].values()])
+        out[engine] = {"seconds_per_trial": r["seconds_per_trial"], "final_regret_mean": float(final.mean())}
+        print(f"{engine:9s} engine: {runs} runs x {len(methods)} methods: {r['seconds_per_trial']:.2f} s per trial")
+    return out
+
+
+def regret_at(curves: np.ndarray, trials: int) -> dict:
+    """Mean regret [runs, trials] at each checkpoint within ``trials``, with its 95 % t-interval."""
+    out = {}
+    for t in sorted({*(c for c in CHECKPOINTS if c <= trials), trials}):
+        x = curves[:, t - 1]
+        half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else float("nan")
+        out[str(t)] = {"mean": float(x.mean()), "ci95": [float(x.mean() - half), float(x.mean() + half)]}
+    return out
+
+
+def against_loop(bench_name: str, runs: int, trials: int, seed: int) -> dict:
+    """Part 2: the converged engine and the per-run loop on the same k_SE runs."""
+    bench = get(bench_name)
     lo, hi = phi_spread(bench)
     tr = PhiAugment(bench.phi, bench.bounds, lo, hi)
 
     def objective(u):
         return -bench(tr.to_domain(u))
 
-    settings = BOSettings.of(defaults().bo, trials=a.trials)
-    members = [Member(a.method, r, a.seed) for r in range(a.runs)]
+    s = engine_settings("converged", trials)
+    members = [Member("se", r, seed) for r in range(runs)]
     t0 = time.perf_counter()
-    batched = BatchedBO(objective, BoxDomain(bench.dim), tr, members, settings).run()
+    batched = BatchedBO(objective, BoxDomain(bench.dim), tr, members, s).run()
     tb = time.perf_counter() - t0
     t0 = time.perf_counter()
-    loop = [reference_run(objective, BoxDomain(bench.dim), tr, m, settings) for m in members]
+    loop = [reference_run(objective, BoxDomain(bench.dim), tr, m, s) for m in members]
     tl = time.perf_counter() - t0
-    steps = a.trials - settings.n_init
-    reg_b = float((-batched.best_so_far()[:, -1]).mean()) - bench.optimum
-    reg_l = float(torch.stack([(-r.best_so_far()[0, -1]) for r in loop]).mean()) - bench.optimum
+    steps = trials - s.n_init
+    regret_b = (-batched.best_so_far()).numpy() - bench.optimum
+    regret_l = np.concatenate([(-r.best_so_far()).numpy() for r in loop]) - bench.optimum
+    print(f"k_SE, {runs} runs: converged engine {tb / steps:.2f} s vs per-run loop {tl / steps:.2f} s per trial")
+    return {
+        "seconds_per_trial_converged": tb / steps,
+        "seconds_per_trial_loop": tl / steps,
+        "regret_converged": regret_at(regret_b, trials),
+        "regret_loop": regret_at(regret_l, trials),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bench", default="ackley10d")
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--loop-runs", type=int, default=8)
+    ap.add_argument("--loop-trials", type=int, default=30)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    torch.set_default_dtype(torch.float64)
+    shape = suite_shape(a.bench, a.runs, a.trials, a.seed)
+    loop = against_loop(a.bench, a.loop_runs, a.loop_trials, a.seed)
+    fast, conv = shape["fast"]["seconds_per_trial"], shape["converged"]["seconds_per_trial"]
     out = {
         "bench": a.bench,
-        "method": a.method,
         "runs": a.runs,
+        "methods": len(defaults().bo.methods),
         "trials": a.trials,
-        "seconds_batched": tb,
-        "seconds_loop": tl,
-        "seconds_per_trial_batched": tb / steps,
-        "seconds_per_trial_loop": tl / steps,
-        "speedup": tl / tb,
-        "final_regret_batched": reg_b,
-        "final_regret_loop": reg_l,
+        "seconds_per_trial_converged": conv,
+        "seconds_per_trial_fast": fast,
+        "converged_over_fast": conv / fast,
+        "final_regret": {k: v["final_regret_mean"] for k, v in shape.items()},
+        "loop": {"runs": a.loop_runs, "trials": a.loop_trials, "method": "se", **loop},
+        "seconds_per_trial_loop": loop["seconds_per_trial_loop"],
+        "loop_over_converged": loop["seconds_per_trial_loop"] / loop["seconds_per_trial_converged"],
+        "goal_converged_over_fast": 2.0,
+        "goal_loop_over_converged": 10.0,
     }
+    last = str(max(int(k) for k in loop["regret_loop"]))
     out["summary"] = (
-        f"{a.bench} / {a.method}, {a.runs} runs × {a.trials} trials: batched engine "
-        f"{tb / steps:.2f} s vs per-run BoTorch loop {tl / steps:.2f} s per trial ({tl / tb:.0f}×); "
-        f"final regret {reg_b:.2f} vs {reg_l:.2f}"
+        f"{a.bench}, {a.runs} runs × {out['methods']} methods: converged engine {conv:.2f} s per trial vs fast "
+        f"{fast:.2f} s ({conv / fast:.1f}×, goal ≤ 2); k_SE, {a.loop_runs} runs: per-run BoTorch loop at the same "
+        f"settings {loop['seconds_per_trial_loop']:.2f} s vs converged {loop['seconds_per_trial_converged']:.2f} s "
+        f"({out['loop_over_converged']:.1f}×, goal ≥ 10); regret at trial {last}: converged "
+        f"{loop['regret_converged'][last]['mean']:.2f} vs loop {loop['regret_loop'][last]['mean']:.2f} "
+        f"{[round(v, 2) for v in loop['regret_loop'][last]['ci95']]}"
     )
-    print(f"{a.bench} / {a.method}: {a.runs} runs x {a.trials} trials")
-    print(
-        f"batched engine   {tb:8.2f} s  ({tb / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_b:.3f}"
-    )
-    print(
-        f"per-run BoTorch  {tl:8.2f} s  ({tl / steps * 1e3:7.1f} ms per trial for all runs)  final regret {reg_l:.3f}"
-    )
-    print(f"speedup          {tl / tb:8.1f}x")
+    print(out["summary"])
     print(json.dumps(out))
 
 

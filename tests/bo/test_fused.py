@@ -16,6 +16,7 @@ from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, acquisition_value,
 from bakgrasp.bo.functions import get, phi_spread
 from bakgrasp.bo.fused import FusedMLL, FusedPosterior, fit_converged, refine_converged
 from bakgrasp.bo.kernels import PhiAugment
+from bakgrasp.bo.prior import RankPrior
 from bakgrasp.config import defaults
 
 W = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 1.0]])  # se, phi, sum, sum
@@ -177,13 +178,16 @@ def test_a_converged_run_resumed_from_its_json_state_is_identical():
         fit={**bo.fit.to_dict(), "method": "converged"},
         acq_opt={**bo.acq_opt.to_dict(), "method": "converged", "raw_samples": 32, "restarts": 2},
     )
-    ms = [Member("bak", 0, 1), Member("sum", 1, 1)]
-    whole = BatchedBO(obj, BoxDomain(2), tr, ms, s).run()
-    e = BatchedBO(obj, BoxDomain(2), tr, ms, s)
+    ms = [Member("bak", 0, 1), Member("sum", 1, 1), Member("pibo", 2, 1)]
+    prior = RankPrior(
+        lambda u: -(u - 0.3).pow(2).sum(-1), torch.rand(64, 2, generator=torch.Generator().manual_seed(1)), 5.0
+    )
+    whole = BatchedBO(obj, BoxDomain(2), tr, ms, s, prior=prior).run()
+    e = BatchedBO(obj, BoxDomain(2), tr, ms, s, prior=prior)
     for _ in range(4):
         x, _ = e.ask()
         e.tell(x, obj(x))
-    resumed = BatchedBO(obj, BoxDomain(2), tr, ms, s)
+    resumed = BatchedBO(obj, BoxDomain(2), tr, ms, s, prior=prior)
     resumed.load_state_dict(json.loads(json.dumps(e.state_dict())))
     r = resumed.run()
     assert torch.equal(r.U, whole.U) and torch.equal(r.Y, whole.Y)

@@ -259,7 +259,12 @@ def maximize_acquisition(
 
         def sub_objective(idx: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
             a = acquisition_value(*post(idx, X), best_f[idx], settings)
-            return a + w_prior[idx].unsqueeze(-1) * prior.log_pi(X) if use_prior else a
+            on = w_prior[idx] > 0 if use_prior else torch.zeros(len(idx), dtype=torch.bool)
+            if not bool(on.any()):
+                return a
+            lp = torch.zeros_like(a)
+            lp[on] = prior.log_pi(X[on])  # only the πBO members' (a rank over the reference points)
+            return a + w_prior[idx].unsqueeze(-1) * lp
 
         with single_thread():
             starts = domain.project(refine_converged(sub_objective, starts, free))

@@ -193,7 +193,11 @@ def refine_converged(objective, starts: torch.Tensor, free: torch.Tensor) -> tor
         return (-value.detach().reshape(-1)[pos]).numpy(), grad.reshape(-1, d)[pos][:, cols].numpy()
 
     xs, _, _ = fmin_l_bfgs_b_batched(
-        f_and_grad, x0[:, cols].numpy().copy(), bounds=[(0.0, 1.0)] * len(cols), pass_batch_indices=True
+        f_and_grad,
+        x0[:, cols].numpy().copy(),
+        bounds=[(0.0, 1.0)] * len(cols),
+        pass_batch_indices=True,
+        maxiter=2000,  # gen_candidates_scipy's (optimize_acqf's) limit
     )
     out = x0.clone()
     out[:, cols] = torch.as_tensor(np.asarray(xs), dtype=out.dtype).reshape(G * R, len(cols))
