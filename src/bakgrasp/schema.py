@@ -42,12 +42,12 @@ Device = Annotated[str, AfterValidator(lambda v: _device(v))]
 BO_METHODS = ("random", "se", "phi", "sum", "bak", "pibo", "bak_pibo")
 GP_METHODS = ("se", "phi", "sum", "bak", "pibo", "bak_pibo")
 PRIOR_METHODS = ("pibo", "bak_pibo")  # πBO: the acquisition times the prior π(x)^(β/n) (bakgrasp.bo.prior)
-BENCHMARKS = ("ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d")
+BENCHMARKS = ("ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d", "branin_fid50", "branin_fid0")
 PHI_VARIANTS = ("exact", "noisy", "biased", "misleading")
 EMULATE_METHODS = ("se", "phi", "sum", "bak", "random")
 
 BOMethod = Literal["random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"]
-Benchmark = Literal["ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d"]
+Benchmark = Literal["ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d", "branin_fid50", "branin_fid0"]
 PhiVariant = Literal["exact", "noisy", "biased", "misleading"]
 Category = Annotated[str, AfterValidator(lambda v: _one_of(v, catalog.CATEGORY_NAMES, "a catalog category"))]
 

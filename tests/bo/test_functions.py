@@ -61,4 +61,24 @@ def test_phi_variants_are_deterministic_and_different():
 def test_unknown_benchmark():
     with pytest.raises(KeyError, match="known"):
         get("sphere3d")
-    assert set(NAMES) == {"ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d"}
+    assert set(NAMES) == {"ackley2d", "ackley2d_far", "ackley10d", "rastrigin10d", "branin_fid50", "branin_fid0"}
+
+
+def test_the_low_fidelity_branins_phi_is_botorchs_multi_fidelity_branin():
+    """f is Branin (= AugmentedBranin at fidelity 1); φ the multi-fidelity Branin at s = 0.5 / 0, which is
+    not f (the benchmark where φ informs but does not determine f)."""
+    from botorch.test_functions import Branin
+    from botorch.test_functions.multi_fidelity import AugmentedBranin
+
+    u = torch.rand(64, 2, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    for name, s in (("branin_fid50", 0.5), ("branin_fid0", 0.0)):
+        b = get(name)
+        x = b.bounds[0] + u * (b.bounds[1] - b.bounds[0])
+        assert b.bounds.tolist() == [[-5.0, 0.0], [10.0, 15.0]] and b.optimum == pytest.approx(0.397887)
+        aug = AugmentedBranin()
+        torch.testing.assert_close(b(x), aug.evaluate_true(torch.cat([x, torch.ones(64, 1)], -1)))
+        torch.testing.assert_close(b(x), Branin().evaluate_true(x))
+        phi = b.phi(x)
+        assert phi.shape == (64, 1)
+        torch.testing.assert_close(phi[:, 0], aug.evaluate_true(torch.cat([x, torch.full((64, 1), s)], -1)))
+        assert float((b.cost_from_phi(phi) - b(x)).abs().max()) > 1.0  # φ is not f

@@ -15,6 +15,15 @@ that function is the simulator's cost, whose ranking is πBO's prior (:mod:`.pri
 ``botorch.test_functions`` (a test checks
 them against the formulas above).  ``get(name)`` returns a :class:`Benchmark` with bounds, optimum and φ.
 
+Branin with a low-fidelity φ (beyond the paper: φ informs f but does not determine it)::
+
+    f(x)  = Branin (BoTorch's; x1 ∈ [−5, 10], x2 ∈ [0, 15]; minimum 0.397887 at three points)
+    φ(x)  = [ AugmentedBranin(x, s) ]  — BoTorch's multi-fidelity Branin at fidelity s (s = 1 is f)
+
+``branin_fid50`` (s = 0.5) and ``branin_fid0`` (s = 0): a simulator whose cost is a biased, smooth
+approximation of f, so no function of φ is f.  Their quality, declared before any BO run on them, is
+measured by ``scripts/bo_proxies.py`` (``reports/bo/proxies.json``, docs/bo.md).
+
 φ variants for the quality study (``phi_variant``): ``exact``; ``noisy`` — φ plus a smooth,
 deterministic random field (random Fourier features, amplitude ``noise`` × the spread of φ over the
 domain), a simulator whose error is a fixed function of x; ``biased`` — φ computed about a centre shifted
@@ -29,7 +38,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import torch
-from botorch.test_functions import Ackley, Rastrigin
+from botorch.test_functions import Ackley, Branin, Rastrigin
+from botorch.test_functions.multi_fidelity import AugmentedBranin
 from botorch.test_functions.synthetic import SyntheticTestFunction
 from torch.quasirandom import SobolEngine
 
@@ -61,10 +71,13 @@ class Benchmark:
     phi: Callable[[Tensor], Tensor]
     cost_from_phi: Callable[[Tensor], Tensor]  # f as a function of φ: a simulator's cost given its φ
     optimum: float = 0.0
+    box: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # per-dimension bounds (else lower, upper)
 
     @property
     def bounds(self) -> Tensor:
         """[2, d] lower/upper bounds (float64)."""
+        if self.box is not None:
+            return torch.tensor(self.box, dtype=torch.float64)
         return torch.tensor([[self.lower] * self.dim, [self.upper] * self.dim], dtype=torch.float64)
 
     def __call__(self, x: Tensor) -> Tensor:
@@ -95,18 +108,31 @@ def _rastrigin(name: str, dim: int, half: float) -> Benchmark:
     return Benchmark(name, dim, -half, half, fn, rastrigin_phi, lambda p: rastrigin_cost(p, dim))
 
 
+def _branin(name: str, fidelity: float) -> Benchmark:
+    low = AugmentedBranin()
+
+    def phi(x: Tensor) -> Tensor:  # the simulator's cost at the fidelity, as a 1-D feature
+        return low.evaluate_true(torch.cat([x, torch.full_like(x[..., :1], fidelity)], -1)).unsqueeze(-1)
+
+    fn = Branin()
+    box = tuple(tuple(float(v) for v in b) for b in fn.bounds.tolist())
+    return Benchmark(name, 2, -5.0, 15.0, fn, phi, lambda p: p[..., 0], float(fn.optimal_value), box)
+
+
 _REGISTRY: dict[str, Callable[[], Benchmark]] = {
     "ackley2d": lambda: _ackley("ackley2d", 2, 10.0),
     "ackley2d_far": lambda: _ackley("ackley2d_far", 2, 100.0),
     "ackley10d": lambda: _ackley("ackley10d", 10, 10.0),
     "rastrigin10d": lambda: _rastrigin("rastrigin10d", 10, 5.0),
+    "branin_fid50": lambda: _branin("branin_fid50", 0.5),
+    "branin_fid0": lambda: _branin("branin_fid0", 0.0),
 }
 NAMES: tuple[str, ...] = tuple(_REGISTRY)
 assert NAMES == BENCHMARKS, "bakgrasp.schema.BENCHMARKS must list the registry"
 
 
 def get(name: str) -> Benchmark:
-    """The benchmark called ``name`` (``ackley2d``, ``ackley2d_far``, ``ackley10d``, ``rastrigin10d``)."""
+    """The benchmark called ``name`` (:data:`NAMES`)."""
     try:
         return _REGISTRY[name]()
     except KeyError:
@@ -139,12 +165,12 @@ def make_phi(
     bench: Benchmark, variant: str = "exact", *, noise: float = 0.3, shift: float = 0.3, seed: int = 0
 ) -> Callable[[Tensor], Tensor]:
     """φ for the quality study (module docstring); every variant is a deterministic function of x."""
-    half = (bench.upper - bench.lower) / 2.0
+    half = (bench.bounds[1] - bench.bounds[0]) / 2.0  # per dimension
     if variant == "exact":
         return bench.phi
     if variant == "noisy":
         lo, hi = phi_spread(bench)
-        field = FourierField(bench.dim, lo.numel(), lengthscale=0.1 * half, seed=seed)
+        field = FourierField(bench.dim, lo.numel(), lengthscale=0.1 * float(half.mean()), seed=seed)
         amp = noise * (hi - lo)
         return lambda x: bench.phi(x) + amp.to(x) * field(x)
     if variant in ("biased", "misleading"):

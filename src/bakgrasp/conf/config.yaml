@@ -14,6 +14,7 @@ defaults:
   - train: default
   - evaluate: default
   - bench: suite          # suite (the paper's four) | ackley2d | ackley2d_far | ackley10d | rastrigin10d
+                          # | branin (phi from a low-fidelity Branin, two levels)
   - bo: default
   - perception: default
   - planner: default

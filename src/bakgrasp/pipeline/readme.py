@@ -1143,6 +1143,32 @@ def planner_task_ranking(root: Path) -> str:
     return "\n".join(out)
 
 
+@table("bo-proxies")
+def bo_proxies(root: Path) -> str:
+    """How well each benchmark's φ informs f (``scripts/bo_proxies.py``): declared before any BO run on the
+    low-fidelity Branins."""
+    f = root / "reports/bo/proxies.json"
+    if not f.is_file():
+        return "No proxy report committed yet (`scripts/bo_proxies.py`)."
+    d = read_json(f)
+    out = [
+        "| benchmark | Spearman (φ-implied cost, f) | Pearson | φ's best 5 % in f's best 5 % (chance 0.05) "
+        "| regret of φ's best point | median regret of a point |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, v in d["benchmarks"].items():
+        out.append(
+            f"| {name} | {_f(v['spearman'])} | {_f(v['pearson'])} | {_f(v['top5_overlap'], 2)} | "
+            f"{_f(v['regret_of_phi_best'])} | {_f(v['regret_median_point'])} |"
+        )
+    out += [
+        "",
+        f"{d['points']:,} Sobol points of each domain; made by `{d['provenance']['command']}` at commit "
+        f"{d['provenance']['commit'][:7]}.",
+    ]
+    return "\n".join(out)
+
+
 # ------------------------------------------------------------------ timings
 
 PAPER_TOP10 = paper.TOP10
@@ -1363,7 +1389,7 @@ def render(readme: str, root: Path) -> str:
     return BLOCK.sub(fill, readme)
 
 
-PAGES = ("README.md", "docs/results.md", "docs/model.md")  # the pages with generated blocks
+PAGES = ("README.md", "docs/results.md", "docs/model.md", "docs/bo.md")  # the pages with generated blocks
 
 
 @contextlib.contextmanager
