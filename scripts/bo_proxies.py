@@ -1,6 +1,6 @@
 """How well each benchmark's φ informs its cost f — declared before any BO run on a new benchmark (#33).
 
-    python scripts/bo_proxies.py [--points 4096] [--out reports/bo/proxies.json]
+    python scripts/bo_proxies.py [--points 4096] [--out reports/declared/bo_proxies.json]
 
 Over a scrambled Sobol sample of the domain (seed 0), for every registered benchmark with its exact φ: the
 Spearman and Pearson correlation of the cost φ implies (``cost_from_phi(φ(x))``: the simulator's cost) with f;
@@ -42,7 +42,7 @@ def measure(name: str, points: int) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--points", type=int, default=4096)
-    ap.add_argument("--out", default="reports/bo/proxies.json")
+    ap.add_argument("--out", default="reports/declared/bo_proxies.json")
     a = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     out = {

@@ -22,7 +22,7 @@ Branin with a low-fidelity φ (beyond the paper: φ informs f but does not deter
 
 ``branin_fid50`` (s = 0.5) and ``branin_fid0`` (s = 0): a simulator whose cost is a biased, smooth
 approximation of f, so no function of φ is f.  Their quality, declared before any BO run on them, is
-measured by ``scripts/bo_proxies.py`` (``reports/bo/proxies.json``, docs/bo.md).
+measured by ``scripts/bo_proxies.py`` (``reports/declared/bo_proxies.json``, docs/bo.md).
 
 φ variants for the quality study (``phi_variant``): ``exact``; ``noisy`` — φ plus a smooth,
 deterministic random field (random Fourier features, amplitude ``noise`` × the spread of φ over the

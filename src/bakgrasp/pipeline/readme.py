@@ -1147,7 +1147,7 @@ def planner_task_ranking(root: Path) -> str:
 def bo_proxies(root: Path) -> str:
     """How well each benchmark's φ informs f (``scripts/bo_proxies.py``): declared before any BO run on the
     low-fidelity Branins."""
-    f = root / "reports/bo/proxies.json"
+    f = root / "reports/declared/bo_proxies.json"
     if not f.is_file():
         return "No proxy report committed yet (`scripts/bo_proxies.py`)."
     d = read_json(f)
