@@ -49,7 +49,7 @@ from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
 
 from ..schema import PRIOR_METHODS, BOSettings
-from .fused import FusedPosterior, fit_converged, refine_converged
+from .fused import FusedPosterior, fit_converged, idle_masks, refine_converged
 from .kernels import GP_METHODS, METHODS, PhiAugment, SwitchKernel, bak_draw, method_weights
 from .prior import RankPrior, prior_weight
 
@@ -129,23 +129,9 @@ def build_model(
     return model
 
 
-def _idle_masks(model: SingleTaskGP) -> list[tuple[torch.Tensor, torch.Tensor]]:
-    """(parameter, per-member 0/1) for the sub-kernels of a batched :class:`SwitchKernel`: 0 where the
-    member's weight on that kernel is 0.  Without the mask the hyperpriors alone would pull an idle
-    kernel's hyperparameters towards their prior mode while BAK uses the other one."""
-    k = model.covar_module
-    if not isinstance(k, SwitchKernel) or k.weights.dim() < 2:
-        return []
-    out = []
-    for sub, col in ((k.k_se, 0), (k.k_phi, 1)):
-        keep = (k.weights[..., col] != 0).double()
-        out += [(p, keep) for p in sub.parameters() if p.requires_grad and p.dim() >= 1 and p.shape[0] == len(keep)]
-    return out
-
-
 def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
     """Maximise the (batched) marginal likelihood plus priors with Adam; losses of members are summed.
-    A member's idle sub-kernel (weight 0 this trial) is left as it was (:func:`_idle_masks`)."""
+    A member's idle sub-kernel (weight 0 this trial) is left as it was (:func:`idle_masks`)."""
     model.train()
     mll = ExactMarginalLogLikelihood(model.likelihood, model)
     opt = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], lr=lr)
@@ -157,7 +143,7 @@ def fit_adam(model: SingleTaskGP, steps: int, lr: float) -> None:
         for _, p, c in model.named_parameters_and_constraints()
         if c is not None and not c.enforced and p.requires_grad
     ]
-    idle = _idle_masks(model)
+    idle = idle_masks(model)
     for _ in range(steps):
         opt.zero_grad()
         loss = -mll(model(X), model.train_targets).sum()
@@ -178,7 +164,7 @@ def fit_lbfgs(model: SingleTaskGP) -> None:
     # lazy: BoTorch takes ~2 s to import; only fitting and the optimiser need it
     from botorch.fit import fit_gpytorch_mll
 
-    idle = [(p, keep, p.detach().clone()) for p, keep in _idle_masks(model)]
+    idle = [(p, keep, p.detach().clone()) for p, keep in idle_masks(model)]
     model.train()
     fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
     with torch.no_grad():

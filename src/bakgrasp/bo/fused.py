@@ -23,6 +23,25 @@ import math
 import numpy as np
 import torch
 from botorch.models import SingleTaskGP
+from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
+from botorch.optim.utils import get_parameters_and_bounds
+from botorch.optim.utils.numpy_utils import get_per_element_bounds
+
+from .kernels import SwitchKernel
+
+
+def idle_masks(model: SingleTaskGP) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """(parameter, per-member 0/1) for the sub-kernels of a batched :class:`SwitchKernel`: 0 where the
+    member's weight on that kernel is 0.  Without the mask the hyperpriors alone would pull an idle
+    kernel's hyperparameters towards their prior mode while BAK uses the other one."""
+    k = model.covar_module
+    if not isinstance(k, SwitchKernel) or k.weights.dim() < 2:
+        return []
+    out = []
+    for sub, col in ((k.k_se, 0), (k.k_phi, 1)):
+        keep = (k.weights[..., col] != 0).double()
+        out += [(p, keep) for p in sub.parameters() if p.requires_grad and p.dim() >= 1 and p.shape[0] == len(keep)]
+    return out
 
 
 def _members(t: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
@@ -82,13 +101,6 @@ class FusedMLL:
 def fit_converged(model: SingleTaskGP, options: dict | None = None) -> np.ndarray:
     """Each member's hyperparameters to its own L-BFGS-B optimum of :class:`FusedMLL` (in place); returns the
     number of iterations per member.  Idle sub-kernels are put back as they were."""
-    # lazy: BoTorch takes ~2 s to import; only fitting and the optimiser need it
-    from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
-    from botorch.optim.utils import get_parameters_and_bounds
-    from botorch.optim.utils.numpy_utils import get_per_element_bounds
-
-    from .engine import _idle_masks
-
     f = FusedMLL(model)
     G = f.y.shape[0]
     _, bounds = get_parameters_and_bounds(model)
@@ -96,7 +108,7 @@ def fit_converged(model: SingleTaskGP, options: dict | None = None) -> np.ndarra
     shapes = {n: p.shape[1:] for n, p in f.params.items()}
     sizes = [max(int(np.prod(s)), 1) for s in shapes.values()]
     x0 = np.concatenate([p.detach().reshape(G, -1).numpy() for p in f.params.values()], axis=1)
-    idle = [(p, keep, p.detach().clone()) for p, keep in _idle_masks(model)]
+    idle = [(p, keep, p.detach().clone()) for p, keep in idle_masks(model)]
 
     def unpack(x: torch.Tensor) -> dict[str, torch.Tensor]:
         parts = torch.split(x, sizes, dim=1)
@@ -175,8 +187,6 @@ def refine_converged(objective, starts: torch.Tensor, free: torch.Tensor) -> tor
     ``fmin_l_bfgs_b_batched``, as ``gen_candidates_scipy``); an evaluation computes only the members with a
     problem not yet converged (a value depends on its own point only, so the converged problems' points,
     computed alongside, change nothing)."""
-    from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
-
     G, R, d = starts.shape
     x0 = starts.detach().reshape(G * R, d)
     cols = torch.nonzero(free).flatten()
