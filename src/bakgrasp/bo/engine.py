@@ -204,6 +204,17 @@ def acquisition_value(
     return _log_ei_helper(u) + sigma.log()
 
 
+def with_prior(a: torch.Tensor, U: torch.Tensor, w: torch.Tensor, prior: RankPrior) -> torch.Tensor:
+    """πBO's objective log α + w · log π [G, R] at u [G, R, d]; log π (a rank over the prior's reference
+    points) is computed only for the members whose weight w [G] is positive."""
+    on = w > 0
+    if not bool(on.any()):
+        return a
+    lp = torch.zeros_like(a)
+    lp[on] = prior.log_pi(U[on])
+    return a + w.unsqueeze(-1) * lp
+
+
 def raw_points(domain, gens: Sequence[torch.Generator], settings: BOSettings) -> torch.Tensor:
     """The acquisition's starting points [G, R, d]: a candidate domain's grid when ``acq_opt.grid`` > 0
     (the same for every member), else ``raw_samples`` random points per member."""
@@ -228,7 +239,7 @@ def maximize_acquisition(
 
     def objective(U: torch.Tensor) -> torch.Tensor:
         a = acquisition(model, U, best_f, settings)
-        return a + w_prior.unsqueeze(-1) * prior.log_pi(U) if use_prior else a
+        return with_prior(a, U, w_prior, prior) if use_prior else a
 
     raw = raw_points(domain, gens, settings)
     with torch.no_grad():
@@ -245,12 +256,7 @@ def maximize_acquisition(
 
         def sub_objective(idx: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
             a = acquisition_value(*post(idx, X), best_f[idx], settings)
-            on = w_prior[idx] > 0 if use_prior else torch.zeros(len(idx), dtype=torch.bool)
-            if not bool(on.any()):
-                return a
-            lp = torch.zeros_like(a)
-            lp[on] = prior.log_pi(X[on])  # only the πBO members' (a rank over the reference points)
-            return a + w_prior[idx].unsqueeze(-1) * lp
+            return with_prior(a, X, w_prior[idx], prior) if use_prior else a
 
         with single_thread():
             starts = domain.project(refine_converged(sub_objective, starts, free))

@@ -179,8 +179,9 @@ def _pad_contact(C, mn, mx, ny, k, zlo, zhi, sign, spec, touch_tol):
     gi, pu, ti = gi[z_in], pu[z_in], ti[z_in]
     top = h_mx[pu, ti]
     whole = (mn[0][pu, ti] >= -fx) & (mx[0][pu, ti] <= fx) & (mn[2][pu, ti] >= zlo[gi]) & (mx[2][pu, ti] <= zhi[gi])
+    seed = whole & (top <= o2 + touch_tol - 1e-9)  # wholly on the pad, and not beyond it
     bound = np.full(len(k), -np.inf)
-    np.maximum.at(bound, gi[whole & (top <= o2 + touch_tol - 1e-9)], top[whole & (top <= o2 + touch_tol - 1e-9)])
+    np.maximum.at(bound, gi[seed], top[seed])
     live = top + 1e-9 >= bound[gi] - touch_tol
     gi, pu, ti = gi[live], pu[live], ti[live]
     ab = np.stack([np.stack([C[0][i][pu, ti], C[2][i][pu, ti], sign * C[1][i][pu, ti]], -1) for i in range(3)], 1)

@@ -50,6 +50,9 @@ class BulletClient:
         self.close()
 
 
+SHAPES_KEPT = 4  # collision shapes a world keeps for reloading (PyBullet cannot free a used one anyway)
+
+
 class SimWorld(BulletClient):
     def __init__(self) -> None:
         super().__init__()
@@ -60,15 +63,15 @@ class SimWorld(BulletClient):
         self.face_normals: np.ndarray | None = None  # [T, 3]
         self.unique_vertices: np.ndarray | None = None  # [V, 3]: the triangles' distinct corners
         self.vertex_faces: np.ndarray | None = None  # [T, 3] indices into unique_vertices
-        self._shape: tuple | None = None  # (geometry key, collision shape id, the four arrays above)
+        self._shapes: dict[str, tuple] = {}  # geometry key → (collision shape id, the four arrays above)
         self._gripper: dict[str, int] = {}
 
     # ------------------------------------------------------------------ object
 
     def load_object(self, vertices: np.ndarray, faces: np.ndarray, friction: float = 0.5) -> int:
-        """The object as a static concave-mesh body (any loaded one is removed first).  The collision shape
-        of the last geometry is kept: loading the same vertices and faces again (a session's repeated
-        checks) makes only the body."""
+        """The object as a static concave-mesh body (any loaded one is removed first).  The collision shapes
+        of the last :data:`SHAPES_KEPT` geometries are kept: loading one of them again (a session's repeated
+        checks; a screened mesh and its copy, in turn) makes only the body."""
         p = self.p
         self.clear_object()
         v = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -76,14 +79,17 @@ class SimWorld(BulletClient):
         if len(v) == 0 or len(f) == 0 or not np.isfinite(v).all():
             raise SimulationError("empty or non-finite mesh")
         key = hashlib.blake2b(v.tobytes() + b"|" + f.tobytes(), digest_size=16).hexdigest() + str(v.shape)
-        if self._shape is None or self._shape[0] != key:
-            self._shape = (key, self._collision_shape(v, f), *_geometry(v, f))
-        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=self._shape[1], physicsClientId=self.cid)
+        if key not in self._shapes:
+            if len(self._shapes) >= SHAPES_KEPT:
+                self._shapes.pop(next(iter(self._shapes)))  # the oldest
+            self._shapes[key] = (self._collision_shape(v, f), *_geometry(v, f))
+        shape, *geometry = self._shapes[key]
+        body = p.createMultiBody(baseMass=0, baseCollisionShapeIndex=shape, physicsClientId=self.cid)
         if body < 0:
             raise SimulationError("PyBullet could not create the object body")
         p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=self.cid)
         self.body = body
-        self.triangles, self.face_normals, self.unique_vertices, self.vertex_faces = self._shape[2:]
+        self.triangles, self.face_normals, self.unique_vertices, self.vertex_faces = geometry
         return body
 
     def _collision_shape(self, v: np.ndarray, f: np.ndarray) -> int:
