@@ -11,7 +11,7 @@ Here the loss is the same function of the same raw parameters — ``−ExactMarg
 member: −(log N(y; c, K + σ²I) + Σ log priors) / n, with K = w_SE·k_SE + w_φ·k_φ on the transformed
 inputs (computed once) and the constraints' own transforms — evaluated on the *active members only*,
 as a few batched dense tensor operations.  The optimiser, its options, bounds and stopping rules are
-BoTorch's (``fmin_l_bfgs_b_batched`` with ``pass_batch_indices``), so the optimum is the one
+BoTorch's (``fmin_l_bfgs_b_batched``, driven by :mod:`.lbfgsb`), so the optimum is the one
 ``fit_gpytorch_mll`` finds for each member alone (``tests/bo/test_fused.py``).  A member's idle
 sub-kernel (weight 0 this trial) keeps its hyperparameters, as in the engine's other fits.
 """
@@ -23,11 +23,11 @@ import math
 import numpy as np
 import torch
 from botorch.models import SingleTaskGP
-from botorch.optim.batched_lbfgs_b import fmin_l_bfgs_b_batched
 from botorch.optim.utils import get_parameters_and_bounds
 from botorch.optim.utils.numpy_utils import get_per_element_bounds
 
 from .kernels import SwitchKernel
+from .lbfgsb import minimize_batched
 
 
 def idle_masks(model: SingleTaskGP) -> list[tuple[torch.Tensor, torch.Tensor]]:
@@ -114,19 +114,15 @@ def fit_converged(model: SingleTaskGP, options: dict | None = None) -> np.ndarra
         parts = torch.split(x, sizes, dim=1)
         return {n: v.reshape(len(x), *s) for (n, s), v in zip(shapes.items(), parts)}
 
-    def f_and_grad(x: np.ndarray, batch_indices) -> tuple[np.ndarray, np.ndarray]:
-        idx = torch.as_tensor(np.asarray(batch_indices), dtype=torch.long)
+    def f_and_grad(x: np.ndarray, batch_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        idx = torch.as_tensor(batch_indices, dtype=torch.long)
         xt = torch.from_numpy(np.ascontiguousarray(x)).requires_grad_(True)
         value = f.loss(idx, unpack(xt))
         (grad,) = torch.autograd.grad(value.sum(), xt)
         return value.detach().numpy(), grad.numpy()
 
-    xs, _, results = fmin_l_bfgs_b_batched(
-        f_and_grad,
-        x0,
-        bounds=get_per_element_bounds(f.params, bounds, torch.Size([G])),
-        pass_batch_indices=True,
-        **(options or {}),
+    xs, nit = minimize_batched(
+        f_and_grad, x0, bounds=get_per_element_bounds(f.params, bounds, torch.Size([G])), **(options or {})
     )
     with torch.no_grad():
         for n, v in unpack(torch.as_tensor(np.asarray(xs))).items():
@@ -135,7 +131,7 @@ def fit_converged(model: SingleTaskGP, options: dict | None = None) -> np.ndarra
             k = keep.reshape(-1, *[1] * (p.dim() - 1)).to(p)
             p.copy_(k * p + (1 - k) * old)
     model.eval()
-    return np.array([r.get("nit", 0) for r in results])
+    return nit
 
 
 class FusedPosterior:
@@ -192,8 +188,8 @@ def refine_converged(objective, starts: torch.Tensor, free: torch.Tensor) -> tor
     cols = torch.nonzero(free).flatten()
     current = x0.clone()
 
-    def f_and_grad(x: np.ndarray, batch_indices) -> tuple[np.ndarray, np.ndarray]:
-        pi = torch.as_tensor(np.asarray(batch_indices), dtype=torch.long)
+    def f_and_grad(x: np.ndarray, batch_indices: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        pi = torch.as_tensor(batch_indices, dtype=torch.long)
         current[pi.unsqueeze(-1), cols] = torch.from_numpy(np.ascontiguousarray(x)).to(current)
         members = torch.unique(pi // R)
         X = current.reshape(G, R, d)[members].clone().requires_grad_(True)
@@ -202,11 +198,10 @@ def refine_converged(objective, starts: torch.Tensor, free: torch.Tensor) -> tor
         pos = torch.searchsorted(members, pi // R) * R + pi % R  # each problem's row in the sub-batch
         return (-value.detach().reshape(-1)[pos]).numpy(), grad.reshape(-1, d)[pos][:, cols].numpy()
 
-    xs, _, _ = fmin_l_bfgs_b_batched(
+    xs, _ = minimize_batched(
         f_and_grad,
         x0[:, cols].numpy().copy(),
         bounds=[(0.0, 1.0)] * len(cols),
-        pass_batch_indices=True,
         maxiter=2000,  # gen_candidates_scipy's (optimize_acqf's) limit
     )
     out = x0.clone()
