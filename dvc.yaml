@@ -33,6 +33,18 @@ plots:
       x: trial
       y: {reports/bo/plots/rastrigin10d.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
       y_label: regret (best cost found - optimum)
+  - bo_branin_fid50:
+      template: lines_by_field
+      title: "Branin, phi from its fidelity-0.5 simulator: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/branin_fid50.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
+  - bo_branin_fid0:
+      template: lines_by_field
+      title: "Branin, phi from its fidelity-0 simulator: mean best-so-far regret"
+      x: trial
+      y: {reports/bo/plots/branin_fid0.csv: [random, se, phi, sum, bak, pibo, bak_pibo]}
+      y_label: regret (best cost found - optimum)
   # task suitability: interpolated precision vs recall on the test split, a line per task and pooled
   - pr_curves:
       template: lines_by_field
@@ -58,6 +70,8 @@ plots:
   - reports/bo/ackley2d_far.png
   - reports/bo/ackley10d.png
   - reports/bo/rastrigin10d.png
+  - reports/bo/branin_fid50.png
+  - reports/bo/branin_fid0.png
   - reports/bo/phi_study.png
   - reports/emulate/bo_curves.png
 
@@ -262,6 +276,7 @@ stages:
       - bo.acquisition
       - bo.ucb_beta
       - bo.p
+      - bo.engine
       - bo.fit
       - bo.acq_opt
       - bo.prior

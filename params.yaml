@@ -9,6 +9,7 @@ profile:
   objects_total: null
   bo_runs: 4
   bo_trials: 30
+  bo_engine: fast
   phi_study_runs: 3
   train_epochs: 16
   train_grasps: 512
@@ -157,6 +158,8 @@ bench:
   - ackley2d_far
   - ackley10d
   - rastrigin10d
+  - branin_fid50
+  - branin_fid0
 bo:
   method: all
   methods:
@@ -173,16 +176,15 @@ bo:
   acquisition: logei
   ucb_beta: 2.0
   p: 0.5
+  engine: fast
   seed: 0
   lengthscale: null
   phi_lengthscale: null
   fit:
-    method: adam
     steps_first: 60
     steps: 10
     lr: 0.1
   acq_opt:
-    method: adam
     raw_samples: 256
     grid: 3
     restarts: 4

@@ -3,7 +3,7 @@
     python benchmarks/bo_speed.py [--bench ackley10d] [--runs 40] [--trials 30] [--loop-runs 8] [--loop-trials 30]
 
 1. **The suite's shape**: ``--runs`` runs × the seven methods on ``--bench``, advanced by the converged engine
-   (``bo.fit.method`` and ``bo.acq_opt.method`` = converged: :mod:`bakgrasp.bo.fused`) and by the fast one
+   (``bo.engine=converged``: :mod:`bakgrasp.bo.fused`) and by the fast one (``bo.engine=fast``
    (Adam steps, the shortcut): seconds per trial (all members advanced by one trial) and the final regret.
 2. **Against the loop**: ``--loop-runs`` runs of k_SE advanced by the converged engine and by the plain per-run
    BoTorch loop at the same settings (:mod:`bakgrasp.bo.reference`: the same fit, warm start, acquisition
@@ -36,14 +36,7 @@ CHECKPOINTS = (25, 50, 100)
 
 
 def engine_settings(engine: str, trials: int) -> BOSettings:
-    bo = defaults().bo
-    method = "converged" if engine == "converged" else "adam"
-    return BOSettings.of(
-        bo,
-        trials=trials,
-        fit={**bo.fit.to_dict(), "method": method},
-        acq_opt={**bo.acq_opt.to_dict(), "method": method},
-    )
+    return BOSettings.of(defaults().bo, trials=trials, engine=engine)
 
 
 def suite_shape(bench: str, runs: int, trials: int, seed: int) -> dict:

@@ -1,14 +1,14 @@
 """Draw committed figures again from the reports beside them (no rerun): the statistics are in the CSV/JSON.
 
-    python scripts/redraw.py bo FOLDER FIT ACQUISITION   # a bo report folder (bakgrasp.bo.curves.redraw)
+    python scripts/redraw.py bo FOLDER ENGINE            # a bo report folder (bakgrasp.bo.curves.redraw)
     python scripts/redraw.py emulate FOLDER N_INIT       # FOLDER/emulate.json → FOLDER[/emulate]/bo_curves.png
 
-FIT and ACQUISITION name the engine that made the runs (`bo.fit.method`, `bo.acq_opt.method`), for the titles;
+ENGINE names the engine that made the runs (`bo.engine`: fast | lbfgs_fit | lbfgs | converged), for the titles;
 N_INIT is `emulate.experiments.n_init`. The committed paper-profile figures were redrawn with:
-    python scripts/redraw.py bo reports/paper/bo adam adam
-    python scripts/redraw.py bo reports/paper/bo_fidelity/adam adam adam
-    python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_fit lbfgs adam
-    python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_both lbfgs lbfgs
+    python scripts/redraw.py bo reports/paper/bo_fast fast
+    python scripts/redraw.py bo reports/paper/bo_fidelity/adam fast
+    python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_fit lbfgs_fit
+    python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_both lbfgs
     python scripts/redraw.py emulate reports/paper/emulate_study 3
 """
 
@@ -20,10 +20,10 @@ from pathlib import Path
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) == 4 and argv[0] == "bo":
+    if len(argv) == 3 and argv[0] == "bo":
         from bakgrasp.bo.curves import engine_label, redraw
 
-        for png in redraw(Path(argv[1]), engine_label(argv[2], argv[3])):
+        for png in redraw(Path(argv[1]), engine_label(argv[2])):
             print(png)
         return 0
     if len(argv) == 3 and argv[0] == "emulate":

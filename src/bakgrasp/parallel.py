@@ -194,10 +194,11 @@ def run_map(
     items: Sequence[Any],
     desc: str = "",
     on_result: Callable[[int, Any], None] | None = None,
+    unit: str = "obj",
 ) -> list[Any]:
     """All results in input order, with a progress bar; ``on_result`` sees each as it finishes."""
     results: list[Any] = [None] * len(items)
-    with progress(total=len(items), desc=desc, unit="obj", dynamic_ncols=True, mininterval=0.5) as bar:
+    with progress(total=len(items), desc=desc, unit=unit, dynamic_ncols=True, mininterval=0.5) as bar:
         for i, res in executor.imap(fn, items):
             results[i] = res
             if on_result is not None:

@@ -160,6 +160,7 @@ class Profile(Section):
     objects_total: Optional[PosInt]
     bo_runs: PosInt
     bo_trials: Trials
+    bo_engine: Engine  # bo.engine
     phi_study_runs: PosInt
     train_epochs: PosInt
     train_grasps: PosInt
@@ -331,11 +332,21 @@ class Bench(Section):
 # ------------------------------------------------------------------ BO
 
 
-class Fit(Section):
-    """Marginal-likelihood refit every trial, warm-started: a few Adam steps, or L-BFGS-B to convergence
-    (``method: lbfgs``, BoTorch's ``fit_gpytorch_mll``)."""
+# bo.engine → (how the GP is fitted, how the acquisition is maximised) every trial: Adam steps (the shortcut),
+# BoTorch's L-BFGS-B (fit_gpytorch_mll / gen_candidates_scipy), or the same L-BFGS-B fused over the members,
+# the converged ones dropping out (bakgrasp.bo.fused)
+ENGINES = {
+    "fast": ("adam", "adam"),
+    "lbfgs_fit": ("lbfgs", "adam"),
+    "lbfgs": ("lbfgs", "lbfgs"),
+    "converged": ("converged", "converged"),
+}
+Engine = Literal["fast", "lbfgs_fit", "lbfgs", "converged"]
 
-    method: Literal["adam", "lbfgs", "converged"]  # converged: bakgrasp.bo.fused (per member, to convergence)
+
+class Fit(Section):
+    """Marginal-likelihood refit every trial, warm-started (``steps``: the fast engine's Adam steps)."""
+
     steps_first: PosInt
     steps: NonNegInt
     lr: PosFloat
@@ -343,10 +354,9 @@ class Fit(Section):
 
 class AcqOpt(Section):
     """Acquisition maximisation per member: random points (or, on a candidate domain with ``grid`` > 0,
-    every candidate × a grid of ``grid`` values per continuous dimension), the best refined by Adam."""
+    every candidate × a grid of ``grid`` values per continuous dimension), the best ``restarts`` refined as
+    ``bo.engine`` says (``steps``, ``lr``: the fast engine's Adam)."""
 
-    method: Literal["adam", "lbfgs", "converged"]  # refinement: Adam steps, L-BFGS-B (gen_candidates_scipy), or
-    # L-BFGS-B on the fused posterior, the converged members dropping out (bakgrasp.bo.fused)
     raw_samples: PosInt
     grid: NonNegInt
     restarts: PosInt
@@ -371,6 +381,7 @@ class BOSettings(Section):
     acquisition: Literal["logei", "ucb"]
     ucb_beta: NonNegFloat
     p: Fraction  # BAK: P(k_SE) at each trial (eq. 2)
+    engine: Engine  # ENGINES: the fit and the acquisition's refinement
     fit: Fit
     acq_opt: AcqOpt
     prior: PriorSettings
@@ -381,6 +392,14 @@ class BOSettings(Section):
     @model_validator(mode="after")
     def _init(self):
         return _trials_hold_init(self)
+
+    @property
+    def fit_method(self) -> str:
+        return ENGINES[self.engine][0]
+
+    @property
+    def acq_method(self) -> str:
+        return ENGINES[self.engine][1]
 
     @classmethod
     def of(cls, other: "BOSettings", **changes: Any) -> "BOSettings":

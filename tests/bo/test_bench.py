@@ -45,6 +45,10 @@ def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
     assert {"final_mean", "ci95", "runs", "trials"} <= row.keys() and row["runs"] == 2 and row["trials"] == 5
     assert 0.0 <= row["se_share"] <= 1.0
     assert "seconds" in on_disk and "fallbacks" in on_disk
+    assert on_disk["engine"] == cfg.bo.engine == "fast"  # the tests' (quick) profile
+    prov = on_disk["provenance"]
+    assert len(prov["commit"]) == 40 and len(prov["config_hash"]) == 16 and prov["seeds"] == {"bo.seed": cfg.bo.seed}
+    assert prov["config_sections"] == ["bench", "bo", "paths"] and prov["precision"] == "float64"
     assert set(on_disk["phi_study"]["ackley2d"]) == {"exact", "misleading"}
     # se does not see phi: its curve is shared between variants
     st = on_disk["phi_study"]["ackley2d"]
@@ -68,6 +72,28 @@ def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
     assert [m.step for m in hist] == [1, 2, 3, 4, 5]
     parent = next(r for r in runs if r.info.run_name == "bo_bench")
     assert child.data.tags["mlflow.parentRunId"] == parent.info.run_id
+
+
+def test_the_phi_study_runs_only_what_the_main_runs_lack(compose):
+    """The stage's units: the main benchmarks, then per study benchmark its exact-φ methods only when the main
+    runs do not hold them at the study's size, and each degraded variant's informed methods."""
+    from bakgrasp.pipeline.bo_bench import plan
+
+    base = ["bench=ackley2d", "bo.phi_study.benchmarks=[ackley2d]", "bo.phi_study.variants=[exact,noisy]", *TINY]
+    got = [(u.name, u.variant, u.methods, u.runs) for u in plan(compose(*base))]
+    informed = ("phi", "sum", "bak", "pibo", "bak_pibo")
+    assert got == [
+        ("ackley2d", "exact", ("random", "se", "phi", "sum", "bak", "pibo", "bak_pibo"), 2),
+        ("ackley2d", "noisy", informed, 2),
+    ]
+    more = [(u.name, u.variant, u.methods) for u in plan(compose(*base, "bo.phi_study.runs=3"))]
+    assert more[1] == ("ackley2d", "exact", ("se", *informed)) and more[2][1] == "noisy"
+    other = plan(compose(*base, "bo.phi_study.benchmarks=[ackley10d]"))
+    assert [(u.name, u.variant) for u in other] == [
+        ("ackley2d", "exact"),
+        ("ackley10d", "exact"),
+        ("ackley10d", "noisy"),
+    ]
 
 
 def test_same_seed_same_summary(compose, tmp_path):
@@ -102,7 +128,7 @@ def test_hydra_multirun_sweep(root, tmp_path, tiny_overrides, clean_env):
     assert r.returncode == 0, r.stderr[-3000:]
     for job in range(4):
         s = json.loads((tmp_path / "sweep" / str(job) / "reports" / "bo" / "summary.json").read_text())
-        assert len([k for k in s if k not in ("seconds", "fallbacks")]) == 1
+        assert len([k for k in s if k not in ("seconds", "fallbacks", "engine", "provenance")]) == 1
     client = mlflow.MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
     exp = client.get_experiment_by_name("bakgrasp/bo_bench")
     runs = client.search_runs([exp.experiment_id])
@@ -142,7 +168,7 @@ def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, t
             assert np.allclose(a, b, atol=1e-6), m
     (tmp_path / "sub" / "ackley2d.png").unlink()
     out = subprocess.run(
-        [sys.executable, "scripts/redraw.py", "bo", str(tmp_path / "sub"), "adam", "adam"],
+        [sys.executable, "scripts/redraw.py", "bo", str(tmp_path / "sub"), "fast"],
         cwd=Path(__file__).resolve().parents[2],
         capture_output=True,
         text=True,

@@ -11,8 +11,9 @@ from bakgrasp.bo.kernels import PhiAugment
 from bakgrasp.config import ConfigError, defaults, settings
 
 TINY = dict(
-    fit=dict(method="adam", steps_first=20, steps=5, lr=0.1),
-    acq_opt=dict(method="adam", raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05),
+    engine="fast",
+    fit=dict(steps_first=20, steps=5, lr=0.1),
+    acq_opt=dict(raw_samples=64, grid=3, restarts=2, steps=5, lr=0.05),
 )
 
 
@@ -293,8 +294,8 @@ def test_the_idle_kernel_keeps_its_hyperparameters():
 
 
 def test_lbfgs_fidelity_option_fits_and_optimises_to_convergence():
-    """``fit.method=lbfgs`` (fit_gpytorch_mll) reaches a marginal likelihood at least Adam's few steps' and
-    leaves idle sub-kernels as they were; ``acq_opt.method=lbfgs`` keeps proposals on the candidates."""
+    """``bo.engine=lbfgs``: the fit (fit_gpytorch_mll) reaches a marginal likelihood at least Adam's few steps'
+    and leaves idle sub-kernels as they were; the acquisition's L-BFGS-B keeps proposals on the candidates."""
     from gpytorch.mlls import ExactMarginalLogLikelihood
 
     b, tr, obj = _ackley()
@@ -315,8 +316,9 @@ def test_lbfgs_fidelity_option_fits_and_optimises_to_convergence():
     s = S(
         trials=5,
         n_init=2,
-        fit=dict(method="lbfgs", steps_first=5, steps=2, lr=0.1),
-        acq_opt=dict(method="lbfgs", raw_samples=16, grid=2, restarts=2, steps=2, lr=0.05),
+        engine="lbfgs",
+        fit=dict(steps_first=5, steps=2, lr=0.1),
+        acq_opt=dict(raw_samples=16, grid=2, restarts=2, steps=2, lr=0.05),
     )
     res = BatchedBO(
         lambda u: -(u - 0.4).pow(2).sum(-1),

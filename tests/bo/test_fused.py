@@ -108,7 +108,7 @@ def test_early_exit_changes_no_fit_and_no_acquisition_optimum():
     tr, U, Y = _problem()
     batched = build_model(U, Y, tr, W)
     fit_converged(batched)
-    settings = BOSettings.of(defaults().bo, acq_opt={**defaults().bo.acq_opt.to_dict(), "method": "converged"})
+    settings = BOSettings.of(defaults().bo, engine="converged")
     post = FusedPosterior(batched)
     best = Y.max(-1).values
     starts = torch.rand(4, 3, 2, generator=torch.Generator().manual_seed(5))
@@ -175,8 +175,8 @@ def test_a_converged_run_resumed_from_its_json_state_is_identical():
         bo,
         trials=6,
         n_init=2,
-        fit={**bo.fit.to_dict(), "method": "converged"},
-        acq_opt={**bo.acq_opt.to_dict(), "method": "converged", "raw_samples": 32, "restarts": 2},
+        engine="converged",
+        acq_opt={**bo.acq_opt.to_dict(), "raw_samples": 32, "restarts": 2},
     )
     ms = [Member("bak", 0, 1), Member("sum", 1, 1), Member("pibo", 2, 1)]
     prior = RankPrior(

@@ -12,6 +12,7 @@ import numpy as np
 from scipy import stats
 
 from ..plotting import pyplot, save_png
+from ..schema import ENGINES
 from .functions import NAMES, PHI_VARIANTS
 
 
@@ -153,9 +154,10 @@ def read_stats(path: Path) -> dict[tuple[str, str], Stats]:
     return out
 
 
-def engine_label(fit: str, acq: str) -> str:
-    """How a suite's GP was fitted and its acquisition optimised, for figure titles."""
-    return f"engine: GP fit {fit}, acquisition {acq}"
+def engine_label(engine: str) -> str:
+    """How a suite's GP was fitted and its acquisition optimised (``bo.engine``), for figure titles."""
+    fit, acq = ENGINES[engine]
+    return f"engine {engine}: GP fit {fit}, acquisition {acq}"
 
 
 def redraw(folder: Path, engine: str) -> list[Path]:

@@ -251,7 +251,7 @@ def maximize_acquisition(
     top = a.topk(k, dim=-1).indices
     starts = torch.gather(raw, 1, top.unsqueeze(-1).expand(-1, -1, raw.shape[-1])).clone()
     free = domain.free.to(starts.device)
-    if settings.acq_opt.method == "converged" and bool(free.any()):
+    if settings.acq_method == "converged" and bool(free.any()):
         post = FusedPosterior(model)
 
         def sub_objective(idx: torch.Tensor, X: torch.Tensor) -> torch.Tensor:
@@ -260,7 +260,7 @@ def maximize_acquisition(
 
         with single_thread():
             starts = domain.project(refine_converged(sub_objective, starts, free))
-    elif settings.acq_opt.method == "lbfgs" and bool(free.any()):
+    elif settings.acq_method == "lbfgs" and bool(free.any()):
         starts = domain.project(refine_lbfgs(objective, starts, free))
     elif settings.acq_opt.steps > 0 and bool(free.any()):
         x = starts.clone().requires_grad_(True)
@@ -600,10 +600,10 @@ class BatchedBO:
 
         model = fresh()
         try:
-            if s.fit.method == "converged":
+            if s.fit_method == "converged":
                 with single_thread():
                     fit_converged(model)
-            elif s.fit.method == "lbfgs":
+            elif s.fit_method == "lbfgs":
                 fit_lbfgs(model)
             else:
                 fit_adam(model, steps, s.fit.lr)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,10 +43,12 @@ from ..bo.kernels import METHODS, PhiAugment
 from ..bo.prior import RankPrior
 from ..config import settings as load_settings
 from ..io import write_csv, write_json, write_npz
+from ..parallel import make_executor, run_map
 from ..progress import progress
 from ..schema import PRIOR_METHODS, BOSettings
 from .metrics import bo_metrics, write_metrics
 from .plotdata import write_bo
+from .stage import provenance
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -119,43 +122,94 @@ def run_bo_bench(cfg: Any) -> dict[str, Any]:
         return _run_bo_bench(load_settings(cfg))
 
 
+@dataclass(frozen=True)
+class Unit:
+    """One batched engine run of the stage: a benchmark, φ variant and methods (a work unit of the executor)."""
+
+    name: str
+    methods: tuple[str, ...]
+    runs: int
+    settings: dict
+    seed: int
+    variant: str = "exact"
+    phi_kw: dict | None = None
+    desc: str = ""
+
+    def cost(self) -> int:
+        """Rough relative cost (dimension × members): the executor starts the longest units first."""
+        return get(self.name).dim * len(self.methods) * self.runs
+
+
+def run_unit(u: Unit) -> dict[str, Any]:
+    """:func:`run_benchmark` of one unit (in a worker process: float64, the settings validated again)."""
+    with float64_default():
+        s = BOSettings.model_validate(u.settings)
+        return run_benchmark(u.name, list(u.methods), u.runs, s, u.seed, u.variant, u.phi_kw, u.desc)
+
+
+def plan(cfg: Any) -> list[Unit]:
+    """The stage's units: every benchmark of ``bench.names`` with ``bo.methods``, then the φ study's — its
+    exact-φ curves only where the main runs lack them at the study's size, and every degraded variant's
+    informed methods."""
+    s, ps = BOSettings.of(cfg.bo), cfg.bo.phi_study
+    methods, names = selected_methods(cfg), list(cfg.bench.names)
+    units = [Unit(n, tuple(methods), cfg.bo.runs, s.to_dict(), cfg.bo.seed, desc=f"bo {n}") for n in names]
+    if not ps.enabled:
+        return units
+    st = s.replace(trials=ps.trials).to_dict()
+    covered = ps.runs <= cfg.bo.runs and ps.trials <= s.trials
+    for name in ps.benchmarks:
+        need = [m for m in ps.methods if not (covered and name in names and m in methods)]
+        if need:
+            units.append(Unit(name, tuple(need), ps.runs, st, cfg.bo.seed, desc=f"phi-study {name}/exact"))
+        informed = tuple(m for m in ps.methods if m in INFORMED)
+        for v in [v for v in ps.variants if v != "exact"]:
+            kw = {"noise": ps.noise, "shift": ps.shift}
+            units.append(Unit(name, informed, ps.runs, st, cfg.bo.seed, v, kw, desc=f"phi-study {name}/{v}"))
+    return units
+
+
+def run_units(cfg: Any, units: list[Unit]) -> list[dict[str, Any]]:
+    """Every unit's result, in order, run by ``executor`` (the longest first)."""
+    order = sorted(range(len(units)), key=lambda i: -units[i].cost())
+    done = run_map(make_executor(cfg), run_unit, [units[i] for i in order], desc="bo_bench", unit="unit")
+    out: list[dict[str, Any]] = [{}] * len(units)
+    for i, r in zip(order, done):
+        out[i] = r
+    return out
+
+
 def _run_bo_bench(cfg: Any) -> dict[str, Any]:
     t0 = time.perf_counter()
-    settings: BOSettings = cfg.bo
-    methods = selected_methods(cfg)
+    settings = BOSettings.of(cfg.bo)
     names = list(cfg.bench.names)
-    runs = cfg.bo.runs
-    seed = cfg.bo.seed
     reports = Path(cfg.paths.reports) / "bo"
     data = Path(cfg.paths.data) / "bo"
     summary: dict[str, Any] = {}
     fallbacks: dict[str, int] = {}
-    main: dict[str, dict[str, np.ndarray]] = {}
-    ps = cfg.bo.phi_study
-    total = len(names) + (len(ps.benchmarks) * len([v for v in ps.variants if v != "exact"]) if ps.enabled else 0)
-    with (
-        stage_run("bo_bench", cfg, PARAMS) as run,
-        progress(total=total, desc="bo_bench", unit="benchmark", position=0, mininterval=1.0) as whole,
-    ):
-        for name in names:
-            res = run_benchmark(name, methods, runs, settings, seed)
-            whole.update(1)
-            main[name] = res["curves"]
+    with stage_run("bo_bench", cfg, PARAMS) as run:
+        units = plan(cfg)
+        results = run_units(cfg, units)
+        for r in results:
+            for k, v in r["fallbacks"].items():
+                fallbacks[k] = fallbacks.get(k, 0) + v
+        main = {u.name: r["curves"] for u, r in zip(units[: len(names)], results)}
+        for name, res in zip(names, results):
             summary[name] = {m: summary_row(c) for m, c in res["curves"].items()}
             if "bak" in res["kernel_share"]:
                 summary[name]["bak"]["se_share"] = res["kernel_share"]["bak"]
-            for k, v in res["fallbacks"].items():
-                fallbacks[k] = fallbacks.get(k, 0) + v
             extra = {"bak_kernel": res["bak_kernels"]} if "bak_kernels" in res else {}  # 0 k_SE, 1 k_phi, -1 init
             write_npz(data / f"{name}.npz", **{m: c for m, c in res["curves"].items()}, **extra)
             write_bench_reports(reports, name, res["curves"], _engine(settings))
             _log_children(run, name, "exact", res["curves"])
             log.info("bo_bench %s: %.1f s (%.3f s per trial)", name, res["seconds"], res["seconds_per_trial"])
-        study = _phi_study(cfg, settings, seed, main, fallbacks, run, whole)
+        study = _phi_study(cfg, main, units[len(names) :], results[len(names) :], run)
         if study:
             summary["phi_study"] = study
         summary["seconds"] = round(time.perf_counter() - t0, 2)
         summary["fallbacks"] = fallbacks
+        summary["engine"] = settings.engine
+        summary["provenance"] = provenance(cfg, PARAMS, {"bo.seed": cfg.bo.seed}, "float64")
         write_json(reports / "summary.json", summary)
         write_metrics(reports.parent, "bo_bench", bo_metrics(summary, names))
         run.log_metrics({"seconds": summary["seconds"], "fallbacks": float(sum(fallbacks.values()))})
@@ -172,7 +226,7 @@ def _run_bo_bench(cfg: Any) -> dict[str, Any]:
 
 
 def _engine(settings: BOSettings) -> str:
-    return engine_label(settings.fit.method, settings.acq_opt.method)
+    return engine_label(settings.engine)
 
 
 def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray], engine: str) -> None:
@@ -184,7 +238,7 @@ def write_bench_reports(reports: Path, name: str, curves: dict[str, np.ndarray],
 
 
 def first_runs(
-    data: Path, reports: Path, runs: int, methods: list[str] | None = None, engine: str = engine_label("adam", "adam")
+    data: Path, reports: Path, runs: int, methods: list[str] | None = None, engine: str = engine_label("fast")
 ) -> dict[str, Any]:
     """The reports of a suite's first ``runs`` runs from its raw curves (``data/bo/<bench>.npz``): the same
     figures, CSVs and ``summary.json`` as a run of that size.  Run r's generators come from (the benchmark's
@@ -205,59 +259,32 @@ def first_runs(
     return summary
 
 
-def _phi_study(cfg: Any, settings: BOSettings, seed: int, main: dict, fallbacks: dict, run, whole) -> dict:
+def _phi_study(cfg: Any, main: dict, units: list[Unit], results: list[dict], run) -> dict:
+    """The φ study's summary, figure and CSV from its units' results (:func:`plan`) and the main runs."""
     ps = cfg.bo.phi_study
     if not ps.enabled:
         return {}
-    variants = [v for v in ps.variants if v != "exact"]
-    methods = list(ps.methods)
-    runs = ps.runs
-    st = settings.replace(trials=ps.trials)
+    runs, trials, methods = ps.runs, ps.trials, list(ps.methods)
+    got = {(u.name, u.variant): r["curves"] for u, r in zip(units, results)}
     out: dict[str, Any] = {}
     panels: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     rows: list[dict[str, Any]] = []
     for name in ps.benchmarks:
-        # exact φ: the main run's curves when it has them at this size, else run them here
-        have = main.get(name, {})
-        exact = {
-            m: have[m][:runs, : st.trials]
-            for m in methods
-            if m in have and have[m].shape[0] >= runs and have[m].shape[1] >= st.trials
-        }
-        need = [m for m in methods if m not in exact]
-        if need:
-            r = run_benchmark(name, need, runs, st, seed, desc=f"phi-study {name}/exact")
-            exact.update(r["curves"])
-            for k, v in r["fallbacks"].items():
-                fallbacks[k] = fallbacks.get(k, 0) + v
-        exact = {m: exact[m] for m in methods}
+        have = {m: c[:runs, :trials] for m, c in main.get(name, {}).items()}  # the main runs' first ones
+        exact = {m: ({**have, **got.get((name, "exact"), {})})[m] for m in methods}
         out[name] = {"exact": {m: summary_row(c) for m, c in exact.items()}}
         panels[(name, "exact")] = curve_stats(exact)
         rows += curve_rows(exact, bench=name, variant="exact")
         blind = {m: c for m, c in exact.items() if m not in INFORMED}  # se/random never see φ
-        informed = [m for m in methods if m in INFORMED]
-        for v in variants:
-            r = run_benchmark(
-                name,
-                informed,
-                runs,
-                st,
-                seed,
-                phi_variant=v,
-                phi_kw={"noise": ps.noise, "shift": ps.shift},
-                desc=f"phi-study {name}/{v}",
-            )
-            whole.update(1)
-            curves = {**blind, **r["curves"]}
-            for k, val in r["fallbacks"].items():
-                fallbacks[k] = fallbacks.get(k, 0) + val
+        for v in [v for v in ps.variants if v != "exact"]:
+            curves = {**blind, **got[(name, v)]}
             out[name][v] = {m: summary_row(c) for m, c in curves.items()}
             panels[(name, v)] = curve_stats(curves)
             rows += curve_rows(curves, bench=name, variant=v)
-            _log_children(run, name, v, r["curves"])
+            _log_children(run, name, v, got[(name, v)])
     reports = Path(cfg.paths.reports) / "bo"
     write_csv(reports / "phi_study.csv", rows)
-    plot_study(panels, reports / "phi_study.png", runs, _engine(settings))
+    plot_study(panels, reports / "phi_study.png", runs, _engine(BOSettings.of(cfg.bo)))
     return out
 
 

@@ -68,6 +68,7 @@ PARAMS = (
     "bo.acquisition",
     "bo.ucb_beta",
     "bo.p",
+    "bo.engine",
     "bo.fit",
     "bo.acq_opt",
     "bo.prior",

@@ -332,6 +332,8 @@ BENCH_NAMES = {
     "ackley2d_far": "Ackley 2-D [−100,100]",
     "ackley10d": "Ackley 10-D [−10,10]",
     "rastrigin10d": "Rastrigin 10-D [−5,5]",
+    "branin_fid50": "Branin, φ at fidelity 0.5 [−5,10]×[0,15]",
+    "branin_fid0": "Branin, φ at fidelity 0 [−5,10]×[0,15]",
 }
 METHOD_NAMES = {
     "random": "random",
@@ -456,6 +458,55 @@ BO_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
         "rastrigin10d",
         lambda a: all(a[m][100][0] < a["se"][100][0] for m in PAPER_INFORMED),
         lambda a: f"trial 100: {_at(a, PAPER_INFORMED, 100, 1)}; SE {_v(a, 'se', 100, 1)}",
+    ),
+}
+
+
+def _apart(a: dict, m: str, other: str, t: int) -> str:
+    """Method m against ``other`` at trial t by their 95 % intervals: lower / higher / level."""
+    return _level_vs(a[m][t], a[other][t])
+
+
+# Beyond the paper (#33): where φ informs f but does not determine it (Branin, φ = its multi-fidelity cost at
+# s = 0.5 and s = 0; the proxies' quality was declared first: reports/declared/bo_proxies.json).  The question
+# is the paper's motivating one: does BAK keep k_φ's gain where φ helps, and avoid its loss where φ misleads?
+# Stated before any run on them (commit "Declare the Branin rules ..."); same form as BO_CLAIMS.
+BRANIN_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
+    "s = 0.5: k_φ ahead of SE at trial 25 (φ helps)": (
+        "does φ help?",
+        "branin_fid50",
+        lambda a: _apart(a, "phi", "se", 25) == "lower",
+        lambda a: f"trial 25: {_at(a, ['phi', 'se'], 25, 3)}",
+    ),
+    "s = 0.5: BAK ahead of SE at trial 25 (keeps the gain)": (
+        "does BAK keep k_φ's gain?",
+        "branin_fid50",
+        lambda a: _apart(a, "bak", "se", 25) == "lower",
+        lambda a: f"trial 25: {_at(a, ['bak', 'se'], 25, 3)}",
+    ),
+    "s = 0.5: BAK not behind k_φ at trial 25": (
+        "does BAK keep k_φ's gain?",
+        "branin_fid50",
+        lambda a: _apart(a, "bak", "phi", 25) != "higher",
+        lambda a: f"trial 25: {_at(a, ['bak', 'phi'], 25, 3)}",
+    ),
+    "s = 0: k_φ behind SE at trial 100 (φ misleads)": (
+        "does φ mislead?",
+        "branin_fid0",
+        lambda a: _apart(a, "phi", "se", 100) == "higher",
+        lambda a: f"trial 100: {_at(a, ['phi', 'se'], 100, 3)}",
+    ),
+    "s = 0: BAK not behind SE at trial 100 (avoids k_φ's loss)": (
+        "does BAK avoid k_φ's loss?",
+        "branin_fid0",
+        lambda a: _apart(a, "bak", "se", 100) != "higher",
+        lambda a: f"trial 100: {_at(a, ['bak', 'se'], 100, 3)}",
+    ),
+    "s = 0: BAK ahead of k_φ at trial 100": (
+        "does BAK avoid k_φ's loss?",
+        "branin_fid0",
+        lambda a: _apart(a, "bak", "phi", 100) == "lower",
+        lambda a: f"trial 100: {_at(a, ['bak', 'phi'], 100, 3)}",
     ),
 }
 

@@ -19,6 +19,9 @@ import importlib
 import json
 import logging
 import os
+import platform
+import shlex
+import subprocess
 import sys
 import tempfile
 import time
@@ -46,6 +49,37 @@ def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
         payload["__extra__"] = extra
     blob = json.dumps(payload, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dict[str, Any]:
+    """What a report came from: the git commit (and whether the tree differed from it), the hash of the
+    resolved config sections that made it (:func:`section_hash`, their names beside it), its seeds, the
+    numerical precision, the command and the machine."""
+    keys = list(keys)
+    commit, dirty = None, None
+    with contextlib.suppress(OSError, subprocess.SubprocessError):
+        git = ["git", "-C", str(repo_root())]
+        commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10).stdout.strip()
+        status = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+        dirty = bool(status.stdout.strip())
+    return {
+        "commit": commit or None,
+        "dirty": dirty,
+        "config_hash": section_hash(cfg, keys),
+        "config_sections": keys,
+        "seeds": seeds,
+        "precision": precision,
+        "command": shlex.join(sys.argv),
+        "machine": {"cpu": _cpu_name(), "cores": os.cpu_count(), "python": platform.python_version()},
+    }
+
+
+def _cpu_name() -> str:
+    with contextlib.suppress(OSError):
+        for line in open("/proc/cpuinfo", encoding="utf-8"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
 
 
 def _plain(v: Any) -> Any:

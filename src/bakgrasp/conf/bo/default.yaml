@@ -7,18 +7,20 @@ n_init: 1                    # random initial points (Algorithm 1 starts from on
 acquisition: logei           # logei | ucb
 ucb_beta: 2.0
 p: 0.5                       # BAK: P(k_SE) at each trial (eq. 2)
+engine: ${profile.bo_engine} # how the GP is fitted and the acquisition maximised, every trial:
+                             #   fast: Adam steps (fit.steps, acq_opt.steps; the shortcut, not converged)
+                             #   converged: each member's L-BFGS-B to convergence, fit and acquisition, fused
+                             #     over the members, the converged ones dropping out (bakgrasp.bo.fused)
+                             #   lbfgs: BoTorch's fit_gpytorch_mll and gen_candidates_scipy per member (slow)
+                             #   lbfgs_fit: fit_gpytorch_mll, acquisition by Adam
 seed: ${seed}
 lengthscale: null            # k_SE lengthscale prior median (unit cube); null = BoTorch's dimension-scaled prior
 phi_lengthscale: null        # k_φ's; null = lengthscale (when one number, else BoTorch's)
 fit:                         # marginal-likelihood refit every trial, warm-started
-  method: adam               # adam (steps below) | lbfgs (fit_gpytorch_mll, L-BFGS-B to convergence) | converged
-                             # (the same optimum per member, fused and converged members dropping out: bo.fused)
   steps_first: 60
   steps: 10
   lr: 0.1
-acq_opt:                     # acquisition maximisation per member: random points, best refined by Adam
-  method: adam               # adam (steps below) | lbfgs (BoTorch's gen_candidates_scipy, as optimize_acqf) |
-                             # converged (the same L-BFGS-B on a fused posterior, converged members dropping out)
+acq_opt:                     # acquisition maximisation per member: random points, the best refined (bo.engine)
   raw_samples: 256
   grid: 3                    # candidate domains (grasps): every candidate x 3 values per continuous dim instead
   restarts: 4

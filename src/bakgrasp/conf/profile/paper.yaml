@@ -4,6 +4,7 @@ objects_per_category: 47
 objects_total: 605
 bo_runs: 40
 bo_trials: 100
+bo_engine: converged         # each member's fit and acquisition to convergence (docs/bo.md)
 phi_study_runs: 20
 train_epochs: 40
 train_grasps: 1024

@@ -4,6 +4,7 @@ objects_per_category: 6        # 4 train + 1 val + 1 test per category (4 gave a
 objects_total: null
 bo_runs: 4
 bo_trials: 30
+bo_engine: fast               # the shortcut: minutes here (the paper profile converges: docs/bo.md)
 phi_study_runs: 3
 train_epochs: 16                # tried 16 and 24 at 6 per category: best validation loss 0.262 vs 0.265
 train_grasps: 512
