@@ -24,11 +24,8 @@ import numpy as np
 import torch
 from scipy import stats
 
-from bakgrasp.bo.domains import BoxDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member
-from bakgrasp.bo.functions import get, phi_spread
-from bakgrasp.bo.kernels import PhiAugment
-from bakgrasp.bo.reference import reference_run
+from bakgrasp.bo.reference import box_problem, reference_run
 from bakgrasp.config import defaults
 from bakgrasp.pipeline.bo_bench import run_benchmark
 
@@ -63,24 +60,18 @@ def regret_at(curves: np.ndarray, trials: int) -> dict:
 
 def against_loop(bench_name: str, runs: int, trials: int, seed: int) -> dict:
     """Part 2: the converged engine and the per-run loop on the same k_SE runs."""
-    bench = get(bench_name)
-    lo, hi = phi_spread(bench)
-    tr = PhiAugment(bench.phi, bench.bounds, lo, hi)
-
-    def objective(u):
-        return -bench(tr.to_domain(u))
-
+    objective, domain, tr, optimum = box_problem(bench_name)
     s = engine_settings("converged", trials)
     members = [Member("se", r, seed) for r in range(runs)]
     t0 = time.perf_counter()
-    batched = BatchedBO(objective, BoxDomain(bench.dim), tr, members, s).run()
+    batched = BatchedBO(objective, domain, tr, members, s).run()
     tb = time.perf_counter() - t0
     t0 = time.perf_counter()
-    loop = [reference_run(objective, BoxDomain(bench.dim), tr, m, s) for m in members]
+    loop = [reference_run(objective, domain, tr, m, s) for m in members]
     tl = time.perf_counter() - t0
     steps = trials - s.n_init
-    regret_b = (-batched.best_so_far()).numpy() - bench.optimum
-    regret_l = np.concatenate([(-r.best_so_far()).numpy() for r in loop]) - bench.optimum
+    regret_b = (-batched.best_so_far()).numpy() - optimum
+    regret_l = np.concatenate([(-r.best_so_far()).numpy() for r in loop]) - optimum
     print(f"k_SE, {runs} runs: converged engine {tb / steps:.2f} s vs per-run loop {tl / steps:.2f} s per trial")
     return {
         "seconds_per_trial_converged": tb / steps,
