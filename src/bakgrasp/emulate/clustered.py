@@ -1,0 +1,159 @@
+"""Pair-level inference for the emulation study: units cluster by their object–task pair (#31).
+
+A unit is one (draw, pair); its runs share a scene and the units of one pair share the object, the task and
+the network's candidates, so a study of 16 pairs × 12 draws holds 16 independent clusters, not 192
+independent units.  Everything here takes per-unit success rates ``rate`` [units] (or two methods' rates on
+the same units) and each unit's pair ``pairs`` [units].
+
+* :func:`cluster_bootstrap` — the two-stage bootstrap: the pairs with replacement, then within each drawn
+  pair its units with replacement; the statistic is the mean over the resampled units.  A percentile
+  interval of a method's success or of a paired difference.
+* :func:`signflip_p` — the pair-level randomisation test of a paired difference: under H0 (the two methods'
+  labels exchangeable within a unit) every pair's mean difference is as likely negated; the p-value is the
+  share of the 2^P sign patterns (all of them up to 16 pairs, else a seeded sample) whose mean is at least as
+  extreme.  One-sided (``greater``: the first method better) or two-sided.
+* :func:`simulate_power` / :func:`draws_for_power` — power by simulation under a model fitted to the dev
+  draws: pair j's success logit ~ N(μ, τ²), a draw's effect on the pair ~ N(0, σ²), shared by the two methods
+  (the common random numbers: same scenes, same placements), the runs Bernoulli; the second method's
+  probability is the first's plus δ.  Each simulated study is judged by the declared test (sign-flip at α).
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from typing import Literal, Sequence
+
+import numpy as np
+from scipy.special import expit, logit
+
+Alternative = Literal["greater", "two-sided"]
+
+
+def _groups(pairs: Sequence[str]) -> list[np.ndarray]:
+    """The unit indices of each pair, in first-seen order."""
+    keys = list(dict.fromkeys(pairs))
+    arr = np.asarray(pairs, dtype=object)
+    return [np.flatnonzero(arr == k) for k in keys]
+
+
+def pair_means(x: np.ndarray, pairs: Sequence[str]) -> np.ndarray:
+    """The mean of ``x`` [units] over each pair's units → [pairs]."""
+    x = np.asarray(x, dtype=np.float64)
+    return np.array([x[g].mean() for g in _groups(pairs)])
+
+
+def cluster_bootstrap(
+    x: np.ndarray, pairs: Sequence[str], resamples: int = 4000, seed: int = 0, level: float = 0.95
+) -> tuple[float, list[float]]:
+    """(mean of ``x`` over units, its two-stage bootstrap percentile interval: pairs, then units within)."""
+    x = np.asarray(x, dtype=np.float64)
+    groups = _groups(pairs)
+    rng = np.random.default_rng(seed)
+    stats = np.empty(resamples)
+    for b in range(resamples):
+        drawn = rng.integers(0, len(groups), size=len(groups))
+        stats[b] = np.concatenate([x[rng.choice(groups[j], size=len(groups[j]))] for j in drawn]).mean()
+    a = (1 - level) / 2
+    return float(x.mean()), [float(v) for v in np.quantile(stats, [a, 1 - a])]
+
+
+def signflip_p(
+    d_pairs: np.ndarray, alternative: Alternative = "two-sided", exact_max: int = 16, seed: int = 0
+) -> float:
+    """The pair-level sign-flip p of mean(d_pairs) (module docstring); 1.0 when every difference is 0."""
+    d = np.asarray(d_pairs, dtype=np.float64)
+    if not np.any(d != 0):
+        return 1.0
+    if len(d) <= exact_max:
+        signs = _all_signs(len(d))
+    else:
+        signs = np.random.default_rng(seed).choice((1.0, -1.0), size=(2**16, len(d)))
+        signs[0] = 1.0  # the observed pattern counts
+    null = signs @ d / len(d)
+    obs, tol = d.mean(), 1e-12
+    if alternative == "greater":
+        return float(np.mean(null >= obs - tol))
+    return float(np.mean(np.abs(null) >= abs(obs) - tol))
+
+
+@functools.lru_cache(maxsize=8)
+def _all_signs(n: int) -> np.ndarray:
+    """Every ±1 pattern of n pairs, [2^n, n] (the first all +1)."""
+    return np.array(list(itertools.product((1.0, -1.0), repeat=n)))
+
+
+def fit_dev_model(rate: np.ndarray, pairs: Sequence[str], runs: int) -> dict[str, float]:
+    """μ, τ and σ of the power model (module docstring) from one method's dev per-unit rates, by moments on
+    the logit scale (rates shrunk by half a run from 0 and 1): τ² the variance of the pair means less their
+    within-pair share, σ² the mean within-pair variance less the runs' binomial share."""
+    eps = 0.5 / runs
+    z = logit(np.clip(np.asarray(rate, dtype=np.float64), eps, 1 - eps))
+    groups = _groups(pairs)
+    within = np.mean([z[g].var(ddof=1) for g in groups if len(g) > 1]) if any(len(g) > 1 for g in groups) else 0.0
+    p = expit(z)
+    binom = np.mean(1.0 / (runs * p * (1 - p)))  # the delta method's var of a logit rate from `runs` runs
+    sigma2 = max(within - binom, 0.0)
+    per_pair = np.mean([len(g) for g in groups])
+    tau2 = max(np.var([z[g].mean() for g in groups], ddof=1) - within / per_pair, 0.0)
+    return {"mu": float(z.mean()), "tau": float(np.sqrt(tau2)), "sigma": float(np.sqrt(sigma2))}
+
+
+def simulate_power(
+    model: dict[str, float],
+    n_pairs: int,
+    draws: int,
+    runs: int,
+    delta: float,
+    alpha: float = 0.05,
+    alternative: Alternative = "greater",
+    sims: int = 400,
+    seed: int = 0,
+) -> float:
+    """The share of ``sims`` simulated studies (``n_pairs`` pairs × ``draws`` draws × ``runs`` runs per
+    method) in which the sign-flip test at ``alpha`` finds the second method better (two-sided: different)."""
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for _ in range(sims):
+        z = model["mu"] + model["tau"] * rng.standard_normal((n_pairs, 1))
+        z = z + model["sigma"] * rng.standard_normal((n_pairs, draws))
+        p1 = expit(z)
+        p2 = np.clip(p1 + delta, 0.0, 1.0)
+        a = rng.binomial(runs, p1) / runs
+        b = rng.binomial(runs, p2) / runs
+        d = (b - a).mean(axis=1)
+        hits += signflip_p(d, alternative, seed=int(rng.integers(2**31))) <= alpha
+    return hits / sims
+
+
+def draws_for_power(
+    model: dict[str, float],
+    n_pairs: int,
+    runs: int,
+    delta: float,
+    target: float = 0.8,
+    alpha: float = 0.05,
+    alternative: Alternative = "greater",
+    max_draws: int = 64,
+    sims: int = 400,
+    seed: int = 0,
+) -> tuple[int | None, list[tuple[int, float]]]:
+    """The fewest draws (doubling, then halving the bracket) whose simulated power reaches ``target``, and
+    every (draws, power) tried; None when ``max_draws`` does not."""
+    tried: dict[int, float] = {}
+
+    def power(n: int) -> float:
+        if n not in tried:
+            tried[n] = simulate_power(model, n_pairs, n, runs, delta, alpha, alternative, sims, seed)
+        return tried[n]
+
+    hi = 1
+    while power(hi) < target:
+        if hi >= max_draws:
+            return None, sorted(tried.items())
+        hi = min(2 * hi, max_draws)
+    lo = hi // 2
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if power(mid) >= target else (mid, hi)
+    return hi, sorted(tried.items())
