@@ -72,6 +72,12 @@ def _init_worker(threads: int, parent: int) -> None:
         torch.set_num_threads(threads)
     except ImportError:  # pragma: no cover
         pass
+    # BLAS libraries the spawn already loaded (before the variables above were set) follow them too: their
+    # idle threads spin on every small call while the other workers keep the cores busy
+    # lazy: only pool workers need it
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(threads)
 
 
 class LocalExecutor:

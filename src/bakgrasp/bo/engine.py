@@ -47,6 +47,7 @@ from botorch.models import SingleTaskGP
 from botorch.models.utils.gpytorch_modules import get_gaussian_likelihood_with_lognormal_prior
 from gpytorch.mlls import ExactMarginalLogLikelihood
 from linear_operator.utils.errors import NotPSDError
+from threadpoolctl import threadpool_limits
 
 from ..schema import PRIOR_METHODS, BOSettings
 from .fused import FusedPosterior, fit_converged, idle_masks, refine_converged
@@ -313,13 +314,16 @@ def refine_lbfgs(
 
 @contextlib.contextmanager
 def single_thread():
-    """torch on one thread inside the block.  The converged fit and acquisition alternate small batched
-    tensor programs with scipy's per-problem L-BFGS-B steps; a second torch thread only contends with
-    them (measured here: a 4-member fit 0.33 s on one thread, 1.9 s on two)."""
+    """torch and BLAS on one thread inside the block.  The converged fit and acquisition alternate small
+    batched tensor programs with SciPy's per-problem L-BFGS-B steps; a second torch thread only contends with
+    them (measured here: a 4-member fit 0.33 s on one thread, 1.9 s on two), and SciPy's OpenBLAS threads,
+    spinning for each tiny ``setulb`` call, made it cost 1.4 ms instead of 5 µs while another process kept
+    the cores busy (BoTorch's ``gen_candidates_scipy`` limits BLAS the same way)."""
     old = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        yield
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
     finally:
         torch.set_num_threads(old)
 
