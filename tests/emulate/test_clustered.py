@@ -78,3 +78,25 @@ def test_simulated_power_holds_its_level_and_grows_with_the_effect_and_the_draws
     n, tried = draws_for_power(model, 16, 5, delta=0.15, sims=100, seed=4, max_draws=32)
     power = dict(tried)
     assert n is not None and power[n] >= 0.8 and all(p < 0.8 for k, p in power.items() if k < n)
+
+
+def test_the_pair_level_summary_judges_pairs_and_adjusts_for_the_family():
+    """4 pairs × 3 draws: BO succeeds where top-10 fails on every unit of every pair — a difference of 1 in
+    each pair, so the sign-flip p is 2/16 (the observed pattern and its mirror) before Holm; a method equal to
+    top-10 everywhere has p = 1.  Through ``study_summary`` with each unit's pair."""
+    from bakgrasp.emulate.study import study_summary
+
+    pairs = [f"p{j}" for j in range(4) for _ in range(3)]
+    first = {
+        "topk": np.zeros((12, 2), dtype=int),
+        "bak": np.full((12, 2), 3),
+        "se": np.zeros((12, 2), dtype=int),
+        "random": np.zeros((12, 2), dtype=int),
+    }
+    s = study_summary(first, trials=10, seed=0, pairs=pairs)["pair_level"]
+    assert s["pairs"] == 4
+    bak = s["methods"]["bak"]
+    assert bak["success"] == 1.0 and bak["vs_topk"]["diff"] == 1.0 and bak["vs_topk"]["ci95"] == [1.0, 1.0]
+    assert bak["vs_topk"]["p_unadjusted"] == 2 / 16
+    assert bak["vs_topk"]["p"] == min(1.0, 3 * 2 / 16)  # Holm over bak, se, random: the smallest p times 3
+    assert s["methods"]["se"]["vs_topk"]["p"] == 1.0

@@ -12,6 +12,8 @@ the same units) and each unit's pair ``pairs`` [units].
   labels exchangeable within a unit) every pair's mean difference is as likely negated; the p-value is the
   share of the 2^P sign patterns (all of them up to 16 pairs, else a seeded sample) whose mean is at least as
   extreme.  One-sided (``greater``: the first method better) or two-sided.
+* :func:`pair_level` — both, per method and against the reference methods (Holm-adjusted), for the study's
+  summary.
 * :func:`simulate_power` / :func:`draws_for_power` — power by simulation under a model fitted to the dev
   draws: pair j's success logit ~ N(μ, τ²), a draw's effect on the pair ~ N(0, σ²), shared by the two methods
   (the common random numbers: same scenes, same placements), the runs Bernoulli; the second method's
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import functools
 import itertools
-from typing import Literal, Sequence
+from typing import Any, Literal, Sequence
 
 import numpy as np
 from scipy.special import expit, logit
@@ -50,12 +52,45 @@ def cluster_bootstrap(
     x = np.asarray(x, dtype=np.float64)
     groups = _groups(pairs)
     rng = np.random.default_rng(seed)
-    stats = np.empty(resamples)
-    for b in range(resamples):
-        drawn = rng.integers(0, len(groups), size=len(groups))
-        stats[b] = np.concatenate([x[rng.choice(groups[j], size=len(groups[j]))] for j in drawn]).mean()
+    drawn = rng.integers(0, len(groups), size=(resamples, len(groups)))
+    sizes = {len(g) for g in groups}
+    if len(sizes) == 1:  # every pair has as many units (the study's design): one vectorised draw
+        (u,) = sizes
+        table = x[np.stack(groups)]  # [pairs, u]
+        stats = table[drawn[..., None], rng.integers(0, u, size=(resamples, len(groups), u))].mean(axis=(1, 2))
+    else:
+        stats = np.array(
+            [np.concatenate([x[rng.choice(groups[j], size=len(groups[j]))] for j in row]).mean() for row in drawn]
+        )
     a = (1 - level) / 2
     return float(x.mean()), [float(v) for v in np.quantile(stats, [a, 1 - a])]
+
+
+def pair_level(
+    rate: dict[str, np.ndarray], pairs: Sequence[str], seed: int, refs: Sequence[str] = ("topk", "random")
+) -> dict[str, Any]:
+    """Per method its success (the mean per-unit rate) with the pair-level interval; against each of ``refs``
+    the mean paired difference, its pair-level interval and the two-sided sign-flip p over the pairs'
+    mean differences, Holm-adjusted across the methods of one comparison."""
+    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
+    from statsmodels.stats.multitest import multipletests
+
+    out: dict[str, Any] = {"pairs": len(set(pairs)), "methods": {}}
+    for m, r in rate.items():
+        mean, ci = cluster_bootstrap(r, pairs, seed=seed)
+        out["methods"][m] = {"success": round(mean, 4), "ci95": [round(v, 4) for v in ci]}
+    for ref in [r for r in refs if r in rate]:
+        others = [m for m in rate if m != ref and not (ref == "random" and m == "topk")]
+        ps = []
+        for m in others:
+            d = rate[m] - rate[ref]
+            mean, ci = cluster_bootstrap(d, pairs, seed=seed)
+            ps.append(signflip_p(pair_means(d, pairs)))
+            out["methods"][m][f"vs_{ref}"] = {"diff": round(mean, 4), "ci95": [round(v, 4) for v in ci]}
+        adj = multipletests(np.asarray(ps), method="holm")[1] if ps else []
+        for m, p_raw, p_adj in zip(others, ps, adj):
+            out["methods"][m][f"vs_{ref}"].update(p=round(float(p_adj), 5), p_unadjusted=round(p_raw, 5))
+    return out
 
 
 def signflip_p(

@@ -24,6 +24,8 @@ numbers: methods are compared on the same placements) and the robot does not re-
   zero), Holm-adjusted across the methods of one comparison;
 * ``topk_fails``: the same on the units where top-10 never succeeds — selected on top-10's outcome, so
   descriptive only (no p);
+* ``pair_level``: the same per method and comparisons with the units clustered by their object–task pair
+  (:mod:`.clustered`: the two-stage bootstrap over pairs, then units; the pair-level sign-flip test);
 * ``power``: per comparison the smallest difference in success rate the design detects with 80 % power at
   α = 0.05 (two-sided, paired normal approximation): (z₀.₉₇₅ + z₀.₈) · sd(d) / √units.
 """
@@ -36,6 +38,7 @@ import numpy as np
 from scipy import stats
 
 from .cell import SUCCESS
+from .clustered import pair_level
 
 
 def replacement(seed: int, unit: str, run: int, trial: int, xy: float, yaw_deg: float) -> tuple[float, float, float]:
@@ -100,9 +103,12 @@ def mdd(d: np.ndarray, alpha: float = 0.05, power: float = 0.8) -> float:
     return float(effect * sd)
 
 
-def study_summary(first: dict[str, np.ndarray], trials: int, seed: int, resamples: int = 4000) -> dict[str, Any]:
+def study_summary(
+    first: dict[str, np.ndarray], trials: int, seed: int, resamples: int = 4000, pairs: Sequence[str] | None = None
+) -> dict[str, Any]:
     """The study's statistics (module docstring) from ``first``: per method the first-success trial of
-    every run of every unit, [units, runs] (0: none; top-10 included as ``topk``)."""
+    every run of every unit, [units, runs] (0: none; top-10 included as ``topk``); with each unit's
+    object–task pair ``pairs``, also the pair-level ones (:func:`.clustered.pair_level`)."""
     methods = list(first)
     units = len(next(iter(first.values()))) if first else 0
     ok = {m: (np.asarray(v) > 0) for m, v in first.items()}
@@ -147,6 +153,8 @@ def study_summary(first: dict[str, np.ndarray], trials: int, seed: int, resample
                     "success_ci95": _boot_mean(r, jdx) if len(fails) > 1 else None,
                 }
         out["topk_fails"] = sub
+    if pairs is not None and units > 1:
+        out["pair_level"] = pair_level(rate, pairs, seed)
     vals = [v for v in out["power"].values() if v is not None]
     out["power"]["detectable_at_80"] = round(max(vals), 4) if vals else None
     out["power"]["note"] = (

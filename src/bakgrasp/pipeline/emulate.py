@@ -234,7 +234,8 @@ def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any
     over its units (:func:`.study.study_summary`)."""
     ex, study = st["experiments"], st["study"]
     methods = ["topk", *ex.methods]
-    stats = study_summary(first_successes(results, methods), ex.trials, int(st["seed"]))
+    pairs = [k.split("/", 1)[1] for k in results]  # "draw/object/task" → its pair
+    stats = study_summary(first_successes(results, methods), ex.trials, int(st["seed"]), pairs=pairs)
     nov = {}
     for r in results.values():
         if r.get("novelty") is not None:
