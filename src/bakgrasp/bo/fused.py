@@ -48,6 +48,15 @@ def _members(t: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     return t.index_select(0, idx)
 
 
+def sq_dist(a: torch.Tensor, b: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+    """Squared distances [A, r, s] between a [A, r, m] and b [A, s, m] as ‖a‖² + ‖b‖² − 2ab (a batched
+    matrix product, not an [A, r, s, m] difference tensor), both shifted by ``centre`` [A, 1, m] first (the
+    training points' mean, as GPyTorch's ``sq_dist`` does, so that the cancellation stays small)."""
+    a, b = a - centre, b - centre
+    d2 = a.pow(2).sum(-1, keepdim=True) + b.pow(2).sum(-1).unsqueeze(-2) - 2 * a @ b.transpose(-1, -2)
+    return d2.clamp_min(0.0)
+
+
 class FusedMLL:
     """−MLL per member of a batched engine GP as a function of its raw parameters (module docstring)."""
 
@@ -86,7 +95,7 @@ class FusedMLL:
             base = kern.base_kernel
             ls = base.raw_lengthscale_constraint.transform(raw[self.names[3 + 2 * j]])  # [A, 1, m]
             z = Z[..., dims] / ls
-            d2 = (z.unsqueeze(-2) - z.unsqueeze(-3)).pow(2).sum(-1)
+            d2 = sq_dist(z, z, z.mean(-2, keepdim=True))
             K = K + (w[:, j] * os)[:, None, None] * torch.exp(-0.5 * d2)
             prior = prior + kern.outputscale_prior.log_prob(os) + base.lengthscale_prior.log_prob(ls).flatten(1).sum(-1)
         L = torch.linalg.cholesky(K)
@@ -150,6 +159,7 @@ class FusedPosterior:
                 for kern, dims in ((k.k_se, slice(0, k.d)), (k.k_phi, slice(k.d, k.d + k.m)))
             ]
             self.c = model.mean_module.constant.detach().reshape(-1)
+            self.centre = [self.Z[..., dims].mean(-2, keepdim=True) for dims, _, _ in self.parts]  # [G, 1, m]
             K = self.cov(torch.arange(len(self.w)), self.Z, self.Z)
             K = K + torch.diag_embed(model.likelihood.noise.detach().reshape(-1, 1).expand(-1, self.Z.shape[1]))
             self.L = torch.linalg.cholesky(K)
@@ -161,7 +171,7 @@ class FusedPosterior:
         out = 0.0
         for j, (dims, os, ls) in enumerate(self.parts):
             a, b = z1[..., dims] / _members(ls, idx), z2[..., dims] / _members(ls, idx)
-            d2 = (a.unsqueeze(-2) - b.unsqueeze(-3)).pow(2).sum(-1)
+            d2 = sq_dist(a, b, _members(self.centre[j], idx) / _members(ls, idx))
             out = out + (w[:, j] * _members(os, idx))[:, None, None] * torch.exp(-0.5 * d2)
         return out
 
