@@ -2,8 +2,8 @@
 
     python scripts/bo_first_runs.py DATA_BO_DIR OUT_DIR RUNS [METHOD ...]
 
-e.g. the like-sized default-engine baseline of the engine-fidelity rerun (README):
-    python scripts/bo_first_runs.py outputs/paper/data/bo reports/paper/bo_fidelity/adam 10 random se phi sum bak
+e.g. the like-sized shortcut-engine baseline of the engine-fidelity rerun (docs/results.md):
+    python scripts/bo_first_runs.py outputs/fast/data/bo reports/paper/bo_fidelity/adam 10 random se phi sum bak
 """
 
 from __future__ import annotations

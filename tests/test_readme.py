@@ -170,3 +170,21 @@ def test_a_network_candidate_is_kept_only_below_the_reference_validation_loss(tm
     assert [(r[0], r[3]) for r in rows] == [("z_before", None), ("a_worse", False), ("b_better", True)]
     page = readme.learn_tried(tmp_path)
     assert "| b_better | change b_better | 40 (30) | 0.1900 |" in page and "**yes**" in page
+
+
+def test_the_branin_rules_answer_the_question_from_the_curves(tmp_path):
+    """BRANIN_CLAIMS on constructed curves (half-widths 0.1): where k_φ is ahead of SE at s = 0.5 and BAK with
+    it, BAK keeps the gain; where k_φ ends behind SE at s = 0 and BAK level with SE, BAK avoids the loss; and
+    each answer turns when BAK's curve does."""
+    folder = tmp_path / readme.PAPER_BO
+    folder.mkdir(parents=True)
+    assert readme.branin_verdict(tmp_path) is None
+    helps = {"se": [1.0] * 100, "phi": [0.5] * 100, "bak": [0.55] * 100}
+    misleads = {"se": [0.5] * 50 + [0.01] * 50, "phi": [0.8] * 100, "bak": [0.6] * 50 + [0.05] * 50}
+    _write_curves(folder / "branin_fid50.csv", helps)
+    _write_curves(folder / "branin_fid0.csv", misleads)
+    want = {"keeps the gain": True, "avoids the loss": True, "phi helps": True, "phi misleads": True}
+    assert readme.branin_verdict(tmp_path) == want
+    _write_curves(folder / "branin_fid50.csv", {**helps, "bak": [0.95] * 100})  # level with SE: no gain kept
+    _write_curves(folder / "branin_fid0.csv", {**misleads, "bak": [0.6] * 100})  # behind SE at trial 100
+    assert readme.branin_verdict(tmp_path) == {**want, "keeps the gain": False, "avoids the loss": False}

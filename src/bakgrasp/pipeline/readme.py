@@ -361,6 +361,11 @@ def _curve_means(path: Path) -> dict[str, dict[int, float]]:
     return {m: {t: v[0] for t, v in c.items()} for m, c in _curves(path).items()}
 
 
+def _digits(bench: str) -> int:
+    """Decimals for a benchmark's costs: Rastrigin's are large, Branin's regrets small."""
+    return 1 if bench.startswith("rastrigin") else 3 if bench.startswith("branin") else 2
+
+
 def bo_table(root: Path, folder: str) -> str:
     """Mean best cost at trials 20 / 40 / last per benchmark and method, from ``folder``'s summary and CSVs."""
     base = root / folder
@@ -381,7 +386,7 @@ def bo_table(root: Path, folder: str) -> str:
         if b not in s:
             continue
         means = _curve_means(base / f"{b}.csv")
-        nd = 1 if b.startswith("rastrigin") else 2
+        nd = _digits(b)
         best = {t: min(means[m][t] for m in methods) for t in marks}
         cells = []
         for m in methods:
@@ -391,9 +396,28 @@ def bo_table(root: Path, folder: str) -> str:
     return "\n".join(lines)
 
 
+PAPER_BO = "reports/paper/bo"  # the paper profile's suite, converged engine (bo.engine=converged)
+PAPER_BO_FAST = "reports/paper/bo_fast"  # the same suite and seeds with the shortcut engine (bo.engine=fast)
+
+
+def _pending(root: Path, folder: str) -> str | None:
+    """A note in place of a table whose suite has not run yet (the converged paper suite takes hours here)."""
+    if (root / folder / "summary.json").is_file():
+        return None
+    return (
+        f"Not run yet (`{folder}/`): the paper profile's suite with the converged engine, "
+        "`python stages/bo_bench.py profile=paper …` (above)."
+    )
+
+
 @table("paper-bo")
 def paper_bo(root: Path) -> str:
-    return bo_table(root, "reports/paper/bo")
+    return _pending(root, PAPER_BO) or bo_table(root, PAPER_BO)
+
+
+@table("paper-bo-fast")
+def paper_bo_fast(root: Path) -> str:
+    return bo_table(root, PAPER_BO_FAST)
 
 
 def _v(a: dict, m: str, t: int, nd: int = 2) -> str:
@@ -521,39 +545,100 @@ def bo_claims(root: Path, folder: str) -> dict[str, bool]:
     return {k: bool(rule(c[b])) for k, (_, b, rule, _) in BO_CLAIMS.items() if b in c}
 
 
+def _claims_table(root: Path, claims: dict, folder: str, other: str | None, label: str) -> list[str]:
+    """One row per rule of ``claims`` whose benchmark ``folder`` ran: the rule, its verdict and numbers, and
+    (when ``other`` ran it too) the verdict there, marked where it differs."""
+    c = _suite_curves(root, folder)
+    o = _suite_curves(root, other) if other else {}
+    yes = {True: "**holds**", False: "**does not hold**"}
+    lines = [
+        f"| the question | rule | here | numbers | {label} |" if other else "| the question | rule | here | numbers |",
+        "|---|---|---|---|---|" if other else "|---|---|---|---|",
+    ]
+    for k, (quote, b, rule, numbers) in claims.items():
+        if b not in c:
+            continue
+        row = f'| *"{quote}"* | {k} | {yes[bool(rule(c[b]))]} | {numbers(c[b])} |'
+        if other and b in o:
+            there = bool(rule(o[b]))
+            mark = " — **differs**" if there != bool(rule(c[b])) else ""
+            row += f" {yes[there].strip('*')}{mark}: {numbers(o[b])} |"
+        elif other:
+            row += " not run |"
+        lines.append(row)
+    return lines
+
+
 @table("paper-bo-claims")
 def paper_bo_claims(root: Path) -> str:
-    folder = "reports/paper/bo"
-    c = _suite_curves(root, folder)
+    if _pending(root, PAPER_BO):
+        return _pending(root, PAPER_BO)
+    c = _suite_curves(root, PAPER_BO)
     lines = [
-        f"Each claim as a rule on the mean curves of `{folder}/` (the rules: `bakgrasp.pipeline.readme.BO_CLAIMS`; "
-        "± the 95 % Student-t half-width at that trial):",
+        f"Each claim as a rule on the mean curves of `{PAPER_BO}/` (converged engine; the rules: "
+        "`bakgrasp.pipeline.readme.BO_CLAIMS`; ± the 95 % Student-t half-width at that trial), beside the verdict "
+        f"of the same rule on the shortcut engine's run of the same seeds (`{PAPER_BO_FAST}/`):",
         "",
-        "| the paper (Sec. 4.1) | rule | here | numbers |",
-        "|---|---|---|---|",
+        *_claims_table(root, BO_CLAIMS, PAPER_BO, PAPER_BO_FAST, "shortcut engine (`fast`)"),
     ]
-    for k, (quote, b, rule, numbers) in BO_CLAIMS.items():
-        if b in c:
-            lines.append(
-                f'| *"{quote}"* | {k} | {"**holds**" if rule(c[b]) else "**does not hold**"} | {numbers(c[b])} |'
-            )
     beyond = [m for m in ("pibo", "bak_pibo") if all(m in a for a in c.values())]
     if beyond:
         lines += [
             "",
             "Beyond the paper, at trial 100: "
-            + "; ".join(
-                f"{_bench_label(b)}: {_at(a, beyond + ['se', 'bak'], 100, 1 if b.startswith('rastrigin') else 2)}"
-                for b, a in c.items()
-            )
+            + "; ".join(f"{_bench_label(b)}: {_at(a, beyond + ['se', 'bak'], 100, _digits(b))}" for b, a in c.items())
             + ".",
         ]
     return "\n".join(lines)
 
 
+@table("paper-bo-claims-fast")
+def paper_bo_claims_fast(root: Path) -> str:
+    return "\n".join(
+        [
+            f"The same rules on the mean curves of `{PAPER_BO_FAST}/` (the shortcut engine):",
+            "",
+            *_claims_table(root, BO_CLAIMS, PAPER_BO_FAST, None, ""),
+        ]
+    )
+
+
+def branin_verdict(root: Path) -> dict[str, bool] | None:
+    """The Branin question's answer under the converged engine: does BAK keep k_φ's gain where φ helps
+    (s = 0.5: ahead of SE and not behind k_φ at trial 25) and avoid its loss where φ misleads (s = 0: not
+    behind SE at trial 100)?  None before the suite has run them."""
+    c = _suite_curves(root, PAPER_BO)
+    if not {"branin_fid50", "branin_fid0"} <= c.keys():
+        return None
+    r = {k: bool(rule(c[b])) for k, (_, b, rule, _) in BRANIN_CLAIMS.items()}
+    keys = list(BRANIN_CLAIMS)
+    return {"keeps the gain": r[keys[1]] and r[keys[2]], "avoids the loss": r[keys[4]], "phi helps": r[keys[0]],
+            "phi misleads": r[keys[3]]}  # fmt: skip
+
+
+@table("bo-branin")
+def bo_branin(root: Path) -> str:
+    v = branin_verdict(root)
+    if v is None:
+        return f"Not run yet (`{PAPER_BO}/branin_fid50.csv`, `branin_fid0.csv`)."
+    lines = [
+        f"The rules (`bakgrasp.pipeline.readme.BRANIN_CLAIMS`, committed before the run) on the mean curves of "
+        f"`{PAPER_BO}/` (converged engine, 40 runs; ± the 95 % Student-t half-width), beside the shortcut "
+        f"engine's run of the same seeds (`{PAPER_BO_FAST}/`, where it ran them):",
+        "",
+        *_claims_table(root, BRANIN_CLAIMS, PAPER_BO, PAPER_BO_FAST, "shortcut engine (`fast`)"),
+        "",
+        f"The answer: φ {'helps' if v['phi helps'] else 'does not help (by the rule)'} at s = 0.5 and "
+        f"{'misleads' if v['phi misleads'] else 'does not mislead (by the rule)'} at s = 0; BAK "
+        f"{'keeps' if v['keeps the gain'] else 'does not keep'} k_φ's gain and "
+        f"{'avoids' if v['avoids the loss'] else 'does not avoid'} its loss.",
+    ]
+    return "\n".join(lines)
+
+
 FIDELITY = "reports/paper/bo_fidelity"  # the suite with the GP fitted (and EI optimised) to convergence
 FIDELITY_RUNS = {"lbfgs_fit": "L-BFGS fit", "lbfgs_both": "L-BFGS fit + acquisition"}
-FIDELITY_BASE = f"{FIDELITY}/adam"  # the default engine, same runs (the 40-run suite's first ones)
+FIDELITY_BASE = f"{FIDELITY}/adam"  # the shortcut engine, same runs (the 40-run suite's first ones)
 
 
 def _level_vs(a: tuple[float, float], b: tuple[float, float]) -> str:
@@ -571,18 +656,18 @@ def _bench_label(b: str) -> str:
 
 @table("paper-bo-lbfgs")
 def paper_bo_lbfgs(root: Path) -> str:
-    """The engine-fidelity rerun: the suite with the convergence options against the default
+    """The engine-fidelity rerun: the suite with the convergence options against the shortcut
     engine on the same runs, and which claim rules hold under each."""
     runs = {k: f"{FIDELITY}/{k}" for k in FIDELITY_RUNS if (root / FIDELITY / k / "summary.json").is_file()}
     if not runs or not (root / FIDELITY_BASE / "summary.json").is_file():
         return f"Not run yet (`{FIDELITY}/<adam|{'|'.join(FIDELITY_RUNS)}>/`)."
     yes = {True: "holds", False: "does not hold"}
-    full = bo_claims(root, "reports/paper/bo")
+    full = bo_claims(root, PAPER_BO_FAST)
     base = bo_claims(root, FIDELITY_BASE)
     alt = {k: bo_claims(root, f) for k, f in runs.items()}
     n = read_json(root / FIDELITY_BASE / "summary.json")["source"]["runs"]
     lines = [
-        f"Default engine, the same {n} runs (the first {n} of the 40-run suite):",
+        f"Shortcut engine (`fast`), the same {n} runs (the first {n} of its 40-run suite):",
         "",
         bo_table(root, FIDELITY_BASE),
         "",
@@ -590,7 +675,7 @@ def paper_bo_lbfgs(root: Path) -> str:
     for k, f in runs.items():
         lines += [f"{FIDELITY_RUNS[k]}:", "", bo_table(root, f), ""]
     lines += [
-        f"| claim rule | default, 40 runs | default, {n} runs | " + " | ".join(FIDELITY_RUNS[k] for k in runs) + " |",
+        f"| claim rule | fast, 40 runs | fast, {n} runs | " + " | ".join(FIDELITY_RUNS[k] for k in runs) + " |",
         "|---|---|---|" + "---|" * len(runs),
     ]
     for rule in full:
@@ -616,17 +701,17 @@ def paper_bo_lbfgs(root: Path) -> str:
             "",
             f"**{FIDELITY_RUNS[k]}** ({', '.join(_bench_label(b) for b in c)}): "
             + (
-                f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' default engine: "
+                f"{len(changed)} of {len(alt[k])} claim rules change against the same runs' shortcut engine: "
                 + "; ".join(
-                    f"*{r}* — here {BO_CLAIMS[r][3](c[BO_CLAIMS[r][1]])}, default {BO_CLAIMS[r][3](d[BO_CLAIMS[r][1]])}"
+                    f"*{r}* — here {BO_CLAIMS[r][3](c[BO_CLAIMS[r][1]])}, fast {BO_CLAIMS[r][3](d[BO_CLAIMS[r][1]])}"
                     for r in changed
                 )
                 + "."
                 if changed
                 else f"none of the {len(alt[k])} claim rules it can judge changes against the same runs' "
-                "default engine."
+                "shortcut engine."
             )
-            + " Final means (trial 100) apart from the default engine's by their 95 % intervals: "
+            + " Final means (trial 100) apart from the shortcut engine's by their 95 % intervals: "
             + ("; ".join(apart) if apart else "none")
             + f" (of {len(cells)} benchmark × GP-method cells)."
             + (f" The run took {secs / 60:.0f} min here (`seconds` in its summary)." if secs else ""),
@@ -637,16 +722,93 @@ def paper_bo_lbfgs(root: Path) -> str:
 PHI_METHODS = ("se", "phi", "sum", "bak", "pibo", "bak_pibo")
 
 
+ENGINE_CHECK = "reports/paper/bo_engine_check.json"
+BO_PROFILE = "reports/benchmarks/bo_profile.json"
+
+
+@table("bo-profile")
+def bo_profile(root: Path) -> str:
+    """Where the converged engine's time goes, per trial, with each L-BFGS-B driver (the profile benchmark)."""
+    if not (root / BO_PROFILE).is_file():
+        return f"Not run yet (`{BO_PROFILE}`: `python scripts/bench.py bo_profile`)."
+    d = read_json(root / BO_PROFILE)
+    lines = [
+        f"{d['bench']}, {d['runs']} runs × {d['methods']} methods, {d['trials']} trials, seconds per trial "
+        f"(`{BO_PROFILE}`, {d['machine']['cpu']}, {d['machine']['date']}):",
+        "",
+        "| L-BFGS-B driver | per trial | GP fit | its evaluations | acquisition | its evaluations |",
+        "|---|---|---|---|---|---|",
+    ]
+    for k, v in d["drivers"].items():
+        lines.append(
+            f"| {'BoTorch `fmin_l_bfgs_b_batched`' if k == 'botorch' else 'bakgrasp `minimize_batched`'} | "
+            f"{v['seconds_per_trial']:.2f} | {v['fit_s']:.2f} | {v['fit_evals']:.0f} in {v['fit_evals_s']:.2f} | "
+            f"{v['acq_s']:.2f} | {v['acq_evals']:.0f} in {v['acq_evals_s']:.2f} |"
+        )
+    ops = ", ".join(f"`{o['op']}` {o['self_cpu_s']:.2f} s ({o['calls']:,} calls)" for o in d["top_ops"][:5])
+    lines += [
+        "",
+        f"Same result with both drivers: {d['same_result']}; {d['speedup']:.2f}× faster per trial. The time left "
+        "is in the evaluations (their count is set by the slowest of the members × starts) and in the engine "
+        f"outside the optimisers; `torch.profiler` over a 3-trial run, most self CPU time: {ops}.",
+    ]
+    return "\n".join(lines)
+
+
+@table("bo-engine-check")
+def bo_engine_check(root: Path) -> str:
+    """The converged engine against the per-run BoTorch loop: regret at trials 25/50/100, the declared rule."""
+    if not (root / ENGINE_CHECK).is_file():
+        return f"Not run yet (`{ENGINE_CHECK}`: `python scripts/bo_engine_check.py`)."
+    d = read_json(root / ENGINE_CHECK)
+
+    def ci(v: list[float], nd: int) -> str:
+        return f"{v[0]:.{nd}f} [{v[1]:.{nd}f}, {v[2]:.{nd}f}]"
+
+    lines = [
+        f"`{METHOD_NAMES[d['method']]}`, {d['runs']} runs × {d['trials']} trials per benchmark, mean regret [95 % "
+        "Student-t interval] of the converged engine (all runs in one batch) and of the per-run BoTorch loop at the "
+        f"same settings (`{ENGINE_CHECK}`):",
+        "",
+        "| benchmark | trial | converged engine | per-run loop | engine's mean inside the loop's interval | Welch p |",
+        "|---|---|---|---|---|---|",
+    ]
+    for b, rows in d["benchmarks"].items():
+        for t, v in rows.items():
+            nd = _digits(b)
+            lines.append(
+                f"| {_bench_label(b)} | {t} | {ci(v['converged'], nd)} | {ci(v['loop'], nd)} | "
+                f"{'yes' if v['inside'] else '**no**'} | {v['welch_p']:.2f} |"
+            )
+    lines += [
+        "",
+        f"The rule (stated in `scripts/bo_engine_check.py` before the run): {d['rule']} — "
+        f"**{'holds' if d['goal_holds'] else 'does not hold'}**. Made by `{d['provenance']['command']}` at commit "
+        f"{d['provenance']['commit'][:7]}.",
+    ]
+    return "\n".join(lines)
+
+
 @table("phi-study")
 def phi_study(root: Path) -> str:
-    s = read_json(root / "reports/paper/bo/summary.json")["phi_study"]
+    return _pending(root, PAPER_BO) or phi_study_table(root, PAPER_BO)
+
+
+@table("phi-study-fast")
+def phi_study_fast(root: Path) -> str:
+    return phi_study_table(root, PAPER_BO_FAST)
+
+
+def phi_study_table(root: Path, folder: str) -> str:
+    """The φ study of ``folder``'s suite: final costs per φ variant, and each method's worst φ against SE."""
+    s = read_json(root / folder / "summary.json")["phi_study"]
     first = next(iter(s.values()))["exact"]
     methods = [m for m in PHI_METHODS if m in first]
     m0 = first[methods[0]]
     lines = [
         f"Final mean best cost (trial {m0['trials']}, {m0['runs']} runs, ± the 95 % Student-t half-width) with "
         "degraded warpings (definitions in [docs/bo.md](docs/bo.md)); SE does not use φ, so its column is the "
-        "same in every row (`reports/paper/bo/summary.json`, `phi_study`).",
+        f"same in every row (`{folder}/summary.json`, `phi_study`).",
         "",
         "| benchmark, φ | " + " | ".join(METHOD_NAMES[m] for m in methods) + " |",
         "|---" * (len(methods) + 1) + "|",
@@ -1334,16 +1496,43 @@ def summary(root: Path) -> str:
                 "`reports/synthetic_eval.json`",
             )
         )
-    claims = bo_claims(root, "reports/paper/bo")
-    if claims:
+    claims, fast = bo_claims(root, PAPER_BO), bo_claims(root, PAPER_BO_FAST)
+    if fast and not claims:
         rows.append(
             (
-                "BO, paper profile (40 runs × 100 trials): the paper's claims that hold here",
-                f"{sum(claims.values())} of {len(claims)}",
+                "BO, paper profile (40 runs × 100 trials, the shortcut engine; the converged rerun is pending): the "
+                "paper's claims that hold here",
+                f"{sum(fast.values())} of {len(fast)}",
+                "–",
+                "–",
+                f"{len(fast)} of {len(fast)}",
+                f"`{PAPER_BO_FAST}/`",
+            )
+        )
+    if claims:
+        differ = sum(fast.get(k, v) != v for k, v in claims.items())
+        rows.append(
+            (
+                "BO, paper profile (40 runs × 100 trials, converged engine): the paper's claims that hold here",
+                f"{sum(claims.values())} of {len(claims)} ({differ} differ from the shortcut engine's verdicts, "
+                f"{sum(fast.values())} of {len(fast)})",
                 "–",
                 "–",
                 f"{len(claims)} of {len(claims)}",
-                "`reports/paper/bo/`",
+                f"`{PAPER_BO}/`",
+            )
+        )
+    v = branin_verdict(root)
+    if v is not None:
+        rows.append(
+            (
+                "BO beyond the paper (Branin, φ a biased low-fidelity simulator): BAK keeps k_φ's gain / avoids "
+                "its loss",
+                f"{'yes' if v['keeps the gain'] else 'no'} / {'yes' if v['avoids the loss'] else 'no'}",
+                "–",
+                "SE, k_φ",
+                "–",
+                f"`{PAPER_BO}/` (docs/results.md)",
             )
         )
     rows += _emulation_rows(root)
@@ -1358,6 +1547,26 @@ def summary(root: Path) -> str:
                 f"A baseline is ahead of the network on {', '.join(behind)}."
                 if behind
                 else "No baseline is ahead of the network on a judged metric."
+            ),
+        ]
+    if claims:
+        changed = [k for k, v in claims.items() if k in fast and fast[k] != v]
+        lines += [
+            "",
+            "BO: the verdicts are the converged engine's (every member's GP fit and acquisition to L-BFGS-B's "
+            "convergence). "
+            + (
+                "Where they differ from the shortcut engine's (a few Adam steps per trial, the verdicts until this "
+                "round): "
+                + "; ".join(
+                    f"*{k}* {'holds' if claims[k] else 'does not hold'} (shortcut: "
+                    f"{'holds' if fast[k] else 'does not hold'})"
+                    for k in changed
+                )  # fmt: skip
+                + " (docs/results.md)."
+                if changed
+                else "Each is the same as the shortcut engine's (a few Adam steps per trial, the verdicts until this "
+                "round)."
             ),
         ]
     return "\n".join(lines)
@@ -1388,15 +1597,19 @@ def measured(root: Path) -> str:
                 "reports/paper/learn/train.json",
             )
         )
-    if (paper / "bo/summary.json").is_file():
-        rows.append(
-            (
-                "bo_bench, paper profile",
-                f"{read_json(paper / 'bo/summary.json')['seconds'] / 60:.1f} min",
-                "paper profile",
-                "reports/paper/bo/summary.json",
+    for folder in (PAPER_BO, PAPER_BO_FAST):
+        if (root / folder / "summary.json").is_file():
+            b = read_json(root / folder / "summary.json")
+            rows.append(
+                (
+                    f"bo_bench, paper profile, engine `{b.get('engine', 'fast')}`",
+                    f"{b['seconds'] / 60:.1f} min ({', '.join(k for k in b if k in BENCH_NAMES)}"
+                    + (", the φ study" if "phi_study" in b else "")
+                    + ")",
+                    "paper profile",
+                    f"{folder}/summary.json",
+                )
             )
-        )
     if (root / STUDY / "emulate.json").is_file():
         e = read_json(root / STUDY / "emulate.json")
         rows.append(
