@@ -495,42 +495,33 @@ def _apart(a: dict, m: str, other: str, t: int) -> str:
 # s = 0.5 and s = 0; the proxies' quality was declared first: reports/declared/bo_proxies.json).  The question
 # is the paper's motivating one: does BAK keep k_φ's gain where φ helps, and avoid its loss where φ misleads?
 # Stated before any run on them (commit "Declare the Branin rules ..."); same form as BO_CLAIMS.
+def _vs_rule(question: str, bench: str, m: str, other: str, t: int, ok: set[str]) -> tuple:
+    """A rule in BO_CLAIMS' form: method m against ``other`` at trial t by the intervals is one of ``ok``."""
+    return (
+        question,
+        bench,
+        lambda a: _apart(a, m, other, t) in ok,
+        lambda a: f"trial {t}: {_at(a, [m, other], t, 3)}",
+    )
+
+
+AHEAD, NOT_BEHIND, BEHIND = {"lower"}, {"lower", "level"}, {"higher"}  # costs: lower is better
 BRANIN_CLAIMS: dict[str, tuple[str, str, Callable, Callable]] = {
-    "s = 0.5: k_φ ahead of SE at trial 25 (φ helps)": (
-        "does φ help?",
-        "branin_fid50",
-        lambda a: _apart(a, "phi", "se", 25) == "lower",
-        lambda a: f"trial 25: {_at(a, ['phi', 'se'], 25, 3)}",
+    "s = 0.5: k_φ ahead of SE at trial 25 (φ helps)": _vs_rule("does φ help?", "branin_fid50", "phi", "se", 25, AHEAD),
+    "s = 0.5: BAK ahead of SE at trial 25 (keeps the gain)": _vs_rule(
+        "does BAK keep k_φ's gain?", "branin_fid50", "bak", "se", 25, AHEAD
     ),
-    "s = 0.5: BAK ahead of SE at trial 25 (keeps the gain)": (
-        "does BAK keep k_φ's gain?",
-        "branin_fid50",
-        lambda a: _apart(a, "bak", "se", 25) == "lower",
-        lambda a: f"trial 25: {_at(a, ['bak', 'se'], 25, 3)}",
+    "s = 0.5: BAK not behind k_φ at trial 25": _vs_rule(
+        "does BAK keep k_φ's gain?", "branin_fid50", "bak", "phi", 25, NOT_BEHIND
     ),
-    "s = 0.5: BAK not behind k_φ at trial 25": (
-        "does BAK keep k_φ's gain?",
-        "branin_fid50",
-        lambda a: _apart(a, "bak", "phi", 25) != "higher",
-        lambda a: f"trial 25: {_at(a, ['bak', 'phi'], 25, 3)}",
+    "s = 0: k_φ behind SE at trial 100 (φ misleads)": _vs_rule(
+        "does φ mislead?", "branin_fid0", "phi", "se", 100, BEHIND
     ),
-    "s = 0: k_φ behind SE at trial 100 (φ misleads)": (
-        "does φ mislead?",
-        "branin_fid0",
-        lambda a: _apart(a, "phi", "se", 100) == "higher",
-        lambda a: f"trial 100: {_at(a, ['phi', 'se'], 100, 3)}",
+    "s = 0: BAK not behind SE at trial 100 (avoids k_φ's loss)": _vs_rule(
+        "does BAK avoid k_φ's loss?", "branin_fid0", "bak", "se", 100, NOT_BEHIND
     ),
-    "s = 0: BAK not behind SE at trial 100 (avoids k_φ's loss)": (
-        "does BAK avoid k_φ's loss?",
-        "branin_fid0",
-        lambda a: _apart(a, "bak", "se", 100) != "higher",
-        lambda a: f"trial 100: {_at(a, ['bak', 'se'], 100, 3)}",
-    ),
-    "s = 0: BAK ahead of k_φ at trial 100": (
-        "does BAK avoid k_φ's loss?",
-        "branin_fid0",
-        lambda a: _apart(a, "bak", "phi", 100) == "lower",
-        lambda a: f"trial 100: {_at(a, ['bak', 'phi'], 100, 3)}",
+    "s = 0: BAK ahead of k_φ at trial 100": _vs_rule(
+        "does BAK avoid k_φ's loss?", "branin_fid0", "bak", "phi", 100, AHEAD
     ),
 }
 
