@@ -66,15 +66,20 @@ def cluster_bootstrap(
     return float(x.mean()), [float(v) for v in np.quantile(stats, [a, 1 - a])]
 
 
+def holm(p: Sequence[float]) -> list[float]:
+    """Holm's step-down adjustment of p-values (family-wise error control; statsmodels' ``multipletests``)."""
+    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
+    from statsmodels.stats.multitest import multipletests
+
+    return multipletests(np.asarray(p, dtype=np.float64), method="holm")[1].tolist() if len(p) else []
+
+
 def pair_level(
     rate: dict[str, np.ndarray], pairs: Sequence[str], seed: int, refs: Sequence[str] = ("topk", "random")
 ) -> dict[str, Any]:
     """Per method its success (the mean per-unit rate) with the pair-level interval; against each of ``refs``
     the mean paired difference, its pair-level interval and the two-sided sign-flip p over the pairs'
     mean differences, Holm-adjusted across the methods of one comparison."""
-    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
-    from statsmodels.stats.multitest import multipletests
-
     out: dict[str, Any] = {"pairs": len(set(pairs)), "methods": {}}
     for m, r in rate.items():
         mean, ci = cluster_bootstrap(r, pairs, seed=seed)
@@ -87,8 +92,7 @@ def pair_level(
             mean, ci = cluster_bootstrap(d, pairs, seed=seed)
             ps.append(signflip_p(pair_means(d, pairs)))
             out["methods"][m][f"vs_{ref}"] = {"diff": round(mean, 4), "ci95": [round(v, 4) for v in ci]}
-        adj = multipletests(np.asarray(ps), method="holm")[1] if ps else []
-        for m, p_raw, p_adj in zip(others, ps, adj):
+        for m, p_raw, p_adj in zip(others, ps, holm(ps)):
             out["methods"][m][f"vs_{ref}"].update(p=round(float(p_adj), 5), p_unadjusted=round(p_raw, 5))
     return out
 

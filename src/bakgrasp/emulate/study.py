@@ -38,7 +38,7 @@ import numpy as np
 from scipy import stats
 
 from .cell import SUCCESS
-from .clustered import pair_level
+from .clustered import holm, pair_level
 
 
 def replacement(seed: int, unit: str, run: int, trial: int, xy: float, yaw_deg: float) -> tuple[float, float, float]:
@@ -65,14 +65,6 @@ def first_successes(results: dict[str, dict], methods: Sequence[str]) -> dict[st
         )
         for m in methods
     }
-
-
-def holm(p: Sequence[float]) -> list[float]:
-    """Holm's step-down adjustment of p-values (family-wise error control; statsmodels' ``multipletests``)."""
-    # lazy: statsmodels takes ~1.3 s to import; only the study's statistics need it
-    from statsmodels.stats.multitest import multipletests
-
-    return multipletests(np.asarray(p, dtype=np.float64), method="holm")[1].tolist() if len(p) else []
 
 
 def wilcoxon_p(d: np.ndarray) -> float:
