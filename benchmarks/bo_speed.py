@@ -25,7 +25,8 @@ import torch
 from scipy import stats
 
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member
-from bakgrasp.bo.reference import box_problem, reference_run
+from bakgrasp.bo.functions import box_problem
+from bakgrasp.bo.reference import reference_run
 from bakgrasp.config import defaults
 from bakgrasp.pipeline.bo_bench import run_benchmark
 
@@ -60,7 +61,8 @@ def regret_at(curves: np.ndarray, trials: int) -> dict:
 
 def against_loop(bench_name: str, runs: int, trials: int, seed: int) -> dict:
     """Part 2: the converged engine and the per-run loop on the same k_SE runs."""
-    objective, domain, tr, optimum = box_problem(bench_name)
+    objective, domain, tr, bench = box_problem(bench_name)
+    optimum = bench.optimum
     s = engine_settings("converged", trials)
     members = [Member("se", r, seed) for r in range(runs)]
     t0 = time.perf_counter()

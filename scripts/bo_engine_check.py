@@ -27,7 +27,8 @@ import numpy as np
 from scipy import stats
 
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, float64_default
-from bakgrasp.bo.reference import box_problem, reference_run
+from bakgrasp.bo.functions import box_problem, get
+from bakgrasp.bo.reference import reference_run
 from bakgrasp.config import defaults
 from bakgrasp.io import write_json
 from bakgrasp.parallel import LocalExecutor, run_map
@@ -48,7 +49,7 @@ class Unit:
 def run(u: Unit) -> np.ndarray:
     """Regret curves [runs, trials] of one unit."""
     with float64_default():
-        objective, domain, tr, optimum = box_problem(u.bench)
+        objective, domain, tr, bench = box_problem(u.bench)
         s = BOSettings.of(defaults().bo, trials=u.trials, engine="converged")
         members = [Member(u.method, r, u.seed) for r in u.runs]
         if u.loop:
@@ -56,7 +57,7 @@ def run(u: Unit) -> np.ndarray:
             best = np.concatenate([(-r.best_so_far()).numpy() for r in res])
         else:
             best = (-BatchedBO(objective, domain, tr, members, s).run().best_so_far()).numpy()
-        return best - optimum
+        return best - bench.optimum
 
 
 def interval(x: np.ndarray) -> tuple[float, float, float]:
@@ -90,7 +91,7 @@ def main() -> int:
     benches = a.benches.split(",")
     units = [Unit(b, a.method, tuple(range(a.runs)), a.trials, a.seed, False) for b in benches]
     units += [Unit(b, a.method, (r,), a.trials, a.seed, True) for b in benches for r in range(a.runs)]
-    order = sorted(range(len(units)), key=lambda i: (-box_problem(units[i].bench)[1].dim, units[i].loop))
+    order = sorted(range(len(units)), key=lambda i: (-get(units[i].bench).dim, units[i].loop))
     done = run_map(LocalExecutor(a.workers), run, [units[i] for i in order], desc="engine check", unit="unit")
     curves = {order[k]: c for k, c in enumerate(done)}
     result = {}

@@ -44,6 +44,8 @@ from botorch.test_functions.synthetic import SyntheticTestFunction
 from torch.quasirandom import SobolEngine
 
 from ..schema import BENCHMARKS, PHI_VARIANTS  # noqa: F401 — the names config may use
+from .domains import BoxDomain
+from .kernels import PhiAugment
 
 Tensor = torch.Tensor
 
@@ -180,3 +182,19 @@ def make_phi(
         centre = k * half * direction
         return lambda x: bench.phi(x - centre.to(x))
     raise KeyError(f"unknown phi variant {variant!r} (known: {', '.join(PHI_VARIANTS)})")
+
+
+def box_problem(
+    name: str, phi: Callable[[Tensor], Tensor] | None = None
+) -> tuple[Callable[[Tensor], Tensor], BoxDomain, PhiAugment, Benchmark]:
+    """A benchmark as the BO engine (and the per-run loop) sees it: the objective on the unit cube to
+    maximise (−cost), the domain, the φ input transform — ``phi`` (default the exact φ) normalised by the
+    exact φ's spread, so that every φ variant has the same scale — and the benchmark itself."""
+    bench = get(name)
+    lo, hi = phi_spread(bench)
+    transform = PhiAugment(bench.phi if phi is None else phi, bench.bounds, lo, hi)
+
+    def objective(u: Tensor) -> Tensor:
+        return -bench(transform.to_domain(u))
+
+    return objective, BoxDomain(bench.dim), transform, bench

@@ -20,23 +20,8 @@ from botorch.fit import fit_gpytorch_mll
 from botorch.optim import optimize_acqf
 from gpytorch.mlls import ExactMarginalLogLikelihood
 
-from .domains import BoxDomain
 from .engine import BOResult, BOSettings, Member, build_model, member_generators, standardize
-from .functions import get, phi_spread
 from .kernels import PhiAugment, bak_draw, method_weights
-
-
-def box_problem(name: str) -> tuple[Callable[[torch.Tensor], torch.Tensor], BoxDomain, PhiAugment, float]:
-    """A benchmark as the engine and the loop see it: (objective on the unit cube to maximise, −cost; the
-    domain; the exact φ transform, normalised as the suite's; the optimum's cost)."""
-    bench = get(name)
-    lo, hi = phi_spread(bench)
-    tr = PhiAugment(bench.phi, bench.bounds, lo, hi)
-
-    def objective(u: torch.Tensor) -> torch.Tensor:
-        return -bench(tr.to_domain(u))
-
-    return objective, BoxDomain(bench.dim), tr, float(bench.optimum)
 
 
 def reference_run(

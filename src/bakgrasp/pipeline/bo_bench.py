@@ -36,10 +36,9 @@ from ..bo.curves import (
     plot_study,
     summary_row,
 )
-from ..bo.domains import BoxDomain
 from ..bo.engine import BatchedBO, Member, float64_default
-from ..bo.functions import NAMES, get, make_phi, phi_spread
-from ..bo.kernels import METHODS, PhiAugment
+from ..bo.functions import NAMES, box_problem, get, make_phi
+from ..bo.kernels import METHODS
 from ..bo.prior import RankPrior
 from ..config import settings as load_settings
 from ..io import write_csv, write_json, write_npz
@@ -71,15 +70,10 @@ def run_benchmark(
     desc: str = "",
 ) -> dict[str, Any]:
     """Best-so-far cost curves [runs, trials] per method for one benchmark and φ variant."""
-    bench = get(name)
-    phi = make_phi(bench, phi_variant, seed=seed, **(phi_kw or {}))
-    lo, hi = phi_spread(bench)  # normalise every variant by the exact φ's spread: the kernel sees the same scale
-    transform = PhiAugment(phi, bench.bounds, lo, hi)
+    phi = make_phi(get(name), phi_variant, seed=seed, **(phi_kw or {}))
+    objective, domain, transform, bench = box_problem(name, phi)
     bench_seed = int(np.random.SeedSequence([seed, NAMES.index(name)]).generate_state(1)[0])
     members = [Member(m, r, bench_seed) for m in methods for r in range(runs)]
-
-    def objective(u: torch.Tensor) -> torch.Tensor:
-        return -bench(transform.to_domain(u))
 
     prior = None
     if any(m in PRIOR_METHODS for m in methods):  # πBO: π from the simulator's cost −f(φ(x)), ranked
@@ -87,7 +81,7 @@ def run_benchmark(
             settings.prior.reference, dtype=torch.float64
         )
         prior = RankPrior(lambda u: -bench.cost_from_phi(phi(transform.to_domain(u))), ref, settings.prior.kappa)
-    engine = BatchedBO(objective, BoxDomain(bench.dim), transform, members, settings, prior=prior)
+    engine = BatchedBO(objective, domain, transform, members, settings, prior=prior)
     with progress(
         total=settings.trials,
         desc=desc or f"bo {name}/{phi_variant}",
@@ -271,7 +265,8 @@ def _phi_study(cfg: Any, main: dict, units: list[Unit], results: list[dict], run
     rows: list[dict[str, Any]] = []
     for name in ps.benchmarks:
         have = {m: c[:runs, :trials] for m, c in main.get(name, {}).items()}  # the main runs' first ones
-        exact = {m: ({**have, **got.get((name, "exact"), {})})[m] for m in methods}
+        have.update(got.get((name, "exact"), {}))
+        exact = {m: have[m] for m in methods}
         out[name] = {"exact": {m: summary_row(c) for m, c in exact.items()}}
         panels[(name, "exact")] = curve_stats(exact)
         rows += curve_rows(exact, bench=name, variant="exact")

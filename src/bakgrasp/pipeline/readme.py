@@ -602,9 +602,13 @@ def branin_verdict(root: Path) -> dict[str, bool] | None:
     if not {"branin_fid50", "branin_fid0"} <= c.keys():
         return None
     r = {k: bool(rule(c[b])) for k, (_, b, rule, _) in BRANIN_CLAIMS.items()}
-    keys = list(BRANIN_CLAIMS)
-    return {"keeps the gain": r[keys[1]] and r[keys[2]], "avoids the loss": r[keys[4]], "phi helps": r[keys[0]],
-            "phi misleads": r[keys[3]]}  # fmt: skip
+    return {
+        "keeps the gain": r["s = 0.5: BAK ahead of SE at trial 25 (keeps the gain)"]
+        and r["s = 0.5: BAK not behind k_φ at trial 25"],
+        "avoids the loss": r["s = 0: BAK not behind SE at trial 100 (avoids k_φ's loss)"],
+        "phi helps": r["s = 0.5: k_φ ahead of SE at trial 25 (φ helps)"],
+        "phi misleads": r["s = 0: k_φ behind SE at trial 100 (φ misleads)"],
+    }
 
 
 @table("bo-branin")

@@ -60,7 +60,9 @@ def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dic
     with contextlib.suppress(OSError, subprocess.SubprocessError):
         git = ["git", "-C", str(repo_root())]
         commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10).stdout.strip()
-        status = subprocess.run([*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+        status = subprocess.run(
+            [*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=30
+        )
         dirty = bool(status.stdout.strip())
     return {
         "commit": commit or None,
