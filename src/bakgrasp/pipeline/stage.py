@@ -52,7 +52,8 @@ def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
 
 
 def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dict[str, Any]:
-    """What a report came from: the git commit (and whether the tree differed from it), the hash of the
+    """What a report came from: the git commit (and whether the code under src/ and stages/ differed from
+    it), the hash of the
     resolved config sections that made it (:func:`section_hash`, their names beside it), its seeds, the
     numerical precision, the command and the machine."""
     keys = list(keys)
@@ -61,8 +62,11 @@ def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dic
         git = ["git", "-C", str(repo_root())]
         commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10).stdout.strip()
         status = subprocess.run(
-            [*git, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=30
-        )
+            [*git, "status", "--porcelain", "--untracked-files=no", "--", "src", "stages"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )  # the code only: a stage rewrites its committed outputs while it runs, the config is hashed
         dirty = bool(status.stdout.strip())
     return {
         "commit": commit or None,
