@@ -53,9 +53,8 @@ def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
 
 def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dict[str, Any]:
     """What a report came from: the git commit (and whether the code under src/ and stages/ differed from
-    it), the hash of the
-    resolved config sections that made it (:func:`section_hash`, their names beside it), its seeds, the
-    numerical precision, the command and the machine."""
+    it), the hash of the resolved config sections that made it (:func:`section_hash`, their names beside
+    it), its seeds, the numerical precision, the command and the machine."""
     keys = list(keys)
     commit, dirty = None, None
     with contextlib.suppress(OSError, subprocess.SubprocessError):
