@@ -14,7 +14,7 @@ from gpytorch.mlls import ExactMarginalLogLikelihood
 from bakgrasp.bo.domains import BoxDomain
 from bakgrasp.bo.engine import BatchedBO, BOSettings, Member, acquisition_value, build_model, standardize
 from bakgrasp.bo.functions import get, phi_spread
-from bakgrasp.bo.fused import FusedMLL, FusedPosterior, fit_converged, refine_converged
+from bakgrasp.bo.fused import FusedMLL, FusedPosterior, GaussianNLL, fit_converged, refine_converged
 from bakgrasp.bo.kernels import PhiAugment
 from bakgrasp.bo.prior import RankPrior
 from bakgrasp.config import defaults
@@ -58,6 +58,24 @@ def _values(model, g: int | None, kernels: tuple[str, ...]) -> dict[str, torch.T
         out[name + ".os"] = pick(sub.outputscale)
         out[name + ".ls"] = pick(sub.base_kernel.lengthscale)
     return out
+
+
+def test_the_closed_form_nll_gradient_is_autograds_through_cholesky():
+    g = torch.Generator().manual_seed(3)
+    X = torch.randn(3, 9, 11, generator=g, dtype=torch.float64)
+    K = (X @ X.transpose(-1, -2) / 9 + 0.2 * torch.eye(9, dtype=torch.float64)).requires_grad_(True)
+    r = torch.randn(3, 9, 1, generator=g, dtype=torch.float64, requires_grad=True)
+    L = torch.linalg.cholesky(K)
+    ref = 0.5 * ((r * torch.cholesky_solve(r, L)).sum((-1, -2)) + 2 * L.diagonal(dim1=-2, dim2=-1).log().sum(-1))
+    weights = torch.tensor([1.0, -2.0, 0.5], dtype=torch.float64)  # distinct upstream gradients per member
+    want = torch.autograd.grad((ref * weights).sum(), (K, r))
+    got_v = GaussianNLL.apply(K, r)
+    got = torch.autograd.grad((got_v * weights).sum(), (K, r))
+    torch.testing.assert_close(got_v, ref.detach())
+    for a, b in zip(got, want):
+        torch.testing.assert_close(a, b, rtol=1e-9, atol=1e-11)
+    sym = lambda K, r: GaussianNLL.apply(0.5 * (K + K.transpose(-1, -2)), r)  # noqa: E731
+    assert torch.autograd.gradcheck(sym, (K.detach().requires_grad_(True), r.detach().requires_grad_(True)))
 
 
 def test_the_fused_loss_is_gpytorchs_per_member():

@@ -57,6 +57,28 @@ def sq_dist(a: torch.Tensor, b: torch.Tensor, centre: torch.Tensor) -> torch.Ten
     return d2.clamp_min(0.0)
 
 
+class GaussianNLL(torch.autograd.Function):
+    """½(rᵀK⁻¹r + log|K|) per member of K [A, n, n] (symmetric positive definite) and r [A, n, 1], with the
+    closed-form gradients ∂/∂K = ½(K⁻¹ − ααᵀ), ∂/∂r = α (α = K⁻¹r) from one Cholesky factor.  Autograd
+    through ``cholesky`` and ``cholesky_solve`` gets the same numbers with several more n³ triangular
+    solves; at the fit's sizes that backward costs five times the forward (#33)."""
+
+    @staticmethod
+    def forward(ctx, K: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+        L = torch.linalg.cholesky(K)
+        a = torch.cholesky_solve(r, L)
+        ctx.save_for_backward(L, a)
+        logdet = 2.0 * torch.log(torch.diagonal(L, dim1=-2, dim2=-1)).sum(-1)
+        return 0.5 * ((r * a).sum((-1, -2)) + logdet)
+
+    @staticmethod
+    def backward(ctx, g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        L, a = ctx.saved_tensors
+        g = g[:, None, None]
+        dK = 0.5 * g * (torch.cholesky_inverse(L) - a @ a.transpose(-1, -2))
+        return dK, g * a
+
+
 class FusedMLL:
     """−MLL per member of a batched engine GP as a function of its raw parameters (module docstring)."""
 
@@ -98,13 +120,9 @@ class FusedMLL:
             d2 = sq_dist(z, z, z.mean(-2, keepdim=True))
             K = K + (w[:, j] * os)[:, None, None] * torch.exp(-0.5 * d2)
             prior = prior + kern.outputscale_prior.log_prob(os) + base.lengthscale_prior.log_prob(ls).flatten(1).sum(-1)
-        L = torch.linalg.cholesky(K)
         r = (y - raw[self.names[1]].unsqueeze(-1)).unsqueeze(-1)
-        a = torch.cholesky_solve(r, L)
-        quad = (r * a).sum((-1, -2))
-        logdet = 2.0 * torch.log(torch.diagonal(L, dim1=-2, dim2=-1)).sum(-1)
-        mll = -0.5 * (quad + logdet + self.n * math.log(2 * math.pi)) + prior
-        return -mll / self.n
+        nll = GaussianNLL.apply(K, r) + 0.5 * self.n * math.log(2 * math.pi)
+        return (nll - prior) / self.n
 
 
 def fit_converged(model: SingleTaskGP, options: dict | None = None) -> np.ndarray:
