@@ -253,20 +253,35 @@ stages:
     deps:
       - stages/emulate.py
       - src/bakgrasp/pipeline/emulate.py
-      - src/bakgrasp/emulate
+      - src/bakgrasp/emulate/__init__.py   # the package but the ladder (emulate/ladder.py: not this stage's)
+      - src/bakgrasp/emulate/cell.py
+      - src/bakgrasp/emulate/clustered.py
+      - src/bakgrasp/emulate/eod.py
+      - src/bakgrasp/emulate/experiments.py
+      - src/bakgrasp/emulate/motion.py
+      - src/bakgrasp/emulate/report.py
+      - src/bakgrasp/emulate/study.py
+      - src/bakgrasp/objects
+      - src/bakgrasp/sim
       - src/bakgrasp/bo
       - src/bakgrasp/model.py
       - src/bakgrasp/grasp.py
       - src/bakgrasp/planner
       - src/bakgrasp/parallel.py
       - src/bakgrasp/catalog.py      # the EOD objects
-      - src/bakgrasp/sim/camera.py
       - src/bakgrasp/pinhole.py
       - data/model
       - data/shards          # the training objects: the EOD instances' novelty; the held-out check
     params:
       - seed
-      - emulate
+      - emulate.pairs
+      - emulate.snapshots
+      - emulate.device
+      - emulate.truth
+      - emulate.camera
+      - emulate.cell
+      - emulate.experiments
+      - emulate.study
       - perception
       - gripper
       - planner.seed

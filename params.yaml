@@ -20,6 +20,7 @@ profile:
   - red_hammer/pound
   - mug/handover
   emulate_runs: 2
+  fidelity_candidates: 40
   emulate_dev_seeds:
   - 100
   emulate_report_seeds:
@@ -316,6 +317,10 @@ emulate:
         - 0.5
         - 1.0
         - 2.0
+  fidelity:
+    draws: 1
+    candidates: 40
+    bins: 10
   truth:
     friction:
     - 0.4

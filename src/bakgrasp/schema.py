@@ -168,6 +168,7 @@ class Profile(Section):
     train_repeats: PosInt
     emulate_pairs: Union[Literal["all"], tuple[str, ...]]
     emulate_runs: PosInt
+    fidelity_candidates: PosInt  # the agreement ladder's candidates per unit
     emulate_dev_seeds: tuple[int, ...]
     emulate_report_seeds: tuple[int, ...]
 
@@ -633,6 +634,14 @@ class Sensitivity(Section):
     slices: Annotated[tuple[MapSlice, ...], Field(min_length=1)]
 
 
+class Fidelity(Section):
+    """The agreement ladder (:mod:`bakgrasp.emulate.ladder`): declared before it is run, dev draws only."""
+
+    draws: PosInt  # the first this many dev seeds
+    candidates: PosInt  # per unit (draw x pair), the same number from every rank bin of the pool
+    bins: PosInt  # rank bins (deciles: 10)
+
+
 class Emulate(Section):
     pairs: Annotated[Union[Literal["all"], tuple[str, ...]], AfterValidator(_pairs)]
     snapshots: NonNegInt
@@ -643,6 +652,7 @@ class Emulate(Section):
     experiments: ExperimentSettings
     study: Study
     sensitivity: Sensitivity
+    fidelity: Fidelity
 
 
 # ------------------------------------------------------------------ infrastructure

@@ -403,19 +403,32 @@ class Cell(BulletClient):
         return out
 
     def execute(
-        self, grasp: np.ndarray, palm_offset: float, task: str, offset: tuple[float, float, float] | None = None
+        self,
+        grasp: np.ndarray,
+        palm_offset: float,
+        task: str,
+        offset: tuple[float, float, float] | None = None,
+        alone: bool = False,
     ) -> Attempt:
         """Plan, then run the grasp on the true object (re-placed by ``offset``, :meth:`placed`; the plan
-        is made on the scene as perceived); the paper's 0–4 score (module docstring)."""
+        is made on the scene as perceived); the paper's 0–4 score (module docstring).  ``alone``: the
+        gripper by itself (the agreement ladder's physics rung, :mod:`.ladder`) — no plan, no approach
+        motion (it starts at the grasp pose), the table out of the gripper's and the object's way, and the
+        object weightless until the fingers have closed, as the dataset simulator's closing is."""
         if self.obj is None:
             raise RuntimeError("Cell.execute: no object loaded")
-        frac, why, q_grasp = self.planner.plan(grasp, palm_offset)
+        frac, why, q_grasp = (1.0, "", None) if alone else self.planner.plan(grasp, palm_offset)
         if frac < 1.0:
             return Attempt(score=round(0.99 * frac, 4), plan_fraction=frac, reason=why, joints=q_grasp)
         p, cid, st, spec = self.p, self.cid, self.st, self.spec
         self.reset_object(offset)
         wps = self.planner.waypoints(grasp, palm_offset)
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
+        table = p.getBasePositionAndOrientation(self.table, physicsClientId=cid)
+        if alone:  # the table far below (not a collision filter: Bullet keys those by body ids, which it reuses)
+            pre = grasp_pos
+            p.resetBasePositionAndOrientation(self.table, [0.0, 0.0, -50.0], table[1], physicsClientId=cid)
+            p.setGravity(0, 0, 0, physicsClientId=cid)
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()
         d = float(Grasps.from_array(grasp).standoff[0])
@@ -472,6 +485,7 @@ class Cell(BulletClient):
                         break
                 else:
                     still = 0
+            p.setGravity(0, 0, -9.81, physicsClientId=cid)
             top = grasp_pos + np.array([0.0, 0.0, st.lift])
             move(grasp_pos, top, st.lift_s)
             rose = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
@@ -481,6 +495,8 @@ class Cell(BulletClient):
             fingers = {f for f, _ in contacts}
             parts = self.contact_parts(np.stack([c for _, c in contacts])) if contacts else []
         finally:
+            p.setGravity(0, 0, -9.81, physicsClientId=cid)
+            p.resetBasePositionAndOrientation(self.table, *table, physicsClientId=cid)
             p.removeConstraint(cons, physicsClientId=cid)
             self._park_gripper()
             self.reset_object()

@@ -58,7 +58,9 @@ log = logging.getLogger(__name__)
 # lengthscale priors, and never read bo.runs/methods/phi_study, so a BO-benchmark sweep does not rerun them
 PARAMS = (
     "seed",
-    "emulate",
+    *(
+        f"emulate.{k}" for k in ("pairs", "snapshots", "device", "truth", "camera", "cell", "experiments", "study")
+    ),  # not the map's or the ladder's settings (emulate.sensitivity, emulate.fidelity): they change no unit
     "perception",
     "gripper",
     "planner.seed",
@@ -79,9 +81,13 @@ PARAMS = (
     "paths",
 )
 CODE = (
-    *(f"emulate/{m}.py" for m in ("cell", "eod", "experiments")),
+    *(f"emulate/{m}.py" for m in ("cell", "eod", "experiments", "motion", "study")),
     "pipeline/emulate.py",
     "planner",
+    "model.py",
+    "objects",  # the EOD instances' shapes
+    "sim/simulate.py",  # the part lookup
+    "sim/world.py",
     "grasp.py",
     "schema.py",
     "catalog.py",
@@ -121,8 +127,47 @@ def eod_variant(st: dict, name: str) -> str | None:
     return st["holdout"].get(EOD[name].category) if st["study"].eod == "heldout" else None
 
 
-def _pair_seed(seed: int, name: str, task: str = "") -> int:
+def pair_seed(seed: int, name: str, task: str = "") -> int:
     return int(np.random.SeedSequence([seed, *map(ord, name), 0, *map(ord, task)]).generate_state(1)[0])
+
+
+def perceive_unit(planner: Planner, depth: np.ndarray, st: dict, seed: int, task: str):
+    """(perception scored for ``task``, its frame) of a unit's depth image, as the robot sees it."""
+    cam = st["camera"]
+    per, F = planner.perceive(DepthFrame(depth, cam.intrinsics, camera_pose(cam.eye, cam.target)), seed)
+    score(per, planner.model, task, planner.space, planner.device)
+    return per, F
+
+
+def unit_scene(st: dict, spec: GripperSpec, name: str, draw: int, meshes: Path, max_standoff: float):
+    """(a fresh cell with the unit's EOD instance dropped on the table with its hidden physics, the
+    instance, its physics, one noisy depth image) — seeded by draw and object, so both tasks of an object
+    see the same scene.  The caller closes the cell."""
+    obj = EOD[name]
+    rec = instance(name, draw, eod_variant(st, name))
+    rng = np.random.default_rng(pair_seed(draw, name))
+    truth = st["truth"]
+    phys = sample_physics(
+        obj,
+        rec.vertices,
+        rec.faces,
+        rec.face_part,
+        rec.part_names,
+        rng,
+        truth.friction,
+        truth.mass_scale,
+        truth.com_shift,
+    )
+    cell = Cell(spec, st["cell"], meshes, max_standoff)
+    try:
+        cell.load_object(
+            name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys, rng, rgba=obj.rgba
+        )
+        depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
+    except BaseException:
+        cell.close()
+        raise
+    return cell, rec, phys, depth
 
 
 def emulate_pair(
@@ -131,11 +176,8 @@ def emulate_pair(
     """Perception, top-10 and BO for one unit (draw, pair) on the scene already in ``cell``: the planner on
     the depth image, then the top-10 and one grasp session executed on the cell, as a robot would, the
     object re-placed before every execution (:func:`.study.replacement`)."""
-    seed = _pair_seed(draw, name, task)
-    cam = st["camera"]
-    frame = DepthFrame(depth, cam.intrinsics, camera_pose(cam.eye, cam.target))
-    per, F = planner.perceive(frame, seed)
-    score(per, planner.model, task, planner.space, planner.device)
+    seed = pair_seed(draw, name, task)
+    per, F = perceive_unit(planner, depth, st, seed, task)
     pl = st["study"].placement
     runner = PairRunner(
         cell,
@@ -309,35 +351,17 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     physics and depth image (seeded by name)."""
     cfg, (name, task), draw = job["cfg"], job["pair"], int(job["draw"])
     st = stage_settings(cfg)
-    spec, truth = cfg.gripper, st["truth"]
+    spec = cfg.gripper
     planner = pair_planner(cfg, job["model"])
     warm_up(st["perception"])
-    obj = EOD[name]
-    rec = instance(name, draw, eod_variant(st, name))
-    rng = np.random.default_rng(_pair_seed(draw, name))
-    phys = sample_physics(
-        obj,
-        rec.vertices,
-        rec.faces,
-        rec.face_part,
-        rec.part_names,
-        rng,
-        truth.friction,
-        truth.mass_scale,
-        truth.com_shift,
-    )
-    cell = Cell(spec, st["cell"], job["meshes"], planner.space.max_standoff)
+    cell, rec, phys, depth = unit_scene(st, spec, name, draw, job["meshes"], planner.space.max_standoff)
     try:
-        cell.load_object(
-            name, obj.category, rec.vertices, rec.faces, rec.face_part, rec.part_names, phys, rng, rgba=obj.rgba
-        )
-        depth = add_noise(render(cell.p, cell.cid, st["camera"]), st["camera"], rng)
         res, runlog = emulate_pair(cell, planner, name, task, depth, st, spec, draw)
         res.update(
             params_hash=job["hash"],
             object=name,
             task=task,
-            category=obj.category,
+            category=EOD[name].category,
             draw=draw,
             variant=rec.variant,
             novelty=job["novelty"](rec),
@@ -360,9 +384,13 @@ def emulate_unit(job: dict[str, Any]) -> dict[str, Any]:
     return res
 
 
-def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, dict], dict, Planner]:
-    """(results by "draw/object/task", the stage settings, the planner): every unit of the configured draws
-    and pairs, reusing ``folder/pairs/<draw>/<object>__<task>.json`` made with the same params and code."""
+def run_units(
+    cfg: Any, folder: Path, desc: str = "emulate", worker=None, draws=None, keys: tuple = (), code: tuple = ()
+) -> tuple[dict[str, dict], dict, Planner]:
+    """(results by "draw/object/task", the stage settings, the planner): every unit of ``draws`` (the
+    configured ones) and the pairs run by ``worker`` (:func:`emulate_unit`), reusing
+    ``folder/pairs/<draw>/<object>__<task>.json`` made with the same params (the stage's and ``keys``) and
+    code (the stage's and ``code``)."""
     data = Path(cfg.paths.data)
     st = stage_settings(cfg)
     model_path = Path(cfg.paths.model)
@@ -376,14 +404,15 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
     want = section_hash(
-        cfg, tuple(k for k in PARAMS if k != "paths"), extra=[code_fingerprint(*CODE), planner.digest]
+        cfg, (*(k for k in PARAMS if k != "paths"), *keys), extra=[code_fingerprint(*CODE, *code), planner.digest]
     )  # the weights' bytes
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}
     snap_dir = folder / "snapshots"
     novelty = NoveltyProbe(data / "shards", cfg.voxel.resolution, cfg.voxel.padding)
     jobs = []
-    units = [(draw, name, task) for draw in study.draws for name, task in st["pairs"]]
+    draws = list(study.draws if draws is None else draws)
+    units = [(draw, name, task) for draw in draws for name, task in st["pairs"]]
     for draw, name, task in units:
         path = out_dir / str(draw) / f"{name}__{task}.json"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -408,14 +437,8 @@ def run_units(cfg: Any, folder: Path, desc: str = "emulate") -> tuple[dict[str, 
                 "novelty": novelty,
             }
         )  # meshes shared
-    log.info(
-        "emulate: %d units (draw × pair) to run, %d reused; %s seeds %s",
-        len(jobs),
-        len(results),
-        study.seeds,
-        list(study.draws),
-    )
-    for job, res in zip(jobs, run_map(make_executor(cfg), emulate_unit, jobs, desc=desc) if jobs else []):
+    log.info("%s: %d units (draw × pair) to run, %d reused; draws %s", desc, len(jobs), len(results), draws)
+    for job, res in zip(jobs, run_map(make_executor(cfg), worker or emulate_unit, jobs, desc=desc) if jobs else []):
         results[f"{job['draw']}/{job['pair'][0]}/{job['pair'][1]}"] = res
     return {f"{d}/{n}/{t}": results[f"{d}/{n}/{t}"] for d, n, t in units}, st, planner  # the configured order
 

@@ -62,7 +62,7 @@ def all_positive(v: dict) -> tuple[float, float] | None:
 
 
 def _ci(v, pct: bool = False) -> str:
-    if not v:
+    if not v or v[0] is None:
         return ""
     return f" [{100 * v[0]:.0f}, {100 * v[1]:.0f}]" if pct else f" [{v[0]:.3f}, {v[1]:.3f}]"
 
@@ -1126,6 +1126,56 @@ def standoff(root: Path) -> str:
     return "\n".join(lines)
 
 
+def ladder_table(root: Path, rel: str) -> str:
+    """The agreement ladder (``python -m bakgrasp.pipeline.emulate_fidelity``): per rung success, the network's
+    first and last rank bins, the unit-clustered rank trend, agreement with the rung before, the leading
+    failure; and the rung where the rank paradox appears (the declared rule)."""
+    f = root / rel
+    if not f.is_file():
+        return f"Not run yet (`{rel}`)."
+    m = read_json(f)
+    lines = [
+        f"Dev draw{'s' if len(m['draws']) > 1 else ''} {', '.join(map(str, m['draws']))}, {m['units']} units "
+        f"({len(m['pairs'])} pairs), {m['candidates']} candidates ({m['candidates_per_unit']} per unit, the same "
+        f"number from each of {m['bins']} rank bins of the ξ̂2 ranking); success = score 4, Wilson 95 % intervals; "
+        "rank trend = logistic slope of success on the rank's fraction of the pool (0: the network's first "
+        "choice), unit-clustered 95 % interval; chance level: the rung's own overall success.",
+        "",
+        "| rung | adds | success | first rank bin | last rank bin | rank trend | by standoff: "
+        + " / ".join(next(iter(m["rungs"].values()))["by_standoff"])
+        + " | vs the rung before: same success, κ, gained / lost | leading failure |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for g, r in m["rungs"].items():
+        ends = r["by_rank_bin"][0], r["by_rank_bin"][-1]
+        t, v = r["rank_trend"], r.get("vs_previous")
+        fails = [(k, n) for k, n in r["reasons"].items() if not k.startswith("success")]
+        agree = (
+            "–" if v is None else (f"{_pct(v['same_success'])}, κ {_f(v['kappa'], 2)}, +{v['gained']} / −{v['lost']}")
+        )
+        lines.append(
+            f"| {g} | {r['adds']} | {_pct(r['success'])}{_ci(r['ci'], True)} | "
+            + " | ".join("–" if b["success"] is None else f"{_pct(b['success'])}{_ci(b['ci'], True)}" for b in ends)
+            + f" | {_f(t['slope'], 2)}{_ci(t['ci'])} | "
+            + " / ".join("–" if b["success"] is None else _pct(b["success"]) for b in r["by_standoff"].values())
+            + f" | {agree} | "
+            + (f"{fails[0][0]} ({fails[0][1]})" if fails else "–")
+            + " |"
+        )
+    lines += ["", f"The rank paradox appears at: **{m['paradox_rung'] or 'no rung'}** ({m['rule']})."]
+    return "\n".join(lines)
+
+
+@table("ladder-quick")
+def ladder_quick(root: Path) -> str:
+    return ladder_table(root, "reports/emulate_fidelity/ladder.json")
+
+
+@table("ladder-paper")
+def ladder_paper(root: Path) -> str:
+    return ladder_table(root, "reports/paper/emulate_fidelity/ladder.json")
+
+
 # ------------------------------------------------------------------ the network against the baselines
 
 VERDICT_ROWS = (
@@ -1648,7 +1698,7 @@ def render(readme: str, root: Path) -> str:
     return BLOCK.sub(fill, readme)
 
 
-PAGES = ("README.md", "docs/results.md", "docs/model.md", "docs/bo.md")  # the pages with generated blocks
+PAGES = ("README.md", "docs/results.md", "docs/model.md", "docs/bo.md", "docs/emulate.md")  # with generated blocks
 
 
 @contextlib.contextmanager

@@ -20,6 +20,10 @@ sensitivity:                       # where BO + a learned prior beats the CNN's 
       y: {key: truth.com_shift, levels: [[0.0, 0.0], [0.3, 0.6], [0.7, 0.9]]}
     - x: {key: truth.mass_scale, levels: [0.5, 1.0, 1.5]}
       y: {key: camera.noise_scale, levels: [0.5, 1.0, 2.0]}
+fidelity:                          # the agreement ladder, dataset simulator -> cell (declared before it is run;
+  draws: 1                         # python -m bakgrasp.pipeline.emulate_fidelity): the first dev seeds only
+  candidates: ${profile.fidelity_candidates}   # per unit, spread evenly over the network's rank bins
+  bins: 10                         # rank deciles of the unit's candidate pool (ranked by xi2, as top-10 ranks)
 truth:                             # hidden physical truth per object (sim-to-real dials)
   friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
   mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)

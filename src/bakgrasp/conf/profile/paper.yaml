@@ -12,5 +12,6 @@ train_patience: 6
 train_repeats: 1
 emulate_pairs: all
 emulate_runs: 5
+fidelity_candidates: 100                   # the agreement ladder, per unit (draw x pair)
 emulate_dev_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]      # draws for choices (emulate.study)
 emulate_report_seeds: [1000, 1001, 1002, 1003, 1004, 1005, 1006, 1007, 1008, 1009, 1010, 1011]   # draws reported

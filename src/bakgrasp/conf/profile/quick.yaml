@@ -12,5 +12,6 @@ train_patience: 10
 train_repeats: 8
 emulate_pairs: [red_screwdriver/screw, red_hammer/pound, mug/handover]
 emulate_runs: 2
+fidelity_candidates: 40                    # the agreement ladder, per unit (draw x pair)
 emulate_dev_seeds: [100]      # draws for choices (emulate.study)
 emulate_report_seeds: [0]   # draws reported
