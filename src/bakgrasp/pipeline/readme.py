@@ -1171,6 +1171,30 @@ def ladder_quick(root: Path) -> str:
     return ladder_table(root, "reports/emulate_fidelity/ladder.json")
 
 
+@table("ladder-start")
+def ladder_start(root: Path) -> str:
+    """The ladder's first step, looked into (``scripts/ladder_start_contacts.py``)."""
+    f = root / "reports/emulate_fidelity/start_contacts.json"
+    if not f.is_file():
+        return (
+            "Not run yet (`reports/emulate_fidelity/start_contacts.json`: `python scripts/ladder_start_contacts.py`)."
+        )
+    g = read_json(f)["groups"]
+    lines = [
+        "The dataset's successes, the gripper held open at their palm pose before closing "
+        "(`reports/emulate_fidelity/start_contacts.json`, medians):",
+        "",
+        "| standoff, gripper rung's outcome | candidates | start penetration | pushed in 0.25 s | pushed > 1 mm |",
+        "|---|---|---|---|---|",
+    ]
+    for k, v in g.items():
+        lines.append(
+            f"| {k} | {v['n']} | {v['penetration_mm_median']:.1f} mm | {v['pushed_mm_median']:.1f} mm | "
+            f"{v['pushed_over_1mm']} of {v['n']} |"
+        )
+    return "\n".join(lines)
+
+
 @table("ladder-paper")
 def ladder_paper(root: Path) -> str:
     return ladder_table(root, "reports/paper/emulate_fidelity/ladder.json")
