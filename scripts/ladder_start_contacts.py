@@ -21,9 +21,9 @@ import numpy as np
 from bakgrasp.config import load_params, settings
 from bakgrasp.grasp import Grasps
 from bakgrasp.io import write_json
-from bakgrasp.pipeline.emulate import pair_planner, pair_seed, perceive_unit, stage_settings, unit_scene, warm_up
+from bakgrasp.pipeline.emulate import pair_planner, stage_settings, warm_up
+from bakgrasp.pipeline.emulate_fidelity import ranked_unit
 from bakgrasp.pipeline.stage import provenance
-from bakgrasp.planner.ranking import top_k
 
 
 def start_state(cell, xw: np.ndarray, s: float, steps: int) -> tuple[float, float]:
@@ -33,10 +33,7 @@ def start_state(cell, xw: np.ndarray, s: float, steps: int) -> tuple[float, floa
     cell.reset_object()
     wps = cell.planner.waypoints(xw, s)
     pos, R = wps[cell.st.approach_steps][0], wps[0][1]
-    table = p.getBasePositionAndOrientation(cell.table, physicsClientId=cid)
-    p.resetBasePositionAndOrientation(cell.table, [0, 0, -50], table[1], physicsClientId=cid)
-    p.setGravity(0, 0, 0, physicsClientId=cid)
-    try:
+    with cell.alone():
         cell._place_gripper(pos, R)
         p.performCollisionDetection(physicsClientId=cid)
         depth = -min([c[8] for c in p.getContactPoints(cell.gripper, cell.obj.body, physicsClientId=cid)], default=0.0)
@@ -45,9 +42,7 @@ def start_state(cell, xw: np.ndarray, s: float, steps: int) -> tuple[float, floa
             cell._place_gripper(pos, R)
             p.stepSimulation(physicsClientId=cid)
         c1 = np.array(p.getBasePositionAndOrientation(cell.obj.body, physicsClientId=cid)[0])
-    finally:
-        p.setGravity(0, 0, -9.81, physicsClientId=cid)
-        p.resetBasePositionAndOrientation(cell.table, *table, physicsClientId=cid)
+    cell.reset_object()
     return max(depth, 0.0), float(np.linalg.norm(c1 - c0))
 
 
@@ -66,10 +61,8 @@ def main() -> None:
     for unit in sorted({r["unit"] for r in rows}):
         draw, name, task = unit.split("/")
         meshes = Path(cfg.paths.data) / "emulate" / "meshes"
-        cell, _, _, depth = unit_scene(st, spec, name, int(draw), meshes, planner.space.max_standoff)
+        cell, _, per, order = ranked_unit(st, spec, planner, name, task, int(draw), meshes)
         try:
-            per, _ = perceive_unit(planner, depth, st, pair_seed(int(draw), name, task), task)
-            order = top_k(per.xi, planner.pool(per), len(planner.pool(per)))
             for r in (r for r in rows if r["unit"] == unit and float(r["dataset_score"]) >= 4):
                 xw = Grasps.from_array(per.candidates[order[int(r["rank"])]]).moved(per.origin).array()[0]
                 b = min(int(float(r["standoff"]) * 100 + 1e-6), 2)

@@ -92,6 +92,7 @@ def set_pad_friction(p, cid: int, body: int, links, mu_pad: float, patch_radius:
 SNAPSHOT_VIEWS = ((0.0, "from the depth camera's side"), (90.0, "90° round the vertical"))
 SNAPSHOT_ELEVATION = 20.0  # degrees above the table
 
+GRAVITY = (0.0, 0.0, -9.81)
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
 
 
@@ -171,7 +172,7 @@ class Cell(BulletClient):
         self.max_standoff = float(max_standoff)  # the slip model's d_max (the grasp space's largest standoff)
         self.cache = Path(cache)
         self.cache.mkdir(parents=True, exist_ok=True)
-        p.setGravity(0, 0, -9.81, physicsClientId=cid)
+        p.setGravity(*GRAVITY, physicsClientId=cid)
         p.setTimeStep(st.dt, physicsClientId=cid)
         p.setPhysicsEngineParameter(numSolverIterations=80, deterministicOverlappingPairs=1, physicsClientId=cid)
         hx, hy = st.table_size[0] / 2, st.table_size[1] / 2
@@ -402,6 +403,21 @@ class Cell(BulletClient):
                 out.append((f, np.asarray(c[6])))
         return out
 
+    @contextlib.contextmanager
+    def alone(self):
+        """The gripper by itself (the agreement ladder's physics rung, :mod:`.ladder`): the table far below
+        (not a collision filter — Bullet keys those by body ids, which it reuses) and no gravity, so the
+        object floats where it rests until :meth:`execute` turns gravity on after closing; both restored."""
+        p, cid = self.p, self.cid
+        table = p.getBasePositionAndOrientation(self.table, physicsClientId=cid)
+        p.resetBasePositionAndOrientation(self.table, [0.0, 0.0, -50.0], table[1], physicsClientId=cid)
+        p.setGravity(0, 0, 0, physicsClientId=cid)
+        try:
+            yield
+        finally:
+            p.setGravity(*GRAVITY, physicsClientId=cid)
+            p.resetBasePositionAndOrientation(self.table, *table, physicsClientId=cid)
+
     def execute(
         self,
         grasp: np.ndarray,
@@ -417,18 +433,30 @@ class Cell(BulletClient):
         object weightless until the fingers have closed, as the dataset simulator's closing is."""
         if self.obj is None:
             raise RuntimeError("Cell.execute: no object loaded")
-        frac, why, q_grasp = (1.0, "", None) if alone else self.planner.plan(grasp, palm_offset)
+        if alone:
+            with self.alone():
+                return self._run(grasp, palm_offset, task, offset, (1.0, "", None), start_at_grasp=True)
+        return self._run(grasp, palm_offset, task, offset, self.planner.plan(grasp, palm_offset))
+
+    def _run(
+        self,
+        grasp: np.ndarray,
+        palm_offset: float,
+        task: str,
+        offset: tuple[float, float, float] | None,
+        plan: tuple[float, str, np.ndarray | None],
+        start_at_grasp: bool = False,
+    ) -> Attempt:
+        """:meth:`execute` after planning (``plan``: fraction, why, joints at the grasp)."""
+        frac, why, q_grasp = plan
         if frac < 1.0:
             return Attempt(score=round(0.99 * frac, 4), plan_fraction=frac, reason=why, joints=q_grasp)
         p, cid, st, spec = self.p, self.cid, self.st, self.spec
         self.reset_object(offset)
         wps = self.planner.waypoints(grasp, palm_offset)
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
-        table = p.getBasePositionAndOrientation(self.table, physicsClientId=cid)
-        if alone:  # the table far below (not a collision filter: Bullet keys those by body ids, which it reuses)
+        if start_at_grasp:
             pre = grasp_pos
-            p.resetBasePositionAndOrientation(self.table, [0.0, 0.0, -50.0], table[1], physicsClientId=cid)
-            p.setGravity(0, 0, 0, physicsClientId=cid)
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()
         d = float(Grasps.from_array(grasp).standoff[0])
@@ -485,7 +513,7 @@ class Cell(BulletClient):
                         break
                 else:
                     still = 0
-            p.setGravity(0, 0, -9.81, physicsClientId=cid)
+            p.setGravity(*GRAVITY, physicsClientId=cid)  # on again after closing when alone
             top = grasp_pos + np.array([0.0, 0.0, st.lift])
             move(grasp_pos, top, st.lift_s)
             rose = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
@@ -495,8 +523,6 @@ class Cell(BulletClient):
             fingers = {f for f, _ in contacts}
             parts = self.contact_parts(np.stack([c for _, c in contacts])) if contacts else []
         finally:
-            p.setGravity(0, 0, -9.81, physicsClientId=cid)
-            p.resetBasePositionAndOrientation(self.table, *table, physicsClientId=cid)
             p.removeConstraint(cons, physicsClientId=cid)
             self._park_gripper()
             self.reset_object()

@@ -42,6 +42,20 @@ KEYS = ("emulate.fidelity", "sim.pad_grid", "sim.block_tol", "sim.patch_tol")  #
 CODE = ("emulate/ladder.py", "pipeline/emulate_fidelity.py")
 
 
+def ranked_unit(st: dict, spec, planner, name: str, task: str, draw: int, meshes: Path):
+    """(a fresh cell with the unit's scene — the emulate stage's, :func:`.emulate.unit_scene` —, the EOD
+    instance, its perception scored for ``task``, the candidate pool ranked as top-10 ranks it: ξ̂2,
+    highest first).  The caller closes the cell."""
+    cell, rec, _, depth = unit_scene(st, spec, name, draw, meshes, planner.space.max_standoff)
+    try:
+        per, _ = perceive_unit(planner, depth, st, pair_seed(draw, name, task), task)
+    except BaseException:
+        cell.close()
+        raise
+    pool = planner.pool(per)
+    return cell, rec, per, top_k(per.xi, pool, len(pool))
+
+
 def ladder_unit(job: dict[str, Any]) -> dict[str, Any]:
     """Worker: one unit's picked candidates through every rung, in a fresh cell with the emulate stage's
     scene; written atomically to its file."""
@@ -50,11 +64,8 @@ def ladder_unit(job: dict[str, Any]) -> dict[str, Any]:
     planner = pair_planner(cfg, job["model"])
     warm_up(st["perception"])
     t0 = time.perf_counter()
-    cell, rec, _, depth = unit_scene(st, spec, name, draw, job["meshes"], planner.space.max_standoff)
+    cell, rec, per, order = ranked_unit(st, spec, planner, name, task, draw, job["meshes"])
     try:
-        per, _ = perceive_unit(planner, depth, st, pair_seed(draw, name, task), task)
-        pool = planner.pool(per)
-        order = top_k(per.xi, pool, len(pool))  # the network's ranking: ξ̂2, highest first
         rng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), draw, *map(ord, f"{name}/{task}"), 31]))
         picks = ladder.stratified(len(order), fid.candidates, fid.bins, rng)
         world = sim_world()
