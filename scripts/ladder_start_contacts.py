@@ -22,7 +22,7 @@ from bakgrasp.config import load_params, settings
 from bakgrasp.grasp import Grasps
 from bakgrasp.io import write_json
 from bakgrasp.pipeline.emulate import pair_planner, stage_settings, warm_up
-from bakgrasp.pipeline.emulate_fidelity import ranked_unit
+from bakgrasp.pipeline.emulate_fidelity import STAGE_KEYS, ranked_unit
 from bakgrasp.pipeline.stage import provenance
 
 
@@ -81,9 +81,7 @@ def main() -> None:
             }
             for k, v in sorted(groups.items())
         },
-        "provenance": provenance(
-            cfg, ("seed", "emulate", "perception", "gripper"), {"units": "the ladder's"}, "float32"
-        ),
+        "provenance": provenance(cfg, STAGE_KEYS, {"units": "the ladder's"}, "float32"),
     }
     write_json(a.out, out)
     for k, v in out["groups"].items():
