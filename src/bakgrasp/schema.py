@@ -488,6 +488,7 @@ class CellSettings(Section):
     constraint_force: PosFloat
     dt: PosFloat
     approach_s: PosFloat
+    guard: bool  # the approach stops where the gripper first touches the object or the table (a guarded move)
     close_s: PosFloat
     lift_s: PosFloat
     hold_s: PosFloat

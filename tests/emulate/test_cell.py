@@ -18,13 +18,15 @@ def test_firm_handle_grasp_succeeds_for_pound(hammer_cell):
     assert a.rise > 0.05  # lifted and held (the heavy head tilts the hammer about the grasp: its frame rises < 10 cm)
 
 
-def test_hammer_head_grasp_is_wrong_for_pound(hammer_cell):
+def test_a_firm_handle_grasp_is_wrong_for_handover(hammer_cell):
+    """Held on the handle, which a handover must leave free for the receiver: Wrong grasp.  (A head grasp
+    cannot be made here: closing across the head, a finger meets the handle where it joins the head, and
+    the guarded approach stops on it.)"""
     cell, rec, load = hammer_cell
     obj = load()
-    # closing diagonally across the claw hammer's head (straight across, one finger lands on the handle)
-    a = cell.execute(part_top_grasp(obj, rec, "head", np.pi / 4, 0.02), 0.02, "pound")
+    a = cell.execute(part_top_grasp(obj, rec, "handle", 0.0, 0.02), 0.02, "handover")
     assert a.score == WRONG_GRASP, a
-    assert "head" in a.contact_parts
+    assert a.contact_parts == ["handle"]
 
 
 def test_unreachable_grasp_scores_below_one(hammer_cell):
@@ -153,3 +155,23 @@ def test_replacement_moves_the_centre_of_mass_and_turns_about_it(hammer_cell):
     np.testing.assert_allclose(now[0], pos1, atol=1e-9)
     cell.reset_object()
     np.testing.assert_allclose(cell._object_pose(cell.obj.body, com)[0], pos0, atol=1e-9)
+
+
+def test_the_guarded_approach_stops_at_the_touch_and_pushes_nothing(hammer_cell):
+    """A top-down grasp planned with the palm at the hammer head's top, the gripper alone: the guarded
+    approach stops where a finger first touches the head (short of the planned pose) and the object does not
+    move; without the guard the gripper drives on to the planned pose and shoves the object."""
+    cell, rec, load = hammer_cell
+    obj = load()
+    g = part_top_grasp(obj, rec, "head", np.pi / 2, 0.0)
+    guarded = cell.execute(g, 0.0, "pound", alone=True)
+    assert guarded.short > 0.01, guarded
+    assert guarded.pushed < 5e-4, guarded
+    st = cell.st
+    try:
+        cell.st = st.replace(guard=False)
+        blind = cell.execute(g, 0.0, "pound", alone=True)
+    finally:
+        cell.st = st
+    assert blind.short == 0.0
+    assert blind.pushed > 5e-3, blind

@@ -20,6 +20,17 @@ mass): the gripper, held by a force-limited constraint that follows the planned 
 kinematic: its path was checked in planning), moves pre-grasp → grasp, closes both fingers with the
 gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3):
 
+**Guarded approach** (``guard``): the approach stops where the gripper first touches the object or the
+table, and the fingers close from there.  A robot's final approach is a guarded move, slow enough that the
+touch does not shove the object; here each step goes at most the gap Bullet reports (margins included), so
+the touch pushes nothing.  It matters at the smallest standoff: d = 0 means "closing where the approach
+first touched" in the dataset (:mod:`bakgrasp.sim.kinematic`), but the cell's contact shapes — the convex
+decomposition plus Bullet's margin — stand a few millimetres proud of the mesh the dataset touched, so an
+unguarded gripper starts closing inside them and pushes the object away (the agreement ladder measured
+2.4 mm and 16 of 19 pushed, ``reports/emulate_fidelity/start_contacts.json``).  A real object is not
+larger than itself; the guard stops at the contact shapes' surface.  ``Attempt.short`` records how far
+short of the planned pose the approach stopped.
+
 ====  ==============  ====================================================================
 0–.99 No plan         planning failed (fraction of the plan that succeeded)
 1     No lift         the object never rose ``rise`` metres
@@ -123,6 +134,8 @@ class Attempt:
     contact_parts: list[str] = field(default_factory=list)
     reason: str = ""
     joints: np.ndarray | None = None  # arm configuration at the grasp waypoint (for snapshots)
+    short: float = 0.0  # m the guarded approach stopped short of the planned grasp pose
+    pushed: float = 0.0  # m the object moved during the approach
 
 
 def judge(
@@ -428,14 +441,14 @@ class Cell(BulletClient):
     ) -> Attempt:
         """Plan, then run the grasp on the true object (re-placed by ``offset``, :meth:`placed`; the plan
         is made on the scene as perceived); the paper's 0–4 score (module docstring).  ``alone``: the
-        gripper by itself (the agreement ladder's physics rung, :mod:`.ladder`) — no plan, no approach
-        motion (it starts at the grasp pose), the table out of the gripper's and the object's way, and the
-        object weightless until the fingers have closed, as the dataset simulator's closing is."""
+        gripper by itself (the agreement ladder's physics rung, :mod:`.ladder`) — no plan (the arm is not
+        consulted), the table out of the gripper's and the object's way, and the object weightless until
+        the fingers have closed, as the dataset simulator's approach and closing are."""
         if self.obj is None:
             raise RuntimeError("Cell.execute: no object loaded")
         if alone:
             with self.alone():
-                return self._run(grasp, palm_offset, task, offset, (1.0, "", None), start_at_grasp=True)
+                return self._run(grasp, palm_offset, task, offset, (1.0, "", None))
         return self._run(grasp, palm_offset, task, offset, self.planner.plan(grasp, palm_offset))
 
     def _run(
@@ -445,7 +458,6 @@ class Cell(BulletClient):
         task: str,
         offset: tuple[float, float, float] | None,
         plan: tuple[float, str, np.ndarray | None],
-        start_at_grasp: bool = False,
     ) -> Attempt:
         """:meth:`execute` after planning (``plan``: fraction, why, joints at the grasp)."""
         frac, why, q_grasp = plan
@@ -455,8 +467,6 @@ class Cell(BulletClient):
         self.reset_object(offset)
         wps = self.planner.waypoints(grasp, palm_offset)
         pre, grasp_pos = wps[0][0], wps[st.approach_steps][0]
-        if start_at_grasp:
-            pre = grasp_pos
         R = wps[0][1]
         quat = Rotation.from_matrix(R).as_quat().tolist()
         d = float(Grasps.from_array(grasp).standoff[0])
@@ -476,7 +486,8 @@ class Cell(BulletClient):
             physicsClientId=cid,
         )
         try:
-            z0 = self._object_pose(self.obj.body, self.obj.physics.com)[0][2]
+            x0 = self._object_pose(self.obj.body, self.obj.physics.com)[0]
+            z0 = x0[2]
 
             def move(a: np.ndarray, b: np.ndarray, seconds: float) -> None:
                 n = max(1, int(seconds / st.dt))
@@ -489,7 +500,8 @@ class Cell(BulletClient):
                 p.setJointMotorControl2(
                     self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0, force=spec.max_force, physicsClientId=cid
                 )
-            move(pre, grasp_pos, st.approach_s)
+            at = self._guarded_approach(cons, quat, pre, grasp_pos)
+            pushed = float(np.linalg.norm(self._object_pose(self.obj.body, self.obj.physics.com)[0] - x0))
             for j in (0, 1):  # force-limited closing: full speed until blocked, then the full gripping force
                 p.setJointMotorControl2(
                     self.gripper,
@@ -514,8 +526,8 @@ class Cell(BulletClient):
                 else:
                     still = 0
             p.setGravity(*GRAVITY, physicsClientId=cid)  # on again after closing when alone
-            top = grasp_pos + np.array([0.0, 0.0, st.lift])
-            move(grasp_pos, top, st.lift_s)
+            top = at + np.array([0.0, 0.0, st.lift])
+            move(at, top, st.lift_s)
             rose = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
             move(top, top, st.hold_s)
             held = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
@@ -527,7 +539,40 @@ class Cell(BulletClient):
             self._park_gripper()
             self.reset_object()
         bad = set(catalog.get(self.obj.category).avoid[task])
-        return judge(rose, held, fingers, parts, bad, st, q_grasp)
+        out = judge(rose, held, fingers, parts, bad, st, q_grasp)
+        out.short, out.pushed = round(float(np.linalg.norm(grasp_pos - at)), 6), round(pushed, 6)
+        return out
+
+    def _guarded_approach(self, cons: int, quat: list, pre: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Move the held gripper from ``pre`` towards ``goal`` in ``approach_s``; with ``guard``, stop where
+        it first touches the object or the table and hold there (module docstring).  Returns where the
+        approach ended."""
+        p, cid, st = self.p, self.cid, self.st
+        n = max(1, int(st.approach_s / st.dt))
+        last = pre
+        for k in range(1, n + 1):
+            target = pre + (goal - pre) * k / n
+            step = float(np.linalg.norm(target - last))
+            gap = self._gap(step) if st.guard else np.inf
+            if gap < step:  # it would touch within this step: go only the gap (no body is nearer) and stop
+                target = last + (target - last) * max(gap, 0.0) / step
+            p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
+            p.stepSimulation(physicsClientId=cid)
+            if gap < step:
+                return target
+            last = target
+        return goal
+
+    def _gap(self, within: float) -> float:
+        """The gripper's distance (m, Bullet's, margins included) to the object or the table, ∞ if farther
+        than ``within``."""
+        p, cid = self.p, self.cid
+        pts = [
+            c[8]
+            for body in (self.obj.body, self.table)
+            for c in p.getClosestPoints(self.gripper, body, within, physicsClientId=cid)
+        ]
+        return float(min(pts, default=np.inf))
 
     def contact_parts(self, world_points: np.ndarray) -> list[str]:
         """Names of the true parts under world points on the object, taken relative to where it is now."""

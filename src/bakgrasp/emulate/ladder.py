@@ -9,10 +9,10 @@ rung before it:
                approach to the first contact, back off by d, close.  Score: collision 0, no contact or
                one finger 1, both fingers on a part the task avoids 3, else 4 (it has no lift)
 ``gripper``    physics: the cell's gripper alone closes on the true object and lifts it (:meth:`Cell.execute`
-               with ``alone``: started at the dataset's palm pose, no approach motion, no table, no arm,
-               the object weightless until the fingers close), scored 1–4 by :func:`.cell.judge`
-``cell``       + the table, the arm's plan and the approach from pre-grasp, still at the true mesh's palm
-               offset (plan failures score below 1, No plan)
+               with ``alone``: the guarded approach from pre-grasp to the dataset's palm pose, no table,
+               no arm, the object weightless until the fingers close), scored 1–4 by :func:`.cell.judge`
+``cell``       + the table, gravity on approach and the arm's plan, still at the true mesh's palm offset
+               (plan failures score below 1, No plan)
 ``perceived``  + perception: the palm offset from the reconstruction, as the robot runs it
 ``replaced``   + the operator's re-placement of the object before the execution (:func:`.study.replacement`)
 =============  ========================================================================================
@@ -39,8 +39,8 @@ from ..sim.kinematic import COLLISION, GRASP, OUTCOMES, close_kinematic
 RUNGS = ("dataset", "gripper", "cell", "perceived", "replaced")
 ADDS = {
     "dataset": "the dataset simulator (kinematic) on the true mesh",
-    "gripper": "physics: the gripper alone closes and lifts the true object (no table, arm or approach)",
-    "cell": "+ table, arm plan and approach from pre-grasp (the true mesh's palm offset)",
+    "gripper": "physics: the gripper alone approaches, closes and lifts the true object (no table or arm)",
+    "cell": "+ table, gravity on approach and the arm's plan (the true mesh's palm offset)",
     "perceived": "+ perception: the palm offset from the reconstruction",
     "replaced": "+ the operator's re-placement before the execution",
 }
@@ -179,7 +179,10 @@ def climb(cell, per, order: np.ndarray, picks: np.ndarray, bins: int, task: str,
                 "palm_offset": {"true": round(s_true, 5), "perceived": round(s_per, 5)},
                 "rungs": {
                     "dataset": {"score": float(a[j]), "reason": OUTCOMES[int(res.outcome[j])].replace("_", " ")},
-                    **{g: {"score": float(t.score), "reason": t.reason} for g, t in tries.items()},
+                    **{
+                        g: {"score": float(t.score), "reason": t.reason, "short": t.short, "pushed": t.pushed}
+                        for g, t in tries.items()
+                    },
                 },
             }
         )
@@ -196,6 +199,7 @@ class Records:
     standoff: np.ndarray  # [N] m
     scores: dict[str, np.ndarray]  # rung → [N]
     reasons: dict[str, np.ndarray]  # rung → [N] str
+    approach: dict[str, np.ndarray]  # rung → [N, 2]: (m short of the planned pose, m the object was pushed)
 
     @classmethod
     def of(cls, units: dict[str, dict]) -> "Records":
@@ -207,7 +211,19 @@ class Records:
             standoff=np.array([c["standoff"] for _, c in rows], dtype=float),
             scores={g: np.array([c["rungs"][g]["score"] for _, c in rows], dtype=float) for g in RUNGS},
             reasons={g: np.array([c["rungs"][g]["reason"] for _, c in rows]) for g in RUNGS},
+            approach={
+                g: np.array([[c["rungs"][g].get(k, np.nan) for k in ("short", "pushed")] for _, c in rows], float)
+                for g in RUNGS
+            },
         )
+
+
+def approach_counts(a: np.ndarray, over: float = 1e-3) -> dict | None:
+    """Executions whose approach stopped more than ``over`` m short of the planned pose (the guard) and
+    that pushed the object more than ``over`` m; None for a rung without an approach (the dataset's)."""
+    if np.isnan(a).all():
+        return None
+    return {"stopped_short": int((a[:, 0] > over).sum()), "pushed": int((a[:, 1] > over).sum()), "over_m": over}
 
 
 def summarise(rec: Records, bins: int) -> dict:
@@ -229,6 +245,7 @@ def summarise(rec: Records, bins: int) -> dict:
             "rank_trend": rank_trend(ok, rec.rank_frac, rec.unit),
             "classes": {c: int((np.floor(s) == k).sum()) for k, c in enumerate(CLASSES)},
             "reasons": dict(sorted(reasons.items(), key=lambda kv: -kv[1])),
+            "approach": approach_counts(rec.approach[g]),
         }
         if prev is not None:
             out[g]["vs_previous"] = agreement(rec.scores[prev], s)

@@ -1143,8 +1143,9 @@ def ladder_table(root: Path, rel: str) -> str:
         "",
         "| rung | adds | success | first rank bin | last rank bin | rank trend | by standoff: "
         + " / ".join(next(iter(m["rungs"].values()))["by_standoff"])
-        + " | vs the rung before: same success, κ, gained / lost | leading failure |",
-        "|---|---|---|---|---|---|---|---|---|",
+        + " | approach stopped short / pushed the object (> 1 mm) | vs the rung before: same success, κ, "
+        "gained / lost | leading failure |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for g, r in m["rungs"].items():
         ends = r["by_rank_bin"][0], r["by_rank_bin"][-1]
@@ -1158,7 +1159,7 @@ def ladder_table(root: Path, rel: str) -> str:
             + " | ".join("–" if b["success"] is None else f"{_pct(b['success'])}{_ci(b['ci'], True)}" for b in ends)
             + f" | {_f(t['slope'], 2)}{_ci(t['ci'])} | "
             + " / ".join("–" if b["success"] is None else _pct(b["success"]) for b in r["by_standoff"].values())
-            + f" | {agree} | "
+            + f" | {_approach(r.get('approach'))} | {agree} | "
             + (f"{fails[0][0]} ({fails[0][1]})" if fails else "–")
             + " |"
         )
@@ -1166,9 +1167,18 @@ def ladder_table(root: Path, rel: str) -> str:
     return "\n".join(lines)
 
 
+def _approach(a: dict | None) -> str:
+    return "–" if a is None else f"{a['stopped_short']} / {a['pushed']}"
+
+
 @table("ladder-quick")
 def ladder_quick(root: Path) -> str:
     return ladder_table(root, "reports/emulate_fidelity/ladder.json")
+
+
+@table("ladder-unguarded")
+def ladder_unguarded(root: Path) -> str:
+    return ladder_table(root, "reports/emulate_fidelity/ladder_unguarded.json")
 
 
 @table("ladder-start")

@@ -59,6 +59,7 @@ cell:
   constraint_force: 200.0
   dt: 0.004166666666666667         # 1/240 s
   approach_s: 0.5
+  guard: true                      # the approach stops at the first touch (object or table): a guarded move (docs/emulate.md)
   close_s: 1.0
   lift_s: 1.0
   hold_s: 1.0
