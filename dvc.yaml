@@ -255,6 +255,7 @@ stages:
       - src/bakgrasp/pipeline/emulate.py
       - src/bakgrasp/emulate/__init__.py   # the package but the ladder (emulate/ladder.py: not this stage's)
       - src/bakgrasp/emulate/cell.py
+      - src/bakgrasp/emulate/decompose.py
       - src/bakgrasp/emulate/clustered.py
       - src/bakgrasp/emulate/eod.py
       - src/bakgrasp/emulate/experiments.py

@@ -388,6 +388,8 @@ emulate:
     close_s: 1.0
     lift_s: 1.0
     hold_s: 1.0
+    decomposition: coacd
+    coacd_threshold: 0.01
     vhacd_resolution: 50000
   experiments:
     topk: 10

@@ -492,7 +492,9 @@ class CellSettings(Section):
     close_s: PosFloat
     lift_s: PosFloat
     hold_s: PosFloat
-    vhacd_resolution: PosInt
+    decomposition: Literal["coacd", "vhacd"]  # the true object's convex contact shapes (emulate.decompose)
+    coacd_threshold: PosFloat  # CoACD's concavity bound (decomposition: coacd)
+    vhacd_resolution: PosInt  # V-HACD's voxels (decomposition: vhacd)
 
 
 class PerceptionSettings(Section):

@@ -15,21 +15,21 @@ the pose within 3 mm / 3°, a joint step from the previous one below 1 rad, no a
 collision with the table, and no arm link in collision with the object.  The plan fraction is the share
 of waypoints reached before the first failure; a failed plan scores ``0.99 × fraction`` (No plan).
 
-**Execution** (the *true* object: convex decomposition for contacts, hidden mass, friction and centre of
-mass): the gripper, held by a force-limited constraint that follows the planned Cartesian path (the arm is
-kinematic: its path was checked in planning), moves pre-grasp → grasp, closes both fingers with the
-gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3):
+**Execution** (the *true* object: a convex decomposition on its mesh for contacts, :mod:`.decompose`;
+hidden mass, friction and centre of mass): the gripper, held by a force-limited constraint that follows
+the planned Cartesian path (the arm is kinematic: its path was checked in planning), moves pre-grasp →
+grasp, closes both fingers with the gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3):
 
 **Guarded approach** (``guard``): the approach stops where the gripper first touches the object or the
 table, and the fingers close from there.  A robot's final approach is a guarded move, slow enough that the
 touch does not shove the object; here each step goes at most the gap Bullet reports (margins included), so
 the touch pushes nothing.  It matters at the smallest standoff: d = 0 means "closing where the approach
-first touched" in the dataset (:mod:`bakgrasp.sim.kinematic`), but the cell's contact shapes — the convex
-decomposition plus Bullet's margin — stand a few millimetres proud of the mesh the dataset touched, so an
-unguarded gripper starts closing inside them and pushes the object away (the agreement ladder measured
-2.4 mm and 16 of 19 pushed, ``reports/emulate_fidelity/start_contacts.json``).  A real object is not
-larger than itself; the guard stops at the contact shapes' surface.  ``Attempt.short`` records how far
-short of the planned pose the approach stopped.
+first touched" in the dataset (:mod:`bakgrasp.sim.kinematic`), but the cell's contact shapes (plus
+Bullet's margin) may stand proud of the mesh the dataset touched — V-HACD's did, by a few millimetres — so
+an unguarded gripper starts closing inside them and pushes the object away (the agreement ladder measured
+2.4 mm and 16 of 19 pushed, ``reports/emulate_fidelity/start_contacts.json``).  The guard stops at the
+contact shapes' surface.  ``Attempt.short`` records how far short of the planned pose the approach
+stopped, ``Attempt.pushed`` how far the object moved meanwhile.
 
 ====  ==============  ====================================================================
 0–.99 No plan         planning failed (fraction of the plan that succeeded)
@@ -69,12 +69,13 @@ from scipy.spatial.transform import Rotation
 
 from .. import catalog
 from ..grasp import Grasps
-from ..io import atomic_open, atomic_path, quiet_stdout
+from ..io import atomic_open
 from ..schema import CellSettings, GripperSpec
 from ..sim.camera import CameraSettings, render
 from ..sim.gripper import urdf
 from ..sim.simulate import part_lookup
 from ..sim.world import BulletClient
+from .decompose import decompose
 from .eod import Physics
 from .motion import ArmPlanner
 
@@ -254,30 +255,23 @@ class Cell(BulletClient):
             )
 
     def _decomposition(self, name: str, vertices: np.ndarray, faces: np.ndarray) -> tuple[Path, Path]:
-        """(exact mesh .obj, convex decomposition .obj), cached by mesh content."""
-        key = hashlib.sha256(
-            np.ascontiguousarray(vertices, np.float64).tobytes()
-            + np.ascontiguousarray(faces, np.int64).tobytes()
-            + str(self.st.vhacd_resolution).encode()
+        """(exact mesh .obj, convex decomposition .obj: :mod:`.decompose`), cached by mesh content and the
+        decomposition's settings."""
+        st = self.st
+        how = (
+            f"{st.decomposition}:{st.coacd_threshold}"
+            if st.decomposition == "coacd"
+            else f"vhacd:{st.vhacd_resolution}"
+        )
+        mesh_key = hashlib.sha256(
+            np.ascontiguousarray(vertices, np.float64).tobytes() + np.ascontiguousarray(faces, np.int64).tobytes()
         ).hexdigest()[:12]
-        exact = self.cache / f"{name}-{key}.obj"
-        hulls = self.cache / f"{name}-{key}-vhacd.obj"
+        exact = self.cache / f"{name}-{mesh_key}.obj"
+        hulls = self.cache / f"{name}-{mesh_key}-{hashlib.sha256(how.encode()).hexdigest()[:8]}-hulls.obj"
         if not exact.exists():
             _write_obj(exact, vertices, faces)
         if not hulls.exists():
-            with atomic_path(hulls) as tmp:  # unique per process: concurrent runs may share the cache
-                with quiet_stdout():  # V-HACD prints its usage and progress on the C stdout
-                    self.p.vhacd(
-                        str(exact),
-                        str(tmp),
-                        str(tmp) + ".log",
-                        resolution=self.st.vhacd_resolution,
-                        physicsClientId=self.cid,
-                    )
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(str(tmp) + ".log")
-                if not tmp.exists() or tmp.stat().st_size == 0:
-                    raise RuntimeError(f"V-HACD produced no decomposition for {name} ({exact})")
+            decompose(self.p, self.cid, exact, hulls, st.decomposition, st.coacd_threshold, st.vhacd_resolution)
         return exact, hulls
 
     def load_object(

@@ -81,7 +81,7 @@ PARAMS = (
     "paths",
 )
 CODE = (
-    *(f"emulate/{m}.py" for m in ("cell", "eod", "experiments", "motion", "study")),
+    *(f"emulate/{m}.py" for m in ("cell", "decompose", "eod", "experiments", "motion", "study")),
     "pipeline/emulate.py",
     "planner",
     "model.py",

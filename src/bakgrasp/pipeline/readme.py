@@ -1176,9 +1176,67 @@ def ladder_quick(root: Path) -> str:
     return ladder_table(root, "reports/emulate_fidelity/ladder.json")
 
 
-@table("ladder-unguarded")
-def ladder_unguarded(root: Path) -> str:
-    return ladder_table(root, "reports/emulate_fidelity/ladder_unguarded.json")
+LADDER_STEPS = (  # the quick ladder after each artefact fix of #31 item 2, in order (report, what changed)
+    ("reports/emulate_fidelity/ladder_unguarded.json", "before (V-HACD hulls, no guard)"),
+    ("reports/emulate_fidelity/ladder_guard_vhacd.json", "+ guarded approach"),
+    ("reports/emulate_fidelity/ladder.json", "+ contact shapes on the mesh (CoACD)"),
+)
+
+
+@table("ladder-steps")
+def ladder_steps(root: Path) -> str:
+    """Per rung: success [Wilson 95 %] and success at 0–1 cm standoff after each fix (:data:`LADDER_STEPS`)."""
+    reps = [(read_json(root / rel), what) for rel, what in LADDER_STEPS if (root / rel).is_file()]
+    if not reps:
+        return "Not run yet."
+    lines = [
+        "The quick ladder (dev draw 100) after each fix: success [Wilson 95 %] · at 0–1 cm standoff; "
+        "candidates per ladder: " + ", ".join(f"{m['candidates']}" for m, _ in reps) + " (the candidates change "
+        "with the contact shapes: the object settles on the table on them before the camera sees it).",
+        "",
+        "| rung | " + " | ".join(w for _, w in reps) + " |",
+        "|---|" + "---|" * len(reps),
+    ]
+    for g in next(iter(reps))[0]["rungs"]:
+        cells = []
+        for m, _ in reps:
+            r = m["rungs"][g]
+            low = next(iter(r["by_standoff"].values()))
+            cells.append(f"{_pct(r['success'])}{_ci(r['ci'], True)} · {_pct(low['success'])}")
+        lines.append(f"| {g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+@table("decomposition")
+def decomposition(root: Path) -> str:
+    """The true objects' contact shapes against their meshes (``scripts/decomposition_fidelity.py``)."""
+    rel = "reports/emulate_fidelity/decomposition.json"
+    if not (root / rel).is_file():
+        return f"Not run yet (`{rel}`: `python scripts/decomposition_fidelity.py`)."
+    m = read_json(root / rel)
+    lines = [
+        f"`{rel}`: the share of each decomposition's surface more than 1 mm outside the mesh, its 90th "
+        f"percentile excess and its volume over the mesh's; rule: {m['rule']}.",
+        "",
+        "| object | CoACD (the cell's) pieces | > 1 mm | p90 | volume "
+        "| V-HACD (before) pieces | > 1 mm | p90 | volume |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in m["objects"]:
+        cells = [
+            f"{e['pieces']} | {_pct(e['outside_over_1mm'])} | {1000 * e['outside_p90_m']:.1f} mm | "
+            f"{e['volume_ratio']:.2f}"
+            for e in (r["coacd"], r["vhacd"])
+        ]
+        lines.append(f"| {r['object']} | " + " | ".join(cells) + " |")
+    sm = m["summary"]
+    lines += [
+        "",
+        f"On the mesh: CoACD {sm['coacd']['on_mesh']} of {sm['coacd']['of']} objects, V-HACD "
+        f"{sm['vhacd']['on_mesh']} of {sm['vhacd']['of']}; CoACD at most {sm['coacd']['seconds_max']:.0f} s per "
+        "object (once: cached by mesh content).",
+    ]
+    return "\n".join(lines)
 
 
 @table("ladder-start")

@@ -63,7 +63,9 @@ cell:
   close_s: 1.0
   lift_s: 1.0
   hold_s: 1.0
-  vhacd_resolution: 50000
+  decomposition: coacd             # the true object's convex contact shapes: coacd (on the mesh) | vhacd (docs/emulate.md)
+  coacd_threshold: 0.01            # CoACD's concavity bound: every EOD object on its mesh (docs/emulate.md)
+  vhacd_resolution: 50000          # V-HACD's voxels, for decomposition: vhacd
 experiments:
   topk: 10
   trials: 10
