@@ -384,6 +384,7 @@ emulate:
     constraint_force: 200.0
     dt: 0.004166666666666667
     approach_s: 0.5
+    coupled_fingers: true
     guard: true
     close_s: 1.0
     lift_s: 1.0

@@ -489,6 +489,7 @@ class CellSettings(Section):
     dt: PosFloat
     approach_s: PosFloat
     guard: bool  # the approach stops where the gripper first touches the object or the table (a guarded move)
+    coupled_fingers: bool  # the two fingers move as one (q_1 = q_0), as one servo drives a parallel gripper's
     close_s: PosFloat
     lift_s: PosFloat
     hold_s: PosFloat

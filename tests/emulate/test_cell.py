@@ -5,6 +5,7 @@ import pytest
 
 from bakgrasp.config import defaults
 from bakgrasp.emulate.cell import LIFT_FAILED, NO_LIFT, SUCCESS, WRONG_GRASP, judge
+from bakgrasp.grasp import Grasps
 
 from .conftest import part_top_grasp
 
@@ -175,3 +176,24 @@ def test_the_guarded_approach_stops_at_the_touch_and_pushes_nothing(hammer_cell)
         cell.st = st
     assert blind.short == 0.0
     assert blind.pushed > 5e-3, blind
+
+
+def test_coupled_fingers_close_as_one_and_centre_the_object(hammer_cell):
+    """A top-down handle grasp 6 mm off the handle's centre line: coupled, the fingers end where each
+    other are (one servo), the first finger to touch shoving the handle to the middle; independent, each
+    stops where it touches, 12 mm of closing apart."""
+    cell, rec, load = hammer_cell
+    obj = load()
+    g = part_top_grasp(obj, rec, "handle", 0.0, 0.02)
+    R = Grasps.from_array(g).rotations()[0]
+    g[:3] += 0.006 * R[:, 1]  # along the closing axis
+    st = cell.st
+    try:
+        cell.st = st.replace(coupled_fingers=True)
+        coupled = cell.execute(g, 0.02, "pound", alone=True)
+        cell.st = st.replace(coupled_fingers=False)
+        apart = cell.execute(g, 0.02, "pound", alone=True)
+    finally:
+        cell.st = st
+    assert abs(coupled.closed[0] - coupled.closed[1]) < 1e-3, coupled
+    assert abs(apart.closed[0] - apart.closed[1]) > 8e-3, apart

@@ -31,6 +31,12 @@ an unguarded gripper starts closing inside them and pushes the object away (the 
 contact shapes' surface.  ``Attempt.short`` records how far short of the planned pose the approach
 stopped, ``Attempt.pushed`` how far the object moved meanwhile.
 
+**Coupled fingers** (``coupled_fingers``): one servo moves both fingers of a parallel gripper (the YuMi's
+does), so q_1 = q_0: finger 0 is driven and finger 1 servoed to its position before every step
+(:meth:`Cell._step`, stiff: :data:`COUPLING_FORCE`).  The first finger to touch an off-centre object pushes
+it to the middle while the other comes on; independent fingers would end wherever each stalls.
+``Attempt.closed`` records the fingers' positions at the end of closing.
+
 ====  ==============  ====================================================================
 0–.99 No plan         planning failed (fraction of the plan that succeeded)
 1     No lift         the object never rose ``rise`` metres
@@ -105,6 +111,7 @@ SNAPSHOT_VIEWS = ((0.0, "from the depth camera's side"), (90.0, "90° round the 
 SNAPSHOT_ELEVATION = 20.0  # degrees above the table
 
 GRAVITY = (0.0, 0.0, -9.81)
+COUPLING_FORCE = 1000.0  # N: the coupled fingers' linkage (finger 1 follows finger 0), rigid beside the grip
 SCORE_NAMES = {0: "no plan", 1: "no lift", 2: "lift failed", 3: "wrong grasp", 4: "success"}
 
 
@@ -137,6 +144,7 @@ class Attempt:
     joints: np.ndarray | None = None  # arm configuration at the grasp waypoint (for snapshots)
     short: float = 0.0  # m the guarded approach stopped short of the planned grasp pose
     pushed: float = 0.0  # m the object moved during the approach
+    closed: tuple[float, float] | None = None  # the fingers' joint positions (m) at the end of closing
 
 
 def judge(
@@ -488,26 +496,16 @@ class Cell(BulletClient):
                 for k in range(1, n + 1):
                     target = a + (b - a) * k / n
                     p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
-                    p.stepSimulation(physicsClientId=cid)
+                    self._step()
 
-            for j in (0, 1):
-                p.setJointMotorControl2(
-                    self.gripper, j, p.POSITION_CONTROL, targetPosition=0.0, force=spec.max_force, physicsClientId=cid
-                )
+            self._drive(p.POSITION_CONTROL, targetPosition=0.0, force=spec.max_force)
             at = self._guarded_approach(cons, quat, pre, grasp_pos)
             pushed = float(np.linalg.norm(self._object_pose(self.obj.body, self.obj.physics.com)[0] - x0))
-            for j in (0, 1):  # force-limited closing: full speed until blocked, then the full gripping force
-                p.setJointMotorControl2(
-                    self.gripper,
-                    j,
-                    p.VELOCITY_CONTROL,
-                    targetVelocity=spec.max_velocity,
-                    force=spec.max_force,
-                    physicsClientId=cid,
-                )
+            # force-limited closing: full speed until blocked, then the full gripping force
+            self._drive(p.VELOCITY_CONTROL, targetVelocity=spec.max_velocity, force=spec.max_force)
             still = 0
             for k in range(int(st.close_s / st.dt)):
-                p.stepSimulation(physicsClientId=cid)
+                self._step()
                 js = p.getJointStates(self.gripper, [0, 1], physicsClientId=cid)
                 if (
                     k * st.dt > 0.15
@@ -519,6 +517,7 @@ class Cell(BulletClient):
                         break
                 else:
                     still = 0
+            closed = tuple(round(float(x[0]), 6) for x in js)
             p.setGravity(*GRAVITY, physicsClientId=cid)  # on again after closing when alone
             top = at + np.array([0.0, 0.0, st.lift])
             move(at, top, st.lift_s)
@@ -535,7 +534,32 @@ class Cell(BulletClient):
         bad = set(catalog.get(self.obj.category).avoid[task])
         out = judge(rose, held, fingers, parts, bad, st, q_grasp)
         out.short, out.pushed = round(float(np.linalg.norm(grasp_pos - at)), 6), round(pushed, 6)
+        out.closed = closed
         return out
+
+    def _drive(self, mode: int, **command) -> None:
+        """The fingers' motor command: both fingers' (independent), or finger 0's with finger 1 following
+        it (``coupled_fingers``: one servo and a linkage, :meth:`_step`)."""
+        p, cid = self.p, self.cid
+        for j in (0,) if self.st.coupled_fingers else (0, 1):
+            p.setJointMotorControl2(self.gripper, j, mode, physicsClientId=cid, **command)
+
+    def _step(self) -> None:
+        """One physics step of an execution; with ``coupled_fingers`` finger 1 is first servoed to finger
+        0's position, stiffly (:data:`COUPLING_FORCE`), so q_1 = q_0 up to one step's travel."""
+        p, cid = self.p, self.cid
+        if self.st.coupled_fingers:
+            q0 = p.getJointState(self.gripper, 0, physicsClientId=cid)[0]
+            p.setJointMotorControl2(
+                self.gripper,
+                1,
+                p.POSITION_CONTROL,
+                targetPosition=q0,
+                force=COUPLING_FORCE,
+                positionGain=1.0,
+                physicsClientId=cid,
+            )
+        p.stepSimulation(physicsClientId=cid)
 
     def _guarded_approach(self, cons: int, quat: list, pre: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Move the held gripper from ``pre`` towards ``goal`` in ``approach_s``; with ``guard``, stop where
@@ -551,7 +575,7 @@ class Cell(BulletClient):
             if gap < step:  # it would touch within this step: go only the gap (no body is nearer) and stop
                 target = last + (target - last) * max(gap, 0.0) / step
             p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
-            p.stepSimulation(physicsClientId=cid)
+            self._step()
             if gap < step:
                 return target
             last = target

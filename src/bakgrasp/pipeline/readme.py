@@ -1179,7 +1179,8 @@ def ladder_quick(root: Path) -> str:
 LADDER_STEPS = (  # the quick ladder after each artefact fix of #31 item 2, in order (report, what changed)
     ("reports/emulate_fidelity/ladder_unguarded.json", "before (V-HACD hulls, no guard)"),
     ("reports/emulate_fidelity/ladder_guard_vhacd.json", "+ guarded approach"),
-    ("reports/emulate_fidelity/ladder.json", "+ contact shapes on the mesh (CoACD)"),
+    ("reports/emulate_fidelity/ladder_guard_coacd.json", "+ contact shapes on the mesh (CoACD)"),
+    ("reports/emulate_fidelity/ladder.json", "+ coupled fingers"),
 )
 
 

@@ -59,6 +59,7 @@ cell:
   constraint_force: 200.0
   dt: 0.004166666666666667         # 1/240 s
   approach_s: 0.5
+  coupled_fingers: true            # one servo drives both fingers (q_1 = q_0), as on the YuMi's gripper (docs/emulate.md)
   guard: true                      # the approach stops at the first touch (object or table): a guarded move (docs/emulate.md)
   close_s: 1.0
   lift_s: 1.0
