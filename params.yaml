@@ -321,6 +321,45 @@ emulate:
     draws: 1
     candidates: 40
     bins: 10
+  calibration:
+    fit_pairs:
+    - white_pan/support
+    - black_hammer/handover
+    - mug/handover
+    - mug/pour
+    - red_screwdriver/screw
+    - black_screwdriver/screw
+    - knife/cut
+    - pen/handover
+    check_pairs:
+    - spatula/support
+    - white_pan/handover
+    - black_pan/handover
+    - black_pan/support
+    - red_hammer/handover
+    - red_hammer/pound
+    - black_hammer/pound
+    draws: 2
+    eod: paper
+    dials:
+    - key: truth.friction
+      levels:
+      - - 0.3
+        - 0.6
+      - - 0.4
+        - 0.8
+      - - 0.6
+        - 1.0
+    - key: cell.standoff_slip
+      levels:
+      - 0.25
+      - 0.5
+      - 0.75
+    - key: cell.pad_patch_radius
+      levels:
+      - 0.003
+      - 0.005
+      - 0.008
   truth:
     friction:
     - 0.4

@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
-from . import catalog
+from . import catalog, paper
 from .settings import Section
 
 # ------------------------------------------------------------------ value types
@@ -646,6 +646,48 @@ class Fidelity(Section):
     bins: PosInt  # rank bins (deciles: 10)
 
 
+CalibrationKey = Literal[
+    "truth.friction",
+    "truth.mass_scale",
+    "truth.com_shift",
+    "camera.noise_scale",
+    "cell.standoff_slip",
+    "cell.pad_patch_radius",
+    "cell.finger_friction",
+]
+
+
+class CalibrationDial(Section):
+    key: CalibrationKey  # a sim-to-real dial under emulate.
+    levels: Annotated[tuple[Union[float, tuple[float, float]], ...], Field(min_length=1)]
+
+
+class Calibration(Section):
+    """The cell calibrated against the paper's Table 3 (:mod:`bakgrasp.emulate.calibration`): declared
+    before any calibration run; the fit reads the fit pairs only, dev draws only."""
+
+    fit_pairs: Annotated[tuple[str, ...], Field(min_length=1)]
+    check_pairs: Annotated[tuple[str, ...], Field(min_length=1)]
+    draws: PosInt  # the first this many dev seeds, per pair (fit and check)
+    eod: Literal["paper", "heldout"]  # the EOD variants the calibration runs on
+    dials: Annotated[tuple[CalibrationDial, ...], Field(min_length=1)]
+
+    @model_validator(mode="after")
+    def _split(self):
+        fit, check = set(self.fit_pairs), set(self.check_pairs)
+        if fit & check:
+            raise ValueError(f"emulate.calibration: fit_pairs and check_pairs share {sorted(fit & check)}")
+        if fit | check != set(paper.TABLE3):
+            missing, extra = sorted(set(paper.TABLE3) - fit - check), sorted((fit | check) - set(paper.TABLE3))
+            raise ValueError(
+                f"emulate.calibration: the split must cover Table 3's 15 pairs (missing {missing}, not in it {extra})"
+            )
+        keys = [d.key for d in self.dials]
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"emulate.calibration.dials: a key twice in {keys}")
+        return self
+
+
 class Emulate(Section):
     pairs: Annotated[Union[Literal["all"], tuple[str, ...]], AfterValidator(_pairs)]
     snapshots: NonNegInt
@@ -657,6 +699,7 @@ class Emulate(Section):
     study: Study
     sensitivity: Sensitivity
     fidelity: Fidelity
+    calibration: Calibration
 
 
 # ------------------------------------------------------------------ infrastructure

@@ -1264,6 +1264,36 @@ def ladder_start(root: Path) -> str:
     return "\n".join(lines)
 
 
+@table("calibration")
+def calibration(root: Path) -> str:
+    """The cell against the paper's Table 3 (``python -m bakgrasp.pipeline.emulate_calibration``)."""
+    rel = "reports/paper/emulate_fidelity/calibration.json"
+    if not (root / rel).is_file():
+        return f"Not run yet (`{rel}`)."
+    m = read_json(root / rel)
+    fit, ch, g = m["fit"], m["check"], m["goals"]
+    point = ", ".join(f"`{k}` = {v}" for k, v in fit["chosen"].items())
+    lines = [
+        f"Dev draws {', '.join(map(str, m['draws']))}; the fit on {len(m['declaration']['fit_pairs'])} pairs "
+        f"({len(fit['grid'])} grid points), the check on {len(ch['pairs'])} ({ch['units']} units); per-execution "
+        f"score classes {' / '.join(m['classes'])}; pair-clustered bootstrap 95 % intervals (`{rel}`).",
+        "",
+        f"Chosen: {point} (loss {fit['loss']:.3f}; target shares {' / '.join(_pct(v) for v in fit['target'])}).",
+        "",
+        "| check pairs | top-10 P(score 4) per execution | success within 10 trials | score classes |",
+        "|---|---|---|---|",
+        f"| the cell | {_pct(ch['p_score4'])}{_ci(ch['p_score4_ci'], True)} | "
+        f"{_pct(ch['success_within_10'])}{_ci(ch['success_within_10_ci'], True)} | "
+        f"{' / '.join(_pct(v) for v in ch['shares'])} |",
+        f"| the paper's robot (Table 3) | {_pct(ch['paper']['p_score4'])} | {_pct(ch['paper']['success_within_10'])} | "
+        f"{' / '.join(_pct(v) for v in ch['paper']['shares'])} |",
+        "",
+        f"Goals ({g['rule']}): P(score 4) {'met' if g['p_score4'] else 'not met'}, success within 10 "
+        f"{'met' if g['success_within_10'] else 'not met'}.",
+    ]
+    return "\n".join(lines)
+
+
 @table("ladder-paper")
 def ladder_paper(root: Path) -> str:
     return ladder_table(root, "reports/paper/emulate_fidelity/ladder.json")

@@ -24,6 +24,19 @@ fidelity:                          # the agreement ladder, dataset simulator -> 
   draws: 1                         # python -m bakgrasp.pipeline.emulate_fidelity): the first dev seeds only
   candidates: ${profile.fidelity_candidates}   # per unit, spread evenly over the network's rank bins
   bins: 10                         # rank deciles of the unit's candidate pool (ranked by xi2, as top-10 ranks)
+calibration:                       # the cell against the paper's Table 3 (#31 item 3; declared before any calibration
+                                   # run: python -m bakgrasp.pipeline.emulate_calibration; docs/emulate.md)
+  fit_pairs: [white_pan/support, black_hammer/handover, mug/handover, mug/pour,
+              red_screwdriver/screw, black_screwdriver/screw, knife/cut, pen/handover]
+  check_pairs: [spatula/support, white_pan/handover, black_pan/handover, black_pan/support,
+                red_hammer/handover, red_hammer/pound, black_hammer/pound]
+                                   # Table 3's 15 pairs in its order, split 8/7 by numpy default_rng(2018).permutation
+  draws: 2                         # the first dev seeds, per pair, for the fit and for the check
+  eod: paper                       # the paper-like EOD variants
+  dials:                           # free dials, physically plausible levels (a full grid; the middle: the default)
+    - {key: truth.friction, levels: [[0.3, 0.6], [0.4, 0.8], [0.6, 1.0]]}   # household plastic/metal/wood on pads
+    - {key: cell.standoff_slip, levels: [0.25, 0.5, 0.75]}                  # fingertip grasps keep 81-44 % of mu at 3 cm
+    - {key: cell.pad_patch_radius, levels: [0.003, 0.005, 0.008]}           # m: a pad's contact patch (pads ~2 cm wide)
 truth:                             # hidden physical truth per object (sim-to-real dials)
   friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
   mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)
