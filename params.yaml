@@ -276,6 +276,14 @@ emulate:
     placement:
       xy: 0.003
       yaw: 3.0
+    primary:
+      method: bak
+      versus: topk
+      alternative: two-sided
+      alpha: 0.05
+      delta: 0.08
+      power: 0.8
+      report_seeds_from: 2000
   snapshots: 4
   device: auto
   sensitivity:

@@ -595,6 +595,20 @@ class Replacement(Section):
     yaw: NonNegFloat  # degrees: σ of the turn about the vertical (clipped at 2σ)
 
 
+class Primary(Section):
+    """The study's one primary hypothesis (declared before the run it judges; the other comparisons are
+    secondary and Holm-adjusted): ``method`` against ``versus`` on per-unit success within the trials, by
+    the pair-level sign-flip test (:func:`bakgrasp.emulate.clustered.primary_test`)."""
+
+    method: BOMethod
+    versus: Literal["topk", "random"]
+    alternative: Literal["greater", "two-sided"]  # greater: method better
+    alpha: Annotated[float, Field(gt=0, lt=1)]
+    delta: PosFloat  # the difference in success the design is sized to detect (by simulation on dev draws)
+    power: Annotated[float, Field(gt=0, lt=1)]
+    report_seeds_from: int  # the rerun's report draws: this seed and the next ones, as many as the sizing gives
+
+
 class Study(Section):
     """Pre-registered draws (bakgrasp.emulate.study): choices on dev seeds, results on report seeds."""
 
@@ -603,6 +617,7 @@ class Study(Section):
     seeds: Literal["dev", "report"]  # which list this run draws its scenes from
     eod: Literal["paper", "heldout"]  # the EOD objects' variants: the paper's, or shard.holdout_variants
     placement: Replacement
+    primary: Primary
 
     @model_validator(mode="after")
     def _disjoint(self):

@@ -10,7 +10,9 @@ from bakgrasp.emulate.clustered import (
     cluster_bootstrap,
     draws_for_power,
     fit_dev_model,
+    pair_level,
     pair_means,
+    primary_test,
     signflip_p,
     simulate_power,
 )
@@ -100,3 +102,27 @@ def test_the_pair_level_summary_judges_pairs_and_adjusts_for_the_family():
     assert bak["vs_topk"]["p_unadjusted"] == 2 / 16
     assert bak["vs_topk"]["p"] == min(1.0, 3 * 2 / 16)  # Holm over bak, se, random: the smallest p times 3
     assert s["methods"]["se"]["vs_topk"]["p"] == 1.0
+
+
+def test_the_primary_test_is_unadjusted_and_left_out_of_the_secondary_family():
+    """bak beats topk in every one of 8 pairs: the primary's two-sided sign-flip p is 2/2^8 (the two
+    all-one-sign patterns), unadjusted; the secondary Holm family vs topk holds the other methods only."""
+    pairs = [f"p{j}" for j in range(8) for _ in range(3)]
+    rate = {
+        "topk": np.full(24, 0.2),
+        "bak": np.full(24, 0.6),
+        "se": np.full(24, 0.2) + np.tile([0.1, -0.1, 0.0], 8),
+        "random": np.full(24, 0.2),
+    }
+    out = primary_test(rate, pairs, "bak", "topk", "two-sided", 0.05, seed=0)
+    assert out["p"] == pytest.approx(2 / 2**8, abs=1e-5) and out["diff"] == pytest.approx(0.4)
+    assert out["verdict"] == "bak better than topk" and out["pairs"] == 8
+    one = primary_test(rate, pairs, "bak", "topk", "greater", 0.05, seed=0)
+    assert one["p"] == pytest.approx(1 / 2**8, abs=1e-5)
+    pl = pair_level(rate, pairs, 0, primary=("bak", "topk"))
+    assert pl["methods"]["bak"]["vs_topk"]["primary"] and "p" not in pl["methods"]["bak"]["vs_topk"]
+    assert pl["methods"]["se"]["vs_topk"]["p"] == pl["methods"]["se"]["vs_topk"]["p_unadjusted"] == 1.0
+    worse = primary_test({"topk": rate["bak"], "bak": rate["topk"]}, pairs, "bak", "topk", "two-sided", 0.05, 0)
+    assert worse["verdict"] == "bak worse than topk"
+    flat = primary_test({"topk": rate["topk"], "bak": rate["topk"]}, pairs, "bak", "topk", "two-sided", 0.05, 0)
+    assert flat["p"] == 1.0 and flat["verdict"].startswith("no difference")

@@ -1,5 +1,6 @@
 """A full tiny run of the emulate stage on one pair, twice: same seed, same report."""
 
+import csv
 import json
 import re
 
@@ -56,6 +57,10 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     assert study["seeds"] == "report" and study["draws"] == [0] and study["dev_seeds"] == [100]
     assert study["units"] == 1 and set(study["methods"]) == {"topk", "se", "phi", "bak", "random", "pibo"}
     assert set(study["methods"]["bak"]) >= {"success", "success_ci95", "trials_to_success", "vs_topk", "vs_random"}
+    assert study["provenance"]["config_hash"] and study["provenance"]["seeds"] == {"draws": [0]}
+    rows = list(csv.DictReader((reports / "emulate" / "units.csv").open()))  # the per-unit results
+    assert {(r["unit"], r["method"], r["run"]) for r in rows} == {(unit, m, "0") for m in study["methods"]}
+    assert all(r["first_success"] == "0" or float(r["best"]) >= 4 for r in rows)
     # a rerun reuses the unit's file (resume) and a fresh run with the same seed gives the same report
     pair = data / "emulate" / "pairs" / "0" / "knife__cut.json"
     # the unit's BO traces: per trial the kernel, the grasp and its score, agreeing with the curves

@@ -75,26 +75,67 @@ def holm(p: Sequence[float]) -> list[float]:
 
 
 def pair_level(
-    rate: dict[str, np.ndarray], pairs: Sequence[str], seed: int, refs: Sequence[str] = ("topk", "random")
+    rate: dict[str, np.ndarray],
+    pairs: Sequence[str],
+    seed: int,
+    refs: Sequence[str] = ("topk", "random"),
+    primary: tuple[str, str] | None = None,
 ) -> dict[str, Any]:
     """Per method its success (the mean per-unit rate) with the pair-level interval; against each of ``refs``
     the mean paired difference, its pair-level interval and the two-sided sign-flip p over the pairs'
-    mean differences, Holm-adjusted across the methods of one comparison."""
+    mean differences, Holm-adjusted across the methods of one comparison — the secondary family, which
+    leaves out the ``primary`` (method, versus) comparison (:func:`primary_test` judges that one)."""
     out: dict[str, Any] = {"pairs": len(set(pairs)), "methods": {}}
     for m, r in rate.items():
         mean, ci = cluster_bootstrap(r, pairs, seed=seed)
         out["methods"][m] = {"success": round(mean, 4), "ci95": [round(v, 4) for v in ci]}
     for ref in [r for r in refs if r in rate]:
         others = [m for m in rate if m != ref and not (ref == "random" and m == "topk")]
-        ps = []
+        family = [m for m in others if (m, ref) != primary]
+        ps = {}
         for m in others:
             d = rate[m] - rate[ref]
             mean, ci = cluster_bootstrap(d, pairs, seed=seed)
-            ps.append(signflip_p(pair_means(d, pairs)))
+            ps[m] = signflip_p(pair_means(d, pairs))
             out["methods"][m][f"vs_{ref}"] = {"diff": round(mean, 4), "ci95": [round(v, 4) for v in ci]}
-        for m, p_raw, p_adj in zip(others, ps, holm(ps)):
-            out["methods"][m][f"vs_{ref}"].update(p=round(float(p_adj), 5), p_unadjusted=round(p_raw, 5))
+        for m, p_adj in zip(family, holm([ps[m] for m in family])):
+            out["methods"][m][f"vs_{ref}"].update(p=round(float(p_adj), 5), p_unadjusted=round(ps[m], 5))
+        if primary is not None and primary[1] == ref and primary[0] in ps:
+            out["methods"][primary[0]][f"vs_{ref}"].update(p_unadjusted=round(ps[primary[0]], 5), primary=True)
     return out
+
+
+def primary_test(
+    rate: dict[str, np.ndarray],
+    pairs: Sequence[str],
+    method: str,
+    versus: str,
+    alternative: Alternative,
+    alpha: float,
+    seed: int,
+) -> dict[str, Any]:
+    """The declared primary hypothesis: ``method`` against ``versus`` on per-unit success rates — the mean
+    paired difference, its pair-level bootstrap interval, the pair-level sign-flip p (the declared
+    ``alternative``, not adjusted: it is the one primary test) and the verdict it reads."""
+    d = np.asarray(rate[method], dtype=np.float64) - np.asarray(rate[versus], dtype=np.float64)
+    mean, ci = cluster_bootstrap(d, pairs, seed=seed)
+    p = signflip_p(pair_means(d, pairs), alternative)
+    if p <= alpha and mean > 0:
+        verdict = f"{method} better than {versus}"
+    elif p <= alpha and mean < 0 and alternative == "two-sided":
+        verdict = f"{method} worse than {versus}"
+    else:
+        verdict = f"no difference detected at alpha = {alpha}"
+    return {
+        "hypothesis": f"{method} vs {versus}: success within the trials ({alternative}, pair-level sign-flip)",
+        "diff": round(mean, 4),
+        "ci95": [round(v, 4) for v in ci],
+        "p": round(p, 5),
+        "alpha": alpha,
+        "pairs": len(set(pairs)),
+        "units": int(len(d)),
+        "verdict": verdict,
+    }
 
 
 def signflip_p(

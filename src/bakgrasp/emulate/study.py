@@ -38,7 +38,7 @@ import numpy as np
 from scipy import stats
 
 from .cell import SUCCESS
-from .clustered import holm, pair_level
+from .clustered import holm, pair_level, primary_test
 
 
 def replacement(seed: int, unit: str, run: int, trial: int, xy: float, yaw_deg: float) -> tuple[float, float, float]:
@@ -96,11 +96,17 @@ def mdd(d: np.ndarray, alpha: float = 0.05, power: float = 0.8) -> float:
 
 
 def study_summary(
-    first: dict[str, np.ndarray], trials: int, seed: int, resamples: int = 4000, pairs: Sequence[str] | None = None
+    first: dict[str, np.ndarray],
+    trials: int,
+    seed: int,
+    resamples: int = 4000,
+    pairs: Sequence[str] | None = None,
+    primary: Any = None,
 ) -> dict[str, Any]:
     """The study's statistics (module docstring) from ``first``: per method the first-success trial of
     every run of every unit, [units, runs] (0: none; top-10 included as ``topk``); with each unit's
-    object–task pair ``pairs``, also the pair-level ones (:func:`.clustered.pair_level`)."""
+    object–task pair ``pairs``, also the pair-level ones (:func:`.clustered.pair_level`) and, given the
+    declared ``primary`` hypothesis (``emulate.study.primary``), its test (:func:`.clustered.primary_test`)."""
     methods = list(first)
     units = len(next(iter(first.values()))) if first else 0
     ok = {m: (np.asarray(v) > 0) for m, v in first.items()}
@@ -146,7 +152,12 @@ def study_summary(
                 }
         out["topk_fails"] = sub
     if pairs is not None and units > 1:
-        out["pair_level"] = pair_level(rate, pairs, seed)
+        key = (primary.method, primary.versus) if primary is not None else None
+        out["pair_level"] = pair_level(rate, pairs, seed, primary=key)
+        if primary is not None and primary.method in rate and primary.versus in rate:
+            out["primary"] = primary_test(
+                rate, pairs, primary.method, primary.versus, primary.alternative, primary.alpha, seed
+            )
     vals = [v for v in out["power"].values() if v is not None]
     out["power"]["detectable_at_80"] = round(max(vals), 4) if vals else None
     out["power"]["note"] = (

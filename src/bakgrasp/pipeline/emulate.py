@@ -11,8 +11,9 @@ hash of everything that made it; a rerun reuses valid ones (a killed stage resum
 
 * ``reports/emulate.json`` — ``{topk{unit:[[scores] per run]}, bo{unit:{method:[mean best so far per
   trial]}}, success_rate{topk, <methods>}, perception_seconds{...}}``; success = a 4 within the trials;
-* ``reports/emulate/summary.json`` — the study's statistics (:func:`.study.study_summary`), the seeds that
-  made it, the EOD instances' novelty (nearest-training voxel IoU);
+* ``reports/emulate/summary.json`` — the study's statistics (:func:`.study.study_summary`; ``primary``: the
+  declared primary hypothesis's test), the seeds that made it, the EOD instances' novelty (nearest-training
+  voxel IoU), ``provenance``; ``reports/emulate/units.csv`` — the per-unit results (:func:`unit_rows`);
 * ``reports/emulate/topk.md`` — the paper's table layout, scores per trial;
 * ``reports/emulate/bo_curves.png`` (+ ``bo_curves.csv``, the mean best score so far per trial and method) —
   top-10's curve, then each BO method's difference from it per unit with a 95 % band (small multiples);
@@ -33,9 +34,9 @@ from ..emulate.cell import SCORE_NAMES, Cell
 from ..emulate.eod import instance, sample_physics
 from ..emulate.experiments import PairRunner, run_bo, run_topk
 from ..emulate.report import save_snapshot, summarise, write_reports
-from ..emulate.study import first_successes, replacement, study_summary
+from ..emulate.study import first_success, first_successes, replacement, study_summary
 from ..errors import StaleInput
-from ..io import load_npy, read_json, write_json
+from ..io import load_npy, read_json, write_csv, write_json
 from ..learn.baselines import iou_matrix
 from ..learn.dataset import load_index
 from ..model import load_model, pick_device
@@ -49,7 +50,7 @@ from ..schema import GripperSpec
 from ..sim.camera import add_noise, render
 from ..sim.world import world as sim_world
 from .metrics import emulate_metrics, write_metrics
-from .stage import code_fingerprint, section_hash
+from .stage import code_fingerprint, provenance, section_hash
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -271,13 +272,30 @@ class NoveltyProbe:
         return round(float(iou_matrix(grid[None] > 0, grids).max()), 4)
 
 
-def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any]:
-    """``summary.json``: the pre-registered seeds, which of them made this run, and the study's statistics
-    over its units (:func:`.study.study_summary`)."""
+def unit_rows(results: dict[str, dict], methods: list[str]) -> list[dict[str, Any]]:
+    """The study's per-unit results, one row per unit, method and run: the trial of the first Success (0:
+    none) and the best score within the trials (``units.csv``, beside ``summary.json``)."""
+    rows = []
+    for key, r in results.items():
+        for m in methods:
+            for run, scores in enumerate(r["topk"] if m == "topk" else r["bo"][m]):
+                best = max(scores, default=0.0)
+                rows.append(
+                    {"unit": key, "method": m, "run": run, "first_success": first_success(scores), "best": best}
+                )
+    return rows
+
+
+def write_study(path: Path, results: dict[str, dict], st: dict, prov: dict[str, Any]) -> dict[str, Any]:
+    """``summary.json``: the pre-registered seeds, which of them made this run, the study's statistics over
+    its units (:func:`.study.study_summary`, the declared primary hypothesis's test included) and
+    ``provenance``; ``units.csv`` beside it (:func:`unit_rows`)."""
     ex, study = st["experiments"], st["study"]
     methods = ["topk", *ex.methods]
     pairs = [k.split("/", 1)[1] for k in results]  # "draw/object/task" → its pair
-    stats = study_summary(first_successes(results, methods), ex.trials, int(st["seed"]), pairs=pairs)
+    stats = study_summary(
+        first_successes(results, methods), ex.trials, int(st["seed"]), pairs=pairs, primary=study.primary
+    )
     nov = {}
     for r in results.values():
         if r.get("novelty") is not None:
@@ -297,8 +315,11 @@ def write_study(path: Path, results: dict[str, dict], st: dict) -> dict[str, Any
             k: {"median": round(float(np.median(v)), 4), "max": round(float(np.max(v)), 4)}
             for k, v in sorted(nov.items())
         },
+        "provenance": prov,
     }
     write_json(path, out)
+    if results:
+        write_csv(path.with_name("units.csv"), unit_rows(results, methods))
     return out
 
 
@@ -449,7 +470,9 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     snap_dir = data / "emulate" / "snapshots"
     summary = summarise(results, st["experiments"], st["seed"], planner.space.standoff_range[1])
     write_reports(reports, summary, results, snap_dir, st)
-    write_metrics(reports, "emulate", emulate_metrics(write_study(reports / "emulate" / "summary.json", results, st)))
+    prov = provenance(cfg, [k for k in PARAMS if k != "paths"], {"draws": list(st["study"].draws)}, "float32")
+    summary_json = write_study(reports / "emulate" / "summary.json", results, st, prov)
+    write_metrics(reports, "emulate", emulate_metrics(summary_json))
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})
     run.log_metrics({"perception_seconds_mean": summary["perception_seconds"]["mean"]})
     for t in range(len(summary["mean_best"].get("bak", []))):

@@ -8,6 +8,14 @@ study:                             # pre-registered draws (bakgrasp.emulate.stud
   placement:                       # the operator puts the object back between executions (seeded, per run and trial)
     xy: 0.003                      # m, sigma of dx and dy, clipped at 2 sigma
     yaw: 3.0                       # degrees, sigma of the turn, clipped at 2 sigma
+  primary:                         # the rerun's one primary hypothesis (#31 item 4; declared before the rerun)
+    method: bak                    # BO with BAK ...
+    versus: topk                   # ... against the CNN's top-10, on per-unit success within the 10 trials
+    alternative: two-sided         # pair-level sign-flip test over the 16 pairs' mean differences
+    alpha: 0.05
+    delta: 0.08                    # sized to detect 8 points ...
+    power: 0.8                     # ... with this power, by simulation under the dev draws' pair-level model
+    report_seeds_from: 2000        # the rerun's report draws: 2000, 2001, ... as many as the sizing gives
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
 sensitivity:                       # where BO + a learned prior beats the CNN's ranking (declared before it is run;
