@@ -1278,7 +1278,10 @@ def calibration(root: Path) -> str:
         f"({len(fit['grid'])} grid points), the check on {len(ch['pairs'])} ({ch['units']} units); per-execution "
         f"score classes {' / '.join(m['classes'])}; pair-clustered bootstrap 95 % intervals (`{rel}`).",
         "",
-        f"Chosen: {point} (loss {fit['loss']:.3f}; target shares {' / '.join(_pct(v) for v in fit['target'])}).",
+        f"Chosen: {point} (loss {fit['loss']:.3f}; the grid's losses {min(r['loss'] for r in fit['grid']):.3f}–"
+        f"{max(r['loss'] for r in fit['grid']):.3f}). On the fit pairs the paper's shares are "
+        f"{' / '.join(_pct(v) for v in fit['target'])}, the cell's at the chosen point "
+        f"{' / '.join(_pct(v) for v in next(r for r in fit['grid'] if r['point'] == fit['chosen'])['shares'])}.",
         "",
         "| check pairs | top-10 P(score 4) per execution | success within 10 trials | score classes |",
         "|---|---|---|---|",
