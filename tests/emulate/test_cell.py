@@ -43,17 +43,25 @@ def test_unreachable_grasp_scores_below_one(hammer_cell):
     assert cell.execute(g, 0.02, "pound").score < 1.0
 
 
-def test_low_friction_object_is_not_lifted(hammer_cell):
+def test_a_slippery_object_is_grasped_but_not_lifted(hammer_cell):
+    """Friction 0.05: the pads close on the handle, then it slips out as the gripper rises — the paper's Lift
+    failed ("grasped the object but failed to lift it up"), not No lift ("failed to grasp the object")."""
     cell, rec, load = hammer_cell
     obj = load(friction=0.05)
     a = cell.execute(part_top_grasp(obj, rec, "handle", 0.0, 0.02), 0.02, "pound")
-    assert a.score == NO_LIFT, a
+    assert a.score == LIFT_FAILED and a.reason == "grasped, never rose", a
     load()  # the other tests' object
 
 
-def test_judge_scores_slip_and_outcomes():
+def test_judge_scores_the_papers_outcomes():
     st = defaults().emulate.cell
-    assert judge(0.0, 0.0, set(), [], set(), st).score == NO_LIFT
+    # closing ended without both fingers on the object, and it never rose: No lift (failed to grasp it)
+    assert judge(0.0, 0.0, set(), [], set(), st, grasped=False).score == NO_LIFT
+    assert judge(0.0, 0.0, {0}, [], set(), st, grasped=False).reason == "not grasped"
+    # grasped, but it never came up: Lift failed (grasped the object but failed to lift it up)
+    assert judge(0.0, 0.0, {0, 1}, ["handle"], {"head"}, st, grasped=True).score == LIFT_FAILED
+    # not held by both fingers when closing ended, yet it rose with the gripper: grasped after all
+    assert judge(0.1, 0.1, {0, 1}, ["handle"], {"head"}, st, grasped=False).score == SUCCESS
     # rose with the gripper, then slipped out during the hold: Lift failed
     assert judge(0.06, 0.01, {0, 1}, ["handle"], {"head"}, st).score == LIFT_FAILED
     # held by one finger only at the end

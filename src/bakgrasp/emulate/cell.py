@@ -39,8 +39,10 @@ it to the middle while the other comes on; independent fingers would end whereve
 
 ====  ==============  ====================================================================
 0–.99 No plan         planning failed (fraction of the plan that succeeded)
-1     No lift         the object never rose ``rise`` metres
-2     Lift failed     it rose but slipped or dropped before the end of the hold
+1     No lift         not grasped: both fingers were not on the object when closing ended (and
+                      it never rose ``rise`` metres)
+2     Lift failed     grasped, but it never rose, or it slipped or dropped before the end of
+                      the hold (less than half the lift up, or not held by both fingers)
 3     Wrong grasp     held, but a finger contact lies on a part unsuitable for the task
 4     Success         held on suitable parts only
 ====  ==============  ====================================================================
@@ -155,14 +157,18 @@ def judge(
     avoid: set[str],
     st: CellSettings,
     joints: np.ndarray | None = None,
+    grasped: bool = True,
 ) -> Attempt:
-    """The 1–4 score of an executed (planned) grasp from the object's rise at the end of the lift (``rose``)
-    and of the hold (``held``), the fingers touching it at the end and the parts under those contacts."""
+    """The 1–4 score of an executed (planned) grasp (paper Sec. 4.3, module docstring): from whether both
+    fingers held the object when closing ended (``grasped``), its rise at the end of the lift (``rose``)
+    and of the hold (``held``), the fingers touching it at the end and the parts under those contacts.
+    No lift is "failed to grasp the object"; grasped but not lifted, or slipped, is Lift failed."""
     top = max(rose, held)
-    if top < st.rise:
-        return Attempt(NO_LIFT, 1.0, float(top), reason="never lifted", joints=joints)
+    if not grasped and top < st.rise:
+        return Attempt(NO_LIFT, 1.0, float(top), reason="not grasped", joints=joints)
     if held < 0.5 * st.lift or set(fingers) != {0, 1}:
-        return Attempt(LIFT_FAILED, 1.0, float(held), reason="slipped or dropped during lift/hold", joints=joints)
+        why = "grasped, never rose" if top < st.rise else "slipped or dropped during lift/hold"
+        return Attempt(LIFT_FAILED, 1.0, float(held), reason=why, joints=joints)
     bad = sorted(set(parts) & set(avoid))
     if bad:
         return Attempt(
@@ -518,6 +524,7 @@ class Cell(BulletClient):
                 else:
                     still = 0
             closed = tuple(round(float(x[0]), 6) for x in js)
+            grasped = {f for f, _ in self._finger_contacts()} == {0, 1}
             p.setGravity(*GRAVITY, physicsClientId=cid)  # on again after closing when alone
             top = at + np.array([0.0, 0.0, st.lift])
             move(at, top, st.lift_s)
@@ -532,7 +539,7 @@ class Cell(BulletClient):
             self._park_gripper()
             self.reset_object()
         bad = set(catalog.get(self.obj.category).avoid[task])
-        out = judge(rose, held, fingers, parts, bad, st, q_grasp)
+        out = judge(rose, held, fingers, parts, bad, st, q_grasp, grasped)
         out.short, out.pushed = round(float(np.linalg.norm(grasp_pos - at)), 6), round(pushed, 6)
         out.closed = closed
         return out

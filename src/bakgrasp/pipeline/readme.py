@@ -1264,10 +1264,19 @@ def ladder_start(root: Path) -> str:
     return "\n".join(lines)
 
 
+@table("calibration-run1")
+def calibration_run1(root: Path) -> str:
+    """The first calibration run, with the strict lift test (kept beside the rerun)."""
+    return calibration_block(root, "reports/paper/emulate_fidelity/calibration_run1.json")
+
+
 @table("calibration")
 def calibration(root: Path) -> str:
     """The cell against the paper's Table 3 (``python -m bakgrasp.pipeline.emulate_calibration``)."""
-    rel = "reports/paper/emulate_fidelity/calibration.json"
+    return calibration_block(root, "reports/paper/emulate_fidelity/calibration.json")
+
+
+def calibration_block(root: Path, rel: str) -> str:
     if not (root / rel).is_file():
         return f"Not run yet (`{rel}`)."
     m = read_json(root / rel)
