@@ -1180,7 +1180,8 @@ LADDER_STEPS = (  # the quick ladder after each artefact fix of #31 item 2, in o
     ("reports/emulate_fidelity/ladder_unguarded.json", "before (V-HACD hulls, no guard)"),
     ("reports/emulate_fidelity/ladder_guard_vhacd.json", "+ guarded approach"),
     ("reports/emulate_fidelity/ladder_guard_coacd.json", "+ contact shapes on the mesh (CoACD)"),
-    ("reports/emulate_fidelity/ladder.json", "+ coupled fingers"),
+    ("reports/emulate_fidelity/ladder.json", "+ coupled fingers, the paper's No lift / Lift failed"),
+    ("reports/emulate_fidelity/ladder_guard_off.json", "the same without the guard"),
 )
 
 
