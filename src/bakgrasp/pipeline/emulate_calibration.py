@@ -22,7 +22,6 @@ provenance) and ``calibration_units.csv`` (every unit's ten scores)::
 from __future__ import annotations
 
 import argparse
-import copy
 import hashlib
 import json
 import logging
@@ -70,9 +69,10 @@ def calibration_unit(job: dict[str, Any]) -> dict[str, Any]:
             ex.reject_infeasible,
             placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw),
         )
-        scores = (
-            run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, 1)[0] if len(planner.pool(per)) else []
-        )
+        if len(planner.pool(per)):
+            scores = run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, 1)[0]
+        else:  # every candidate collides with the table: ten No plans, as the emulate stage scores it
+            scores = [0.0] * ex.topk
         res = {
             "params_hash": job["hash"],
             "object": name,
@@ -89,8 +89,7 @@ def calibration_unit(job: dict[str, Any]) -> dict[str, Any]:
 
 def variant(base: Any, point: dict[str, Any], pairs: list[str], eod: str) -> Any:
     """``base`` with the grid point's dials, the pairs and the EOD variants set (a new params mapping)."""
-    d = OmegaConf.to_container(base, resolve=True)
-    d = copy.deepcopy(d)
+    d = OmegaConf.to_container(base, resolve=True)  # a new mapping: base is left as it is
     d["emulate"]["pairs"] = list(pairs)
     d["emulate"]["study"]["eod"] = eod
     for key, value in point.items():
