@@ -496,40 +496,15 @@ class Cell(BulletClient):
         try:
             x0 = self._object_pose(self.obj.body, self.obj.physics.com)[0]
             z0 = x0[2]
-
-            def move(a: np.ndarray, b: np.ndarray, seconds: float) -> None:
-                n = max(1, int(seconds / st.dt))
-                for k in range(1, n + 1):
-                    target = a + (b - a) * k / n
-                    p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
-                    self._step()
-
             self._drive(p.POSITION_CONTROL, targetPosition=0.0, force=spec.max_force)
-            at = self._guarded_approach(cons, quat, pre, grasp_pos)
+            at = self._move(cons, quat, pre, grasp_pos, st.approach_s, guard=st.guard)
             pushed = float(np.linalg.norm(self._object_pose(self.obj.body, self.obj.physics.com)[0] - x0))
-            # force-limited closing: full speed until blocked, then the full gripping force
-            self._drive(p.VELOCITY_CONTROL, targetVelocity=spec.max_velocity, force=spec.max_force)
-            still = 0
-            for k in range(int(st.close_s / st.dt)):
-                self._step()
-                js = p.getJointStates(self.gripper, [0, 1], physicsClientId=cid)
-                if (
-                    k * st.dt > 0.15
-                    and all(abs(x[1]) < 1e-3 for x in js)
-                    or all(x[0] >= spec.stroke - 1e-4 for x in js)
-                ):
-                    still += 1
-                    if still >= 10:
-                        break
-                else:
-                    still = 0
-            closed = tuple(round(float(x[0]), 6) for x in js)
-            grasped = {f for f, _ in self._finger_contacts()} == {0, 1}
+            closed, grasped = self._close()
             p.setGravity(*GRAVITY, physicsClientId=cid)  # on again after closing when alone
             top = at + np.array([0.0, 0.0, st.lift])
-            move(at, top, st.lift_s)
+            self._move(cons, quat, at, top, st.lift_s)
             rose = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
-            move(top, top, st.hold_s)
+            self._move(cons, quat, top, top, st.hold_s)
             held = self._object_pose(self.obj.body, self.obj.physics.com)[0][2] - z0
             contacts = self._finger_contacts()
             fingers = {f for f, _ in contacts}
@@ -568,17 +543,37 @@ class Cell(BulletClient):
             )
         p.stepSimulation(physicsClientId=cid)
 
-    def _guarded_approach(self, cons: int, quat: list, pre: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Move the held gripper from ``pre`` towards ``goal`` in ``approach_s``; with ``guard``, stop where
-        it first touches the object or the table and hold there (module docstring).  Returns where the
-        approach ended."""
+    def _close(self) -> tuple[tuple[float, float], bool]:
+        """Force-limited closing — full speed until blocked, then the full gripping force — until the
+        fingers stall or reach the stroke (at most ``close_s``): (their positions, both on the object)."""
+        p, cid, st, spec = self.p, self.cid, self.st, self.spec
+        self._drive(p.VELOCITY_CONTROL, targetVelocity=spec.max_velocity, force=spec.max_force)
+        still = 0
+        for k in range(int(st.close_s / st.dt)):
+            self._step()
+            js = p.getJointStates(self.gripper, [0, 1], physicsClientId=cid)
+            if k * st.dt > 0.15 and all(abs(x[1]) < 1e-3 for x in js) or all(x[0] >= spec.stroke - 1e-4 for x in js):
+                still += 1
+                if still >= 10:
+                    break
+            else:
+                still = 0
+        closed = tuple(round(float(x[0]), 6) for x in js)
+        return closed, {f for f, _ in self._finger_contacts()} == {0, 1}
+
+    def _move(
+        self, cons: int, quat: list, a: np.ndarray, b: np.ndarray, seconds: float, guard: bool = False
+    ) -> np.ndarray:
+        """Move the held gripper from ``a`` to ``b`` in ``seconds``; with ``guard``, stop where it first
+        touches the object or the table and hold there (the guarded approach, module docstring).  Returns
+        where the move ended."""
         p, cid, st = self.p, self.cid, self.st
-        n = max(1, int(st.approach_s / st.dt))
-        last = pre
+        n = max(1, int(seconds / st.dt))
+        last = a
         for k in range(1, n + 1):
-            target = pre + (goal - pre) * k / n
+            target = a + (b - a) * k / n
             step = float(np.linalg.norm(target - last))
-            gap = self._gap(step) if st.guard else np.inf
+            gap = self._gap(step) if guard else np.inf
             if gap < step:  # it would touch within this step: go only the gap (no body is nearer) and stop
                 target = last + (target - last) * max(gap, 0.0) / step
             p.changeConstraint(cons, target.tolist(), quat, maxForce=st.constraint_force, physicsClientId=cid)
@@ -586,7 +581,7 @@ class Cell(BulletClient):
             if gap < step:
                 return target
             last = target
-        return goal
+        return b
 
     def _gap(self, within: float) -> float:
         """The gripper's distance (m, Bullet's, margins included) to the object or the table, ∞ if farther

@@ -108,7 +108,8 @@ def decompose(p, cid: int, exact: Path, out: Path, method: str, threshold: float
                 os.unlink(str(tmp) + ".log")
         else:
             raise ValueError(f"emulate.cell.decomposition={method!r}: expected one of {', '.join(METHODS)}")
-        if not tmp.exists() or not read_hulls(tmp) or any(len(q.faces) < 4 for q in read_hulls(tmp)):
+        pieces = read_hulls(tmp) if tmp.exists() else []
+        if not pieces or any(len(q.faces) < 4 for q in pieces):
             raise RuntimeError(f"{method} produced no usable decomposition for {exact}")
 
 

@@ -171,16 +171,13 @@ def unit_scene(st: dict, spec: GripperSpec, name: str, draw: int, meshes: Path, 
     return cell, rec, phys, depth
 
 
-def emulate_pair(
-    cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict, spec: GripperSpec, draw: int
-) -> tuple[dict[str, Any], list]:
-    """Perception, top-10 and BO for one unit (draw, pair) on the scene already in ``cell``: the planner on
-    the depth image, then the top-10 and one grasp session executed on the cell, as a robot would, the
-    object re-placed before every execution (:func:`.study.replacement`)."""
-    seed = pair_seed(draw, name, task)
-    per, F = perceive_unit(planner, depth, st, seed, task)
+def unit_runner(
+    cell: Cell, per, planner: Planner, name: str, task: str, st: dict, spec: GripperSpec, draw: int
+) -> PairRunner:
+    """The unit's executions on ``cell`` as the robot runs them: the object re-placed before every one
+    (:func:`.study.replacement`, seeded by draw, pair, run and trial)."""
     pl = st["study"].placement
-    runner = PairRunner(
+    return PairRunner(
         cell,
         per,
         task,
@@ -191,6 +188,17 @@ def emulate_pair(
         st["experiments"].reject_infeasible,
         placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw),
     )
+
+
+def emulate_pair(
+    cell: Cell, planner: Planner, name: str, task: str, depth: np.ndarray, st: dict, spec: GripperSpec, draw: int
+) -> tuple[dict[str, Any], list]:
+    """Perception, top-10 and BO for one unit (draw, pair) on the scene already in ``cell``: the planner on
+    the depth image, then the top-10 and one grasp session executed on the cell, as a robot would, the
+    object re-placed before every execution (:func:`.study.replacement`)."""
+    seed = pair_seed(draw, name, task)
+    per, F = perceive_unit(planner, depth, st, seed, task)
+    runner = unit_runner(cell, per, planner, name, task, st, spec, draw)
     cand = planner.pool(per)
     out: dict[str, Any] = {
         "perception_seconds": per.seconds,

@@ -33,11 +33,18 @@ from omegaconf import OmegaConf
 
 from ..config import load_params, settings
 from ..emulate import calibration as cal
-from ..emulate.experiments import PairRunner, run_topk
-from ..emulate.study import replacement
+from ..emulate.experiments import run_topk
 from ..io import write_csv, write_json
-from ..sim.world import world as sim_world
-from .emulate import pair_planner, pair_seed, perceive_unit, run_units, stage_settings, unit_scene, warm_up
+from .emulate import (
+    pair_planner,
+    pair_seed,
+    perceive_unit,
+    run_units,
+    stage_settings,
+    unit_runner,
+    unit_scene,
+    warm_up,
+)
 from .emulate_fidelity import STAGE_KEYS
 from .stage import provenance
 
@@ -57,18 +64,7 @@ def calibration_unit(job: dict[str, Any]) -> dict[str, Any]:
     cell, _, _, depth = unit_scene(st, spec, name, draw, job["meshes"], planner.space.max_standoff)
     try:
         per, F = perceive_unit(planner, depth, st, pair_seed(draw, name, task), task)
-        pl = st["study"].placement
-        runner = PairRunner(
-            cell,
-            per,
-            task,
-            spec,
-            sim_world(),
-            planner.space.max_standoff,
-            st["perception"],
-            ex.reject_infeasible,
-            placement=lambda r, t: replacement(draw, f"{name}/{task}", r, t, pl.xy, pl.yaw),
-        )
+        runner = unit_runner(cell, per, planner, name, task, st, spec, draw)
         if len(planner.pool(per)):
             scores = run_topk(runner, planner, per, F, task, ex.topk, ex.plan_filter, 1)[0]
         else:  # every candidate collides with the table: ten No plans, as the emulate stage scores it
