@@ -331,22 +331,22 @@ emulate:
     bins: 10
   calibration:
     fit_pairs:
+    - spatula/support
+    - white_pan/handover
     - white_pan/support
+    - red_hammer/handover
+    - red_hammer/pound
     - black_hammer/handover
+    - black_hammer/pound
+    - pen/handover
+    check_pairs:
+    - black_pan/handover
+    - black_pan/support
     - mug/handover
     - mug/pour
     - red_screwdriver/screw
     - black_screwdriver/screw
     - knife/cut
-    - pen/handover
-    check_pairs:
-    - spatula/support
-    - white_pan/handover
-    - black_pan/handover
-    - black_pan/support
-    - red_hammer/handover
-    - red_hammer/pound
-    - black_hammer/pound
     draws: 2
     eod: paper
     dials:
@@ -358,16 +358,17 @@ emulate:
         - 0.8
       - - 0.6
         - 1.0
-    - key: cell.standoff_slip
-      levels:
-      - 0.25
-      - 0.5
-      - 0.75
     - key: cell.pad_patch_radius
       levels:
       - 0.003
       - 0.005
+      - 0.00675
       - 0.008
+    - key: truth.mass_scale
+      levels:
+      - 0.5
+      - 0.75
+      - 1.0
   truth:
     friction:
     - 0.4
@@ -432,7 +433,7 @@ emulate:
     dt: 0.004166666666666667
     approach_s: 0.5
     coupled_fingers: true
-    guard: true
+    guard: false
     close_s: 1.0
     lift_s: 1.0
     hold_s: 1.0

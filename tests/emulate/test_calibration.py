@@ -31,7 +31,30 @@ def test_the_declared_split_covers_the_table_and_is_disjoint():
             )
         )
     with pytest.raises(ValueError, match="cover"):
-        settings(compose(["emulate.calibration.check_pairs=[spatula/support]"]))
+        settings(compose(["emulate.calibration.check_pairs=[knife/cut]"]))
+
+
+def test_the_declared_split_is_the_mass_stratified_rule():
+    """The second declaration's split is :func:`mass_split`'s, as its comment says: by object (no object on
+    both sides) and with heavy objects on both sides."""
+    c = defaults().emulate.calibration
+    fit, check = cal.mass_split(2019, 0.25, 3, 2)
+    assert list(c.fit_pairs) == fit and list(c.check_pairs) == check
+    objects = [{p.split("/")[0] for p in side} for side in (fit, check)]
+    assert objects[0].isdisjoint(objects[1])
+    heavy = [{o for o in side if sum(catalog.EOD[o].mass) / 2 >= 0.25} for side in objects]
+    assert len(heavy[0]) == 3 and len(heavy[1]) == 2 and len(objects[0]) == 5
+    assert cal.mass_split(2019, 0.25, 3, 2) == (fit, check)  # seeded: the same split every time
+    assert cal.mass_split(7, 0.25, 3, 2) != (fit, check)
+
+
+def test_adoption_takes_the_point_nearer_the_robot():
+    paper_row = {"shares": [0.2, 0.1, 0.1, 0.6]}
+    near = {"shares": [0.25, 0.1, 0.1, 0.55], "paper": paper_row}
+    far = {"shares": [0.5, 0.3, 0.0, 0.2], "paper": paper_row}
+    assert cal.adopt(near, far)["adopted"] and not cal.adopt(far, near)["adopted"]
+    tie = cal.adopt(near, near)
+    assert not tie["adopted"] and tie["tv_chosen"] == tie["tv_defaults"] == 0.05  # a tie keeps the defaults
 
 
 def test_the_table_opens_only_for_its_pairs():
@@ -74,10 +97,12 @@ def test_the_fit_reads_only_the_fit_pairs_and_takes_the_least_loss():
 def test_a_unit_of_a_foreign_pair_stops_the_fit():
     c = defaults().emulate.calibration
 
-    def leaky(point, pairs):
-        return {"100/spatula/support": ("spatula/support", [4.0] * 10)}
+    stray = c.check_pairs[0]
 
-    with pytest.raises(PermissionError, match="spatula/support"):
+    def leaky(point, pairs):
+        return {f"100/{stray}": (stray, [4.0] * 10)}
+
+    with pytest.raises(PermissionError, match=stray):
         cal.fit([cal.Dial("cell.standoff_slip", (0.5,))], leaky, cal.PaperTable(c.fit_pairs))
 
 

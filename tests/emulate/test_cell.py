@@ -21,8 +21,7 @@ def test_firm_handle_grasp_succeeds_for_pound(hammer_cell):
 
 def test_a_firm_handle_grasp_is_wrong_for_handover(hammer_cell):
     """Held on the handle, which a handover must leave free for the receiver: Wrong grasp.  (A head grasp
-    cannot be made here: closing across the head, a finger meets the handle where it joins the head, and
-    the guarded approach stops on it.)"""
+    cannot be made here: closing across the head, a finger meets the handle where it joins the head.)"""
     cell, rec, load = hammer_cell
     obj = load()
     a = cell.execute(part_top_grasp(obj, rec, "handle", 0.0, 0.02), 0.02, "handover")
@@ -173,15 +172,16 @@ def test_the_guarded_approach_stops_at_the_touch_and_pushes_nothing(hammer_cell)
     cell, rec, load = hammer_cell
     obj = load()
     g = part_top_grasp(obj, rec, "head", np.pi / 2, 0.0)
-    guarded = cell.execute(g, 0.0, "pound", alone=True)
-    assert guarded.short > 0.01, guarded
-    assert guarded.pushed < 5e-4, guarded
     st = cell.st
     try:
-        cell.st = st.replace(guard=False)
+        cell.st = st.replace(guard=True)
+        guarded = cell.execute(g, 0.0, "pound", alone=True)
+        cell.st = st.replace(guard=False)  # the default: the paper's YuMi could not feel the touch
         blind = cell.execute(g, 0.0, "pound", alone=True)
     finally:
         cell.st = st
+    assert guarded.short > 0.01, guarded
+    assert guarded.pushed < 5e-4, guarded
     assert blind.short == 0.0
     assert blind.pushed > 5e-3, blind
 

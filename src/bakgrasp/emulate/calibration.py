@@ -15,7 +15,10 @@ calibration run:
 raises.  Ties go to the grid point nearest the defaults (the grid's middle levels), then to grid order.
 :func:`check` then judges the chosen point on the check pairs: top-10's per-execution P(score 4) and the
 share of units with a 4 within their ten trials, each with a pair-clustered bootstrap interval
-(:func:`.clustered.cluster_bootstrap`), beside the paper's own figures on those pairs.
+(:func:`.clustered.cluster_bootstrap`), beside the paper's own figures on those pairs; the cell's
+defaults are judged there too, and :func:`adopt` says whether the chosen point replaces them.  The
+split is :func:`mass_split`'s: by object, stratified by mass (the second declaration; the first, a
+seeded split of the pairs, put every heavy object but one in the check set).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .. import paper
+from ..catalog import EOD
 from .clustered import cluster_bootstrap
 
 CLASSES = ("below 2", "2", "3", "4")  # no plan (0-0.99) and no lift (1) together: the paper has no plan failures
@@ -43,6 +47,25 @@ def classes(scores: Sequence[float]) -> np.ndarray:
 def tv(p: np.ndarray, q: np.ndarray) -> float:
     """Total-variation distance of two distributions over the same classes."""
     return 0.5 * float(np.abs(np.asarray(p) - np.asarray(q)).sum())
+
+
+def mass_split(seed: int, heavy_kg: float, fit_heavy: int, fit_light: int) -> tuple[list[str], list[str]]:
+    """Table 3's pairs split by object (an object's pairs all on one side, so the check's objects are new
+    to the fit) and stratified by mass: the objects whose documented mass range has its middle at
+    ``heavy_kg`` or more are *heavy*; ``numpy.random.default_rng(seed)`` permutes the heavy objects, then
+    the light ones (each in Table 3's order); the first ``fit_heavy`` heavy and ``fit_light`` light objects
+    give the fit pairs, the rest the check pairs (both in Table 3's order)."""
+    objects = list(dict.fromkeys(pair.split("/", 1)[0] for pair in paper.TABLE3))
+    heavy = [o for o in objects if sum(EOD[o].mass) / 2 >= heavy_kg]
+    light = [o for o in objects if o not in heavy]
+    rng = np.random.default_rng(seed)
+    heavy = [heavy[i] for i in rng.permutation(len(heavy))]
+    light = [light[i] for i in rng.permutation(len(light))]
+    fit = set(heavy[:fit_heavy]) | set(light[:fit_light])
+    return (
+        [pair for pair in paper.TABLE3 if pair.split("/", 1)[0] in fit],
+        [pair for pair in paper.TABLE3 if pair.split("/", 1)[0] not in fit],
+    )
 
 
 class PaperTable:
@@ -128,4 +151,21 @@ def check(units: dict[str, tuple[str, list[float]]], table: PaperTable, resample
             "success_within_10": round(float(np.mean([(r >= 4).any() for r in rows.values()])), 4),
             "shares": classes(np.concatenate(list(rows.values()))).round(4).tolist(),
         },
+    }
+
+
+def adopt(chosen: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """The declared adoption rule: the chosen point replaces the cell's defaults when, on the check pairs,
+    its per-execution score classes lie nearer the robot's than the defaults' do (total variation; a tie
+    keeps the defaults).  ``chosen`` and ``defaults`` are :func:`check`'s results on the same check units."""
+    near = {
+        name: tv(np.asarray(c["shares"]), np.asarray(c["paper"]["shares"]))
+        for name, c in (("chosen", chosen), ("defaults", defaults))
+    }
+    return {
+        "rule": "adopt the chosen point iff its check-pair score classes are nearer the robot's (total variation) "
+        "than the defaults'",
+        "tv_chosen": round(near["chosen"], 4),
+        "tv_defaults": round(near["defaults"], 4),
+        "adopted": near["chosen"] < near["defaults"],
     }

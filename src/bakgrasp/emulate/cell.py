@@ -20,8 +20,9 @@ hidden mass, friction and centre of mass): the gripper, held by a force-limited 
 the planned Cartesian path (the arm is kinematic: its path was checked in planning), moves pre-grasp →
 grasp, closes both fingers with the gripper's force limit until they stall, lifts, and holds.  Score (paper Sec. 4.3):
 
-**Guarded approach** (``guard``): the approach stops where the gripper first touches the object or the
-table, and the fingers close from there.  A robot's final approach is a guarded move, slow enough that the
+**Guarded approach** (``guard``, off by default: the paper's YuMi had no force-torque or tactile sensing,
+Sec. 4.3): the approach stops where the gripper first touches the object or the
+table, and the fingers close from there.  A robot's final approach can be a guarded move, slow enough that the
 touch does not shove the object; here each step goes at most the gap Bullet reports (margins included), so
 the touch pushes nothing.  It matters at the smallest standoff: d = 0 means "closing where the approach
 first touched" in the dataset (:mod:`bakgrasp.sim.kinematic`), but the cell's contact shapes (plus

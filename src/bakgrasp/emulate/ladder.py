@@ -9,8 +9,9 @@ rung before it:
                approach to the first contact, back off by d, close.  Score: collision 0, no contact or
                one finger 1, both fingers on a part the task avoids 3, else 4 (it has no lift)
 ``gripper``    physics: the cell's gripper alone closes on the true object and lifts it (:meth:`Cell.execute`
-               with ``alone``: the guarded approach from pre-grasp to the dataset's palm pose, no table,
-               no arm, the object weightless until the fingers close), scored 1–4 by :func:`.cell.judge`
+               with ``alone``: the approach (guarded if ``cell.guard``) from pre-grasp to the dataset's palm
+               pose, no table, no arm, the object weightless until the fingers close), scored 1–4 by
+               :func:`.cell.judge`
 ``cell``       + the table, gravity on approach and the arm's plan, still at the true mesh's palm offset
                (plan failures score below 1, No plan)
 ``perceived``  + perception: the palm offset from the reconstruction, as the robot runs it

@@ -10,7 +10,9 @@ the cell, the object re-placed before every execution as in the study.  Units ar
 them, so a killed run resumes.
 
 1. **fit** — every grid point on the fit pairs (the only rows of Table 3 the fit can open);
-2. **check** — the chosen point on the check pairs.
+2. **check** — the chosen point on the check pairs, and the cell's defaults there too;
+3. **adoption** — :func:`~bakgrasp.emulate.calibration.adopt`, the declared rule: the chosen point replaces
+   the defaults iff its check-pair score classes lie nearer the robot's.
 
 Report: ``reports/emulate_fidelity/calibration.json`` (the declaration, the grid's losses, the chosen point,
 ``check.p_score4`` and ``check.success_within_10`` with pair-clustered intervals beside the paper's,
@@ -115,6 +117,16 @@ def evaluator(base: Any, draws: list[int], eod: str, folder: Path, record: list[
     return evaluate
 
 
+def defaults_point(cfg: Any, dials: list[cal.Dial]) -> dict[str, Any]:
+    """The cell's current values of the dials (``cfg`` validated), in the grid's form."""
+    out = {}
+    for d in dials:
+        section, name = d.key.split(".")
+        value = getattr(getattr(cfg.emulate, section), name)
+        out[d.key] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
 def run_calibration(base: Any) -> dict[str, Any]:
     cfg = settings(base)
     c = cfg.emulate.calibration
@@ -124,17 +136,18 @@ def run_calibration(base: Any) -> dict[str, Any]:
     record: list[dict[str, Any]] = []
     evaluate = evaluator(base, draws, c.eod, data / "emulate_calibration", record)
     fitted = cal.fit(dials, evaluate, cal.PaperTable(c.fit_pairs))  # Table 3 opened for the fit pairs only
-    for row in record:
-        row["split"] = "fit"
-    units = evaluate(fitted["chosen"], c.check_pairs)
-    for row in record:
-        row.setdefault("split", "check")
     for f in fitted["grid"]:
         f["name"] = point_name(f["point"])
-    checked = cal.check(units, cal.PaperTable(c.check_pairs))
+    checked = {}
+    for split, point in (("fit", None), ("check", fitted["chosen"]), ("check-defaults", defaults_point(cfg, dials))):
+        if point is not None:
+            checked[split] = cal.check(evaluate(point, c.check_pairs), cal.PaperTable(c.check_pairs))
+        for row in record:  # the units just run
+            row.setdefault("split", split)
+    ch = checked["check"]
     goals = {
-        "p_score4": abs(checked["p_score4"] - GOALS["p_score4"][0]) <= GOALS["p_score4"][1],
-        "success_within_10": checked["success_within_10"] >= GOALS["success_within_10"],
+        "p_score4": abs(ch["p_score4"] - GOALS["p_score4"][0]) <= GOALS["p_score4"][1],
+        "success_within_10": ch["success_within_10"] >= GOALS["success_within_10"],
     }
     out = {
         "declaration": OmegaConf.to_container(base.emulate.calibration, resolve=True),
@@ -142,7 +155,9 @@ def run_calibration(base: Any) -> dict[str, Any]:
         "classes": list(cal.CLASSES),
         "loss": "total-variation distance of the per-execution score-class shares, pooled over the fit pairs",
         "fit": fitted,
-        "check": checked,
+        "check": ch,
+        "defaults": {"point": defaults_point(cfg, dials), "check": checked["check-defaults"]},
+        "adoption": cal.adopt(ch, checked["check-defaults"]),
         "goals": {"rule": "check.p_score4 within ±10 points of 0.56; check.success_within_10 >= 0.80", **goals},
         "provenance": provenance(cfg, (*STAGE_KEYS, *KEYS), {"draws": draws}, "float32"),
     }
@@ -162,7 +177,8 @@ def main() -> None:
     res = run_calibration(load_params(a.params))
     ch = res["check"]
     log.info(
-        "calibration: chosen %s (loss %.3f); check P(4) %.2f %s, success within 10 %.2f %s; paper %.2f / %.2f",
+        "calibration: chosen %s (loss %.3f); check P(4) %.2f %s, success within 10 %.2f %s; paper %.2f / %.2f; "
+        "adopted: %s",
         res["fit"]["chosen"],
         res["fit"]["loss"],
         ch["p_score4"],
@@ -171,6 +187,7 @@ def main() -> None:
         ch["success_within_10_ci"],
         ch["paper"]["p_score4"],
         ch["paper"]["success_within_10"],
+        res["adoption"]["adopted"],
     )
 
 

@@ -1271,6 +1271,12 @@ def calibration_run1(root: Path) -> str:
     return calibration_block(root, "reports/paper/emulate_fidelity/calibration_run1.json")
 
 
+@table("calibration-run2")
+def calibration_run2(root: Path) -> str:
+    """The first declaration rerun with the paper's scoring (kept beside the second declaration's run)."""
+    return calibration_block(root, "reports/paper/emulate_fidelity/calibration_run2.json")
+
+
 @table("calibration")
 def calibration(root: Path) -> str:
     """The cell against the paper's Table 3 (``python -m bakgrasp.pipeline.emulate_calibration``)."""
@@ -1295,16 +1301,42 @@ def calibration_block(root: Path, rel: str) -> str:
         "",
         "| check pairs | top-10 P(score 4) per execution | success within 10 trials | score classes |",
         "|---|---|---|---|",
-        f"| the cell | {_pct(ch['p_score4'])}{_ci(ch['p_score4_ci'], True)} | "
+        f"| the cell at the chosen point | {_pct(ch['p_score4'])}{_ci(ch['p_score4_ci'], True)} | "
         f"{_pct(ch['success_within_10'])}{_ci(ch['success_within_10_ci'], True)} | "
         f"{' / '.join(_pct(v) for v in ch['shares'])} |",
+        *_defaults_row(m),
         f"| the paper's robot (Table 3) | {_pct(ch['paper']['p_score4'])} | {_pct(ch['paper']['success_within_10'])} | "
         f"{' / '.join(_pct(v) for v in ch['paper']['shares'])} |",
         "",
+        *_adoption_lines(m),
         f"Goals ({g['rule']}): P(score 4) {'met' if g['p_score4'] else 'not met'}, success within 10 "
         f"{'met' if g['success_within_10'] else 'not met'}.",
     ]
     return "\n".join(lines)
+
+
+def _defaults_row(m: dict) -> list[str]:
+    """The check pairs' row for the cell's defaults (runs since the second declaration)."""
+    if "defaults" not in m:
+        return []
+    d, point = m["defaults"]["check"], ", ".join(f"{v}" for v in m["defaults"]["point"].values())
+    return [
+        f"| the cell's defaults ({point}) | {_pct(d['p_score4'])}{_ci(d['p_score4_ci'], True)} | "
+        f"{_pct(d['success_within_10'])}{_ci(d['success_within_10_ci'], True)} | "
+        f"{' / '.join(_pct(v) for v in d['shares'])} |"
+    ]
+
+
+def _adoption_lines(m: dict) -> list[str]:
+    if "adoption" not in m:
+        return []
+    a = m["adoption"]
+    verdict = "**adopted** as the cell's defaults" if a["adopted"] else "**not adopted**: the defaults stay"
+    return [
+        f"Adoption ({a['rule']}): total variation to the robot's check classes {a['tv_chosen']:.3f} (chosen) "
+        f"against {a['tv_defaults']:.3f} (defaults): {verdict}.",
+        "",
+    ]
 
 
 @table("ladder-paper")

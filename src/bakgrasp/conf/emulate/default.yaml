@@ -34,17 +34,26 @@ fidelity:                          # the agreement ladder, dataset simulator -> 
   bins: 10                         # rank deciles of the unit's candidate pool (ranked by xi2, as top-10 ranks)
 calibration:                       # the cell against the paper's Table 3 (#31 item 3; declared before any calibration
                                    # run: python -m bakgrasp.pipeline.emulate_calibration; docs/emulate.md)
-  fit_pairs: [white_pan/support, black_hammer/handover, mug/handover, mug/pour,
-              red_screwdriver/screw, black_screwdriver/screw, knife/cut, pen/handover]
-  check_pairs: [spatula/support, white_pan/handover, black_pan/handover, black_pan/support,
-                red_hammer/handover, red_hammer/pound, black_hammer/pound]
-                                   # Table 3's 15 pairs in its order, split 8/7 by numpy default_rng(2018).permutation
+                                   # second declaration (run 2's check held the heavy objects, its fit the light)
+  fit_pairs: [spatula/support, white_pan/handover, white_pan/support, red_hammer/handover,
+              red_hammer/pound, black_hammer/handover, black_hammer/pound, pen/handover]
+  check_pairs: [black_pan/handover, black_pan/support, mug/handover, mug/pour,
+                red_screwdriver/screw, black_screwdriver/screw, knife/cut]
+                                   # by object, stratified by mass: calibration.mass_split(2019, 0.25 kg, 3, 2), the fit
+                                   # 3 of the 5 heavy objects and 2 of the 5 light ones (tests/emulate/test_calibration.py)
   draws: 2                         # the first dev seeds, per pair, for the fit and for the check
   eod: paper                       # the paper-like EOD variants
-  dials:                           # free dials, physically plausible levels (a full grid; the middle: the default)
+  dials:                           # free dials, physically plausible levels (a full grid; ties: nearest the middle)
     - {key: truth.friction, levels: [[0.3, 0.6], [0.4, 0.8], [0.6, 1.0]]}   # household plastic/metal/wood on pads
-    - {key: cell.standoff_slip, levels: [0.25, 0.5, 0.75]}                  # fingertip grasps keep 81-44 % of mu at 3 cm
-    - {key: cell.pad_patch_radius, levels: [0.003, 0.005, 0.008]}           # m: a pad's contact patch (pads ~2 cm wide)
+    - {key: cell.pad_patch_radius, levels: [0.003, 0.005, 0.00675, 0.008]}  # m: disc patches of 3, 5, 8 mm, and a line
+                                   # across the 18 mm pad (a handle lying across it): twist limit mu N L/4 = (2/3) mu a N
+                                   # at a = 3 L / 8 = 6.75 mm
+    - {key: truth.mass_scale, levels: [0.5, 0.75, 1.0]}                     # x this project's guessed masses; the paper
+                                   # gives only the YuMi's 0.5 kg payload, and the pans' guesses reach 0.45 kg
+                                   # cell.standoff_slip stays at its default: in run 2 it moved the fit by 2-3 executions
+                                   # in 160, within two draws' noise; the guard is off (cell.guard)
+                                   # adoption: calibration.adopt — the chosen point replaces the defaults iff, on the
+                                   # check pairs, its score classes are nearer the robot's than the defaults' (TV)
 truth:                             # hidden physical truth per object (sim-to-real dials)
   friction: [0.4, 0.8]             # object friction coefficient ~ U(range)
   mass_scale: 1.0                  # x the object's documented mass range (YuMi lifts <= 0.5 kg)
@@ -81,7 +90,8 @@ cell:
   dt: 0.004166666666666667         # 1/240 s
   approach_s: 0.5
   coupled_fingers: true            # one servo drives both fingers (q_1 = q_0), as on the YuMi's gripper (docs/emulate.md)
-  guard: true                      # the approach stops at the first touch (object or table): a guarded move (docs/emulate.md)
+  guard: false                     # true: the approach stops at the first touch, a guarded move; the paper's YuMi had no
+                                   # force-torque or tactile sensing (Sec. 4.3), so its cell does not (docs/emulate.md)
   close_s: 1.0
   lift_s: 1.0
   hold_s: 1.0
