@@ -284,6 +284,7 @@ emulate:
       delta: 0.08
       power: 0.8
       report_seeds_from: 2000
+      sizing_draws: 4
   snapshots: 4
   device: auto
   sensitivity:

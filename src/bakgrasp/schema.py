@@ -607,6 +607,7 @@ class Primary(Section):
     delta: PosFloat  # the difference in success the design is sized to detect (by simulation on dev draws)
     power: Annotated[float, Field(gt=0, lt=1)]
     report_seeds_from: int  # the rerun's report draws: this seed and the next ones, as many as the sizing gives
+    sizing_draws: PosInt  # the first this many dev seeds size the rerun (bakgrasp.pipeline.emulate_sizing)
 
 
 class Study(Section):

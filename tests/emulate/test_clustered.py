@@ -10,6 +10,7 @@ from bakgrasp.emulate.clustered import (
     cluster_bootstrap,
     draws_for_power,
     fit_dev_model,
+    fit_paired_model,
     pair_level,
     pair_means,
     primary_test,
@@ -68,6 +69,34 @@ def test_the_dev_model_recovers_known_parameters():
     got = fit_dev_model(rate, pairs, runs=400)
     for k, v in want.items():
         assert got[k] == pytest.approx(v, abs=0.12), k
+
+
+def test_the_paired_model_recovers_the_effects_spread():
+    """Two methods on shared scenes, the second's probability the first's + 0.1 + a pair effect (sd 0.08)
+    + a draw effect (sd 0.05): the moments recover both spreads and the mean difference."""
+    rng = np.random.default_rng(5)
+    n_pairs, draws, runs = 400, 12, 50
+    z = 0.2 + 0.5 * rng.standard_normal((n_pairs, 1)) + 0.3 * rng.standard_normal((n_pairs, draws))
+    p1 = expit(z)
+    shift = 0.1 + 0.08 * rng.standard_normal((n_pairs, 1)) + 0.05 * rng.standard_normal((n_pairs, draws))
+    p2 = np.clip(p1 + shift, 0, 1)
+    a, b = rng.binomial(runs, p1) / runs, rng.binomial(runs, p2) / runs
+    pairs = [f"p{j}" for j in range(n_pairs) for _ in range(draws)]
+    got = fit_paired_model(a.ravel(), b.ravel(), pairs, runs)
+    assert got["diff"] == pytest.approx(0.1, abs=0.01)
+    assert got["tau_effect"] == pytest.approx(0.08, abs=0.015)
+    assert got["sigma_effect"] == pytest.approx(0.05, abs=0.015)
+
+
+def test_a_pair_varying_effect_costs_power():
+    base = {"mu": 0.0, "tau": 0.8, "sigma": 0.6}
+    even = simulate_power(base, 16, 8, 5, delta=0.08, alternative="two-sided", sims=200, seed=3)
+    varied = simulate_power(
+        {**base, "tau_effect": 0.15}, 16, 8, 5, delta=0.08, alternative="two-sided", sims=200, seed=3
+    )
+    assert varied < even - 0.1
+    null = simulate_power({**base, "tau_effect": 0.15}, 16, 8, 5, delta=0.0, alternative="two-sided", sims=300)
+    assert null <= 0.05 + 0.04  # a symmetric spread about 0 keeps the level
 
 
 def test_simulated_power_holds_its_level_and_grows_with_the_effect_and_the_draws():

@@ -17,7 +17,10 @@ the same units) and each unit's pair ``pairs`` [units].
 * :func:`simulate_power` / :func:`draws_for_power` — power by simulation under a model fitted to the dev
   draws: pair j's success logit ~ N(μ, τ²), a draw's effect on the pair ~ N(0, σ²), shared by the two methods
   (the common random numbers: same scenes, same placements), the runs Bernoulli; the second method's
-  probability is the first's plus δ.  Each simulated study is judged by the declared test (sign-flip at α).
+  probability is the first's plus δ, plus — fitted on paired dev draws by :func:`fit_paired_model` — the
+  pair's own departure from δ ~ N(0, τ_e²) and the draw's ~ N(0, σ_e²) (methods that differ by pair: a
+  sign-flip test over 16 pairs is limited by τ_e however many draws).  Each simulated study is judged by
+  the declared test (sign-flip at α).
 """
 
 from __future__ import annotations
@@ -179,6 +182,27 @@ def fit_dev_model(rate: np.ndarray, pairs: Sequence[str], runs: int) -> dict[str
     return {"mu": float(z.mean()), "tau": float(np.sqrt(tau2)), "sigma": float(np.sqrt(sigma2))}
 
 
+def fit_paired_model(rate_a: np.ndarray, rate_b: np.ndarray, pairs: Sequence[str], runs: int) -> dict[str, float]:
+    """The power model of two methods on the same dev units: μ, τ, σ from the first method's rates
+    (:func:`fit_dev_model`), and the spread of the second's difference from it (probability scale, by
+    moments): σ_e² the mean within-pair variance of the unit differences less the runs' binomial share,
+    τ_e² the variance of the pair mean differences less their within-pair share; ``diff`` their mean."""
+    a, b = (np.asarray(r, dtype=np.float64) for r in (rate_a, rate_b))
+    d = b - a
+    groups = _groups(pairs)
+    multi = [g for g in groups if len(g) > 1]
+    within = float(np.mean([d[g].var(ddof=1) for g in multi])) if multi else 0.0
+    binom = float(np.mean((a * (1 - a) + b * (1 - b)) / max(runs - 1, 1)))  # unbiased per-unit share
+    per_pair = float(np.mean([len(g) for g in groups]))
+    between = float(np.var([d[g].mean() for g in groups], ddof=1)) if len(groups) > 1 else 0.0
+    return {
+        **fit_dev_model(a, pairs, runs),
+        "tau_effect": float(np.sqrt(max(between - within / per_pair, 0.0))),
+        "sigma_effect": float(np.sqrt(max(within - binom, 0.0))),
+        "diff": float(d.mean()),
+    }
+
+
 def simulate_power(
     model: dict[str, float],
     n_pairs: int,
@@ -198,7 +222,9 @@ def simulate_power(
         z = model["mu"] + model["tau"] * rng.standard_normal((n_pairs, 1))
         z = z + model["sigma"] * rng.standard_normal((n_pairs, draws))
         p1 = expit(z)
-        p2 = np.clip(p1 + delta, 0.0, 1.0)
+        shift = delta + model.get("tau_effect", 0.0) * rng.standard_normal((n_pairs, 1))
+        shift = shift + model.get("sigma_effect", 0.0) * rng.standard_normal((n_pairs, draws))
+        p2 = np.clip(p1 + shift, 0.0, 1.0)
         a = rng.binomial(runs, p1) / runs
         b = rng.binomial(runs, p2) / runs
         d = (b - a).mean(axis=1)

@@ -1339,6 +1339,37 @@ def _adoption_lines(m: dict) -> list[str]:
     ]
 
 
+@table("sizing")
+def sizing(root: Path) -> str:
+    """The study rerun's report draws, sized on dev draws (``python -m bakgrasp.pipeline.emulate_sizing``)."""
+    rel = "reports/paper/emulate_study/sizing.json"
+    if not (root / rel).is_file():
+        return f"Not run yet (`{rel}`)."
+    m = read_json(root / rel)
+    d, mod = m["declaration"], m["model"]
+    n_units = len(m["units"])
+    power = ", ".join(f"{n}: {_pct(p)}" for n, p in m["power_by_draws"])
+    draws = (
+        f"**{m['draws']} draws** per pair (report seeds {m['report_seeds'][0]}–{m['report_seeds'][-1]})"
+        if m["draws"]
+        else f"**no design up to {m['simulation']['max_draws']} draws** reaches it"
+    )
+    success = ", ".join(f"{k} {_pct(v)}" for k, v in m["success"].items())
+    return "\n".join(
+        [
+            f"Dev draws {', '.join(map(str, m['dev_seeds']))} on {m['pairs']} pairs ({n_units} units, {m['runs']} "
+            f"runs each; `{rel}`): success within {m['trials']} trials {success}.",
+            "",
+            f"Model: top-10's pair logits μ = {mod['mu']:.2f}, τ = {mod['tau']:.2f}, draw σ = {mod['sigma']:.2f}; "
+            f"{d['method']}'s difference from {d['versus']}: mean {mod['diff']:+.3f}, spread by pair τ_e = "
+            f"{mod['tau_effect']:.3f}, by draw σ_e = {mod['sigma_effect']:.3f}.",
+            "",
+            f"Simulated power to detect {d['delta']:.2f} ({d['alternative']}, α {d['alpha']}, pair-level sign-flip), "
+            f"by draws per pair: {power}. For power {d['power']}: {draws}.",
+        ]
+    )
+
+
 @table("ladder-paper")
 def ladder_paper(root: Path) -> str:
     return ladder_table(root, "reports/paper/emulate_fidelity/ladder.json")

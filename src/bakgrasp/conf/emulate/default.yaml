@@ -16,6 +16,8 @@ study:                             # pre-registered draws (bakgrasp.emulate.stud
     delta: 0.08                    # sized to detect 8 points ...
     power: 0.8                     # ... with this power, by simulation under the dev draws' pair-level model
     report_seeds_from: 2000        # the rerun's report draws: 2000, 2001, ... as many as the sizing gives
+    sizing_draws: 4                # the first dev seeds the sizing runs, top-10 and the method on every pair
+                                   # (python -m bakgrasp.pipeline.emulate_sizing; clustered.fit_paired_model)
 snapshots: 4                       # RGB renders of executed grasps in reports/emulate/snapshots/
 device: auto
 sensitivity:                       # where BO + a learned prior beats the CNN's ranking (declared before it is run;
