@@ -9,7 +9,7 @@ import mlflow
 import numpy as np
 import pytest
 
-from bakgrasp.bo.curves import mean_ci
+from bakgrasp.bo.curves import mean_ci, y_scale
 from bakgrasp.pipeline.bo_bench import run_bo_bench
 
 TINY = [
@@ -176,3 +176,15 @@ def test_the_first_runs_of_a_suite_are_the_runs_a_smaller_suite_makes(compose, t
     ).stdout
     assert out.split() == [str(tmp_path / "sub" / "ackley2d.png")]
     assert (tmp_path / "sub" / "ackley2d.png").stat().st_size > 5000
+
+
+def test_curves_that_all_end_near_zero_get_a_symlog_axis():
+    """Branin's methods fall from ~70 to 1e-3-0.8: on a linear axis all lie flat on 0; Ackley's end at
+    0-4 of 14, readable linearly."""
+
+    def stats(start, finals):
+        return {f"m{i}": (np.geomspace(start, max(f, 1e-9), 50), None, None) for i, f in enumerate(finals)}
+
+    scale, kw = y_scale(stats(73.0, [0.5, 0.0011, 0.0006, 0.79]))
+    assert scale == "symlog" and kw["linthresh"] == pytest.approx(1e-4)
+    assert y_scale(stats(14.3, [4.08, 1.0, 0.0]))[0] == "linear"

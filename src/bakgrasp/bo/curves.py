@@ -67,6 +67,19 @@ def curve_stats(curves: dict[str, np.ndarray]) -> Stats:
     return out
 
 
+def y_scale(stats: Stats, squash: float = 0.05) -> tuple[str, dict[str, float]]:
+    """The y axis for ``stats``: linear, or symmetric-log when every method ends below ``squash`` of the
+    largest mean (on a linear axis the curves would all lie flat on 0, as Branin's do); its linear part
+    spans the decade below the smallest positive final mean (the bands are clipped at 0)."""
+    top = max(float(np.max(mean)) for mean, _, _ in stats.values())
+    finals = np.array([float(mean[-1]) for mean, _, _ in stats.values()])
+    if top <= 0 or finals.max() >= squash * top:
+        return "linear", {}
+    positive = finals[finals > 0]
+    floor = positive.min() if len(positive) else squash * top
+    return "symlog", {"linthresh": float(10 ** np.floor(np.log10(floor)))}
+
+
 def plot_curves(stats: Stats, title: str, out: Path, ax=None, legend: bool = True) -> None:
     """Mean best cost so far per method with its band; the legend beside the axes, never over a curve."""
     plt = pyplot()
@@ -80,7 +93,10 @@ def plot_curves(stats: Stats, title: str, out: Path, ax=None, legend: bool = Tru
         ax.fill_between(t, lo, hi, color=colour, alpha=0.15, lw=0, zorder=1)
     ax.set_title(title, fontsize=9)
     ax.set_xlabel("trial")
-    ax.set_ylabel("best cost so far\n(mean, 95 % t-band clipped at 0)", fontsize=8)
+    scale, kw = y_scale(stats)
+    ax.set_yscale(scale, **kw)
+    note = f", symlog: linear below {kw['linthresh']:g}" if kw else ""
+    ax.set_ylabel(f"best cost so far\n(mean, 95 % t-band clipped at 0{note})", fontsize=8)
     ax.grid(alpha=0.3)
     if legend:
         ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0), handlelength=3.2)
