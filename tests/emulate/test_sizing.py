@@ -41,3 +41,31 @@ def test_a_method_that_differs_by_pair_needs_more_draws_or_cannot_be_sized():
     far = size(spread, pairs, 5, pr, sims=100)
     assert far["model"]["tau_effect"] > 0.2
     assert far["draws"] is None or far["draws"] > got["draws"]
+
+
+def test_a_tiny_sizing_runs_dev_draws_resumes_and_records_its_provenance(tmp_path):
+    """One pair, one dev draw: the unit is written under data/emulate_sizing and reused on a rerun; one
+    pair cannot reach any power with a sign-flip test (its smallest p is 1), and the report says so."""
+    import json
+
+    import torch
+
+    from bakgrasp.model import TOGCNN, save_model
+    from bakgrasp.pipeline.emulate_sizing import run_sizing
+
+    from .test_stage import TINY, TINY_META
+
+    data, reports = tmp_path / "data", tmp_path / "reports"
+    torch.manual_seed(0)
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), TINY_META)
+    over = [*TINY, "emulate.study.primary.sizing_draws=1", f"paths.data={data}", f"paths.reports={reports}"]
+    out = run_sizing(compose(over))
+    unit = data / "emulate_sizing" / "pairs" / "100" / "knife__cut.json"  # the quick profile's dev seed
+    res = json.loads(unit.read_text())
+    assert set(res["bo"]) == {"bak"} and len(res["topk"]) == 1  # top-10 and the primary method only
+    rep = json.loads((reports / "emulate_study" / "sizing.json").read_text())
+    assert rep["dev_seeds"] == [100] and list(rep["units"]) == ["100/knife/cut"]
+    assert rep["pairs"] == 1 and rep["draws"] is None and rep["report_seeds"] is None
+    assert rep["provenance"]["commit"] and rep["provenance"]["seeds"] == ["100/knife/cut"]
+    mtime = unit.stat().st_mtime_ns
+    assert run_sizing(compose(over))["units"] == out["units"] and unit.stat().st_mtime_ns == mtime

@@ -178,7 +178,8 @@ def fit_dev_model(rate: np.ndarray, pairs: Sequence[str], runs: int) -> dict[str
     binom = np.mean(1.0 / (runs * p * (1 - p)))  # the delta method's var of a logit rate from `runs` runs
     sigma2 = max(within - binom, 0.0)
     per_pair = np.mean([len(g) for g in groups])
-    tau2 = max(np.var([z[g].mean() for g in groups], ddof=1) - within / per_pair, 0.0)
+    spread = np.var([z[g].mean() for g in groups], ddof=1) if len(groups) > 1 else 0.0  # one pair: none seen
+    tau2 = max(spread - within / per_pair, 0.0)
     return {"mu": float(z.mean()), "tau": float(np.sqrt(tau2)), "sigma": float(np.sqrt(sigma2))}
 
 
