@@ -116,3 +116,44 @@ def test_the_check_clusters_by_pair():
     assert out["p_score4"] == 0.5 and out["success_within_10"] == 0.5
     assert out["p_score4_ci"][0] == 0.0 and out["p_score4_ci"][1] == 1.0
     assert out["paper"]["p_score4"] == pytest.approx(np.mean([0.7, 0.4]))
+
+
+def test_a_tiny_calibration_fits_checks_and_judges_adoption(tmp_path):
+    """The whole pipeline on a one-point grid (the defaults), one dev draw, a 3-grasp top-k: every fit
+    pair's unit and every check pair's is written once (the defaults' check reuses the chosen point's
+    units: the same point), and the report holds the goals, the adoption (a tie keeps the defaults) and
+    provenance."""
+    import csv
+    import json
+
+    import torch
+
+    from bakgrasp.model import TOGCNN, save_model
+    from bakgrasp.pipeline.emulate_calibration import point_name, run_calibration
+
+    from .test_stage import TINY, TINY_META
+
+    data, reports = tmp_path / "data", tmp_path / "reports"
+    torch.manual_seed(0)
+    save_model(data / "model" / "model.pt", TOGCNN(defaults().model), TINY_META)
+    over = [
+        *TINY,
+        "emulate.calibration.draws=1",
+        "emulate.cell.decomposition=vhacd",  # ~1 s per object; CoACD takes up to 22 s
+        "emulate.cell.vhacd_resolution=10000",
+        "emulate.calibration.dials=[{key: cell.standoff_slip, levels: [0.5]}]",
+        f"paths.data={data}",
+        f"paths.reports={reports}",
+    ]
+    out = run_calibration(compose(over))
+    point = {"cell.standoff_slip": 0.5}
+    units = sorted((data / "emulate_calibration" / point_name(point) / "pairs" / "100").glob("*.json"))
+    assert len(units) == 15  # 8 fit + 7 check pairs, one draw
+    rep = json.loads((reports / "emulate_fidelity" / "calibration.json").read_text())
+    assert rep["fit"]["chosen"] == point and rep["defaults"]["point"] == point
+    assert rep["check"]["pairs"] == sorted(defaults().emulate.calibration.check_pairs)
+    assert not rep["adoption"]["adopted"]  # the chosen point is the defaults: a tie keeps them
+    assert rep["provenance"]["commit"] and rep["provenance"]["seeds"] == {"draws": [100]}
+    rows = list(csv.DictReader((reports / "emulate_fidelity" / "calibration_units.csv").open()))
+    assert [r["split"] for r in rows].count("fit") == 8 and [r["split"] for r in rows].count("check") == 7
+    assert out["goals"]["rule"].startswith("check.p_score4")
