@@ -8,10 +8,10 @@ the same cache: the decomposition reused by content), then ``--grasps`` seeded t
 object's upper surface (roll and standoff from the robot's candidate grid) executed through the whole
 cell — plan, approach, close, lift, hold, score — as the study executes them.  Every Bullet step is
 counted by phase and the motion planner timed (the cell's own methods, wrapped here; nothing about an
-execution changes).  Per object: the median seconds per execution (fastest of ``--repeats`` passes), a
-grasp's first plan (the planner caches it for the later passes), steps per execution by phase, seconds
-per step outside planning, the scores, and how many executions never reached physics (a failed plan exits
-before it).  The study's budget follows from these: one unit of top-10 + one BO method × 5 runs is about
+execution changes).  Per object: how many executions reached physics (a failed plan exits before it, in
+milliseconds), their median seconds (fastest of ``--repeats`` passes) and steps by phase, milliseconds
+per step, a grasp's first plan (the planner caches it for the later passes) and the scores.  The study's
+budget follows from these: one unit of top-10 + one BO method × 5 runs is about
 100 executions.  The last line is JSON.
 """
 
@@ -108,36 +108,39 @@ def bench_object(name: str, cfg, cache: str, grasps: int, repeats: int) -> dict:
     task = EOD[name].tasks[0]
     gs = top_grasps(obj.world_vertices(), grasps, cfg.grasp.rolls, cfg.grasp.robot_standoffs, seed=len(name))
     counter = StepCounter(cell)
-    passes, plans, steps, scores, planned_out = [], [], Counter(), [], 0
+    passes, plans, steps, scores, physical = [], [], Counter(), [], []
     for r in range(repeats):
         times, plan_times = [], []
-        for g in gs:
+        for i, g in enumerate(gs):
             t = time.perf_counter()
             a = cell.execute(g, float(g[7]), task)
             times.append(time.perf_counter() - t)
             c, plan_s = counter.take()
             plan_times.append(plan_s)
             if r == 0:
-                steps.update(c)
                 scores.append(SCORE_NAMES[int(np.floor(a.score))])
-                planned_out += int(a.plan_fraction < 1.0)
+                if a.plan_fraction >= 1.0:  # a failed plan exits before any physics
+                    physical.append(i)
+                    steps.update(c)
         passes.append(times)
         plans.append(plan_times)
     cell.close()
-    fastest = [min(range(repeats), key=lambda r: passes[r][i]) for i in range(grasps)]  # per grasp
-    per_exec = [passes[r][i] for i, r in enumerate(fastest)]
-    plan_s = [plans[r][i] for i, r in enumerate(fastest)]
-    n_steps = sum(steps.values())
+    fastest = [min(p[i] for p in passes) for i in range(grasps)]  # per grasp, the fastest of the repeats
+    run = [fastest[i] for i in physical]
+    n = max(len(physical), 1)
     return {
         "load_cold_s": round(cold, 3),
         "load_warm_s": round(warm, 3),
         "executions": grasps,
-        "median_s": round(statistics.median(per_exec), 4),
-        "mean_s": round(statistics.fmean(per_exec), 4),
-        "steps_per_execution": {ph: round(steps[ph] / grasps, 1) for ph in PHASES},
-        "plan_first_s": round(statistics.fmean(plans[0]), 4),  # the first plan of a grasp (later ones cached)
-        "seconds_per_step_ms": round(1000 * (sum(per_exec) - sum(plan_s)) / max(n_steps, 1), 4),
-        "no_physics": planned_out,
+        "physical": len(physical),
+        "physical_median_s": round(statistics.median(run), 4) if run else None,
+        "physical_mean_s": round(statistics.fmean(run), 4) if run else None,
+        "plan_failed_mean_s": round(statistics.fmean([fastest[i] for i in range(grasps) if i not in physical]), 5)
+        if len(physical) < grasps
+        else None,
+        "steps_per_physical": {ph: round(steps[ph] / n, 1) for ph in PHASES},
+        "ms_per_step": round(1000 * sum(run) / max(sum(steps.values()), 1), 4),
+        "plan_first_s": round(statistics.fmean(plans[0]), 4),  # a grasp's first plan (later ones cached)
         "scores": dict(Counter(scores)),
     }
 
@@ -153,17 +156,27 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bakgrasp-bench-exec-") as cache:
         for name in args.objects:
             r = out[name] = bench_object(name, cfg, cache, args.grasps, args.repeats)
-            steps = " / ".join(f"{r['steps_per_execution'][ph]:.0f}" for ph in PHASES)
+            steps = " / ".join(f"{r['steps_per_physical'][ph]:.0f}" for ph in PHASES)
+            took = f"{r['physical_median_s']:.3f} s" if r["physical"] else "-"
             print(
                 f"{name:>18}: load {r['load_cold_s']:.2f} s cold, {r['load_warm_s']:.2f} s warm; "
-                f"{r['median_s']:.3f} s per execution (median), steps {steps} ({' / '.join(PHASES)}), "
-                f"{r['seconds_per_step_ms']:.3f} ms per step, first plan {r['plan_first_s']:.3f} s; "
-                f"{r['no_physics']} of {r['executions']} "
-                f"without physics (plan failed); {r['scores']}"
+                f"{r['physical']} of {r['executions']} reached physics: {took} each (median), steps {steps} "
+                f"({' / '.join(PHASES)}), {r['ms_per_step']:.3f} ms per step; first plan {r['plan_first_s']:.3f} s; "
+                f"{r['scores']}"
             )
-    total = sum(r["mean_s"] * r["executions"] for r in out.values()) / sum(r["executions"] for r in out.values())
-    print(f"overall: {1 / total:.2f} executions per second (mean {total:.3f} s) on one core")
-    print(json.dumps({"executions_per_second": round(1 / total, 3), "objects": out}))
+    runs = [r for r in out.values() if r["physical"]]
+    mean = sum(r["physical_mean_s"] * r["physical"] for r in runs) / max(sum(r["physical"] for r in runs), 1)
+    print(f"overall: {1 / mean:.2f} physical executions per second (mean {mean:.3f} s) on one core")
+    steps = sum(sum(r["steps_per_physical"].values()) * r["physical"] for r in runs) / max(
+        sum(r["physical"] for r in runs), 1
+    )
+    cold = statistics.fmean(r["load_cold_s"] for r in out.values())
+    summary = (
+        f"{1 / mean:.2f} executions per second on one core ({mean:.3f} s, {steps:.0f} Bullet steps each; "
+        f"{len(out)} EOD objects); the true object's load {cold:.1f} s cold (decomposition), "
+        f"{max(r['load_warm_s'] for r in out.values()):.2f} s warm"
+    )
+    print(json.dumps({"summary": summary, "physical_executions_per_second": round(1 / mean, 3), "objects": out}))
 
 
 if __name__ == "__main__":
