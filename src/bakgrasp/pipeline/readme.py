@@ -1706,7 +1706,20 @@ def _emulation_rows(root: Path) -> list[tuple[str, ...]]:
             src,
         )
     ]
-    if best:
+    pr = s.get("primary")
+    if pr:  # the pre-registered primary hypothesis (#31): its own test, not adjusted
+        rows.append(
+            (
+                f"pre-registered primary test: {pr['hypothesis']}, {pr['pairs']} pairs, points",
+                f"{100 * pr['diff']:+.1f} [{100 * pr['ci95'][0]:+.0f}, {100 * pr['ci95'][1]:+.0f}], "
+                f"p = {pr['p']:.3g}: {pr['verdict']}",
+                f"random − top-10: {_diff(rnd.get('vs_topk'))}" if rnd else "–",
+                "–",
+                "BO-BAK above top-10",
+                src,
+            )
+        )
+    if best and not pr:
         rows.append(
             (
                 f"the best BO method ({STUDY_METHODS.get(best, best)}) minus top-10, points",
