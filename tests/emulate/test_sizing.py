@@ -69,3 +69,15 @@ def test_a_tiny_sizing_runs_dev_draws_resumes_and_records_its_provenance(tmp_pat
     assert rep["provenance"]["commit"] and rep["provenance"]["seeds"] == ["100/knife/cut"]
     mtime = unit.stat().st_mtime_ns
     assert run_sizing(compose(over))["units"] == out["units"] and unit.stat().st_mtime_ns == mtime
+
+
+def test_the_paper_profile_declares_the_sized_report_draws(root):
+    """The rerun's report draws are the committed sizing's, disjoint from the dev draws and the first study's."""
+    import json
+
+    sized = json.loads((root / "reports/paper/emulate_study/sizing.json").read_text())
+    study = settings(compose(["profile=paper"])).emulate.study
+    assert list(study.report_seeds) == sized["report_seeds"]
+    assert sized["report_seeds"][0] == study.primary.report_seeds_from
+    assert set(study.report_seeds).isdisjoint(study.dev_seeds) and set(study.report_seeds).isdisjoint(range(1000, 1012))
+    assert dict(sized["power_by_draws"])[sized["draws"]] >= study.primary.power

@@ -14,4 +14,5 @@ emulate_pairs: all
 emulate_runs: 5
 fidelity_candidates: 100                   # the agreement ladder, per unit (draw x pair)
 emulate_dev_seeds: [100, 101, 102, 103, 104, 105, 106, 107, 108, 109]      # draws for choices (emulate.study)
-emulate_report_seeds: [1000, 1001, 1002, 1003, 1004, 1005, 1006, 1007, 1008, 1009, 1010, 1011]   # draws reported
+emulate_report_seeds: [2000, 2001, 2002, 2003, 2004, 2005, 2006, 2007, 2008, 2009, 2010, 2011, 2012, 2013, 2014, 2015, 2016]
+                                           # the rerun's (#31), as sized: reports/paper/emulate_study/sizing.json (first study: 1000-1011)
