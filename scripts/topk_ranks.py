@@ -1,0 +1,90 @@
+"""Top-10's success by rank on a folder of emulate units (#31's goal on the rank paradox).
+
+The goal: "measured on dev draws, top-10's rank trend is flat or decreasing (rank 1 no worse than rank 10,
+by interval)".  The rule, declared in this file's first commit before it was run on any units:
+
+* per unit, the share of top-10's runs whose execution at rank r scored 4 (r = 1 … 10 in the executed
+  order: candidates the planner rejects are skipped, as the paper's robot skipped them);
+* the per-unit difference rank 1 − rank 10, its pair-clustered bootstrap 95 % interval (the pairs with
+  replacement, then their units; :func:`bakgrasp.emulate.clustered.cluster_bootstrap`);
+* **the goal holds unless that interval lies wholly below 0** (rank 1 worse than rank 10);
+* beside it: P(score 4) per rank with the same intervals, and the logistic slope of success on the rank's
+  fraction (0 the first, 0.9 the tenth), cluster-robust by pair (:func:`bakgrasp.emulate.ladder.rank_trend`).
+
+    python scripts/topk_ranks.py data/emulate_sizing/pairs reports/emulate_study/topk_ranks.json
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from bakgrasp.emulate.clustered import cluster_bootstrap  # noqa: E402
+from bakgrasp.emulate.ladder import rank_trend  # noqa: E402
+from bakgrasp.io import read_json, write_json  # noqa: E402
+
+RULE = "the goal holds unless the pair-clustered 95 % interval of P4(rank 1) - P4(rank 10) lies wholly below 0"
+
+
+def load_units(folder: Path) -> dict[str, list[list[float]]]:
+    """{"draw/object/task": top-10's runs, each its scores in rank order} of every unit file under ``folder``."""
+    out = {}
+    for f in sorted(folder.glob("*/*.json")):
+        r = read_json(f)
+        out[f"{r['draw']}/{r['object']}/{r['task']}"] = r["topk"]
+    if not out:
+        raise SystemExit(f"topk_ranks: no unit files under {folder}")
+    return out
+
+
+def ranks(units: dict[str, list[list[float]]]) -> dict:
+    keys = sorted(units)
+    pairs = [k.split("/", 1)[1] for k in keys]
+    four = np.array([(np.floor(np.asarray(units[k], dtype=float)) >= 4).mean(axis=0) for k in keys])  # [units, 10]
+    per_rank = []
+    for r in range(four.shape[1]):
+        mean, ci = cluster_bootstrap(four[:, r], pairs)
+        per_rank.append({"rank": r + 1, "p_score4": round(mean, 4), "ci95": [round(v, 4) for v in ci]})
+    diff, ci = cluster_bootstrap(four[:, 0] - four[:, -1], pairs)
+    runs = np.asarray([len(units[k]) for k in keys])
+    execs = [(np.floor(s) >= 4, r) for k, p in zip(keys, pairs) for run in units[k] for r, s in enumerate(run)]
+    groups = np.array([p for k, p in zip(keys, pairs) for run in units[k] for _ in run])
+    trend = rank_trend(np.array([e for e, _ in execs]), np.array([r / 10 for _, r in execs]), groups)
+    return {
+        "units": len(keys),
+        "pairs": len(set(pairs)),
+        "runs_per_unit": sorted(set(runs.tolist())),
+        "per_rank": per_rank,
+        "rank1_minus_rank10": {"diff": round(diff, 4), "ci95": [round(v, 4) for v in ci]},
+        "trend": trend,
+        "rule": RULE,
+        "goal_holds": not ci[1] < 0,
+    }
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
+        return 2
+    folder, out = Path(argv[0]), Path(argv[1])
+    res = {"folder": str(folder), **ranks(load_units(folder))}
+    write_json(out, res)
+    d = res["rank1_minus_rank10"]
+    print(
+        f"top-10 by rank over {res['units']} units: P(4) "
+        + ", ".join(f"{r['rank']}: {100 * r['p_score4']:.0f} %" for r in res["per_rank"])
+        + f"; rank 1 - rank 10 {100 * d['diff']:+.1f} [{100 * d['ci95'][0]:+.1f}, {100 * d['ci95'][1]:+.1f}] points;"
+        f" goal {'holds' if res['goal_holds'] else 'does not hold'}"
+    )
+    print(json.dumps({k: res[k] for k in ("rank1_minus_rank10", "trend", "goal_holds")}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
