@@ -1370,6 +1370,31 @@ def sizing(root: Path) -> str:
     )
 
 
+@table("topk-ranks")
+def topk_ranks(root: Path) -> str:
+    """Top-10's success by rank on the sizing's dev draws (``scripts/topk_ranks.py``)."""
+    rel = "reports/paper/emulate_study/topk_ranks_dev.json"
+    if not (root / rel).is_file():
+        return f"Not run yet (`{rel}`)."
+    m = read_json(root / rel)
+    d, t = m["rank1_minus_rank10"], m["trend"]
+    head = "| rank | " + " | ".join(str(r["rank"]) for r in m["per_rank"]) + " |"
+    return "\n".join(
+        [
+            f"{m['units']} units ({m['pairs']} pairs × the sizing's dev draws, {m['runs_per_unit'][0]} runs each; "
+            f"`{rel}`), per-execution P(score 4) at each of top-10's ranks, pair-clustered bootstrap 95 % intervals:",
+            "",
+            head,
+            "|---" * (len(m["per_rank"]) + 1) + "|",
+            "| P(4) | " + " | ".join(f"{_pct(r['p_score4'])}{_ci(r['ci95'], True)}" for r in m["per_rank"]) + " |",
+            "",
+            f"Rank 1 − rank 10: {100 * d['diff']:+.1f} points [{100 * d['ci95'][0]:+.1f}, {100 * d['ci95'][1]:+.1f}]; "
+            f"logistic slope on the rank {t['slope']:+.2f} [{t['ci'][0]:+.2f}, {t['ci'][1]:+.2f}] (p {t['p']:.2f}). "
+            f"Goal ({m['rule']}): **{'holds' if m['goal_holds'] else 'does not hold'}**.",
+        ]
+    )
+
+
 @table("ladder-paper")
 def ladder_paper(root: Path) -> str:
     return ladder_table(root, "reports/paper/emulate_fidelity/ladder.json")
