@@ -1713,10 +1713,32 @@ def _learning_rows(root: Path) -> tuple[list[tuple[str, ...]], list[str]]:
     return rows, behind
 
 
+def _calibration_row(root: Path) -> list[tuple[str, ...]]:
+    """The emulated cell against the paper's robot on Table 3's check pairs (the adopted point's figures)."""
+    f = root / "reports/paper/emulate_fidelity/calibration.json"
+    if not f.is_file() or "defaults" not in read_json(f):
+        return []
+    m = read_json(f)
+    ch = m["check"] if m["adoption"]["adopted"] else m["defaults"]["check"]
+    which = "the calibrated point" if m["adoption"]["adopted"] else "its defaults, kept by the adoption rule"
+    return [
+        (
+            f"Emulated cell ({which}) on Table 3's {len(ch['pairs'])} check pairs: top-10's P(score 4) per "
+            "execution / units with a Success within 10",
+            f"{_pct(ch['p_score4'])}{_ci(ch['p_score4_ci'], True)} / "
+            f"{_pct(ch['success_within_10'])}{_ci(ch['success_within_10_ci'], True)}",
+            "–",
+            "–",
+            f"{_pct(ch['paper']['p_score4'])} / {_pct(ch['paper']['success_within_10'])} on the same pairs",
+            "`reports/paper/emulate_fidelity/calibration.json`",
+        )
+    ]
+
+
 def _emulation_rows(root: Path) -> list[tuple[str, ...]]:
     f = root / STUDY / "summary.json"
     if not f.is_file():
-        return []
+        return _calibration_row(root)
     s, src = read_json(f), f"`{STUDY}/summary.json`"
     top, rnd = s["methods"]["topk"], s["methods"].get("random", {})
     bo = {m: v for m, v in s["methods"].items() if m not in ("topk", "random") and v.get("vs_topk")}
@@ -1755,7 +1777,7 @@ def _emulation_rows(root: Path) -> list[tuple[str, ...]]:
                 src,
             )
         )
-    return rows
+    return [*_calibration_row(root), *rows]
 
 
 @table("summary")
