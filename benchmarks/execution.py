@@ -30,22 +30,22 @@ from bakgrasp.catalog import EOD
 from bakgrasp.config import defaults
 from bakgrasp.emulate.cell import SCORE_NAMES, Cell
 from bakgrasp.emulate.eod import instance, sample_physics
+from bakgrasp.grasp import Grasps
 
 PHASES = ("approach", "close", "lift", "hold")
 
 
-def top_grasps(world_vertices: np.ndarray, n: int, rolls, standoffs, seed: int) -> np.ndarray:
-    """``n`` top-down grasps at seeded vertices of the object's upper half (x, y, z, normal up, ψ, d)."""
+def top_grasps(world_vertices: np.ndarray, n: int, rolls, standoffs, seed: int) -> Grasps:
+    """``n`` top-down grasps at seeded vertices of the object's upper half (normal up, ψ and d drawn)."""
     rng = np.random.default_rng(seed)
     z = world_vertices[:, 2]
     upper = world_vertices[z >= np.quantile(z, 0.5)]
-    pick = upper[rng.integers(0, len(upper), size=n)]
-    out = np.zeros((n, 8))
-    out[:, :3] = pick
-    out[:, 5] = 1.0
-    out[:, 6] = rng.choice(np.asarray(rolls, dtype=float), size=n)
-    out[:, 7] = rng.choice(np.asarray(standoffs, dtype=float), size=n)
-    return out
+    return Grasps(
+        point=upper[rng.integers(0, len(upper), size=n)],
+        normal=np.tile([0.0, 0.0, 1.0], (n, 1)),
+        roll=rng.choice(np.asarray(rolls, dtype=float), size=n),
+        standoff=rng.choice(np.asarray(standoffs, dtype=float), size=n),
+    )
 
 
 class StepCounter:
@@ -111,9 +111,9 @@ def bench_object(name: str, cfg, cache: str, grasps: int, repeats: int) -> dict:
     passes, plans, steps, scores, physical = [], [], Counter(), [], []
     for r in range(repeats):
         times, plan_times = [], []
-        for i, g in enumerate(gs):
+        for i in range(len(gs)):
             t = time.perf_counter()
-            a = cell.execute(g, float(g[7]), task)
+            a = cell.execute(gs[i].array()[0], float(gs.standoff[i]), task)
             times.append(time.perf_counter() - t)
             c, plan_s = counter.take()
             plan_times.append(plan_s)
