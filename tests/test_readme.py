@@ -188,3 +188,16 @@ def test_the_branin_rules_answer_the_question_from_the_curves(tmp_path):
     _write_curves(folder / "branin_fid50.csv", {**helps, "bak": [0.95] * 100})  # level with SE: no gain kept
     _write_curves(folder / "branin_fid0.csv", {**misleads, "bak": [0.6] * 100})  # behind SE at trial 100
     assert readme.branin_verdict(tmp_path) == {**want, "keeps the gain": False, "avoids the loss": False}
+
+
+def test_a_study_with_a_primary_test_is_judged_by_it_alone(root):
+    """The quick study's summary has a pre-registered primary test: the table marks its row and the
+    verdict line quotes that test's p and verdict (unadjusted), not the unit-level intervals."""
+    s = json.loads((root / "reports/emulate/summary.json").read_text())
+    lines = readme.study_pair_level(s)
+    bak = next(x for x in lines if x.startswith("| BO-BAK |"))
+    assert "(primary)" in bak
+    verdict = lines[-1]
+    assert verdict.startswith("**Primary (pre-registered)**") and s["primary"]["verdict"] in verdict
+    assert f"p = {s['primary']['p']:.3g}" in verdict
+    assert "Goal met" not in "\n".join(lines)

@@ -899,6 +899,41 @@ def emulate_dev(root: Path) -> str:
     return "\n".join(lines)
 
 
+def study_pair_level(s: dict) -> list[str]:
+    """A study judged at the pair level: per method success with the two-stage bootstrap interval, the
+    paired differences with their sign-flip p (Holm across the secondary comparisons; the primary one
+    unadjusted), and the verdict read from the pre-registered primary test alone."""
+    pl, pr = s["pair_level"], s["primary"]
+    lines = [
+        f"Report draws {s['draws'][0]}–{s['draws'][-1]} (`emulate.study.report_seeds`, sized before the run) × "
+        f"{len(s['pairs'])} pairs = {s['units']} units, {s['runs']} runs per method each, {s['trials']} trials; "
+        f"EOD objects: {s['eod']} variants; object re-placed before every execution. Intervals: two-stage "
+        f"bootstrap over the {pl['pairs']} pairs and their units; p: pair-level sign-flip test.",
+        "",
+        "| method | success within the trials [95 % CI] | vs top-10: diff (points) [CI], p | vs random: diff [CI], p |",
+        "|---|---|---|---|",
+    ]
+    for m, label in STUDY_METHODS.items():
+        v = pl["methods"].get(m)
+        if v is None:
+            continue
+        vt = dict(v.get("vs_topk") or {})
+        if vt.get("primary"):
+            vt["p"] = pr["p"]  # the primary comparison: its own, unadjusted test
+        mark = " (primary)" if vt.get("primary") else ""
+        lines.append(
+            f"| {label} | {_pct(v['success'])}{_ci(v['ci95'], pct=True)} | {_diff(vt or None)}{mark} | "
+            f"{_diff(v.get('vs_random'))} |"
+        )
+    lines += [
+        "",
+        f"**Primary (pre-registered)**: {pr['hypothesis']}: {100 * pr['diff']:+.1f} points "
+        f"[{100 * pr['ci95'][0]:+.1f}, {100 * pr['ci95'][1]:+.1f}], p = {pr['p']:.3g} at α = {pr['alpha']}: "
+        f"**{pr['verdict']}**. The other comparisons are secondary (Holm-adjusted among themselves).",
+    ]
+    return lines
+
+
 @table("emulate-study")
 def emulate_study(root: Path) -> str:
     """The emulation study on the report draws: per method success, trials to success and the
@@ -907,6 +942,8 @@ def emulate_study(root: Path) -> str:
     if not f.is_file():
         return "No report run committed yet (`reports/paper/emulate_study/summary.json`)."
     s = read_json(f)
+    if "primary" in s and "pair_level" in s:  # a study with a pre-registered primary test (#31's rerun)
+        return "\n".join(study_pair_level(s))
     which = (
         "Report draws {0}–{1} (`emulate.study.report_seeds`, never used for a choice)"
         if s["seeds"] == "report"
