@@ -934,6 +934,38 @@ def study_pair_level(s: dict) -> list[str]:
     return lines
 
 
+@table("study-outcomes")
+def study_outcomes(root: Path) -> str:
+    """The study's secondary outcomes (``python -m bakgrasp.pipeline.emulate_outcomes``, from units.csv)."""
+    rel = f"{STUDY}/outcomes.json"
+    if not (root / rel).is_file():
+        return f"Not run yet (`{rel}`: the secondary outcomes of a study with a committed units.csv)."
+    o = read_json(root / rel)
+    lines = [
+        f"{o['units']} units, {o['pairs']} pairs (`{rel}`, from `{o['source']}`; figure `{STUDY}/survival.png`): "
+        "secondary outcomes, pair-level; p: sign-flip over the pairs, Holm-adjusted across the methods of one "
+        "outcome.",
+        "",
+        f"| method | mean trials to a Success (none: {o['trials'] + 1}) [95 % CI] | vs top-10, p | "
+        "mean best score [95 % CI] | vs top-10, p |",
+        "|---|---|---|---|---|",
+    ]
+    for m, label in STUDY_METHODS.items():
+        t, b = o["trials_to_success"].get(m), o["best_score"].get(m)
+        if t is None:
+            continue
+        lines.append(
+            f"| {label} | {t['mean']:.2f} [{t['ci95'][0]:.2f}, {t['ci95'][1]:.2f}] | {_vs_topk(t)} | "
+            f"{b['mean']:.2f} [{b['ci95'][0]:.2f}, {b['ci95'][1]:.2f}] | {_vs_topk(b)} |"
+        )
+    return "\n".join(lines)
+
+
+def _vs_topk(v: dict) -> str:
+    d = v.get("vs_topk")
+    return f"{d['diff']:+.2f} [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}], p = {d['p']:.3g}" if d else "–"
+
+
 @table("emulate-study")
 def emulate_study(root: Path) -> str:
     """The emulation study on the report draws: per method success, trials to success and the
