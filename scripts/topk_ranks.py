@@ -25,22 +25,26 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from bakgrasp.config import defaults  # noqa: E402
 from bakgrasp.emulate.clustered import cluster_bootstrap  # noqa: E402
 from bakgrasp.emulate.ladder import rank_trend  # noqa: E402
 from bakgrasp.io import read_json, write_json  # noqa: E402
+from bakgrasp.pipeline.stage import provenance  # noqa: E402
 
 RULE = "the goal holds unless the pair-clustered 95 % interval of P4(rank 1) - P4(rank 10) lies wholly below 0"
 
 
-def load_units(folder: Path) -> dict[str, list[list[float]]]:
-    """{"draw/object/task": top-10's runs, each its scores in rank order} of every unit file under ``folder``."""
-    out = {}
+def load_units(folder: Path) -> tuple[dict[str, list[list[float]]], list[str]]:
+    """({"draw/object/task": top-10's runs, each its scores in rank order}, the units' params hashes) of
+    every unit file under ``folder``."""
+    out, hashes = {}, set()
     for f in sorted(folder.glob("*/*.json")):
         r = read_json(f)
         out[f"{r['draw']}/{r['object']}/{r['task']}"] = r["topk"]
+        hashes.add(str(r.get("params_hash")))
     if not out:
         raise SystemExit(f"topk_ranks: no unit files under {folder}")
-    return out
+    return out, sorted(hashes)
 
 
 def ranks(units: dict[str, list[list[float]]]) -> dict:
@@ -73,7 +77,9 @@ def main(argv: list[str]) -> int:
         print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
         return 2
     folder, out = Path(argv[0]), Path(argv[1])
-    res = {"folder": str(folder), **ranks(load_units(folder))}
+    units, hashes = load_units(folder)
+    seeds = {"draws": sorted({int(k.split("/")[0]) for k in units}), "units_params_hash": hashes}
+    res = {"folder": str(folder), **ranks(units), "provenance": provenance(defaults(), (), seeds, "float64")}
     write_json(out, res)
     d = res["rank1_minus_rank10"]
     print(

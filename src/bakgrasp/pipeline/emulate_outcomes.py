@@ -11,20 +11,29 @@ committed file reproduces them::
 from __future__ import annotations
 
 import argparse
+import hashlib
 import logging
 import sys
 from pathlib import Path
 
+from ..config import defaults
 from ..emulate.outcomes import outcomes, plot_survival, read_units
 from ..errors import InputError
 from ..io import write_json
+from .stage import provenance
 
 log = logging.getLogger(__name__)
 
 
 def run_outcomes(units_csv: Path, trials: int) -> dict:
     data = read_units(units_csv, trials)
-    out = {"source": units_csv.name, **outcomes(data, trials)}
+    digest = hashlib.sha256(units_csv.read_bytes()).hexdigest()
+    out = {
+        "source": units_csv.name,
+        **outcomes(data, trials),
+        # made from the file alone: no config section, the file's digest and its units
+        "provenance": provenance(defaults(), (), {"source_sha256": digest, "units": len(data["units"])}, "float64"),
+    }
     write_json(units_csv.with_name("outcomes.json"), out)
     plot_survival(
         out,
