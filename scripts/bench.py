@@ -1,6 +1,6 @@
 """Run every benchmark in benchmarks/ (or those named), show its output, and keep its last line of JSON,
-with the machine and date, in reports/benchmarks/<name>.json — the committed report README's timing
-table is generated from (`make bench`)."""
+with the machine, date and provenance (commit, command), in reports/benchmarks/<name>.json — the
+committed report README's timing table is generated from (`make bench`)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from bakgrasp.config import defaults  # noqa: E402
 from bakgrasp.io import write_json  # noqa: E402
 from bakgrasp.model import machine_info  # noqa: E402
+from bakgrasp.pipeline.stage import provenance  # noqa: E402
 
 
 def main(names: list[str]) -> int:
@@ -42,6 +44,8 @@ def main(names: list[str]) -> int:
             "python": platform.python_version(),
             "date": datetime.date.today().isoformat(),
         }
+        prov = provenance(defaults(), (), None, cpu["precision"])  # a benchmark's settings are its own code
+        result["provenance"] = {**prov, "command": f"{Path(sys.executable).name} {f.relative_to(ROOT)}"}
         write_json(ROOT / "reports" / "benchmarks" / f"{f.stem}.json", result)
     return 1 if failed else 0
 

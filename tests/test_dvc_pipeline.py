@@ -121,6 +121,10 @@ def test_stage_list_repro_noop_and_exp_run_changes_the_output(project):
         "emulate: success within",
     ):
         assert line in out, f"no summary {line!r} in the repro output"
+    for f in ("ingest", "simulate", "shard", "train", "synthetic_eval", "bo/summary", "emulate/summary"):
+        prov = read_json(proj / "reports" / f"{f}.json")["provenance"]  # what made each stage's report
+        assert prov["config_hash"] and prov["config_sections"] and prov["seeds"] is not None, f
+        assert {"commit", "command", "machine", "precision"} <= set(prov), f
     rep = read_json(proj / "reports" / "ingest.json")
     params = yaml.safe_load((proj / "params.yaml").read_text())
     n = params["profile"]["objects_per_category"]  # TINY's

@@ -34,6 +34,7 @@ from ..progress import progress
 from ..sim.world import world
 from .metrics import evaluate_metrics, write_metrics
 from .plotdata import write_pr
+from .stage import provenance
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -42,6 +43,12 @@ PARAMS = ("evaluate", "perception", "emulate.camera", "gripper", "sim.label_samp
 
 
 PAPER = {"task": paper.TASK, "stability": paper.XI}
+
+
+def eval_provenance(cfg: Any, device) -> dict[str, Any]:
+    """The report's provenance: the keys the stage reads, its seed, scoring's precision (TOGCNN.score)."""
+    keys = [k for k in PARAMS if k != "paths"]
+    return provenance(cfg, keys, {"evaluate.seed": cfg.evaluate.seed}, machine_info(device, "auto")["precision"])
 
 
 def run_evaluate(cfg: Any) -> dict[str, Any]:
@@ -117,6 +124,7 @@ def evaluate_perceived(
         },
         "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
         "machine": machine_info(device, "auto"),
+        "provenance": eval_provenance(cfg, device),
     }  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, ev.precision_at)
@@ -189,6 +197,7 @@ def evaluate(cfg: Any, data: Path, reports: Path) -> dict[str, Any]:
         },
         "bootstrap": {"resamples": ev.bootstrap, "level": 0.95, "method": "percentile, over test objects"},
         "machine": machine_info(device, "auto"),
+        "provenance": eval_provenance(cfg, device),
     }  # scoring's precision (TOGCNN.score)
     write_json(reports / "synthetic_eval.json", result)
     write_table(reports / "synthetic_eval.md", result, k)

@@ -43,7 +43,7 @@ from ..objects.sources import Unit, list_units
 from ..objects.store import ObjectRecord
 from ..parallel import make_executor, run_map
 from .metrics import ingest_metrics, write_metrics
-from .stage import code_fingerprint, section_hash
+from .stage import code_fingerprint, provenance, section_hash
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -220,6 +220,9 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
             "seconds": round(time.perf_counter() - t0, 3),
             "seconds_per_object": round(float(np.mean([t for t, _ in timings])), 4) if timings else None,
             "voxel_seconds_per_object": round(float(np.mean([v for _, v in timings])), 4) if timings else None,
+            "provenance": provenance(
+                cfg, ("seed", *(k for k in PARAMS if k != "paths")), {"seed": cfg.seed}, "float64"
+            ),
         }
         write_json(reports / "ingest.json", report)
         write_metrics(reports, "ingest", ingest_metrics(report))

@@ -47,7 +47,7 @@ from ..errors import BadData, ConfigError, MissingInput, StaleInput
 from ..io import file_sha, read_json, require_finite, write_json, write_npy
 from ..objects.store import ObjectRecord
 from .metrics import shard_metrics, write_metrics
-from .stage import code_fingerprint, section_hash
+from .stage import code_fingerprint, provenance, section_hash
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -221,6 +221,7 @@ def run_shard(cfg: Any) -> dict[str, Any]:
             protocol=cfg.shard.split,
             categories={s: sorted({o["category"] for o in objects if o["split"] == s}) for s in SPLITS},
             seconds=time.perf_counter() - t0,
+            provenance=provenance(cfg, ["shard"], {"shard.seed": cfg.shard.seed}, "float64"),
         )
         write_json(Path(cfg.paths.reports) / "shard.json", report)
         write_metrics(cfg.paths.reports, "shard", shard_metrics(report))

@@ -33,7 +33,7 @@ from ..sim.kinematic import OUTCOMES
 from ..sim.simulate import simulate_object
 from ..sim.world import world
 from .metrics import simulate_metrics, write_metrics
-from .stage import code_fingerprint, section_hash
+from .stage import code_fingerprint, provenance, section_hash
 from .tracking import stage_run
 
 log = logging.getLogger(__name__)
@@ -185,6 +185,7 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
             "simulated": len(done),
             "reused": len(reused),
             "failed": failed,
+            "provenance": provenance(cfg, [k for k in PARAMS if k != "paths"], {"sim.seed": cfg.sim.seed}, "float64"),
         }
         write_json(reports / "simulate.json", report)
         write_metrics(reports, "simulate", simulate_metrics(report))

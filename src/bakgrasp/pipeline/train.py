@@ -22,7 +22,7 @@ from ..model import TOGCNN, machine_info, pick_device, save_model
 from ..progress import progress
 from .metrics import train_metrics, write_metrics
 from .mlflow_model import log_scorer
-from .stage import code_fingerprint, section_hash
+from .stage import code_fingerprint, provenance, section_hash
 from .tracking import in_sweep, stage_run
 
 log = logging.getLogger(__name__)
@@ -169,6 +169,12 @@ def run_train(cfg: Any) -> dict[str, Any]:
             final=state["history"][-1] if state["history"] else {},
             history=state["history"],  # the learning curves, every epoch (docs/model.md's diagnosis)
             validation=val_scores,
+            provenance=provenance(
+                cfg,
+                [k for k in PARAMS if k != "paths"],
+                {"train.seed": st.seed},
+                machine_info(device, st.precision)["precision"],
+            ),
         )  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
         write_metrics(cfg.paths.reports, "train", train_metrics(report))
