@@ -77,12 +77,12 @@ def test_a_changed_report_number_fails_the_check(root, tmp_path, clean_env):
 
 def test_the_emulation_study_table_agrees_with_the_stage_report(root):
     """The study's per-method success (summary.json) is the stage's success rate over the same unit-runs."""
-    study = root / "reports" / "paper" / "emulate_study"
-    summary = json.loads((study / "summary.json").read_text())
-    rep = json.loads((study / "emulate.json").read_text())
-    assert summary["units"] == rep["pairs"] and set(summary["draws"]).isdisjoint(summary["dev_seeds"])
-    for m, rate in rep["success_rate"].items():
-        assert abs(summary["methods"][m]["success"] - rate) < 1e-4, m
+    for study in (root / readme.STUDY, root / readme.STUDY_FIRST):  # the rerun and the first study
+        summary = json.loads((study / "summary.json").read_text())
+        rep = json.loads((study / "emulate.json").read_text())
+        assert summary["units"] == rep["pairs"] and set(summary["draws"]).isdisjoint(summary["dev_seeds"])
+        for m, rate in rep["success_rate"].items():
+            assert abs(summary["methods"][m]["success"] - rate) < 1e-4, (study, m)
 
 
 def _write_curves(path, curves):

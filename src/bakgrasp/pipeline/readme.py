@@ -841,6 +841,7 @@ def phi_study_table(root: Path, folder: str) -> str:
 # ------------------------------------------------------------------ emulation
 
 STUDY = "reports/paper/emulate_study"
+STUDY_FIRST = f"{STUDY}/first"  # the first study (report draws 1000-1011), kept when its rerun landed
 STUDY_METHODS = {
     "topk": "top-10",
     "random": "random",
@@ -968,14 +969,41 @@ def _vs_topk(v: dict) -> str:
 
 @table("emulate-study")
 def emulate_study(root: Path) -> str:
-    """The emulation study on the report draws: per method success, trials to success and the
-    paired comparisons with top-10 and random search."""
+    """The emulation study's rerun on its pre-registered report draws (#31), judged by its primary test;
+    then the quick profile's run."""
     f = root / STUDY / "summary.json"
     if not f.is_file():
-        return "No report run committed yet (`reports/paper/emulate_study/summary.json`)."
+        return f"No report run committed yet (`{STUDY}/summary.json`)."
     s = read_json(f)
-    if "primary" in s and "pair_level" in s:  # a study with a pre-registered primary test (#31's rerun)
-        return "\n".join(study_pair_level(s))
+    lines = study_pair_level(s) if "primary" in s and "pair_level" in s else study_unit_level(s)
+    q = root / "reports/emulate/summary.json"
+    if q.is_file():
+        qs = read_json(q)
+        lines += [
+            "",
+            f"Quick profile (`make repro`: quick network, report draw {qs['draws']}, {len(qs['pairs'])} pairs × "
+            f"{qs['runs']} runs; `reports/emulate/summary.json`): "
+            + ", ".join(
+                f"{STUDY_METHODS[m]} {_pct(v['success'])}" for m, v in qs["methods"].items() if m in STUDY_METHODS
+            )
+            + ".",
+        ]
+    return "\n".join(lines)
+
+
+@table("emulate-study-first")
+def emulate_study_first(root: Path) -> str:
+    """The first study (report draws 1000-1011, before #31's fixes): unit-level intervals, Holm-adjusted
+    signed-rank tests, no primary hypothesis."""
+    f = root / STUDY_FIRST / "summary.json"
+    if not f.is_file():
+        return f"Not committed (`{STUDY_FIRST}/summary.json`)."
+    return "\n".join(study_unit_level(read_json(f)))
+
+
+def study_unit_level(s: dict) -> list[str]:
+    """A study judged at the unit level (the first study's design): per method success, trials to success,
+    the paired comparisons with top-10 and random search and the goal's reading."""
     which = (
         "Report draws {0}–{1} (`emulate.study.report_seeds`, never used for a choice)"
         if s["seeds"] == "report"
@@ -1087,19 +1115,7 @@ def emulate_study(root: Path) -> str:
             + ", ".join(f"{k} {v['median']:.2f}" for k, v in nov.items())
             + ".",
         ]
-    q = root / "reports/emulate/summary.json"
-    if q.is_file():
-        qs = read_json(q)
-        lines += [
-            "",
-            f"Quick profile (`make repro`: quick network, report draw {qs['draws']}, {len(qs['pairs'])} pairs × "
-            f"{qs['runs']} runs; `reports/emulate/summary.json`): "
-            + ", ".join(
-                f"{STUDY_METHODS[m]} {_pct(v['success'])}" for m, v in qs["methods"].items() if m in STUDY_METHODS
-            )
-            + ".",
-        ]
-    return "\n".join(lines)
+    return lines
 
 
 DIAL_NAMES = {
@@ -1441,8 +1457,17 @@ def sizing(root: Path) -> str:
 
 @table("topk-ranks")
 def topk_ranks(root: Path) -> str:
-    """Top-10's success by rank on the sizing's dev draws (``scripts/topk_ranks.py``)."""
-    rel = "reports/paper/emulate_study/topk_ranks_dev.json"
+    """Top-10's success by rank on the sizing's dev draws (``scripts/topk_ranks.py``): the goal's test."""
+    return topk_ranks_table(root, f"{STUDY}/topk_ranks_dev.json", "the sizing's dev draws", goal=True)
+
+
+@table("topk-ranks-report")
+def topk_ranks_report(root: Path) -> str:
+    """The same on the rerun's report units: descriptive (the goal is read on the dev draws)."""
+    return topk_ranks_table(root, f"{STUDY}/topk_ranks.json", "the rerun's report draws", goal=False)
+
+
+def topk_ranks_table(root: Path, rel: str, which: str, goal: bool) -> str:
     if not (root / rel).is_file():
         return f"Not run yet (`{rel}`)."
     m = read_json(root / rel)
@@ -1450,7 +1475,7 @@ def topk_ranks(root: Path) -> str:
     head = "| rank | " + " | ".join(str(r["rank"]) for r in m["per_rank"]) + " |"
     return "\n".join(
         [
-            f"{m['units']} units ({m['pairs']} pairs × the sizing's dev draws, {m['runs_per_unit'][0]} runs each; "
+            f"{m['units']} units ({m['pairs']} pairs × {which}, {m['runs_per_unit'][0]} runs each; "
             f"`{rel}`), per-execution P(score 4) at each of top-10's ranks, pair-clustered bootstrap 95 % intervals:",
             "",
             head,
@@ -1459,7 +1484,11 @@ def topk_ranks(root: Path) -> str:
             "",
             f"Rank 1 − rank 10: {100 * d['diff']:+.1f} points [{100 * d['ci95'][0]:+.1f}, {100 * d['ci95'][1]:+.1f}]; "
             f"logistic slope on the rank {t['slope']:+.2f} [{t['ci'][0]:+.2f}, {t['ci'][1]:+.2f}] (p {t['p']:.2f}). "
-            f"Goal ({m['rule']}): **{'holds' if m['goal_holds'] else 'does not hold'}**.",
+            + (
+                f"Goal ({m['rule']}): **{'holds' if m['goal_holds'] else 'does not hold'}**."
+                if goal
+                else f"The goal's rule applied here: {'holds' if m['goal_holds'] else 'does not hold'} (descriptive)."
+            ),
         ]
     )
 
