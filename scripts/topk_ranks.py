@@ -4,7 +4,10 @@ The goal: "measured on dev draws, top-10's rank trend is flat or decreasing (ran
 by interval)".  The rule, declared in this file's first commit before it was run on any units:
 
 * per unit, the share of top-10's runs whose execution at rank r scored 4 (r = 1 … 10 in the executed
-  order: candidates the planner rejects are skipped, as the paper's robot skipped them);
+  order: candidates the planner rejects are skipped, as the paper's robot skipped them); a run whose
+  candidates ran out before rank r (fewer than 10 executions) does not count at rank r, and a unit none
+  of whose runs reached rank r is left out of rank r's interval (added before the report units were read:
+  one of the rerun's 272 units has runs of 9);
 * the per-unit difference rank 1 − rank 10, its pair-clustered bootstrap 95 % interval (the pairs with
   replacement, then their units; :func:`bakgrasp.emulate.clustered.cluster_bootstrap`);
 * **the goal holds unless that interval lies wholly below 0** (rank 1 worse than rank 10);
@@ -47,15 +50,34 @@ def load_units(folder: Path) -> tuple[dict[str, list[list[float]]], list[str]]:
     return out, sorted(hashes)
 
 
+def per_rank_share(runs: list[list[float]], k: int = 10) -> np.ndarray:
+    """[k] the share of ``runs`` whose execution at rank r scored 4, over the runs that reached rank r (NaN
+    where none did)."""
+    four = np.full((len(runs), k), np.nan)
+    for i, run in enumerate(runs):
+        s = np.floor(np.asarray(run[:k], dtype=float))
+        four[i, : len(s)] = s >= 4
+    reached = (~np.isnan(four)).sum(axis=0)
+    with np.errstate(invalid="ignore"):
+        return np.where(reached > 0, np.nansum(four, axis=0) / np.maximum(reached, 1), np.nan)
+
+
+def _bootstrap_present(x: np.ndarray, pairs: list[str]) -> tuple[float, list[float]]:
+    """:func:`cluster_bootstrap` over the units where ``x`` is defined."""
+    keep = ~np.isnan(x)
+    return cluster_bootstrap(x[keep], [p for p, k in zip(pairs, keep) if k])
+
+
 def ranks(units: dict[str, list[list[float]]]) -> dict:
     keys = sorted(units)
     pairs = [k.split("/", 1)[1] for k in keys]
-    four = np.array([(np.floor(np.asarray(units[k], dtype=float)) >= 4).mean(axis=0) for k in keys])  # [units, 10]
+    four = np.stack([per_rank_share(units[k]) for k in keys])  # [units, 10], NaN where no run reached the rank
     per_rank = []
     for r in range(four.shape[1]):
-        mean, ci = cluster_bootstrap(four[:, r], pairs)
-        per_rank.append({"rank": r + 1, "p_score4": round(mean, 4), "ci95": [round(v, 4) for v in ci]})
-    diff, ci = cluster_bootstrap(four[:, 0] - four[:, -1], pairs)
+        mean, ci = _bootstrap_present(four[:, r], pairs)
+        n = int((~np.isnan(four[:, r])).sum())
+        per_rank.append({"rank": r + 1, "units": n, "p_score4": round(mean, 4), "ci95": [round(v, 4) for v in ci]})
+    diff, ci = _bootstrap_present(four[:, 0] - four[:, -1], pairs)
     runs = np.asarray([len(units[k]) for k in keys])
     execs = [(np.floor(s) >= 4, r) for k, p in zip(keys, pairs) for run in units[k] for r, s in enumerate(run)]
     groups = np.array([p for k, p in zip(keys, pairs) for run in units[k] for _ in run])
