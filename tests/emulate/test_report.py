@@ -1,6 +1,6 @@
 """The emulate report's outcome-by-standoff table on constructed execution logs."""
 
-from bakgrasp.emulate.report import by_standoff
+from bakgrasp.emulate.report import by_standoff, by_standoff_by_object
 
 
 def _e(d, score):
@@ -119,3 +119,21 @@ def test_bo_curves_are_drawn_again_from_the_committed_json(tmp_path):
         [sys.executable, "scripts/redraw.py", "emulate", str(tmp_path), "1"], cwd=root, check=True, capture_output=True
     )
     assert (tmp_path / "bo_curves.png").stat().st_size > 5000
+
+
+def test_standoff_by_object_shares_the_bins_of_all_pairs():
+    """Per object on the pooled bins: an object that is only executed at small standoffs keeps empty far bins,
+    and the per-object counts add up to the pooled table's."""
+    results = {
+        "0/pan/handover": {"object": "pan", "log": [_e(0.002, 2.0), _e(0.004, 2.0), _e(0.006, 4.0)]},
+        "0/pen/write": {"object": "pen", "log": [_e(0.025, 4.0), _e(0.035, 2.0)]},
+        "1/pen/write": {"object": "pen", "log": [_e(0.021, 3.0)]},
+    }
+    pooled = by_standoff(results, 0.03)
+    per = by_standoff_by_object(results, 0.03)
+    assert sorted(per) == ["pan", "pen"]
+    assert all([r["d_cm"] for r in rows] == [r["d_cm"] for r in pooled] for rows in per.values())
+    assert [r["executed"] for r in per["pan"]] == [3, 0, 0, 0]
+    assert [r["executed"] for r in per["pen"]] == [0, 0, 2, 1]
+    assert abs(per["pan"][0]["lift_failed"] - 2 / 3) < 1e-12 and per["pen"][2]["success"] == 0.5
+    assert [sum(rows[b]["executed"] for rows in per.values()) for b in range(4)] == [r["executed"] for r in pooled]

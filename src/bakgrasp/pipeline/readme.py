@@ -1211,6 +1211,29 @@ def standoff(root: Path) -> str:
     return "\n".join(lines)
 
 
+@table("standoff-by-object")
+def standoff_by_object(root: Path) -> str:
+    """The same per EOD object: which objects the bins hold, and each one's Success / Lift failed there."""
+    rel = f"{STUDY}/emulate.json"
+    per = read_json(root / rel).get("by_standoff_by_object")
+    if not per:
+        return f"Not made by this run (`{rel}` has no `by_standoff_by_object`)."
+    bins = [f"{lo:.0f}–{hi:.0f} cm" for lo, hi in (b["d_cm"] for b in next(iter(per.values())))]
+    lines = [
+        f"Per object (`{rel}`, `by_standoff_by_object`), in each standoff bin: executed grasps · Success · "
+        "Lift failed (– where none was executed):",
+        "",
+        "| object | " + " | ".join(bins) + " |",
+        "|---|" + "---|" * len(bins),
+    ]
+    for obj, rows in per.items():
+        cells = [
+            f"{b['executed']} · {_pct(b['success'])} · {_pct(b['lift_failed'])}" if b["executed"] else "–" for b in rows
+        ]
+        lines.append(f"| {obj} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def ladder_table(root: Path, rel: str) -> str:
     """The agreement ladder (``python -m bakgrasp.pipeline.emulate_fidelity``): per rung success, the network's
     first and last rank bins, the unit-clustered rank trend, agreement with the rung before, the leading
