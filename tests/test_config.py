@@ -5,7 +5,7 @@ import pytest
 import yaml
 
 from bakgrasp import config
-from bakgrasp.pipeline.stage import section_hash
+from bakgrasp.pipeline.stage import provenance, section_hash
 
 
 def test_committed_params_equal_the_composition_of_conf(root, tmp_path):
@@ -48,6 +48,18 @@ def test_section_hash_follows_the_sections(root):
     b = config.compose(["objects.per_category=9"], root=root)
     assert section_hash(a, ["voxel"]) == section_hash(b, ["voxel"])
     assert section_hash(a, ["objects"]) != section_hash(b, ["objects"])
+
+
+def test_where_the_files_go_is_never_hashed(root):
+    """A stage passes the keys it reads, ``paths`` among them; the hash and the provenance leave it out, so
+    a run into another folder keeps its reuse and its config hash."""
+    a = config.compose([], root=root)
+    b = config.compose(["paths.data=/elsewhere/data", "paths.reports=/elsewhere/reports"], root=root)
+    assert section_hash(a, ["shard", "paths"]) == section_hash(b, ["shard", "paths"]) == section_hash(a, ["shard"])
+    pa, pb = provenance(a, ("shard", "paths"), {}, "float64"), provenance(b, ("shard", "paths"), {}, "float64")
+    assert pa["config_sections"] == ["shard"] and pa["config_hash"] == pb["config_hash"]
+    c = config.compose(["shard.seed=12345"], root=root)
+    assert provenance(c, ("shard", "paths"), {}, "float64")["config_hash"] != pa["config_hash"]
 
 
 def test_compose_cli_prints_yaml(root, clean_env):

@@ -48,7 +48,7 @@ def test_stage_writes_summary_plots_csv_and_logs_curves(compose, tmp_path):
     assert on_disk["engine"] == cfg.bo.engine == "fast"  # the tests' (quick) profile
     prov = on_disk["provenance"]
     assert len(prov["commit"]) == 40 and len(prov["config_hash"]) == 16 and prov["seeds"] == {"bo.seed": cfg.bo.seed}
-    assert prov["config_sections"] == ["bench", "bo", "paths"] and prov["precision"] == "float64"
+    assert prov["config_sections"] == ["bench", "bo"] and prov["precision"] == "float64"
     assert set(on_disk["phi_study"]["ackley2d"]) == {"exact", "misleading"}
     # se does not see phi: its curve is shared between variants
     st = on_disk["phi_study"]["ackley2d"]

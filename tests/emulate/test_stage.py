@@ -58,6 +58,7 @@ def test_tiny_emulate_run_on_one_pair(tmp_path):
     assert study["units"] == 1 and set(study["methods"]) == {"topk", "se", "phi", "bak", "random", "pibo"}
     assert set(study["methods"]["bak"]) >= {"success", "success_ci95", "trials_to_success", "vs_topk", "vs_random"}
     assert study["provenance"]["config_hash"] and study["provenance"]["seeds"] == {"draws": [0]}
+    assert rep["provenance"] == study["provenance"]  # emulate.json and the study's summary: one run
     rows = list(csv.DictReader((reports / "emulate" / "units.csv").open()))  # the per-unit results
     assert {(r["unit"], r["method"], r["run"]) for r in rows} == {(unit, m, "0") for m in study["methods"]}
     assert all(r["first_success"] == "0" or float(r["best"]) >= 4 for r in rows)

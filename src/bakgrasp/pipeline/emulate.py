@@ -432,9 +432,7 @@ def run_units(
     study = st["study"]
     if study.eod == "heldout":
         check_heldout(data, planner.meta)
-    want = section_hash(
-        cfg, (*(k for k in PARAMS if k != "paths"), *keys), extra=[code_fingerprint(*CODE, *code), planner.digest]
-    )  # the weights' bytes
+    want = section_hash(cfg, (*PARAMS, *keys), extra=[code_fingerprint(*CODE, *code), planner.digest])  # + weights
     out_dir = folder / "pairs"
     results: dict[str, dict] = {}
     snap_dir = folder / "snapshots"
@@ -477,8 +475,8 @@ def emulate(cfg: Any, run) -> dict[str, Any]:
     results, st, planner = run_units(cfg, data / "emulate")
     snap_dir = data / "emulate" / "snapshots"
     summary = summarise(results, st["experiments"], st["seed"], planner.space.standoff_range[1])
-    write_reports(reports, summary, results, snap_dir, st)
-    prov = provenance(cfg, [k for k in PARAMS if k != "paths"], {"draws": list(st["study"].draws)}, "float32")
+    prov = provenance(cfg, PARAMS, {"draws": list(st["study"].draws)}, "float32")
+    write_reports(reports, {**summary, "provenance": prov}, results, snap_dir, st)
     summary_json = write_study(reports / "emulate" / "summary.json", results, st, prov)
     write_metrics(reports, "emulate", emulate_metrics(summary_json))
     run.log_metrics({f"success_{m}": v for m, v in summary["success_rate"].items()})

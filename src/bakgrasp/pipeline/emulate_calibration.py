@@ -37,6 +37,7 @@ from ..config import load_params, settings
 from ..emulate import calibration as cal
 from ..emulate.experiments import run_topk
 from ..io import write_csv, write_json
+from .emulate import PARAMS as STAGE_PARAMS
 from .emulate import (
     pair_planner,
     pair_seed,
@@ -47,7 +48,6 @@ from .emulate import (
     unit_scene,
     warm_up,
 )
-from .emulate_fidelity import STAGE_KEYS
 from .stage import provenance
 
 log = logging.getLogger(__name__)
@@ -159,7 +159,7 @@ def run_calibration(base: Any) -> dict[str, Any]:
         "defaults": {"point": defaults_point(cfg, dials), "check": checked["check-defaults"]},
         "adoption": cal.adopt(ch, checked["check-defaults"]),
         "goals": {"rule": "check.p_score4 within ±10 points of 0.56; check.success_within_10 >= 0.80", **goals},
-        "provenance": provenance(cfg, (*STAGE_KEYS, *KEYS), {"draws": draws}, "float32"),
+        "provenance": provenance(cfg, (*STAGE_PARAMS, *KEYS), {"draws": draws}, "float32"),
     }
     out_dir = reports / "emulate_fidelity"
     write_json(out_dir / "calibration.json", out)

@@ -41,7 +41,6 @@ from .stage import provenance
 log = logging.getLogger(__name__)
 KEYS = ("emulate.fidelity", "sim.pad_grid", "sim.block_tol", "sim.patch_tol")  # beyond the emulate stage's
 CODE = ("emulate/ladder.py", "pipeline/emulate_fidelity.py")
-STAGE_KEYS = tuple(k for k in STAGE_PARAMS if k != "paths")  # the emulate stage's, as a unit's hash has them
 
 
 def ranked_unit(st: dict, spec, planner, name: str, task: str, draw: int, meshes: Path):
@@ -118,7 +117,7 @@ def run_fidelity(base: Any) -> dict[str, Any]:
         "rule": "the rank paradox appears at the first rung whose rank-trend slope's 95 % interval lies above 0",
         **ladder.summarise(ladder.Records.of(units), fid.bins),
         "unit_seconds": round(float(np.mean([u["seconds"] for u in units.values()])), 2) if units else None,
-        "provenance": provenance(cfg, (*STAGE_KEYS, *KEYS), {"draws": draws}, "float32"),
+        "provenance": provenance(cfg, (*STAGE_PARAMS, *KEYS), {"draws": draws}, "float32"),
     }
     write_json(reports / "emulate_fidelity" / "ladder.json", out)
     write_csv(reports / "emulate_fidelity" / "candidates.csv", candidate_rows(units))  # the per-unit results

@@ -88,7 +88,7 @@ def run_sizing(base: Any) -> dict[str, Any]:
         "success": {m: round(float(r.mean()), 4) for m, r in rate.items()},
         "units": {k: {m: round(float(rate[m][i]), 4) for m in methods} for i, k in enumerate(results)},
         "wall_seconds": round(wall, 1),
-        "provenance": provenance(cfg, (*(k for k in PARAMS if k != "paths"), *KEYS), list(results), "float32"),
+        "provenance": provenance(cfg, (*PARAMS, *KEYS), list(results), "float32"),
     }
     write_json(Path(cfg.paths.reports) / "emulate_study" / "sizing.json", out)
     return out

@@ -47,8 +47,7 @@ PAPER = {"task": paper.TASK, "stability": paper.XI}
 
 def eval_provenance(cfg: Any, device) -> dict[str, Any]:
     """The report's provenance: the keys the stage reads, its seed, scoring's precision (TOGCNN.score)."""
-    keys = [k for k in PARAMS if k != "paths"]
-    return provenance(cfg, keys, {"evaluate.seed": cfg.evaluate.seed}, machine_info(device, "auto")["precision"])
+    return provenance(cfg, PARAMS, {"evaluate.seed": cfg.evaluate.seed}, machine_info(device, "auto")["precision"])
 
 
 def run_evaluate(cfg: Any) -> dict[str, Any]:

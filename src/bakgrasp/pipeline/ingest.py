@@ -220,9 +220,7 @@ def run_ingest(cfg: Any) -> dict[str, Any]:
             "seconds": round(time.perf_counter() - t0, 3),
             "seconds_per_object": round(float(np.mean([t for t, _ in timings])), 4) if timings else None,
             "voxel_seconds_per_object": round(float(np.mean([v for _, v in timings])), 4) if timings else None,
-            "provenance": provenance(
-                cfg, ("seed", *(k for k in PARAMS if k != "paths")), {"seed": cfg.seed}, "float64"
-            ),
+            "provenance": provenance(cfg, ("seed", *PARAMS), {"seed": cfg.seed}, "float64"),
         }
         write_json(reports / "ingest.json", report)
         write_metrics(reports, "ingest", ingest_metrics(report))

@@ -185,7 +185,7 @@ def run_simulate(cfg: Any) -> dict[str, Any]:
             "simulated": len(done),
             "reused": len(reused),
             "failed": failed,
-            "provenance": provenance(cfg, [k for k in PARAMS if k != "paths"], {"sim.seed": cfg.sim.seed}, "float64"),
+            "provenance": provenance(cfg, PARAMS, {"sim.seed": cfg.sim.seed}, "float64"),
         }
         write_json(reports / "simulate.json", report)
         write_metrics(reports, "simulate", simulate_metrics(report))

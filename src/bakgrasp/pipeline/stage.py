@@ -40,11 +40,14 @@ from ..config import CONFIG_NAME, compose, config_dir, known_keys, load_params, 
 from ..errors import ConfigError, InputError
 from ..settings import Section
 
+UNHASHED = ("paths",)  # where the files go: never part of what made them
+
 
 def section_hash(cfg: Any, keys: Iterable[str], extra: Any = None) -> str:
-    """A short stable hash of the named config sections (what made an output), for resumable outputs."""
+    """A short stable hash of the named config sections (what made an output), for resumable outputs; a
+    stage passes the keys it reads, and :data:`UNHASHED` ones are left out."""
     cfg = settings(cfg)
-    payload = {k: _plain(cfg.section(k)) for k in keys}
+    payload = {k: _plain(cfg.section(k)) for k in keys if k not in UNHASHED}
     if extra is not None:
         payload["__extra__"] = extra
     blob = json.dumps(payload, sort_keys=True, default=str).encode()
@@ -55,7 +58,7 @@ def provenance(cfg: Any, keys: Iterable[str], seeds: Any, precision: str) -> dic
     """What a report came from: the git commit (and whether the code under src/ and stages/ differed from
     it), the hash of the resolved config sections that made it (:func:`section_hash`, their names beside
     it), its seeds, the numerical precision, the command and the machine."""
-    keys = list(keys)
+    keys = [k for k in keys if k not in UNHASHED]
     commit, dirty = None, None
     with contextlib.suppress(OSError, subprocess.SubprocessError):
         git = ["git", "-C", str(repo_root())]

@@ -155,6 +155,7 @@ def run_train(cfg: Any) -> dict[str, Any]:
             shards_hash=shards.index["params_hash"],
         )
         save_model(model_file, model, meta)
+        machine = machine_info(device, st.precision)
         report = dict(
             epochs=int(state["epoch"]),
             best_epoch=int(state["best_epoch"]),
@@ -165,16 +166,11 @@ def run_train(cfg: Any) -> dict[str, Any]:
             device=str(device),
             seconds=float(state["seconds"]),
             train_samples_per_s=float(state["samples"] / max(state["seconds"], 1e-9)),
-            machine=machine_info(device, st.precision),
+            machine=machine,
             final=state["history"][-1] if state["history"] else {},
             history=state["history"],  # the learning curves, every epoch (docs/model.md's diagnosis)
             validation=val_scores,
-            provenance=provenance(
-                cfg,
-                [k for k in PARAMS if k != "paths"],
-                {"train.seed": st.seed},
-                machine_info(device, st.precision)["precision"],
-            ),
+            provenance=provenance(cfg, PARAMS, {"train.seed": st.seed}, machine["precision"]),
         )  # the best model on the validation split (learn.evaluate.split_scores)
         write_json(Path(cfg.paths.reports) / "train.json", report)
         write_metrics(cfg.paths.reports, "train", train_metrics(report))
