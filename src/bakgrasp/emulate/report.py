@@ -309,7 +309,7 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
     top, bo = _unit_curves(summary, k)
     methods = list(bo)
-    cols = 4
+    cols = min(4, len(methods) + 1)  # no empty columns when there are fewer panels
     rows = -(-(len(methods) + 1) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.1 * cols, 2.6 * rows), dpi=110, squeeze=False, sharex=True)
     rate = summary["success_rate"]
