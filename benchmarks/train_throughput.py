@@ -33,11 +33,11 @@ import torch
 import torch.nn.functional as F
 
 from bakgrasp.config import defaults
-from bakgrasp.grasp import Grasps
+from bakgrasp.grasp import Grasps, feature_point
 from bakgrasp.io import write_json, write_npy
 from bakgrasp.learn import dataset as D
 from bakgrasp.learn import train as T
-from bakgrasp.model import TOGCNN, use_bf16
+from bakgrasp.model import TOGCNN, gripper_crop, use_bf16
 
 TASKS = ["handover", "screw", "cut", "pour", "support", "pound"]
 
@@ -109,13 +109,15 @@ class ReferenceTOGCNN(TOGCNN):
     def grasp_code(self, enc, grasps):
         grasps = grasps.float()
         B, G, _ = grasps.shape
-        loc = grasps[..., [2, 1, 0]].reshape(B, G, 1, 1, 3)
+        loc = feature_point(grasps).flip(-1).reshape(B, G, 1, 1, 3)  # grid_sample's axis order (W, H, D)
         local = [
             F.grid_sample(m, loc.to(m.dtype), mode="bilinear", padding_mode="border", align_corners=False)
             .reshape(B, m.shape[1], G)
             .transpose(1, 2)
             for m in enc["maps"]
         ]
+        if self.crop_mlp is not None:  # the network's gripper crop, as the current one computes it
+            local.append(self.crop_mlp(gripper_crop(enc["voxels"], grasps, self.crop_offsets)))
         g = enc["g"][:, None, :].expand(B, G, enc["g"].shape[-1])
         return self.trunk(torch.cat([g, *local, self.grasp_mlp(grasps)], dim=-1))
 
