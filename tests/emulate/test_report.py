@@ -110,7 +110,8 @@ def test_bo_curves_are_drawn_again_from_the_committed_json(tmp_path):
         "runs": 2,
         "trials": 2,
     }
-    top, bo = _unit_curves(summary, 2)
+    units, top, bo = _unit_curves(summary, 2)
+    assert units == ["0/mug/pour", "0/pan/support"]
     assert np.allclose(top, [[1.5, 2.0], [2.25, 3.5]])
     assert np.allclose(bo["bak"] - top, [[-0.5, 0.0], [0.75, 0.5]])
     (tmp_path / "emulate.json").write_text(json.dumps(summary))
@@ -137,3 +138,15 @@ def test_standoff_by_object_shares_the_bins_of_all_pairs():
     assert [r["executed"] for r in per["pen"]] == [0, 0, 2, 1]
     assert abs(per["pan"][0]["lift_failed"] - 2 / 3) < 1e-12 and per["pen"][2]["success"] == 0.5
     assert [sum(rows[b]["executed"] for rows in per.values()) for b in range(4)] == [r["executed"] for r in pooled]
+
+
+def test_the_curves_band_resamples_pairs():
+    """The figure's band is the study's pair-clustered bootstrap: two pairs whose units agree within the pair
+    (1 and 3) give the mean 2 and the band [1, 3] (both pairs drawn the same); equal units, a zero-width band."""
+    import numpy as np
+
+    from bakgrasp.emulate.report import clustered_band
+
+    a = np.array([[1.0, 2.0], [1.0, 2.0], [3.0, 2.0], [3.0, 2.0]])
+    mean, lo, hi = clustered_band(a, ["mug/pour", "mug/pour", "pan/support", "pan/support"])
+    assert np.allclose(mean, [2.0, 2.0]) and np.allclose(lo, [1.0, 2.0]) and np.allclose(hi, [3.0, 2.0])

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from ..bo.curves import mean_ci
 from ..grasp import Grasps
 from ..io import atomic_open, atomic_path, write_json
 from ..plotting import pyplot, save_png
 from .cell import SNAPSHOT_ELEVATION, SNAPSHOT_VIEWS, SUCCESS
+from .clustered import cluster_bootstrap
 from .experiments import ExperimentSettings
 
 
@@ -281,9 +281,17 @@ def write_bo_curves(summary: dict, folder: Path, n_init: int, k: int) -> None:
     bo_curves_figure(summary, folder / "bo_curves.png", n_init, k)
 
 
-def _unit_curves(summary: dict, k: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Per unit: top-10's mean best score so far per trial [units, k] (a run with fewer candidates than k keeps
-    its best), and each BO method's [units, trials]."""
+def clustered_band(a: np.ndarray, pairs: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per column of ``a`` [units, trials]: the mean over units and its 95 % pair-clustered bootstrap interval
+    (:func:`.clustered.cluster_bootstrap`: the pairs with replacement, then their units) — the study's own
+    resampling, since a pair's units share an object and a task."""
+    cols = [cluster_bootstrap(a[:, j], pairs) for j in range(a.shape[1])]
+    return np.array([m for m, _ in cols]), np.array([ci[0] for _, ci in cols]), np.array([ci[1] for _, ci in cols])
+
+
+def _unit_curves(summary: dict, k: int) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
+    """The units with both curves; per unit top-10's mean best score so far per trial [units, k] (a run with
+    fewer candidates than k keeps its best), and each BO method's [units, trials]."""
     units = [u for u in summary["bo"] if summary["topk"].get(u)]
     top = np.array(
         [
@@ -298,27 +306,30 @@ def _unit_curves(summary: dict, k: int) -> tuple[np.ndarray, dict[str, np.ndarra
         ]
     )
     bo = {m: np.array([summary["bo"][u][m] for u in units]) for m in summary["mean_best"]}
-    return top, bo
+    return units, top, bo
 
 
 def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = None) -> None:
     """Small multiples: top-10's best score so far, then each BO method's difference from it on the same
-    units (mean and 95 % t-band over units; above 0: BO ahead).  ``k``: top-k's length (None: the longest
+    units (mean over units and its 95 % pair-clustered bootstrap band, :func:`clustered_band`; above 0: BO
+    ahead).  ``k``: top-k's length (None: the longest
     top-k run, at least the trials)."""
     plt = pyplot()
     k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
-    top, bo = _unit_curves(summary, k)
+    units, top, bo = _unit_curves(summary, k)
     methods = list(bo)
     cols = min(4, len(methods) + 1)  # no empty columns when there are fewer panels
     rows = -(-(len(methods) + 1) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.1 * cols, 2.6 * rows), dpi=110, squeeze=False, sharex=True)
     rate = summary["success_rate"]
 
+    pairs = [u.split("/", 1)[-1] for u in units]  # "draw/object/task" → the unit's pair
+
     def band(ax, a, colour):
         t = np.arange(1, a.shape[1] + 1)
-        mean, half = mean_ci(a)  # Student-t over units
+        mean, lo, hi = clustered_band(a, pairs)
         ax.plot(t, mean, color=colour, lw=1.6, marker="o", ms=3)
-        ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.2, lw=0)
+        ax.fill_between(t, lo, hi, color=colour, alpha=0.2, lw=0)
         ax.axvline(n_init + 0.5, color="0.6", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
 
@@ -344,8 +355,8 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     for ax in axes.flat:
         ax.title.set_fontsize(9)
     fig.suptitle(
-        f"Emulated BO against top-10: {len(top)} units × {summary['runs']} runs; bands: 95 % t-interval "
-        f"over units; dotted: after the CNN's first {n_init} choices BO takes over",
+        f"Emulated BO against top-10: {len(top)} units ({len(set(pairs))} pairs) × {summary['runs']} runs; bands: "
+        f"95 % pair-clustered bootstrap; dotted: after the CNN's first {n_init} choices BO takes over",
         fontsize=9,
     )
     fig.tight_layout(rect=(0, 0, 1, 0.95))
