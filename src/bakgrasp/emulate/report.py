@@ -312,8 +312,7 @@ def _unit_curves(summary: dict, k: int) -> tuple[list[str], np.ndarray, dict[str
 def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = None) -> None:
     """Small multiples: top-10's best score so far, then each BO method's difference from it on the same
     units (mean over units and its 95 % pair-clustered bootstrap band, :func:`clustered_band`; above 0: BO
-    ahead).  ``k``: top-k's length (None: the longest
-    top-k run, at least the trials)."""
+    ahead).  ``k``: top-k's length (None: the longest top-k run, at least the trials)."""
     plt = pyplot()
     k = k or max([summary["trials"], *(len(r) for runs in summary["topk"].values() for r in runs)])
     units, top, bo = _unit_curves(summary, k)
@@ -324,23 +323,24 @@ def bo_curves_figure(summary: dict, path: Path, n_init: int, k: int | None = Non
     rate = summary["success_rate"]
 
     pairs = [u.split("/", 1)[-1] for u in units]  # "draw/object/task" → the unit's pair
+    n = {m: min(bo[m].shape[1], top.shape[1]) for m in methods}
+    bands = {m: clustered_band(bo[m][:, : n[m]] - top[:, : n[m]], pairs) for m in methods}
 
-    def band(ax, a, colour):
-        t = np.arange(1, a.shape[1] + 1)
-        mean, lo, hi = clustered_band(a, pairs)
+    def band(ax, stats, colour):
+        mean, lo, hi = stats
+        t = np.arange(1, len(mean) + 1)
         ax.plot(t, mean, color=colour, lw=1.6, marker="o", ms=3)
         ax.fill_between(t, lo, hi, color=colour, alpha=0.2, lw=0)
         ax.axvline(n_init + 0.5, color="0.6", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
 
     ax = axes[0, 0]
-    band(ax, top, "k")
+    band(ax, clustered_band(top, pairs), "k")
     ax.set(ylim=(0, 4.1), ylabel="best score so far (0–4)", title=f"top-10 ({rate.get('topk', 0):.0%} success)")
-    lim = max([0.25] + [float(np.abs(bo[m][:, : top.shape[1]] - top).mean(0).max()) * 1.6 for m in methods])
+    lim = max([0.25] + [float(np.abs(np.stack(b)).max()) * 1.15 for b in bands.values()])  # every band in view
     for i, m in enumerate(methods, start=1):
         ax = axes[i // cols, i % cols]
-        n = min(bo[m].shape[1], top.shape[1])
-        band(ax, bo[m][:, :n] - top[:, :n], f"C{i - 1}")
+        band(ax, bands[m], f"C{i - 1}")
         ax.axhline(0, color="k", lw=0.9)
         ax.set(ylim=(-lim, lim), title=f"{m} − top-10 ({rate.get(m, 0):.0%} success)")
         if i % cols == 0:
