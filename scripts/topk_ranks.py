@@ -62,10 +62,10 @@ def per_rank_share(runs: list[list[float]], k: int = 10) -> np.ndarray:
         return np.where(reached > 0, np.nansum(four, axis=0) / np.maximum(reached, 1), np.nan)
 
 
-def _bootstrap_present(x: np.ndarray, pairs: list[str]) -> tuple[float, list[float]]:
-    """:func:`cluster_bootstrap` over the units where ``x`` is defined."""
+def _bootstrap_present(x: np.ndarray, pairs: list[str]) -> tuple[float, list[float], int]:
+    """:func:`cluster_bootstrap` over the units where ``x`` is defined, and how many they are."""
     keep = ~np.isnan(x)
-    return cluster_bootstrap(x[keep], [p for p, k in zip(pairs, keep) if k])
+    return (*cluster_bootstrap(x[keep], [p for p, k in zip(pairs, keep) if k]), int(keep.sum()))
 
 
 def ranks(units: dict[str, list[list[float]]]) -> dict:
@@ -74,10 +74,9 @@ def ranks(units: dict[str, list[list[float]]]) -> dict:
     four = np.stack([per_rank_share(units[k]) for k in keys])  # [units, 10], NaN where no run reached the rank
     per_rank = []
     for r in range(four.shape[1]):
-        mean, ci = _bootstrap_present(four[:, r], pairs)
-        n = int((~np.isnan(four[:, r])).sum())
+        mean, ci, n = _bootstrap_present(four[:, r], pairs)
         per_rank.append({"rank": r + 1, "units": n, "p_score4": round(mean, 4), "ci95": [round(v, 4) for v in ci]})
-    diff, ci = _bootstrap_present(four[:, 0] - four[:, -1], pairs)
+    diff, ci, _ = _bootstrap_present(four[:, 0] - four[:, -1], pairs)
     runs = np.asarray([len(units[k]) for k in keys])
     execs = [(np.floor(s) >= 4, r) for k, p in zip(keys, pairs) for run in units[k] for r, s in enumerate(run)]
     groups = np.array([p for k, p in zip(keys, pairs) for run in units[k] for _ in run])

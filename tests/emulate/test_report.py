@@ -131,7 +131,7 @@ def test_standoff_by_object_shares_the_bins_of_all_pairs():
         "1/pen/write": {"object": "pen", "log": [_e(0.021, 3.0)]},
     }
     pooled = by_standoff(results, 0.03)
-    per = by_standoff_by_object(results, 0.03)
+    per = by_standoff_by_object(results, pooled)
     assert sorted(per) == ["pan", "pen"]
     assert all([r["d_cm"] for r in rows] == [r["d_cm"] for r in pooled] for rows in per.values())
     assert [r["executed"] for r in per["pan"]] == [3, 0, 0, 0]

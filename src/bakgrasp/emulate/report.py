@@ -44,6 +44,7 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_ma
             mean_best[m] = allr.mean(axis=0).tolist()
     secs = [v["perception_seconds"]["total"] for v in results.values()]
     ci, diff = success_intervals(results, list(mean_best), seed)
+    pooled = by_standoff(results, d_max)
     return {
         "topk": topk,
         "bo": bo,
@@ -52,8 +53,8 @@ def summarise(results: dict[str, dict], exp: ExperimentSettings, seed: int, d_ma
         "minus_topk_ci95": diff,
         "mean_best": mean_best,
         "bo_locality": bo_locality(results, exp.n_init),
-        "by_standoff": by_standoff(results, d_max),
-        "by_standoff_by_object": by_standoff_by_object(results, d_max),
+        "by_standoff": pooled,
+        "by_standoff_by_object": by_standoff_by_object(results, pooled),
         "perception_seconds": {
             "mean": float(np.mean(secs)) if secs else 0.0,
             "max": float(np.max(secs)) if secs else 0.0,
@@ -144,17 +145,15 @@ def by_standoff(results: dict[str, dict], d_max: float, width: float = 0.01) -> 
     return out
 
 
-def by_standoff_by_object(results: dict[str, dict], d_max: float) -> dict[str, list[dict[str, Any]]]:
-    """:func:`by_standoff` per EOD object (its tasks and draws pooled), on the bins of all pairs: a bin's
-    outcome shares mix objects in the proportions the methods executed them, so an object-dependent
-    failure can look like a standoff effect."""
-    rows = by_standoff(results, d_max)
-    top = rows[-1]["d_cm"][1] / 100 - 1e-9 if rows else d_max  # every object on the same bins
-    objects = sorted({r.get("object", k.split("/")[-2]) for k, r in results.items()})
-    return {
-        o: by_standoff({k: r for k, r in results.items() if r.get("object", k.split("/")[-2]) == o}, top)
-        for o in objects
-    }
+def by_standoff_by_object(results: dict[str, dict], pooled: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """:func:`by_standoff` per EOD object (its tasks and draws pooled), on the bins of the ``pooled`` table of
+    all pairs: a bin's outcome shares mix objects in the proportions the methods executed them, so an
+    object-dependent failure can look like a standoff effect."""
+    top = pooled[-1]["d_cm"][1] / 100 - 1e-9 if pooled else 0.0  # every object on the pooled bins
+    by_object: dict[str, dict[str, dict]] = {}
+    for key, r in results.items():  # "draw/object/task"
+        by_object.setdefault(r.get("object", key.split("/")[-2]), {})[key] = r
+    return {o: by_standoff(by_object[o], top) for o in sorted(by_object)}
 
 
 def per_pair_table(results: dict[str, dict], methods: list[str]) -> list[str]:
