@@ -10,6 +10,7 @@ N_INIT is `emulate.experiments.n_init`. The committed paper-profile figures were
     python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_fit lbfgs_fit
     python scripts/redraw.py bo reports/paper/bo_fidelity/lbfgs_both lbfgs
     python scripts/redraw.py emulate reports/paper/emulate_study 3
+    python scripts/redraw.py emulate reports/paper/emulate_study/first 3
 """
 
 from __future__ import annotations
